@@ -1,0 +1,36 @@
+cmake_minimum_required(VERSION 3.25)
+project(uwb_fleet LANGUAGES CXX VERSION 0.1.0)
+
+# Release by default: the benchmarks and the demo are meaningless in Debug.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+# Every dependency is a Debian 12 package found the ordinary way; nothing is downloaded.
+find_package(Threads REQUIRED)
+find_package(absl CONFIG REQUIRED)
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+find_package(Eigen3 3.4 CONFIG REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(GTest CONFIG REQUIRED)
+find_package(benchmark CONFIG REQUIRED)
+
+# Warnings are errors on project code only; generated protobuf code is compiled without them.
+function(uwb_strict target)
+  # -Wno-restrict: GCC 12 reports false positives inside std::string at -O2 (GCC PR 105329).
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror -Wno-restrict)
+endfunction()
+
+enable_testing()
+
+add_subdirectory(proto)
+add_subdirectory(server)
+add_subdirectory(storage)
+add_subdirectory(client)
+add_subdirectory(tests)

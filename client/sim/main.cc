@@ -1,0 +1,224 @@
+// uwb-sim: simulated DW1000 fleets. `jig` and `site` write a CSV sample log (--out) and the
+// ground truth (--truth); `evaluate` compares a log against a truth file pair by pair.
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "client/sample_log.h"
+#include "client/sim/evaluate.h"
+#include "client/sim/scenario.h"
+#include "client/sim/truth_io.h"
+#include "server/util/flags.h"
+
+namespace uwb::sim {
+namespace {
+
+constexpr char kUsage[] = R"(usage: uwb-sim COMMAND [flags]
+commands:
+  jig       N devices, every pair ranged at one known distance (the paper's calibration jig)
+  site      anchors at surveyed positions ranging with each other, tags walking among them
+  evaluate  per-pair range error of a sample log against the simulator's truth
+run 'uwb-sim COMMAND --help' for the flags of a command)";
+
+std::vector<FlagSpec> CommonSpecs() {
+  return {
+      {"seed", "1", "random seed; the same seed gives the same fleet and samples"},
+      {"out", "", "CSV sample log to write (required)"},
+      {"truth", "", "ground-truth JSON to write"},
+      {"delay-mean-ticks", "32872", "mean total antenna delay T_d = T_tx + T_rx, ticks"},
+      {"delay-spread-ticks", "40", "sigma of the total delay across units, ticks"},
+      {"max-ppm", "20", "crystal offsets uniform in +-max-ppm"},
+      {"reply-us", "300", "responder reply time, microseconds"},
+      {"reply-asymmetry-us", "200", "initiator reply is longer by this, microseconds"},
+      {"reply-jitter-us", "20", "uniform jitter on each reply, microseconds"},
+      {"rx-noise-ticks", "8", "sigma of RX timestamp noise, ticks (8 -> ~2.3 cm ranging)"},
+      {"nlos-fraction", "0", "share of exchanges with NLOS excess path"},
+      {"nlos-min-m", "0.1", "NLOS excess path lower bound, metres"},
+      {"nlos-max-m", "1.0", "NLOS excess path upper bound, metres"},
+      {"interval-ms", "10", "gap between exchanges of a pair, milliseconds"},
+      {"gateway", "gw-1", "gateway id written to the log"},
+      {"help", "", "show the flags", true},
+  };
+}
+
+absl::Status ParamsFromFlags(const FlagSet& f, FleetParams& fleet, RadioParams& radio) {
+  struct DoubleFlag {
+    const char* name;
+    double* target;
+    double min, max;
+  };
+  const DoubleFlag doubles[] = {
+      {"delay-mean-ticks", &fleet.delay_mean_ticks, 0, 65535},
+      {"delay-spread-ticks", &fleet.delay_spread_ticks, 0, 5000},
+      {"max-ppm", &fleet.max_ppm, 0, 100},
+      {"reply-us", &radio.reply_us, 50, 500000},
+      {"reply-asymmetry-us", &radio.reply_asymmetry_us, 0, 500000},
+      {"reply-jitter-us", &radio.reply_jitter_us, 0, 40},
+      {"rx-noise-ticks", &radio.rx_noise_ticks, 0, 1000},
+      {"nlos-fraction", &radio.nlos_fraction, 0, 1},
+      {"nlos-min-m", &radio.nlos_min_m, 0, 100},
+      {"nlos-max-m", &radio.nlos_max_m, 0, 100},
+      {"interval-ms", &radio.interval_ms, 0, 60000},
+  };
+  for (const DoubleFlag& d : doubles) {
+    absl::StatusOr<double> v = f.Double(d.name, d.min, d.max);
+    if (!v.ok()) return v.status();
+    *d.target = *v;
+  }
+  if (radio.nlos_max_m < radio.nlos_min_m) {
+    return absl::InvalidArgumentError(absl::StrFormat("--nlos-max-m %g is below --nlos-min-m %g",
+                                                      radio.nlos_max_m, radio.nlos_min_m));
+  }
+  radio.gateway = f.String("gateway");
+  return absl::OkStatus();
+}
+
+absl::Status WriteOutputs(const FlagSet& f, const Simulation& sim) {
+  if (absl::Status s = WriteSampleLogFile(f.String("out"), sim.samples); !s.ok()) return s;
+  if (!f.String("truth").empty()) {
+    if (absl::Status s = WriteTruthJson(f.String("truth"), sim.truth); !s.ok()) return s;
+  }
+  std::cerr << "wrote " << sim.samples.size() << " samples of " << sim.truth.devices.size()
+            << " devices to " << f.String("out") << "\n";
+  return absl::OkStatus();
+}
+
+absl::Status RunScenario(const std::string& command, const std::vector<std::string>& args) {
+  std::vector<FlagSpec> specs = CommonSpecs();
+  if (command == "jig") {
+    specs.insert(specs.end(), {{"devices", "4", "number of devices on the jig"},
+                               {"distance", "2", "distance of every pair, metres"},
+                               {"samples", "900", "exchanges per pair"}});
+  } else {
+    specs.insert(specs.end(),
+                 {{"anchors", "8", "anchors along the room's walls"},
+                  {"tags", "2", "tags walking random paths"},
+                  {"3d", "", "anchors at alternating heights, tags at 0.8-1.8 m", true},
+                  {"room", "20x15x3", "room size X x Y x Z, metres"},
+                  {"anchor-samples", "100", "exchanges per anchor pair"},
+                  {"anchor-samples-max", "", "if set: per pair uniform in [anchor-samples, max]"},
+                  {"duration", "30", "tag phase length, seconds"},
+                  {"tag-rate", "10", "tag ranging epochs per second"},
+                  {"tag-speed", "1.0", "tag walking speed, m/s"},
+                  {"max-range", "60", "pairs farther apart do not range, metres"}});
+  }
+  FlagSet f(specs);
+  if (absl::Status s = f.Parse(args); !s.ok()) return s;
+  if (f.Bool("help")) {
+    std::cout << "usage: uwb-sim " << command << " [flags]\n" << f.Usage();
+    return absl::OkStatus();
+  }
+  if (f.String("out").empty()) {
+    return absl::InvalidArgumentError("--out is required: the CSV sample log to write");
+  }
+  FleetParams fleet;
+  RadioParams radio;
+  if (absl::Status s = ParamsFromFlags(f, fleet, radio); !s.ok()) return s;
+  absl::StatusOr<int64_t> seed = f.Int("seed", 0, INT64_MAX);
+  if (!seed.ok()) return seed.status();
+
+  if (command == "jig") {
+    JigParams jig;
+    absl::StatusOr<int64_t> devices = f.Int("devices", 2, 1000);
+    absl::StatusOr<double> distance = f.Double("distance", 0.1, 1000);
+    absl::StatusOr<int64_t> samples = f.Int("samples", 1, 10000000);
+    for (const absl::Status& s : {devices.status(), distance.status(), samples.status()}) {
+      if (!s.ok()) return s;
+    }
+    jig.devices = static_cast<int>(*devices);
+    jig.distance_m = *distance;
+    jig.samples_per_pair = static_cast<int>(*samples);
+    return WriteOutputs(f, SimulateJig(jig, fleet, radio, static_cast<uint64_t>(*seed)));
+  }
+
+  SiteParams site;
+  absl::StatusOr<int64_t> anchors = f.Int("anchors", 3, 1000);
+  absl::StatusOr<int64_t> tags = f.Int("tags", 0, 10000);
+  absl::StatusOr<int64_t> per_pair = f.Int("anchor-samples", 0, 10000000);
+  absl::StatusOr<double> duration = f.Double("duration", 0, 86400);
+  absl::StatusOr<double> rate = f.Double("tag-rate", 0.01, 1000);
+  absl::StatusOr<double> speed = f.Double("tag-speed", 0, 50);
+  absl::StatusOr<double> range = f.Double("max-range", 1, 10000);
+  for (const absl::Status& s : {anchors.status(), tags.status(), per_pair.status(),
+                                duration.status(), rate.status(), speed.status(), range.status()}) {
+    if (!s.ok()) return s;
+  }
+  site.anchor_samples_min = site.anchor_samples_max = static_cast<int>(*per_pair);
+  if (f.Given("anchor-samples-max")) {
+    absl::StatusOr<int64_t> max = f.Int("anchor-samples-max", *per_pair, 10000000);
+    if (!max.ok()) return max.status();
+    site.anchor_samples_max = static_cast<int>(*max);
+  }
+  double x = 0, y = 0, z = 0;
+  if (std::sscanf(f.String("room").c_str(), "%lfx%lfx%lf", &x, &y, &z) != 3 || x < 2 || y < 2 ||
+      z < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--room: '", f.String("room"),
+                     "' is not accepted; expected XxYxZ metres, e.g. 20x15x3, "
+                     "with X, Y >= 2 and Z >= 1"));
+  }
+  site.room_x_m = x;
+  site.room_y_m = y;
+  site.room_z_m = z;
+  site.anchors = static_cast<int>(*anchors);
+  site.tags = static_cast<int>(*tags);
+  site.three_d = f.Bool("3d");
+  site.duration_s = *duration;
+  site.tag_rate_hz = *rate;
+  site.tag_speed_mps = *speed;
+  site.max_range_m = *range;
+  return WriteOutputs(f, SimulateSite(site, fleet, radio, static_cast<uint64_t>(*seed)));
+}
+
+absl::Status RunEvaluate(const std::vector<std::string>& args) {
+  FlagSet f({{"log", "", "CSV sample log to evaluate (required)"},
+             {"truth", "", "ground-truth JSON written by uwb-sim (required)"},
+             {"help", "", "show the flags", true}});
+  if (absl::Status s = f.Parse(args); !s.ok()) return s;
+  if (f.Bool("help")) {
+    std::cout << "usage: uwb-sim evaluate --log s.csv --truth t.json\n" << f.Usage();
+    return absl::OkStatus();
+  }
+  if (f.String("log").empty() || f.String("truth").empty()) {
+    return absl::InvalidArgumentError("--log and --truth are both required");
+  }
+  absl::StatusOr<SampleLog> log = ReadSampleLogFile(f.String("log"));
+  if (!log.ok()) return log.status();
+  for (const absl::Status& e : log->line_errors) std::cerr << "skipped: " << e.message() << "\n";
+  absl::StatusOr<Truth> truth = ReadTruthJson(f.String("truth"));
+  if (!truth.ok()) return truth.status();
+  absl::StatusOr<std::vector<PairEvaluation>> pairs = EvaluateAgainstTruth(log->samples, *truth);
+  if (!pairs.ok()) return pairs.status();
+  std::cout << FormatEvaluation(*pairs);
+  return absl::OkStatus();
+}
+
+int Main(int argc, char** argv) {
+  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "help") {
+    std::cout << kUsage << "\n";
+    return argc < 2 ? 2 : 0;
+  }
+  const std::string command = argv[1];
+  const std::vector<std::string> args(argv + 2, argv + argc);
+  absl::Status status;
+  if (command == "jig" || command == "site") {
+    status = RunScenario(command, args);
+  } else if (command == "evaluate") {
+    status = RunEvaluate(args);
+  } else {
+    std::cerr << "uwb-sim: unknown command '" << command << "'\n" << kUsage << "\n";
+    return 2;
+  }
+  if (!status.ok()) {
+    std::cerr << "uwb-sim " << command << ": " << status.message() << "\n";
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace
+}  // namespace uwb::sim
+
+int main(int argc, char** argv) { return uwb::sim::Main(argc, argv); }

@@ -1,0 +1,1 @@
+# The SQLite store (see the storage issue); nothing here yet.

@@ -1,2 +1,3 @@
 add_subdirectory(core)
+add_subdirectory(core/calibration)
 add_subdirectory(util)

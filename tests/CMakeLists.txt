@@ -1,27 +1,26 @@
 include(GoogleTest)
 
-# One test binary per module; each source file is the tests of one unit.
-add_executable(core_tests
-  core/antenna_delay_test.cc
-  core/ds_twr_test.cc
-  core/dw1000_time_test.cc
-  core/reference_vectors_test.cc
-)
-target_link_libraries(core_tests PRIVATE uwb_core GTest::gtest_main)
+# uwb_test(NAME SOURCES... LIBS ...): one test binary per module, registered with CTest; each
+# source file holds the tests of one unit.
+function(uwb_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gmock GTest::gtest_main)
+  uwb_strict(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+uwb_test(core_tests
+  SOURCES core/antenna_delay_test.cc core/ds_twr_test.cc core/dw1000_time_test.cc
+          core/reference_vectors_test.cc
+  LIBS uwb_core)
 target_compile_definitions(core_tests PRIVATE
   UWB_VECTORS_CSV="${PROJECT_SOURCE_DIR}/../shared/vectors/ds_twr_exchanges.csv")
-uwb_strict(core_tests)
-gtest_discover_tests(core_tests)
 
-add_executable(client_tests
-  client/sample_log_test.cc
-  client/simulator_test.cc
-  util/flags_test.cc
-)
-target_link_libraries(client_tests PRIVATE uwb_sim uwb_client uwb_util GTest::gtest_main)
-uwb_strict(client_tests)
-gtest_discover_tests(client_tests)
+uwb_test(client_tests
+  SOURCES client/sample_log_test.cc client/simulator_test.cc util/flags_test.cc
+  LIBS uwb_sim uwb_client uwb_util)
 
-add_executable(ads_tof_bench bench/ads_tof_bench.cc)
-target_link_libraries(ads_tof_bench PRIVATE uwb_core benchmark::benchmark)
-uwb_strict(ads_tof_bench)
+add_subdirectory(storage)
+add_subdirectory(calibration)
+add_subdirectory(bench)

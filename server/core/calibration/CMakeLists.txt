@@ -1,0 +1,1 @@
+# The calibration engine: pure C++ (Eigen), no gRPC, protobuf or SQLite.

@@ -15,7 +15,7 @@ uwb_test(core_tests
           core/reference_vectors_test.cc
   LIBS uwb_core)
 target_compile_definitions(core_tests PRIVATE
-  UWB_VECTORS_CSV="${PROJECT_SOURCE_DIR}/../shared/vectors/ds_twr_exchanges.csv")
+  UWB_VECTORS_CSV="${CMAKE_CURRENT_SOURCE_DIR}/data/ds_twr_exchanges.csv")
 
 uwb_test(client_tests
   SOURCES client/sample_log_test.cc client/simulator_test.cc util/flags_test.cc

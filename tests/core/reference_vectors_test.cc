@@ -1,4 +1,4 @@
-// The 200 reference exchanges of ../shared/vectors (from an independent simulator) settle the
+// The 200 reference exchanges of ../shared/vectors (copied to tests/data/) (from an independent simulator) settle the
 // conventions: who stamps what, modulo-2^40 intervals, and both estimators to 1e-6 tick.
 #include <cmath>
 #include <fstream>

@@ -1,5 +1,8 @@
 include(GoogleTest)
 
+# tests/data/ds_twr_exchanges.csv is a copy of ../shared/vectors/ (reference exchanges from an
+# independent simulator), kept here so that a clone tests on its own.
+
 # uwb_test(NAME SOURCES... LIBS ...): one test binary per module, registered with CTest; each
 # source file holds the tests of one unit.
 function(uwb_test name)

@@ -1,5 +1,6 @@
-// The 200 reference exchanges of ../shared/vectors (copied to tests/data/) (from an independent simulator) settle the
-// conventions: who stamps what, modulo-2^40 intervals, and both estimators to 1e-6 tick.
+// The 200 reference exchanges of ../shared/vectors (an independent simulator; copied to
+// tests/data/) settle the conventions: who stamps what, modulo-2^40 intervals, and both
+// estimators to 1e-6 tick.
 #include <cmath>
 #include <fstream>
 #include <map>

@@ -1,0 +1,98 @@
+// Calibration jobs (queued -> running -> succeeded | failed | cancelled), their results (per
+// device total delays with standard errors, per pair residual tables) and the single active
+// calibration that positioning and gateways use. Writes go through the writer thread, each in
+// one transaction; reads use pooled reader connections. Thread-safe.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+
+namespace uwb::storage {
+
+namespace internal {
+struct StoreContext;
+}
+
+enum class JobStatus { kQueued, kRunning, kSucceeded, kFailed, kCancelled };
+std::string JobStatusName(JobStatus status);  // "queued", "running", ...
+absl::StatusOr<JobStatus> ParseJobStatus(const std::string& name);
+bool IsTerminal(JobStatus status);  // succeeded, failed or cancelled
+
+struct CalibrationJob {
+  int64_t id = 0;
+  std::string method;      // e.g. "ads_jig", "ads_site"
+  std::string parameters;  // opaque to the store (JSON text by convention)
+  JobStatus status = JobStatus::kQueued;
+  double progress = 0;  // [0, 1]
+  std::string error;    // why it failed, empty otherwise
+  int64_t created_ns = 0;
+  std::optional<int64_t> started_ns;   // when it became running
+  std::optional<int64_t> finished_ns;  // when it reached a terminal status
+};
+
+struct DeviceDelayEstimate {
+  std::string device;
+  double delay_ticks = 0;  // total delay T_d = T_tx + T_rx
+  double std_error_ticks = 0;
+  bool resolved = true;  // false: not observable (e.g. bipartite pair graph)
+  friend bool operator==(const DeviceDelayEstimate&, const DeviceDelayEstimate&) = default;
+};
+
+struct PairResidual {
+  std::string initiator, responder;
+  double reference_distance_m = 0;
+  int64_t samples = 0;
+  double mean_error_before_m = 0;  // uncalibrated range minus reference
+  double mean_error_after_m = 0;   // with the solved delays
+  double std_m = 0;
+  friend bool operator==(const PairResidual&, const PairResidual&) = default;
+};
+
+struct CalibrationResult {
+  int64_t job_id = 0;
+  std::vector<DeviceDelayEstimate> delays;  // by device id
+  std::vector<PairResidual> pairs;          // by (initiator, responder)
+  friend bool operator==(const CalibrationResult&, const CalibrationResult&) = default;
+};
+
+struct ActiveCalibration {
+  int64_t job_id = 0;
+  int64_t activated_ns = 0;
+};
+
+class CalibrationStore {
+ public:
+  explicit CalibrationStore(internal::StoreContext* context) : context_(context) {}
+
+  // A new job in status queued. INVALID_ARGUMENT for an empty method.
+  absl::StatusOr<CalibrationJob> CreateJob(const std::string& method,
+                                           const std::string& parameters);
+  // Moves a job forward: queued -> running | cancelled, running -> any terminal status.
+  // Stamps started/finished times. FAILED_PRECONDITION for any other transition (a terminal
+  // job never changes), NOT_FOUND for an unknown id.
+  absl::StatusOr<CalibrationJob> SetStatus(int64_t job_id, JobStatus status,
+                                           const std::string& error = "");
+  // Running jobs only; progress in [0, 1].
+  absl::Status SetProgress(int64_t job_id, double progress);
+  // Stores the result and marks the job succeeded in one transaction (job must be running).
+  absl::StatusOr<CalibrationJob> Complete(const CalibrationResult& result);
+
+  absl::StatusOr<CalibrationJob> GetJob(int64_t job_id);  // NOT_FOUND
+  // Newest first; `limit` <= 0 means all.
+  absl::StatusOr<std::vector<CalibrationJob>> ListJobs(int limit = 0);
+  absl::StatusOr<CalibrationResult> GetResult(int64_t job_id);  // NOT_FOUND without a result
+
+  // Only a succeeded job can be active (FAILED_PRECONDITION otherwise).
+  absl::Status SetActive(int64_t job_id);
+  absl::StatusOr<std::optional<ActiveCalibration>> GetActive();
+
+ private:
+  internal::StoreContext* context_;
+};
+
+}  // namespace uwb::storage

@@ -1,0 +1,71 @@
+// The fleet registry: devices (anchors and tags, with surveyed position, programmed antenna
+// delay and free-form metadata) and gateways. Writes go through the store's writer thread;
+// reads use pooled reader connections. Thread-safe.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+
+namespace uwb::storage {
+
+namespace internal {
+struct StoreContext;
+}
+
+enum class DeviceRole { kAnchor, kTag };
+std::string DeviceRoleName(DeviceRole role);  // "anchor" | "tag"
+absl::StatusOr<DeviceRole> ParseDeviceRole(const std::string& name);
+
+struct Position3 {
+  double x_m = 0, y_m = 0, z_m = 0;
+  friend bool operator==(const Position3&, const Position3&) = default;
+};
+
+struct Device {
+  std::string id;  // non-empty, as gateways report it
+  DeviceRole role = DeviceRole::kAnchor;
+  std::optional<Position3> position;  // site frame, metres; anchors are surveyed
+  // Total delay T_d = T_tx + T_rx currently programmed (registers hold T_d / 2), in ticks.
+  std::optional<double> antenna_delay_ticks;
+  std::map<std::string, std::string> metadata;
+  int64_t created_ns = 0;  // set by the store (its clock); ignored on upsert
+  int64_t updated_ns = 0;
+  friend bool operator==(const Device&, const Device&) = default;
+};
+
+struct Gateway {
+  std::string id;
+  std::string description;
+  int64_t created_ns = 0;               // first upsert or first batch
+  std::optional<int64_t> last_seen_ns;  // store clock at its latest committed batch
+  friend bool operator==(const Gateway&, const Gateway&) = default;
+};
+
+class FleetRegistry {
+ public:
+  explicit FleetRegistry(internal::StoreContext* context) : context_(context) {}
+
+  // Inserts or replaces everything but created_ns (metadata is replaced as a whole).
+  // INVALID_ARGUMENT for an empty id or a non-finite position / delay.
+  absl::StatusOr<Device> UpsertDevice(const Device& device);
+  absl::StatusOr<Device> GetDevice(const std::string& id);  // NOT_FOUND
+  absl::StatusOr<std::vector<Device>> ListDevices(std::optional<DeviceRole> role = std::nullopt);
+  // NOT_FOUND when absent. Its samples and positions stay (they are history).
+  absl::Status DeleteDevice(const std::string& id);
+
+  // Inserts or updates the description; gateways are also registered by their first batch.
+  absl::StatusOr<Gateway> UpsertGateway(const std::string& id, const std::string& description);
+  absl::StatusOr<Gateway> GetGateway(const std::string& id);  // NOT_FOUND
+  absl::StatusOr<std::vector<Gateway>> ListGateways();
+
+ private:
+  internal::StoreContext* context_;
+};
+
+}  // namespace uwb::storage

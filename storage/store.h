@@ -1,0 +1,108 @@
+// The server's embedded SQLite database: one file, WAL, one writer thread that group-commits
+// many gateway batches per transaction, readers on their own pooled connections.
+// Store is thread-safe: every method may be called from any thread concurrently. Completions
+// of Submit run on the writer thread after the commit that made the batch durable.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <future>
+#include <memory>
+#include <string>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "storage/calibrations.h"
+#include "storage/fleet.h"
+#include "storage/ingest.h"
+#include "storage/positions.h"
+#include "storage/samples.h"
+
+namespace uwb::storage {
+
+enum class Durability {
+  // synchronous=FULL: the WAL is fsynced at every commit, so an acknowledged batch survives
+  // power loss. The default: gateways drop samples once acked, and group commit amortises the
+  // fsync over every batch that was queued meanwhile.
+  kFull,
+  // synchronous=NORMAL: survives a crash of the process (the OS has the WAL); the last
+  // transactions before a power cut may be lost. Faster when fsync is slow.
+  kNormal,
+};
+
+struct StoreOptions {
+  std::string path = "./data/uwb.db";  // parent folder is created; ":memory:" is refused
+  Durability durability = Durability::kFull;
+  // Samples waiting for the writer. Submit blocks (TrySubmit fails) above it; a batch larger
+  // than the capacity is accepted alone once the queue is empty.
+  int64_t queue_capacity_samples = 256 * 1024;
+  // Upper bound of one group-commit transaction (whole batches are never split).
+  int64_t max_transaction_samples = 64 * 1024;
+  // Samples whose time_ns is older than this are deleted by the writer in steps of
+  // retention_step_rows between ingest transactions. 0 keeps samples forever.
+  int64_t sample_retention_ns = 0;
+  int64_t retention_step_rows = 4096;
+  int64_t retention_interval_ns = 60'000'000'000;  // how often the writer looks for old rows
+  int busy_timeout_ms = 10'000;                    // every connection waits this long on locks
+  int max_idle_readers = 4;                        // pooled reader connections kept open
+  std::function<int64_t()> now_ns;                 // Unix ns; system clock when empty
+};
+
+struct StoreStats {
+  int64_t queue_samples = 0;  // samples submitted, not yet committed
+  int64_t queue_batches = 0;
+  int64_t samples_inserted = 0;  // since Open
+  int64_t samples_duplicate = 0;
+  int64_t batches_committed = 0;
+  int64_t batches_failed = 0;
+  int64_t transactions = 0;  // write transactions committed by the writer
+  int64_t retention_deleted = 0;
+  int64_t last_commit_ns = 0;  // store clock, 0 before the first commit
+};
+
+namespace internal {
+struct StoreContext;
+}
+
+class Store {
+ public:
+  // Creates the file (schema v1, then migrations) or opens and upgrades an existing one.
+  // FAILED_PRECONDITION for a file that is not an SQLite database, another application's
+  // database or a newer schema; DATA_LOSS for a corrupt one. A refused file is never written.
+  static absl::StatusOr<std::unique_ptr<Store>> Open(const StoreOptions& options);
+
+  // Stops accepting work, commits everything already accepted, then closes.
+  ~Store();
+  Store(const Store&) = delete;
+  Store& operator=(const Store&) = delete;
+
+  // Queues a batch; blocks while the queue is full (backpressure for the gateway's stream).
+  // INVALID_ARGUMENT for a bad batch (nothing queued), FAILED_PRECONDITION once closing.
+  absl::Status Submit(IngestBatch batch, IngestCallback done);
+  // Like Submit but RESOURCE_EXHAUSTED instead of blocking when the queue is full.
+  absl::Status TrySubmit(IngestBatch batch, IngestCallback done);
+  // Blocking submit; the future is ready after the commit (or holds the error).
+  std::future<absl::StatusOr<IngestResult>> Submit(IngestBatch batch);
+  // Submit and wait for the commit.
+  absl::StatusOr<IngestResult> Write(IngestBatch batch);
+  // Returns once everything submitted before the call is committed or failed.
+  absl::Status Flush();
+
+  FleetRegistry& fleet();
+  SampleReader& samples();
+  CalibrationStore& calibrations();
+  PositionStore& positions();
+
+  // Deletes every sample older than sample_retention_ns now, in steps that interleave with
+  // ingest; returns the rows deleted. FAILED_PRECONDITION when retention is off.
+  absl::StatusOr<int64_t> RunRetention();
+
+  StoreStats stats() const;
+  const StoreOptions& options() const;
+
+ private:
+  explicit Store(std::unique_ptr<internal::StoreContext> context);
+  std::unique_ptr<internal::StoreContext> context_;
+};
+
+}  // namespace uwb::storage

@@ -1,8 +1,17 @@
-# Client side: the CSV sample log, the simulator library and the uwb-sim binary.
+# Client side: the CSV sample log, the gRPC client library, uwbctl, the simulator and uwb-sim.
 add_library(uwb_client sample_log.cc)
 target_include_directories(uwb_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(uwb_client PUBLIC uwb_core)
 uwb_strict(uwb_client)
+
+# The C++ client library: connections and the at-least-once gateway stream.
+add_library(uwb_grpc_client connection.cc gateway_stream.cc)
+target_link_libraries(uwb_grpc_client PUBLIC uwb_client uwb_rpc_convert uwb_proto gRPC::grpc++)
+uwb_strict(uwb_grpc_client)
+
+add_executable(uwbctl uwbctl/main.cc uwbctl/fleet_commands.cc uwbctl/ingest_command.cc)
+target_link_libraries(uwbctl PRIVATE uwb_grpc_client uwb_util)
+uwb_strict(uwbctl)
 
 add_library(uwb_sim
   sim/evaluate.cc

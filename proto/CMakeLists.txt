@@ -1,7 +1,15 @@
 # The contract, package uwb.v1. Generated code lands in the build tree under proto/uwb/v1/.
 add_library(uwb_proto
+  grpc/health/v1/health.proto
+  uwb/v1/common.proto
+  uwb/v1/fleet.proto
+  uwb/v1/ingest.proto
   uwb/v1/simulation.proto
 )
 target_link_libraries(uwb_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 target_include_directories(uwb_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 protobuf_generate(TARGET uwb_proto LANGUAGE cpp IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR})
+protobuf_generate(TARGET uwb_proto LANGUAGE grpc
+  GENERATE_EXTENSIONS .grpc.pb.h .grpc.pb.cc
+  PLUGIN "protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin>"
+  IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR})

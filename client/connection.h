@@ -1,0 +1,26 @@
+// How clients reach a uwb-server: a channel (plaintext, or TLS with a CA file) and the bearer
+// token that goes with every call. Thread-safe.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "grpcpp/channel.h"
+#include "grpcpp/client_context.h"
+
+namespace uwb::client {
+
+struct Connection {
+  std::string server = "127.0.0.1:50051";  // host:port
+  std::string token;                       // bearer token; empty sends none
+  std::string tls_ca_path;                 // PEM CA bundle; set -> TLS
+  std::string tls_server_name;             // overrides the name checked in the certificate
+};
+
+absl::StatusOr<std::shared_ptr<grpc::Channel>> MakeChannel(const Connection& connection);
+
+// Adds "authorization: Bearer <token>" to a call (nothing for an empty token).
+void AttachToken(const Connection& connection, grpc::ClientContext& context);
+
+}  // namespace uwb::client

@@ -1,0 +1,213 @@
+#include "client/gateway_stream.h"
+
+#include <algorithm>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "server/rpc/sample_convert.h"
+#include "server/rpc/status.h"
+#include "uwb/v1/ingest.grpc.pb.h"
+
+namespace uwb::client {
+namespace {
+
+struct Batch {
+  v1::SampleBatch proto;
+  std::vector<int64_t> tags;  // one per sample
+};
+
+// Errors that resending cannot fix.
+bool IsPermanent(grpc::StatusCode code) {
+  return code == grpc::StatusCode::INVALID_ARGUMENT || code == grpc::StatusCode::UNAUTHENTICATED ||
+         code == grpc::StatusCode::PERMISSION_DENIED ||
+         code == grpc::StatusCode::RESOURCE_EXHAUSTED || code == grpc::StatusCode::UNIMPLEMENTED;
+}
+
+}  // namespace
+
+struct GatewayStream::State {
+  Connection connection;
+  GatewayOptions options;
+  std::unique_ptr<v1::Ingest::Stub> stub;
+
+  mutable std::mutex mu;
+  std::condition_variable cv;
+  std::deque<Batch> unacked;  // oldest first; [0, sent) are on the current stream
+  size_t sent = 0;
+  bool stream_broken = false;
+  Batch building;
+  uint64_t next_batch_seq = 1;
+  bool closing = false;
+  absl::Status fatal;
+  IngestTotals totals;
+  std::thread worker;
+
+  // Moves the partial batch into the send queue. Caller holds `mu` (as `lock`).
+  void Seal(std::unique_lock<std::mutex>& lock) {
+    if (building.proto.samples_size() == 0) return;
+    cv.wait(lock, [&] {
+      return !fatal.ok() || unacked.size() < static_cast<size_t>(options.max_buffered_batches);
+    });
+    if (!fatal.ok()) return;
+    building.proto.set_gateway_id(options.gateway_id);
+    building.proto.set_batch_seq(next_batch_seq++);
+    unacked.push_back(std::move(building));
+    building = Batch();
+    cv.notify_all();
+  }
+
+  void Acknowledge(const v1::BatchAck& ack) {
+    const Batch& batch = unacked.front();
+    totals.samples_acked += batch.proto.samples_size();
+    totals.accepted += ack.accepted();
+    totals.duplicates += ack.duplicates();
+    totals.rejected += ack.rejected();
+    ++totals.batches_acked;
+    for (const v1::SampleRejection& r : ack.rejections()) {
+      if (totals.rejections.size() >= 1000) break;
+      const int64_t tag = r.index() < batch.tags.size() ? batch.tags[r.index()] : -1;
+      totals.rejections.push_back({tag, r.field(), r.reason()});
+    }
+    unacked.pop_front();
+    --sent;
+  }
+
+  // One connection: resend what is unacknowledged, then stream new batches until it breaks or
+  // the client closes. Returns the stream's final status.
+  grpc::Status RunStream() {
+    grpc::ClientContext context;
+    AttachToken(connection, context);
+    std::unique_ptr<grpc::ClientReaderWriter<v1::SampleBatch, v1::BatchAck>> stream =
+        stub->StreamSamples(&context);
+    {
+      std::lock_guard lock(mu);
+      sent = 0;
+      stream_broken = false;
+    }
+    std::thread reader([&] {
+      v1::BatchAck ack;
+      while (stream->Read(&ack)) {
+        std::lock_guard lock(mu);
+        if (sent == 0 || unacked.front().proto.batch_seq() != ack.batch_seq()) {
+          context.TryCancel();  // out of order: start over on a new stream
+          break;
+        }
+        Acknowledge(ack);
+        cv.notify_all();
+      }
+      std::lock_guard lock(mu);
+      stream_broken = true;
+      cv.notify_all();
+    });
+    while (true) {
+      std::unique_lock lock(mu);
+      cv.wait(lock, [&] {
+        return stream_broken || (closing && unacked.empty()) ||
+               (sent < unacked.size() && sent < static_cast<size_t>(options.max_in_flight));
+      });
+      if (stream_broken || (closing && unacked.empty())) break;
+      const v1::SampleBatch* next = &unacked[sent].proto;  // stays put until acknowledged
+      ++sent;
+      lock.unlock();
+      if (!stream->Write(*next)) break;
+    }
+    stream->WritesDone();
+    reader.join();
+    return stream->Finish();
+  }
+
+  void Run() {
+    int failures = 0;
+    auto backoff = options.initial_backoff;
+    while (true) {
+      {
+        std::unique_lock lock(mu);
+        cv.wait(lock, [&] { return closing || !unacked.empty(); });
+        if (closing && unacked.empty()) return;
+      }
+      const int64_t acked_before = totals_acked();
+      const grpc::Status status = RunStream();
+      std::unique_lock lock(mu);
+      if (closing && unacked.empty()) return;
+      if (totals.batches_acked > acked_before) {
+        failures = 0;  // progress was made: start the backoff afresh
+        backoff = options.initial_backoff;
+      }
+      if (IsPermanent(status.error_code())) {
+        fatal = rpc::FromGrpcStatus(status);
+        cv.notify_all();
+        return;
+      }
+      ++failures;
+      ++totals.reconnects;
+      if (options.max_reconnects >= 0 && failures > options.max_reconnects) {
+        fatal = absl::UnavailableError(absl::StrCat("gave up after ", failures,
+                                                    " failed connections to ", connection.server,
+                                                    "; last error: ", status.error_message(), " (",
+                                                    unacked.size(), " batches unacknowledged)"));
+        cv.notify_all();
+        return;
+      }
+      cv.wait_for(lock, backoff);
+      backoff = std::min(options.max_backoff, backoff * 2);
+    }
+  }
+
+  int64_t totals_acked() {
+    std::lock_guard lock(mu);
+    return totals.batches_acked;
+  }
+};
+
+GatewayStream::GatewayStream(Connection connection, GatewayOptions options)
+    : state_(std::make_unique<State>()) {
+  state_->connection = std::move(connection);
+  state_->options = std::move(options);
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = MakeChannel(state_->connection);
+  if (!channel.ok()) {
+    state_->fatal = channel.status();
+    return;
+  }
+  state_->stub = v1::Ingest::NewStub(*channel);
+  state_->worker = std::thread([s = state_.get()] { s->Run(); });
+}
+
+GatewayStream::~GatewayStream() { Close().IgnoreError(); }
+
+absl::Status GatewayStream::Add(const RangingSample& sample, int64_t tag) {
+  std::unique_lock lock(state_->mu);
+  if (!state_->fatal.ok()) return state_->fatal;
+  rpc::SampleToProto(sample, state_->building.proto.add_samples());
+  state_->building.tags.push_back(tag);
+  if (state_->building.proto.samples_size() >= state_->options.batch_size) state_->Seal(lock);
+  return state_->fatal;
+}
+
+absl::Status GatewayStream::Flush() {
+  std::unique_lock lock(state_->mu);
+  state_->Seal(lock);
+  state_->cv.wait(lock, [&] { return !state_->fatal.ok() || state_->unacked.empty(); });
+  return state_->fatal;
+}
+
+absl::Status GatewayStream::Close() {
+  absl::Status flushed = Flush();
+  {
+    std::lock_guard lock(state_->mu);
+    state_->closing = true;
+    if (!flushed.ok()) state_->unacked.clear();  // undeliverable: let the worker stop
+    state_->cv.notify_all();
+  }
+  if (state_->worker.joinable()) state_->worker.join();
+  return flushed;
+}
+
+IngestTotals GatewayStream::totals() const {
+  std::lock_guard lock(state_->mu);
+  return state_->totals;
+}
+
+}  // namespace uwb::client

@@ -1,0 +1,68 @@
+// A gateway's side of Ingest.StreamSamples: samples are grouped into batches and delivered at
+// least once — a batch stays buffered until the server acknowledges its commit; on any stream
+// failure the client reconnects with exponential backoff and resends every unacknowledged batch
+// in order (the server's (gateway, seq) dedupe makes storage exactly-once). Memory is bounded:
+// Add blocks while `max_buffered_batches` await their ack. Thread-safe; one background thread.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "client/connection.h"
+#include "server/core/ranging_sample.h"
+
+namespace uwb::client {
+
+struct GatewayOptions {
+  std::string gateway_id;
+  int batch_size = 500;           // samples per SampleBatch
+  int max_in_flight = 8;          // batches sent and not yet acknowledged
+  int max_buffered_batches = 64;  // Add blocks beyond this many unacknowledged batches
+  std::chrono::milliseconds initial_backoff{100};
+  std::chrono::milliseconds max_backoff{5000};
+  int max_reconnects = -1;  // -1: retry forever; otherwise give up (Flush fails) after this many
+};
+
+struct Rejection {
+  int64_t tag = 0;  // what the caller passed to Add (e.g. a CSV line number)
+  std::string field;
+  std::string reason;
+};
+
+struct IngestTotals {
+  int64_t samples_acked = 0;
+  int64_t accepted = 0;
+  int64_t duplicates = 0;
+  int64_t rejected = 0;
+  int64_t batches_acked = 0;
+  int64_t reconnects = 0;
+  std::vector<Rejection> rejections;  // the first 1000
+};
+
+class GatewayStream {
+ public:
+  GatewayStream(Connection connection, GatewayOptions options);
+  ~GatewayStream();  // Close()s
+  GatewayStream(const GatewayStream&) = delete;
+  GatewayStream& operator=(const GatewayStream&) = delete;
+
+  // Buffers a sample; `tag` comes back with its rejection, if any. Fails once the stream has
+  // failed for good (bad credentials, a malformed batch, reconnects exhausted).
+  absl::Status Add(const RangingSample& sample, int64_t tag = 0);
+  // Sends the partial batch and waits until every batch is acknowledged.
+  absl::Status Flush();
+  // Flush, then end the stream.
+  absl::Status Close();
+
+  IngestTotals totals() const;
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
+
+}  // namespace uwb::client

@@ -1,0 +1,102 @@
+// uwbctl ingest FILE.csv: streams a CSV sample log to the server through the gateway client
+// (at-least-once delivery, server-side dedupe), then prints what was stored.
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <memory>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "client/gateway_stream.h"
+#include "client/sample_log.h"
+#include "client/uwbctl/command.h"
+
+namespace uwb::uwbctl {
+namespace {
+
+constexpr int kShownProblems = 20;
+
+absl::Status Ingest(const Context& c) {
+  if (c.words.size() != 1) {
+    return absl::InvalidArgumentError("expected one FILE.csv (a sample log, see the README)");
+  }
+  const std::string& path = c.words[0];
+  absl::StatusOr<int64_t> batch_size = c.flags->Int("batch-size", 1, 10000);
+  if (!batch_size.ok()) return batch_size.status();
+  std::ifstream in(path);
+  if (!in) return absl::NotFoundError(absl::StrCat("cannot open '", path, "'"));
+  absl::StatusOr<SampleLogReader> reader = SampleLogReader::Create(in);
+  if (!reader.ok())
+    return absl::InvalidArgumentError(absl::StrCat(path, ": ", reader.status().message()));
+
+  // One stream per gateway: --gateway for all samples, else each line's gateway column.
+  const std::string forced = c.flags->String("gateway");
+  std::map<std::string, std::unique_ptr<client::GatewayStream>> streams;
+  std::vector<std::string> unreadable;
+  int64_t unreadable_count = 0, read = 0;
+  while (true) {
+    absl::StatusOr<std::optional<RangingSample>> next = reader->Next();
+    if (!next.ok()) {
+      if (unreadable.size() < kShownProblems) unreadable.emplace_back(next.status().message());
+      ++unreadable_count;
+      continue;
+    }
+    if (!next->has_value()) break;
+    RangingSample& sample = **next;
+    std::string gateway = !forced.empty()           ? forced
+                          : !sample.gateway.empty() ? sample.gateway
+                                                    : "uwbctl";
+    auto& stream = streams[gateway];
+    if (!stream) {
+      client::GatewayOptions options;
+      options.gateway_id = gateway;
+      options.batch_size = static_cast<int>(*batch_size);
+      options.max_reconnects = 10;
+      stream = std::make_unique<client::GatewayStream>(c.connection, options);
+    }
+    if (absl::Status s = stream->Add(sample, reader->line_number()); !s.ok()) return s;
+    ++read;
+  }
+  client::IngestTotals all;
+  for (auto& [gateway, stream] : streams) {
+    if (absl::Status s = stream->Close(); !s.ok()) return s;
+    const client::IngestTotals t = stream->totals();
+    all.samples_acked += t.samples_acked;
+    all.accepted += t.accepted;
+    all.duplicates += t.duplicates;
+    all.rejected += t.rejected;
+    all.reconnects += t.reconnects;
+    all.rejections.insert(all.rejections.end(), t.rejections.begin(), t.rejections.end());
+  }
+  if (c.json) {
+    std::cout << absl::StrFormat(
+        "{\"file\": %s, \"samples_read\": %d, \"unreadable_lines\": %d, \"accepted\": %d, "
+        "\"duplicates\": %d, \"rejected\": %d, \"gateways\": %d, \"reconnects\": %d}\n",
+        JsonQuote(path), read, unreadable_count, all.accepted, all.duplicates, all.rejected,
+        streams.size(), all.reconnects);
+  } else {
+    std::cout << absl::StrFormat(
+        "%s: %d samples read, %d stored, %d duplicates (already stored), %d rejected, %d "
+        "unreadable lines\n",
+        path, read, all.accepted, all.duplicates, all.rejected, unreadable_count);
+  }
+  for (const std::string& problem : unreadable) std::cerr << "unreadable: " << problem << "\n";
+  for (size_t k = 0; k < all.rejections.size() && k < kShownProblems; ++k) {
+    const client::Rejection& r = all.rejections[k];
+    std::cerr << absl::StrFormat("rejected: line %d: %s: %s\n", r.tag, r.field, r.reason);
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+std::vector<Command> IngestCommands() {
+  return {{"ingest",
+           "FILE.csv [--gateway NAME]",
+           "stream a CSV sample log to the server and print the counts",
+           {{"gateway", "", "send every sample as this gateway (default: the gateway column)"},
+            {"batch-size", "500", "samples per batch"}},
+           Ingest}};
+}
+
+}  // namespace uwb::uwbctl

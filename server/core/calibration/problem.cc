@@ -1,0 +1,58 @@
+#include "server/core/calibration/problem.h"
+
+#include <cmath>
+#include <limits>
+
+#include "Eigen/Dense"
+
+namespace uwb::calibration {
+
+bool CalibrationProblem::Cancelled() const {
+  return options->cancel != nullptr && options->cancel->load(std::memory_order_relaxed);
+}
+
+void CalibrationProblem::Report(const char* stage, int64_t done, int64_t total) const {
+  if (options->progress) options->progress(Progress{stage, done, total});
+}
+
+absl::StatusOr<MethodOutput> SolvePairSums(const CalibrationProblem& problem,
+                                           const std::vector<double>& pair_sum_ticks,
+                                           const std::vector<double>& weights) {
+  const int m = problem.device_count();
+  const size_t pairs = problem.pairs.size();
+  Eigen::MatrixXd h = Eigen::MatrixXd::Zero(m, m);
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(m);
+  for (size_t p = 0; p < pairs; ++p) {
+    const int a = problem.pairs[p].a, b = problem.pairs[p].b;
+    const double w = weights[p];
+    h(a, a) += w;
+    h(b, b) += w;
+    h(a, b) += w;
+    h(b, a) += w;
+    g(a) += w * pair_sum_ticks[p];
+    g(b) += w * pair_sum_ticks[p];
+  }
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(h);
+  if (ldlt.info() != Eigen::Success || ldlt.vectorD().minCoeff() <= 1e-12 * h.diagonal().maxCoeff()) {
+    return absl::FailedPreconditionError(
+        "the pair sums do not determine the individual delays (singular normal equations)");
+  }
+  MethodOutput out;
+  out.delay_ticks = ldlt.solve(g);
+  out.stderr_ticks =
+      Eigen::VectorXd::Constant(m, std::numeric_limits<double>::quiet_NaN());
+  if (static_cast<int>(pairs) > m) {
+    double weighted_sq = 0;
+    for (size_t p = 0; p < pairs; ++p) {
+      const double r = pair_sum_ticks[p] - out.delay_ticks(problem.pairs[p].a) -
+                       out.delay_ticks(problem.pairs[p].b);
+      weighted_sq += weights[p] * r * r;
+    }
+    const double variance = weighted_sq / static_cast<double>(static_cast<int>(pairs) - m);
+    const Eigen::MatrixXd cov = ldlt.solve(Eigen::MatrixXd::Identity(m, m)) * variance;
+    out.stderr_ticks = cov.diagonal().cwiseMax(0.0).cwiseSqrt();
+  }
+  return out;
+}
+
+}  // namespace uwb::calibration

@@ -1,0 +1,57 @@
+// Internal to the calibration library: the part of a dataset one Calibrate() call solves (the
+// devices, the usable pairs, the speed of light) and the solver entry point of each method, so
+// each method lives in its own file. Read-only during a solve; thread-safe for reading.
+#pragma once
+
+#include <vector>
+
+#include "Eigen/Core"
+#include "absl/status/statusor.h"
+#include "server/core/calibration/calibration.h"
+#include "server/core/calibration/dataset.h"
+
+namespace uwb::calibration {
+
+struct SolvePair {
+  const PairData* data = nullptr;
+  int a = 0;  // compact device indices into CalibrationProblem::devices
+  int b = 0;
+};
+
+struct CalibrationProblem {
+  const CalibrationDataset* dataset = nullptr;
+  const CalibrationOptions* options = nullptr;
+  std::vector<int> devices;  // compact index -> dataset device index
+  std::vector<SolvePair> pairs;
+  double ticks_per_m = 0;  // time of flight in ticks per metre at the configured speed of light
+  int64_t samples = 0;     // in `pairs`
+
+  int device_count() const { return static_cast<int>(devices.size()); }
+  double ReferenceTofTicks(const SolvePair& p, size_t k) const {
+    return p.data->ReferenceM(k) * ticks_per_m;
+  }
+  bool Cancelled() const;
+  void Report(const char* stage, int64_t done, int64_t total) const;
+};
+
+struct MethodOutput {
+  Eigen::VectorXd delay_ticks;
+  Eigen::VectorXd stderr_ticks;  // NaN where the method has none
+  int iterations = 0;
+};
+
+// Least squares (14) over pairs: per pair one estimate of T_dA + T_dB with a weight; the
+// delays minimise sum_p w_p (t_p - T_dA - T_dB)^2. Standard errors from the weighted residual
+// variance when there are more pairs than devices, else NaN. Needs an observable graph.
+absl::StatusOr<MethodOutput> SolvePairSums(const CalibrationProblem& problem,
+                                           const std::vector<double>& pair_sum_ticks,
+                                           const std::vector<double>& weights);
+
+// One per method (none and rough in baseline_methods.cc with official).
+absl::StatusOr<MethodOutput> SolveNone(const CalibrationProblem& problem);
+absl::StatusOr<MethodOutput> SolveRough(const CalibrationProblem& problem);
+absl::StatusOr<MethodOutput> SolveOfficial(const CalibrationProblem& problem);
+absl::StatusOr<MethodOutput> SolvePaper(const CalibrationProblem& problem);
+absl::StatusOr<MethodOutput> SolveBest(const CalibrationProblem& problem);
+
+}  // namespace uwb::calibration

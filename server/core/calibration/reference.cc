@@ -1,0 +1,154 @@
+#include "server/core/calibration/reference.h"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
+#include "absl/strings/strip.h"
+
+namespace uwb::calibration {
+namespace {
+
+std::string Clean(absl::string_view field) {
+  field = absl::StripAsciiWhitespace(field);
+  if (field.size() >= 2 && field.front() == '"' && field.back() == '"') {
+    field = field.substr(1, field.size() - 2);
+  }
+  return std::string(field);
+}
+
+absl::StatusOr<double> ParseDistance(const std::string& text) {
+  double v = 0;
+  if (!absl::SimpleAtod(text, &v) || !std::isfinite(v) || v < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("'", text, "' is not accepted; expected a non-negative distance in metres"));
+  }
+  return v;
+}
+
+}  // namespace
+
+absl::StatusOr<Reference> Reference::Parse(const std::string& spec,
+                                           const DevicePositions& positions) {
+  Reference ref;
+  if (absl::StripAsciiWhitespace(spec).empty()) {
+    return absl::InvalidArgumentError(
+        "empty reference; expected jig:<metres>, surveyed or pairs:<file.csv> (comma-separated)");
+  }
+  for (absl::string_view raw : absl::StrSplit(spec, ',')) {
+    const std::string part = Clean(raw);
+    if (absl::StartsWith(part, "jig:")) {
+      absl::StatusOr<double> d = ParseDistance(part.substr(4));
+      if (!d.ok()) return absl::InvalidArgumentError(absl::StrCat("reference ", part, ": ", d.status().message()));
+      ref.SetJig(*d);
+    } else if (part == "surveyed") {
+      if (positions.empty()) {
+        return absl::InvalidArgumentError(
+            "reference 'surveyed' needs registered device positions, and none were given");
+      }
+      ref.SetSurveyed(positions);
+    } else if (absl::StartsWith(part, "pairs:") && part.size() > 6) {
+      if (absl::Status s = ref.AddPairsFile(part.substr(6)); !s.ok()) return s;
+    } else {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "reference part '", part,
+          "' is not accepted; expected jig:<metres>, surveyed or pairs:<file.csv>"));
+    }
+  }
+  return ref;
+}
+
+void Reference::SetPair(const std::string& a, const std::string& b, double distance_m) {
+  pairs_[Key(a, b)] = distance_m;
+}
+
+absl::Status Reference::AddPairsCsv(const std::string& text, const std::string& source) {
+  std::istringstream in(text);
+  std::string line;
+  int line_no = 0;
+  int col_a = -1, col_b = -1, col_d = -1;
+  size_t columns = 0;
+  std::map<std::pair<std::string, std::string>, std::pair<double, int>> seen;  // -> (m, line)
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const absl::string_view stripped = absl::StripAsciiWhitespace(line);
+    if (stripped.empty() || stripped.front() == '#') continue;
+    std::vector<std::string> fields;
+    for (absl::string_view f : absl::StrSplit(line, ',')) fields.push_back(Clean(f));
+    if (col_a < 0) {
+      for (size_t k = 0; k < fields.size(); ++k) {
+        if (fields[k] == "a") col_a = static_cast<int>(k);
+        if (fields[k] == "b") col_b = static_cast<int>(k);
+        if (fields[k] == "distance_m") col_d = static_cast<int>(k);
+      }
+      if (col_a < 0 || col_b < 0 || col_d < 0) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            source, " line ", line_no, ": header '", stripped,
+            "' is not accepted; expected a header naming the columns a,b,distance_m"));
+      }
+      columns = fields.size();
+      continue;
+    }
+    if (fields.size() != columns) {
+      return absl::InvalidArgumentError(absl::StrCat(source, " line ", line_no, ": ",
+                                                     fields.size(), " fields; the header has ",
+                                                     columns));
+    }
+    const std::string& a = fields[col_a];
+    const std::string& b = fields[col_b];
+    if (a.empty() || b.empty() || a == b) {
+      return absl::InvalidArgumentError(absl::StrCat(source, " line ", line_no, ": a = '", a,
+                                                     "', b = '", b,
+                                                     "' is not accepted; expected two distinct "
+                                                     "device ids"));
+    }
+    absl::StatusOr<double> d = ParseDistance(fields[col_d]);
+    if (!d.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(source, " line ", line_no, ": distance_m = ", d.status().message()));
+    }
+    auto [it, inserted] = seen.emplace(Key(a, b), std::make_pair(*d, line_no));
+    if (!inserted && it->second.first != *d) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          source, " line ", line_no, ": pair ", a, ",", b, " = ", *d, " m contradicts line ",
+          it->second.second, " (", it->second.first, " m)"));
+    }
+  }
+  if (col_a < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(source, ": no header; expected a header naming the columns a,b,distance_m"));
+  }
+  for (const auto& [key, value] : seen) pairs_[key] = value.first;
+  return absl::OkStatus();
+}
+
+absl::Status Reference::AddPairsFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return absl::NotFoundError(absl::StrCat("cannot read reference pairs file '", path, "'"));
+  std::ostringstream text;
+  text << in.rdbuf();
+  return AddPairsCsv(text.str(), path);
+}
+
+std::optional<double> Reference::DistanceM(const std::string& a, const std::string& b) const {
+  if (auto it = pairs_.find(Key(a, b)); it != pairs_.end()) return it->second;
+  auto pa = positions_.find(a);
+  auto pb = positions_.find(b);
+  if (pa != positions_.end() && pb != positions_.end()) return (pa->second - pb->second).norm();
+  return jig_m_;
+}
+
+std::string Reference::Describe() const {
+  std::vector<std::string> parts;
+  if (jig_m_) parts.push_back(absl::StrCat("jig ", *jig_m_, " m"));
+  if (!positions_.empty()) parts.push_back(absl::StrCat(positions_.size(), " surveyed positions"));
+  if (!pairs_.empty()) parts.push_back(absl::StrCat(pairs_.size(), " explicit pairs"));
+  return parts.empty() ? "no reference" : absl::StrJoin(parts, " + ");
+}
+
+}  // namespace uwb::calibration

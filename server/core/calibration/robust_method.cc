@@ -1,0 +1,171 @@
+// `best`: every device at once from every sample. Per sample k of pair (A, B) the
+// delay-corrected ADS model (eq. (9) = ADS - T_dAB / 2, exact under the delay model) gives
+//   y_k = ADS_k - reference ToF_k = (T_dA + T_dB) / 2 + e_k,
+// linear in the delays. e_k is timestamp noise plus NLOS outliers (always positive). We minimise
+// sum_k rho(e_k / s_p) with rho Cauchy (or Huber) by iteratively reweighted least squares:
+//  - start: per pair the median of y (robust), least squares over pairs weighted by n_p;
+//  - scale: per pair s_p = 1.4826 MAD of its residuals, shrunk towards the pooled scale with a
+//    prior worth `scale_prior_samples` samples, so a pair's noise sets its weight (1 / s_p^2)
+//    and pairs weigh by their sample count, never equally as in (14);
+//  - IRLS: weights w_k = psi(u) / u, u = e_k / s_p; normal equations per pair summed (m x m);
+//    scales are re-estimated once after the first convergence and IRLS resumed.
+// Standard errors: the M-estimator sandwich H^-1 B H^-1 with H = sum psi'(u) g g^T / s^2 and
+// B = sum psi(u)^2 g g^T / s^2 (g = d model / d delays), falling back to the IRLS matrix for H
+// if it is not positive definite.
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "Eigen/Dense"
+#include "server/core/calibration/problem.h"
+#include "server/core/ds_twr.h"
+
+namespace uwb::calibration {
+namespace {
+
+constexpr double kMadToSigma = 1.482602218505602;
+
+double Median(std::vector<float>& v) {
+  const size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + mid, v.end());
+  double m = v[mid];
+  if (v.size() % 2 == 0) m = 0.5 * (m + *std::max_element(v.begin(), v.begin() + mid));
+  return m;
+}
+
+struct Loss {
+  RobustParams::Loss kind;
+  double c;
+  double Weight(double u) const {  // psi(u) / u
+    if (kind == RobustParams::Loss::kHuber) return std::abs(u) <= c ? 1.0 : c / std::abs(u);
+    const double q = u / c;
+    return 1.0 / (1.0 + q * q);
+  }
+  double Slope(double u) const {  // psi'(u)
+    if (kind == RobustParams::Loss::kHuber) return std::abs(u) <= c ? 1.0 : 0.0;
+    const double q2 = (u / c) * (u / c);
+    return (1.0 - q2) / ((1.0 + q2) * (1.0 + q2));
+  }
+};
+
+}  // namespace
+
+absl::StatusOr<MethodOutput> SolveBest(const CalibrationProblem& problem) {
+  const RobustParams& params = problem.options->robust;
+  if (!(params.tuning > 0)) {
+    return absl::InvalidArgumentError("robust tuning constant must be positive");
+  }
+  const Loss loss{params.loss, params.tuning};
+  const int m = problem.device_count();
+  const size_t pairs = problem.pairs.size();
+
+  // y_k per pair, once (float: ~0.002 tick resolution on ~3e4, far below the noise).
+  std::vector<size_t> offset(pairs + 1, 0);
+  for (size_t p = 0; p < pairs; ++p) offset[p + 1] = offset[p] + problem.pairs[p].data->samples.size();
+  std::vector<float> y(offset[pairs]);
+  std::vector<double> pair_sum(pairs), pair_n(pairs);
+  std::vector<float> scratch;
+  for (size_t p = 0; p < pairs; ++p) {
+    if (problem.Cancelled()) return absl::CancelledError("calibration cancelled");
+    const SolvePair& pair = problem.pairs[p];
+    const std::vector<PairSample>& s = pair.data->samples;
+    for (size_t k = 0; k < s.size(); ++k) {
+      y[offset[p] + k] =
+          static_cast<float>(AdsTofTicks(s[k].Intervals()) - problem.ReferenceTofTicks(pair, k));
+    }
+    scratch.assign(y.begin() + offset[p], y.begin() + offset[p + 1]);
+    pair_sum[p] = 2.0 * Median(scratch);
+    pair_n[p] = static_cast<double>(s.size());
+  }
+  absl::StatusOr<MethodOutput> start = SolvePairSums(problem, pair_sum, pair_n);
+  if (!start.ok()) return start.status();
+  Eigen::VectorXd delay = start->delay_ticks;
+  auto model = [&](size_t p) { return 0.5 * (delay(problem.pairs[p].a) + delay(problem.pairs[p].b)); };
+
+  std::vector<double> scale(pairs, 1.0);
+  auto estimate_scales = [&] {
+    std::vector<double> mad(pairs);
+    double pooled_num = 0, pooled_den = 0;
+    for (size_t p = 0; p < pairs; ++p) {
+      const double mu = model(p);
+      scratch.resize(offset[p + 1] - offset[p]);
+      for (size_t k = offset[p]; k < offset[p + 1]; ++k) scratch[k - offset[p]] = y[k] - mu;
+      const double centre = Median(scratch);
+      for (float& r : scratch) r = std::abs(r - static_cast<float>(centre));
+      mad[p] = kMadToSigma * Median(scratch);
+      pooled_num += pair_n[p] * mad[p] * mad[p];
+      pooled_den += pair_n[p];
+    }
+    // A floor keeps noiseless synthetic data (or quantised replays) from dividing by zero.
+    const double pooled = std::max(std::sqrt(pooled_num / pooled_den), 1e-3);
+    const double n0 = params.scale_prior_samples;
+    for (size_t p = 0; p < pairs; ++p) {
+      scale[p] = std::sqrt((pair_n[p] * mad[p] * mad[p] + n0 * pooled * pooled) / (pair_n[p] + n0));
+    }
+  };
+
+  Eigen::MatrixXd h(m, m);
+  Eigen::VectorXd g(m);
+  auto add_pair = [&](Eigen::MatrixXd& mat, size_t p, double w) {
+    const int a = problem.pairs[p].a, b = problem.pairs[p].b;
+    mat(a, a) += 0.25 * w;
+    mat(b, b) += 0.25 * w;
+    mat(a, b) += 0.25 * w;
+    mat(b, a) += 0.25 * w;
+  };
+  MethodOutput out;
+  for (int round = 0; round < 2; ++round) {
+    estimate_scales();
+    for (int it = 0; it < params.max_iterations; ++it) {
+      if (problem.Cancelled()) return absl::CancelledError("calibration cancelled");
+      h.setZero();
+      g.setZero();
+      for (size_t p = 0; p < pairs; ++p) {
+        const double mu = model(p), inv_s = 1.0 / scale[p];
+        double w_sum = 0, wy_sum = 0;
+        for (size_t k = offset[p]; k < offset[p + 1]; ++k) {
+          const double w = loss.Weight((y[k] - mu) * inv_s);
+          w_sum += w;
+          wy_sum += w * y[k];
+        }
+        const double inv_s2 = inv_s * inv_s;
+        add_pair(h, p, w_sum * inv_s2);
+        g(problem.pairs[p].a) += 0.5 * wy_sum * inv_s2;
+        g(problem.pairs[p].b) += 0.5 * wy_sum * inv_s2;
+      }
+      const Eigen::VectorXd next = h.ldlt().solve(g);
+      const double moved = (next - delay).cwiseAbs().maxCoeff();
+      delay = next;
+      ++out.iterations;
+      problem.Report("best irls", out.iterations, 2 * params.max_iterations);
+      if (!(moved > params.tolerance_ticks)) break;
+    }
+  }
+
+  // Sandwich standard errors.
+  Eigen::MatrixXd hs = Eigen::MatrixXd::Zero(m, m), bs = Eigen::MatrixXd::Zero(m, m);
+  h.setZero();
+  for (size_t p = 0; p < pairs; ++p) {
+    const double mu = model(p), inv_s = 1.0 / scale[p];
+    double slope = 0, psi2 = 0, w_sum = 0;
+    for (size_t k = offset[p]; k < offset[p + 1]; ++k) {
+      const double u = (y[k] - mu) * inv_s;
+      const double w = loss.Weight(u);
+      slope += loss.Slope(u);
+      psi2 += (w * u) * (w * u);
+      w_sum += w;
+    }
+    add_pair(hs, p, slope * inv_s * inv_s);
+    add_pair(bs, p, psi2 * inv_s * inv_s);
+    add_pair(h, p, w_sum * inv_s * inv_s);
+  }
+  Eigen::LDLT<Eigen::MatrixXd> hinv(hs);
+  if (hinv.info() != Eigen::Success || hinv.vectorD().minCoeff() <= 0) hinv.compute(h);
+  const Eigen::MatrixXd left = hinv.solve(bs);
+  const Eigen::MatrixXd cov = hinv.solve(left.transpose());
+  out.delay_ticks = delay;
+  out.stderr_ticks = cov.diagonal().cwiseMax(0.0).cwiseSqrt();
+  return out;
+}
+
+}  // namespace uwb::calibration

@@ -1,0 +1,127 @@
+// uwb-server: the positioning server. Listens for gateways (Ingest), operators (Fleet) and
+// viewers; stores everything in one SQLite file. SIGTERM/SIGINT drain in-flight batches.
+#include <signal.h>
+
+#include <chrono>
+#include <iostream>
+
+#include "absl/strings/str_cat.h"
+#include "server/rpc/server.h"
+#include "server/util/flags.h"
+#include "server/util/log.h"
+
+namespace uwb {
+namespace {
+
+std::vector<FlagSpec> Specs() {
+  return {
+      {"listen", "127.0.0.1:50051", "address to listen on, host:port (0.0.0.0:50051 for all)"},
+      {"db", "./data/uwb.db", "SQLite database file (created with its folder if missing)"},
+      {"durability", "full",
+       "full: an acked batch survives power loss; normal: survives a process crash"},
+      {"tls-cert", "", "PEM certificate chain; with --tls-key enables TLS"},
+      {"tls-key", "", "PEM private key"},
+      {"auth-tokens", "", "token file: lines 'ROLE TOKEN [NAME]', ROLE gateway|operator|viewer"},
+      {"insecure-no-auth", "", "accept every call without a token (demo only)", true},
+      {"unknown-devices", "accept",
+       "samples of unregistered devices: accept (store them) or reject"},
+      {"max-message-mb", "4", "largest accepted request message, MiB"},
+      {"max-in-flight", "8", "batches per ingest stream awaiting commit before reading pauses"},
+      {"retention-days", "0", "delete samples older than this many days (0 keeps all)"},
+      {"shutdown-grace-s", "10", "on SIGTERM, how long running calls may finish"},
+      {"log-level", "info", "debug, info, warn or error"},
+      {"help", "", "show the flags", true},
+  };
+}
+
+absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
+  rpc::ServerConfig c;
+  c.listen = f.String("listen");
+  c.store.path = f.String("db");
+  const std::string durability = f.String("durability");
+  if (durability != "full" && durability != "normal") {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--durability: '", durability, "' is not accepted; use full or normal"));
+  }
+  c.store.durability =
+      durability == "full" ? storage::Durability::kFull : storage::Durability::kNormal;
+  c.tls_cert_path = f.String("tls-cert");
+  c.tls_key_path = f.String("tls-key");
+  if (f.Bool("insecure-no-auth") == !f.String("auth-tokens").empty()) {
+    return absl::InvalidArgumentError(
+        "give exactly one of --auth-tokens FILE (bearer tokens with roles) or "
+        "--insecure-no-auth (every call allowed; for demos on a trusted machine)");
+  }
+  if (!f.Bool("insecure-no-auth")) {
+    absl::StatusOr<rpc::Authorizer> auth = rpc::Authorizer::FromFile(f.String("auth-tokens"));
+    if (!auth.ok()) return auth.status();
+    c.auth = std::move(*auth);
+  }
+  const std::string unknown = f.String("unknown-devices");
+  if (unknown != "accept" && unknown != "reject") {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--unknown-devices: '", unknown, "' is not accepted; use accept or reject"));
+  }
+  c.ingest.unknown_devices =
+      unknown == "accept" ? rpc::UnknownDevicePolicy::kAccept : rpc::UnknownDevicePolicy::kReject;
+  absl::StatusOr<int64_t> mb = f.Int("max-message-mb", 1, 1024);
+  absl::StatusOr<int64_t> in_flight = f.Int("max-in-flight", 1, 1024);
+  absl::StatusOr<double> retention = f.Double("retention-days", 0, 36500);
+  for (const absl::Status& s : {mb.status(), in_flight.status(), retention.status()}) {
+    if (!s.ok()) return s;
+  }
+  c.max_message_bytes = static_cast<int>(*mb << 20);
+  c.ingest.max_in_flight = static_cast<int>(*in_flight);
+  c.store.sample_retention_ns = static_cast<int64_t>(*retention * 86400e9);
+  return c;
+}
+
+int Main(int argc, char** argv) {
+  FlagSet f(Specs());
+  if (absl::Status s = f.Parse(std::vector<std::string>(argv + 1, argv + argc)); !s.ok()) {
+    std::cerr << "uwb-server: " << s.message() << "\n";
+    return 2;
+  }
+  if (f.Bool("help")) {
+    std::cout << "usage: uwb-server [flags]\n" << f.Usage();
+    return 0;
+  }
+  const std::string level = f.String("log-level");
+  SetMinLogLevel(level == "debug"   ? LogLevel::kDebug
+                 : level == "warn"  ? LogLevel::kWarning
+                 : level == "error" ? LogLevel::kError
+                                    : LogLevel::kInfo);
+  absl::StatusOr<rpc::ServerConfig> config = ConfigFromFlags(f);
+  absl::StatusOr<int64_t> grace = f.Int("shutdown-grace-s", 0, 3600);
+  if (!config.ok() || !grace.ok()) {
+    std::cerr << "uwb-server: " << (config.ok() ? grace.status() : config.status()).message()
+              << "\n";
+    return 2;
+  }
+
+  // Block the stop signals in every thread (gRPC's included) and take them here with sigwait.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+
+  absl::StatusOr<std::unique_ptr<rpc::UwbServer>> server = rpc::UwbServer::Start(*config);
+  if (!server.ok()) {
+    Log(LogLevel::kError, "server.start_failed",
+        {{"error", std::string(server.status().message())}});
+    return 1;
+  }
+  int signal_number = 0;
+  sigwait(&stop_signals, &signal_number);
+  Log(LogLevel::kInfo, "server.signal",
+      {{"signal", signal_number == SIGTERM ? "SIGTERM" : "SIGINT"}});
+  (*server)->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(*grace));
+  server->reset();
+  return 0;
+}
+
+}  // namespace
+}  // namespace uwb
+
+int main(int argc, char** argv) { return uwb::Main(argc, argv); }

@@ -1,0 +1,17 @@
+# The gRPC edge of the server: thin handlers that convert proto <-> domain and call the core and
+# the store. Nothing here does maths.
+add_library(uwb_rpc_convert sample_convert.cc status.cc)
+target_include_directories(uwb_rpc_convert PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(uwb_rpc_convert PUBLIC uwb_core uwb_proto)
+uwb_strict(uwb_rpc_convert)
+
+add_library(uwb_rpc
+  auth.cc
+  fleet_convert.cc
+  fleet_service.cc
+  ingest_service.cc
+  server.cc
+)
+target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_storage uwb_util uwb_proto
+  gRPC::grpc++ gRPC::grpc++_reflection)
+uwb_strict(uwb_rpc)

@@ -1,0 +1,122 @@
+#include "server/rpc/fleet_service.h"
+
+#include "absl/strings/str_cat.h"
+#include "server/core/sample_validation.h"
+#include "server/rpc/fleet_convert.h"
+#include "server/rpc/status.h"
+#include "server/util/log.h"
+
+namespace uwb::rpc {
+namespace {
+
+constexpr std::initializer_list<Role> kWriters = {Role::kOperator};
+constexpr std::initializer_list<Role> kReaders = {Role::kOperator, Role::kViewer};
+
+absl::Status CheckId(const char* field, const std::string& id) {
+  if (auto problem = DeviceIdProblem(id)) {
+    return absl::InvalidArgumentError(absl::StrCat(field, ": ", *problem));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::Status FleetService::WriteDevice(const grpc::ServerContext& context, const v1::Device& device,
+                                       bool must_exist, v1::Device* response) {
+  absl::StatusOr<Principal> who = auth_.Authorize(context, kWriters);
+  if (!who.ok()) return who.status();
+  absl::StatusOr<storage::Device> d = DeviceFromProto(device);
+  if (!d.ok()) return d.status();
+  absl::StatusOr<storage::Device> existing = store_.fleet().GetDevice(d->id);
+  if (existing.ok() && !must_exist) {
+    return absl::AlreadyExistsError(
+        absl::StrCat("device '", d->id, "' already exists; use UpdateDevice to change it"));
+  }
+  if (!existing.ok() && must_exist) return existing.status();
+  absl::StatusOr<storage::Device> stored = store_.fleet().UpsertDevice(*d);
+  if (!stored.ok()) return stored.status();
+  Log(LogLevel::kInfo, must_exist ? "fleet.device_updated" : "fleet.device_created",
+      {{"device", d->id}, {"role", storage::DeviceRoleName(d->role)}, {"by", who->name}});
+  DeviceToProto(*stored, response);
+  return absl::OkStatus();
+}
+
+grpc::Status FleetService::CreateDevice(grpc::ServerContext* context,
+                                        const v1::CreateDeviceRequest* request,
+                                        v1::Device* response) {
+  return ToGrpcStatus(WriteDevice(*context, request->device(), false, response));
+}
+
+grpc::Status FleetService::UpdateDevice(grpc::ServerContext* context,
+                                        const v1::UpdateDeviceRequest* request,
+                                        v1::Device* response) {
+  return ToGrpcStatus(WriteDevice(*context, request->device(), true, response));
+}
+
+grpc::Status FleetService::GetDevice(grpc::ServerContext* context,
+                                     const v1::GetDeviceRequest* request, v1::Device* response) {
+  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto s = CheckId("id", request->id()); !s.ok()) return ToGrpcStatus(s);
+  absl::StatusOr<storage::Device> d = store_.fleet().GetDevice(request->id());
+  if (!d.ok()) return ToGrpcStatus(d.status());
+  DeviceToProto(*d, response);
+  return grpc::Status::OK;
+}
+
+grpc::Status FleetService::ListDevices(grpc::ServerContext* context,
+                                       const v1::ListDevicesRequest* request,
+                                       v1::ListDevicesResponse* response) {
+  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  std::optional<storage::DeviceRole> role;
+  if (request->role() == v1::DEVICE_ROLE_ANCHOR) role = storage::DeviceRole::kAnchor;
+  if (request->role() == v1::DEVICE_ROLE_TAG) role = storage::DeviceRole::kTag;
+  absl::StatusOr<std::vector<storage::Device>> devices = store_.fleet().ListDevices(role);
+  if (!devices.ok()) return ToGrpcStatus(devices.status());
+  for (const storage::Device& d : *devices) DeviceToProto(d, response->add_devices());
+  return grpc::Status::OK;
+}
+
+grpc::Status FleetService::DeleteDevice(grpc::ServerContext* context,
+                                        const v1::DeleteDeviceRequest* request,
+                                        v1::DeleteDeviceResponse*) {
+  absl::StatusOr<Principal> who = auth_.Authorize(*context, kWriters);
+  if (!who.ok()) return ToGrpcStatus(who.status());
+  if (auto s = CheckId("id", request->id()); !s.ok()) return ToGrpcStatus(s);
+  if (auto s = store_.fleet().DeleteDevice(request->id()); !s.ok()) return ToGrpcStatus(s);
+  Log(LogLevel::kInfo, "fleet.device_deleted", {{"device", request->id()}, {"by", who->name}});
+  return grpc::Status::OK;
+}
+
+grpc::Status FleetService::UpsertGateway(grpc::ServerContext* context,
+                                         const v1::UpsertGatewayRequest* request,
+                                         v1::Gateway* response) {
+  if (auto who = auth_.Authorize(*context, kWriters); !who.ok()) return ToGrpcStatus(who.status());
+  const v1::Gateway& g = request->gateway();
+  if (auto s = CheckId("gateway.id", g.id()); !s.ok()) return ToGrpcStatus(s);
+  absl::StatusOr<storage::Gateway> stored = store_.fleet().UpsertGateway(g.id(), g.description());
+  if (!stored.ok()) return ToGrpcStatus(stored.status());
+  GatewayToProto(*stored, response);
+  return grpc::Status::OK;
+}
+
+grpc::Status FleetService::GetGateway(grpc::ServerContext* context,
+                                      const v1::GetGatewayRequest* request, v1::Gateway* response) {
+  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto s = CheckId("id", request->id()); !s.ok()) return ToGrpcStatus(s);
+  absl::StatusOr<storage::Gateway> g = store_.fleet().GetGateway(request->id());
+  if (!g.ok()) return ToGrpcStatus(g.status());
+  GatewayToProto(*g, response);
+  return grpc::Status::OK;
+}
+
+grpc::Status FleetService::ListGateways(grpc::ServerContext* context,
+                                        const v1::ListGatewaysRequest*,
+                                        v1::ListGatewaysResponse* response) {
+  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<std::vector<storage::Gateway>> gateways = store_.fleet().ListGateways();
+  if (!gateways.ok()) return ToGrpcStatus(gateways.status());
+  for (const storage::Gateway& g : *gateways) GatewayToProto(g, response->add_gateways());
+  return grpc::Status::OK;
+}
+
+}  // namespace uwb::rpc

@@ -72,9 +72,10 @@ class CalibrationStore {
   // A new job in status queued. INVALID_ARGUMENT for an empty method.
   absl::StatusOr<CalibrationJob> CreateJob(const std::string& method,
                                            const std::string& parameters);
-  // Moves a job forward: queued -> running | cancelled, running -> any terminal status.
-  // Stamps started/finished times. FAILED_PRECONDITION for any other transition (a terminal
-  // job never changes), NOT_FOUND for an unknown id.
+  // Moves a job forward: queued -> running | failed | cancelled, running -> failed | cancelled
+  // (succeeded only through Complete, so a succeeded job always has a result). Stamps
+  // started/finished times; `error` is required for failed. FAILED_PRECONDITION for any other
+  // transition (a terminal job never changes), NOT_FOUND for an unknown id.
   absl::StatusOr<CalibrationJob> SetStatus(int64_t job_id, JobStatus status,
                                            const std::string& error = "");
   // Running jobs only; progress in [0, 1].

@@ -23,8 +23,8 @@ struct PositionFix {
   int64_t time_ns = 0;  // Unix ns of the ranging it was solved from
   double x_m = 0, y_m = 0, z_m = 0;
   int32_t anchors_used = 0;
-  double residual_rms_m = 0;
-  double dop = 0;                         // geometric dilution of precision
+  double residual_rms_m = 0;              // NaN when unknown
+  double dop = 0;                         // geometric dilution of precision; NaN when unknown
   std::optional<int64_t> calibration_id;  // job whose delays were applied, if any
   friend bool operator==(const PositionFix&, const PositionFix&) = default;
 };

@@ -1,0 +1,30 @@
+// What the Store's parts share: its options and clock, the writer and the reader pool. Owned by
+// Store; the parts hold a pointer to it. Thread-safe (its members are).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+
+#include "storage/calibrations.h"
+#include "storage/fleet.h"
+#include "storage/internal/reader_pool.h"
+#include "storage/internal/writer.h"
+#include "storage/positions.h"
+#include "storage/samples.h"
+#include "storage/store.h"
+
+namespace uwb::storage::internal {
+
+struct StoreContext {
+  StoreOptions options;
+  std::function<int64_t()> now_ns;
+  std::unique_ptr<ReaderPool> readers;
+  std::unique_ptr<Writer> writer;
+  FleetRegistry fleet{this};
+  SampleReader samples{this};
+  CalibrationStore calibrations{this};
+  PositionStore positions{this};
+};
+
+}  // namespace uwb::storage::internal

@@ -1,0 +1,145 @@
+#include "storage/internal/sample_insert.h"
+
+#include <cmath>
+#include <limits>
+
+#include "absl/strings/str_cat.h"
+#include "server/core/ds_twr.h"
+#include "storage/internal/status_macros.h"
+
+namespace uwb::storage::internal {
+namespace {
+
+absl::Status BadSample(size_t index, const std::string& field, const std::string& value,
+                       const std::string& expected) {
+  return absl::InvalidArgumentError(absl::StrCat("sample ", index, ": ", field, " = '", value,
+                                                 "' is not accepted; expected ", expected));
+}
+
+absl::StatusOr<int32_t> Intern(Connection& db, absl::flat_hash_map<std::string, int32_t>& cache,
+                               const std::string& select_sql, const std::string& insert_sql,
+                               const std::string& id, std::optional<int64_t> now_ns) {
+  if (auto it = cache.find(id); it != cache.end()) return it->second;
+  STORAGE_ASSIGN_OR_RETURN(Statement * select, db.Prepare(select_sql));
+  select->Bind(1, id);
+  STORAGE_ASSIGN_OR_RETURN(bool found, select->Step("look up key of '" + id + "'"));
+  int64_t key = found ? select->Int(0) : 0;
+  select->Reset();
+  if (!found) {
+    STORAGE_ASSIGN_OR_RETURN(Statement * insert, db.Prepare(insert_sql));
+    insert->Bind(1, id);
+    if (now_ns) insert->Bind(2, *now_ns);
+    STORAGE_RETURN_IF_ERROR(insert->Run("create key of '" + id + "'"));
+    key = sqlite3_last_insert_rowid(db.get());
+  }
+  if (key <= 0 || key > std::numeric_limits<int32_t>::max()) {
+    return absl::InternalError(absl::StrCat("key ", key, " of '", id, "' is out of range"));
+  }
+  cache.emplace(id, static_cast<int32_t>(key));
+  return static_cast<int32_t>(key);
+}
+
+}  // namespace
+
+absl::Status ValidateBatch(const IngestBatch& batch) {
+  if (batch.gateway.empty()) {
+    return absl::InvalidArgumentError(
+        "batch gateway = '' is not accepted; expected the sending gateway's id");
+  }
+  for (size_t k = 0; k < batch.samples.size(); ++k) {
+    const RangingSample& s = batch.samples[k];
+    if (s.initiator.empty()) return BadSample(k, "initiator", "", "a device id");
+    if (s.responder.empty()) return BadSample(k, "responder", "", "a device id");
+    if (!s.gateway.empty() && s.gateway != batch.gateway) {
+      return BadSample(k, "gateway", s.gateway,
+                       absl::StrCat("empty or the batch's gateway '", batch.gateway, "'"));
+    }
+    const std::pair<const char*, uint64_t> stamps[] = {
+        {"poll_tx", s.timestamps.poll_tx},   {"poll_rx", s.timestamps.poll_rx},
+        {"resp_tx", s.timestamps.resp_tx},   {"resp_rx", s.timestamps.resp_rx},
+        {"final_tx", s.timestamps.final_tx}, {"final_rx", s.timestamps.final_rx}};
+    for (const auto& [name, value] : stamps) {
+      if (!IsTimestamp(value)) {
+        return BadSample(k, name, absl::StrCat(value), "a 40-bit tick count (< 2^40)");
+      }
+    }
+    if (s.seq && *s.seq > static_cast<uint64_t>(std::numeric_limits<int64_t>::max())) {
+      return BadSample(k, "seq", absl::StrCat(*s.seq), "at most 2^63 - 1");
+    }
+    if (s.rx_power_dbm && !std::isfinite(*s.rx_power_dbm)) {
+      return BadSample(k, "rx_power_dbm", absl::StrCat(*s.rx_power_dbm), "a finite dBm value");
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<int32_t> KeyInterner::Device(const std::string& id) {
+  return Intern(db_, devices_, "SELECT key FROM device_keys WHERE id = ?1",
+                "INSERT INTO device_keys (id) VALUES (?1)", id, std::nullopt);
+}
+
+absl::StatusOr<int32_t> KeyInterner::Gateway(const std::string& id, int64_t now_ns) {
+  return Intern(db_, gateways_, "SELECT key FROM gateways WHERE id = ?1",
+                "INSERT INTO gateways (id, created_ns) VALUES (?1, ?2)", id, now_ns);
+}
+
+void KeyInterner::Clear() {
+  devices_.clear();
+  gateways_.clear();
+}
+
+absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
+                                         const IngestBatch& batch, int64_t submit_ns,
+                                         int64_t now_ns) {
+  STORAGE_ASSIGN_OR_RETURN(const int32_t gateway, keys.Gateway(batch.gateway, now_ns));
+  STORAGE_ASSIGN_OR_RETURN(Statement * insert, db.Prepare(kInsertSampleSql));
+  IngestResult result;
+  // Consecutive samples usually repeat the pair: skip the hash lookups then.
+  const std::string* last_initiator = nullptr;
+  const std::string* last_responder = nullptr;
+  int32_t initiator = 0, responder = 0;
+  for (const RangingSample& s : batch.samples) {
+    if (last_initiator == nullptr || *last_initiator != s.initiator) {
+      STORAGE_ASSIGN_OR_RETURN(initiator, keys.Device(s.initiator));
+      last_initiator = &s.initiator;
+    }
+    if (last_responder == nullptr || *last_responder != s.responder) {
+      STORAGE_ASSIGN_OR_RETURN(responder, keys.Device(s.responder));
+      last_responder = &s.responder;
+    }
+    const DsTwrTimestamps& t = s.timestamps;
+    insert->Bind(1, int64_t{gateway});
+    if (s.seq) {
+      insert->Bind(2, static_cast<int64_t>(*s.seq));
+    } else {
+      insert->BindNull(2);
+    }
+    insert->Bind(3, int64_t{initiator});
+    insert->Bind(4, int64_t{responder});
+    insert->Bind(5, s.time_ns.value_or(submit_ns));
+    insert->Bind(6, static_cast<int64_t>(t.poll_tx));
+    insert->Bind(7, static_cast<int64_t>(t.poll_rx));
+    insert->Bind(8, static_cast<int64_t>(t.resp_tx));
+    insert->Bind(9, static_cast<int64_t>(t.resp_rx));
+    insert->Bind(10, static_cast<int64_t>(t.final_tx));
+    insert->Bind(11, static_cast<int64_t>(t.final_rx));
+    insert->Bind(12, AdsTofTicks(ComputeIntervals(t)));
+    insert->Bind(13, s.rx_power_dbm);
+    const int rc = sqlite3_step(insert->get());
+    if (rc != SQLITE_DONE) {
+      absl::Status status = SqliteStatus(db.get(), rc, "insert sample");
+      sqlite3_reset(insert->get());
+      return status;
+    }
+    sqlite3_reset(insert->get());
+    // DO NOTHING leaves changes() at 0: the (gateway, seq) row already exists.
+    if (sqlite3_changes(db.get()) > 0) {
+      ++result.inserted;
+    } else {
+      ++result.duplicates;
+    }
+  }
+  return result;
+}
+
+}  // namespace uwb::storage::internal

@@ -1,0 +1,52 @@
+// Turning an IngestBatch into sample rows: validation (on the submitting thread, so many
+// gateways validate in parallel) and the insert itself (on the writer thread, inside the
+// writer's transaction). The INSERT text is shared with the benchmark's bare-SQLite baseline
+// so both write exactly the same rows. Thread-compatible; KeyInterner is writer-thread only.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "absl/container/flat_hash_map.h"
+#include "absl/container/flat_hash_set.h"
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "storage/ingest.h"
+#include "storage/internal/sqlite.h"
+
+namespace uwb::storage::internal {
+
+// Parameters: 1 gateway, 2 seq, 3 initiator, 4 responder, 5 time_ns, 6-11 the timestamps in
+// DsTwrTimestamps order, 12 ads_tof_ticks, 13 rx_power_dbm.
+inline constexpr char kInsertSampleSql[] =
+    "INSERT INTO samples (gateway, seq, initiator, responder, time_ns, poll_tx, poll_rx, "
+    "resp_tx, resp_rx, final_tx, final_rx, ads_tof_ticks, rx_power_dbm) "
+    "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13) "
+    "ON CONFLICT (gateway, seq) DO NOTHING";
+
+// INVALID_ARGUMENT naming the sample index, the field and its value.
+absl::Status ValidateBatch(const IngestBatch& batch);
+
+// Maps device and gateway ids to their integer keys, creating them on first use. Caches, so
+// after a rollback the cache must be Clear()ed (a rolled-back key may be reused).
+class KeyInterner {
+ public:
+  explicit KeyInterner(Connection& db) : db_(db) {}
+  absl::StatusOr<int32_t> Device(const std::string& id);
+  // A new gateway is registered with created_ns = now_ns.
+  absl::StatusOr<int32_t> Gateway(const std::string& id, int64_t now_ns);
+  void Clear();
+
+ private:
+  Connection& db_;
+  absl::flat_hash_map<std::string, int32_t> devices_;
+  absl::flat_hash_map<std::string, int32_t> gateways_;
+};
+
+// Inserts a validated batch; samples without time_ns get `submit_ns`. Must run inside a
+// transaction on the writer's connection.
+absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
+                                         const IngestBatch& batch, int64_t submit_ns,
+                                         int64_t now_ns);
+
+}  // namespace uwb::storage::internal

@@ -1,0 +1,244 @@
+#include "storage/internal/schema.h"
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "server/core/ds_twr.h"
+#include "storage/internal/status_macros.h"
+
+namespace uwb::storage::internal {
+namespace {
+
+// Version 1. Rows refer to devices and gateways by interned integer keys, which keeps a sample
+// row at ~60 bytes and lets readers filter on integers. Device keys are never deleted (history
+// refers to them); the registry (`devices`) is separate so that deleting a device keeps its
+// samples readable.
+constexpr char kSchemaV1[] = R"sql(
+CREATE TABLE device_keys (
+  key INTEGER PRIMARY KEY,
+  id TEXT NOT NULL UNIQUE
+);
+CREATE TABLE devices (
+  key INTEGER PRIMARY KEY REFERENCES device_keys(key),
+  role TEXT NOT NULL CHECK (role IN ('anchor', 'tag')),
+  x_m REAL, y_m REAL, z_m REAL,
+  antenna_delay_ticks REAL,
+  created_ns INTEGER NOT NULL,
+  updated_ns INTEGER NOT NULL,
+  CHECK ((x_m IS NULL) = (y_m IS NULL) AND (y_m IS NULL) = (z_m IS NULL))
+);
+CREATE TABLE device_metadata (
+  device_key INTEGER NOT NULL REFERENCES devices(key) ON DELETE CASCADE,
+  name TEXT NOT NULL,
+  value TEXT NOT NULL,
+  PRIMARY KEY (device_key, name)
+) WITHOUT ROWID;
+CREATE TABLE gateways (
+  key INTEGER PRIMARY KEY,
+  id TEXT NOT NULL UNIQUE,
+  description TEXT NOT NULL DEFAULT '',
+  created_ns INTEGER NOT NULL,
+  last_seen_ns INTEGER
+);
+-- No foreign keys on samples: the writer interns keys itself, and FK checks would cost a
+-- lookup per inserted row.
+CREATE TABLE samples (
+  id INTEGER PRIMARY KEY,
+  gateway INTEGER NOT NULL,
+  seq INTEGER,
+  initiator INTEGER NOT NULL,
+  responder INTEGER NOT NULL,
+  time_ns INTEGER NOT NULL,
+  poll_tx INTEGER NOT NULL,
+  poll_rx INTEGER NOT NULL,
+  resp_tx INTEGER NOT NULL,
+  resp_rx INTEGER NOT NULL,
+  final_tx INTEGER NOT NULL,
+  final_rx INTEGER NOT NULL,
+  rx_power_dbm REAL
+);
+-- Idempotent ingest. NULL seqs are distinct in a UNIQUE index, so seq-less samples never clash.
+CREATE UNIQUE INDEX samples_gateway_seq ON samples (gateway, seq);
+-- Calibration windows and retention.
+CREATE INDEX samples_time ON samples (time_ns);
+CREATE TABLE calibration_jobs (
+  id INTEGER PRIMARY KEY,
+  method TEXT NOT NULL,
+  parameters TEXT NOT NULL,
+  status TEXT NOT NULL
+    CHECK (status IN ('queued', 'running', 'succeeded', 'failed', 'cancelled')),
+  progress REAL NOT NULL DEFAULT 0,
+  error TEXT NOT NULL DEFAULT '',
+  created_ns INTEGER NOT NULL,
+  started_ns INTEGER,
+  finished_ns INTEGER
+);
+CREATE TABLE calibration_delays (
+  job_id INTEGER NOT NULL REFERENCES calibration_jobs(id) ON DELETE CASCADE,
+  device TEXT NOT NULL,
+  delay_ticks REAL NOT NULL,
+  std_error_ticks REAL NOT NULL,
+  PRIMARY KEY (job_id, device)
+) WITHOUT ROWID;
+CREATE TABLE calibration_pairs (
+  job_id INTEGER NOT NULL REFERENCES calibration_jobs(id) ON DELETE CASCADE,
+  initiator TEXT NOT NULL,
+  responder TEXT NOT NULL,
+  reference_distance_m REAL NOT NULL,
+  samples INTEGER NOT NULL,
+  mean_error_before_m REAL NOT NULL,
+  mean_error_after_m REAL NOT NULL,
+  std_m REAL NOT NULL,
+  PRIMARY KEY (job_id, initiator, responder)
+) WITHOUT ROWID;
+CREATE TABLE active_calibration (
+  singleton INTEGER PRIMARY KEY CHECK (singleton = 1),
+  job_id INTEGER NOT NULL REFERENCES calibration_jobs(id),
+  activated_ns INTEGER NOT NULL
+);
+CREATE TABLE positions (
+  id INTEGER PRIMARY KEY,
+  tag INTEGER NOT NULL REFERENCES device_keys(key),
+  time_ns INTEGER NOT NULL,
+  x_m REAL NOT NULL, y_m REAL NOT NULL, z_m REAL NOT NULL,
+  anchors_used INTEGER NOT NULL,
+  residual_rms_m REAL,  -- NULL when unknown
+  dop REAL,
+  calibration_id INTEGER
+);
+CREATE INDEX positions_tag_time ON positions (tag, time_ns);
+)sql";
+
+// Version 2: the raw ADS-TWR ToF per sample, so a calibration scan reads one REAL instead of
+// six timestamps and redoing the arithmetic; back-filled for the rows already stored. And the
+// observability verdict of each solved delay.
+constexpr char kSchemaV2[] = R"sql(
+ALTER TABLE samples ADD COLUMN ads_tof_ticks REAL;
+UPDATE samples SET ads_tof_ticks =
+  uwb_ads_tof_ticks(poll_tx, poll_rx, resp_tx, resp_rx, final_tx, final_rx);
+ALTER TABLE calibration_delays ADD COLUMN resolved INTEGER NOT NULL DEFAULT 1;
+)sql";
+
+const std::vector<const char*>& Migrations() {
+  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2};
+  return migrations;
+}
+
+void AdsTofFunction(sqlite3_context* context, int argc, sqlite3_value** argv) {
+  if (argc != 6) {
+    sqlite3_result_error(context, "uwb_ads_tof_ticks takes 6 timestamps", -1);
+    return;
+  }
+  DsTwrTimestamps t;
+  uint64_t* fields[] = {&t.poll_tx, &t.poll_rx, &t.resp_tx, &t.resp_rx, &t.final_tx, &t.final_rx};
+  for (int k = 0; k < 6; ++k) {
+    *fields[k] = static_cast<uint64_t>(sqlite3_value_int64(argv[k]));
+  }
+  sqlite3_result_double(context, AdsTofTicks(ComputeIntervals(t)));
+}
+
+absl::Status NewerSchemaError(const std::string& path, int64_t version) {
+  return absl::FailedPreconditionError(absl::StrCat(
+      "database '", path, "' has schema version ", version, ", newer than this binary supports (",
+      kSchemaVersion, "); it was not modified. Run a newer server or restore an older copy."));
+}
+
+}  // namespace
+
+absl::Status RegisterFunctions(Connection& db) {
+  const int rc =
+      sqlite3_create_function(db.get(), "uwb_ads_tof_ticks", 6, SQLITE_UTF8 | SQLITE_DETERMINISTIC,
+                              nullptr, &AdsTofFunction, nullptr, nullptr);
+  return SqliteStatus(db.get(), rc, "register uwb_ads_tof_ticks");
+}
+
+absl::Status InspectExistingFile(const std::string& path) {
+  std::error_code error;
+  if (!std::filesystem::exists(path, error)) return absl::OkStatus();
+  if (!std::filesystem::is_regular_file(path, error)) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("database path '", path, "' exists but is not a regular file"));
+  }
+  const uintmax_t size = std::filesystem::file_size(path, error);
+  if (error) {
+    return absl::UnavailableError(
+        absl::StrCat("cannot stat database '", path, "': ", error.message()));
+  }
+  if (size == 0) return absl::OkStatus();  // SQLite treats an empty file as a new database
+
+  // The header check comes first so that SQLite never opens a foreign file at all.
+  constexpr char kMagic[] = "SQLite format 3";  // 16 bytes with the NUL
+  char header[16] = {};
+  std::ifstream in(path, std::ios::binary);
+  in.read(header, sizeof(header));
+  if (!in || std::memcmp(header, kMagic, sizeof(header)) != 0) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("'", path, "' is not an SQLite database (", size,
+                     " bytes, no SQLite header); refusing to open it. Expected a uwb store "
+                     "or a path that does not exist yet."));
+  }
+
+  STORAGE_ASSIGN_OR_RETURN(std::unique_ptr<Connection> db,
+                           Connection::Open(path, SQLITE_OPEN_READONLY, 2000));
+  auto annotate = [&](const absl::Status& status) {
+    return absl::Status(status.code(), absl::StrCat("database '", path, "' cannot be read (",
+                                                    status.message(), "); it was not modified"));
+  };
+  absl::StatusOr<int64_t> application_id = db->QueryInt("PRAGMA application_id");
+  if (!application_id.ok()) return annotate(application_id.status());
+  absl::StatusOr<int64_t> version = db->QueryInt("PRAGMA user_version");
+  if (!version.ok()) return annotate(version.status());
+  // Reading the schema parses every table definition: catches most corrupted first pages.
+  absl::StatusOr<int64_t> objects = db->QueryInt("SELECT count(*) FROM sqlite_schema");
+  if (!objects.ok()) return annotate(objects.status());
+
+  if (*application_id == kApplicationId) {
+    if (*version > kSchemaVersion) return NewerSchemaError(path, *version);
+    return absl::OkStatus();
+  }
+  if (*application_id == 0 && *version == 0 && *objects == 0) return absl::OkStatus();
+  return absl::FailedPreconditionError(absl::StrCat(
+      "'", path, "' is an SQLite database of another application (application_id ", *application_id,
+      ", user_version ", *version, ", ", *objects, " schema objects); refusing to modify it"));
+}
+
+absl::Status Migrate(Connection& db, int target_version) {
+  if (target_version < 1 || target_version > kSchemaVersion) {
+    return absl::InvalidArgumentError(absl::StrCat("target schema version ", target_version,
+                                                   " is not in [1, ", kSchemaVersion, "]"));
+  }
+  STORAGE_RETURN_IF_ERROR(RegisterFunctions(db));
+  for (;;) {
+    // IMMEDIATE: two processes opening the same new file must not both create the schema.
+    STORAGE_RETURN_IF_ERROR(db.Exec("BEGIN IMMEDIATE"));
+    absl::StatusOr<int64_t> version = db.QueryInt("PRAGMA user_version");
+    absl::Status status = version.status();
+    if (status.ok() && *version > kSchemaVersion) status = NewerSchemaError(db.path(), *version);
+    if (status.ok() && *version >= target_version) {
+      return db.Exec("COMMIT");
+    }
+    if (status.ok()) {
+      const int next = static_cast<int>(*version) + 1;
+      status = db.Exec(Migrations()[static_cast<size_t>(next - 1)]);
+      if (status.ok()) {
+        status = db.Exec(absl::StrCat("PRAGMA application_id = ", kApplicationId,
+                                      "; PRAGMA user_version = ", next));
+      }
+      if (!status.ok()) {
+        status = absl::Status(status.code(), absl::StrCat("migration to schema version ", next,
+                                                          " failed: ", status.message()));
+      }
+    }
+    if (status.ok()) status = db.Exec("COMMIT");
+    if (!status.ok()) {
+      db.Exec("ROLLBACK").IgnoreError();
+      return status;
+    }
+  }
+}
+
+}  // namespace uwb::storage::internal

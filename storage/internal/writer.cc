@@ -1,0 +1,238 @@
+#include "storage/internal/writer.h"
+
+#include <future>
+#include <utility>
+#include <vector>
+
+#include "absl/container/flat_hash_set.h"
+#include "absl/strings/str_cat.h"
+#include "storage/internal/retention.h"
+#include "storage/internal/status_macros.h"
+
+namespace uwb::storage::internal {
+namespace {
+
+// SQLite rolls a transaction back by itself on some errors (I/O, full disk, corruption); then
+// nothing more can be done inside it.
+bool TransactionAlive(Connection& db) { return sqlite3_get_autocommit(db.get()) == 0; }
+
+absl::Status RunPrepared(Connection& db, const std::string& sql) {
+  STORAGE_ASSIGN_OR_RETURN(Statement * stmt, db.Prepare(sql));
+  return stmt->Run(sql);
+}
+
+}  // namespace
+
+Writer::Writer(std::unique_ptr<Connection> db, const StoreOptions& options,
+               std::function<int64_t()> now_ns)
+    : db_(std::move(db)), keys_(*db_), options_(options), now_ns_(std::move(now_ns)) {
+  thread_ = std::thread([this] { Loop(); });
+}
+
+Writer::~Writer() { Close(); }
+
+absl::Status Writer::Submit(IngestBatch batch, IngestCallback done, bool block) {
+  STORAGE_RETURN_IF_ERROR(ValidateBatch(batch));
+  const int64_t n = static_cast<int64_t>(batch.samples.size());
+  const int64_t submit_ns = now_ns_();
+  absl::MutexLock lock(&mu_);
+  // Room when the batch fits, or when nothing is waiting (an oversized batch goes alone).
+  auto has_room = [this, n]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    return closing_ || pending_capacity_ == 0 ||
+           pending_capacity_ + n <= options_.queue_capacity_samples;
+  };
+  if (!has_room()) {
+    if (!block) {
+      return absl::ResourceExhaustedError(absl::StrCat(
+          "write queue is full (", pending_capacity_, " samples waiting, capacity ",
+          options_.queue_capacity_samples, "); retry after earlier batches are acknowledged"));
+    }
+    mu_.Await(absl::Condition(&has_room));
+  }
+  if (closing_) return absl::FailedPreconditionError("store is closing; batch not accepted");
+  queue_.push_back(Item{std::move(batch), submit_ns, std::move(done), {}, {}, n});
+  pending_capacity_ += n;
+  queued_samples_ += n;
+  ++queued_batches_;
+  return absl::OkStatus();
+}
+
+absl::Status Writer::Run(WriteTask task) {
+  std::promise<absl::Status> promise;
+  std::future<absl::Status> future = promise.get_future();
+  {
+    absl::MutexLock lock(&mu_);
+    if (closing_) return absl::FailedPreconditionError("store is closing; write not accepted");
+    Item item;
+    item.task = std::move(task);
+    item.task_done = [&promise](absl::Status status) { promise.set_value(std::move(status)); };
+    queue_.push_back(std::move(item));
+  }
+  return future.get();
+}
+
+void Writer::Close() {
+  {
+    absl::MutexLock lock(&mu_);
+    closing_ = true;
+  }
+  if (thread_.joinable()) thread_.join();
+}
+
+StoreStats Writer::stats() const {
+  absl::MutexLock lock(&mu_);
+  StoreStats stats = stats_;
+  stats.queue_samples = queued_samples_;
+  stats.queue_batches = queued_batches_;
+  return stats;
+}
+
+void Writer::CountRetention(int64_t rows) {
+  absl::MutexLock lock(&mu_);
+  stats_.retention_deleted += rows;
+}
+
+void Writer::Loop() {
+  const bool retention = options_.sample_retention_ns > 0;
+  for (;;) {
+    std::deque<Item> items;
+    {
+      absl::MutexLock lock(&mu_);
+      auto has_work = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+        return closing_ || !queue_.empty();
+      };
+      if (retention) {
+        mu_.AwaitWithDeadline(absl::Condition(&has_work), next_retention_);
+      } else {
+        mu_.Await(absl::Condition(&has_work));
+      }
+      if (closing_ && queue_.empty()) break;
+      // Whole items, in order, up to the transaction bound (always at least one).
+      int64_t samples = 0;
+      while (!queue_.empty() && (items.empty() || samples + queue_.front().samples <=
+                                                      options_.max_transaction_samples)) {
+        samples += queue_.front().samples;
+        items.push_back(std::move(queue_.front()));
+        queue_.pop_front();
+      }
+      pending_capacity_ -= samples;
+    }
+    if (!items.empty()) Commit(items);
+    if (retention && absl::Now() >= next_retention_) RetentionStep();
+  }
+}
+
+void Writer::Commit(std::deque<Item>& items) {
+  const int64_t now_ns = now_ns_();
+  std::vector<absl::StatusOr<IngestResult>> results(items.size(), IngestResult{});
+  absl::flat_hash_set<int32_t> gateways_seen;
+  bool rolled_back_any = false;
+
+  absl::Status txn = RunPrepared(*db_, "BEGIN IMMEDIATE");
+  for (size_t k = 0; txn.ok() && k < items.size(); ++k) {
+    Item& item = items[k];
+    absl::Status status = RunPrepared(*db_, "SAVEPOINT item");
+    if (status.ok()) {
+      if (item.task) {
+        WriteContext context{*db_, keys_, now_ns};
+        status = item.task(context);
+      } else {
+        results[k] = InsertBatch(*db_, keys_, item.batch, item.submit_ns, now_ns);
+        status = results[k].status();
+        if (status.ok()) {
+          absl::StatusOr<int32_t> gateway = keys_.Gateway(item.batch.gateway, now_ns);
+          if (gateway.ok()) gateways_seen.insert(*gateway);
+        }
+      }
+    }
+    db_->ResetActiveStatements();
+    if (!TransactionAlive(*db_)) {
+      txn = status.ok() ? absl::InternalError("transaction ended unexpectedly") : status;
+      break;
+    }
+    if (!status.ok()) {
+      rolled_back_any = true;
+      results[k] = status;
+      txn = RunPrepared(*db_, "ROLLBACK TO item");
+    }
+    if (txn.ok()) txn = RunPrepared(*db_, "RELEASE item");
+  }
+  if (txn.ok() && !gateways_seen.empty()) {
+    absl::StatusOr<Statement*> touch =
+        db_->Prepare("UPDATE gateways SET last_seen_ns = ?1 WHERE key = ?2");
+    txn = touch.status();
+    for (int32_t gateway : gateways_seen) {
+      if (!txn.ok()) break;
+      (*touch)->Bind(1, now_ns);
+      (*touch)->Bind(2, int64_t{gateway});
+      txn = (*touch)->Run("update gateway last_seen");
+    }
+  }
+  if (txn.ok()) txn = RunPrepared(*db_, "COMMIT");
+  if (!txn.ok()) {
+    if (TransactionAlive(*db_)) RunPrepared(*db_, "ROLLBACK").IgnoreError();
+    rolled_back_any = true;
+    txn =
+        absl::Status(txn.code(), absl::StrCat("write transaction not committed: ", txn.message()));
+  }
+  if (rolled_back_any) keys_.Clear();  // keys created in a rolled-back scope no longer exist
+
+  // Completion only now: every OK result below is durable at the configured level.
+  int64_t samples = 0, batches = 0;
+  {
+    absl::MutexLock lock(&mu_);
+    for (size_t k = 0; k < items.size(); ++k) {
+      if (!txn.ok() && results[k].ok()) results[k] = txn;
+      if (items[k].task) continue;
+      samples += items[k].samples;
+      ++batches;
+      if (results[k].ok()) {
+        stats_.samples_inserted += results[k]->inserted;
+        stats_.samples_duplicate += results[k]->duplicates;
+        ++stats_.batches_committed;
+      } else {
+        ++stats_.batches_failed;
+      }
+    }
+    queued_samples_ -= samples;
+    queued_batches_ -= batches;
+    if (txn.ok()) {
+      ++stats_.transactions;
+      stats_.last_commit_ns = now_ns;
+    }
+  }
+  for (size_t k = 0; k < items.size(); ++k) {
+    if (items[k].task) {
+      items[k].task_done(results[k].status());
+    } else if (items[k].done) {
+      items[k].done(std::move(results[k]));
+    }
+  }
+}
+
+void Writer::RetentionStep() {
+  const int64_t cutoff_ns = now_ns_() - options_.sample_retention_ns;
+  int64_t deleted = 0;
+  absl::Status status = RunPrepared(*db_, "BEGIN IMMEDIATE");
+  if (status.ok()) {
+    absl::StatusOr<int64_t> step =
+        DeleteExpiredSamples(*db_, cutoff_ns, options_.retention_step_rows);
+    status = step.status();
+    if (step.ok()) deleted = *step;
+  }
+  if (status.ok()) status = RunPrepared(*db_, "COMMIT");
+  if (!status.ok()) {
+    if (TransactionAlive(*db_)) RunPrepared(*db_, "ROLLBACK").IgnoreError();
+    deleted = 0;
+  }
+  // A full step means more may be left: come back right after the next ingest transaction.
+  const bool more = status.ok() && deleted >= options_.retention_step_rows;
+  next_retention_ =
+      more ? absl::Now() : absl::Now() + absl::Nanoseconds(options_.retention_interval_ns);
+  if (deleted > 0) {
+    absl::MutexLock lock(&mu_);
+    stats_.retention_deleted += deleted;
+  }
+}
+
+}  // namespace uwb::storage::internal

@@ -1,0 +1,83 @@
+// The single writer: a thread that owns the read-write connection and a bounded FIFO of work
+// (gateway sample batches and short write tasks from the registry, calibrations, positions).
+// It takes as much queued work as fits in one transaction, runs each item in its own savepoint
+// (a failing item does not sink the others), commits once, then completes every item. Between
+// transactions it deletes expired samples in small steps. Thread-safe.
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <thread>
+
+#include "absl/status/status.h"
+#include "absl/synchronization/mutex.h"
+#include "storage/ingest.h"
+#include "storage/internal/sample_insert.h"
+#include "storage/internal/sqlite.h"
+#include "storage/store.h"
+
+namespace uwb::storage::internal {
+
+// What a write task sees: the writer's connection inside an open transaction.
+struct WriteContext {
+  Connection& db;
+  KeyInterner& keys;
+  int64_t now_ns;
+};
+using WriteTask = std::function<absl::Status(WriteContext&)>;
+
+class Writer {
+ public:
+  // Takes a migrated read-write connection.
+  Writer(std::unique_ptr<Connection> db, const StoreOptions& options,
+         std::function<int64_t()> now_ns);
+  ~Writer();  // Close()
+
+  // Validates on the caller's thread, then queues. `block`: wait for room (else
+  // RESOURCE_EXHAUSTED). FAILED_PRECONDITION once closing.
+  absl::Status Submit(IngestBatch batch, IngestCallback done, bool block);
+  // Queues a task (not counted against the sample capacity: tasks are small and must not starve
+  // behind backpressure) and waits for its commit.
+  absl::Status Run(WriteTask task);
+  // Drains the queue, commits and stops the thread. Idempotent.
+  void Close();
+
+  StoreStats stats() const;
+  // Adds rows deleted by retention tasks run through Run() to the stats.
+  void CountRetention(int64_t rows);
+
+ private:
+  struct Item {
+    IngestBatch batch;
+    int64_t submit_ns = 0;
+    IngestCallback done;
+    WriteTask task;  // set for tasks, empty for sample batches
+    std::function<void(absl::Status)> task_done;
+    int64_t samples = 0;
+  };
+
+  void Loop();
+  void Commit(std::deque<Item>& items);
+  void RetentionStep();
+
+  std::unique_ptr<Connection> db_;
+  KeyInterner keys_;
+  const StoreOptions options_;
+  const std::function<int64_t()> now_ns_;
+
+  mutable absl::Mutex mu_;
+  std::deque<Item> queue_ ABSL_GUARDED_BY(mu_);
+  int64_t queued_samples_ ABSL_GUARDED_BY(mu_) = 0;  // queued, or in the open transaction
+  int64_t queued_batches_ ABSL_GUARDED_BY(mu_) = 0;
+  bool closing_ ABSL_GUARDED_BY(mu_) = false;
+  StoreStats stats_ ABSL_GUARDED_BY(mu_);
+  int64_t pending_capacity_ ABSL_GUARDED_BY(mu_) = 0;  // samples counted against capacity
+
+  // Writer thread only.
+  absl::Time next_retention_ = absl::InfinitePast();
+  std::thread thread_;
+};
+
+}  // namespace uwb::storage::internal

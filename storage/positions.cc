@@ -1,0 +1,173 @@
+#include "storage/positions.h"
+
+#include <cmath>
+#include <limits>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "storage/internal/context.h"
+#include "storage/internal/status_macros.h"
+
+namespace uwb::storage {
+namespace {
+
+using internal::Connection;
+using internal::Statement;
+using internal::WriteContext;
+
+constexpr char kColumns[] =
+    "SELECT time_ns, x_m, y_m, z_m, anchors_used, residual_rms_m, dop, calibration_id "
+    "FROM positions ";
+
+PositionFix ReadFix(const Statement& row, const std::string& tag) {
+  PositionFix fix;
+  fix.tag = tag;
+  fix.time_ns = row.Int(0);
+  fix.x_m = row.Double(1);
+  fix.y_m = row.Double(2);
+  fix.z_m = row.Double(3);
+  fix.anchors_used = static_cast<int32_t>(row.Int(4));
+  constexpr double kUnknown = std::numeric_limits<double>::quiet_NaN();
+  fix.residual_rms_m = row.IsNull(5) ? kUnknown : row.Double(5);
+  fix.dop = row.IsNull(6) ? kUnknown : row.Double(6);
+  fix.calibration_id = row.OptionalInt(7);
+  return fix;
+}
+
+absl::Status ValidateFix(size_t index, const PositionFix& f) {
+  auto bad = [&](const std::string& field, double value, const std::string& expected) {
+    return absl::InvalidArgumentError(absl::StrCat("position ", index, " (tag '", f.tag,
+                                                   "'): ", field, " = ", value,
+                                                   " is not accepted; expected ", expected));
+  };
+  if (f.tag.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("position ", index, ": tag = '' is not accepted; expected a tag id"));
+  }
+  if (!std::isfinite(f.x_m)) return bad("x_m", f.x_m, "finite metres");
+  if (!std::isfinite(f.y_m)) return bad("y_m", f.y_m, "finite metres");
+  if (!std::isfinite(f.z_m)) return bad("z_m", f.z_m, "finite metres");
+  if (f.anchors_used < 0) return bad("anchors_used", f.anchors_used, ">= 0");
+  // Quality can be unknown (NaN) but not infinite or negative.
+  if (std::isinf(f.residual_rms_m) || f.residual_rms_m < 0) {
+    return bad("residual_rms_m", f.residual_rms_m, ">= 0 or NaN");
+  }
+  if (std::isinf(f.dop) || f.dop < 0) return bad("dop", f.dop, ">= 0 or NaN");
+  return absl::OkStatus();
+}
+
+// The tag's key, or nullopt when it never had a fix (or never ranged).
+absl::StatusOr<std::optional<int64_t>> TagKey(Connection& db, const std::string& tag) {
+  STORAGE_ASSIGN_OR_RETURN(Statement * stmt,
+                           db.Prepare("SELECT key FROM device_keys WHERE id = ?1"));
+  stmt->Bind(1, tag);
+  STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("look up tag"));
+  std::optional<int64_t> key;
+  if (row) key = stmt->Int(0);
+  stmt->Reset();
+  return key;
+}
+
+absl::StatusOr<std::optional<PositionFix>> LatestOf(Connection& db, int64_t key,
+                                                    const std::string& tag) {
+  STORAGE_ASSIGN_OR_RETURN(
+      Statement * stmt,
+      db.Prepare(absl::StrCat(kColumns, "WHERE tag = ?1 ORDER BY time_ns DESC, id DESC LIMIT 1")));
+  stmt->Bind(1, key);
+  STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("read latest position"));
+  std::optional<PositionFix> fix;
+  if (row) fix = ReadFix(*stmt, tag);
+  stmt->Reset();
+  return fix;
+}
+
+}  // namespace
+
+absl::Status PositionStore::Append(const std::vector<PositionFix>& fixes) {
+  for (size_t k = 0; k < fixes.size(); ++k) STORAGE_RETURN_IF_ERROR(ValidateFix(k, fixes[k]));
+  if (fixes.empty()) return absl::OkStatus();
+  return context_->writer->Run([&](WriteContext& w) -> absl::Status {
+    STORAGE_ASSIGN_OR_RETURN(
+        Statement * stmt,
+        w.db.Prepare("INSERT INTO positions (tag, time_ns, x_m, y_m, z_m, anchors_used, "
+                     "residual_rms_m, dop, calibration_id) "
+                     "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"));
+    for (const PositionFix& f : fixes) {
+      STORAGE_ASSIGN_OR_RETURN(const int32_t tag, w.keys.Device(f.tag));
+      stmt->Bind(1, int64_t{tag});
+      stmt->Bind(2, f.time_ns);
+      stmt->Bind(3, f.x_m);
+      stmt->Bind(4, f.y_m);
+      stmt->Bind(5, f.z_m);
+      stmt->Bind(6, int64_t{f.anchors_used});
+      // SQLite binds NaN as NULL: unknown quality reads back as NaN.
+      stmt->Bind(7, f.residual_rms_m);
+      stmt->Bind(8, f.dop);
+      stmt->Bind(9, f.calibration_id);
+      STORAGE_RETURN_IF_ERROR(stmt->Run("append position of '" + f.tag + "'"));
+    }
+    return absl::OkStatus();
+  });
+}
+
+absl::StatusOr<std::vector<PositionFix>> PositionStore::Track(const std::string& tag,
+                                                              int64_t from_ns, int64_t to_ns,
+                                                              int64_t limit) {
+  return internal::WithReadSnapshot(
+      *context_->readers, [&](Connection& db) -> absl::StatusOr<std::vector<PositionFix>> {
+        std::vector<PositionFix> track;
+        STORAGE_ASSIGN_OR_RETURN(std::optional<int64_t> key, TagKey(db, tag));
+        if (!key || from_ns >= to_ns) return track;
+        STORAGE_ASSIGN_OR_RETURN(
+            Statement * stmt,
+            db.Prepare(absl::StrCat(kColumns,
+                                    "WHERE tag = ?1 AND time_ns >= ?2 AND time_ns < ?3 "
+                                    "ORDER BY time_ns, id LIMIT ?4")));
+        stmt->Bind(1, *key);
+        stmt->Bind(2, from_ns);
+        stmt->Bind(3, to_ns);
+        stmt->Bind(4, limit > 0 ? limit : int64_t{-1});
+        for (;;) {
+          STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("read track"));
+          if (!row) break;
+          track.push_back(ReadFix(*stmt, tag));
+        }
+        return track;
+      });
+}
+
+absl::StatusOr<PositionFix> PositionStore::Latest(const std::string& tag) {
+  STORAGE_ASSIGN_OR_RETURN(
+      std::optional<PositionFix> fix,
+      internal::WithReadSnapshot(
+          *context_->readers, [&](Connection& db) -> absl::StatusOr<std::optional<PositionFix>> {
+            STORAGE_ASSIGN_OR_RETURN(std::optional<int64_t> key, TagKey(db, tag));
+            if (!key) return std::optional<PositionFix>();
+            return LatestOf(db, *key, tag);
+          }));
+  if (!fix) return absl::NotFoundError(absl::StrCat("tag '", tag, "' has no position"));
+  return *std::move(fix);
+}
+
+absl::StatusOr<std::vector<PositionFix>> PositionStore::LatestAll() {
+  return internal::WithReadSnapshot(
+      *context_->readers, [&](Connection& db) -> absl::StatusOr<std::vector<PositionFix>> {
+        // One index probe per known device (hundreds) instead of a GROUP BY over the history.
+        STORAGE_ASSIGN_OR_RETURN(Statement * keys,
+                                 db.Prepare("SELECT key, id FROM device_keys ORDER BY id"));
+        std::vector<std::pair<int64_t, std::string>> devices;
+        for (;;) {
+          STORAGE_ASSIGN_OR_RETURN(bool row, keys->Step("read device keys"));
+          if (!row) break;
+          devices.emplace_back(keys->Int(0), keys->Text(1));
+        }
+        std::vector<PositionFix> latest;
+        for (const auto& [key, id] : devices) {
+          STORAGE_ASSIGN_OR_RETURN(std::optional<PositionFix> fix, LatestOf(db, key, id));
+          if (fix) latest.push_back(*std::move(fix));
+        }
+        return latest;
+      });
+}
+
+}  // namespace uwb::storage

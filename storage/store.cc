@@ -1,0 +1,178 @@
+#include "storage/store.h"
+
+#include <filesystem>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "storage/internal/context.h"
+#include "storage/internal/retention.h"
+#include "storage/internal/schema.h"
+#include "storage/internal/status_macros.h"
+
+namespace uwb::storage {
+namespace {
+
+absl::Status BadOption(const std::string& field, const std::string& value,
+                       const std::string& expected) {
+  return absl::InvalidArgumentError(absl::StrCat("store option ", field, " = '", value,
+                                                 "' is not accepted; expected ", expected));
+}
+
+absl::Status ValidateOptions(const StoreOptions& o) {
+  if (o.path.empty() || o.path == ":memory:" || o.path.rfind("file:", 0) == 0) {
+    return BadOption("path", o.path,
+                     "a file path (readers need a shared file: no ':memory:' or URI)");
+  }
+  if (o.queue_capacity_samples <= 0) {
+    return BadOption("queue_capacity_samples", absl::StrCat(o.queue_capacity_samples), "> 0");
+  }
+  if (o.max_transaction_samples <= 0) {
+    return BadOption("max_transaction_samples", absl::StrCat(o.max_transaction_samples), "> 0");
+  }
+  if (o.sample_retention_ns < 0) {
+    return BadOption("sample_retention_ns", absl::StrCat(o.sample_retention_ns),
+                     ">= 0 (0 keeps samples forever)");
+  }
+  if (o.retention_step_rows <= 0) {
+    return BadOption("retention_step_rows", absl::StrCat(o.retention_step_rows), "> 0");
+  }
+  if (o.retention_interval_ns <= 0) {
+    return BadOption("retention_interval_ns", absl::StrCat(o.retention_interval_ns), "> 0");
+  }
+  if (o.busy_timeout_ms < 0) {
+    return BadOption("busy_timeout_ms", absl::StrCat(o.busy_timeout_ms), ">= 0");
+  }
+  if (o.max_idle_readers < 0) {
+    return BadOption("max_idle_readers", absl::StrCat(o.max_idle_readers), ">= 0");
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::string> QueryText(internal::Connection& db, const std::string& sql) {
+  STORAGE_ASSIGN_OR_RETURN(internal::Statement * stmt, db.Prepare(sql));
+  STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step(sql));
+  std::string value = row ? stmt->Text(0) : "";
+  stmt->Reset();
+  return value;
+}
+
+absl::StatusOr<std::unique_ptr<internal::Connection>> OpenWriterConnection(
+    const StoreOptions& options) {
+  STORAGE_ASSIGN_OR_RETURN(
+      std::unique_ptr<internal::Connection> db,
+      internal::Connection::Open(options.path, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE,
+                                 options.busy_timeout_ms));
+  // WAL: readers keep their snapshot while the writer commits, and a commit is one append
+  // (plus one fsync with FULL) instead of a rollback journal's several.
+  STORAGE_ASSIGN_OR_RETURN(std::string mode, QueryText(*db, "PRAGMA journal_mode = WAL"));
+  if (mode != "wal") {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "database '", options.path, "' cannot use WAL (journal_mode is '", mode,
+        "'); the store needs WAL for concurrent readers (is the folder on a network share?)"));
+  }
+  const char* synchronous = options.durability == Durability::kFull ? "FULL" : "NORMAL";
+  STORAGE_RETURN_IF_ERROR(db->Exec(absl::StrCat(
+      "PRAGMA synchronous = ", synchronous,
+      "; PRAGMA foreign_keys = ON"
+      // The sample indexes' hot pages and the key tables stay cached across transactions.
+      "; PRAGMA cache_size = -65536"
+      // Checkpoints leave the WAL file at most this size instead of its high-water mark.
+      "; PRAGMA journal_size_limit = 67108864"
+      "; PRAGMA temp_store = MEMORY")));
+  STORAGE_RETURN_IF_ERROR(internal::Migrate(*db));
+  return db;
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<Store>> Store::Open(const StoreOptions& options) {
+  STORAGE_RETURN_IF_ERROR(ValidateOptions(options));
+  const std::filesystem::path parent = std::filesystem::path(options.path).parent_path();
+  if (!parent.empty()) {
+    std::error_code error;
+    std::filesystem::create_directories(parent, error);
+    if (error) {
+      return absl::UnavailableError(absl::StrCat("cannot create the database folder '",
+                                                 parent.string(), "': ", error.message()));
+    }
+  }
+  STORAGE_RETURN_IF_ERROR(internal::InspectExistingFile(options.path));
+  STORAGE_ASSIGN_OR_RETURN(std::unique_ptr<internal::Connection> db, OpenWriterConnection(options));
+
+  auto context = std::make_unique<internal::StoreContext>();
+  context->options = options;
+  context->now_ns = options.now_ns ? options.now_ns : [] { return absl::GetCurrentTimeNanos(); };
+  context->readers = std::make_unique<internal::ReaderPool>(options.path, options.busy_timeout_ms,
+                                                            options.max_idle_readers);
+  // Fail now rather than at the first query if readers cannot open the file.
+  STORAGE_RETURN_IF_ERROR(context->readers->Acquire().status());
+  context->writer = std::make_unique<internal::Writer>(std::move(db), options, context->now_ns);
+  return std::unique_ptr<Store>(new Store(std::move(context)));
+}
+
+Store::Store(std::unique_ptr<internal::StoreContext> context) : context_(std::move(context)) {}
+
+Store::~Store() {
+  // The writer drains first: its completions may still be running user callbacks.
+  context_->writer->Close();
+}
+
+absl::Status Store::Submit(IngestBatch batch, IngestCallback done) {
+  return context_->writer->Submit(std::move(batch), std::move(done), /*block=*/true);
+}
+
+absl::Status Store::TrySubmit(IngestBatch batch, IngestCallback done) {
+  return context_->writer->Submit(std::move(batch), std::move(done), /*block=*/false);
+}
+
+std::future<absl::StatusOr<IngestResult>> Store::Submit(IngestBatch batch) {
+  auto promise = std::make_shared<std::promise<absl::StatusOr<IngestResult>>>();
+  std::future<absl::StatusOr<IngestResult>> future = promise->get_future();
+  absl::Status queued = Submit(std::move(batch), [promise](absl::StatusOr<IngestResult> result) {
+    promise->set_value(std::move(result));
+  });
+  if (!queued.ok()) promise->set_value(std::move(queued));
+  return future;
+}
+
+absl::StatusOr<IngestResult> Store::Write(IngestBatch batch) {
+  return Submit(std::move(batch)).get();
+}
+
+absl::Status Store::Flush() {
+  // FIFO: an empty task commits after everything queued before it.
+  return context_->writer->Run([](internal::WriteContext&) { return absl::OkStatus(); });
+}
+
+FleetRegistry& Store::fleet() { return context_->fleet; }
+SampleReader& Store::samples() { return context_->samples; }
+CalibrationStore& Store::calibrations() { return context_->calibrations; }
+PositionStore& Store::positions() { return context_->positions; }
+
+absl::StatusOr<int64_t> Store::RunRetention() {
+  const StoreOptions& o = context_->options;
+  if (o.sample_retention_ns <= 0) {
+    return absl::FailedPreconditionError(
+        "sample retention is off (sample_retention_ns = 0); set an age to delete samples");
+  }
+  const int64_t cutoff_ns = context_->now_ns() - o.sample_retention_ns;
+  int64_t total = 0;
+  for (;;) {
+    // One short task per step: queued ingest batches commit between the steps.
+    int64_t deleted = 0;
+    STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](internal::WriteContext& w) {
+      STORAGE_ASSIGN_OR_RETURN(
+          deleted, internal::DeleteExpiredSamples(w.db, cutoff_ns, o.retention_step_rows));
+      return absl::OkStatus();
+    }));
+    context_->writer->CountRetention(deleted);
+    total += deleted;
+    if (deleted < o.retention_step_rows) return total;
+  }
+}
+
+StoreStats Store::stats() const { return context_->writer->stats(); }
+const StoreOptions& Store::options() const { return context_->options; }
+
+}  // namespace uwb::storage

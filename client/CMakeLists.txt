@@ -23,6 +23,6 @@ add_library(uwb_sim
 target_link_libraries(uwb_sim PUBLIC uwb_client uwb_core PRIVATE uwb_proto)
 uwb_strict(uwb_sim)
 
-add_executable(uwb-sim sim/main.cc)
-target_link_libraries(uwb-sim PRIVATE uwb_sim uwb_util)
+add_executable(uwb-sim sim/main.cc sim/live_gateway.cc)
+target_link_libraries(uwb-sim PRIVATE uwb_sim uwb_grpc_client uwb_util)
 uwb_strict(uwb-sim)

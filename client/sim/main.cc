@@ -1,5 +1,6 @@
 // uwb-sim: simulated DW1000 fleets. `jig` and `site` write a CSV sample log (--out) and the
 // ground truth (--truth); `evaluate` compares a log against a truth file pair by pair.
+#include <cstdlib>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -8,6 +9,7 @@
 #include "absl/strings/str_format.h"
 #include "client/sample_log.h"
 #include "client/sim/evaluate.h"
+#include "client/sim/live_gateway.h"
 #include "client/sim/scenario.h"
 #include "client/sim/truth_io.h"
 #include "server/util/flags.h"
@@ -19,13 +21,14 @@ constexpr char kUsage[] = R"(usage: uwb-sim COMMAND [flags]
 commands:
   jig       N devices, every pair ranged at one known distance (the paper's calibration jig)
   site      anchors at surveyed positions ranging with each other, tags walking among them
+  gateway   a live gateway: simulates a site and streams it to a uwb-server at --rate
   evaluate  per-pair range error of a sample log against the simulator's truth
 run 'uwb-sim COMMAND --help' for the flags of a command)";
 
 std::vector<FlagSpec> CommonSpecs() {
   return {
       {"seed", "1", "random seed; the same seed gives the same fleet and samples"},
-      {"out", "", "CSV sample log to write (required)"},
+      {"out", "", "CSV sample log to write (required, except for gateway)"},
       {"truth", "", "ground-truth JSON to write"},
       {"delay-mean-ticks", "32872", "mean total antenna delay T_d = T_tx + T_rx, ticks"},
       {"delay-spread-ticks", "40", "sigma of the total delay across units, ticks"},
@@ -76,12 +79,40 @@ absl::Status ParamsFromFlags(const FlagSet& f, FleetParams& fleet, RadioParams& 
 }
 
 absl::Status WriteOutputs(const FlagSet& f, const Simulation& sim) {
-  if (absl::Status s = WriteSampleLogFile(f.String("out"), sim.samples); !s.ok()) return s;
   if (!f.String("truth").empty()) {
     if (absl::Status s = WriteTruthJson(f.String("truth"), sim.truth); !s.ok()) return s;
   }
+  if (f.String("out").empty()) return absl::OkStatus();
+  if (absl::Status s = WriteSampleLogFile(f.String("out"), sim.samples); !s.ok()) return s;
   std::cerr << "wrote " << sim.samples.size() << " samples of " << sim.truth.devices.size()
             << " devices to " << f.String("out") << "\n";
+  return absl::OkStatus();
+}
+
+// `gateway`: streams the simulated samples to a server in real time, as a live gateway would.
+absl::Status StreamToServer(const FlagSet& f, const Simulation& sim) {
+  absl::StatusOr<double> rate = f.Double("rate", 0, 1e7);
+  absl::StatusOr<int64_t> batch = f.Int("batch-size", 1, 10000);
+  if (!rate.ok()) return rate.status();
+  if (!batch.ok()) return batch.status();
+  client::Connection connection;
+  connection.server = f.String("server");
+  connection.token = f.String("token");
+  if (connection.token.empty() && std::getenv("UWB_TOKEN") != nullptr) {
+    connection.token = std::getenv("UWB_TOKEN");
+  }
+  connection.tls_ca_path = f.String("tls-ca");
+  client::GatewayOptions options;
+  options.gateway_id = f.String("gateway");
+  options.batch_size = static_cast<int>(*batch);
+  LiveGatewayReport report;
+  if (absl::Status s = StreamLive(sim.samples, connection, options, *rate, report); !s.ok()) {
+    return s;
+  }
+  std::cerr << "streamed " << report.totals.samples_acked << " samples in " << report.seconds
+            << " s: " << report.totals.accepted << " stored, " << report.totals.duplicates
+            << " duplicates, " << report.totals.rejected << " rejected, "
+            << report.totals.reconnects << " reconnects\n";
   return absl::OkStatus();
 }
 
@@ -92,6 +123,14 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
                                {"distance", "2", "distance of every pair, metres"},
                                {"samples", "900", "exchanges per pair"}});
   } else {
+    if (command == "gateway") {
+      specs.insert(specs.end(),
+                   {{"server", "127.0.0.1:50051", "uwb-server address, host:port"},
+                    {"token", "", "bearer token with the gateway role (default: $UWB_TOKEN)"},
+                    {"tls-ca", "", "PEM CA bundle: connect with TLS"},
+                    {"rate", "1000", "samples per second to send (0: as fast as possible)"},
+                    {"batch-size", "500", "samples per batch"}});
+    }
     specs.insert(specs.end(),
                  {{"anchors", "8", "anchors along the room's walls"},
                   {"tags", "2", "tags walking random paths"},
@@ -110,7 +149,7 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
     std::cout << "usage: uwb-sim " << command << " [flags]\n" << f.Usage();
     return absl::OkStatus();
   }
-  if (f.String("out").empty()) {
+  if (f.String("out").empty() && command != "gateway") {
     return absl::InvalidArgumentError("--out is required: the CSV sample log to write");
   }
   FleetParams fleet;
@@ -169,7 +208,9 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
   site.tag_rate_hz = *rate;
   site.tag_speed_mps = *speed;
   site.max_range_m = *range;
-  return WriteOutputs(f, SimulateSite(site, fleet, radio, static_cast<uint64_t>(*seed)));
+  const Simulation sim = SimulateSite(site, fleet, radio, static_cast<uint64_t>(*seed));
+  if (absl::Status s = WriteOutputs(f, sim); !s.ok()) return s;
+  return command == "gateway" ? StreamToServer(f, sim) : absl::OkStatus();
 }
 
 absl::Status RunEvaluate(const std::vector<std::string>& args) {
@@ -203,7 +244,7 @@ int Main(int argc, char** argv) {
   const std::string command = argv[1];
   const std::vector<std::string> args(argv + 2, argv + argc);
   absl::Status status;
-  if (command == "jig" || command == "site") {
+  if (command == "jig" || command == "site" || command == "gateway") {
     status = RunScenario(command, args);
   } else if (command == "evaluate") {
     status = RunEvaluate(args);

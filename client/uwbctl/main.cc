@@ -1,4 +1,5 @@
 // uwbctl: the operator's command line for a uwb-server.
+#include <algorithm>
 #include <cstdlib>
 #include <iostream>
 
@@ -58,7 +59,20 @@ std::string Usage(const std::vector<Command>& commands) {
 int Main(int argc, char** argv) {
   std::vector<Command> commands = FleetCommands();
   for (Command& c : IngestCommands()) commands.push_back(std::move(c));
-  const std::vector<std::string> args(argv + 1, argv + argc);
+  // Global flags may come before the command ("uwbctl --server X health"): set them aside.
+  std::vector<std::string> leading, args;
+  const std::vector<FlagSpec> globals = GlobalFlags();
+  int k = 1;
+  for (; k < argc && std::string(argv[k]).rfind("--", 0) == 0; ++k) {
+    const std::string flag = argv[k];
+    leading.push_back(flag);
+    const bool takes_value = flag.find('=') == std::string::npos &&
+                             std::any_of(globals.begin(), globals.end(), [&](const FlagSpec& g) {
+                               return !g.is_bool && "--" + g.name == flag;
+                             });
+    if (takes_value && k + 1 < argc) leading.push_back(argv[++k]);
+  }
+  args.assign(argv + k, argv + argc);
 
   // The longest command name that prefixes the arguments ("devices add" before "devices").
   const Command* command = nullptr;
@@ -72,7 +86,8 @@ int Main(int argc, char** argv) {
     }
   }
   if (command == nullptr) {
-    const bool asked = !args.empty() && (args[0] == "--help" || args[0] == "help");
+    const bool asked = (!args.empty() && args[0] == "help") ||
+                       std::find(leading.begin(), leading.end(), "--help") != leading.end();
     if (!asked && !args.empty()) std::cerr << "uwbctl: unknown command '" << args[0] << "'\n";
     (asked ? std::cout : std::cerr) << Usage(commands);
     return asked ? 0 : 2;
@@ -80,7 +95,8 @@ int Main(int argc, char** argv) {
   std::vector<FlagSpec> specs = GlobalFlags();
   specs.insert(specs.end(), command->flags.begin(), command->flags.end());
   FlagSet flags(specs);
-  if (absl::Status s = flags.Parse({args.begin() + words, args.end()}); !s.ok()) {
+  leading.insert(leading.end(), args.begin() + words, args.end());
+  if (absl::Status s = flags.Parse(leading); !s.ok()) {
     std::cerr << "uwbctl " << command->name << ": " << s.message() << "\n";
     return 2;
   }

@@ -1,0 +1,76 @@
+// Position history: appends, a tag's track in a time range, latest per tag.
+#include "storage/positions.h"
+
+#include <cmath>
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "storage/store.h"
+#include "tests/storage/test_util.h"
+
+namespace uwb::storage {
+namespace {
+
+using testing::TempDir;
+
+PositionFix Fix(const std::string& tag, int64_t t, double x) {
+  return {tag, t, x, 2 * x, 1.0, 5, 0.03, 1.2, std::nullopt};
+}
+
+TEST(PositionsTest, TrackLatestAndLatestAll) {
+  TempDir dir;
+  StoreOptions options;
+  options.path = dir.File("uwb.db");
+  auto store = Store::Open(options);
+  ASSERT_TRUE(store.ok()) << store.status();
+  PositionStore& positions = (*store)->positions();
+  std::vector<PositionFix> fixes;
+  for (int k = 0; k < 10; ++k) {
+    fixes.push_back(Fix("T0", 1000 + k * 100, k));
+    fixes.push_back(Fix("T1", 1050 + k * 100, -k));
+  }
+  fixes[3].calibration_id = 7;
+  ASSERT_TRUE(positions.Append(fixes).ok());
+
+  auto track = positions.Track("T0", 1200, 1500);
+  ASSERT_TRUE(track.ok()) << track.status();
+  ASSERT_EQ(track->size(), 3u);
+  EXPECT_EQ((*track)[0], fixes[4]);
+  EXPECT_EQ((*track)[2].time_ns, 1400);
+  EXPECT_EQ(positions.Track("T0", 0, 1'000'000, 4)->size(), 4u);
+  EXPECT_EQ(positions.Track("T1")->at(1), fixes[3]);
+  EXPECT_TRUE(positions.Track("nobody")->empty());
+
+  auto latest = positions.Latest("T1");
+  ASSERT_TRUE(latest.ok());
+  EXPECT_EQ(*latest, fixes[19]);
+  EXPECT_EQ(positions.Latest("nobody").status().code(), absl::StatusCode::kNotFound);
+
+  auto all = positions.LatestAll();
+  ASSERT_TRUE(all.ok());
+  ASSERT_EQ(all->size(), 2u);
+  EXPECT_EQ((*all)[0], fixes[18]);
+  EXPECT_EQ((*all)[1], fixes[19]);
+}
+
+TEST(PositionsTest, UnknownQualityRoundTripsAsNanAndBadFixesAreRefused) {
+  TempDir dir;
+  StoreOptions options;
+  options.path = dir.File("uwb.db");
+  auto store = Store::Open(options);
+  ASSERT_TRUE(store.ok()) << store.status();
+  PositionFix fix = Fix("T0", 5, 1);
+  fix.dop = std::nan("");
+  ASSERT_TRUE((*store)->positions().Append({fix}).ok());
+  EXPECT_TRUE(std::isnan((*store)->positions().Latest("T0")->dop));
+
+  PositionFix bad = Fix("T0", 6, 1);
+  bad.x_m = INFINITY;
+  absl::Status status = (*store)->positions().Append({Fix("T0", 7, 1), bad});
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(status.message(), ::testing::HasSubstr("position 1 (tag 'T0'): x_m"));
+  EXPECT_EQ((*store)->positions().Track("T0")->size(), 1u) << "a refused append stores nothing";
+}
+
+}  // namespace
+}  // namespace uwb::storage

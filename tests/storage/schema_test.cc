@@ -1,0 +1,217 @@
+// Schema creation and migrations on real files, and the refusal of files that are not ours:
+// a refused file must be left byte-identical.
+#include "storage/internal/schema.h"
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "server/core/ds_twr.h"
+#include "storage/store.h"
+#include "tests/storage/test_util.h"
+
+namespace uwb::storage {
+namespace {
+
+using ::testing::AnyOf;
+using ::testing::HasSubstr;
+using testing::MakeSamples;
+using testing::RawDb;
+using testing::ReadBytes;
+using testing::TempDir;
+using testing::WriteBytes;
+
+absl::StatusOr<std::unique_ptr<Store>> OpenAt(const std::string& path) {
+  StoreOptions options;
+  options.path = path;
+  return Store::Open(options);
+}
+
+// Opens must fail with `code` and leave the file exactly as it was.
+void ExpectRefusedUnchanged(const std::string& path, absl::StatusCode code,
+                            const std::string& message_part) {
+  const std::string before = ReadBytes(path);
+  auto store = OpenAt(path);
+  ASSERT_FALSE(store.ok()) << "opened a file it should refuse";
+  EXPECT_EQ(store.status().code(), code) << store.status();
+  EXPECT_THAT(store.status().message(), HasSubstr(message_part));
+  EXPECT_EQ(ReadBytes(path), before) << "a refused file was modified";
+}
+
+TEST(SchemaTest, NewFileGetsCurrentVersionAndApplicationId) {
+  TempDir dir;
+  const std::string path = dir.File("uwb.db");
+  ASSERT_TRUE(OpenAt(path).ok());
+  RawDb raw(path, SQLITE_OPEN_READONLY);
+  EXPECT_EQ(raw.Query("PRAGMA user_version"), std::to_string(internal::kSchemaVersion));
+  EXPECT_EQ(raw.Query("PRAGMA application_id"), std::to_string(internal::kApplicationId));
+  EXPECT_EQ(raw.Query("PRAGMA integrity_check"), "ok");
+}
+
+TEST(SchemaTest, EmptyFileAndEmptySqliteDatabaseAreInitialised) {
+  TempDir dir;
+  const std::string empty = dir.File("empty.db");
+  WriteBytes(empty, "");
+  ASSERT_TRUE(OpenAt(empty).ok());
+  const std::string blank = dir.File("blank.db");
+  {
+    RawDb raw(blank);
+    raw.Exec("PRAGMA page_size = 4096; VACUUM");  // a valid database with no tables
+  }
+  auto store = OpenAt(blank);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ(*(*store)->Write({"gw", MakeSamples({"A", "B"}, 5, 1)}), (IngestResult{5, 0}));
+}
+
+TEST(SchemaTest, ReopeningIsIdempotent) {
+  TempDir dir;
+  const std::string path = dir.File("uwb.db");
+  for (int k = 0; k < 3; ++k) {
+    auto store = OpenAt(path);
+    ASSERT_TRUE(store.ok()) << store.status();
+    EXPECT_EQ(*(*store)->Write({"gw", MakeSamples({"A", "B"}, 10, 1)}),
+              (IngestResult{k == 0 ? 10 : 0, k == 0 ? 0 : 10}));
+  }
+}
+
+TEST(SchemaTest, UpgradesARealVersion1File) {
+  TempDir dir;
+  const std::string path = dir.File("v1.db");
+  const std::vector<RangingSample> old = MakeSamples({"A0", "A1", "T0"}, 30, 1);
+  {
+    // Build the file exactly as a version-1 binary left it, then add rows with v1's columns.
+    auto db = internal::Connection::Open(path, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, 1000);
+    ASSERT_TRUE(db.ok()) << db.status();
+    ASSERT_TRUE((*db)->Exec("PRAGMA journal_mode = WAL").ok());
+    ASSERT_TRUE(internal::Migrate(**db, 1).ok());
+    ASSERT_EQ(*(*db)->QueryInt("PRAGMA user_version"), 1);
+    ASSERT_TRUE((*db)
+                    ->Exec("INSERT INTO device_keys (key, id) VALUES (1, 'A0'), (2, 'A1'), "
+                           "(3, 'T0'); INSERT INTO gateways (key, id, created_ns) VALUES "
+                           "(1, 'gw-1', 5); INSERT INTO calibration_jobs (id, method, parameters, "
+                           "status, created_ns) VALUES (1, 'ads_jig', '{}', 'succeeded', 7); "
+                           "INSERT INTO calibration_delays VALUES (1, 'A0', 32870.5, 0.4)")
+                    .ok());
+    for (const RangingSample& s : old) {
+      const int64_t a = s.initiator == "A0" ? 1 : s.initiator == "A1" ? 2 : 3;
+      const int64_t b = s.responder == "A0" ? 1 : s.responder == "A1" ? 2 : 3;
+      const DsTwrTimestamps& t = s.timestamps;
+      ASSERT_TRUE(
+          (*db)
+              ->Exec(absl::StrCat("INSERT INTO samples (gateway, seq, initiator, "
+                                  "responder, time_ns, poll_tx, poll_rx, resp_tx, "
+                                  "resp_rx, final_tx, final_rx, rx_power_dbm) VALUES (1, ",
+                                  *s.seq, ", ", a, ", ", b, ", ", *s.time_ns, ", ", t.poll_tx, ", ",
+                                  t.poll_rx, ", ", t.resp_tx, ", ", t.resp_rx, ", ", t.final_tx,
+                                  ", ", t.final_rx, ", ", *s.rx_power_dbm, ")"))
+              .ok());
+    }
+  }
+  auto store = OpenAt(path);
+  ASSERT_TRUE(store.ok()) << store.status();
+  {
+    RawDb raw(path, SQLITE_OPEN_READONLY);
+    EXPECT_EQ(raw.Query("PRAGMA user_version"), "2");
+    EXPECT_EQ(raw.Query("SELECT count(*) FROM samples WHERE ads_tof_ticks IS NULL"), "0");
+  }
+  // The back-filled ToF equals what the writer stores for new rows.
+  int64_t checked = 0;
+  SampleQuery with_timestamps;
+  with_timestamps.include_timestamps = true;
+  ASSERT_TRUE((*store)
+                  ->samples()
+                  .ForEachSample(with_timestamps,
+                                 [&](const SampleChunk& chunk) {
+                                   for (const StoredSample& s : chunk.samples) {
+                                     const double expected =
+                                         AdsTofTicks(ComputeIntervals(s.timestamps));
+                                     EXPECT_NEAR(s.ads_tof_ticks, expected, 1e-9);
+                                     ++checked;
+                                   }
+                                   return absl::OkStatus();
+                                 })
+                  .ok());
+  EXPECT_EQ(checked, 30);
+  auto read = (*store)->samples().ReadSamples({});
+  ASSERT_TRUE(read.ok());
+  for (size_t k = 0; k < old.size(); ++k) {
+    RangingSample expected = old[k];
+    expected.gateway = "gw-1";
+    EXPECT_EQ((*read)[k], expected) << "sample " << k;
+  }
+  // Old rows still deduplicate new submissions, and old results gained the v2 column.
+  EXPECT_EQ(*(*store)->Write({"gw-1", MakeSamples({"A0", "A1", "T0"}, 40, 1)}),
+            (IngestResult{10, 30}));
+  auto result = (*store)->calibrations().GetResult(1);
+  ASSERT_TRUE(result.ok()) << result.status();
+  ASSERT_EQ(result->delays.size(), 1u);
+  EXPECT_TRUE(result->delays[0].resolved);
+  EXPECT_EQ(result->delays[0].delay_ticks, 32870.5);
+}
+
+TEST(SchemaTest, NewerSchemaIsRefusedAndUntouched) {
+  TempDir dir;
+  const std::string path = dir.File("uwb.db");
+  ASSERT_TRUE(OpenAt(path).ok());
+  {
+    RawDb raw(path);
+    raw.Exec("PRAGMA journal_mode = DELETE; PRAGMA user_version = 3");
+  }
+  ExpectRefusedUnchanged(path, absl::StatusCode::kFailedPrecondition, "schema version 3");
+}
+
+TEST(SchemaTest, ForeignSqliteDatabaseIsRefusedAndUntouched) {
+  TempDir dir;
+  const std::string path = dir.File("other.db");
+  {
+    RawDb raw(path);
+    raw.Exec("CREATE TABLE contacts (name TEXT); INSERT INTO contacts VALUES ('x')");
+  }
+  ExpectRefusedUnchanged(path, absl::StatusCode::kFailedPrecondition, "another application");
+}
+
+TEST(SchemaTest, NonDatabaseFilesAreRefusedAndUntouched) {
+  TempDir dir;
+  const std::string text = dir.File("notes.txt");
+  WriteBytes(text, "gateway,seq\nthis is a CSV, not a database\n");
+  ExpectRefusedUnchanged(text, absl::StatusCode::kFailedPrecondition, "not an SQLite database");
+  const std::string noise = dir.File("noise.db");
+  std::string bytes(8192, '\0');
+  for (size_t k = 0; k < bytes.size(); ++k) bytes[k] = static_cast<char>((k * 2654435761u) >> 13);
+  WriteBytes(noise, bytes);
+  ExpectRefusedUnchanged(noise, absl::StatusCode::kFailedPrecondition, "not an SQLite database");
+}
+
+TEST(SchemaTest, CorruptStoreIsRefusedAndUntouched) {
+  TempDir dir;
+  const std::string path = dir.File("uwb.db");
+  {
+    auto store = OpenAt(path);
+    ASSERT_TRUE(store.ok());
+    ASSERT_TRUE((*store)->Write({"gw", MakeSamples({"A", "B"}, 2000, 1)}).ok());
+  }  // closing checkpoints the WAL into the file
+  ASSERT_FALSE(std::filesystem::exists(path + "-wal"));
+  std::string bytes = ReadBytes(path);
+  ASSERT_GT(bytes.size(), 8192u);
+  // Keep the 100-byte file header (magic, application id, version) but wreck the schema
+  // table's b-tree page that follows it.
+  for (size_t k = 100; k < 4096; ++k) bytes[k] = static_cast<char>(0xA5 ^ (k & 0xff));
+  WriteBytes(path, bytes);
+  const std::string before = ReadBytes(path);
+  auto store = OpenAt(path);
+  ASSERT_FALSE(store.ok());
+  EXPECT_THAT(store.status().code(),
+              AnyOf(absl::StatusCode::kDataLoss, absl::StatusCode::kFailedPrecondition))
+      << store.status();
+  EXPECT_THAT(store.status().message(), HasSubstr("not modified"));
+  EXPECT_EQ(ReadBytes(path), before);
+}
+
+TEST(SchemaTest, DirectoryInPlaceOfTheFileIsRefused) {
+  TempDir dir;
+  const std::string path = dir.File("uwb.db");
+  std::filesystem::create_directories(path);
+  auto store = OpenAt(path);
+  EXPECT_EQ(store.status().code(), absl::StatusCode::kFailedPrecondition) << store.status();
+}
+
+}  // namespace
+}  // namespace uwb::storage

@@ -1,0 +1,303 @@
+// The Store's ingest path: opening, idempotent batches, validation, backpressure, durability
+// settings and the completion-after-commit contract.
+#include "storage/store.h"
+
+#include <atomic>
+#include <thread>
+
+#include "absl/synchronization/notification.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "server/core/ds_twr.h"
+#include "tests/storage/test_util.h"
+
+namespace uwb::storage {
+namespace {
+
+using ::testing::HasSubstr;
+using testing::MakeSample;
+using testing::MakeSamples;
+using testing::RawDb;
+using testing::TempDir;
+
+StoreOptions Options(const TempDir& dir) {
+  StoreOptions options;
+  options.path = dir.File("uwb.db");
+  return options;
+}
+
+TEST(StoreTest, CreatesParentFolderAndWalFile) {
+  TempDir dir;
+  StoreOptions options;
+  options.path = dir.File("nested/deeper/uwb.db");
+  auto store = Store::Open(options);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_TRUE(std::filesystem::exists(options.path));
+  RawDb raw(options.path, SQLITE_OPEN_READONLY);
+  EXPECT_EQ(raw.Query("PRAGMA journal_mode"), "wal");
+}
+
+TEST(StoreTest, RefusesBadOptionsNamingTheField) {
+  TempDir dir;
+  StoreOptions options = Options(dir);
+  options.path = ":memory:";
+  EXPECT_THAT(Store::Open(options).status().message(), HasSubstr("path = ':memory:'"));
+  options = Options(dir);
+  options.queue_capacity_samples = 0;
+  auto status = Store::Open(options).status();
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(status.message(), HasSubstr("queue_capacity_samples = '0'"));
+}
+
+TEST(StoreTest, BothDurabilitiesCommitAndReopen) {
+  EXPECT_EQ(StoreOptions().durability, Durability::kFull) << "documented default";
+  for (Durability durability : {Durability::kFull, Durability::kNormal}) {
+    TempDir dir;
+    StoreOptions options = Options(dir);
+    options.durability = durability;
+    {
+      auto store = Store::Open(options);
+      ASSERT_TRUE(store.ok()) << store.status();
+      EXPECT_EQ(*(*store)->Write({"gw-1", MakeSamples({"A0", "A1"}, 100, 1)}),
+                (IngestResult{100, 0}));
+    }
+    auto reopened = Store::Open(options);
+    ASSERT_TRUE(reopened.ok()) << reopened.status();
+    EXPECT_EQ(*(*reopened)->samples().CountSamples(), 100);
+  }
+}
+
+TEST(StoreTest, WriteReportsInsertedThenDuplicatesForAResentBatch) {
+  TempDir dir;
+  auto store = Store::Open(Options(dir));
+  ASSERT_TRUE(store.ok()) << store.status();
+  IngestBatch batch{"gw-1", MakeSamples({"A0", "A1", "T0"}, 500, 1)};
+  auto first = (*store)->Write(batch);
+  ASSERT_TRUE(first.ok()) << first.status();
+  EXPECT_EQ(*first, (IngestResult{500, 0}));
+  auto again = (*store)->Write(batch);
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(*again, (IngestResult{0, 500}));
+  // Half old, half new.
+  IngestBatch overlap{"gw-1", MakeSamples({"A0", "A1", "T0"}, 500, 251)};
+  EXPECT_EQ(*(*store)->Write(overlap), (IngestResult{250, 250}));
+  // The same seq from another gateway is a different sample.
+  IngestBatch other{"gw-2", MakeSamples({"A0", "A1", "T0"}, 10, 1)};
+  EXPECT_EQ(*(*store)->Write(other), (IngestResult{10, 0}));
+  EXPECT_EQ(*(*store)->samples().CountSamples(), 760);
+  const StoreStats stats = (*store)->stats();
+  EXPECT_EQ(stats.samples_inserted, 760);
+  EXPECT_EQ(stats.samples_duplicate, 750);
+  EXPECT_EQ(stats.queue_samples, 0);
+}
+
+TEST(StoreTest, RepeatedSeqWithinABatchIsOneSample) {
+  TempDir dir;
+  auto store = Store::Open(Options(dir));
+  ASSERT_TRUE(store.ok()) << store.status();
+  std::vector<RangingSample> samples = MakeSamples({"A0", "A1"}, 3, 7);
+  samples.push_back(samples[1]);
+  EXPECT_EQ(*(*store)->Write({"gw-1", samples}), (IngestResult{3, 1}));
+}
+
+TEST(StoreTest, SamplesWithoutSeqAreAlwaysInserted) {
+  TempDir dir;
+  auto store = Store::Open(Options(dir));
+  ASSERT_TRUE(store.ok()) << store.status();
+  std::vector<RangingSample> samples = {MakeSample("A0", "A1", 5, std::nullopt),
+                                        MakeSample("A0", "A1", 6, std::nullopt)};
+  EXPECT_EQ(*(*store)->Write({"gw-1", samples}), (IngestResult{2, 0}));
+  EXPECT_EQ(*(*store)->Write({"gw-1", samples}), (IngestResult{2, 0}));
+  EXPECT_EQ(*(*store)->samples().CountSamples(), 4);
+}
+
+TEST(StoreTest, StoredRowsRoundTripWithRawTofAndDefaultTime) {
+  TempDir dir;
+  StoreOptions options = Options(dir);
+  options.now_ns = [] { return int64_t{42'000}; };
+  auto store = Store::Open(options);
+  ASSERT_TRUE(store.ok()) << store.status();
+  RangingSample with_time = MakeSample("A0", "T7", 123, 1, "gw-1", 5);
+  RangingSample without_time = MakeSample("T7", "A0", 0, 2, "", 6);
+  without_time.time_ns.reset();
+  without_time.rx_power_dbm.reset();
+  ASSERT_TRUE((*store)->Write({"gw-1", {with_time, without_time}}).ok());
+
+  auto read = (*store)->samples().ReadSamples({});
+  ASSERT_TRUE(read.ok()) << read.status();
+  ASSERT_EQ(read->size(), 2u);
+  EXPECT_EQ((*read)[0], with_time);
+  RangingSample expected = without_time;
+  expected.gateway = "gw-1";
+  expected.time_ns = 42'000;  // stamped with the store's clock
+  EXPECT_EQ((*read)[1], expected);
+
+  SampleQuery query;
+  std::vector<double> tofs;
+  ASSERT_TRUE((*store)
+                  ->samples()
+                  .ForEachSample(query,
+                                 [&](const SampleChunk& chunk) {
+                                   for (const auto& s : chunk.samples)
+                                     tofs.push_back(s.ads_tof_ticks);
+                                   return absl::OkStatus();
+                                 })
+                  .ok());
+  ASSERT_EQ(tofs.size(), 2u);
+  const double expected_tof = AdsTofTicks(ComputeIntervals(with_time.timestamps));
+  EXPECT_NEAR(tofs[0], expected_tof, 1e-9) << "stored raw ADS ToF";
+}
+
+TEST(StoreTest, InvalidBatchIsRefusedWholeWithTheSampleAndField) {
+  TempDir dir;
+  auto store = Store::Open(Options(dir));
+  ASSERT_TRUE(store.ok()) << store.status();
+  std::vector<RangingSample> samples = MakeSamples({"A0", "A1"}, 3, 1);
+  samples[2].timestamps.resp_rx = uint64_t{1} << 40;
+  auto result = (*store)->Write({"gw-1", samples});
+  EXPECT_EQ(result.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(result.status().message(), HasSubstr("sample 2: resp_rx = '1099511627776'"));
+
+  samples = MakeSamples({"A0", "A1"}, 3, 1);
+  samples[1].gateway = "gw-9";
+  result = (*store)->Write({"gw-1", samples});
+  EXPECT_THAT(result.status().message(), HasSubstr("sample 1: gateway = 'gw-9'"));
+  EXPECT_EQ((*store)->Write({"", samples}).status().code(), absl::StatusCode::kInvalidArgument);
+  samples[1].gateway.clear();
+  samples[0].initiator.clear();
+  EXPECT_THAT((*store)->Write({"gw-1", samples}).status().message(),
+              HasSubstr("sample 0: initiator"));
+  EXPECT_EQ(*(*store)->samples().CountSamples(), 0);
+}
+
+TEST(StoreTest, CompletionFiresOnlyAfterTheCommitIsVisible) {
+  TempDir dir;
+  StoreOptions options = Options(dir);
+  auto store = Store::Open(options);
+  ASSERT_TRUE(store.ok()) << store.status();
+  std::atomic<int> violations{0};
+  std::atomic<int> done{0};
+  for (int b = 0; b < 20; ++b) {
+    const uint64_t first = static_cast<uint64_t>(b) * 100 + 1;
+    ASSERT_TRUE((*store)
+                    ->Submit({"gw-1", MakeSamples({"A0", "A1"}, 100, first)},
+                             [&, first](absl::StatusOr<IngestResult> result) {
+                               // Another connection must already see the batch's last row.
+                               RawDb raw(options.path, SQLITE_OPEN_READONLY);
+                               const std::string found = raw.Query(absl::StrCat(
+                                   "SELECT count(*) FROM samples WHERE seq = ", first + 99));
+                               if (!result.ok() || found != "1") ++violations;
+                               ++done;
+                             })
+                    .ok());
+  }
+  ASSERT_TRUE((*store)->Flush().ok());
+  EXPECT_EQ(done.load(), 20);
+  EXPECT_EQ(violations.load(), 0);
+}
+
+TEST(StoreTest, FullQueueBlocksSubmitAndFailsTrySubmit) {
+  TempDir dir;
+  StoreOptions options = Options(dir);
+  options.queue_capacity_samples = 100;
+  auto store = Store::Open(options);
+  ASSERT_TRUE(store.ok()) << store.status();
+  // Hold the writer inside the first batch's completion, so nothing drains.
+  absl::Notification writer_held, release;
+  ASSERT_TRUE((*store)
+                  ->Submit({"gw-1", MakeSamples({"A0", "A1"}, 10, 1)},
+                           [&](absl::StatusOr<IngestResult>) {
+                             writer_held.Notify();
+                             release.WaitForNotification();
+                           })
+                  .ok());
+  writer_held.WaitForNotification();
+  ASSERT_TRUE((*store)->TrySubmit({"gw-1", MakeSamples({"A0", "A1"}, 60, 100)}, nullptr).ok());
+  ASSERT_TRUE((*store)->TrySubmit({"gw-1", MakeSamples({"A0", "A1"}, 40, 200)}, nullptr).ok());
+  absl::Status full = (*store)->TrySubmit({"gw-1", MakeSamples({"A0", "A1"}, 1, 300)}, nullptr);
+  EXPECT_EQ(full.code(), absl::StatusCode::kResourceExhausted) << full;
+  // The held batch is committed already; 100 wait.
+  EXPECT_EQ((*store)->stats().queue_samples, 100);
+
+  std::atomic<bool> returned{false};
+  std::thread blocked([&] {
+    EXPECT_TRUE((*store)->Submit({"gw-1", MakeSamples({"A0", "A1"}, 5, 400)}, nullptr).ok());
+    returned = true;
+  });
+  absl::SleepFor(absl::Milliseconds(100));
+  EXPECT_FALSE(returned.load()) << "Submit returned while the queue was full";
+  release.Notify();
+  blocked.join();
+  ASSERT_TRUE((*store)->Flush().ok());
+  EXPECT_EQ(*(*store)->samples().CountSamples(), 115);
+}
+
+TEST(StoreTest, OversizedBatchIsAcceptedAloneAndSplitTransactionsKeepBatchesWhole) {
+  TempDir dir;
+  StoreOptions options = Options(dir);
+  options.queue_capacity_samples = 50;
+  options.max_transaction_samples = 50;
+  auto store = Store::Open(options);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ(*(*store)->Write({"gw-1", MakeSamples({"A0", "A1"}, 500, 1)}), (IngestResult{500, 0}));
+}
+
+TEST(StoreTest, ClosingCommitsEverythingAccepted) {
+  TempDir dir;
+  StoreOptions options = Options(dir);
+  std::atomic<int64_t> acknowledged{0};
+  {
+    auto store = Store::Open(options);
+    ASSERT_TRUE(store.ok()) << store.status();
+    for (int b = 0; b < 50; ++b) {
+      ASSERT_TRUE((*store)
+                      ->Submit({"gw-1", MakeSamples({"A0", "A1"}, 20, b * 20)},
+                               [&](absl::StatusOr<IngestResult> r) {
+                                 if (r.ok()) acknowledged += r->inserted;
+                               })
+                      .ok());
+    }
+  }  // destructor drains
+  EXPECT_EQ(acknowledged.load(), 1000);
+  RawDb raw(options.path, SQLITE_OPEN_READONLY);
+  EXPECT_EQ(raw.Query("SELECT count(*) FROM samples"), "1000");
+}
+
+TEST(StoreTest, ManyConcurrentGatewaysNeverLoseOrDuplicate) {
+  TempDir dir;
+  StoreOptions options = Options(dir);
+  options.queue_capacity_samples = 2000;  // small, so submitters do block
+  auto store = Store::Open(options);
+  ASSERT_TRUE(store.ok()) << store.status();
+  constexpr int kGateways = 6, kBatches = 40, kPerBatch = 50;
+  std::atomic<int64_t> inserted{0}, errors{0};
+  std::vector<std::thread> threads;
+  for (int g = 0; g < kGateways; ++g) {
+    threads.emplace_back([&, g] {
+      for (int b = 0; b < kBatches; ++b) {
+        // Every batch is sent twice, as a gateway resending after a lost ack would.
+        for (int copy = 0; copy < 2; ++copy) {
+          absl::Status s = (*store)->Submit(
+              {absl::StrCat("gw-", g), MakeSamples({"A0", "A1", "A2"}, kPerBatch, b * kPerBatch)},
+              [&](absl::StatusOr<IngestResult> r) {
+                if (r.ok()) {
+                  inserted += r->inserted;
+                } else {
+                  ++errors;
+                }
+              });
+          if (!s.ok()) ++errors;
+        }
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  ASSERT_TRUE((*store)->Flush().ok());
+  EXPECT_EQ(errors.load(), 0);
+  EXPECT_EQ(inserted.load(), kGateways * kBatches * kPerBatch);
+  EXPECT_EQ(*(*store)->samples().CountSamples(), kGateways * kBatches * kPerBatch);
+  EXPECT_GT((*store)->stats().transactions, 0);
+}
+
+}  // namespace
+}  // namespace uwb::storage

@@ -1,1 +1,10 @@
-# Tests of the calibration engine (server/core/calibration/).
+# Tests of the calibration engine (server/core/calibration/), its evaluation against the
+# simulator (calibration_eval, prints tables) and its benchmark (calibration_bench).
+add_executable(calibration_eval calibration_eval.cc)
+target_link_libraries(calibration_eval PRIVATE uwb_calibration uwb_sim)
+uwb_strict(calibration_eval)
+
+uwb_test(calibration_tests
+  SOURCES calibrate_test.cc dataset_test.cc observability_test.cc paper_method_test.cc
+          pso_test.cc reference_test.cc report_test.cc robust_method_test.cc
+  LIBS uwb_calibration uwb_sim)

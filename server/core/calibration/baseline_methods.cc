@@ -16,16 +16,16 @@ namespace uwb::calibration {
 absl::StatusOr<MethodOutput> SolveNone(const CalibrationProblem& problem) {
   MethodOutput out;
   out.delay_ticks = Eigen::VectorXd::Zero(problem.device_count());
-  out.stderr_ticks = Eigen::VectorXd::Constant(problem.device_count(),
-                                               std::numeric_limits<double>::quiet_NaN());
+  out.stderr_ticks =
+      Eigen::VectorXd::Constant(problem.device_count(), std::numeric_limits<double>::quiet_NaN());
   return out;
 }
 
 absl::StatusOr<MethodOutput> SolveRough(const CalibrationProblem& problem) {
   MethodOutput out;
   out.delay_ticks = Eigen::VectorXd::Constant(problem.device_count(), kDefaultTotalDelayTicks);
-  out.stderr_ticks = Eigen::VectorXd::Constant(problem.device_count(),
-                                               std::numeric_limits<double>::quiet_NaN());
+  out.stderr_ticks =
+      Eigen::VectorXd::Constant(problem.device_count(), std::numeric_limits<double>::quiet_NaN());
   return out;
 }
 

@@ -95,8 +95,8 @@ absl::StatusOr<CalibrationResult> Calibrate(const CalibrationDataset& dataset, M
   std::map<int, int> compact;
   std::vector<int> wanted;
   if (!options.devices.empty()) {
-    for (const std::string& id : std::set<std::string>(options.devices.begin(),
-                                                       options.devices.end())) {
+    for (const std::string& id :
+         std::set<std::string>(options.devices.begin(), options.devices.end())) {
       const int index = dataset.FindDevice(id);
       if (index < 0) {
         return absl::FailedPreconditionError(absl::StrCat(
@@ -108,8 +108,7 @@ absl::StatusOr<CalibrationResult> Calibrate(const CalibrationDataset& dataset, M
   } else {
     for (int k = 0; k < static_cast<int>(ids.size()); ++k) wanted.push_back(k);
   }
-  std::sort(wanted.begin(), wanted.end(),
-            [&](int x, int y) { return ids[x] < ids[y]; });
+  std::sort(wanted.begin(), wanted.end(), [&](int x, int y) { return ids[x] < ids[y]; });
   CalibrationProblem problem;
   problem.dataset = &dataset;
   problem.options = &options;
@@ -149,10 +148,10 @@ absl::StatusOr<CalibrationResult> Calibrate(const CalibrationDataset& dataset, M
               return std::tie(x.initiator, x.responder) < std::tie(y.initiator, y.responder);
             });
   if (problem.devices.empty() || problem.pairs.empty()) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        "no pair has enough referenced samples to calibrate (", dataset.samples(),
-        " valid referenced samples, ", dataset.invalid_samples(), " invalid, ",
-        dataset.unreferenced_samples(), " without a reference distance)"));
+    return absl::FailedPreconditionError(
+        absl::StrCat("no pair has enough referenced samples to calibrate (", dataset.samples(),
+                     " valid referenced samples, ", dataset.invalid_samples(), " invalid, ",
+                     dataset.unreferenced_samples(), " without a reference distance)"));
   }
   const bool estimates = method != Method::kNone && method != Method::kRough;
   if (estimates) {
@@ -160,9 +159,9 @@ absl::StatusOr<CalibrationResult> Calibrate(const CalibrationDataset& dataset, M
     for (int index : problem.devices) names.push_back(ids[index]);
     const std::string hint =
         sparse.empty() ? ""
-                       : absl::StrCat("excluded for too few samples: ",
-                                      absl::StrJoin(sparse, ", "), "; lower the minimum of ",
-                                      options.min_samples_per_pair, " or collect more");
+                       : absl::StrCat("excluded for too few samples: ", absl::StrJoin(sparse, ", "),
+                                      "; lower the minimum of ", options.min_samples_per_pair,
+                                      " or collect more");
     if (absl::Status s = CheckObservability(names, edges, options.require_connected, hint);
         !s.ok()) {
       return s;
@@ -193,8 +192,8 @@ absl::StatusOr<CalibrationResult> Calibrate(const CalibrationDataset& dataset, M
   result.samples_used = problem.samples;
   for (int c = 0; c < problem.device_count(); ++c) {
     const double d = out->delay_ticks(c);
-    result.devices.push_back({ids[problem.devices[c]], d, TicksToSeconds(d) * 1e9,
-                              out->stderr_ticks(c)});
+    result.devices.push_back(
+        {ids[problem.devices[c]], d, TicksToSeconds(d) * 1e9, out->stderr_ticks(c)});
   }
   problem.Report("report", 0, 1);
   EvaluatePairs(problem, out->delay_ticks, result);

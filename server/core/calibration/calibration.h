@@ -60,9 +60,9 @@ struct CalibrationOptions {
   bool require_connected = true;
   // Devices that must be solved; empty: every device of a referenced pair.
   std::vector<std::string> devices;
-  PsoParams pso;  // `paper`
+  PsoParams pso;        // `paper`
   RobustParams robust;  // `best`
-  int threads = 0;  // `paper`'s per-pair searches; 0: hardware concurrency
+  int threads = 0;      // `paper`'s per-pair searches; 0: hardware concurrency
   ProgressFn progress;
   // Checked between pairs and iterations; when set, Calibrate returns CANCELLED.
   const std::atomic<bool>* cancel = nullptr;

@@ -120,8 +120,8 @@ absl::StatusOr<MethodOutput> SolvePaper(const CalibrationProblem& problem) {
       if (reporter) problem.Report("paper pso pairs", finished, pairs);
     }
   };
-  int threads = options.threads > 0 ? options.threads
-                                    : static_cast<int>(std::thread::hardware_concurrency());
+  int threads =
+      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
   threads = static_cast<int>(std::clamp<int64_t>(threads, 1, std::max<int64_t>(1, pairs)));
   std::vector<std::thread> helpers;
   for (int k = 1; k < threads; ++k) helpers.emplace_back(work, false);

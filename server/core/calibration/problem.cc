@@ -33,14 +33,14 @@ absl::StatusOr<MethodOutput> SolvePairSums(const CalibrationProblem& problem,
     g(b) += w * pair_sum_ticks[p];
   }
   const Eigen::LDLT<Eigen::MatrixXd> ldlt(h);
-  if (ldlt.info() != Eigen::Success || ldlt.vectorD().minCoeff() <= 1e-12 * h.diagonal().maxCoeff()) {
+  if (ldlt.info() != Eigen::Success ||
+      ldlt.vectorD().minCoeff() <= 1e-12 * h.diagonal().maxCoeff()) {
     return absl::FailedPreconditionError(
         "the pair sums do not determine the individual delays (singular normal equations)");
   }
   MethodOutput out;
   out.delay_ticks = ldlt.solve(g);
-  out.stderr_ticks =
-      Eigen::VectorXd::Constant(m, std::numeric_limits<double>::quiet_NaN());
+  out.stderr_ticks = Eigen::VectorXd::Constant(m, std::numeric_limits<double>::quiet_NaN());
   if (static_cast<int>(pairs) > m) {
     double weighted_sq = 0;
     for (size_t p = 0; p < pairs; ++p) {

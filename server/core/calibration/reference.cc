@@ -43,7 +43,9 @@ absl::StatusOr<Reference> Reference::Parse(const std::string& spec,
     const std::string part = Clean(raw);
     if (absl::StartsWith(part, "jig:")) {
       absl::StatusOr<double> d = ParseDistance(part.substr(4));
-      if (!d.ok()) return absl::InvalidArgumentError(absl::StrCat("reference ", part, ": ", d.status().message()));
+      if (!d.ok())
+        return absl::InvalidArgumentError(
+            absl::StrCat("reference ", part, ": ", d.status().message()));
       ref.SetJig(*d);
     } else if (part == "surveyed") {
       if (positions.empty()) {
@@ -54,9 +56,9 @@ absl::StatusOr<Reference> Reference::Parse(const std::string& spec,
     } else if (absl::StartsWith(part, "pairs:") && part.size() > 6) {
       if (absl::Status s = ref.AddPairsFile(part.substr(6)); !s.ok()) return s;
     } else {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "reference part '", part,
-          "' is not accepted; expected jig:<metres>, surveyed or pairs:<file.csv>"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("reference part '", part,
+                       "' is not accepted; expected jig:<metres>, surveyed or pairs:<file.csv>"));
     }
   }
   return ref;
@@ -87,17 +89,16 @@ absl::Status Reference::AddPairsCsv(const std::string& text, const std::string& 
         if (fields[k] == "distance_m") col_d = static_cast<int>(k);
       }
       if (col_a < 0 || col_b < 0 || col_d < 0) {
-        return absl::InvalidArgumentError(absl::StrCat(
-            source, " line ", line_no, ": header '", stripped,
-            "' is not accepted; expected a header naming the columns a,b,distance_m"));
+        return absl::InvalidArgumentError(
+            absl::StrCat(source, " line ", line_no, ": header '", stripped,
+                         "' is not accepted; expected a header naming the columns a,b,distance_m"));
       }
       columns = fields.size();
       continue;
     }
     if (fields.size() != columns) {
-      return absl::InvalidArgumentError(absl::StrCat(source, " line ", line_no, ": ",
-                                                     fields.size(), " fields; the header has ",
-                                                     columns));
+      return absl::InvalidArgumentError(absl::StrCat(source, " line ", line_no, ": ", fields.size(),
+                                                     " fields; the header has ", columns));
     }
     const std::string& a = fields[col_a];
     const std::string& b = fields[col_b];
@@ -114,9 +115,9 @@ absl::Status Reference::AddPairsCsv(const std::string& text, const std::string& 
     }
     auto [it, inserted] = seen.emplace(Key(a, b), std::make_pair(*d, line_no));
     if (!inserted && it->second.first != *d) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          source, " line ", line_no, ": pair ", a, ",", b, " = ", *d, " m contradicts line ",
-          it->second.second, " (", it->second.first, " m)"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(source, " line ", line_no, ": pair ", a, ",", b, " = ", *d,
+                       " m contradicts line ", it->second.second, " (", it->second.first, " m)"));
     }
   }
   if (col_a < 0) {
@@ -129,7 +130,8 @@ absl::Status Reference::AddPairsCsv(const std::string& text, const std::string& 
 
 absl::Status Reference::AddPairsFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(absl::StrCat("cannot read reference pairs file '", path, "'"));
+  if (!in)
+    return absl::NotFoundError(absl::StrCat("cannot read reference pairs file '", path, "'"));
   std::ostringstream text;
   text << in.rdbuf();
   return AddPairsCsv(text.str(), path);

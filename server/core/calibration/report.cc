@@ -75,8 +75,7 @@ std::string FormatPairTable(const std::vector<CalibrationResult>& results) {
       first.emplace(key, &p);
     }
   }
-  std::string out =
-      absl::StrFormat("%-16s %8s %8s %10s", "pair", "ref (m)", "samples", "No (m)");
+  std::string out = absl::StrFormat("%-16s %8s %8s %10s", "pair", "ref (m)", "samples", "No (m)");
   for (const CalibrationResult& r : results) {
     absl::StrAppend(&out, absl::StrFormat(" %12s", MethodName(r.method) + " (m)"));
   }
@@ -85,9 +84,9 @@ std::string FormatPairTable(const std::vector<CalibrationResult>& results) {
   }
   out += "\n";
   for (const auto& [key, row] : first) {
-    absl::StrAppend(&out, absl::StrFormat("%-16s %8.3f %8d %10.4f", key.first + "->" + key.second,
-                                          row->reference_m, row->samples,
-                                          row->mean_error_before_m));
+    absl::StrAppend(&out,
+                    absl::StrFormat("%-16s %8.3f %8d %10.4f", key.first + "->" + key.second,
+                                    row->reference_m, row->samples, row->mean_error_before_m));
     for (int column = 0; column < 2; ++column) {
       for (size_t r = 0; r < results.size(); ++r) {
         auto it = by_pair[r].find(key);
@@ -95,8 +94,8 @@ std::string FormatPairTable(const std::vector<CalibrationResult>& results) {
           absl::StrAppend(&out, absl::StrFormat(" %12s", "-"));
         } else {
           const PairReport& p = *it->second;
-          absl::StrAppend(&out, absl::StrFormat(" %12.4f", column == 0 ? p.mean_error_after_m
-                                                                        : p.std_after_m));
+          absl::StrAppend(
+              &out, absl::StrFormat(" %12.4f", column == 0 ? p.mean_error_after_m : p.std_after_m));
         }
       }
     }
@@ -109,8 +108,8 @@ std::string DeviceCsv(const std::vector<CalibrationResult>& results) {
   std::string out = "method,id,delay_ticks,delay_ns,stderr_ticks,register\n";
   for (const CalibrationResult& r : results) {
     for (const DeviceDelay& d : r.devices) {
-      absl::StrAppend(&out, MethodName(r.method), ",", Field(d.id), ",",
-                      Number(d.delay_ticks, 4), ",", Number(d.delay_ns, 6), ",",
+      absl::StrAppend(&out, MethodName(r.method), ",", Field(d.id), ",", Number(d.delay_ticks, 4),
+                      ",", Number(d.delay_ns, 6), ",",
                       std::isnan(d.stderr_ticks) ? "" : Number(d.stderr_ticks, 4), ",",
                       AntennaDelayRegister(d.delay_ticks), "\n");
     }
@@ -124,10 +123,10 @@ std::string PairCsv(const std::vector<CalibrationResult>& results) {
       "std_after_m\n";
   for (const CalibrationResult& r : results) {
     for (const PairReport& p : r.pairs) {
-      absl::StrAppend(&out, MethodName(r.method), ",", Field(p.initiator), ",",
-                      Field(p.responder), ",", Number(p.reference_m, 6), ",", p.samples, ",",
-                      Number(p.mean_error_before_m, 6), ",", Number(p.mean_error_after_m, 6),
-                      ",", Number(p.std_after_m, 6), "\n");
+      absl::StrAppend(&out, MethodName(r.method), ",", Field(p.initiator), ",", Field(p.responder),
+                      ",", Number(p.reference_m, 6), ",", p.samples, ",",
+                      Number(p.mean_error_before_m, 6), ",", Number(p.mean_error_after_m, 6), ",",
+                      Number(p.std_after_m, 6), "\n");
     }
   }
   return out;

@@ -61,7 +61,8 @@ absl::StatusOr<MethodOutput> SolveBest(const CalibrationProblem& problem) {
 
   // y_k per pair, once (float: ~0.002 tick resolution on ~3e4, far below the noise).
   std::vector<size_t> offset(pairs + 1, 0);
-  for (size_t p = 0; p < pairs; ++p) offset[p + 1] = offset[p] + problem.pairs[p].data->samples.size();
+  for (size_t p = 0; p < pairs; ++p)
+    offset[p + 1] = offset[p] + problem.pairs[p].data->samples.size();
   std::vector<float> y(offset[pairs]);
   std::vector<double> pair_sum(pairs), pair_n(pairs);
   std::vector<float> scratch;
@@ -80,7 +81,9 @@ absl::StatusOr<MethodOutput> SolveBest(const CalibrationProblem& problem) {
   absl::StatusOr<MethodOutput> start = SolvePairSums(problem, pair_sum, pair_n);
   if (!start.ok()) return start.status();
   Eigen::VectorXd delay = start->delay_ticks;
-  auto model = [&](size_t p) { return 0.5 * (delay(problem.pairs[p].a) + delay(problem.pairs[p].b)); };
+  auto model = [&](size_t p) {
+    return 0.5 * (delay(problem.pairs[p].a) + delay(problem.pairs[p].b));
+  };
 
   std::vector<double> scale(pairs, 1.0);
   auto estimate_scales = [&] {

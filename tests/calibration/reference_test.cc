@@ -1,0 +1,87 @@
+// Reference: parsing jig / surveyed / pairs specs, precedence when mixed, CSV errors.
+#include "server/core/calibration/reference.h"
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+
+namespace uwb::calibration {
+namespace {
+
+using ::testing::HasSubstr;
+
+TEST(ReferenceTest, JigGivesEveryPairOneDistance) {
+  absl::StatusOr<Reference> ref = Reference::Parse("jig:2");
+  ASSERT_TRUE(ref.ok()) << ref.status();
+  EXPECT_EQ(ref->DistanceM("A0", "T0"), 2.0);
+  EXPECT_EQ(ref->DistanceM("x", "y"), 2.0);
+}
+
+TEST(ReferenceTest, SurveyedUsesPositionsAndKnowsNothingElse) {
+  const DevicePositions positions = {{"A0", {0, 0, 0}}, {"A1", {3, 4, 0}}};
+  absl::StatusOr<Reference> ref = Reference::Parse("surveyed", positions);
+  ASSERT_TRUE(ref.ok()) << ref.status();
+  EXPECT_DOUBLE_EQ(*ref->DistanceM("A1", "A0"), 5.0);
+  EXPECT_FALSE(ref->DistanceM("A0", "T0").has_value());
+}
+
+TEST(ReferenceTest, MixedSourcesMostSpecificWins) {
+  const DevicePositions positions = {{"A0", {0, 0, 0}}, {"A1", {3, 4, 0}}};
+  Reference ref = *Reference::Parse("jig:1.5,surveyed", positions);
+  ASSERT_TRUE(ref.AddPairsCsv("a,b,distance_m\nA1,A0,5.25\nA0,T0,2\n", "extra").ok());
+  EXPECT_DOUBLE_EQ(*ref.DistanceM("A0", "A1"), 5.25);  // pairs > surveyed
+  EXPECT_DOUBLE_EQ(*ref.DistanceM("T0", "A0"), 2.0);   // pairs > jig
+  EXPECT_DOUBLE_EQ(*ref.DistanceM("T0", "T1"), 1.5);   // jig for the rest
+  EXPECT_EQ(ref.Describe(), "jig 1.5 m + 2 surveyed positions + 2 explicit pairs");
+}
+
+TEST(ReferenceTest, PairsCsvColumnsInAnyOrderWithQuotesAndComments) {
+  Reference ref;
+  ASSERT_TRUE(
+      ref.AddPairsCsv("# surveyed 2026-01\ndistance_m,note,b,a\n\"3.5\",x,B,A\n\n", "f").ok());
+  EXPECT_DOUBLE_EQ(*ref.DistanceM("A", "B"), 3.5);
+}
+
+TEST(ReferenceTest, PairsCsvErrorsNameTheLineAndTheValue) {
+  Reference ref;
+  absl::Status s = ref.AddPairsCsv("a,b,distance_m\nA,B,2\nA,C,two\n", "ref.csv");
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(s.message()), HasSubstr("ref.csv line 3: distance_m = 'two'"));
+  s = ref.AddPairsCsv("a,b,distance_m\nA,B,-1\n", "ref.csv");
+  EXPECT_THAT(std::string(s.message()), HasSubstr("line 2: distance_m = '-1'"));
+  s = ref.AddPairsCsv("A,B,2\n", "ref.csv");
+  EXPECT_THAT(std::string(s.message()), HasSubstr("line 1: header"));
+  s = ref.AddPairsCsv("a,b,distance_m\nA,B,2\nB,A,3\n", "ref.csv");
+  EXPECT_THAT(std::string(s.message()), HasSubstr("line 3: pair B,A = 3 m contradicts line 2"));
+  s = ref.AddPairsCsv("a,b,distance_m\nA,A,3\n", "ref.csv");
+  EXPECT_THAT(std::string(s.message()), HasSubstr("two distinct device ids"));
+  s = ref.AddPairsCsv("a,b,distance_m\nA,B\n", "ref.csv");
+  EXPECT_THAT(std::string(s.message()), HasSubstr("line 2: 2 fields; the header has 3"));
+  EXPECT_FALSE(ref.DistanceM("A", "B").has_value()) << "a failed file must add nothing";
+}
+
+TEST(ReferenceTest, SpecErrors) {
+  EXPECT_EQ(Reference::Parse("jig:far").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(Reference::Parse("laser").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(Reference::Parse("").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(Reference::Parse("surveyed").status().message()), HasSubstr("positions"));
+  EXPECT_EQ(Reference::Parse("pairs:/nonexistent/x.csv").status().code(),
+            absl::StatusCode::kNotFound);
+}
+
+TEST(ReferenceTest, PairsFileFromDisk) {
+  const std::filesystem::path path =
+      std::filesystem::temp_directory_path() / "uwb_reference_test_pairs.csv";
+  std::ofstream(path) << "a,b,distance_m\r\nA0,A1,4.25\r\n";
+  absl::StatusOr<Reference> ref = Reference::Parse("pairs:" + path.string());
+  std::filesystem::remove(path);
+  ASSERT_TRUE(ref.ok()) << ref.status();
+  EXPECT_DOUBLE_EQ(*ref->DistanceM("A1", "A0"), 4.25);
+  EXPECT_FALSE(ref->DistanceM("A1", "A2").has_value());
+}
+
+}  // namespace
+}  // namespace uwb::calibration

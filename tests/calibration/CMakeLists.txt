@@ -8,3 +8,8 @@ uwb_test(calibration_tests
   SOURCES calibrate_test.cc dataset_test.cc observability_test.cc paper_method_test.cc
           pso_test.cc reference_test.cc report_test.cc robust_method_test.cc
   LIBS uwb_calibration uwb_sim)
+
+# Not a test: timing is printed, not asserted.
+add_executable(calibration_bench calibration_bench.cc)
+target_link_libraries(calibration_bench PRIVATE uwb_calibration)
+uwb_strict(calibration_bench)

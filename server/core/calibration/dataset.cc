@@ -26,9 +26,10 @@ double PairData::MeanReferenceM() const {
 CalibrationDataset::CalibrationDataset(DatasetOptions options) : options_(std::move(options)) {}
 
 int CalibrationDataset::DeviceIndex(const std::string& id) {
-  auto [it, inserted] = device_index_.emplace(id, static_cast<int>(device_ids_.size()));
-  if (inserted) device_ids_.push_back(id);
-  return it->second;
+  if (auto it = device_index_.find(id); it != device_index_.end()) return it->second;
+  device_index_.emplace(id, static_cast<int>(device_ids_.size()));
+  device_ids_.push_back(id);
+  return static_cast<int>(device_ids_.size()) - 1;
 }
 
 int CalibrationDataset::FindDevice(const std::string& id) const {
@@ -95,14 +96,22 @@ void CalibrationDataset::Add(int initiator, int responder, const DsTwrIntervals&
 }
 
 PairData& CalibrationDataset::Pair(int initiator, int responder) {
+  // Feeds usually arrive grouped by pair (a database scan in pair order): check the last one
+  // before hashing, and look up before inserting (emplace would allocate a node every call).
+  if (last_pair_ >= 0 && pairs_[last_pair_].initiator == initiator &&
+      pairs_[last_pair_].responder == responder) {
+    return pairs_[last_pair_];
+  }
   const uint64_t key = (static_cast<uint64_t>(initiator) << 32) | static_cast<uint32_t>(responder);
-  auto [it, inserted] = pair_index_.emplace(key, static_cast<int>(pairs_.size()));
-  if (inserted) {
+  auto it = pair_index_.find(key);
+  if (it == pair_index_.end()) {
+    it = pair_index_.emplace(key, static_cast<int>(pairs_.size())).first;
     pairs_.emplace_back();
     pairs_.back().initiator = initiator;
     pairs_.back().responder = responder;
   }
-  return pairs_[it->second];
+  last_pair_ = it->second;
+  return pairs_[last_pair_];
 }
 
 void CalibrationDataset::Reject(const std::string& why) {

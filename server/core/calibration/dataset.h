@@ -92,6 +92,7 @@ class CalibrationDataset {
   std::unordered_map<std::string, int> device_index_;
   std::vector<PairData> pairs_;
   std::unordered_map<uint64_t, int> pair_index_;
+  int last_pair_ = -1;
   int64_t samples_ = 0;
   int64_t invalid_samples_ = 0;
   int64_t unreferenced_samples_ = 0;

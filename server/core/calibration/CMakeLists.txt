@@ -1,6 +1,16 @@
-#The calibration engine : pure C++(Eigen), no gRPC, protobuf or SQLite.
-add_library(uwb_calibration baseline_methods.cc calibrate.cc dataset.cc observability
-                .cc paper_method.cc problem.cc pso.cc reference.cc report.cc robust_method.cc)
-    target_link_libraries(uwb_calibration PUBLIC uwb_core Eigen3::Eigen absl::status absl::statusor
-                              absl::strings absl::str_format Threads::Threads)
-        uwb_strict(uwb_calibration)
+# The calibration engine: pure C++ (Eigen), no gRPC, protobuf or SQLite.
+add_library(uwb_calibration
+  baseline_methods.cc
+  calibrate.cc
+  dataset.cc
+  observability.cc
+  paper_method.cc
+  problem.cc
+  pso.cc
+  reference.cc
+  report.cc
+  robust_method.cc
+)
+target_link_libraries(uwb_calibration PUBLIC uwb_core Eigen3::Eigen absl::status absl::statusor
+  absl::strings absl::str_format Threads::Threads)
+uwb_strict(uwb_calibration)

@@ -54,10 +54,6 @@ int Main(int argc, char** argv) {
 
   std::printf("== Paper jig: 4 devices, 2 m, 900 samples/pair (reference jig:2) ==\n");
   const Reference jig = *Reference::Parse("jig:2");
-  std::printf("%-5s", "seed");
-  for (Method m : AllMethods()) std::printf(" %14s", (MethodName(m) + " max|e| m").c_str());
-  for (Method m : AllMethods()) std::printf(" %12s", (MethodName(m) + " rms").c_str());
-  std::printf("\n");
   for (int seed = 1; seed <= seeds; ++seed) {
     const sim::Simulation sim = sim::SimulateJig({}, {}, {}, seed);
     const std::vector<CalibrationResult> results = RunAll(simfix::FeedDataset(sim, jig), options);
@@ -65,6 +61,11 @@ int Main(int argc, char** argv) {
       std::printf("-- Table 1, seed 1 (mean error of eq. (9) per pair, metres) --\n%s\n",
                   FormatPairTable(results).c_str());
       std::printf("%s\n", FormatDeviceTable(results).c_str());
+      std::printf("-- per seed: worst |mean pair error| (m) and delay error RMS (ticks) --\n");
+      std::printf("%-5s", "seed");
+      for (Method m : AllMethods()) std::printf(" %14s", (MethodName(m) + " max|e| m").c_str());
+      for (Method m : AllMethods()) std::printf(" %12s", (MethodName(m) + " rms").c_str());
+      std::printf("\n");
     }
     std::printf("%-5d", seed);
     for (const CalibrationResult& r : results) std::printf(" %14.5f", simfix::MaxAbsPairErrorM(r));

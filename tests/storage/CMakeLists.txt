@@ -4,3 +4,9 @@ uwb_test(storage_tests
   SOURCES calibrations_test.cc crash_test.cc fleet_test.cc positions_test.cc retention_test.cc
           samples_test.cc schema_test.cc store_test.cc
   LIBS uwb_storage absl::synchronization absl::strings)
+
+# Ingest and calibration-read throughput against bare SQLite loops in the same run (a program
+# that prints ratios; not run by CTest).
+add_executable(storage_bench storage_bench.cc)
+target_link_libraries(storage_bench PRIVATE uwb_storage uwb_sim)
+uwb_strict(storage_bench)

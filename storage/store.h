@@ -45,7 +45,9 @@ struct StoreOptions {
   int64_t retention_interval_ns = 60'000'000'000;  // how often the writer looks for old rows
   int busy_timeout_ms = 10'000;                    // every connection waits this long on locks
   int max_idle_readers = 4;                        // pooled reader connections kept open
-  std::function<int64_t()> now_ns;                 // Unix ns; system clock when empty
+  // Unix ns for created/updated times, default sample times and the retention cutoff; called
+  // from any thread. The system clock when empty.
+  std::function<int64_t()> now_ns;
 };
 
 struct StoreStats {

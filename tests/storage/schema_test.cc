@@ -158,6 +158,17 @@ TEST(SchemaTest, NewerSchemaIsRefusedAndUntouched) {
   ExpectRefusedUnchanged(path, absl::StatusCode::kFailedPrecondition, "schema version 3");
 }
 
+TEST(SchemaTest, NewerSchemaInWalModeIsRefusedAndUntouched) {
+  TempDir dir;
+  const std::string path = dir.File("uwb.db");
+  ASSERT_TRUE(OpenAt(path).ok());
+  {
+    RawDb raw(path);
+    raw.Exec("PRAGMA user_version = 7");  // stays in WAL mode, as a newer binary would leave it
+  }
+  ExpectRefusedUnchanged(path, absl::StatusCode::kFailedPrecondition, "schema version 7");
+}
+
 TEST(SchemaTest, ForeignSqliteDatabaseIsRefusedAndUntouched) {
   TempDir dir;
   const std::string path = dir.File("other.db");

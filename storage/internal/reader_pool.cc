@@ -9,7 +9,7 @@ namespace uwb::storage::internal {
 
 absl::StatusOr<ReaderPool::Lease> ReaderPool::Acquire() {
   {
-    absl::MutexLock lock(&mu_);
+    std::lock_guard lock(mu_);
     if (!idle_.empty()) {
       std::unique_ptr<Connection> db = std::move(idle_.back());
       idle_.pop_back();
@@ -28,7 +28,7 @@ absl::StatusOr<ReaderPool::Lease> ReaderPool::Acquire() {
 }
 
 void ReaderPool::Release(std::unique_ptr<Connection> db) {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard lock(mu_);
   if (static_cast<int>(idle_.size()) < max_idle_) idle_.push_back(std::move(db));
 }
 

@@ -4,11 +4,11 @@
 #pragma once
 
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "absl/synchronization/mutex.h"
 #include "storage/internal/sqlite.h"
 
 namespace uwb::storage::internal {
@@ -44,8 +44,8 @@ class ReaderPool {
   const std::string path_;
   const int busy_timeout_ms_;
   const int max_idle_;
-  absl::Mutex mu_;
-  std::vector<std::unique_ptr<Connection>> idle_ ABSL_GUARDED_BY(mu_);
+  std::mutex mu_;  // std::mutex: visible to ThreadSanitizer (see writer.h)
+  std::vector<std::unique_ptr<Connection>> idle_;  // guarded by mu_
 };
 
 // Runs `body` inside one read transaction (one consistent snapshot) on a pooled connection.

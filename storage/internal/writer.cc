@@ -35,9 +35,9 @@ absl::Status Writer::Submit(IngestBatch batch, IngestCallback done, bool block) 
   STORAGE_RETURN_IF_ERROR(ValidateBatch(batch));
   const int64_t n = static_cast<int64_t>(batch.samples.size());
   const int64_t submit_ns = now_ns_();
-  absl::MutexLock lock(&mu_);
+  std::unique_lock lock(mu_);
   // Room when the batch fits, or when nothing is waiting (an oversized batch goes alone).
-  auto has_room = [this, n]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+  auto has_room = [this, n] {
     return closing_ || pending_capacity_ == 0 ||
            pending_capacity_ + n <= options_.queue_capacity_samples;
   };
@@ -47,13 +47,14 @@ absl::Status Writer::Submit(IngestBatch batch, IngestCallback done, bool block) 
           "write queue is full (", pending_capacity_, " samples waiting, capacity ",
           options_.queue_capacity_samples, "); retry after earlier batches are acknowledged"));
     }
-    mu_.Await(absl::Condition(&has_room));
+    room_cv_.wait(lock, has_room);
   }
   if (closing_) return absl::FailedPreconditionError("store is closing; batch not accepted");
   queue_.push_back(Item{std::move(batch), submit_ns, std::move(done), {}, {}, n});
   pending_capacity_ += n;
   queued_samples_ += n;
   ++queued_batches_;
+  work_cv_.notify_one();
   return absl::OkStatus();
 }
 
@@ -61,26 +62,29 @@ absl::Status Writer::Run(WriteTask task) {
   std::promise<absl::Status> promise;
   std::future<absl::Status> future = promise.get_future();
   {
-    absl::MutexLock lock(&mu_);
+    std::lock_guard lock(mu_);
     if (closing_) return absl::FailedPreconditionError("store is closing; write not accepted");
     Item item;
     item.task = std::move(task);
     item.task_done = [&promise](absl::Status status) { promise.set_value(std::move(status)); };
     queue_.push_back(std::move(item));
   }
+  work_cv_.notify_one();
   return future.get();
 }
 
 void Writer::Close() {
   {
-    absl::MutexLock lock(&mu_);
+    std::lock_guard lock(mu_);
     closing_ = true;
   }
+  work_cv_.notify_all();
+  room_cv_.notify_all();
   if (thread_.joinable()) thread_.join();
 }
 
 StoreStats Writer::stats() const {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard lock(mu_);
   StoreStats stats = stats_;
   stats.queue_samples = queued_samples_;
   stats.queue_batches = queued_batches_;
@@ -88,7 +92,7 @@ StoreStats Writer::stats() const {
 }
 
 void Writer::CountRetention(int64_t rows) {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard lock(mu_);
   stats_.retention_deleted += rows;
 }
 
@@ -97,14 +101,12 @@ void Writer::Loop() {
   for (;;) {
     std::deque<Item> items;
     {
-      absl::MutexLock lock(&mu_);
-      auto has_work = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-        return closing_ || !queue_.empty();
-      };
+      std::unique_lock lock(mu_);
+      auto has_work = [this] { return closing_ || !queue_.empty(); };
       if (retention) {
-        mu_.AwaitWithDeadline(absl::Condition(&has_work), next_retention_);
+        work_cv_.wait_until(lock, next_retention_, has_work);
       } else {
-        mu_.Await(absl::Condition(&has_work));
+        work_cv_.wait(lock, has_work);
       }
       if (closing_ && queue_.empty()) break;
       // Whole items, in order, up to the transaction bound (always at least one).
@@ -117,8 +119,9 @@ void Writer::Loop() {
       }
       pending_capacity_ -= samples;
     }
+    room_cv_.notify_all();
     if (!items.empty()) Commit(items);
-    if (retention && absl::Now() >= next_retention_) RetentionStep();
+    if (retention && std::chrono::steady_clock::now() >= next_retention_) RetentionStep();
   }
 }
 
@@ -180,7 +183,7 @@ void Writer::Commit(std::deque<Item>& items) {
   // Completion only now: every OK result below is durable at the configured level.
   int64_t samples = 0, batches = 0;
   {
-    absl::MutexLock lock(&mu_);
+    std::lock_guard lock(mu_);
     for (size_t k = 0; k < items.size(); ++k) {
       if (!txn.ok() && results[k].ok()) results[k] = txn;
       if (items[k].task) continue;
@@ -227,10 +230,10 @@ void Writer::RetentionStep() {
   }
   // A full step means more may be left: come back right after the next ingest transaction.
   const bool more = status.ok() && deleted >= options_.retention_step_rows;
-  next_retention_ =
-      more ? absl::Now() : absl::Now() + absl::Nanoseconds(options_.retention_interval_ns);
+  const auto now = std::chrono::steady_clock::now();
+  next_retention_ = more ? now : now + std::chrono::nanoseconds(options_.retention_interval_ns);
   if (deleted > 0) {
-    absl::MutexLock lock(&mu_);
+    std::lock_guard lock(mu_);
     stats_.retention_deleted += deleted;
   }
 }

@@ -5,14 +5,16 @@
 // transactions it deletes expired samples in small steps. Thread-safe.
 #pragma once
 
+#include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <thread>
 
 #include "absl/status/status.h"
-#include "absl/synchronization/mutex.h"
 #include "storage/ingest.h"
 #include "storage/internal/sample_insert.h"
 #include "storage/internal/sqlite.h"
@@ -67,16 +69,22 @@ class Writer {
   const StoreOptions options_;
   const std::function<int64_t()> now_ns_;
 
-  mutable absl::Mutex mu_;
-  std::deque<Item> queue_ ABSL_GUARDED_BY(mu_);
-  int64_t queued_samples_ ABSL_GUARDED_BY(mu_) = 0;  // queued, or in the open transaction
-  int64_t queued_batches_ ABSL_GUARDED_BY(mu_) = 0;
-  bool closing_ ABSL_GUARDED_BY(mu_) = false;
-  StoreStats stats_ ABSL_GUARDED_BY(mu_);
-  int64_t pending_capacity_ ABSL_GUARDED_BY(mu_) = 0;  // samples counted against capacity
+  // std::mutex rather than absl::Mutex: ThreadSanitizer understands it with Debian's
+  // uninstrumented Abseil, so the concurrency tests can run under TSAN.
+  mutable std::mutex mu_;
+  std::condition_variable work_cv_;  // the writer waits for items or closing
+  std::condition_variable room_cv_;  // blocked submitters wait for capacity
+  // Guarded by mu_:
+  std::deque<Item> queue_;
+  int64_t pending_capacity_ = 0;  // samples in queue_, counted against the capacity
+  int64_t queued_samples_ = 0;    // queued, or in the open transaction
+  int64_t queued_batches_ = 0;
+  bool closing_ = false;
+  StoreStats stats_;
 
   // Writer thread only.
-  absl::Time next_retention_ = absl::InfinitePast();
+  std::chrono::steady_clock::time_point next_retention_ =
+      std::chrono::steady_clock::time_point::min();
   std::thread thread_;
 };
 

@@ -12,7 +12,7 @@ namespace {
 using ::testing::HasSubstr;
 using testing::TempDir;
 
-class CalibrationsTest : public ::testing::Test {
+class StorageCalibrationsTest : public ::testing::Test {
  protected:
   void SetUp() override {
     StoreOptions options;
@@ -36,7 +36,7 @@ CalibrationResult SampleResult(int64_t job_id) {
   return r;
 }
 
-TEST_F(CalibrationsTest, JobLifecycleToActive) {
+TEST_F(StorageCalibrationsTest, JobLifecycleToActive) {
   auto job = calibrations().CreateJob("ads_jig", R"({"distance_m": 2})");
   ASSERT_TRUE(job.ok()) << job.status();
   EXPECT_EQ(job->status, JobStatus::kQueued);
@@ -70,7 +70,7 @@ TEST_F(CalibrationsTest, JobLifecycleToActive) {
   EXPECT_EQ((*active)->job_id, job->id);
 }
 
-TEST_F(CalibrationsTest, TerminalJobsNeverChange) {
+TEST_F(StorageCalibrationsTest, TerminalJobsNeverChange) {
   auto job = calibrations().CreateJob("ads_site", "{}");
   ASSERT_TRUE(job.ok());
   EXPECT_EQ(calibrations().SetStatus(job->id, JobStatus::kFailed).status().code(),
@@ -91,7 +91,7 @@ TEST_F(CalibrationsTest, TerminalJobsNeverChange) {
             absl::StatusCode::kNotFound);
 }
 
-TEST_F(CalibrationsTest, SucceededOnlyThroughComplete) {
+TEST_F(StorageCalibrationsTest, SucceededOnlyThroughComplete) {
   auto job = calibrations().CreateJob("ads_jig", "{}");
   ASSERT_TRUE(calibrations().SetStatus(job->id, JobStatus::kRunning).ok());
   EXPECT_EQ(calibrations().SetStatus(job->id, JobStatus::kSucceeded).status().code(),
@@ -105,7 +105,7 @@ TEST_F(CalibrationsTest, SucceededOnlyThroughComplete) {
   EXPECT_EQ(cancelled->status, JobStatus::kCancelled);
 }
 
-TEST_F(CalibrationsTest, ListJobsNewestFirst) {
+TEST_F(StorageCalibrationsTest, ListJobsNewestFirst) {
   for (int k = 0; k < 5; ++k)
     ASSERT_TRUE(calibrations().CreateJob("m" + std::to_string(k), "").ok());
   auto jobs = calibrations().ListJobs(3);

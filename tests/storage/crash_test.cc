@@ -125,11 +125,11 @@ void RunCrashRounds(Durability durability) {
   }
 }
 
-TEST(CrashTest, SigkilledWriterKeepsEveryAcknowledgedBatchNormal) {
+TEST(StorageCrashTest, SigkilledWriterKeepsEveryAcknowledgedBatchNormal) {
   RunCrashRounds(Durability::kNormal);
 }
 
-TEST(CrashTest, SigkilledWriterKeepsEveryAcknowledgedBatchFull) {
+TEST(StorageCrashTest, SigkilledWriterKeepsEveryAcknowledgedBatchFull) {
   RunCrashRounds(Durability::kFull);
 }
 

@@ -13,7 +13,7 @@ using ::testing::HasSubstr;
 using testing::MakeSamples;
 using testing::TempDir;
 
-class FleetTest : public ::testing::Test {
+class StorageFleetTest : public ::testing::Test {
  protected:
   void SetUp() override {
     StoreOptions options;
@@ -28,7 +28,7 @@ class FleetTest : public ::testing::Test {
   std::unique_ptr<Store> store_;
 };
 
-TEST_F(FleetTest, UpsertGetListDelete) {
+TEST_F(StorageFleetTest, UpsertGetListDelete) {
   Device anchor;
   anchor.id = "A0";
   anchor.role = DeviceRole::kAnchor;
@@ -75,7 +75,7 @@ TEST_F(FleetTest, UpsertGetListDelete) {
   EXPECT_EQ(store_->fleet().DeleteDevice("A0").code(), absl::StatusCode::kNotFound);
 }
 
-TEST_F(FleetTest, DeletingADeviceKeepsItsSamples) {
+TEST_F(StorageFleetTest, DeletingADeviceKeepsItsSamples) {
   Device d;
   d.id = "A0";
   ASSERT_TRUE(store_->fleet().UpsertDevice(d).ok());
@@ -89,7 +89,7 @@ TEST_F(FleetTest, DeletingADeviceKeepsItsSamples) {
   }
 }
 
-TEST_F(FleetTest, InvalidDevicesNameTheField) {
+TEST_F(StorageFleetTest, InvalidDevicesNameTheField) {
   Device d;
   EXPECT_EQ(store_->fleet().UpsertDevice(d).status().code(), absl::StatusCode::kInvalidArgument);
   d.id = "A0";
@@ -102,7 +102,7 @@ TEST_F(FleetTest, InvalidDevicesNameTheField) {
   EXPECT_THAT(ParseDeviceRole("beacon").status().message(), HasSubstr("'beacon'"));
 }
 
-TEST_F(FleetTest, GatewaysAreRegisteredByUpsertOrByTheirFirstBatch) {
+TEST_F(StorageFleetTest, GatewaysAreRegisteredByUpsertOrByTheirFirstBatch) {
   auto gw = store_->fleet().UpsertGateway("gw-1", "north wall");
   ASSERT_TRUE(gw.ok()) << gw.status();
   EXPECT_EQ(gw->created_ns, 1000);

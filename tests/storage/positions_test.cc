@@ -17,7 +17,7 @@ PositionFix Fix(const std::string& tag, int64_t t, double x) {
   return {tag, t, x, 2 * x, 1.0, 5, 0.03, 1.2, std::nullopt};
 }
 
-TEST(PositionsTest, TrackLatestAndLatestAll) {
+TEST(StoragePositionsTest, TrackLatestAndLatestAll) {
   TempDir dir;
   StoreOptions options;
   options.path = dir.File("uwb.db");
@@ -53,7 +53,7 @@ TEST(PositionsTest, TrackLatestAndLatestAll) {
   EXPECT_EQ((*all)[1], fixes[19]);
 }
 
-TEST(PositionsTest, UnknownQualityRoundTripsAsNanAndBadFixesAreRefused) {
+TEST(StoragePositionsTest, UnknownQualityRoundTripsAsNanAndBadFixesAreRefused) {
   TempDir dir;
   StoreOptions options;
   options.path = dir.File("uwb.db");

@@ -28,7 +28,7 @@ StoreOptions RetentionOptions(const TempDir& dir, int64_t now_ns) {
   return options;
 }
 
-TEST(RetentionTest, RunRetentionDeletesOnlyExpiredSamplesInSteps) {
+TEST(StorageRetentionTest, RunRetentionDeletesOnlyExpiredSamplesInSteps) {
   TempDir dir;
   // 3000 samples over 30 s; "now" is 35 s after the first: everything before 25 s expires.
   StoreOptions options = RetentionOptions(dir, kStart + 35 * kSecond);
@@ -67,7 +67,7 @@ TEST(RetentionTest, RunRetentionDeletesOnlyExpiredSamplesInSteps) {
   EXPECT_EQ(*(*store)->RunRetention(), 0);
 }
 
-TEST(RetentionTest, StepIsBounded) {
+TEST(StorageRetentionTest, StepIsBounded) {
   TempDir dir;
   StoreOptions options;
   options.path = dir.File("uwb.db");
@@ -84,7 +84,7 @@ TEST(RetentionTest, StepIsBounded) {
   EXPECT_EQ(*(*db)->QueryInt("SELECT min(seq) FROM samples"), 64) << "oldest first";
 }
 
-TEST(RetentionTest, IngestContinuesDuringRetention) {
+TEST(StorageRetentionTest, IngestContinuesDuringRetention) {
   TempDir dir;
   StoreOptions options = RetentionOptions(dir, kStart + 1000 * kSecond);
   options.sample_retention_ns = 0;

@@ -3,6 +3,7 @@
 #include "storage/samples.h"
 
 #include <atomic>
+#include <mutex>
 #include <set>
 #include <thread>
 
@@ -17,7 +18,7 @@ namespace {
 using testing::MakeSamples;
 using testing::TempDir;
 
-class SamplesTest : public ::testing::Test {
+class StorageSamplesTest : public ::testing::Test {
  protected:
   void SetUp() override {
     StoreOptions options;
@@ -60,7 +61,7 @@ class SamplesTest : public ::testing::Test {
   std::vector<RangingSample> samples_;
 };
 
-TEST_F(SamplesTest, EverythingInBoundedChunks) {
+TEST_F(StorageSamplesTest, EverythingInBoundedChunks) {
   std::vector<size_t> chunks;
   SampleQuery query;
   query.chunk_size = 500;
@@ -68,7 +69,7 @@ TEST_F(SamplesTest, EverythingInBoundedChunks) {
   EXPECT_THAT(chunks, ::testing::ElementsAre(500, 500, 200));
 }
 
-TEST_F(SamplesTest, DeviceSetKeepsPairsWithinTheSet) {
+TEST_F(StorageSamplesTest, DeviceSetKeepsPairsWithinTheSet) {
   SampleQuery query;
   query.devices = {"A0", "A1", "unknown"};
   auto in = [](const std::string& d) { return d == "A0" || d == "A1"; };
@@ -78,7 +79,7 @@ TEST_F(SamplesTest, DeviceSetKeepsPairsWithinTheSet) {
   EXPECT_EQ(Scan(query), expected);
 }
 
-TEST_F(SamplesTest, PairsAreUnorderedAndCombineWithTheWindow) {
+TEST_F(StorageSamplesTest, PairsAreUnorderedAndCombineWithTheWindow) {
   SampleQuery query;
   query.pairs = {{"T0", "A2"}};
   query.from_ns = 1'000'000'000'000 + int64_t{300} * 10'000'000;
@@ -92,7 +93,7 @@ TEST_F(SamplesTest, PairsAreUnorderedAndCombineWithTheWindow) {
   EXPECT_EQ(Scan(query), expected);
 }
 
-TEST_F(SamplesTest, WindowedScanIsInTimeOrder) {
+TEST_F(StorageSamplesTest, WindowedScanIsInTimeOrder) {
   // Insert an older batch later: the window scan must still come out in time order.
   ASSERT_TRUE(store_->Write({"gw-2", MakeSamples({"A0", "A1"}, 50, 0, 999'000'000'000)}).ok());
   SampleQuery query;
@@ -112,7 +113,7 @@ TEST_F(SamplesTest, WindowedScanIsInTimeOrder) {
   EXPECT_EQ(count, 1250);
 }
 
-TEST_F(SamplesTest, CallbackErrorStopsTheScan) {
+TEST_F(StorageSamplesTest, CallbackErrorStopsTheScan) {
   SampleQuery query;
   query.chunk_size = 100;
   int calls = 0;
@@ -125,18 +126,18 @@ TEST_F(SamplesTest, CallbackErrorStopsTheScan) {
   EXPECT_EQ(*store_->samples().CountSamples(), 1200);
 }
 
-TEST_F(SamplesTest, RejectsAZeroChunk) {
+TEST_F(StorageSamplesTest, RejectsAZeroChunk) {
   SampleQuery query;
   query.chunk_size = 0;
   EXPECT_EQ(store_->samples().ForEachSample(query, nullptr).status().code(),
             absl::StatusCode::kInvalidArgument);
 }
 
-TEST_F(SamplesTest, ConcurrentWriterAndReadersNeverSeeLocked) {
+TEST_F(StorageSamplesTest, ConcurrentWriterAndReadersNeverSeeLocked) {
   std::atomic<bool> stop{false};
   std::atomic<int64_t> reads{0};
   std::vector<std::string> errors;
-  absl::Mutex errors_mu;
+  std::mutex errors_mu;
   std::vector<std::thread> readers;
   for (int r = 0; r < 3; ++r) {
     readers.emplace_back([&] {
@@ -148,7 +149,7 @@ TEST_F(SamplesTest, ConcurrentWriterAndReadersNeverSeeLocked) {
           return absl::OkStatus();
         });
         auto jobs = store_->calibrations().ListJobs(5);
-        absl::MutexLock lock(&errors_mu);
+        std::lock_guard lock(errors_mu);
         if (!status.ok()) errors.push_back(std::string(status.status().message()));
         if (!jobs.ok()) errors.push_back(std::string(jobs.status().message()));
         // Snapshots only grow: a reader never sees a half-committed or vanished batch.

@@ -36,7 +36,7 @@ void ExpectRefusedUnchanged(const std::string& path, absl::StatusCode code,
   EXPECT_EQ(ReadBytes(path), before) << "a refused file was modified";
 }
 
-TEST(SchemaTest, NewFileGetsCurrentVersionAndApplicationId) {
+TEST(StorageSchemaTest, NewFileGetsCurrentVersionAndApplicationId) {
   TempDir dir;
   const std::string path = dir.File("uwb.db");
   ASSERT_TRUE(OpenAt(path).ok());
@@ -46,7 +46,7 @@ TEST(SchemaTest, NewFileGetsCurrentVersionAndApplicationId) {
   EXPECT_EQ(raw.Query("PRAGMA integrity_check"), "ok");
 }
 
-TEST(SchemaTest, EmptyFileAndEmptySqliteDatabaseAreInitialised) {
+TEST(StorageSchemaTest, EmptyFileAndEmptySqliteDatabaseAreInitialised) {
   TempDir dir;
   const std::string empty = dir.File("empty.db");
   WriteBytes(empty, "");
@@ -61,7 +61,7 @@ TEST(SchemaTest, EmptyFileAndEmptySqliteDatabaseAreInitialised) {
   EXPECT_EQ(*(*store)->Write({"gw", MakeSamples({"A", "B"}, 5, 1)}), (IngestResult{5, 0}));
 }
 
-TEST(SchemaTest, ReopeningIsIdempotent) {
+TEST(StorageSchemaTest, ReopeningIsIdempotent) {
   TempDir dir;
   const std::string path = dir.File("uwb.db");
   for (int k = 0; k < 3; ++k) {
@@ -72,7 +72,7 @@ TEST(SchemaTest, ReopeningIsIdempotent) {
   }
 }
 
-TEST(SchemaTest, UpgradesARealVersion1File) {
+TEST(StorageSchemaTest, UpgradesARealVersion1File) {
   TempDir dir;
   const std::string path = dir.File("v1.db");
   const std::vector<RangingSample> old = MakeSamples({"A0", "A1", "T0"}, 30, 1);
@@ -147,7 +147,7 @@ TEST(SchemaTest, UpgradesARealVersion1File) {
   EXPECT_EQ(result->delays[0].delay_ticks, 32870.5);
 }
 
-TEST(SchemaTest, NewerSchemaIsRefusedAndUntouched) {
+TEST(StorageSchemaTest, NewerSchemaIsRefusedAndUntouched) {
   TempDir dir;
   const std::string path = dir.File("uwb.db");
   ASSERT_TRUE(OpenAt(path).ok());
@@ -158,7 +158,7 @@ TEST(SchemaTest, NewerSchemaIsRefusedAndUntouched) {
   ExpectRefusedUnchanged(path, absl::StatusCode::kFailedPrecondition, "schema version 3");
 }
 
-TEST(SchemaTest, NewerSchemaInWalModeIsRefusedAndUntouched) {
+TEST(StorageSchemaTest, NewerSchemaInWalModeIsRefusedAndUntouched) {
   TempDir dir;
   const std::string path = dir.File("uwb.db");
   ASSERT_TRUE(OpenAt(path).ok());
@@ -169,7 +169,7 @@ TEST(SchemaTest, NewerSchemaInWalModeIsRefusedAndUntouched) {
   ExpectRefusedUnchanged(path, absl::StatusCode::kFailedPrecondition, "schema version 7");
 }
 
-TEST(SchemaTest, ForeignSqliteDatabaseIsRefusedAndUntouched) {
+TEST(StorageSchemaTest, ForeignSqliteDatabaseIsRefusedAndUntouched) {
   TempDir dir;
   const std::string path = dir.File("other.db");
   {
@@ -179,7 +179,7 @@ TEST(SchemaTest, ForeignSqliteDatabaseIsRefusedAndUntouched) {
   ExpectRefusedUnchanged(path, absl::StatusCode::kFailedPrecondition, "another application");
 }
 
-TEST(SchemaTest, NonDatabaseFilesAreRefusedAndUntouched) {
+TEST(StorageSchemaTest, NonDatabaseFilesAreRefusedAndUntouched) {
   TempDir dir;
   const std::string text = dir.File("notes.txt");
   WriteBytes(text, "gateway,seq\nthis is a CSV, not a database\n");
@@ -191,7 +191,7 @@ TEST(SchemaTest, NonDatabaseFilesAreRefusedAndUntouched) {
   ExpectRefusedUnchanged(noise, absl::StatusCode::kFailedPrecondition, "not an SQLite database");
 }
 
-TEST(SchemaTest, CorruptStoreIsRefusedAndUntouched) {
+TEST(StorageSchemaTest, CorruptStoreIsRefusedAndUntouched) {
   TempDir dir;
   const std::string path = dir.File("uwb.db");
   {
@@ -216,7 +216,7 @@ TEST(SchemaTest, CorruptStoreIsRefusedAndUntouched) {
   EXPECT_EQ(ReadBytes(path), before);
 }
 
-TEST(SchemaTest, DirectoryInPlaceOfTheFileIsRefused) {
+TEST(StorageSchemaTest, DirectoryInPlaceOfTheFileIsRefused) {
   TempDir dir;
   const std::string path = dir.File("uwb.db");
   std::filesystem::create_directories(path);

@@ -3,9 +3,10 @@
 #include "storage/store.h"
 
 #include <atomic>
+#include <future>
 #include <thread>
 
-#include "absl/synchronization/notification.h"
+#include "absl/time/clock.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "server/core/ds_twr.h"
@@ -26,7 +27,7 @@ StoreOptions Options(const TempDir& dir) {
   return options;
 }
 
-TEST(StoreTest, CreatesParentFolderAndWalFile) {
+TEST(StorageStoreTest, CreatesParentFolderAndWalFile) {
   TempDir dir;
   StoreOptions options;
   options.path = dir.File("nested/deeper/uwb.db");
@@ -37,7 +38,7 @@ TEST(StoreTest, CreatesParentFolderAndWalFile) {
   EXPECT_EQ(raw.Query("PRAGMA journal_mode"), "wal");
 }
 
-TEST(StoreTest, RefusesBadOptionsNamingTheField) {
+TEST(StorageStoreTest, RefusesBadOptionsNamingTheField) {
   TempDir dir;
   StoreOptions options = Options(dir);
   options.path = ":memory:";
@@ -49,7 +50,7 @@ TEST(StoreTest, RefusesBadOptionsNamingTheField) {
   EXPECT_THAT(status.message(), HasSubstr("queue_capacity_samples = '0'"));
 }
 
-TEST(StoreTest, BothDurabilitiesCommitAndReopen) {
+TEST(StorageStoreTest, BothDurabilitiesCommitAndReopen) {
   EXPECT_EQ(StoreOptions().durability, Durability::kFull) << "documented default";
   for (Durability durability : {Durability::kFull, Durability::kNormal}) {
     TempDir dir;
@@ -67,7 +68,7 @@ TEST(StoreTest, BothDurabilitiesCommitAndReopen) {
   }
 }
 
-TEST(StoreTest, WriteReportsInsertedThenDuplicatesForAResentBatch) {
+TEST(StorageStoreTest, WriteReportsInsertedThenDuplicatesForAResentBatch) {
   TempDir dir;
   auto store = Store::Open(Options(dir));
   ASSERT_TRUE(store.ok()) << store.status();
@@ -91,7 +92,7 @@ TEST(StoreTest, WriteReportsInsertedThenDuplicatesForAResentBatch) {
   EXPECT_EQ(stats.queue_samples, 0);
 }
 
-TEST(StoreTest, RepeatedSeqWithinABatchIsOneSample) {
+TEST(StorageStoreTest, RepeatedSeqWithinABatchIsOneSample) {
   TempDir dir;
   auto store = Store::Open(Options(dir));
   ASSERT_TRUE(store.ok()) << store.status();
@@ -100,7 +101,7 @@ TEST(StoreTest, RepeatedSeqWithinABatchIsOneSample) {
   EXPECT_EQ(*(*store)->Write({"gw-1", samples}), (IngestResult{3, 1}));
 }
 
-TEST(StoreTest, SamplesWithoutSeqAreAlwaysInserted) {
+TEST(StorageStoreTest, SamplesWithoutSeqAreAlwaysInserted) {
   TempDir dir;
   auto store = Store::Open(Options(dir));
   ASSERT_TRUE(store.ok()) << store.status();
@@ -111,7 +112,7 @@ TEST(StoreTest, SamplesWithoutSeqAreAlwaysInserted) {
   EXPECT_EQ(*(*store)->samples().CountSamples(), 4);
 }
 
-TEST(StoreTest, StoredRowsRoundTripWithRawTofAndDefaultTime) {
+TEST(StorageStoreTest, StoredRowsRoundTripWithRawTofAndDefaultTime) {
   TempDir dir;
   StoreOptions options = Options(dir);
   options.now_ns = [] { return int64_t{42'000}; };
@@ -148,7 +149,7 @@ TEST(StoreTest, StoredRowsRoundTripWithRawTofAndDefaultTime) {
   EXPECT_NEAR(tofs[0], expected_tof, 1e-9) << "stored raw ADS ToF";
 }
 
-TEST(StoreTest, InvalidBatchIsRefusedWholeWithTheSampleAndField) {
+TEST(StorageStoreTest, InvalidBatchIsRefusedWholeWithTheSampleAndField) {
   TempDir dir;
   auto store = Store::Open(Options(dir));
   ASSERT_TRUE(store.ok()) << store.status();
@@ -170,7 +171,7 @@ TEST(StoreTest, InvalidBatchIsRefusedWholeWithTheSampleAndField) {
   EXPECT_EQ(*(*store)->samples().CountSamples(), 0);
 }
 
-TEST(StoreTest, CompletionFiresOnlyAfterTheCommitIsVisible) {
+TEST(StorageStoreTest, CompletionFiresOnlyAfterTheCommitIsVisible) {
   TempDir dir;
   StoreOptions options = Options(dir);
   auto store = Store::Open(options);
@@ -196,22 +197,24 @@ TEST(StoreTest, CompletionFiresOnlyAfterTheCommitIsVisible) {
   EXPECT_EQ(violations.load(), 0);
 }
 
-TEST(StoreTest, FullQueueBlocksSubmitAndFailsTrySubmit) {
+TEST(StorageStoreTest, FullQueueBlocksSubmitAndFailsTrySubmit) {
   TempDir dir;
   StoreOptions options = Options(dir);
   options.queue_capacity_samples = 100;
   auto store = Store::Open(options);
   ASSERT_TRUE(store.ok()) << store.status();
   // Hold the writer inside the first batch's completion, so nothing drains.
-  absl::Notification writer_held, release;
+  // std::promise rather than absl::Notification: visible to ThreadSanitizer.
+  std::promise<void> writer_held, release;
+  std::shared_future<void> released = release.get_future().share();
   ASSERT_TRUE((*store)
                   ->Submit({"gw-1", MakeSamples({"A0", "A1"}, 10, 1)},
                            [&](absl::StatusOr<IngestResult>) {
-                             writer_held.Notify();
-                             release.WaitForNotification();
+                             writer_held.set_value();
+                             released.wait();
                            })
                   .ok());
-  writer_held.WaitForNotification();
+  writer_held.get_future().wait();
   ASSERT_TRUE((*store)->TrySubmit({"gw-1", MakeSamples({"A0", "A1"}, 60, 100)}, nullptr).ok());
   ASSERT_TRUE((*store)->TrySubmit({"gw-1", MakeSamples({"A0", "A1"}, 40, 200)}, nullptr).ok());
   absl::Status full = (*store)->TrySubmit({"gw-1", MakeSamples({"A0", "A1"}, 1, 300)}, nullptr);
@@ -226,13 +229,13 @@ TEST(StoreTest, FullQueueBlocksSubmitAndFailsTrySubmit) {
   });
   absl::SleepFor(absl::Milliseconds(100));
   EXPECT_FALSE(returned.load()) << "Submit returned while the queue was full";
-  release.Notify();
+  release.set_value();
   blocked.join();
   ASSERT_TRUE((*store)->Flush().ok());
   EXPECT_EQ(*(*store)->samples().CountSamples(), 115);
 }
 
-TEST(StoreTest, OversizedBatchIsAcceptedAloneAndSplitTransactionsKeepBatchesWhole) {
+TEST(StorageStoreTest, OversizedBatchIsAcceptedAloneAndSplitTransactionsKeepBatchesWhole) {
   TempDir dir;
   StoreOptions options = Options(dir);
   options.queue_capacity_samples = 50;
@@ -242,7 +245,7 @@ TEST(StoreTest, OversizedBatchIsAcceptedAloneAndSplitTransactionsKeepBatchesWhol
   EXPECT_EQ(*(*store)->Write({"gw-1", MakeSamples({"A0", "A1"}, 500, 1)}), (IngestResult{500, 0}));
 }
 
-TEST(StoreTest, ClosingCommitsEverythingAccepted) {
+TEST(StorageStoreTest, ClosingCommitsEverythingAccepted) {
   TempDir dir;
   StoreOptions options = Options(dir);
   std::atomic<int64_t> acknowledged{0};
@@ -263,7 +266,7 @@ TEST(StoreTest, ClosingCommitsEverythingAccepted) {
   EXPECT_EQ(raw.Query("SELECT count(*) FROM samples"), "1000");
 }
 
-TEST(StoreTest, ManyConcurrentGatewaysNeverLoseOrDuplicate) {
+TEST(StorageStoreTest, ManyConcurrentGatewaysNeverLoseOrDuplicate) {
   TempDir dir;
   StoreOptions options = Options(dir);
   options.queue_capacity_samples = 2000;  // small, so submitters do block

@@ -227,12 +227,10 @@ std::vector<Row> PrepareRows(const std::vector<std::vector<IngestBatch>>& stream
 }
 
 // Bare read loop: the same columns the calibration scan reads, summed so nothing is skipped.
-double BareReadSeconds(const std::string& path, int64_t* rows) {
-  auto db = internal::Connection::Open(path, SQLITE_OPEN_READONLY, 10000);
-  CheckStatus(db.status(), "open bare reader");
-  CheckStatus((*db)->Exec("PRAGMA mmap_size = 1073741824"), "mmap");
+// The connection is kept across repetitions, as the store's pooled readers are.
+double BareReadSeconds(internal::Connection& db, int64_t* rows) {
   sqlite3_stmt* stmt = nullptr;
-  sqlite3_prepare_v2((*db)->get(),
+  sqlite3_prepare_v2(db.get(),
                      "SELECT id, initiator, responder, gateway, seq, time_ns, ads_tof_ticks, "
                      "rx_power_dbm FROM samples",
                      -1, &stmt, nullptr);
@@ -338,6 +336,9 @@ int Main(int argc, char** argv) {
     return o;
   }());
   CheckStatus(store.status(), "reopen for reads");
+  auto bare_db = internal::Connection::Open(store_path, SQLITE_OPEN_READONLY, 10000);
+  CheckStatus(bare_db.status(), "open bare reader");
+  CheckStatus((*bare_db)->Exec("PRAGMA mmap_size = 1073741824"), "mmap");
   int64_t bare_rows = 0;
   double bare_read = 1e9;
   double scan_all = 1e9, scan_window = 1e9, scan_devices = 1e9;
@@ -347,7 +348,7 @@ int Main(int argc, char** argv) {
   SampleQuery some;
   some.devices = {streams[0][0].samples[0].initiator, streams[0][0].samples[0].responder};
   for (int rep = 0; rep < config.reps; ++rep) {
-    bare_read = std::min(bare_read, BareReadSeconds(store_path, &bare_rows));
+    bare_read = std::min(bare_read, BareReadSeconds(**bare_db, &bare_rows));
     scan_all = std::min(scan_all, ScanSeconds(**store, {}, &n_all));
     scan_window = std::min(scan_window, ScanSeconds(**store, window, &n_window));
     scan_devices = std::min(scan_devices, ScanSeconds(**store, some, &n_devices));
@@ -365,6 +366,7 @@ int Main(int argc, char** argv) {
   std::printf("  (rows scanned per second for the device filter: %.0f)\n",
               bare_rows / scan_devices);
   store->reset();
+  bare_db->reset();
   RemoveDb(store_path);
   RemoveDb(bare_path);
   return 0;

@@ -12,6 +12,11 @@ namespace uwb::client {
 absl::StatusOr<std::shared_ptr<grpc::Channel>> MakeChannel(const Connection& c) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(64 << 20);
+  // Reconnect quickly after a server restart (gRPC's defaults back off for up to 2 minutes);
+  // the gateway stream adds its own backoff on top.
+  args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 2000);
   if (c.tls_ca_path.empty()) {
     return grpc::CreateCustomChannel(c.server, grpc::InsecureChannelCredentials(), args);
   }

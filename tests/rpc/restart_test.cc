@@ -1,0 +1,105 @@
+// The server process is SIGKILLed in the middle of a gateway stream and restarted on the same
+// address and database: after the client's resends, every sample is stored exactly once.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <set>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "client/gateway_stream.h"
+#include "client/sim/scenario.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "gtest/gtest.h"
+#include "storage/store.h"
+#include "tests/rpc/test_server.h"
+
+namespace uwb {
+namespace {
+
+pid_t StartServerProcess(int port, const std::string& db) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const std::string listen = absl::StrCat("127.0.0.1:", port);
+    execl(UWB_SERVER_BINARY, "uwb-server", "--listen", listen.c_str(), "--db", db.c_str(),
+          "--insecure-no-auth", static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  return pid;
+}
+
+bool WaitServing(int port) {
+  client::Connection c;
+  c.server = absl::StrCat("127.0.0.1:", port);
+  auto stub = grpc::health::v1::Health::NewStub(*client::MakeChannel(c));
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(200));
+    grpc::health::v1::HealthCheckResponse response;
+    if (stub->Check(&context, {}, &response).ok()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return false;
+}
+
+TEST(RestartTest, KilledServerLosesNothingAndDuplicatesNothing) {
+  testing::TempDir dir("restart");
+  const std::string db = (dir.path() / "uwb.db").string();
+  const int port = testing::FreeLoopbackPort();
+  pid_t server = StartServerProcess(port, db);
+  ASSERT_TRUE(WaitServing(port));
+
+  sim::JigParams jig{.devices = 4, .distance_m = 2, .samples_per_pair = 5000};
+  const std::vector<RangingSample> samples = sim::SimulateJig(jig, {}, {}, 12).samples;
+  client::Connection connection;
+  connection.server = absl::StrCat("127.0.0.1:", port);
+  client::GatewayOptions options;
+  options.gateway_id = "gw-restart";
+  options.batch_size = 200;
+  options.initial_backoff = std::chrono::milliseconds(50);
+  options.max_reconnects = 100;
+  client::GatewayStream stream(connection, options);
+
+  std::thread sender([&] {
+    for (size_t k = 0; k < samples.size(); ++k) {
+      ASSERT_TRUE(stream.Add(samples[k]).ok());
+      if (k % 200 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(3));
+    }
+  });
+  while (stream.totals().batches_acked < 20)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  ASSERT_EQ(kill(server, SIGKILL), 0);
+  waitpid(server, nullptr, 0);
+  const int64_t acked_at_kill = stream.totals().samples_acked;
+  EXPECT_LT(acked_at_kill, static_cast<int64_t>(samples.size())) << "killed too late to matter";
+  server = StartServerProcess(port, db);
+  ASSERT_TRUE(WaitServing(port));
+  sender.join();
+  ASSERT_TRUE(stream.Close().ok());
+  const client::IngestTotals totals = stream.totals();
+  EXPECT_GE(totals.reconnects, 1);
+  EXPECT_EQ(totals.rejected, 0);
+  EXPECT_GE(totals.accepted + totals.duplicates, static_cast<int64_t>(samples.size()));
+
+  ASSERT_EQ(kill(server, SIGTERM), 0);
+  int wait_status = 0;
+  waitpid(server, &wait_status, 0);
+  EXPECT_TRUE(WIFEXITED(wait_status) && WEXITSTATUS(wait_status) == 0) << "graceful exit";
+
+  storage::StoreOptions store_options;
+  store_options.path = db;
+  auto store = storage::Store::Open(store_options);
+  ASSERT_TRUE(store.ok()) << store.status();
+  auto stored = (*store)->samples().ReadSamples({});
+  ASSERT_TRUE(stored.ok()) << stored.status();
+  std::set<uint64_t> seqs;
+  for (const RangingSample& s : *stored) seqs.insert(*s.seq);
+  EXPECT_EQ(stored->size(), samples.size()) << "no loss, no duplicates";
+  EXPECT_EQ(seqs.size(), samples.size());
+  EXPECT_EQ(*seqs.begin(), *samples.front().seq);
+  EXPECT_EQ(*seqs.rbegin(), *samples.back().seq);
+}
+
+}  // namespace
+}  // namespace uwb

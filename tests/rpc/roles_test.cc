@@ -1,0 +1,158 @@
+// Every RPC against every role: no token -> UNAUTHENTICATED, wrong role -> PERMISSION_DENIED,
+// allowed role -> anything but those two.
+#include <functional>
+
+#include "absl/strings/str_cat.h"
+#include "client/connection.h"
+#include "gtest/gtest.h"
+#include "tests/rpc/test_server.h"
+#include "uwb/v1/fleet.grpc.pb.h"
+#include "uwb/v1/ingest.grpc.pb.h"
+
+namespace uwb {
+namespace {
+
+using Call = std::function<grpc::Status(const client::Connection&)>;
+
+template <typename Request, typename Response, typename Method>
+Call Unary(Method method, Request request = {}) {
+  return [method, request](const client::Connection& c) {
+    auto stub = v1::Fleet::NewStub(*client::MakeChannel(c));
+    grpc::ClientContext context;
+    client::AttachToken(c, context);
+    Response response;
+    return ((*stub).*method)(&context, request, &response);
+  };
+}
+
+grpc::Status StreamOneBatch(const client::Connection& c) {
+  auto stub = v1::Ingest::NewStub(*client::MakeChannel(c));
+  grpc::ClientContext context;
+  client::AttachToken(c, context);
+  auto stream = stub->StreamSamples(&context);
+  v1::SampleBatch batch;
+  batch.set_gateway_id("gw-roles");
+  stream->Write(batch);
+  stream->WritesDone();
+  v1::BatchAck ack;
+  while (stream->Read(&ack)) {
+  }
+  return stream->Finish();
+}
+
+struct Rpc {
+  std::string name;
+  Call call;
+  bool gateway, op, viewer;  // which roles may call it
+};
+
+std::vector<Rpc> AllRpcs() {
+  v1::CreateDeviceRequest create;
+  create.mutable_device()->set_id("R1");
+  create.mutable_device()->set_role(v1::DEVICE_ROLE_TAG);
+  v1::UpdateDeviceRequest update;
+  *update.mutable_device() = create.device();
+  v1::GetDeviceRequest get;
+  get.set_id("R1");
+  v1::DeleteDeviceRequest del;
+  del.set_id("nobody");
+  v1::UpsertGatewayRequest upsert;
+  upsert.mutable_gateway()->set_id("gw-roles");
+  v1::GetGatewayRequest get_gateway;
+  get_gateway.set_id("gw-roles");
+  using S = v1::Fleet::Stub;
+  return {
+      {"Ingest.StreamSamples", StreamOneBatch, true, true, false},
+      {"Fleet.CreateDevice", Unary<v1::CreateDeviceRequest, v1::Device>(&S::CreateDevice, create),
+       false, true, false},
+      {"Fleet.UpdateDevice", Unary<v1::UpdateDeviceRequest, v1::Device>(&S::UpdateDevice, update),
+       false, true, false},
+      {"Fleet.GetDevice", Unary<v1::GetDeviceRequest, v1::Device>(&S::GetDevice, get), false, true,
+       true},
+      {"Fleet.ListDevices", Unary<v1::ListDevicesRequest, v1::ListDevicesResponse>(&S::ListDevices),
+       false, true, true},
+      {"Fleet.DeleteDevice",
+       Unary<v1::DeleteDeviceRequest, v1::DeleteDeviceResponse>(&S::DeleteDevice, del), false, true,
+       false},
+      {"Fleet.UpsertGateway",
+       Unary<v1::UpsertGatewayRequest, v1::Gateway>(&S::UpsertGateway, upsert), false, true, false},
+      {"Fleet.GetGateway", Unary<v1::GetGatewayRequest, v1::Gateway>(&S::GetGateway, get_gateway),
+       false, true, true},
+      {"Fleet.ListGateways",
+       Unary<v1::ListGatewaysRequest, v1::ListGatewaysResponse>(&S::ListGateways), false, true,
+       true},
+  };
+}
+
+TEST(RolesTest, EveryRpcAgainstEveryRole) {
+  testing::TempDir dir("roles");
+  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  ASSERT_NE(server, nullptr);
+  for (const Rpc& rpc : AllRpcs()) {
+    SCOPED_TRACE(rpc.name);
+    const auto no_token = rpc.call(testing::ConnectionTo(*server, ""));
+    EXPECT_EQ(no_token.error_code(), grpc::StatusCode::UNAUTHENTICATED) << no_token.error_message();
+    const auto wrong = rpc.call(testing::ConnectionTo(*server, "not-a-token-at-all-xxxx"));
+    EXPECT_EQ(wrong.error_code(), grpc::StatusCode::UNAUTHENTICATED);
+    const struct {
+      const char* token;
+      bool allowed;
+    } roles[] = {{testing::kGatewayToken, rpc.gateway},
+                 {testing::kOperatorToken, rpc.op},
+                 {testing::kViewerToken, rpc.viewer}};
+    for (const auto& role : roles) {
+      SCOPED_TRACE(role.token);
+      const grpc::Status s = rpc.call(testing::ConnectionTo(*server, role.token));
+      if (role.allowed) {
+        EXPECT_NE(s.error_code(), grpc::StatusCode::UNAUTHENTICATED) << s.error_message();
+        EXPECT_NE(s.error_code(), grpc::StatusCode::PERMISSION_DENIED) << s.error_message();
+      } else {
+        EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED) << s.error_message();
+      }
+    }
+  }
+}
+
+TEST(RolesTest, OperatorManagesDevicesEndToEnd) {
+  testing::TempDir dir("roles-fleet");
+  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  const client::Connection op = testing::ConnectionTo(*server, testing::kOperatorToken);
+  auto stub = v1::Fleet::NewStub(*client::MakeChannel(op));
+  auto call = [&](auto method, const auto& request, auto* response) {
+    grpc::ClientContext context;
+    client::AttachToken(op, context);
+    return ((*stub).*method)(&context, request, response);
+  };
+  v1::CreateDeviceRequest create;
+  create.mutable_device()->set_id("A7");
+  create.mutable_device()->set_role(v1::DEVICE_ROLE_ANCHOR);
+  create.mutable_device()->mutable_position()->set_x_m(3.5);
+  create.mutable_device()->set_antenna_delay_ticks(32880);
+  (*create.mutable_device()->mutable_metadata())["room"] = "lab-2";
+  v1::Device created;
+  ASSERT_TRUE(call(&v1::Fleet::Stub::CreateDevice, create, &created).ok());
+  EXPECT_EQ(created.position().x_m(), 3.5);
+  EXPECT_GT(created.created_ns(), 0);
+  EXPECT_EQ(call(&v1::Fleet::Stub::CreateDevice, create, &created).error_code(),
+            grpc::StatusCode::ALREADY_EXISTS);
+  v1::GetDeviceRequest get;
+  get.set_id("A7");
+  v1::Device got;
+  ASSERT_TRUE(call(&v1::Fleet::Stub::GetDevice, get, &got).ok());
+  EXPECT_EQ(got.metadata().at("room"), "lab-2");
+  EXPECT_EQ(got.antenna_delay_ticks(), 32880);
+  v1::CreateDeviceRequest bad = create;
+  bad.mutable_device()->set_role(v1::DEVICE_ROLE_UNSPECIFIED);
+  bad.mutable_device()->set_id("A8");
+  const grpc::Status s = call(&v1::Fleet::Stub::CreateDevice, bad, &created);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("device.role"), std::string::npos) << s.error_message();
+  v1::DeleteDeviceRequest del;
+  del.set_id("A7");
+  v1::DeleteDeviceResponse deleted;
+  EXPECT_TRUE(call(&v1::Fleet::Stub::DeleteDevice, del, &deleted).ok());
+  EXPECT_EQ(call(&v1::Fleet::Stub::GetDevice, get, &got).error_code(), grpc::StatusCode::NOT_FOUND);
+}
+
+}  // namespace
+}  // namespace uwb

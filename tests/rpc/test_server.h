@@ -1,0 +1,41 @@
+// Test support for the gRPC layer: an in-process uwb-server on a free loopback port over a
+// real SQLite file in a fresh temp folder, with one token per role. Not thread-safe.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "client/connection.h"
+#include "server/rpc/server.h"
+
+namespace uwb::testing {
+
+inline constexpr char kGatewayToken[] = "gateway-token-0123456789";
+inline constexpr char kOperatorToken[] = "operator-token-0123456789";
+inline constexpr char kViewerToken[] = "viewer-token-0123456789";
+
+// A fresh folder under the test temp dir, removed by the destructor.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& name);
+  ~TempDir();
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+// The tokens above, as an Authorizer, and a default server configuration that requires them.
+rpc::Authorizer TestAuthorizer();
+rpc::ServerConfig WithTestTokens();
+
+// Starts the server (port 0 -> a free port) on `dir`/uwb.db unless `config` says otherwise.
+std::unique_ptr<rpc::UwbServer> StartServer(const TempDir& dir, rpc::ServerConfig config = {});
+
+client::Connection ConnectionTo(const rpc::UwbServer& server, const std::string& token);
+
+// A TCP port that was free a moment ago (for servers that must restart on the same address).
+int FreeLoopbackPort();
+
+}  // namespace uwb::testing

@@ -1,6 +1,7 @@
 #include "storage/calibrations.h"
 
 #include <cmath>
+#include <limits>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
@@ -51,11 +52,11 @@ absl::Status ValidateResult(const CalibrationResult& r) {
   };
   for (const DeviceDelayEstimate& d : r.delays) {
     if (d.device.empty()) return bad("delay device = '' is not accepted; expected a device id");
-    if (!std::isfinite(d.delay_ticks) || !std::isfinite(d.std_error_ticks) ||
-        d.std_error_ticks < 0) {
+    if (!std::isfinite(d.delay_ticks) || std::isinf(d.std_error_ticks) || d.std_error_ticks < 0) {
       return bad(absl::StrCat("device '", d.device, "' delay_ticks = ", d.delay_ticks,
                               ", std_error_ticks = ", d.std_error_ticks,
-                              " are not accepted; expected finite values, std error >= 0"));
+                              " are not accepted; expected a finite delay and a std error >= 0 "
+                              "(NaN: the method has none)"));
     }
   }
   for (const PairResidual& p : r.pairs) {
@@ -202,7 +203,7 @@ absl::StatusOr<CalibrationJob> CalibrationStore::Complete(const CalibrationResul
       delay->Bind(1, result.job_id);
       delay->Bind(2, d.device);
       delay->Bind(3, d.delay_ticks);
-      delay->Bind(4, d.std_error_ticks);
+      delay->Bind(4, d.std_error_ticks);  // NaN binds as NULL
       delay->Bind(5, int64_t{d.resolved ? 1 : 0});
       STORAGE_RETURN_IF_ERROR(delay->Run("store delay of '" + d.device + "'"));
     }
@@ -280,8 +281,10 @@ absl::StatusOr<CalibrationResult> CalibrationStore::GetResult(int64_t job_id) {
         for (;;) {
           STORAGE_ASSIGN_OR_RETURN(bool row, delays->Step("read calibration delays"));
           if (!row) break;
+          const double std_error =
+              delays->IsNull(2) ? std::numeric_limits<double>::quiet_NaN() : delays->Double(2);
           result.delays.push_back(
-              {delays->Text(0), delays->Double(1), delays->Double(2), delays->Int(3) != 0});
+              {delays->Text(0), delays->Double(1), std_error, delays->Int(3) != 0});
         }
         STORAGE_ASSIGN_OR_RETURN(
             Statement * pairs,

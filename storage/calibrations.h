@@ -37,10 +37,17 @@ struct CalibrationJob {
 
 struct DeviceDelayEstimate {
   std::string device;
-  double delay_ticks = 0;  // total delay T_d = T_tx + T_rx
-  double std_error_ticks = 0;
-  bool resolved = true;  // false: not observable (e.g. bipartite pair graph)
-  friend bool operator==(const DeviceDelayEstimate&, const DeviceDelayEstimate&) = default;
+  double delay_ticks = 0;      // total delay T_d = T_tx + T_rx
+  double std_error_ticks = 0;  // NaN when the method has none (none, rough)
+  bool resolved = true;        // false: not observable (e.g. bipartite pair graph)
+  // Field-wise equality where two NaN standard errors are equal (both "none").
+  friend bool operator==(const DeviceDelayEstimate& a, const DeviceDelayEstimate& b) {
+    const bool same_error =
+        a.std_error_ticks == b.std_error_ticks ||
+        (a.std_error_ticks != a.std_error_ticks && b.std_error_ticks != b.std_error_ticks);
+    return a.device == b.device && a.delay_ticks == b.delay_ticks && same_error &&
+           a.resolved == b.resolved;
+  }
 };
 
 struct PairResidual {

@@ -123,8 +123,25 @@ UPDATE samples SET ads_tof_ticks =
 ALTER TABLE calibration_delays ADD COLUMN resolved INTEGER NOT NULL DEFAULT 1;
 )sql";
 
+// Version 3: methods without a standard error (none, rough) store NULL there. SQLite cannot drop
+// a NOT NULL constraint in place, so the table is rebuilt with its rows.
+constexpr char kSchemaV3[] = R"sql(
+CREATE TABLE calibration_delays_v3 (
+  job_id INTEGER NOT NULL REFERENCES calibration_jobs(id) ON DELETE CASCADE,
+  device TEXT NOT NULL,
+  delay_ticks REAL NOT NULL,
+  std_error_ticks REAL,  -- NULL when the method has none
+  resolved INTEGER NOT NULL DEFAULT 1,
+  PRIMARY KEY (job_id, device)
+) WITHOUT ROWID;
+INSERT INTO calibration_delays_v3 (job_id, device, delay_ticks, std_error_ticks, resolved)
+  SELECT job_id, device, delay_ticks, std_error_ticks, resolved FROM calibration_delays;
+DROP TABLE calibration_delays;
+ALTER TABLE calibration_delays_v3 RENAME TO calibration_delays;
+)sql";
+
 const std::vector<const char*>& Migrations() {
-  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2};
+  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3};
   return migrations;
 }
 

@@ -1,6 +1,9 @@
 // Calibration jobs, their state machine, results and the active calibration.
 #include "storage/calibrations.h"
 
+#include <cmath>
+#include <limits>
+
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "storage/store.h"
@@ -103,6 +106,22 @@ TEST_F(StorageCalibrationsTest, SucceededOnlyThroughComplete) {
   auto cancelled = calibrations().SetStatus(job->id, JobStatus::kCancelled);
   ASSERT_TRUE(cancelled.ok());
   EXPECT_EQ(cancelled->status, JobStatus::kCancelled);
+}
+
+TEST_F(StorageCalibrationsTest, MissingStandardErrorReadsBackAsNaN) {
+  auto job = calibrations().CreateJob("rough", "{}");
+  ASSERT_TRUE(calibrations().SetStatus(job->id, JobStatus::kRunning).ok());
+  CalibrationResult result = SampleResult(job->id);
+  result.delays[0].std_error_ticks = std::numeric_limits<double>::quiet_NaN();
+  ASSERT_TRUE(calibrations().Complete(result).ok());
+  auto back = calibrations().GetResult(job->id);
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_TRUE(std::isnan(back->delays[0].std_error_ticks));
+  EXPECT_EQ(*back, result);
+  result.delays[0].std_error_ticks = std::numeric_limits<double>::infinity();
+  result.job_id = calibrations().CreateJob("rough", "{}")->id;
+  ASSERT_TRUE(calibrations().SetStatus(result.job_id, JobStatus::kRunning).ok());
+  EXPECT_EQ(calibrations().Complete(result).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
 TEST_F(StorageCalibrationsTest, ListJobsNewestFirst) {

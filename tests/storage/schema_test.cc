@@ -109,7 +109,7 @@ TEST(StorageSchemaTest, UpgradesARealVersion1File) {
   ASSERT_TRUE(store.ok()) << store.status();
   {
     RawDb raw(path, SQLITE_OPEN_READONLY);
-    EXPECT_EQ(raw.Query("PRAGMA user_version"), "2");
+    EXPECT_EQ(raw.Query("PRAGMA user_version"), std::to_string(internal::kSchemaVersion));
     EXPECT_EQ(raw.Query("SELECT count(*) FROM samples WHERE ads_tof_ticks IS NULL"), "0");
   }
   // The back-filled ToF equals what the writer stores for new rows.
@@ -145,6 +145,7 @@ TEST(StorageSchemaTest, UpgradesARealVersion1File) {
   ASSERT_EQ(result->delays.size(), 1u);
   EXPECT_TRUE(result->delays[0].resolved);
   EXPECT_EQ(result->delays[0].delay_ticks, 32870.5);
+  EXPECT_EQ(result->delays[0].std_error_ticks, 0.4);  // carried through the v3 rebuild
 }
 
 TEST(StorageSchemaTest, NewerSchemaIsRefusedAndUntouched) {
@@ -153,9 +154,9 @@ TEST(StorageSchemaTest, NewerSchemaIsRefusedAndUntouched) {
   ASSERT_TRUE(OpenAt(path).ok());
   {
     RawDb raw(path);
-    raw.Exec("PRAGMA journal_mode = DELETE; PRAGMA user_version = 3");
+    raw.Exec("PRAGMA journal_mode = DELETE; PRAGMA user_version = 99");
   }
-  ExpectRefusedUnchanged(path, absl::StatusCode::kFailedPrecondition, "schema version 3");
+  ExpectRefusedUnchanged(path, absl::StatusCode::kFailedPrecondition, "schema version 99");
 }
 
 TEST(StorageSchemaTest, NewerSchemaInWalModeIsRefusedAndUntouched) {

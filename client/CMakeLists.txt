@@ -9,8 +9,9 @@ add_library(uwb_grpc_client connection.cc gateway_stream.cc)
 target_link_libraries(uwb_grpc_client PUBLIC uwb_client uwb_rpc_convert uwb_proto gRPC::grpc++)
 uwb_strict(uwb_grpc_client)
 
-add_executable(uwbctl uwbctl/main.cc uwbctl/fleet_commands.cc uwbctl/ingest_command.cc)
-target_link_libraries(uwbctl PRIVATE uwb_grpc_client uwb_util)
+add_executable(uwbctl uwbctl/main.cc uwbctl/calibration_commands.cc uwbctl/fleet_commands.cc
+  uwbctl/ingest_command.cc)
+target_link_libraries(uwbctl PRIVATE uwb_grpc_client uwb_calibration uwb_util)
 uwb_strict(uwbctl)
 
 add_library(uwb_sim

@@ -1,6 +1,7 @@
 add_subdirectory(core)
 add_subdirectory(core/calibration)
 add_subdirectory(util)
+add_subdirectory(jobs)
 add_subdirectory(rpc)
 
 add_executable(uwb-server main.cc)

@@ -27,6 +27,8 @@ std::vector<FlagSpec> Specs() {
        "samples of unregistered devices: accept (store them) or reject"},
       {"max-message-mb", "4", "largest accepted request message, MiB"},
       {"max-in-flight", "8", "batches per ingest stream awaiting commit before reading pauses"},
+      {"calibration-workers", "1", "calibration jobs running at once"},
+      {"calibration-threads", "1", "threads per job for the paper method's per-pair searches"},
       {"retention-days", "0", "delete samples older than this many days (0 keeps all)"},
       {"shutdown-grace-s", "10", "on SIGTERM, how long running calls may finish"},
       {"log-level", "info", "debug, info, warn or error"},
@@ -67,12 +69,17 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   absl::StatusOr<int64_t> mb = f.Int("max-message-mb", 1, 1024);
   absl::StatusOr<int64_t> in_flight = f.Int("max-in-flight", 1, 1024);
   absl::StatusOr<double> retention = f.Double("retention-days", 0, 36500);
-  for (const absl::Status& s : {mb.status(), in_flight.status(), retention.status()}) {
+  absl::StatusOr<int64_t> workers = f.Int("calibration-workers", 1, 64);
+  absl::StatusOr<int64_t> threads = f.Int("calibration-threads", 1, 256);
+  for (const absl::Status& s :
+       {mb.status(), in_flight.status(), retention.status(), workers.status(), threads.status()}) {
     if (!s.ok()) return s;
   }
   c.max_message_bytes = static_cast<int>(*mb << 20);
   c.ingest.max_in_flight = static_cast<int>(*in_flight);
   c.store.sample_retention_ns = static_cast<int64_t>(*retention * 86400e9);
+  c.jobs.workers = static_cast<int>(*workers);
+  c.jobs.engine_threads = static_cast<int>(*threads);
   return c;
 }
 

@@ -30,6 +30,7 @@ struct Command {
 
 std::vector<Command> FleetCommands();
 std::vector<Command> IngestCommands();
+std::vector<Command> CalibrationCommands();
 
 // Prints a protobuf message as JSON (field names as in the .proto).
 void PrintJson(const google::protobuf::Message& message);

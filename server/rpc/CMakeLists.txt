@@ -7,11 +7,13 @@ uwb_strict(uwb_rpc_convert)
 
 add_library(uwb_rpc
   auth.cc
+  calibration_convert.cc
+  calibration_service.cc
   fleet_convert.cc
   fleet_service.cc
   ingest_service.cc
   server.cc
 )
-target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_storage uwb_util uwb_proto
+target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_jobs uwb_storage uwb_util uwb_proto
   gRPC::grpc++ gRPC::grpc++_reflection)
 uwb_strict(uwb_rpc)

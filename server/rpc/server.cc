@@ -49,6 +49,8 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   s->store_ = std::move(*store);
   s->ingest_ = std::make_unique<IngestService>(*s->store_, s->config_.auth, s->config_.ingest);
   s->fleet_ = std::make_unique<FleetService>(*s->store_, s->config_.auth);
+  s->jobs_ = std::make_unique<jobs::CalibrationJobs>(*s->store_, s->config_.jobs);
+  s->calibration_ = std::make_unique<CalibrationService>(*s->store_, *s->jobs_, s->config_.auth);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -57,6 +59,7 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   builder.SetMaxReceiveMessageSize(s->config_.max_message_bytes);
   builder.RegisterService(s->ingest_.get());
   builder.RegisterService(s->fleet_.get());
+  builder.RegisterService(s->calibration_.get());
   s->server_ = builder.BuildAndStart();
   if (s->server_ == nullptr || s->port_ == 0) {
     return absl::UnavailableError(
@@ -78,6 +81,7 @@ void UwbServer::Shutdown(std::chrono::system_clock::time_point deadline) {
   Log(LogLevel::kInfo, "server.draining");
   server_->Shutdown(deadline);
   server_->Wait();
+  jobs_.reset();  // cancels running calibrations; their jobs end as cancelled
   if (absl::Status s = store_->Flush(); !s.ok()) {
     Log(LogLevel::kError, "server.flush_failed", {{"error", std::string(s.message())}});
   }

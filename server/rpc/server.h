@@ -1,6 +1,7 @@
-// The assembled uwb-server: opens the store, registers the services (Ingest, Fleet, health,
-// reflection) and listens. Used by main and, in-process, by the integration tests.
-// Start and Shutdown from one thread; the services themselves are thread-safe.
+// The assembled uwb-server: opens the store, starts the calibration workers, registers the
+// services (Ingest, Fleet, Calibration, health, reflection) and listens. Used by main and,
+// in-process, by the integration tests. Start and Shutdown from one thread; the services themselves
+// are thread-safe.
 #pragma once
 
 #include <chrono>
@@ -9,7 +10,9 @@
 
 #include "absl/status/statusor.h"
 #include "grpcpp/server.h"
+#include "server/jobs/calibration_jobs.h"
 #include "server/rpc/auth.h"
+#include "server/rpc/calibration_service.h"
 #include "server/rpc/fleet_service.h"
 #include "server/rpc/ingest_service.h"
 #include "storage/store.h"
@@ -23,6 +26,7 @@ struct ServerConfig {
   std::string tls_key_path;
   Authorizer auth = Authorizer::AllowAll();
   IngestOptions ingest;
+  jobs::JobsOptions jobs;
   int max_message_bytes = 4 << 20;
 };
 
@@ -34,8 +38,9 @@ class UwbServer {
   int port() const { return port_; }
   storage::Store& store() { return *store_; }
 
-  // Stops accepting calls, lets running calls finish until `deadline` (then cancels them), and
-  // commits every batch already handed to the store. Idempotent.
+  // Stops accepting calls, lets running calls finish until `deadline` (then cancels them),
+  // cancels running calibrations, and commits every batch already handed to the store.
+  // Idempotent.
   void Shutdown(std::chrono::system_clock::time_point deadline);
 
  private:
@@ -43,8 +48,10 @@ class UwbServer {
 
   ServerConfig config_;
   std::unique_ptr<storage::Store> store_;
+  std::unique_ptr<jobs::CalibrationJobs> jobs_;
   std::unique_ptr<IngestService> ingest_;
   std::unique_ptr<FleetService> fleet_;
+  std::unique_ptr<CalibrationService> calibration_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
   bool shut_down_ = false;

@@ -9,3 +9,7 @@ target_link_libraries(ingest_bench PRIVATE uwb_grpc_client uwb_rpc_convert uwb_s
 target_compile_definitions(ingest_bench PRIVATE UWB_SERVER_BINARY="$<TARGET_FILE:uwb-server>")
 add_dependencies(ingest_bench uwb-server)
 uwb_strict(ingest_bench)
+
+add_executable(calibration_e2e_bench calibration_e2e_bench.cc)
+target_link_libraries(calibration_e2e_bench PRIVATE uwb_jobs uwb_storage uwb_calibration)
+uwb_strict(calibration_e2e_bench)

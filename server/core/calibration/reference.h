@@ -42,6 +42,8 @@ class Reference {
   std::optional<double> DistanceM(const std::string& a, const std::string& b) const;
 
   bool empty() const { return !jig_m_ && positions_.empty() && pairs_.empty(); }
+  // The explicit pairs, keyed by the ids in lexical order (e.g. to send them to a server).
+  const std::map<std::pair<std::string, std::string>, double>& pairs() const { return pairs_; }
   // E.g. "jig 2 m + 12 surveyed positions + 3 explicit pairs".
   std::string Describe() const;
 

@@ -1,0 +1,363 @@
+// uwbctl calibrate and uwbctl calibration list|show|activate|compare|cancel|config.
+#include <cmath>
+#include <fstream>
+#include <iostream>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
+#include "client/uwbctl/command.h"
+#include "server/core/calibration/reference.h"
+#include "server/core/calibration/report.h"
+#include "server/rpc/status.h"
+#include "uwb/v1/calibration.grpc.pb.h"
+
+namespace uwb::uwbctl {
+namespace {
+
+absl::StatusOr<std::unique_ptr<v1::Calibration::Stub>> Stub(const Context& c) {
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = client::MakeChannel(c.connection);
+  if (!channel.ok()) return channel.status();
+  return v1::Calibration::NewStub(*channel);
+}
+
+template <typename Request, typename Response, typename Method>
+absl::Status Call(const Context& c, Method method, const Request& request, Response* response) {
+  auto stub = Stub(c);
+  if (!stub.ok()) return stub.status();
+  grpc::ClientContext context;
+  client::AttachToken(c.connection, context);
+  return rpc::FromGrpcStatus(((**stub).*method)(&context, request, response));
+}
+
+std::vector<std::string> SplitList(const std::string& text) {
+  return absl::StrSplit(text, ',', absl::SkipEmpty());
+}
+
+absl::StatusOr<std::vector<int64_t>> JobIds(const Context& c, size_t min, size_t max) {
+  if (c.words.size() < min || c.words.size() > max) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("expected ", min == max ? absl::StrCat(min) : absl::StrCat(min, " or more"),
+                     " job ID(s); got ", c.words.size()));
+  }
+  std::vector<int64_t> ids;
+  for (const std::string& w : c.words) {
+    int64_t id = 0;
+    if (!absl::SimpleAtoi(w, &id) || id <= 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("job ID '", w, "' is not accepted; expected a positive integer"));
+    }
+    ids.push_back(id);
+  }
+  return ids;
+}
+
+const char* StatusText(v1::JobStatus s) {
+  switch (s) {
+    case v1::JOB_STATUS_QUEUED:
+      return "queued";
+    case v1::JOB_STATUS_RUNNING:
+      return "running";
+    case v1::JOB_STATUS_SUCCEEDED:
+      return "succeeded";
+    case v1::JOB_STATUS_FAILED:
+      return "failed";
+    case v1::JOB_STATUS_CANCELLED:
+      return "cancelled";
+    default:
+      return "?";
+  }
+}
+
+// The report in the engine's own types, so that the tables and CSV come from one formatter.
+calibration::CalibrationResult ToResult(const v1::CalibrationJob& job) {
+  calibration::CalibrationResult r;
+  r.method = calibration::ParseMethod(job.method()).value_or(calibration::Method::kNone);
+  for (const v1::DeviceDelay& d : job.report().devices()) {
+    r.devices.push_back({d.id(), d.delay_ticks(), d.delay_ns(),
+                         d.has_stderr_ticks() ? d.stderr_ticks() : std::nan("")});
+  }
+  for (const v1::PairError& p : job.report().pairs()) {
+    r.pairs.push_back({p.initiator(), p.responder(), p.reference_m(), p.samples(),
+                       p.mean_error_before_m(), p.mean_error_after_m(), p.std_after_m()});
+  }
+  return r;
+}
+
+absl::Status WriteCsv(const std::string& prefix,
+                      const std::vector<calibration::CalibrationResult>& r) {
+  for (const auto& [suffix, text] : {std::pair{"-devices.csv", calibration::DeviceCsv(r)},
+                                     std::pair{"-pairs.csv", calibration::PairCsv(r)}}) {
+    const std::string path = prefix + suffix;
+    std::ofstream out(path);
+    out << text;
+    if (!out) return absl::PermissionDeniedError(absl::StrCat("cannot write '", path, "'"));
+    std::cerr << "wrote " << path << "\n";
+  }
+  return absl::OkStatus();
+}
+
+// Prints one finished job: JSON, or the device and pair tables; the job's failure as a status.
+absl::Status PrintJob(const Context& c, const v1::CalibrationJob& job) {
+  if (c.json) {
+    PrintJson(job);
+  } else if (job.status() == v1::JOB_STATUS_SUCCEEDED) {
+    const std::vector<calibration::CalibrationResult> results = {ToResult(job)};
+    std::cout << absl::StrFormat("calibration job %d (%s)%s\n\n", job.job_id(), job.method(),
+                                 job.active() ? ", active" : "")
+              << calibration::FormatDeviceTable(results) << "\n"
+              << calibration::FormatPairTable(results);
+  } else {
+    std::cout << absl::StrFormat("calibration job %d (%s): %s %.0f%%\n", job.job_id(), job.method(),
+                                 StatusText(job.status()), 100 * job.progress());
+  }
+  if (!c.flags->String("csv").empty() && job.status() == v1::JOB_STATUS_SUCCEEDED) {
+    if (auto s = WriteCsv(c.flags->String("csv"), {ToResult(job)}); !s.ok()) return s;
+  }
+  if (job.status() == v1::JOB_STATUS_FAILED) {
+    return absl::Status(static_cast<absl::StatusCode>(job.error_code()),
+                        absl::StrCat("job ", job.job_id(), " failed: ", job.error()));
+  }
+  if (job.status() == v1::JOB_STATUS_CANCELLED) {
+    return absl::CancelledError(absl::StrCat("job ", job.job_id(), " was cancelled"));
+  }
+  return absl::OkStatus();
+}
+
+// Splits --reference into what the server resolves and pairs: files, read here.
+absl::Status FillReference(const std::string& spec, v1::StartCalibrationRequest& request) {
+  std::vector<std::string> server_parts;
+  for (const std::string& part : SplitList(spec)) {
+    if (part.rfind("pairs:", 0) != 0) {
+      server_parts.push_back(part);
+      continue;
+    }
+    calibration::Reference pairs;
+    if (auto s = pairs.AddPairsFile(part.substr(6)); !s.ok()) return s;
+    for (const auto& [ids, distance] : pairs.pairs()) {
+      v1::PairDistance* p = request.add_pairs();
+      p->set_a(ids.first);
+      p->set_b(ids.second);
+      p->set_distance_m(distance);
+    }
+  }
+  request.set_reference(absl::StrJoin(server_parts, ","));
+  return absl::OkStatus();
+}
+
+absl::Status Calibrate(const Context& c) {
+  v1::StartCalibrationRequest request;
+  request.set_method(c.flags->String("method"));
+  if (request.method().empty()) {
+    return absl::InvalidArgumentError("--method is required: none, rough, official, paper or best");
+  }
+  if (c.flags->String("reference").empty()) {
+    return absl::InvalidArgumentError(
+        "--reference is required: jig:<metres>, surveyed and/or pairs:<file.csv>");
+  }
+  if (auto s = FillReference(c.flags->String("reference"), request); !s.ok()) return s;
+  for (const std::string& d : SplitList(c.flags->String("devices"))) {
+    request.add_devices(d);
+  }
+  absl::StatusOr<int64_t> min_samples = c.flags->Int("min-samples", 1, 1000000000);
+  absl::StatusOr<int64_t> seed = c.flags->Int("seed", 1, INT64_MAX);
+  absl::StatusOr<int64_t> from = c.flags->Int("from-ns", 0, INT64_MAX);
+  absl::StatusOr<int64_t> to = c.flags->Int("to-ns", 0, INT64_MAX);
+  for (const absl::Status& s : {min_samples.status(), seed.status(), from.status(), to.status()}) {
+    if (!s.ok()) return s;
+  }
+  request.set_min_samples_per_pair(*min_samples);
+  request.set_seed(static_cast<uint64_t>(*seed));
+  request.set_from_ns(*from);
+  request.set_to_ns(*to);
+
+  v1::CalibrationJob job;
+  if (auto s = Call(c, &v1::Calibration::Stub::StartCalibration, request, &job); !s.ok()) {
+    return s;
+  }
+  if (!c.flags->Bool("wait")) {
+    if (c.json) {
+      PrintJson(job);
+    } else {
+      std::cout << "started calibration job " << job.job_id() << " (" << job.method()
+                << "); follow it with `uwbctl calibration show " << job.job_id() << "`\n";
+    }
+    return absl::OkStatus();
+  }
+  auto stub = Stub(c);
+  if (!stub.ok()) return stub.status();
+  grpc::ClientContext context;
+  client::AttachToken(c.connection, context);
+  v1::WatchJobRequest watch;
+  watch.set_job_id(job.job_id());
+  auto reader = (*stub)->WatchJob(&context, watch);
+  for (v1::CalibrationJob update; reader->Read(&update);) {
+    job = update;
+    if (!c.json) {
+      std::cerr << absl::StrFormat("\rjob %d: %-9s %3.0f%%", job.job_id(), StatusText(job.status()),
+                                   100 * job.progress());
+    }
+  }
+  if (!c.json) std::cerr << "\n";
+  if (auto s = rpc::FromGrpcStatus(reader->Finish()); !s.ok()) return s;
+  return PrintJob(c, job);
+}
+
+absl::Status List(const Context& c) {
+  v1::ListJobsRequest request;
+  absl::StatusOr<int64_t> limit = c.flags->Int("limit", 0, 100000);
+  if (!limit.ok()) return limit.status();
+  request.set_limit(static_cast<int32_t>(*limit));
+  v1::ListJobsResponse response;
+  if (auto s = Call(c, &v1::Calibration::Stub::ListJobs, request, &response); !s.ok()) return s;
+  if (c.json) {
+    PrintJson(response);
+    return absl::OkStatus();
+  }
+  std::cout << absl::StrFormat("%6s %-9s %-10s %5s %-6s %s\n", "JOB", "METHOD", "STATUS", "DONE",
+                               "ACTIVE", "ERROR");
+  for (const v1::CalibrationJob& j : response.jobs()) {
+    std::cout << absl::StrFormat("%6d %-9s %-10s %4.0f%% %-6s %s\n", j.job_id(), j.method(),
+                                 StatusText(j.status()), 100 * j.progress(),
+                                 j.active() ? "yes" : "", j.error());
+  }
+  return absl::OkStatus();
+}
+
+absl::Status Show(const Context& c) {
+  absl::StatusOr<std::vector<int64_t>> ids = JobIds(c, 1, 1);
+  if (!ids.ok()) return ids.status();
+  v1::GetJobRequest request;
+  request.set_job_id((*ids)[0]);
+  v1::CalibrationJob job;
+  if (auto s = Call(c, &v1::Calibration::Stub::GetJob, request, &job); !s.ok()) return s;
+  return PrintJob(c, job);
+}
+
+absl::Status Compare(const Context& c) {
+  absl::StatusOr<std::vector<int64_t>> ids = JobIds(c, 1, 100);
+  if (!ids.ok()) return ids.status();
+  std::vector<calibration::CalibrationResult> results;
+  v1::ListJobsResponse jobs;  // for --json: the jobs with their reports, in order
+  for (int64_t id : *ids) {
+    v1::GetJobRequest request;
+    request.set_job_id(id);
+    v1::CalibrationJob* job = jobs.add_jobs();
+    if (auto s = Call(c, &v1::Calibration::Stub::GetJob, request, job); !s.ok()) return s;
+    if (job->status() != v1::JOB_STATUS_SUCCEEDED) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "job ", id, " is ", StatusText(job->status()), "; only succeeded jobs have a report"));
+    }
+    results.push_back(ToResult(*job));
+  }
+  if (c.json) {
+    PrintJson(jobs);
+  } else {
+    std::cout << calibration::FormatDeviceTable(results) << "\n"
+              << calibration::FormatPairTable(results);
+  }
+  if (!c.flags->String("csv").empty()) return WriteCsv(c.flags->String("csv"), results);
+  return absl::OkStatus();
+}
+
+absl::Status Activate(const Context& c) {
+  absl::StatusOr<std::vector<int64_t>> ids = JobIds(c, 1, 1);
+  if (!ids.ok()) return ids.status();
+  v1::ActivateCalibrationRequest request;
+  request.set_job_id((*ids)[0]);
+  v1::ActivateCalibrationResponse response;
+  if (auto s = Call(c, &v1::Calibration::Stub::ActivateCalibration, request, &response); !s.ok()) {
+    return s;
+  }
+  if (c.json) {
+    PrintJson(response);
+  } else {
+    std::cout << "calibration " << response.job_id() << " is now active\n";
+  }
+  return absl::OkStatus();
+}
+
+absl::Status Cancel(const Context& c) {
+  absl::StatusOr<std::vector<int64_t>> ids = JobIds(c, 1, 1);
+  if (!ids.ok()) return ids.status();
+  v1::CancelJobRequest request;
+  request.set_job_id((*ids)[0]);
+  v1::CalibrationJob job;
+  if (auto s = Call(c, &v1::Calibration::Stub::CancelJob, request, &job); !s.ok()) return s;
+  if (c.json) {
+    PrintJson(job);
+  } else {
+    std::cout << "job " << job.job_id() << ": " << StatusText(job.status()) << "\n";
+  }
+  return absl::OkStatus();
+}
+
+absl::Status Config(const Context& c) {
+  v1::GetDeviceConfigRequest request;
+  for (const std::string& d : SplitList(c.flags->String("devices"))) {
+    request.add_devices(d);
+  }
+  absl::StatusOr<int64_t> job = c.flags->Int("job", 0, INT64_MAX);
+  if (!job.ok()) return job.status();
+  request.set_job_id(*job);
+  v1::GetDeviceConfigResponse response;
+  if (auto s = Call(c, &v1::Calibration::Stub::GetDeviceConfig, request, &response); !s.ok()) {
+    return s;
+  }
+  if (c.json) {
+    PrintJson(response);
+    return absl::OkStatus();
+  }
+  std::cout << absl::StrFormat("calibration %d\n%-16s %10s %10s %14s\n", response.job_id(), "ID",
+                               "TX_ANT_DLY", "RX_ANT_DLY", "T_d (ticks)");
+  for (const v1::DeviceConfig& d : response.devices()) {
+    std::cout << absl::StrFormat("%-16s %10d %10d %14.2f\n", d.id(), d.tx_antenna_delay(),
+                                 d.rx_antenna_delay(), d.total_delay_ticks());
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+std::vector<Command> CalibrationCommands() {
+  const FlagSpec csv = {"csv", "", "also write PREFIX-devices.csv and PREFIX-pairs.csv"};
+  return {
+      {"calibrate",
+       "--method M --reference R [--devices A,B,...] [--wait]",
+       "start a fleet calibration job (M: none|rough|official|paper|best; R: jig:<m>, surveyed, "
+       "pairs:<file.csv>, comma-separated)",
+       {{"method", "", "none, rough, official, paper or best"},
+        {"reference", "", "jig:<metres>, surveyed, pairs:<file.csv> (a,b,distance_m); mixable"},
+        {"devices", "", "comma-separated devices to solve (default: all referenced)"},
+        {"min-samples", "20", "pairs with fewer samples are excluded"},
+        {"seed", "1", "particle swarm seed (paper)"},
+        {"from-ns", "0", "only samples at or after this Unix ns"},
+        {"to-ns", "0", "only samples before this Unix ns (0: no limit)"},
+        {"wait", "", "follow the job and print its report", true},
+        csv},
+       Calibrate},
+      {"calibration list",
+       "[--limit N]",
+       "calibration jobs, newest first",
+       {{"limit", "0", "at most N jobs (0: all)"}},
+       List},
+      {"calibration show", "ID", "a job's status and report", {csv}, Show},
+      {"calibration compare",
+       "ID ID ...",
+       "the paper's Table 1 across jobs: one column per method",
+       {csv},
+       Compare},
+      {"calibration activate", "ID", "make a succeeded job the live calibration", {}, Activate},
+      {"calibration cancel", "ID", "cancel a queued or running job", {}, Cancel},
+      {"calibration config",
+       "[--job ID] [--devices A,B]",
+       "antenna-delay register values to program (default: the active calibration)",
+       {{"job", "0", "a specific job (0: the active calibration)"},
+        {"devices", "", "comma-separated devices (default: all)"}},
+       Config},
+  };
+}
+
+}  // namespace uwb::uwbctl

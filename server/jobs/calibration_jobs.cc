@@ -1,0 +1,245 @@
+#include "server/jobs/calibration_jobs.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "server/core/sample_validation.h"
+#include "server/util/log.h"
+
+namespace uwb::jobs {
+namespace {
+
+int64_t NowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+storage::CalibrationResult ToStored(int64_t job_id, const calibration::CalibrationResult& r) {
+  storage::CalibrationResult out;
+  out.job_id = job_id;
+  for (const calibration::DeviceDelay& d : r.devices) {
+    out.delays.push_back({d.id, d.delay_ticks, d.stderr_ticks, true});
+  }
+  for (const calibration::PairReport& p : r.pairs) {
+    out.pairs.push_back({p.initiator, p.responder, p.reference_m, p.samples, p.mean_error_before_m,
+                         p.mean_error_after_m, p.std_after_m});
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string JobError(const absl::Status& status) {
+  return absl::StrCat(absl::StatusCodeToString(status.code()), ": ", status.message());
+}
+
+absl::Status ParseJobError(const std::string& error) {
+  const size_t colon = error.find(": ");
+  if (colon != std::string::npos) {
+    const std::string code = error.substr(0, colon);
+    for (int c = 1; c <= 16; ++c) {
+      const auto candidate = static_cast<absl::StatusCode>(c);
+      if (absl::StatusCodeToString(candidate) == code) {
+        return absl::Status(candidate, error.substr(colon + 2));
+      }
+    }
+  }
+  return absl::UnknownError(error);
+}
+
+CalibrationJobs::CalibrationJobs(storage::Store& store, JobsOptions options)
+    : store_(store), options_(options) {
+  // A job that was queued or running when the last process stopped will never finish.
+  if (auto jobs = store_.calibrations().ListJobs(); jobs.ok()) {
+    for (const storage::CalibrationJob& job : *jobs) {
+      if (storage::IsTerminal(job.status)) continue;
+      (void)store_.calibrations().SetStatus(
+          job.id, storage::JobStatus::kFailed,
+          JobError(absl::AbortedError("the server stopped before the job finished; start it "
+                                      "again")));
+    }
+  }
+  for (int k = 0; k < std::max(1, options_.workers); ++k) {
+    workers_.emplace_back([this] { WorkLoop(); });
+  }
+}
+
+CalibrationJobs::~CalibrationJobs() {
+  {
+    std::lock_guard lock(mu_);
+    stopping_ = true;
+    for (auto& [id, flag] : cancel_flags_) flag->store(true);
+    cv_.notify_all();
+  }
+  for (std::thread& t : workers_) t.join();
+  for (const Pending& p : queue_) {
+    (void)store_.calibrations().SetStatus(p.job_id, storage::JobStatus::kCancelled);
+  }
+}
+
+absl::StatusOr<calibration::Reference> CalibrationJobs::BuildReference(
+    const CalibrationRequest& request) {
+  calibration::DevicePositions positions;
+  if (request.reference.find("surveyed") != std::string::npos) {
+    absl::StatusOr<calibration::DevicePositions> registered = RegisteredPositions(store_);
+    if (!registered.ok()) return registered.status();
+    if (registered->size() < 2) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "reference 'surveyed' needs registered devices with positions; ", registered->size(),
+          " have one. Register anchors with `uwbctl devices add ID --role anchor --position "
+          "X,Y[,Z]`"));
+    }
+    positions = std::move(*registered);
+  }
+  if (request.reference.find("pairs:") != std::string::npos) {
+    return absl::InvalidArgumentError(
+        "reference: 'pairs:FILE' is read by the client (uwbctl sends the distances in `pairs`); "
+        "the server accepts jig:<metres> and surveyed");
+  }
+  calibration::Reference reference;
+  if (!request.reference.empty()) {
+    absl::StatusOr<calibration::Reference> parsed =
+        calibration::Reference::Parse(request.reference, positions);
+    if (!parsed.ok()) return parsed.status();
+    reference = std::move(*parsed);
+  }
+  for (const PairDistance& p : request.pairs) {
+    for (const std::string* id : {&p.a, &p.b}) {
+      if (auto problem = DeviceIdProblem(*id)) {
+        return absl::InvalidArgumentError(absl::StrCat("pairs: device ", *problem));
+      }
+    }
+    if (!std::isfinite(p.distance_m) || p.distance_m <= 0 || p.distance_m > 10000) {
+      return absl::InvalidArgumentError(absl::StrCat("pairs: ", p.a, "-", p.b,
+                                                     " distance_m = ", p.distance_m,
+                                                     " is not accepted; expected (0, 10000] m"));
+    }
+    reference.SetPair(p.a, p.b, p.distance_m);
+  }
+  if (reference.empty()) {
+    return absl::InvalidArgumentError(
+        "reference: give jig:<metres>, surveyed, or explicit pairs (a,b,distance_m)");
+  }
+  return reference;
+}
+
+absl::StatusOr<storage::CalibrationJob> CalibrationJobs::Start(const CalibrationRequest& request,
+                                                               const std::string& parameters) {
+  if (request.min_samples_per_pair < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("min_samples_per_pair = ", request.min_samples_per_pair,
+                     " is not accepted; expected at least 1"));
+  }
+  if (request.selection.from_ns >= request.selection.to_ns) {
+    return absl::InvalidArgumentError("the sample window is empty: from_ns must be below to_ns");
+  }
+  absl::StatusOr<calibration::Reference> reference = BuildReference(request);
+  if (!reference.ok()) return reference.status();
+  absl::StatusOr<storage::CalibrationJob> job =
+      store_.calibrations().CreateJob(calibration::MethodName(request.method), parameters);
+  if (!job.ok()) return job.status();
+  std::lock_guard lock(mu_);
+  cancel_flags_[job->id] = std::make_shared<std::atomic<bool>>(false);
+  queue_.push_back({job->id, request, std::move(*reference)});
+  cv_.notify_one();
+  Log(LogLevel::kInfo, "calibration.queued",
+      {{"job", job->id}, {"method", job->method}, {"reference", reference->Describe()}});
+  return job;
+}
+
+absl::StatusOr<storage::CalibrationJob> CalibrationJobs::Cancel(int64_t job_id) {
+  {
+    std::lock_guard lock(mu_);
+    auto it = cancel_flags_.find(job_id);
+    if (it != cancel_flags_.end()) it->second->store(true);
+    for (auto p = queue_.begin(); p != queue_.end(); ++p) {
+      if (p->job_id != job_id) continue;
+      queue_.erase(p);
+      cancel_flags_.erase(job_id);
+      return store_.calibrations().SetStatus(job_id, storage::JobStatus::kCancelled);
+    }
+    if (it != cancel_flags_.end()) return store_.calibrations().GetJob(job_id);  // running
+  }
+  absl::StatusOr<storage::CalibrationJob> job = store_.calibrations().GetJob(job_id);
+  if (!job.ok()) return job.status();
+  return absl::FailedPreconditionError(absl::StrCat(
+      "job ", job_id, " already ", storage::JobStatusName(job->status), "; nothing to cancel"));
+}
+
+void CalibrationJobs::WorkLoop() {
+  while (true) {
+    std::unique_lock lock(mu_);
+    cv_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+    if (stopping_) return;
+    Pending job = std::move(queue_.front());
+    queue_.pop_front();
+    lock.unlock();
+    Run(job);
+    lock.lock();
+    cancel_flags_.erase(job.job_id);
+  }
+}
+
+void CalibrationJobs::Run(Pending& job) {
+  std::shared_ptr<std::atomic<bool>> cancel;
+  {
+    std::lock_guard lock(mu_);
+    cancel = cancel_flags_[job.job_id];
+  }
+  const auto started = std::chrono::steady_clock::now();
+  if (!store_.calibrations().SetStatus(job.job_id, storage::JobStatus::kRunning).ok()) return;
+  auto finish = [&](const absl::Status& status) {
+    const bool cancelled = status.code() == absl::StatusCode::kCancelled;
+    (void)store_.calibrations().SetStatus(
+        job.job_id, cancelled ? storage::JobStatus::kCancelled : storage::JobStatus::kFailed,
+        cancelled ? "" : JobError(status));
+    Log(cancelled ? LogLevel::kInfo : LogLevel::kWarning, "calibration.ended",
+        {{"job", job.job_id},
+         {"status", cancelled ? "cancelled" : "failed"},
+         {"error", std::string(status.message())}});
+  };
+
+  // Reading is the first 40% of the progress bar (its total is unknown until it ends).
+  int64_t last_report_ns = 0;
+  auto report = [&](double progress) {
+    const int64_t now = NowNs();
+    if (now - last_report_ns < 200'000'000) return;  // at most 5 writes per second
+    last_report_ns = now;
+    (void)store_.calibrations().SetProgress(job.job_id, progress);
+  };
+  absl::StatusOr<calibration::CalibrationDataset> dataset =
+      LoadDataset(store_, job.reference, job.request.selection, cancel.get(),
+                  [&](int64_t read) { report(0.4 * (1.0 - 1.0 / (1.0 + read / 1e6))); });
+  if (!dataset.ok()) return finish(dataset.status());
+  const auto loaded = std::chrono::steady_clock::now();
+
+  calibration::CalibrationOptions options;
+  options.min_samples_per_pair = job.request.min_samples_per_pair;
+  options.devices = job.request.selection.devices;
+  options.pso.seed = job.request.seed;
+  options.threads = options_.engine_threads;
+  options.cancel = cancel.get();
+  options.progress = [&](const calibration::Progress& p) {
+    if (p.total > 0) report(0.4 + 0.6 * static_cast<double>(p.done) / p.total);
+  };
+  absl::StatusOr<calibration::CalibrationResult> result =
+      calibration::Calibrate(*dataset, job.request.method, options);
+  if (!result.ok()) return finish(result.status());
+  absl::StatusOr<storage::CalibrationJob> done =
+      store_.calibrations().Complete(ToStored(job.job_id, *result));
+  if (!done.ok()) return finish(done.status());
+  const auto seconds = [](auto d) { return std::chrono::duration<double>(d).count(); };
+  Log(LogLevel::kInfo, "calibration.succeeded",
+      {{"job", job.job_id},
+       {"method", calibration::MethodName(job.request.method)},
+       {"samples", result->samples_used},
+       {"devices", static_cast<int64_t>(result->devices.size())},
+       {"excluded_pairs", static_cast<int64_t>(result->excluded_pairs.size())},
+       {"read_s", absl::StrCat(seconds(loaded - started))},
+       {"solve_s", absl::StrCat(seconds(std::chrono::steady_clock::now() - loaded))}});
+}
+
+}  // namespace uwb::jobs

@@ -1,0 +1,85 @@
+#include "server/rpc/calibration_convert.h"
+
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "server/core/antenna_delay.h"
+#include "server/core/dw1000_time.h"
+
+namespace uwb::rpc {
+namespace {
+
+v1::JobStatus StatusToProto(storage::JobStatus s) {
+  switch (s) {
+    case storage::JobStatus::kQueued:
+      return v1::JOB_STATUS_QUEUED;
+    case storage::JobStatus::kRunning:
+      return v1::JOB_STATUS_RUNNING;
+    case storage::JobStatus::kSucceeded:
+      return v1::JOB_STATUS_SUCCEEDED;
+    case storage::JobStatus::kFailed:
+      return v1::JOB_STATUS_FAILED;
+    case storage::JobStatus::kCancelled:
+      return v1::JOB_STATUS_CANCELLED;
+  }
+  return v1::JOB_STATUS_UNSPECIFIED;
+}
+
+}  // namespace
+
+absl::StatusOr<jobs::CalibrationRequest> RequestFromProto(const v1::StartCalibrationRequest& p) {
+  jobs::CalibrationRequest r;
+  absl::StatusOr<calibration::Method> method = calibration::ParseMethod(p.method());
+  if (!method.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "method: '", p.method(), "' is not accepted; use none, rough, official, paper or best"));
+  }
+  r.method = *method;
+  r.reference = p.reference();
+  for (const v1::PairDistance& d : p.pairs()) r.pairs.push_back({d.a(), d.b(), d.distance_m()});
+  r.selection.devices.assign(p.devices().begin(), p.devices().end());
+  if (p.from_ns() != 0) r.selection.from_ns = p.from_ns();
+  if (p.to_ns() != 0) r.selection.to_ns = p.to_ns();
+  if (p.min_samples_per_pair() != 0) r.min_samples_per_pair = p.min_samples_per_pair();
+  if (p.seed() != 0) r.seed = p.seed();
+  return r;
+}
+
+void JobToProto(const storage::CalibrationJob& job, v1::CalibrationJob* out) {
+  out->set_job_id(job.id);
+  out->set_method(job.method);
+  out->set_parameters(job.parameters);
+  out->set_status(StatusToProto(job.status));
+  out->set_progress(job.progress);
+  if (!job.error.empty()) {
+    const absl::Status error = jobs::ParseJobError(job.error);
+    out->set_error_code(static_cast<int32_t>(error.code()));
+    out->set_error(std::string(error.message()));
+  }
+  out->set_created_ns(job.created_ns);
+  out->set_started_ns(job.started_ns.value_or(0));
+  out->set_finished_ns(job.finished_ns.value_or(0));
+}
+
+void ReportToProto(const storage::CalibrationResult& result, v1::CalibrationReport* out) {
+  for (const storage::DeviceDelayEstimate& d : result.delays) {
+    v1::DeviceDelay* p = out->add_devices();
+    p->set_id(d.device);
+    p->set_delay_ticks(d.delay_ticks);
+    p->set_delay_ns(d.delay_ticks * kTickSeconds * 1e9);
+    if (!std::isnan(d.std_error_ticks)) p->set_stderr_ticks(d.std_error_ticks);
+    p->set_register_value(AntennaDelayRegister(d.delay_ticks));
+  }
+  for (const storage::PairResidual& r : result.pairs) {
+    v1::PairError* p = out->add_pairs();
+    p->set_initiator(r.initiator);
+    p->set_responder(r.responder);
+    p->set_reference_m(r.reference_distance_m);
+    p->set_samples(r.samples);
+    p->set_mean_error_before_m(r.mean_error_before_m);
+    p->set_mean_error_after_m(r.mean_error_after_m);
+    p->set_std_after_m(r.std_m);
+  }
+}
+
+}  // namespace uwb::rpc

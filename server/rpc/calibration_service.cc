@@ -1,0 +1,175 @@
+#include "server/rpc/calibration_service.h"
+
+#include <chrono>
+#include <set>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "google/protobuf/util/json_util.h"
+#include "google/protobuf/util/message_differencer.h"
+#include "server/core/antenna_delay.h"
+#include "server/rpc/calibration_convert.h"
+#include "server/rpc/status.h"
+#include "server/util/log.h"
+
+namespace uwb::rpc {
+namespace {
+
+constexpr std::initializer_list<Role> kOperators = {Role::kOperator};
+constexpr std::initializer_list<Role> kReaders = {Role::kOperator, Role::kViewer};
+
+}  // namespace
+
+absl::Status CalibrationService::DescribeJob(int64_t job_id, bool with_report,
+                                             v1::CalibrationJob* out) {
+  absl::StatusOr<storage::CalibrationJob> job = store_.calibrations().GetJob(job_id);
+  if (!job.ok()) return job.status();
+  out->Clear();
+  JobToProto(*job, out);
+  absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
+      store_.calibrations().GetActive();
+  if (!active.ok()) return active.status();
+  out->set_active(active->has_value() && (*active)->job_id == job_id);
+  if (with_report && job->status == storage::JobStatus::kSucceeded) {
+    absl::StatusOr<storage::CalibrationResult> result = store_.calibrations().GetResult(job_id);
+    if (!result.ok()) return result.status();
+    ReportToProto(*result, out->mutable_report());
+  }
+  return absl::OkStatus();
+}
+
+grpc::Status CalibrationService::StartCalibration(grpc::ServerContext* context,
+                                                  const v1::StartCalibrationRequest* request,
+                                                  v1::CalibrationJob* response) {
+  absl::StatusOr<Principal> who = auth_.Authorize(*context, kOperators);
+  if (!who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<jobs::CalibrationRequest> parsed = RequestFromProto(*request);
+  if (!parsed.ok()) return ToGrpcStatus(parsed.status());
+  std::string parameters;
+  google::protobuf::util::JsonPrintOptions json;
+  json.preserve_proto_field_names = true;
+  (void)google::protobuf::util::MessageToJsonString(*request, &parameters, json);
+  absl::StatusOr<storage::CalibrationJob> job = jobs_.Start(*parsed, parameters);
+  if (!job.ok()) return ToGrpcStatus(job.status());
+  Log(LogLevel::kInfo, "calibration.started", {{"job", job->id}, {"by", who->name}});
+  JobToProto(*job, response);
+  return grpc::Status::OK;
+}
+
+grpc::Status CalibrationService::GetJob(grpc::ServerContext* context,
+                                        const v1::GetJobRequest* request,
+                                        v1::CalibrationJob* response) {
+  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  return ToGrpcStatus(DescribeJob(request->job_id(), true, response));
+}
+
+grpc::Status CalibrationService::ListJobs(grpc::ServerContext* context,
+                                          const v1::ListJobsRequest* request,
+                                          v1::ListJobsResponse* response) {
+  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<std::vector<storage::CalibrationJob>> jobs =
+      store_.calibrations().ListJobs(request->limit());
+  if (!jobs.ok()) return ToGrpcStatus(jobs.status());
+  absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
+      store_.calibrations().GetActive();
+  if (!active.ok()) return ToGrpcStatus(active.status());
+  for (const storage::CalibrationJob& job : *jobs) {
+    v1::CalibrationJob* out = response->add_jobs();
+    JobToProto(job, out);
+    out->set_active(active->has_value() && (*active)->job_id == job.id);
+  }
+  return grpc::Status::OK;
+}
+
+grpc::Status CalibrationService::WatchJob(grpc::ServerContext* context,
+                                          const v1::WatchJobRequest* request,
+                                          grpc::ServerWriter<v1::CalibrationJob>* writer) {
+  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  v1::CalibrationJob last, now;
+  bool first = true;
+  // Polls the store: jobs change a few times a second at most, and the store is the one truth
+  // (the job may even run in another process sharing the database).
+  while (!context->IsCancelled()) {
+    if (auto s = DescribeJob(request->job_id(), true, &now); !s.ok()) return ToGrpcStatus(s);
+    if (first || !google::protobuf::util::MessageDifferencer::Equals(now, last)) {
+      if (!writer->Write(now)) return grpc::Status::OK;
+      last = now;
+      first = false;
+    }
+    const v1::JobStatus s = now.status();
+    if (s == v1::JOB_STATUS_SUCCEEDED || s == v1::JOB_STATUS_FAILED ||
+        s == v1::JOB_STATUS_CANCELLED) {
+      return grpc::Status::OK;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return grpc::Status(grpc::StatusCode::CANCELLED, "the watcher went away");
+}
+
+grpc::Status CalibrationService::CancelJob(grpc::ServerContext* context,
+                                           const v1::CancelJobRequest* request,
+                                           v1::CalibrationJob* response) {
+  absl::StatusOr<Principal> who = auth_.Authorize(*context, kOperators);
+  if (!who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<storage::CalibrationJob> job = jobs_.Cancel(request->job_id());
+  if (!job.ok()) return ToGrpcStatus(job.status());
+  Log(LogLevel::kInfo, "calibration.cancel", {{"job", job->id}, {"by", who->name}});
+  JobToProto(*job, response);
+  return grpc::Status::OK;
+}
+
+grpc::Status CalibrationService::ActivateCalibration(grpc::ServerContext* context,
+                                                     const v1::ActivateCalibrationRequest* request,
+                                                     v1::ActivateCalibrationResponse* response) {
+  absl::StatusOr<Principal> who = auth_.Authorize(*context, kOperators);
+  if (!who.ok()) return ToGrpcStatus(who.status());
+  if (auto s = store_.calibrations().SetActive(request->job_id()); !s.ok()) return ToGrpcStatus(s);
+  absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
+      store_.calibrations().GetActive();
+  if (!active.ok()) return ToGrpcStatus(active.status());
+  response->set_job_id(request->job_id());
+  if (active->has_value()) response->set_activated_ns((*active)->activated_ns);
+  Log(LogLevel::kInfo, "calibration.activated", {{"job", request->job_id()}, {"by", who->name}});
+  return grpc::Status::OK;
+}
+
+grpc::Status CalibrationService::GetDeviceConfig(grpc::ServerContext* context,
+                                                 const v1::GetDeviceConfigRequest* request,
+                                                 v1::GetDeviceConfigResponse* response) {
+  auto who = auth_.Authorize(*context, {Role::kOperator, Role::kViewer, Role::kGateway});
+  if (!who.ok()) return ToGrpcStatus(who.status());
+  int64_t job_id = request->job_id();
+  if (job_id == 0) {
+    absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
+        store_.calibrations().GetActive();
+    if (!active.ok()) return ToGrpcStatus(active.status());
+    if (!active->has_value()) {
+      return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                          "no calibration is active; run one and `uwbctl calibration activate ID`");
+    }
+    job_id = (*active)->job_id;
+  }
+  absl::StatusOr<storage::CalibrationResult> result = store_.calibrations().GetResult(job_id);
+  if (!result.ok()) return ToGrpcStatus(result.status());
+  const std::set<std::string> wanted(request->devices().begin(), request->devices().end());
+  std::set<std::string> found;
+  response->set_job_id(job_id);
+  for (const storage::DeviceDelayEstimate& d : result->delays) {
+    if (!wanted.empty() && !wanted.count(d.device)) continue;
+    found.insert(d.device);
+    v1::DeviceConfig* c = response->add_devices();
+    c->set_id(d.device);
+    c->set_tx_antenna_delay(AntennaDelayRegister(d.delay_ticks));
+    c->set_rx_antenna_delay(AntennaDelayRegister(d.delay_ticks));
+    c->set_total_delay_ticks(d.delay_ticks);
+  }
+  for (const std::string& id : wanted) {
+    if (!found.count(id)) {
+      return grpc::Status(grpc::StatusCode::NOT_FOUND,
+                          absl::StrCat("device '", id, "' has no delay in calibration ", job_id));
+    }
+  }
+  return grpc::Status::OK;
+}
+
+}  // namespace uwb::rpc

@@ -1,0 +1,45 @@
+// The Calibration gRPC service: thin handlers over the job runner and the store's results.
+// Start/Cancel/Activate need `operator`; reads `operator` or `viewer`; GetDeviceConfig also
+// `gateway` (gateways program the registers). Thread-safe.
+#pragma once
+
+#include "server/jobs/calibration_jobs.h"
+#include "server/rpc/auth.h"
+#include "storage/store.h"
+#include "uwb/v1/calibration.grpc.pb.h"
+
+namespace uwb::rpc {
+
+class CalibrationService final : public v1::Calibration::Service {
+ public:
+  CalibrationService(storage::Store& store, jobs::CalibrationJobs& jobs, const Authorizer& auth)
+      : store_(store), jobs_(jobs), auth_(auth) {}
+
+  grpc::Status StartCalibration(grpc::ServerContext* context,
+                                const v1::StartCalibrationRequest* request,
+                                v1::CalibrationJob* response) override;
+  grpc::Status GetJob(grpc::ServerContext* context, const v1::GetJobRequest* request,
+                      v1::CalibrationJob* response) override;
+  grpc::Status ListJobs(grpc::ServerContext* context, const v1::ListJobsRequest* request,
+                        v1::ListJobsResponse* response) override;
+  grpc::Status WatchJob(grpc::ServerContext* context, const v1::WatchJobRequest* request,
+                        grpc::ServerWriter<v1::CalibrationJob>* writer) override;
+  grpc::Status CancelJob(grpc::ServerContext* context, const v1::CancelJobRequest* request,
+                         v1::CalibrationJob* response) override;
+  grpc::Status ActivateCalibration(grpc::ServerContext* context,
+                                   const v1::ActivateCalibrationRequest* request,
+                                   v1::ActivateCalibrationResponse* response) override;
+  grpc::Status GetDeviceConfig(grpc::ServerContext* context,
+                               const v1::GetDeviceConfigRequest* request,
+                               v1::GetDeviceConfigResponse* response) override;
+
+ private:
+  // The job as the API shows it: with its report once succeeded, `active` filled in.
+  absl::Status DescribeJob(int64_t job_id, bool with_report, v1::CalibrationJob* out);
+
+  storage::Store& store_;
+  jobs::CalibrationJobs& jobs_;
+  const Authorizer& auth_;
+};
+
+}  // namespace uwb::rpc

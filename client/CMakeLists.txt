@@ -1,5 +1,5 @@
 # Client side: the CSV sample log, the gRPC client library, uwbctl, the simulator and uwb-sim.
-add_library(uwb_client sample_log.cc)
+add_library(uwb_client csv.cc fleet_file.cc sample_log.cc)
 target_include_directories(uwb_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(uwb_client PUBLIC uwb_core)
 uwb_strict(uwb_client)
@@ -25,5 +25,5 @@ target_link_libraries(uwb_sim PUBLIC uwb_client uwb_core PRIVATE uwb_proto)
 uwb_strict(uwb_sim)
 
 add_executable(uwb-sim sim/main.cc sim/live_gateway.cc)
-target_link_libraries(uwb-sim PRIVATE uwb_sim uwb_grpc_client uwb_util)
+target_link_libraries(uwb-sim PRIVATE uwb_sim uwb_grpc_client uwb_proto uwb_util)
 uwb_strict(uwb-sim)

@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "client/csv.h"
 
 namespace uwb {
 namespace {
@@ -33,33 +34,6 @@ constexpr std::array<const char*, kColumnCount> kColumnNames = {
     "initiator", "responder", "poll_tx", "poll_rx", "resp_tx", "resp_rx",
     "final_tx",  "final_rx",  "time_ns", "gateway", "seq",     "rx_power_dbm"};
 constexpr int kRequiredColumns = kTimeNs;  // the first eight
-
-// Splits one CSV line; double-quoted fields may hold commas and "" for a quote.
-absl::StatusOr<std::vector<std::string>> SplitCsv(const std::string& line) {
-  std::vector<std::string> fields(1);
-  bool quoted = false;
-  for (size_t k = 0; k < line.size(); ++k) {
-    const char c = line[k];
-    if (quoted) {
-      if (c == '"' && k + 1 < line.size() && line[k + 1] == '"') {
-        fields.back() += '"';
-        ++k;
-      } else if (c == '"') {
-        quoted = false;
-      } else {
-        fields.back() += c;
-      }
-    } else if (c == '"' && fields.back().empty()) {
-      quoted = true;
-    } else if (c == ',') {
-      fields.emplace_back();
-    } else {
-      fields.back() += c;
-    }
-  }
-  if (quoted) return absl::InvalidArgumentError("unterminated quoted field");
-  return fields;
-}
 
 absl::Status FieldError(const char* column, const std::string& value, const std::string& want) {
   return absl::InvalidArgumentError(
@@ -98,16 +72,6 @@ absl::StatusOr<double> ParseDouble(const char* column, const std::string& text) 
   return v;
 }
 
-std::string Quote(const std::string& field) {
-  if (field.find_first_of(",\"\n\r") == std::string::npos) return field;
-  std::string out = "\"";
-  for (char c : field) {
-    if (c == '"') out += '"';
-    out += c;
-  }
-  return out + "\"";
-}
-
 // Reads the next non-blank line, without its line ending; false at end of input.
 bool ReadLine(std::istream& in, std::string& line, int64_t& line_number) {
   while (std::getline(in, line)) {
@@ -127,7 +91,7 @@ absl::StatusOr<SampleLogReader> SampleLogReader::Create(std::istream& in) {
     return absl::InvalidArgumentError(
         "the sample log is empty; its first line must be a header naming the columns");
   }
-  absl::StatusOr<std::vector<std::string>> header = SplitCsv(line);
+  absl::StatusOr<std::vector<std::string>> header = SplitCsvLine(line);
   if (!header.ok()) {
     return absl::InvalidArgumentError(
         absl::StrCat("line ", reader.line_number_, " (header): ", header.status().message()));
@@ -164,7 +128,7 @@ absl::StatusOr<std::optional<RangingSample>> SampleLogReader::Next() {
   auto line_error = [this](const absl::Status& s) {
     return absl::InvalidArgumentError(absl::StrCat("line ", line_number_, ": ", s.message()));
   };
-  absl::StatusOr<std::vector<std::string>> fields = SplitCsv(line);
+  absl::StatusOr<std::vector<std::string>> fields = SplitCsvLine(line);
   if (!fields.ok()) return line_error(fields.status());
   if (fields->size() != field_count_) {
     return line_error(absl::InvalidArgumentError(
@@ -236,10 +200,11 @@ SampleLogWriter::SampleLogWriter(std::ostream& out) : out_(&out) {
 
 void SampleLogWriter::Write(const RangingSample& s) {
   const DsTwrTimestamps& t = s.timestamps;
-  *out_ << Quote(s.initiator) << ',' << Quote(s.responder) << ',' << t.poll_tx << ',' << t.poll_rx
-        << ',' << t.resp_tx << ',' << t.resp_rx << ',' << t.final_tx << ',' << t.final_rx << ',';
+  *out_ << QuoteCsvField(s.initiator) << ',' << QuoteCsvField(s.responder) << ',' << t.poll_tx
+        << ',' << t.poll_rx << ',' << t.resp_tx << ',' << t.resp_rx << ',' << t.final_tx << ','
+        << t.final_rx << ',';
   if (s.time_ns) *out_ << *s.time_ns;
-  *out_ << ',' << Quote(s.gateway) << ',';
+  *out_ << ',' << QuoteCsvField(s.gateway) << ',';
   if (s.seq) *out_ << *s.seq;
   *out_ << ',';
   if (s.rx_power_dbm) {

@@ -21,7 +21,8 @@ target_compile_definitions(core_tests PRIVATE
   UWB_VECTORS_CSV="${CMAKE_CURRENT_SOURCE_DIR}/data/ds_twr_exchanges.csv")
 
 uwb_test(client_tests
-  SOURCES client/sample_log_test.cc client/simulator_test.cc util/flags_test.cc
+  SOURCES client/fleet_file_test.cc client/sample_log_test.cc client/simulator_test.cc
+          util/flags_test.cc
   LIBS uwb_sim uwb_client uwb_util)
 
 add_subdirectory(storage)

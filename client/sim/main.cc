@@ -1,18 +1,24 @@
 // uwb-sim: simulated DW1000 fleets. `jig` and `site` write a CSV sample log (--out) and the
 // ground truth (--truth); `evaluate` compares a log against a truth file pair by pair.
+#include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <iostream>
+#include <sstream>
 #include <string>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "client/fleet_file.h"
 #include "client/sample_log.h"
 #include "client/sim/evaluate.h"
 #include "client/sim/live_gateway.h"
 #include "client/sim/scenario.h"
 #include "client/sim/truth_io.h"
+#include "google/protobuf/util/json_util.h"
 #include "server/util/flags.h"
+#include "uwb/v1/calibration.pb.h"
 
 namespace uwb::sim {
 namespace {
@@ -23,6 +29,7 @@ commands:
   site      anchors at surveyed positions ranging with each other, tags walking among them
   gateway   a live gateway: simulates a site and streams it to a uwb-server at --rate
   evaluate  per-pair range error of a sample log against the simulator's truth
+  check-delays  a calibration's delays (uwbctl calibration show ID --json) against the truth
 run 'uwb-sim COMMAND --help' for the flags of a command)";
 
 std::vector<FlagSpec> CommonSpecs() {
@@ -30,6 +37,7 @@ std::vector<FlagSpec> CommonSpecs() {
       {"seed", "1", "random seed; the same seed gives the same fleet and samples"},
       {"out", "", "CSV sample log to write (required, except for gateway)"},
       {"truth", "", "ground-truth JSON to write"},
+      {"fleet", "", "fleet CSV to write (id,role,x_m,y_m,z_m: the survey, for devices import)"},
       {"delay-mean-ticks", "32872", "mean total antenna delay T_d = T_tx + T_rx, ticks"},
       {"delay-spread-ticks", "40", "sigma of the total delay across units, ticks"},
       {"max-ppm", "20", "crystal offsets uniform in +-max-ppm"},
@@ -81,6 +89,15 @@ absl::Status ParamsFromFlags(const FlagSet& f, FleetParams& fleet, RadioParams& 
 absl::Status WriteOutputs(const FlagSet& f, const Simulation& sim) {
   if (!f.String("truth").empty()) {
     if (absl::Status s = WriteTruthJson(f.String("truth"), sim.truth); !s.ok()) return s;
+  }
+  if (!f.String("fleet").empty()) {
+    std::vector<FleetEntry> fleet;
+    for (const TruthDevice& d : sim.truth.devices) {
+      FleetEntry e{d.id, d.is_anchor ? "anchor" : "tag", std::nullopt};
+      if (d.position_m) e.position_m = {d.position_m->x(), d.position_m->y(), d.position_m->z()};
+      fleet.push_back(std::move(e));
+    }
+    if (absl::Status s = WriteFleetFile(f.String("fleet"), fleet); !s.ok()) return s;
   }
   if (f.String("out").empty()) return absl::OkStatus();
   if (absl::Status s = WriteSampleLogFile(f.String("out"), sim.samples); !s.ok()) return s;
@@ -236,6 +253,50 @@ absl::Status RunEvaluate(const std::vector<std::string>& args) {
   return absl::OkStatus();
 }
 
+// How far a calibration's delays are from the truth: `uwbctl calibration show ID --json` files.
+absl::Status RunCheckDelays(const std::vector<std::string>& args) {
+  FlagSet f({{"truth", "", "ground-truth JSON written by uwb-sim (required)"},
+             {"help", "", "show the flags", true}});
+  if (absl::Status s = f.Parse(args); !s.ok()) return s;
+  if (f.Bool("help") || f.String("truth").empty() || f.positional().empty()) {
+    std::cout << "usage: uwb-sim check-delays --truth t.json JOB.json...\n"
+                 "  JOB.json: the output of `uwbctl calibration show ID --json`\n";
+    return f.Bool("help") ? absl::OkStatus()
+                          : absl::InvalidArgumentError("--truth and at least one JOB.json needed");
+  }
+  absl::StatusOr<Truth> truth = ReadTruthJson(f.String("truth"));
+  if (!truth.ok()) return truth.status();
+  std::cout << absl::StrFormat("%-8s %-9s %8s %12s %14s %14s\n", "job", "method", "devices",
+                               "RMS (ticks)", "max |e| (ticks)", "mean stderr");
+  for (const std::string& path : f.positional()) {
+    std::ifstream in(path);
+    std::stringstream text;
+    text << in.rdbuf();
+    v1::CalibrationJob job;
+    google::protobuf::util::JsonParseOptions options;
+    options.ignore_unknown_fields = true;
+    if (!in || !google::protobuf::util::JsonStringToMessage(text.str(), &job, options).ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(path, ": not a calibration job JSON (uwbctl calibration show ID --json)"));
+    }
+    double sum = 0, worst = 0, stderr_sum = 0;
+    int n = 0;
+    for (const v1::DeviceDelay& d : job.report().devices()) {
+      const TruthDevice* t = truth->Find(d.id());
+      if (t == nullptr) continue;
+      const double e = d.delay_ticks() - t->delay_ticks;
+      sum += e * e;
+      worst = std::max(worst, std::abs(e));
+      stderr_sum += d.stderr_ticks();
+      ++n;
+    }
+    if (n == 0) return absl::NotFoundError(absl::StrCat(path, ": no device of the truth"));
+    std::cout << absl::StrFormat("%-8d %-9s %8d %12.3f %14.3f %14.3f\n", job.job_id(), job.method(),
+                                 n, std::sqrt(sum / n), worst, stderr_sum / n);
+  }
+  return absl::OkStatus();
+}
+
 int Main(int argc, char** argv) {
   if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "help") {
     std::cout << kUsage << "\n";
@@ -248,6 +309,8 @@ int Main(int argc, char** argv) {
     status = RunScenario(command, args);
   } else if (command == "evaluate") {
     status = RunEvaluate(args);
+  } else if (command == "check-delays") {
+    status = RunCheckDelays(args);
   } else {
     std::cerr << "uwb-sim: unknown command '" << command << "'\n" << kUsage << "\n";
     return 2;

@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "client/fleet_file.h"
 #include "client/uwbctl/command.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/rpc/status.h"
@@ -95,6 +96,53 @@ absl::Status DevicesAdd(const Context& c) {
     PrintJson(created);
   } else {
     PrintDevice(created);
+  }
+  return absl::OkStatus();
+}
+
+// Registers every device of a fleet CSV: created when new, updated when it exists.
+absl::Status DevicesImport(const Context& c) {
+  if (auto s = NeedWords(c, 1, "one FLEET.csv (id,role,x_m,y_m,z_m)"); !s.ok()) return s;
+  absl::StatusOr<std::vector<FleetEntry>> entries = ReadFleetFile(c.words[0]);
+  if (!entries.ok()) return entries.status();
+  auto stub = FleetStub(c);
+  if (!stub.ok()) return stub.status();
+  int created = 0, updated = 0;
+  for (const FleetEntry& e : *entries) {
+    v1::Device d;
+    d.set_id(e.id);
+    d.set_role(e.role == "anchor" ? v1::DEVICE_ROLE_ANCHOR : v1::DEVICE_ROLE_TAG);
+    if (e.position_m) {
+      d.mutable_position()->set_x_m((*e.position_m)[0]);
+      d.mutable_position()->set_y_m((*e.position_m)[1]);
+      d.mutable_position()->set_z_m((*e.position_m)[2]);
+    }
+    v1::Device stored;
+    grpc::ClientContext create_context;
+    client::AttachToken(c.connection, create_context);
+    v1::CreateDeviceRequest create;
+    *create.mutable_device() = d;
+    grpc::Status s = (*stub)->CreateDevice(&create_context, create, &stored);
+    if (s.error_code() == grpc::StatusCode::ALREADY_EXISTS) {
+      grpc::ClientContext update_context;
+      client::AttachToken(c.connection, update_context);
+      v1::UpdateDeviceRequest update;
+      *update.mutable_device() = d;
+      s = (*stub)->UpdateDevice(&update_context, update, &stored);
+      ++updated;
+    } else {
+      ++created;
+    }
+    if (!s.ok()) {
+      return absl::Status(rpc::FromGrpcStatus(s).code(),
+                          absl::StrCat("device '", e.id, "': ", s.error_message()));
+    }
+  }
+  if (c.json) {
+    std::cout << absl::StrFormat("{\"file\": %s, \"created\": %d, \"updated\": %d}\n",
+                                 JsonQuote(c.words[0]), created, updated);
+  } else {
+    std::cout << c.words[0] << ": " << created << " devices created, " << updated << " updated\n";
   }
   return absl::OkStatus();
 }
@@ -198,6 +246,11 @@ std::vector<Command> FleetCommands() {
         {"position", "", "X,Y or X,Y,Z in metres, site frame"},
         {"delay-ticks", "", "total antenna delay currently programmed, ticks"}},
        DevicesAdd},
+      {"devices import",
+       "FLEET.csv",
+       "register or update every device of a fleet CSV (id,role,x_m,y_m,z_m)",
+       {},
+       DevicesImport},
       {"devices list",
        "[--role anchor|tag]",
        "list registered devices",

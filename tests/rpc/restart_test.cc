@@ -23,31 +23,51 @@ pid_t StartServerProcess(int port, const std::string& db) {
   if (pid == 0) {
     const std::string listen = absl::StrCat("127.0.0.1:", port);
     execl(UWB_SERVER_BINARY, "uwb-server", "--listen", listen.c_str(), "--db", db.c_str(),
-          "--insecure-no-auth", static_cast<char*>(nullptr));
+          "--insecure-no-auth", "--log-level", "warn", static_cast<char*>(nullptr));
     _exit(127);
   }
   return pid;
 }
 
+// Kills the child server when the test ends, however it ends (a failed ASSERT included), so no
+// orphan keeps the port or the test runner's output pipe.
+class ChildServer {
+ public:
+  ChildServer(int port, std::string db) : port_(port), db_(std::move(db)) { Start(); }
+  ~ChildServer() { Kill(SIGKILL); }
+  void Start() { pid_ = StartServerProcess(port_, db_); }
+  // Sends `signal` and reaps the child; returns its wait status.
+  int Kill(int signal) {
+    if (pid_ <= 0) return 0;
+    kill(pid_, signal);
+    int status = 0;
+    waitpid(pid_, &status, 0);
+    pid_ = -1;
+    return status;
+  }
+
+ private:
+  int port_;
+  std::string db_;
+  pid_t pid_ = -1;
+};
+
 bool WaitServing(int port) {
   client::Connection c;
   c.server = absl::StrCat("127.0.0.1:", port);
   auto stub = grpc::health::v1::Health::NewStub(*client::MakeChannel(c));
-  for (int attempt = 0; attempt < 100; ++attempt) {
-    grpc::ClientContext context;
-    context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(200));
-    grpc::health::v1::HealthCheckResponse response;
-    if (stub->Check(&context, {}, &response).ok()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  return false;
+  grpc::ClientContext context;
+  context.set_wait_for_ready(true);  // wait for the listener instead of failing fast
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(20));
+  grpc::health::v1::HealthCheckResponse response;
+  return stub->Check(&context, {}, &response).ok();
 }
 
 TEST(RestartTest, KilledServerLosesNothingAndDuplicatesNothing) {
   testing::TempDir dir("restart");
   const std::string db = (dir.path() / "uwb.db").string();
   const int port = testing::FreeLoopbackPort();
-  pid_t server = StartServerProcess(port, db);
+  ChildServer server(port, db);
   ASSERT_TRUE(WaitServing(port));
 
   sim::JigParams jig{.devices = 4, .distance_m = 2, .samples_per_pair = 5000};
@@ -63,17 +83,18 @@ TEST(RestartTest, KilledServerLosesNothingAndDuplicatesNothing) {
 
   std::thread sender([&] {
     for (size_t k = 0; k < samples.size(); ++k) {
-      ASSERT_TRUE(stream.Add(samples[k]).ok());
+      const absl::Status added = stream.Add(samples[k]);
+      EXPECT_TRUE(added.ok()) << added;
+      if (!added.ok()) return;
       if (k % 200 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(3));
     }
   });
   while (stream.totals().batches_acked < 20)
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  ASSERT_EQ(kill(server, SIGKILL), 0);
-  waitpid(server, nullptr, 0);
+  server.Kill(SIGKILL);
   const int64_t acked_at_kill = stream.totals().samples_acked;
   EXPECT_LT(acked_at_kill, static_cast<int64_t>(samples.size())) << "killed too late to matter";
-  server = StartServerProcess(port, db);
+  server.Start();
   ASSERT_TRUE(WaitServing(port));
   sender.join();
   ASSERT_TRUE(stream.Close().ok());
@@ -82,9 +103,7 @@ TEST(RestartTest, KilledServerLosesNothingAndDuplicatesNothing) {
   EXPECT_EQ(totals.rejected, 0);
   EXPECT_GE(totals.accepted + totals.duplicates, static_cast<int64_t>(samples.size()));
 
-  ASSERT_EQ(kill(server, SIGTERM), 0);
-  int wait_status = 0;
-  waitpid(server, &wait_status, 0);
+  const int wait_status = server.Kill(SIGTERM);
   EXPECT_TRUE(WIFEXITED(wait_status) && WEXITSTATUS(wait_status) == 0) << "graceful exit";
 
   storage::StoreOptions store_options;

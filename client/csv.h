@@ -1,0 +1,19 @@
+// CSV fields for the project's text files (sample logs, fleet lists): one line split into
+// fields, RFC 4180 style — double-quoted fields may hold commas and "" for a quote — and the
+// inverse for writing. Pure functions; thread-safe.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+
+namespace uwb {
+
+// INVALID_ARGUMENT for an unterminated quoted field.
+absl::StatusOr<std::vector<std::string>> SplitCsvLine(const std::string& line);
+
+// The field as written to a CSV line: quoted when it holds a comma, quote or line break.
+std::string QuoteCsvField(const std::string& field);
+
+}  // namespace uwb

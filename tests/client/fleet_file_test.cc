@@ -1,0 +1,56 @@
+#include "client/fleet_file.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include "gtest/gtest.h"
+
+namespace uwb {
+namespace {
+
+std::string Temp(const std::string& name, const std::string& text) {
+  const std::string path = ::testing::TempDir() + "/" + name;
+  std::ofstream(path) << text;
+  return path;
+}
+
+TEST(FleetFileTest, RoundTripWithAndWithoutPositions) {
+  const std::vector<FleetEntry> entries = {{"A0", "anchor", std::array<double, 3>{0, 0, 2.7}},
+                                           {"A,1", "anchor", std::array<double, 3>{20.25, -3, 0}},
+                                           {"T0", "tag", std::nullopt}};
+  const std::string path = ::testing::TempDir() + "/fleet_round_trip.csv";
+  ASSERT_TRUE(WriteFleetFile(path, entries).ok());
+  absl::StatusOr<std::vector<FleetEntry>> back = ReadFleetFile(path);
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(*back, entries);
+  std::filesystem::remove(path);
+}
+
+TEST(FleetFileTest, ColumnsInAnyOrderAndTwoDimensionalSites) {
+  absl::StatusOr<std::vector<FleetEntry>> got =
+      ReadFleetFile(Temp("fleet_2d.csv", "y_m,x_m,role,id\n4,3,anchor,A9\n,,tag,T1\n"));
+  ASSERT_TRUE(got.ok()) << got.status();
+  ASSERT_EQ(got->size(), 2u);
+  EXPECT_EQ((*got)[0].position_m, (std::array<double, 3>{3, 4, 0}));
+  EXPECT_FALSE((*got)[1].position_m.has_value());
+}
+
+TEST(FleetFileTest, BadLinesNameTheLine) {
+  const struct {
+    const char* text;
+    const char* expected;
+  } cases[] = {
+      {"id,role\nA0,beacon\n", "line 2: role = 'beacon' is not accepted"},
+      {"id,role,x_m,y_m\nA0,anchor,1,east\n", "line 2: y_m = 'east' is not accepted"},
+      {"id,role\nA0\n", "line 2: 1 fields, but the header has 2"},
+      {"name,kind\n", "line 1: the header must name at least the columns id and role"},
+  };
+  for (const auto& c : cases) {
+    absl::StatusOr<std::vector<FleetEntry>> got = ReadFleetFile(Temp("fleet_bad.csv", c.text));
+    ASSERT_FALSE(got.ok()) << c.text;
+    EXPECT_NE(got.status().message().find(c.expected), std::string::npos) << got.status();
+  }
+}
+
+}  // namespace
+}  // namespace uwb

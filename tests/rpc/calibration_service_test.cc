@@ -1,0 +1,309 @@
+// Fleet calibration through the real server: samples ingested over gRPC into SQLite, jobs run
+// on the server's workers, results read back over gRPC and checked against the simulator.
+#include <cmath>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "client/gateway_stream.h"
+#include "client/sim/scenario.h"
+#include "gtest/gtest.h"
+#include "server/core/antenna_delay.h"
+#include "tests/rpc/test_server.h"
+#include "uwb/v1/calibration.grpc.pb.h"
+#include "uwb/v1/fleet.grpc.pb.h"
+
+namespace uwb {
+namespace {
+
+class CalibrationServiceTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    server_ = testing::StartServer(dir_, testing::WithTestTokens());
+    ASSERT_NE(server_, nullptr);
+    op_ = testing::ConnectionTo(*server_, testing::kOperatorToken);
+    stub_ = v1::Calibration::NewStub(*client::MakeChannel(op_));
+  }
+
+  void Ingest(const std::vector<RangingSample>& samples) {
+    client::GatewayOptions options;
+    options.gateway_id = "gw-cal";
+    options.max_reconnects = 2;
+    client::GatewayStream stream(testing::ConnectionTo(*server_, testing::kGatewayToken), options);
+    for (const RangingSample& s : samples) ASSERT_TRUE(stream.Add(s).ok());
+    ASSERT_TRUE(stream.Close().ok());
+    ASSERT_EQ(stream.totals().accepted + stream.totals().duplicates,
+              static_cast<int64_t>(samples.size()));
+  }
+
+  void RegisterAnchors(const sim::Truth& truth) {
+    auto fleet = v1::Fleet::NewStub(*client::MakeChannel(op_));
+    for (const sim::TruthDevice& d : truth.devices) {
+      v1::CreateDeviceRequest request;
+      request.mutable_device()->set_id(d.id);
+      request.mutable_device()->set_role(d.is_anchor ? v1::DEVICE_ROLE_ANCHOR
+                                                     : v1::DEVICE_ROLE_TAG);
+      if (d.position_m) {
+        request.mutable_device()->mutable_position()->set_x_m(d.position_m->x());
+        request.mutable_device()->mutable_position()->set_y_m(d.position_m->y());
+        request.mutable_device()->mutable_position()->set_z_m(d.position_m->z());
+      }
+      grpc::ClientContext context;
+      client::AttachToken(op_, context);
+      v1::Device created;
+      ASSERT_TRUE(fleet->CreateDevice(&context, request, &created).ok());
+    }
+  }
+
+  grpc::Status Start(const v1::StartCalibrationRequest& request, v1::CalibrationJob* job) {
+    grpc::ClientContext context;
+    client::AttachToken(op_, context);
+    return stub_->StartCalibration(&context, request, job);
+  }
+
+  // Follows the job with WatchJob until it ends; returns its last state.
+  v1::CalibrationJob Watch(int64_t job_id, v1::JobStatus* first_seen = nullptr) {
+    grpc::ClientContext context;
+    client::AttachToken(op_, context);
+    v1::WatchJobRequest request;
+    request.set_job_id(job_id);
+    auto reader = stub_->WatchJob(&context, request);
+    v1::CalibrationJob job;
+    bool first = true;
+    for (v1::CalibrationJob update; reader->Read(&update); first = false) {
+      if (first && first_seen != nullptr) *first_seen = update.status();
+      job = update;
+    }
+    EXPECT_TRUE(reader->Finish().ok());
+    return job;
+  }
+
+  v1::CalibrationJob Run(const std::string& method, const std::string& reference) {
+    v1::StartCalibrationRequest request;
+    request.set_method(method);
+    request.set_reference(reference);
+    v1::CalibrationJob job;
+    const grpc::Status s = Start(request, &job);
+    EXPECT_TRUE(s.ok()) << s.error_message();
+    EXPECT_EQ(job.status(), v1::JOB_STATUS_QUEUED);
+    return Watch(job.job_id());
+  }
+
+  testing::TempDir dir_{"calibration-service"};
+  std::unique_ptr<rpc::UwbServer> server_;
+  client::Connection op_;
+  std::unique_ptr<v1::Calibration::Stub> stub_;
+};
+
+TEST_F(CalibrationServiceTest, PaperJigTableOneThroughTheServer) {
+  const sim::Simulation sim = sim::SimulateJig({}, {}, {}, 1);
+  Ingest(sim.samples);
+  double official_worst = 0;
+  for (const char* method : {"none", "rough", "official", "paper", "best"}) {
+    SCOPED_TRACE(method);
+    const v1::CalibrationJob job = Run(method, "jig:2");
+    ASSERT_EQ(job.status(), v1::JOB_STATUS_SUCCEEDED) << job.error();
+    EXPECT_EQ(job.progress(), 1.0);
+    ASSERT_EQ(job.report().pairs_size(), 6);
+    ASSERT_EQ(job.report().devices_size(), 4);
+    for (const v1::PairError& p : job.report().pairs()) {
+      EXPECT_EQ(p.samples(), 900);
+      EXPECT_NEAR(p.mean_error_before_m(), 154.2, 0.6);  // Table 1 "No"
+      const double after = std::abs(p.mean_error_after_m());
+      if (std::string(method) == "paper" || std::string(method) == "best") {
+        EXPECT_LT(after, 0.003) << p.initiator() << "->" << p.responder();
+      }
+      if (std::string(method) == "official") official_worst = std::max(official_worst, after);
+    }
+    for (const v1::DeviceDelay& d : job.report().devices()) {
+      const sim::TruthDevice* truth = sim.truth.Find(d.id());
+      ASSERT_NE(truth, nullptr);
+      EXPECT_EQ(d.register_value(), AntennaDelayRegister(d.delay_ticks()));
+      if (std::string(method) == "best") {
+        EXPECT_NEAR(d.delay_ticks(), truth->delay_ticks, 1.5) << d.id();
+        EXPECT_TRUE(d.has_stderr_ticks());
+      }
+      if (std::string(method) == "rough") {
+        EXPECT_FALSE(d.has_stderr_ticks());
+      }
+    }
+  }
+  EXPECT_GT(official_worst, 0.03) << "official (SDS-TWR) should be measurably worse";
+}
+
+TEST_F(CalibrationServiceTest, SurveyedSiteUsesRegisteredPositions) {
+  sim::SiteParams site;
+  site.anchors = 8;
+  site.tags = 0;
+  const sim::Simulation sim = sim::SimulateSite(site, {}, {}, 2);
+  RegisterAnchors(sim.truth);
+  Ingest(sim.samples);
+  const v1::CalibrationJob job = Run("best", "surveyed");
+  ASSERT_EQ(job.status(), v1::JOB_STATUS_SUCCEEDED) << job.error();
+  double sum = 0;
+  for (const v1::DeviceDelay& d : job.report().devices()) {
+    const double e = d.delay_ticks() - sim.truth.Find(d.id())->delay_ticks;
+    sum += e * e;
+  }
+  EXPECT_LT(std::sqrt(sum / job.report().devices_size()), 1.0);
+}
+
+TEST_F(CalibrationServiceTest, BipartiteGraphFailsNamingTheFix) {
+  sim::SiteParams site;
+  site.anchors = 4;
+  site.tags = 2;
+  site.anchor_samples_min = site.anchor_samples_max = 0;  // tags range anchors, nothing else
+  site.duration_s = 5;
+  const sim::Simulation sim = sim::SimulateSite(site, {}, {}, 3);
+  RegisterAnchors(sim.truth);
+  Ingest(sim.samples);
+  // Explicit pairs: the tags' distances are unknown to `surveyed`, give one per anchor-tag.
+  v1::StartCalibrationRequest request;
+  request.set_method("best");
+  for (const char* tag : {"T0", "T1"}) {
+    for (int a = 0; a < 4; ++a) {
+      v1::PairDistance* p = request.add_pairs();
+      p->set_a(absl::StrCat("A", a));
+      p->set_b(tag);
+      p->set_distance_m(5.0);
+    }
+  }
+  v1::CalibrationJob job;
+  ASSERT_TRUE(Start(request, &job).ok());
+  job = Watch(job.job_id());
+  EXPECT_EQ(job.status(), v1::JOB_STATUS_FAILED);
+  EXPECT_EQ(job.error_code(), static_cast<int>(grpc::StatusCode::FAILED_PRECONDITION));
+  EXPECT_NE(job.error().find("bipartite"), std::string::npos) << job.error();
+  EXPECT_NE(job.error().find("odd cycle"), std::string::npos) << job.error();
+}
+
+TEST_F(CalibrationServiceTest, DisconnectedGraphFailsNamingTheDevices) {
+  sim::JigParams jig{.devices = 3, .distance_m = 2, .samples_per_pair = 50};
+  std::vector<RangingSample> samples = sim::SimulateJig(jig, {}, {}, 4).samples;
+  std::vector<RangingSample> other = sim::SimulateJig(jig, {}, {}, 5).samples;
+  for (RangingSample& s : other) {
+    s.initiator = absl::StrCat("B-", s.initiator);
+    s.responder = absl::StrCat("B-", s.responder);
+    *s.seq += 1000000;
+  }
+  samples.insert(samples.end(), other.begin(), other.end());
+  Ingest(samples);
+  const v1::CalibrationJob job = Run("paper", "jig:2");
+  EXPECT_EQ(job.status(), v1::JOB_STATUS_FAILED);
+  EXPECT_EQ(job.error_code(), static_cast<int>(grpc::StatusCode::FAILED_PRECONDITION));
+  EXPECT_NE(job.error().find("not connected"), std::string::npos) << job.error();
+  EXPECT_NE(job.error().find("B-A0"), std::string::npos) << job.error();
+}
+
+TEST_F(CalibrationServiceTest, BadRequestsAreRefusedAtOnce) {
+  v1::StartCalibrationRequest request;
+  request.set_method("magic");
+  request.set_reference("jig:2");
+  v1::CalibrationJob job;
+  grpc::Status s = Start(request, &job);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("method: 'magic'"), std::string::npos) << s.error_message();
+  request.set_method("best");
+  request.set_reference("");
+  EXPECT_EQ(Start(request, &job).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  request.set_reference("surveyed");  // nobody has a position
+  s = Start(request, &job);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_NE(s.error_message().find("--position"), std::string::npos) << s.error_message();
+  request.set_reference("jig:-3");
+  EXPECT_EQ(Start(request, &job).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+}
+
+TEST_F(CalibrationServiceTest, CancelQueuedAndRunningJobs) {
+  // A fleet large enough that `paper` runs for a while on the single worker.
+  sim::SiteParams site;
+  site.anchors = 30;
+  site.tags = 0;
+  site.anchor_samples_min = site.anchor_samples_max = 300;
+  const sim::Simulation sim = sim::SimulateSite(site, {}, {}, 6);
+  RegisterAnchors(sim.truth);
+  Ingest(sim.samples);
+  v1::StartCalibrationRequest request;
+  request.set_method("paper");
+  request.set_reference("surveyed");
+  v1::CalibrationJob running, queued;
+  ASSERT_TRUE(Start(request, &running).ok());
+  ASSERT_TRUE(Start(request, &queued).ok());
+  auto cancel = [&](int64_t id) {
+    grpc::ClientContext context;
+    client::AttachToken(op_, context);
+    v1::CancelJobRequest r;
+    r.set_job_id(id);
+    v1::CalibrationJob out;
+    return std::make_pair(stub_->CancelJob(&context, r, &out), out);
+  };
+  auto [queued_status, queued_job] = cancel(queued.job_id());
+  ASSERT_TRUE(queued_status.ok()) << queued_status.error_message();
+  EXPECT_EQ(queued_job.status(), v1::JOB_STATUS_CANCELLED);
+  // Wait until the first job runs, then cancel it.
+  for (int k = 0; k < 200; ++k) {
+    grpc::ClientContext context;
+    client::AttachToken(op_, context);
+    v1::GetJobRequest r;
+    r.set_job_id(running.job_id());
+    ASSERT_TRUE(stub_->GetJob(&context, r, &running).ok());
+    if (running.status() != v1::JOB_STATUS_QUEUED) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_EQ(running.status(), v1::JOB_STATUS_RUNNING);
+  ASSERT_TRUE(cancel(running.job_id()).first.ok());
+  EXPECT_EQ(Watch(running.job_id()).status(), v1::JOB_STATUS_CANCELLED);
+  // Finished jobs cannot be cancelled.
+  EXPECT_EQ(cancel(running.job_id()).first.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+}
+
+TEST_F(CalibrationServiceTest, ActivateAndDeviceConfig) {
+  Ingest(sim::SimulateJig({}, {}, {}, 7).samples);
+  const v1::CalibrationJob job = Run("best", "jig:2");
+  ASSERT_EQ(job.status(), v1::JOB_STATUS_SUCCEEDED);
+  auto config = [&](const std::string& token, v1::GetDeviceConfigResponse* out) {
+    grpc::ClientContext context;
+    client::AttachToken(testing::ConnectionTo(*server_, token), context);
+    return stub_->GetDeviceConfig(&context, {}, out);
+  };
+  v1::GetDeviceConfigResponse response;
+  EXPECT_EQ(config(testing::kGatewayToken, &response).error_code(),
+            grpc::StatusCode::FAILED_PRECONDITION);  // nothing active yet
+  {
+    grpc::ClientContext context;
+    client::AttachToken(op_, context);
+    v1::ActivateCalibrationRequest r;
+    r.set_job_id(job.job_id());
+    v1::ActivateCalibrationResponse activated;
+    ASSERT_TRUE(stub_->ActivateCalibration(&context, r, &activated).ok());
+    EXPECT_GT(activated.activated_ns(), 0);
+  }
+  ASSERT_TRUE(config(testing::kGatewayToken, &response).ok());  // gateways program registers
+  EXPECT_EQ(response.job_id(), job.job_id());
+  ASSERT_EQ(response.devices_size(), 4);
+  for (const v1::DeviceConfig& d : response.devices()) {
+    EXPECT_EQ(d.tx_antenna_delay(), AntennaDelayRegister(d.total_delay_ticks()));
+    EXPECT_EQ(d.rx_antenna_delay(), d.tx_antenna_delay());
+    EXPECT_NEAR(d.tx_antenna_delay(), 16436, 200);
+  }
+  EXPECT_TRUE(Watch(job.job_id()).active());
+}
+
+TEST(CalibrationJobsTest, JobsLeftRunningByAStoppedServerAreMarkedFailed) {
+  testing::TempDir dir("calibration-restart");
+  {
+    storage::StoreOptions options;
+    options.path = (dir.path() / "uwb.db").string();
+    auto store = storage::Store::Open(options);
+    ASSERT_TRUE(store.ok());
+    auto job = (*store)->calibrations().CreateJob("best", "{}");
+    ASSERT_TRUE((*store)->calibrations().SetStatus(job->id, storage::JobStatus::kRunning).ok());
+  }
+  auto server = testing::StartServer(dir);
+  auto job = server->store().calibrations().GetJob(1);
+  ASSERT_TRUE(job.ok());
+  EXPECT_EQ(job->status, storage::JobStatus::kFailed);
+  EXPECT_NE(job->error.find("server stopped"), std::string::npos) << job->error;
+}
+
+}  // namespace
+}  // namespace uwb

@@ -6,6 +6,7 @@
 #include "client/connection.h"
 #include "gtest/gtest.h"
 #include "tests/rpc/test_server.h"
+#include "uwb/v1/calibration.grpc.pb.h"
 #include "uwb/v1/fleet.grpc.pb.h"
 #include "uwb/v1/ingest.grpc.pb.h"
 
@@ -14,15 +15,38 @@ namespace {
 
 using Call = std::function<grpc::Status(const client::Connection&)>;
 
-template <typename Request, typename Response, typename Method>
-Call Unary(Method method, Request request = {}) {
+template <typename Service, typename Request, typename Response, typename Method>
+Call UnaryOf(Method method, Request request = {}) {
   return [method, request](const client::Connection& c) {
-    auto stub = v1::Fleet::NewStub(*client::MakeChannel(c));
+    auto stub = Service::NewStub(*client::MakeChannel(c));
     grpc::ClientContext context;
     client::AttachToken(c, context);
     Response response;
     return ((*stub).*method)(&context, request, &response);
   };
+}
+
+template <typename Request, typename Response, typename Method>
+Call Unary(Method method, Request request = {}) {
+  return UnaryOf<v1::Fleet, Request, Response>(method, request);
+}
+
+template <typename Request, typename Response, typename Method>
+Call Calibration(Method method, Request request = {}) {
+  return UnaryOf<v1::Calibration, Request, Response>(method, request);
+}
+
+grpc::Status WatchMissingJob(const client::Connection& c) {
+  auto stub = v1::Calibration::NewStub(*client::MakeChannel(c));
+  grpc::ClientContext context;
+  client::AttachToken(c, context);
+  v1::WatchJobRequest request;
+  request.set_job_id(12345);
+  auto reader = stub->WatchJob(&context, request);
+  v1::CalibrationJob job;
+  while (reader->Read(&job)) {
+  }
+  return reader->Finish();
 }
 
 grpc::Status StreamOneBatch(const client::Connection& c) {
@@ -60,8 +84,36 @@ std::vector<Rpc> AllRpcs() {
   upsert.mutable_gateway()->set_id("gw-roles");
   v1::GetGatewayRequest get_gateway;
   get_gateway.set_id("gw-roles");
+  v1::StartCalibrationRequest start;
+  start.set_method("best");
+  start.set_reference("jig:2");
+  v1::GetJobRequest get_job;
+  get_job.set_job_id(12345);
+  v1::CancelJobRequest cancel;
+  cancel.set_job_id(12345);
+  v1::ActivateCalibrationRequest activate;
+  activate.set_job_id(12345);
   using S = v1::Fleet::Stub;
+  using C = v1::Calibration::Stub;
   return {
+      {"Calibration.StartCalibration",
+       Calibration<v1::StartCalibrationRequest, v1::CalibrationJob>(&C::StartCalibration, start),
+       false, true, false},
+      {"Calibration.GetJob",
+       Calibration<v1::GetJobRequest, v1::CalibrationJob>(&C::GetJob, get_job), false, true, true},
+      {"Calibration.ListJobs", Calibration<v1::ListJobsRequest, v1::ListJobsResponse>(&C::ListJobs),
+       false, true, true},
+      {"Calibration.WatchJob", WatchMissingJob, false, true, true},
+      {"Calibration.CancelJob",
+       Calibration<v1::CancelJobRequest, v1::CalibrationJob>(&C::CancelJob, cancel), false, true,
+       false},
+      {"Calibration.ActivateCalibration",
+       Calibration<v1::ActivateCalibrationRequest, v1::ActivateCalibrationResponse>(
+           &C::ActivateCalibration, activate),
+       false, true, false},
+      {"Calibration.GetDeviceConfig",
+       Calibration<v1::GetDeviceConfigRequest, v1::GetDeviceConfigResponse>(&C::GetDeviceConfig),
+       true, true, true},
       {"Ingest.StreamSamples", StreamOneBatch, true, true, false},
       {"Fleet.CreateDevice", Unary<v1::CreateDeviceRequest, v1::Device>(&S::CreateDevice, create),
        false, true, false},

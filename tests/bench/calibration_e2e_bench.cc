@@ -17,22 +17,15 @@
 #include "server/core/calibration/calibration.h"
 #include "server/jobs/dataset_feed.h"
 #include "storage/store.h"
+#include "tests/bench/bench_util.h"
 #include "tests/calibration/synthetic_fleet.h"
 
 namespace uwb {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double Seconds(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-double PeakRssMiB() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return static_cast<double>(usage.ru_maxrss) / 1024.0;
-}
+using bench::Clock;
+using bench::PeakRssMiB;
+double Seconds(Clock::time_point start) { return bench::SecondsSince(start); }
 
 // Resident memory now, MiB: anonymous (heap: what the process holds) and file-backed (the
 // database pages SQLite maps for reading, which the kernel may drop at any time).

@@ -23,12 +23,14 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/rpc/sample_convert.h"
 #include "storage/store.h"
+#include "tests/bench/bench_util.h"
 #include "uwb/v1/ingest.grpc.pb.h"
 
 namespace uwb {
 namespace {
 
-using Clock = std::chrono::steady_clock;
+using bench::Clock;
+using bench::Seconds;
 constexpr int kBatch = 500;
 constexpr int kInFlight = 8;
 
@@ -40,8 +42,6 @@ std::vector<RangingSample> MakeSamples(int64_t n) {
   s.resize(n);
   return s;
 }
-
-double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
 // Baseline: the same samples through Store::Submit, batches of 500, everything in flight.
 double StorageOnlyRate(const std::vector<RangingSample>& samples, const std::string& path,

@@ -19,22 +19,15 @@
 #include "server/core/calibration/calibration.h"
 #include "server/core/calibration/dataset.h"
 #include "server/core/dw1000_time.h"
+#include "tests/bench/bench_util.h"
 #include "tests/calibration/synthetic_fleet.h"
 
 namespace uwb::calibration {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double Seconds(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-double PeakRssMiB() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
-}
+using bench::Clock;
+using bench::PeakRssMiB;
+double Seconds(Clock::time_point start) { return bench::SecondsSince(start); }
 
 double DelayRms(const CalibrationResult& r, const Fleet& f, const CalibrationDataset& data) {
   double sum = 0;

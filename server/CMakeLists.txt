@@ -1,5 +1,6 @@
 add_subdirectory(core)
 add_subdirectory(core/calibration)
+add_subdirectory(core/positioning)
 add_subdirectory(util)
 add_subdirectory(jobs)
 add_subdirectory(rpc)

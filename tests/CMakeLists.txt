@@ -28,4 +28,5 @@ uwb_test(client_tests
 add_subdirectory(storage)
 add_subdirectory(rpc)
 add_subdirectory(calibration)
+add_subdirectory(positioning)
 add_subdirectory(bench)

@@ -57,6 +57,25 @@ TEST(TrilaterationTest, TwoDimensionsAtAKnownTagHeight) {
   EXPECT_EQ(fix->position_m.z(), 1.0);
 }
 
+TEST(TrilaterationTest, AnUncalibratedTagsRangeBiasIsSolvedWithThePosition) {
+  // A tag whose total delay is 60 ticks off adds c x 30 ticks = 14 cm to every range.
+  const Eigen::Vector3d tag(13.0, 6.0, 1.1);
+  std::vector<AnchorRange> ranges = Ranges(Anchors(), tag);
+  for (AnchorRange& r : ranges) r.range_m += 0.14;
+  absl::StatusOr<Fix> plain = SolveFix(ranges);
+  FixOptions with_bias;
+  with_bias.estimate_range_bias = true;
+  absl::StatusOr<Fix> biased = SolveFix(ranges, with_bias);
+  ASSERT_TRUE(plain.ok() && biased.ok());
+  EXPECT_GT((plain->position_m - tag).norm(), 0.05) << "a common bias moves the plain fix";
+  EXPECT_LT((biased->position_m - tag).norm(), 1e-6);
+  EXPECT_NEAR(biased->range_bias_m, 0.14, 1e-6);
+  EXPECT_LT(biased->residual_rms_m, 1e-6);
+  ranges.resize(4);
+  EXPECT_NE(SolveFix(ranges, with_bias).status().message().find("with a range bias needs"),
+            std::string::npos);
+}
+
 TEST(TrilaterationTest, TooFewOrDegenerateAnchorsAreRefused) {
   const Eigen::Vector3d tag(5, 5, 1);
   std::vector<AnchorRange> three = Ranges({{0, 0, 0}, {10, 0, 3}, {0, 10, 0}}, tag);

@@ -10,7 +10,9 @@
 namespace uwb::positioning {
 namespace {
 
-int Unknowns(const FixOptions& o) { return o.dimensions == Dimensions::k2D ? 2 : 3; }
+// Solved coordinates (the range bias, when estimated, is one more unknown after them).
+int Coordinates(const FixOptions& o) { return o.dimensions == Dimensions::k2D ? 2 : 3; }
+int Unknowns(const FixOptions& o) { return Coordinates(o) + (o.estimate_range_bias ? 1 : 0); }
 
 std::string AnchorList(const std::vector<AnchorRange>& ranges) {
   std::vector<std::string> ids;
@@ -21,9 +23,10 @@ std::string AnchorList(const std::vector<AnchorRange>& ranges) {
 absl::Status CheckInput(const std::vector<AnchorRange>& ranges, const FixOptions& o) {
   const int needed = Unknowns(o) + 1;
   if (static_cast<int>(ranges.size()) < needed) {
-    return absl::FailedPreconditionError(
-        absl::StrCat("a ", Unknowns(o), "D fix needs ranges to at least ", needed, " anchors; got ",
-                     ranges.size(), " (", AnchorList(ranges), ")"));
+    return absl::FailedPreconditionError(absl::StrCat(
+        "a ", Coordinates(o), "D fix", o.estimate_range_bias ? " with a range bias" : "",
+        " needs ranges to at least ", needed, " anchors; got ", ranges.size(), " (",
+        AnchorList(ranges), ")"));
   }
   for (const AnchorRange& r : ranges) {
     if (!std::isfinite(r.range_m) || r.range_m < 0 || !r.anchor_m.allFinite()) {
@@ -34,17 +37,20 @@ absl::Status CheckInput(const std::vector<AnchorRange>& ranges, const FixOptions
   return absl::OkStatus();
 }
 
-// Residuals r_i = |p - a_i| - d_i and their Jacobian over the solved coordinates.
-void Linearize(const std::vector<AnchorRange>& ranges, const Eigen::Vector3d& p, int unknowns,
-               Eigen::VectorXd& residual, Eigen::MatrixXd& jacobian) {
+// Residuals r_i = |p - a_i| + bias - d_i and their Jacobian over the unknowns
+// (coordinates, then the bias when estimated).
+void Linearize(const std::vector<AnchorRange>& ranges, const Eigen::Vector3d& p, double bias,
+               const FixOptions& o, Eigen::VectorXd& residual, Eigen::MatrixXd& jacobian) {
   const int n = static_cast<int>(ranges.size());
+  const int k = Coordinates(o);
   residual.resize(n);
-  jacobian.resize(n, unknowns);
+  jacobian.resize(n, Unknowns(o));
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector3d delta = p - ranges[i].anchor_m;
     const double distance = std::max(delta.norm(), 1e-9);
-    residual(i) = distance - ranges[i].range_m;
-    jacobian.row(i) = (delta / distance).head(unknowns).transpose();
+    residual(i) = distance + bias - ranges[i].range_m;
+    jacobian.row(i).head(k) = (delta / distance).head(k).transpose();
+    if (o.estimate_range_bias) jacobian(i, k) = 1.0;
   }
 }
 
@@ -53,7 +59,7 @@ void Linearize(const std::vector<AnchorRange>& ranges, const Eigen::Vector3d& p,
 absl::StatusOr<Eigen::Vector3d> LinearFix(const std::vector<AnchorRange>& ranges,
                                           const FixOptions& o) {
   if (absl::Status s = CheckInput(ranges, o); !s.ok()) return s;
-  const int k = Unknowns(o);
+  const int k = Coordinates(o);
   const int n = static_cast<int>(ranges.size());
   const AnchorRange& ref = ranges.back();
   // In 2D every range is first reduced to the tag's plane: d^2 - (z_a - z_tag)^2.
@@ -84,13 +90,14 @@ absl::StatusOr<Eigen::Vector3d> LinearFix(const std::vector<AnchorRange>& ranges
 absl::StatusOr<Fix> SolveFix(const std::vector<AnchorRange>& ranges, const FixOptions& o) {
   absl::StatusOr<Eigen::Vector3d> initial = LinearFix(ranges, o);
   if (!initial.ok()) return initial.status();
-  const int k = Unknowns(o);
+  const int k = Coordinates(o);
+  const int unknowns = Unknowns(o);
   Fix fix;
   fix.position_m = *initial;
   fix.anchors_used = static_cast<int>(ranges.size());
   Eigen::VectorXd r;
   Eigen::MatrixXd j;
-  Linearize(ranges, fix.position_m, k, r, j);
+  Linearize(ranges, fix.position_m, fix.range_bias_m, o, r, j);
   double cost = r.squaredNorm();
   double lambda = 1e-3;
   for (fix.iterations = 0; fix.iterations < o.max_iterations; ++fix.iterations) {
@@ -100,12 +107,14 @@ absl::StatusOr<Fix> SolveFix(const std::vector<AnchorRange>& ranges, const FixOp
     damped.diagonal() += lambda * jtj.diagonal();
     const Eigen::VectorXd step = damped.ldlt().solve(-gradient);
     Eigen::Vector3d candidate = fix.position_m;
-    candidate.head(k) += step;
+    candidate.head(k) += step.head(k);
+    const double candidate_bias = o.estimate_range_bias ? fix.range_bias_m + step(k) : 0.0;
     Eigen::VectorXd r_new;
     Eigen::MatrixXd j_new;
-    Linearize(ranges, candidate, k, r_new, j_new);
+    Linearize(ranges, candidate, candidate_bias, o, r_new, j_new);
     if (r_new.squaredNorm() < cost) {
       fix.position_m = candidate;
+      fix.range_bias_m = candidate_bias;
       r = r_new;
       j = j_new;
       cost = r.squaredNorm();
@@ -118,10 +127,12 @@ absl::StatusOr<Fix> SolveFix(const std::vector<AnchorRange>& ranges, const FixOp
   }
   const int n = fix.anchors_used;
   fix.residual_rms_m = std::sqrt(cost / n);
-  const Eigen::MatrixXd inverse = (j.transpose() * j).inverse();
-  fix.dop = std::sqrt(inverse.trace());
-  const double variance = n > k ? cost / (n - k) : std::numeric_limits<double>::quiet_NaN();
-  fix.covariance_m2.topLeftCorner(k, k) = variance * inverse;
+  // The position block of (J^T J)^-1: with a bias, its uncertainty is folded in.
+  const Eigen::MatrixXd position_inverse = (j.transpose() * j).inverse().topLeftCorner(k, k);
+  fix.dop = std::sqrt(position_inverse.trace());
+  const double variance =
+      n > unknowns ? cost / (n - unknowns) : std::numeric_limits<double>::quiet_NaN();
+  fix.covariance_m2.topLeftCorner(k, k) = variance * position_inverse;
   return fix;
 }
 

@@ -23,6 +23,9 @@ enum class Dimensions { k2D, k3D };
 struct FixOptions {
   Dimensions dimensions = Dimensions::k3D;
   double tag_height_m = 0;  // 2D only: the z the tag is assumed to be at
+  // Also solve one range offset common to every anchor of the fix: the tag's own antenna delay
+  // error (c x delta T_d / 2) when the tag is not calibrated. Needs one anchor more.
+  bool estimate_range_bias = false;
   int max_iterations = 30;
   double tolerance_m = 1e-7;  // stop when a step moves the fix less than this
 };
@@ -37,10 +40,12 @@ struct Fix {
   // Position covariance, m^2, from the residual variance (NaN without redundant anchors).
   Eigen::Matrix3d covariance_m2 = Eigen::Matrix3d::Zero();
   int iterations = 0;
+  double range_bias_m = 0;  // the solved common offset (estimate_range_bias), else 0
 };
 
-// The paper's closed form. FAILED_PRECONDITION with too few anchors (3 for 2D, 4 for 3D) or a
-// degenerate layout (collinear anchors in 2D, coplanar in 3D), naming the anchors.
+// The paper's closed form (no range bias). FAILED_PRECONDITION with too few anchors (3 for 2D,
+// 4 for 3D, one more with estimate_range_bias) or a degenerate layout (collinear anchors in 2D,
+// coplanar in 3D), naming the anchors.
 absl::StatusOr<Eigen::Vector3d> LinearFix(const std::vector<AnchorRange>& ranges,
                                           const FixOptions& options = {});
 

@@ -10,7 +10,7 @@ target_link_libraries(uwb_grpc_client PUBLIC uwb_client uwb_rpc_convert uwb_prot
 uwb_strict(uwb_grpc_client)
 
 add_executable(uwbctl uwbctl/main.cc uwbctl/calibration_commands.cc uwbctl/fleet_commands.cc
-  uwbctl/ingest_command.cc)
+  uwbctl/ingest_command.cc uwbctl/positions_commands.cc)
 target_link_libraries(uwbctl PRIVATE uwb_grpc_client uwb_calibration uwb_util)
 uwb_strict(uwbctl)
 

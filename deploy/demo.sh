@@ -6,8 +6,10 @@
 #      calibrated with all five methods -> the paper's Table 1, one column per method;
 #   2. an installed site (20 anchors at surveyed positions, 10 % NLOS, 30-300 exchanges per
 #      pair) streamed live by a simulated gateway, calibrated in situ against the survey with
-#      `paper` and `best`, the best result activated and its register values printed.
-# Live tag positions come with the positioning issue.
+#      `paper` and `best`, the best result activated and its register values printed;
+#   3. three tags walking through the site for 20 s: their exchanges are ingested, the server
+#      solves live positions with the active calibration, and the fixes are compared with the
+#      simulator's tag paths.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash deploy/build.sh >/dev/null
@@ -62,5 +64,17 @@ best=$(sed -n 's/^ *"job_id": "\([0-9]*\)".*/\1/p' "$out/site-best.json")
 $ctl calibration activate "$best"
 $ctl calibration config | head -8
 echo "..."
+
+echo
+echo "== 3. three tags walking the site for 20 s: live positions with calibration $best"
+$sim site --anchors 20 --tags 3 --anchor-samples 0 --duration 20 --nlos-fraction 0.1 \
+  --seed "$seed" --out "$out/tags.csv" --truth "$out/tags-truth.json"
+$ctl ingest "$out/tags.csv"
+sleep 0.5  # the tracker solves each tag's last epoch after 200 ms without input
+$ctl positions
+for tag in T0 T1 T2; do $ctl positions track "$tag" --json >"$out/track-$tag.json"; done
+echo
+echo "== live fixes vs the simulator's tag paths (3D error)"
+$sim check-positions --truth "$out/tags-truth.json" "$out"/track-T*.json
 echo
 echo "done: tables and CSV in $out/"

@@ -3,6 +3,7 @@ add_subdirectory(core/calibration)
 add_subdirectory(core/positioning)
 add_subdirectory(util)
 add_subdirectory(jobs)
+add_subdirectory(live)
 add_subdirectory(rpc)
 
 add_executable(uwb-server main.cc)

@@ -1,9 +1,11 @@
 // uwb-sim: simulated DW1000 fleets. `jig` and `site` write a CSV sample log (--out) and the
 // ground truth (--truth); `evaluate` compares a log against a truth file pair by pair.
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -19,6 +21,7 @@
 #include "google/protobuf/util/json_util.h"
 #include "server/util/flags.h"
 #include "uwb/v1/calibration.pb.h"
+#include "uwb/v1/positioning.pb.h"
 
 namespace uwb::sim {
 namespace {
@@ -30,6 +33,7 @@ commands:
   gateway   a live gateway: simulates a site and streams it to a uwb-server at --rate
   evaluate  per-pair range error of a sample log against the simulator's truth
   check-delays  a calibration's delays (uwbctl calibration show ID --json) against the truth
+  check-positions  live fixes (uwbctl positions track TAG --json) against the tag paths
 run 'uwb-sim COMMAND --help' for the flags of a command)";
 
 std::vector<FlagSpec> CommonSpecs() {
@@ -297,6 +301,49 @@ absl::Status RunCheckDelays(const std::vector<std::string>& args) {
   return absl::OkStatus();
 }
 
+// How far live fixes are from the truth: `uwbctl positions track TAG --json` files.
+absl::Status RunCheckPositions(const std::vector<std::string>& args) {
+  FlagSet f({{"truth", "", "ground-truth JSON written by uwb-sim (required)"},
+             {"help", "", "show the flags", true}});
+  if (absl::Status s = f.Parse(args); !s.ok()) return s;
+  if (f.Bool("help") || f.String("truth").empty() || f.positional().empty()) {
+    std::cout << "usage: uwb-sim check-positions --truth t.json TRACK.json...\n"
+                 "  TRACK.json: the output of `uwbctl positions track TAG --json`\n";
+    return f.Bool("help")
+               ? absl::OkStatus()
+               : absl::InvalidArgumentError("--truth and at least one TRACK.json needed");
+  }
+  absl::StatusOr<Truth> truth = ReadTruthJson(f.String("truth"));
+  if (!truth.ok()) return truth.status();
+  std::cout << absl::StrFormat("%-8s %6s %12s %12s %12s\n", "tag", "fixes", "median (m)", "p95 (m)",
+                               "max (m)");
+  for (const std::string& path : f.positional()) {
+    std::ifstream in(path);
+    std::stringstream text;
+    text << in.rdbuf();
+    v1::GetTrackResponse track;
+    google::protobuf::util::JsonParseOptions options;
+    options.ignore_unknown_fields = true;
+    if (!in || !google::protobuf::util::JsonStringToMessage(text.str(), &track, options).ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(path, ": not a track JSON (uwbctl positions track TAG --json)"));
+    }
+    std::map<std::string, std::vector<double>> errors;
+    for (const v1::TagPosition& p : track.positions()) {
+      absl::StatusOr<Eigen::Vector3d> at = truth->PositionAt(p.tag_id(), p.time_ns());
+      if (!at.ok()) return at.status();
+      const Eigen::Vector3d fix(p.position().x_m(), p.position().y_m(), p.position().z_m());
+      errors[p.tag_id()].push_back((fix - *at).norm());
+    }
+    for (auto& [tag, e] : errors) {
+      std::sort(e.begin(), e.end());
+      std::cout << absl::StrFormat("%-8s %6d %12.3f %12.3f %12.3f\n", tag, e.size(),
+                                   e[e.size() / 2], e[e.size() * 95 / 100], e.back());
+    }
+  }
+  return absl::OkStatus();
+}
+
 int Main(int argc, char** argv) {
   if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "help") {
     std::cout << kUsage << "\n";
@@ -311,6 +358,8 @@ int Main(int argc, char** argv) {
     status = RunEvaluate(args);
   } else if (command == "check-delays") {
     status = RunCheckDelays(args);
+  } else if (command == "check-positions") {
+    status = RunCheckPositions(args);
   } else {
     std::cerr << "uwb-sim: unknown command '" << command << "'\n" << kUsage << "\n";
     return 2;

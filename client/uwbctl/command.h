@@ -31,6 +31,7 @@ struct Command {
 std::vector<Command> FleetCommands();
 std::vector<Command> IngestCommands();
 std::vector<Command> CalibrationCommands();
+std::vector<Command> PositionCommands();
 
 // Prints a protobuf message as JSON (field names as in the .proto).
 void PrintJson(const google::protobuf::Message& message);

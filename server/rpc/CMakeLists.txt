@@ -12,8 +12,9 @@ add_library(uwb_rpc
   fleet_convert.cc
   fleet_service.cc
   ingest_service.cc
+  positioning_service.cc
   server.cc
 )
-target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_jobs uwb_storage uwb_util uwb_proto
+target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_jobs uwb_live uwb_storage uwb_util uwb_proto
   gRPC::grpc++ gRPC::grpc++_reflection)
 uwb_strict(uwb_rpc)

@@ -124,6 +124,7 @@ grpc::Status CalibrationService::ActivateCalibration(grpc::ServerContext* contex
   absl::StatusOr<Principal> who = auth_.Authorize(*context, kOperators);
   if (!who.ok()) return ToGrpcStatus(who.status());
   if (auto s = store_.calibrations().SetActive(request->job_id()); !s.ok()) return ToGrpcStatus(s);
+  if (tracker_ != nullptr) tracker_->Invalidate();
   absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
       store_.calibrations().GetActive();
   if (!active.ok()) return ToGrpcStatus(active.status());

@@ -4,6 +4,7 @@
 #pragma once
 
 #include "server/jobs/calibration_jobs.h"
+#include "server/live/position_tracker.h"
 #include "server/rpc/auth.h"
 #include "storage/store.h"
 #include "uwb/v1/calibration.grpc.pb.h"
@@ -12,8 +13,10 @@ namespace uwb::rpc {
 
 class CalibrationService final : public v1::Calibration::Service {
  public:
-  CalibrationService(storage::Store& store, jobs::CalibrationJobs& jobs, const Authorizer& auth)
-      : store_(store), jobs_(jobs), auth_(auth) {}
+  // `tracker` (may be null) is told when the active calibration changes.
+  CalibrationService(storage::Store& store, jobs::CalibrationJobs& jobs, const Authorizer& auth,
+                     live::PositionTracker* tracker = nullptr)
+      : store_(store), jobs_(jobs), auth_(auth), tracker_(tracker) {}
 
   grpc::Status StartCalibration(grpc::ServerContext* context,
                                 const v1::StartCalibrationRequest* request,
@@ -40,6 +43,7 @@ class CalibrationService final : public v1::Calibration::Service {
   storage::Store& store_;
   jobs::CalibrationJobs& jobs_;
   const Authorizer& auth_;
+  live::PositionTracker* tracker_;
 };
 
 }  // namespace uwb::rpc

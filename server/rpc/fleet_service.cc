@@ -35,6 +35,7 @@ absl::Status FleetService::WriteDevice(const grpc::ServerContext& context, const
   if (!existing.ok() && must_exist) return existing.status();
   absl::StatusOr<storage::Device> stored = store_.fleet().UpsertDevice(*d);
   if (!stored.ok()) return stored.status();
+  FleetChanged();
   Log(LogLevel::kInfo, must_exist ? "fleet.device_updated" : "fleet.device_created",
       {{"device", d->id}, {"role", storage::DeviceRoleName(d->role)}, {"by", who->name}});
   DeviceToProto(*stored, response);
@@ -83,6 +84,7 @@ grpc::Status FleetService::DeleteDevice(grpc::ServerContext* context,
   if (!who.ok()) return ToGrpcStatus(who.status());
   if (auto s = CheckId("id", request->id()); !s.ok()) return ToGrpcStatus(s);
   if (auto s = store_.fleet().DeleteDevice(request->id()); !s.ok()) return ToGrpcStatus(s);
+  FleetChanged();
   Log(LogLevel::kInfo, "fleet.device_deleted", {{"device", request->id()}, {"by", who->name}});
   return grpc::Status::OK;
 }

@@ -2,6 +2,7 @@
 // reads `operator` or `viewer`. Thread-safe (the store is).
 #pragma once
 
+#include "server/live/position_tracker.h"
 #include "server/rpc/auth.h"
 #include "storage/store.h"
 #include "uwb/v1/fleet.grpc.pb.h"
@@ -10,7 +11,10 @@ namespace uwb::rpc {
 
 class FleetService final : public v1::Fleet::Service {
  public:
-  FleetService(storage::Store& store, const Authorizer& auth) : store_(store), auth_(auth) {}
+  // `tracker` (may be null) is told when devices change, so live positions use them at once.
+  FleetService(storage::Store& store, const Authorizer& auth,
+               live::PositionTracker* tracker = nullptr)
+      : store_(store), auth_(auth), tracker_(tracker) {}
 
   grpc::Status CreateDevice(grpc::ServerContext* context, const v1::CreateDeviceRequest* request,
                             v1::Device* response) override;
@@ -33,8 +37,13 @@ class FleetService final : public v1::Fleet::Service {
   absl::Status WriteDevice(const grpc::ServerContext& context, const v1::Device& device,
                            bool must_exist, v1::Device* response);
 
+  void FleetChanged() {
+    if (tracker_ != nullptr) tracker_->Invalidate();
+  }
+
   storage::Store& store_;
   const Authorizer& auth_;
+  live::PositionTracker* tracker_;
 };
 
 }  // namespace uwb::rpc

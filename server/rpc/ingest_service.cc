@@ -165,8 +165,17 @@ grpc::Status IngestService::StreamSamples(
       acks.Complete(*pending, storage::IngestResult{});
       continue;
     }
-    absl::Status submitted = store_.Submit(
-        std::move(valid), [&acks, pending](absl::StatusOr<storage::IngestResult> result) {
+    // Live positions from what was committed; a resend (duplicates) was seen before.
+    std::shared_ptr<std::vector<RangingSample>> for_tracker;
+    if (tracker_ != nullptr) {
+      for_tracker = std::make_shared<std::vector<RangingSample>>(valid.samples);
+    }
+    absl::Status submitted =
+        store_.Submit(std::move(valid), [&acks, pending, tracker = tracker_, for_tracker](
+                                            absl::StatusOr<storage::IngestResult> result) {
+          if (tracker != nullptr && result.ok() && result->duplicates == 0) {
+            tracker->Offer(std::move(*for_tracker));
+          }
           acks.Complete(*pending, std::move(result));
         });
     if (!submitted.ok()) acks.Complete(*pending, submitted);

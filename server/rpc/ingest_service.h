@@ -7,6 +7,7 @@
 #include <cstdint>
 
 #include "server/core/ds_twr.h"
+#include "server/live/position_tracker.h"
 #include "server/rpc/auth.h"
 #include "storage/store.h"
 #include "uwb/v1/ingest.grpc.pb.h"
@@ -28,8 +29,10 @@ struct IngestOptions {
 
 class IngestService final : public v1::Ingest::Service {
  public:
-  IngestService(storage::Store& store, const Authorizer& auth, IngestOptions options)
-      : store_(store), auth_(auth), options_(options) {}
+  // `tracker` (may be null) gets every committed batch that held no duplicates.
+  IngestService(storage::Store& store, const Authorizer& auth, IngestOptions options,
+                live::PositionTracker* tracker = nullptr)
+      : store_(store), auth_(auth), options_(options), tracker_(tracker) {}
 
   grpc::Status StreamSamples(
       grpc::ServerContext* context,
@@ -39,6 +42,7 @@ class IngestService final : public v1::Ingest::Service {
   storage::Store& store_;
   const Authorizer& auth_;
   const IngestOptions options_;
+  live::PositionTracker* tracker_;
 };
 
 }  // namespace uwb::rpc

@@ -47,10 +47,14 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   absl::StatusOr<std::unique_ptr<storage::Store>> store = storage::Store::Open(s->config_.store);
   if (!store.ok()) return store.status();
   s->store_ = std::move(*store);
-  s->ingest_ = std::make_unique<IngestService>(*s->store_, s->config_.auth, s->config_.ingest);
-  s->fleet_ = std::make_unique<FleetService>(*s->store_, s->config_.auth);
+  s->tracker_ = std::make_unique<live::PositionTracker>(*s->store_, s->config_.positioning);
+  s->ingest_ = std::make_unique<IngestService>(*s->store_, s->config_.auth, s->config_.ingest,
+                                               s->tracker_.get());
+  s->fleet_ = std::make_unique<FleetService>(*s->store_, s->config_.auth, s->tracker_.get());
   s->jobs_ = std::make_unique<jobs::CalibrationJobs>(*s->store_, s->config_.jobs);
-  s->calibration_ = std::make_unique<CalibrationService>(*s->store_, *s->jobs_, s->config_.auth);
+  s->calibration_ = std::make_unique<CalibrationService>(*s->store_, *s->jobs_, s->config_.auth,
+                                                         s->tracker_.get());
+  s->positioning_ = std::make_unique<PositioningService>(*s->store_, *s->tracker_, s->config_.auth);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -60,6 +64,7 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   builder.RegisterService(s->ingest_.get());
   builder.RegisterService(s->fleet_.get());
   builder.RegisterService(s->calibration_.get());
+  builder.RegisterService(s->positioning_.get());
   s->server_ = builder.BuildAndStart();
   if (s->server_ == nullptr || s->port_ == 0) {
     return absl::UnavailableError(
@@ -79,12 +84,16 @@ void UwbServer::Shutdown(std::chrono::system_clock::time_point deadline) {
   if (shut_down_) return;
   shut_down_ = true;
   Log(LogLevel::kInfo, "server.draining");
+  // Live positions stop first, so position watchers end now rather than at the deadline; what
+  // ingest commits from here on is stored but not positioned live.
+  tracker_->Stop();
   server_->Shutdown(deadline);
   server_->Wait();
   jobs_.reset();  // cancels running calibrations; their jobs end as cancelled
   if (absl::Status s = store_->Flush(); !s.ok()) {
     Log(LogLevel::kError, "server.flush_failed", {{"error", std::string(s.message())}});
   }
+  tracker_.reset();  // after the flush: commit callbacks may still offer to it
   const storage::StoreStats stats = store_->stats();
   Log(LogLevel::kInfo, "server.stopped",
       {{"samples_inserted", stats.samples_inserted},

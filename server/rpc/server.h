@@ -1,7 +1,7 @@
 // The assembled uwb-server: opens the store, starts the calibration workers, registers the
-// services (Ingest, Fleet, Calibration, health, reflection) and listens. Used by main and,
-// in-process, by the integration tests. Start and Shutdown from one thread; the services themselves
-// are thread-safe.
+// services (Ingest, Fleet, Calibration, Positioning, health, reflection) and listens. Used by main
+// and, in-process, by the integration tests. Start and Shutdown from one thread; the services
+// themselves are thread-safe.
 #pragma once
 
 #include <chrono>
@@ -11,10 +11,12 @@
 #include "absl/status/statusor.h"
 #include "grpcpp/server.h"
 #include "server/jobs/calibration_jobs.h"
+#include "server/live/position_tracker.h"
 #include "server/rpc/auth.h"
 #include "server/rpc/calibration_service.h"
 #include "server/rpc/fleet_service.h"
 #include "server/rpc/ingest_service.h"
+#include "server/rpc/positioning_service.h"
 #include "storage/store.h"
 
 namespace uwb::rpc {
@@ -27,6 +29,7 @@ struct ServerConfig {
   Authorizer auth = Authorizer::AllowAll();
   IngestOptions ingest;
   jobs::JobsOptions jobs;
+  live::TrackerOptions positioning;
   int max_message_bytes = 4 << 20;
 };
 
@@ -49,9 +52,11 @@ class UwbServer {
   ServerConfig config_;
   std::unique_ptr<storage::Store> store_;
   std::unique_ptr<jobs::CalibrationJobs> jobs_;
+  std::unique_ptr<live::PositionTracker> tracker_;
   std::unique_ptr<IngestService> ingest_;
   std::unique_ptr<FleetService> fleet_;
   std::unique_ptr<CalibrationService> calibration_;
+  std::unique_ptr<PositioningService> positioning_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
   bool shut_down_ = false;

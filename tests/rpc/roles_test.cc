@@ -9,6 +9,7 @@
 #include "uwb/v1/calibration.grpc.pb.h"
 #include "uwb/v1/fleet.grpc.pb.h"
 #include "uwb/v1/ingest.grpc.pb.h"
+#include "uwb/v1/positioning.grpc.pb.h"
 
 namespace uwb {
 namespace {
@@ -34,6 +35,25 @@ Call Unary(Method method, Request request = {}) {
 template <typename Request, typename Response, typename Method>
 Call Calibration(Method method, Request request = {}) {
   return UnaryOf<v1::Calibration, Request, Response>(method, request);
+}
+
+template <typename Request, typename Response, typename Method>
+Call Positioning(Method method, Request request = {}) {
+  return UnaryOf<v1::Positioning, Request, Response>(method, request);
+}
+
+grpc::Status WatchPositionsBriefly(const client::Connection& c) {
+  auto stub = v1::Positioning::NewStub(*client::MakeChannel(c));
+  grpc::ClientContext context;
+  client::AttachToken(c, context);
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(300));
+  auto reader = stub->WatchPositions(&context, {});
+  v1::TagPosition p;
+  while (reader->Read(&p)) {
+  }
+  const grpc::Status s = reader->Finish();
+  // An authorized watch simply runs until the deadline.
+  return s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED ? grpc::Status::OK : s;
 }
 
 grpc::Status WatchMissingJob(const client::Connection& c) {
@@ -95,7 +115,22 @@ std::vector<Rpc> AllRpcs() {
   activate.set_job_id(12345);
   using S = v1::Fleet::Stub;
   using C = v1::Calibration::Stub;
+  using P = v1::Positioning::Stub;
+  v1::GetLatestRequest latest;
+  latest.set_tag_id("T0");
+  v1::GetTrackRequest track;
+  track.set_tag_id("T0");
   return {
+      {"Positioning.GetLatest",
+       Positioning<v1::GetLatestRequest, v1::TagPosition>(&P::GetLatest, latest), false, true,
+       true},
+      {"Positioning.ListLatest",
+       Positioning<v1::ListLatestRequest, v1::ListLatestResponse>(&P::ListLatest), false, true,
+       true},
+      {"Positioning.GetTrack",
+       Positioning<v1::GetTrackRequest, v1::GetTrackResponse>(&P::GetTrack, track), false, true,
+       true},
+      {"Positioning.WatchPositions", WatchPositionsBriefly, false, true, true},
       {"Calibration.StartCalibration",
        Calibration<v1::StartCalibrationRequest, v1::CalibrationJob>(&C::StartCalibration, start),
        false, true, false},

@@ -1,0 +1,143 @@
+// uwbctl positions [list|watch|track]: live tag positions for people and scripts.
+#include <iostream>
+
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "client/uwbctl/command.h"
+#include "server/rpc/status.h"
+#include "uwb/v1/positioning.grpc.pb.h"
+
+namespace uwb::uwbctl {
+namespace {
+
+absl::StatusOr<std::unique_ptr<v1::Positioning::Stub>> Stub(const Context& c) {
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = client::MakeChannel(c.connection);
+  if (!channel.ok()) return channel.status();
+  return v1::Positioning::NewStub(*channel);
+}
+
+constexpr char kHeader[] = "%-12s %20s %9s %9s %9s %7s %10s %6s %6s\n";
+constexpr char kRow[] = "%-12s %20d %9.3f %9.3f %9.3f %7d %10.3f %6.2f %6d\n";
+
+void PrintHeader() {
+  std::cout << absl::StrFormat(kHeader, "TAG", "TIME (Unix ns)", "X (m)", "Y (m)", "Z (m)",
+                               "ANCHORS", "RESID (m)", "DOP", "CALIB");
+}
+
+void PrintRow(const v1::TagPosition& p) {
+  std::cout << absl::StrFormat(kRow, p.tag_id(), p.time_ns(), p.position().x_m(),
+                               p.position().y_m(), p.position().z_m(), p.anchors_used(),
+                               p.residual_rms_m(), p.dop(), p.calibration_job_id());
+}
+
+absl::Status Latest(const Context& c) {
+  auto stub = Stub(c);
+  if (!stub.ok()) return stub.status();
+  grpc::ClientContext context;
+  client::AttachToken(c.connection, context);
+  v1::ListLatestResponse response;
+  if (!c.flags->String("tag").empty()) {
+    v1::GetLatestRequest request;
+    request.set_tag_id(c.flags->String("tag"));
+    auto s = (*stub)->GetLatest(&context, request, response.add_positions());
+    if (!s.ok()) return rpc::FromGrpcStatus(s);
+  } else if (auto s = (*stub)->ListLatest(&context, {}, &response); !s.ok()) {
+    return rpc::FromGrpcStatus(s);
+  }
+  if (c.json) {
+    PrintJson(response);
+    return absl::OkStatus();
+  }
+  PrintHeader();
+  for (const v1::TagPosition& p : response.positions()) PrintRow(p);
+  return absl::OkStatus();
+}
+
+absl::Status Watch(const Context& c) {
+  absl::StatusOr<int64_t> count = c.flags->Int("count", 0, INT64_MAX);
+  if (!count.ok()) return count.status();
+  auto stub = Stub(c);
+  if (!stub.ok()) return stub.status();
+  grpc::ClientContext context;
+  client::AttachToken(c.connection, context);
+  v1::WatchPositionsRequest request;
+  for (const std::string& t :
+       std::vector<std::string>(absl::StrSplit(c.flags->String("tags"), ',', absl::SkipEmpty()))) {
+    request.add_tag_ids(t);
+  }
+  auto reader = (*stub)->WatchPositions(&context, request);
+  if (!c.json) PrintHeader();
+  int64_t seen = 0;
+  for (v1::TagPosition p; reader->Read(&p);) {
+    if (c.json) {
+      PrintJson(p);
+    } else {
+      PrintRow(p);
+    }
+    std::cout.flush();
+    if (*count > 0 && ++seen >= *count) {
+      context.TryCancel();
+      break;
+    }
+  }
+  const grpc::Status s = reader->Finish();
+  if (*count > 0 && seen >= *count) return absl::OkStatus();
+  return rpc::FromGrpcStatus(s);
+}
+
+absl::Status Track(const Context& c) {
+  if (c.words.size() != 1) return absl::InvalidArgumentError("expected one TAG id");
+  absl::StatusOr<int64_t> from = c.flags->Int("from-ns", 0, INT64_MAX);
+  absl::StatusOr<int64_t> to = c.flags->Int("to-ns", 0, INT64_MAX);
+  absl::StatusOr<int64_t> limit = c.flags->Int("limit", 0, INT64_MAX);
+  for (const absl::Status& s : {from.status(), to.status(), limit.status()}) {
+    if (!s.ok()) return s;
+  }
+  auto stub = Stub(c);
+  if (!stub.ok()) return stub.status();
+  grpc::ClientContext context;
+  client::AttachToken(c.connection, context);
+  v1::GetTrackRequest request;
+  request.set_tag_id(c.words[0]);
+  request.set_from_ns(*from);
+  request.set_to_ns(*to);
+  request.set_limit(*limit);
+  v1::GetTrackResponse response;
+  if (auto s = (*stub)->GetTrack(&context, request, &response); !s.ok()) {
+    return rpc::FromGrpcStatus(s);
+  }
+  if (c.json) {
+    PrintJson(response);
+    return absl::OkStatus();
+  }
+  PrintHeader();
+  for (const v1::TagPosition& p : response.positions()) PrintRow(p);
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+std::vector<Command> PositionCommands() {
+  return {
+      {"positions",
+       "[--tag T]",
+       "the latest fix of every tag (or one)",
+       {{"tag", "", "only this tag"}},
+       Latest},
+      {"positions watch",
+       "[--tags A,B] [--count N]",
+       "stream new fixes as they are solved",
+       {{"tags", "", "comma-separated tags (default: all)"},
+        {"count", "0", "stop after N fixes (0: until interrupted)"}},
+       Watch},
+      {"positions track",
+       "TAG [--from-ns T] [--to-ns T] [--limit N]",
+       "a tag's position history",
+       {{"from-ns", "0", "from this Unix ns"},
+        {"to-ns", "0", "until this Unix ns (0: now)"},
+        {"limit", "0", "at most N fixes (0: all)"}},
+       Track},
+  };
+}
+
+}  // namespace uwb::uwbctl

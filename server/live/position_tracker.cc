@@ -1,0 +1,215 @@
+#include "server/live/position_tracker.h"
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+#include "server/core/antenna_delay.h"
+#include "server/core/ds_twr.h"
+#include "server/core/positioning/trilateration.h"
+#include "server/util/log.h"
+
+namespace uwb::live {
+
+// What a fix needs to know about the fleet, re-read every `refresh`.
+struct PositionTracker::Context {
+  std::map<std::string, Eigen::Vector3d> anchors;        // surveyed anchors
+  std::map<std::string, double> calibrated_delay_ticks;  // active calibration, then registry
+  std::optional<int64_t> calibration_id;
+  positioning::Dimensions dimensions = positioning::Dimensions::k3D;
+  std::chrono::steady_clock::time_point loaded;
+
+  // A device's total delay, and whether it is known (calibrated or programmed) or the default.
+  std::pair<double, bool> Delay(const std::string& id) const {
+    auto it = calibrated_delay_ticks.find(id);
+    if (it != calibrated_delay_ticks.end()) return {it->second, true};
+    return {kDefaultTotalDelayTicks, false};
+  }
+};
+
+PositionTracker::PositionTracker(storage::Store& store, TrackerOptions options)
+    : store_(store), options_(options), context_(std::make_unique<Context>()) {
+  worker_ = std::thread([this] { Run(); });
+}
+
+PositionTracker::~PositionTracker() {
+  Stop();
+  worker_.join();
+}
+
+void PositionTracker::Stop() {
+  std::lock_guard lock(mu_);
+  stopping_ = true;
+  input_cv_.notify_all();
+  output_cv_.notify_all();
+}
+
+void PositionTracker::Invalidate() {
+  std::lock_guard lock(mu_);
+  invalidated_ = true;
+}
+
+bool PositionTracker::stopped() const {
+  std::lock_guard lock(mu_);
+  return stopping_;
+}
+
+void PositionTracker::Offer(std::vector<RangingSample> samples) {
+  std::lock_guard lock(mu_);
+  stats_.samples_offered += static_cast<int64_t>(samples.size());
+  if (stopping_ || queued_samples_ + samples.size() > options_.queue_capacity) {
+    stats_.samples_dropped += static_cast<int64_t>(samples.size());
+    return;
+  }
+  queued_samples_ += samples.size();
+  queue_.push_back(std::move(samples));
+  input_cv_.notify_one();
+}
+
+TrackerStats PositionTracker::stats() const {
+  std::lock_guard lock(mu_);
+  return stats_;
+}
+
+std::vector<storage::PositionFix> PositionTracker::WaitForFixes(uint64_t* cursor,
+                                                                std::chrono::milliseconds timeout) {
+  std::unique_lock lock(mu_);
+  output_cv_.wait_for(lock, timeout, [&] { return stopping_ || published_count_ > *cursor; });
+  const uint64_t oldest = published_count_ - published_.size();
+  std::vector<storage::PositionFix> out;
+  for (uint64_t k = std::max(*cursor, oldest); k < published_count_; ++k) {
+    out.push_back(published_[k - oldest]);
+  }
+  *cursor = published_count_;
+  return out;
+}
+
+void PositionTracker::Refresh() {
+  auto next = std::make_unique<Context>();
+  next->loaded = std::chrono::steady_clock::now();
+  if (auto devices = store_.fleet().ListDevices(); devices.ok()) {
+    for (const storage::Device& d : *devices) {
+      if (d.antenna_delay_ticks) next->calibrated_delay_ticks[d.id] = *d.antenna_delay_ticks;
+      if (d.role == storage::DeviceRole::kAnchor && d.position) {
+        next->anchors[d.id] = {d.position->x_m, d.position->y_m, d.position->z_m};
+      }
+    }
+  }
+  if (auto active = store_.calibrations().GetActive(); active.ok() && active->has_value()) {
+    if (auto result = store_.calibrations().GetResult((*active)->job_id); result.ok()) {
+      next->calibration_id = (*active)->job_id;
+      for (const storage::DeviceDelayEstimate& d : result->delays) {
+        next->calibrated_delay_ticks[d.device] = d.delay_ticks;  // overrides the registry
+      }
+    }
+  }
+  // Anchors all at (nearly) one height cannot resolve z: solve in the plane instead.
+  double z_min = 1e300, z_max = -1e300;
+  for (const auto& [id, p] : next->anchors) {
+    z_min = std::min(z_min, p.z());
+    z_max = std::max(z_max, p.z());
+  }
+  next->dimensions =
+      z_max - z_min < 0.5 ? positioning::Dimensions::k2D : positioning::Dimensions::k3D;
+  context_ = std::move(next);
+}
+
+void PositionTracker::Solve(const std::string& tag, Epoch& epoch,
+                            std::vector<storage::PositionFix>& fixes) {
+  std::vector<positioning::AnchorRange> ranges;
+  for (const auto& [anchor, range] : epoch.range_m_by_anchor) {
+    ranges.push_back({anchor, context_->anchors.at(anchor), range});
+  }
+  epoch.range_m_by_anchor.clear();
+  positioning::FixOptions options;
+  options.dimensions = context_->dimensions;
+  options.tag_height_m = options_.tag_height_m;
+  // An uncalibrated tag's delay error is one offset on all its ranges: solve it when there is
+  // an anchor to spare.
+  const int coordinates = options.dimensions == positioning::Dimensions::k2D ? 2 : 3;
+  options.estimate_range_bias =
+      !context_->Delay(tag).second && static_cast<int>(ranges.size()) >= coordinates + 2;
+  absl::StatusOr<positioning::Fix> fix = positioning::SolveFix(ranges, options);
+  if (!fix.ok()) {
+    std::lock_guard lock(mu_);
+    ++stats_.epochs_skipped;
+    return;
+  }
+  storage::PositionFix out;
+  out.tag = tag;
+  out.time_ns = epoch.start_ns;
+  out.x_m = fix->position_m.x();
+  out.y_m = fix->position_m.y();
+  out.z_m = fix->position_m.z();
+  out.anchors_used = fix->anchors_used;
+  out.residual_rms_m = fix->residual_rms_m;
+  out.dop = fix->dop;
+  out.calibration_id = context_->calibration_id;
+  fixes.push_back(std::move(out));
+}
+
+void PositionTracker::Take(const RangingSample& s, std::vector<storage::PositionFix>& fixes) {
+  const bool initiator_anchor = context_->anchors.count(s.initiator) > 0;
+  const bool responder_anchor = context_->anchors.count(s.responder) > 0;
+  if (initiator_anchor == responder_anchor) return;  // anchor pairs calibrate, tag pairs nothing
+  const std::string& tag = initiator_anchor ? s.responder : s.initiator;
+  const std::string& anchor = initiator_anchor ? s.initiator : s.responder;
+  const int64_t time_ns = s.time_ns.value_or(0);
+  Epoch& epoch = epochs_[tag];
+  if (!epoch.range_m_by_anchor.empty() && time_ns - epoch.start_ns >= options_.epoch_ns) {
+    Solve(tag, epoch, fixes);
+  }
+  if (epoch.range_m_by_anchor.empty()) epoch.start_ns = time_ns;
+  const double pair_delay = context_->Delay(tag).first + context_->Delay(anchor).first;
+  const double tof = DelayCorrectedAdsTofTicks(ComputeIntervals(s.timestamps), pair_delay);
+  epoch.range_m_by_anchor[anchor] = TicksToMeters(tof, options_.speed_of_light_mps);
+}
+
+void PositionTracker::Publish(std::vector<storage::PositionFix> fixes) {
+  if (fixes.empty()) return;
+  if (absl::Status s = store_.positions().Append(fixes); !s.ok()) {
+    Log(LogLevel::kWarning, "positions.append_failed", {{"error", std::string(s.message())}});
+  }
+  std::lock_guard lock(mu_);
+  stats_.fixes += static_cast<int64_t>(fixes.size());
+  for (storage::PositionFix& f : fixes) {
+    published_.push_back(std::move(f));
+    ++published_count_;
+    if (published_.size() > options_.published_history) published_.pop_front();
+  }
+  output_cv_.notify_all();
+}
+
+void PositionTracker::Run() {
+  Refresh();
+  while (true) {
+    std::vector<RangingSample> batch;
+    bool stopping = false, invalidated = false;
+    {
+      std::unique_lock lock(mu_);
+      const bool got = input_cv_.wait_for(lock, options_.idle_flush,
+                                          [&] { return stopping_ || !queue_.empty(); });
+      stopping = stopping_;
+      invalidated = std::exchange(invalidated_, false);
+      if (got && !queue_.empty()) {
+        batch = std::move(queue_.front());
+        queue_.pop_front();
+        queued_samples_ -= batch.size();
+      }
+    }
+    if (invalidated || std::chrono::steady_clock::now() - context_->loaded > options_.refresh) {
+      Refresh();
+    }
+    std::vector<storage::PositionFix> fixes;
+    for (const RangingSample& s : batch) Take(s, fixes);
+    if (batch.empty()) {  // idle (or stopping): solve the epochs left open
+      for (auto& [tag, epoch] : epochs_) {
+        if (!epoch.range_m_by_anchor.empty()) Solve(tag, epoch, fixes);
+      }
+    }
+    Publish(std::move(fixes));
+    if (stopping && batch.empty()) return;
+  }
+}
+
+}  // namespace uwb::live

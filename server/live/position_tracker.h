@@ -1,0 +1,93 @@
+// Live tag positions: committed samples between a tag and surveyed anchors are turned into
+// ranges with the active calibration's delays, grouped into each tag's ranging epoch, solved by
+// trilateration, appended to the position history and published to watchers. Ingest never
+// waits on it: Offer() drops samples (counted) when the queue is full — they are stored anyway,
+// only that live fix is skipped. One worker thread; every method is thread-safe.
+#pragma once
+
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "server/core/dw1000_time.h"
+#include "server/core/ranging_sample.h"
+#include "storage/store.h"
+
+namespace uwb::live {
+
+struct TrackerOptions {
+  int64_t epoch_ns = 50'000'000;              // a tag's ranges within this window form one fix
+  size_t queue_capacity = 200'000;            // samples waiting for the worker
+  std::chrono::milliseconds refresh{1000};    // how often anchors and delays are re-read
+  std::chrono::milliseconds idle_flush{200};  // solve open epochs after this long without input
+  double tag_height_m = 0;  // the tag height of 2D fixes (anchors all at one height)
+  double speed_of_light_mps = kSpeedOfLightAirMps;
+  size_t published_history = 4096;  // fixes kept in memory for watchers
+};
+
+struct TrackerStats {
+  int64_t samples_offered = 0;
+  int64_t samples_dropped = 0;  // queue full
+  int64_t fixes = 0;
+  int64_t epochs_skipped = 0;  // too few anchors or degenerate geometry
+};
+
+class PositionTracker {
+ public:
+  PositionTracker(storage::Store& store, TrackerOptions options = {});
+  ~PositionTracker();  // solves what is open, then stops
+
+  // Hands over committed samples; never blocks.
+  void Offer(std::vector<RangingSample> samples);
+
+  // Fixes published after `*cursor` (0: from the oldest kept), waiting up to `timeout` for one;
+  // advances the cursor. A watcher slower than `published_history` fixes skips the oldest.
+  std::vector<storage::PositionFix> WaitForFixes(uint64_t* cursor,
+                                                 std::chrono::milliseconds timeout);
+  // Wakes every WaitForFixes and refuses new samples (server shutdown); the worker solves what
+  // is queued, then exits.
+  void Stop();
+  bool stopped() const;
+
+  TrackerStats stats() const;
+
+  // The fleet or the active calibration changed: re-read them before the next sample.
+  void Invalidate();
+
+ private:
+  struct Context;
+  struct Epoch {
+    int64_t start_ns = 0;
+    std::map<std::string, double> range_m_by_anchor;  // the latest range per anchor
+  };
+  void Run();
+  void Refresh();
+  void Take(const RangingSample& sample, std::vector<storage::PositionFix>& fixes);
+  void Solve(const std::string& tag, Epoch& epoch, std::vector<storage::PositionFix>& fixes);
+  void Publish(std::vector<storage::PositionFix> fixes);
+
+  storage::Store& store_;
+  const TrackerOptions options_;
+  std::unique_ptr<Context> context_;     // worker thread only
+  std::map<std::string, Epoch> epochs_;  // worker thread only
+
+  mutable std::mutex mu_;
+  std::condition_variable input_cv_, output_cv_;
+  std::deque<std::vector<RangingSample>> queue_;
+  size_t queued_samples_ = 0;
+  std::deque<storage::PositionFix> published_;
+  uint64_t published_count_ = 0;  // fixes ever published; the cursor space
+  TrackerStats stats_;
+  bool stopping_ = false;
+  bool invalidated_ = false;
+  std::thread worker_;
+};
+
+}  // namespace uwb::live

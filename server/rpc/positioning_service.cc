@@ -1,0 +1,82 @@
+#include "server/rpc/positioning_service.h"
+
+#include <cmath>
+#include <limits>
+#include <set>
+
+#include "server/rpc/status.h"
+
+namespace uwb::rpc {
+namespace {
+
+constexpr std::initializer_list<Role> kReaders = {Role::kOperator, Role::kViewer};
+
+void ToProto(const storage::PositionFix& f, v1::TagPosition* p) {
+  p->set_tag_id(f.tag);
+  p->set_time_ns(f.time_ns);
+  p->mutable_position()->set_x_m(f.x_m);
+  p->mutable_position()->set_y_m(f.y_m);
+  p->mutable_position()->set_z_m(f.z_m);
+  p->set_anchors_used(f.anchors_used);
+  p->set_residual_rms_m(std::isnan(f.residual_rms_m) ? 0 : f.residual_rms_m);
+  p->set_dop(std::isnan(f.dop) ? 0 : f.dop);
+  p->set_calibration_job_id(f.calibration_id.value_or(0));
+}
+
+}  // namespace
+
+grpc::Status PositioningService::GetLatest(grpc::ServerContext* context,
+                                           const v1::GetLatestRequest* request,
+                                           v1::TagPosition* response) {
+  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<storage::PositionFix> fix = store_.positions().Latest(request->tag_id());
+  if (!fix.ok()) return ToGrpcStatus(fix.status());
+  ToProto(*fix, response);
+  return grpc::Status::OK;
+}
+
+grpc::Status PositioningService::ListLatest(grpc::ServerContext* context,
+                                            const v1::ListLatestRequest*,
+                                            v1::ListLatestResponse* response) {
+  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<std::vector<storage::PositionFix>> fixes = store_.positions().LatestAll();
+  if (!fixes.ok()) return ToGrpcStatus(fixes.status());
+  for (const storage::PositionFix& f : *fixes) ToProto(f, response->add_positions());
+  return grpc::Status::OK;
+}
+
+grpc::Status PositioningService::WatchPositions(grpc::ServerContext* context,
+                                                const v1::WatchPositionsRequest* request,
+                                                grpc::ServerWriter<v1::TagPosition>* writer) {
+  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  const std::set<std::string> tags(request->tag_ids().begin(), request->tag_ids().end());
+  uint64_t cursor = std::numeric_limits<uint64_t>::max();  // only fixes from now on
+  tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(0));
+  while (!context->IsCancelled()) {
+    if (tracker_.stopped()) return grpc::Status::OK;  // server shutting down
+    for (const storage::PositionFix& f :
+         tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(200))) {
+      if (!tags.empty() && !tags.count(f.tag)) continue;
+      v1::TagPosition p;
+      ToProto(f, &p);
+      if (!writer->Write(p)) return grpc::Status::OK;
+    }
+  }
+  return grpc::Status(grpc::StatusCode::CANCELLED, "the watcher went away");
+}
+
+grpc::Status PositioningService::GetTrack(grpc::ServerContext* context,
+                                          const v1::GetTrackRequest* request,
+                                          v1::GetTrackResponse* response) {
+  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  const int64_t from =
+      request->from_ns() != 0 ? request->from_ns() : std::numeric_limits<int64_t>::min();
+  const int64_t to = request->to_ns() != 0 ? request->to_ns() : std::numeric_limits<int64_t>::max();
+  absl::StatusOr<std::vector<storage::PositionFix>> fixes =
+      store_.positions().Track(request->tag_id(), from, to, request->limit());
+  if (!fixes.ok()) return ToGrpcStatus(fixes.status());
+  for (const storage::PositionFix& f : *fixes) ToProto(f, response->add_positions());
+  return grpc::Status::OK;
+}
+
+}  // namespace uwb::rpc

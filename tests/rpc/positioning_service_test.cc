@@ -1,0 +1,146 @@
+// Live positions through the real server: anchors registered, the site calibrated in situ and
+// activated, tag exchanges ingested over gRPC; fixes are read back (latest, track, watch) and
+// compared with the simulator's tag paths.
+#include <algorithm>
+#include <thread>
+
+#include "client/gateway_stream.h"
+#include "client/sim/scenario.h"
+#include "gtest/gtest.h"
+#include "tests/rpc/test_server.h"
+#include "uwb/v1/calibration.grpc.pb.h"
+#include "uwb/v1/positioning.grpc.pb.h"
+
+namespace uwb {
+namespace {
+
+sim::SiteParams Site(int anchor_samples) {
+  sim::SiteParams site;
+  site.anchors = 8;
+  site.tags = 2;
+  site.three_d = true;
+  site.anchor_samples_min = site.anchor_samples_max = anchor_samples;
+  site.duration_s = 5;
+  return site;
+}
+
+void Ingest(const client::Connection& c, const std::string& gateway,
+            const std::vector<RangingSample>& samples) {
+  client::GatewayOptions options;
+  options.gateway_id = gateway;
+  options.max_reconnects = 2;
+  client::GatewayStream stream(c, options);
+  for (const RangingSample& s : samples) ASSERT_TRUE(stream.Add(s).ok());
+  ASSERT_TRUE(stream.Close().ok());
+}
+
+TEST(PositioningServiceTest, CalibratedSiteGivesCentimetreFixesThroughEveryRead) {
+  testing::TempDir dir("positioning");
+  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  ASSERT_NE(server, nullptr);
+  const client::Connection op = testing::ConnectionTo(*server, testing::kOperatorToken);
+  const client::Connection gateway = testing::ConnectionTo(*server, testing::kGatewayToken);
+  const client::Connection viewer = testing::ConnectionTo(*server, testing::kViewerToken);
+
+  // The installation: anchors surveyed and calibrated in situ, then activated.
+  const sim::Simulation survey = sim::SimulateSite(Site(100), {}, {}, 21);
+  for (const sim::TruthDevice& d : survey.truth.devices) {
+    if (!d.is_anchor) continue;
+    storage::Device device;
+    device.id = d.id;
+    device.role = storage::DeviceRole::kAnchor;
+    device.position = storage::Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
+    ASSERT_TRUE(server->store().fleet().UpsertDevice(device).ok());
+  }
+  std::vector<RangingSample> anchor_samples;
+  for (const RangingSample& s : survey.samples) {
+    if (s.initiator[0] == 'A' && s.responder[0] == 'A') anchor_samples.push_back(s);
+  }
+  Ingest(gateway, "gw-survey", anchor_samples);
+  auto calibration = v1::Calibration::NewStub(*client::MakeChannel(op));
+  v1::StartCalibrationRequest start;
+  start.set_method("best");
+  start.set_reference("surveyed");
+  v1::CalibrationJob job;
+  {
+    grpc::ClientContext context;
+    client::AttachToken(op, context);
+    ASSERT_TRUE(calibration->StartCalibration(&context, start, &job).ok());
+  }
+  for (int k = 0; k < 200 && job.status() != v1::JOB_STATUS_SUCCEEDED; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    grpc::ClientContext context;
+    client::AttachToken(op, context);
+    v1::GetJobRequest get;
+    get.set_job_id(job.job_id());
+    ASSERT_TRUE(calibration->GetJob(&context, get, &job).ok());
+  }
+  ASSERT_EQ(job.status(), v1::JOB_STATUS_SUCCEEDED) << job.error();
+  {
+    grpc::ClientContext context;
+    client::AttachToken(op, context);
+    v1::ActivateCalibrationRequest activate;
+    activate.set_job_id(job.job_id());
+    v1::ActivateCalibrationResponse activated;
+    ASSERT_TRUE(calibration->ActivateCalibration(&context, activate, &activated).ok());
+  }
+
+  // A viewer watches while the tags' exchanges arrive.
+  auto positioning = v1::Positioning::NewStub(*client::MakeChannel(viewer));
+  grpc::ClientContext watch_context;
+  client::AttachToken(viewer, watch_context);
+  v1::WatchPositionsRequest watch;
+  watch.add_tag_ids("T1");
+  auto watcher = positioning->WatchPositions(&watch_context, watch);
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the watch is registered
+  const sim::Simulation walk = sim::SimulateSite(Site(0), {}, {}, 21);
+  Ingest(gateway, "gw-tags", walk.samples);
+  v1::TagPosition watched;
+  int watched_count = 0;
+  while (watched_count < 20 && watcher->Read(&watched)) {
+    EXPECT_EQ(watched.tag_id(), "T1");
+    ++watched_count;
+  }
+  watch_context.TryCancel();
+  EXPECT_EQ(watched_count, 20);
+
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // last epochs solved when idle
+  for (const char* tag : {"T0", "T1"}) {
+    SCOPED_TRACE(tag);
+    grpc::ClientContext context;
+    client::AttachToken(viewer, context);
+    v1::GetTrackRequest request;
+    request.set_tag_id(tag);
+    v1::GetTrackResponse track;
+    ASSERT_TRUE(positioning->GetTrack(&context, request, &track).ok());
+    ASSERT_GT(track.positions_size(), 40);  // ~51 epochs at 10 Hz for 5 s
+    std::vector<double> errors;
+    for (const v1::TagPosition& p : track.positions()) {
+      EXPECT_EQ(p.calibration_job_id(), job.job_id());
+      EXPECT_EQ(p.anchors_used(), 8);
+      const Eigen::Vector3d fix(p.position().x_m(), p.position().y_m(), p.position().z_m());
+      errors.push_back((fix - *walk.truth.PositionAt(tag, p.time_ns())).norm());
+    }
+    std::sort(errors.begin(), errors.end());
+    const double median = errors[errors.size() / 2];
+    std::printf("%s: %zu fixes, median 3D error %.3f m, p95 %.3f m\n", tag, errors.size(), median,
+                errors[errors.size() * 95 / 100]);
+    EXPECT_LT(median, 0.10);
+  }
+  grpc::ClientContext context;
+  client::AttachToken(viewer, context);
+  v1::ListLatestResponse latest;
+  ASSERT_TRUE(positioning->ListLatest(&context, {}, &latest).ok());
+  ASSERT_EQ(latest.positions_size(), 2);
+  EXPECT_EQ(latest.positions(0).tag_id(), "T0");
+  grpc::ClientContext missing_context;
+  client::AttachToken(viewer, missing_context);
+  v1::GetLatestRequest missing;
+  missing.set_tag_id("T9");
+  v1::TagPosition none;
+  EXPECT_EQ(positioning->GetLatest(&missing_context, missing, &none).error_code(),
+            grpc::StatusCode::NOT_FOUND);
+}
+
+}  // namespace
+}  // namespace uwb

@@ -118,7 +118,8 @@ void PositionTracker::Solve(const std::string& tag, Epoch& epoch,
                             std::vector<storage::PositionFix>& fixes) {
   std::vector<positioning::AnchorRange> ranges;
   for (const auto& [anchor, range] : epoch.range_m_by_anchor) {
-    ranges.push_back({anchor, context_->anchors.at(anchor), range});
+    auto it = context_->anchors.find(anchor);  // it may have been deleted since the range
+    if (it != context_->anchors.end()) ranges.push_back({anchor, it->second, range});
   }
   epoch.range_m_by_anchor.clear();
   positioning::FixOptions options;

@@ -1,5 +1,6 @@
 #include "server/rpc/ingest_service.h"
 
+#include <chrono>
 #include <condition_variable>
 #include <deque>
 #include <memory>
@@ -128,6 +129,9 @@ grpc::Status IngestService::StreamSamples(
     storage::IngestBatch valid;
     valid.gateway = batch.gateway_id();
     valid.samples.reserve(batch.samples_size());
+    const int64_t received_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                    std::chrono::system_clock::now().time_since_epoch())
+                                    .count();
     std::set<std::string> unknown;
     if (options_.unknown_devices == UnknownDevicePolicy::kReject) {
       std::set<std::string> ids;
@@ -138,6 +142,9 @@ grpc::Status IngestService::StreamSamples(
     }
     for (int k = 0; k < batch.samples_size(); ++k) {
       RangingSample s = SampleFromProto(batch.samples(k), batch.gateway_id());
+      // A sample without a gateway time gets the server's receive time, so that the store and
+      // live positioning see the same time.
+      if (!s.time_ns) s.time_ns = received_ns;
       std::optional<SampleProblem> problem = ValidateSample(s, options_.limits);
       if (!problem && !unknown.empty()) {
         for (const std::string* id : {&s.initiator, &s.responder}) {

@@ -17,15 +17,9 @@
 namespace uwb::uwbctl {
 namespace {
 
-absl::StatusOr<std::unique_ptr<v1::Calibration::Stub>> Stub(const Context& c) {
-  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = client::MakeChannel(c.connection);
-  if (!channel.ok()) return channel.status();
-  return v1::Calibration::NewStub(*channel);
-}
-
 template <typename Request, typename Response, typename Method>
 absl::Status Call(const Context& c, Method method, const Request& request, Response* response) {
-  auto stub = Stub(c);
+  auto stub = MakeStub<v1::Calibration>(c);
   if (!stub.ok()) return stub.status();
   grpc::ClientContext context;
   client::AttachToken(c.connection, context);
@@ -186,7 +180,7 @@ absl::Status Calibrate(const Context& c) {
     }
     return absl::OkStatus();
   }
-  auto stub = Stub(c);
+  auto stub = MakeStub<v1::Calibration>(c);
   if (!stub.ok()) return stub.status();
   grpc::ClientContext context;
   client::AttachToken(c.connection, context);

@@ -3,6 +3,7 @@
 // result to stdout and return a status; main turns it into a message and an exit code.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -32,6 +33,14 @@ std::vector<Command> FleetCommands();
 std::vector<Command> IngestCommands();
 std::vector<Command> CalibrationCommands();
 std::vector<Command> PositionCommands();
+
+// A stub of `Service` on the connection's channel (e.g. MakeStub<v1::Fleet>(c)).
+template <typename Service>
+absl::StatusOr<std::unique_ptr<typename Service::Stub>> MakeStub(const Context& c) {
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = client::MakeChannel(c.connection);
+  if (!channel.ok()) return channel.status();
+  return Service::NewStub(*channel);
+}
 
 // Prints a protobuf message as JSON (field names as in the .proto).
 void PrintJson(const google::protobuf::Message& message);

@@ -15,12 +15,6 @@
 namespace uwb::uwbctl {
 namespace {
 
-absl::StatusOr<std::unique_ptr<v1::Fleet::Stub>> FleetStub(const Context& c) {
-  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = client::MakeChannel(c.connection);
-  if (!channel.ok()) return channel.status();
-  return v1::Fleet::NewStub(*channel);
-}
-
 absl::Status NeedWords(const Context& c, size_t n, const char* what) {
   if (c.words.size() != n) {
     return absl::InvalidArgumentError(
@@ -84,7 +78,7 @@ absl::Status DevicesAdd(const Context& c) {
     if (!delay.ok()) return delay.status();
     d->set_antenna_delay_ticks(*delay);
   }
-  auto stub = FleetStub(c);
+  auto stub = MakeStub<v1::Fleet>(c);
   if (!stub.ok()) return stub.status();
   grpc::ClientContext context;
   client::AttachToken(c.connection, context);
@@ -105,7 +99,7 @@ absl::Status DevicesImport(const Context& c) {
   if (auto s = NeedWords(c, 1, "one FLEET.csv (id,role,x_m,y_m,z_m)"); !s.ok()) return s;
   absl::StatusOr<std::vector<FleetEntry>> entries = ReadFleetFile(c.words[0]);
   if (!entries.ok()) return entries.status();
-  auto stub = FleetStub(c);
+  auto stub = MakeStub<v1::Fleet>(c);
   if (!stub.ok()) return stub.status();
   int created = 0, updated = 0;
   for (const FleetEntry& e : *entries) {
@@ -154,7 +148,7 @@ absl::Status DevicesList(const Context& c) {
     if (!role.ok()) return role.status();
     request.set_role(*role);
   }
-  auto stub = FleetStub(c);
+  auto stub = MakeStub<v1::Fleet>(c);
   if (!stub.ok()) return stub.status();
   grpc::ClientContext context;
   client::AttachToken(c.connection, context);
@@ -174,7 +168,7 @@ absl::Status DevicesList(const Context& c) {
 
 absl::Status DevicesRemove(const Context& c) {
   if (auto s = NeedWords(c, 1, "one device ID"); !s.ok()) return s;
-  auto stub = FleetStub(c);
+  auto stub = MakeStub<v1::Fleet>(c);
   if (!stub.ok()) return stub.status();
   grpc::ClientContext context;
   client::AttachToken(c.connection, context);
@@ -193,7 +187,7 @@ absl::Status DevicesRemove(const Context& c) {
 }
 
 absl::Status GatewaysList(const Context& c) {
-  auto stub = FleetStub(c);
+  auto stub = MakeStub<v1::Fleet>(c);
   if (!stub.ok()) return stub.status();
   grpc::ClientContext context;
   client::AttachToken(c.connection, context);
@@ -213,14 +207,13 @@ absl::Status GatewaysList(const Context& c) {
 }
 
 absl::Status Health(const Context& c) {
-  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = client::MakeChannel(c.connection);
-  if (!channel.ok()) return channel.status();
-  auto stub = grpc::health::v1::Health::NewStub(*channel);
+  auto stub = MakeStub<grpc::health::v1::Health>(c);
+  if (!stub.ok()) return stub.status();
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
   grpc::health::v1::HealthCheckRequest request;
   grpc::health::v1::HealthCheckResponse response;
-  if (auto s = stub->Check(&context, request, &response); !s.ok()) {
+  if (auto s = (*stub)->Check(&context, request, &response); !s.ok()) {
     return rpc::FromGrpcStatus(s);
   }
   const std::string status =

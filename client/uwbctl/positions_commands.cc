@@ -10,12 +10,6 @@
 namespace uwb::uwbctl {
 namespace {
 
-absl::StatusOr<std::unique_ptr<v1::Positioning::Stub>> Stub(const Context& c) {
-  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = client::MakeChannel(c.connection);
-  if (!channel.ok()) return channel.status();
-  return v1::Positioning::NewStub(*channel);
-}
-
 constexpr char kHeader[] = "%-12s %20s %9s %9s %9s %7s %10s %6s %6s\n";
 constexpr char kRow[] = "%-12s %20d %9.3f %9.3f %9.3f %7d %10.3f %6.2f %6d\n";
 
@@ -30,8 +24,20 @@ void PrintRow(const v1::TagPosition& p) {
                                p.residual_rms_m(), p.dop(), p.calibration_job_id());
 }
 
+// A list of fixes (ListLatestResponse or GetTrackResponse): JSON, or one table row each.
+template <typename Response>
+absl::Status PrintPositions(const Context& c, const Response& response) {
+  if (c.json) {
+    PrintJson(response);
+    return absl::OkStatus();
+  }
+  PrintHeader();
+  for (const v1::TagPosition& p : response.positions()) PrintRow(p);
+  return absl::OkStatus();
+}
+
 absl::Status Latest(const Context& c) {
-  auto stub = Stub(c);
+  auto stub = MakeStub<v1::Positioning>(c);
   if (!stub.ok()) return stub.status();
   grpc::ClientContext context;
   client::AttachToken(c.connection, context);
@@ -44,19 +50,13 @@ absl::Status Latest(const Context& c) {
   } else if (auto s = (*stub)->ListLatest(&context, {}, &response); !s.ok()) {
     return rpc::FromGrpcStatus(s);
   }
-  if (c.json) {
-    PrintJson(response);
-    return absl::OkStatus();
-  }
-  PrintHeader();
-  for (const v1::TagPosition& p : response.positions()) PrintRow(p);
-  return absl::OkStatus();
+  return PrintPositions(c, response);
 }
 
 absl::Status Watch(const Context& c) {
   absl::StatusOr<int64_t> count = c.flags->Int("count", 0, INT64_MAX);
   if (!count.ok()) return count.status();
-  auto stub = Stub(c);
+  auto stub = MakeStub<v1::Positioning>(c);
   if (!stub.ok()) return stub.status();
   grpc::ClientContext context;
   client::AttachToken(c.connection, context);
@@ -93,7 +93,7 @@ absl::Status Track(const Context& c) {
   for (const absl::Status& s : {from.status(), to.status(), limit.status()}) {
     if (!s.ok()) return s;
   }
-  auto stub = Stub(c);
+  auto stub = MakeStub<v1::Positioning>(c);
   if (!stub.ok()) return stub.status();
   grpc::ClientContext context;
   client::AttachToken(c.connection, context);
@@ -106,13 +106,7 @@ absl::Status Track(const Context& c) {
   if (auto s = (*stub)->GetTrack(&context, request, &response); !s.ok()) {
     return rpc::FromGrpcStatus(s);
   }
-  if (c.json) {
-    PrintJson(response);
-    return absl::OkStatus();
-  }
-  PrintHeader();
-  for (const v1::TagPosition& p : response.positions()) PrintRow(p);
-  return absl::OkStatus();
+  return PrintPositions(c, response);
 }
 
 }  // namespace

@@ -6,7 +6,8 @@ uwb_strict(uwb_client)
 
 # The C++ client library: connections and the at-least-once gateway stream.
 add_library(uwb_grpc_client connection.cc gateway_stream.cc)
-target_link_libraries(uwb_grpc_client PUBLIC uwb_client uwb_rpc_convert uwb_proto gRPC::grpc++)
+target_link_libraries(uwb_grpc_client PUBLIC uwb_client uwb_rpc_convert uwb_proto gRPC::grpc++
+  absl::time)
 uwb_strict(uwb_grpc_client)
 
 add_executable(uwbctl uwbctl/main.cc uwbctl/calibration_commands.cc uwbctl/fleet_commands.cc

@@ -17,6 +17,10 @@ absl::StatusOr<std::shared_ptr<grpc::Channel>> MakeChannel(const Connection& c) 
   args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
   args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
   args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 2000);
+  // Notice a server that vanished without closing (a cut cable, a frozen host) within ~40 s
+  // instead of waiting on a dead TCP connection; the server permits pings this often.
+  args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 30'000);
+  args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10'000);
   if (c.tls_ca_path.empty()) {
     return grpc::CreateCustomChannel(c.server, grpc::InsecureChannelCredentials(), args);
   }

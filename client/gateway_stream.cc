@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "absl/time/time.h"
 #include "server/rpc/sample_convert.h"
 #include "server/rpc/status.h"
 #include "uwb/v1/ingest.grpc.pb.h"
@@ -27,6 +28,14 @@ bool IsPermanent(grpc::StatusCode code) {
 }
 
 }  // namespace
+
+std::string DescribeRetry(const std::string& gateway, const RetryEvent& e) {
+  return absl::StrCat("gateway ", gateway, ": stream ended (",
+                      absl::StatusCodeToString(e.status.code()), ": ", e.status.message(),
+                      "); retry ", e.attempt, " in ",
+                      absl::FormatDuration(absl::FromChrono(e.backoff)), ", ", e.unacked_batches,
+                      " batches to resend");
+}
 
 struct GatewayStream::State {
   Connection connection;
@@ -65,6 +74,7 @@ struct GatewayStream::State {
     totals.accepted += ack.accepted();
     totals.duplicates += ack.duplicates();
     totals.rejected += ack.rejected();
+    totals.reused_seq += ack.reused_seq();
     ++totals.batches_acked;
     for (const v1::SampleRejection& r : ack.rejections()) {
       if (totals.rejections.size() >= 1000) break;
@@ -132,6 +142,9 @@ struct GatewayStream::State {
       const grpc::Status status = RunStream();
       std::unique_lock lock(mu);
       if (closing && unacked.empty()) return;
+      // The server closed a stream with nothing to resend (idle, or shutting down between
+      // batches): not a failure; reconnect when there is data.
+      if (unacked.empty() && status.error_code() == grpc::StatusCode::UNAVAILABLE) continue;
       if (totals.batches_acked > acked_before) {
         failures = 0;  // progress was made: start the backoff afresh
         backoff = options.initial_backoff;
@@ -150,6 +163,12 @@ struct GatewayStream::State {
                                                     unacked.size(), " batches unacknowledged)"));
         cv.notify_all();
         return;
+      }
+      if (options.on_retry) {
+        RetryEvent event{rpc::FromGrpcStatus(status), failures, backoff, unacked.size()};
+        lock.unlock();
+        options.on_retry(event);
+        lock.lock();
       }
       cv.wait_for(lock, backoff);
       backoff = std::min(options.max_backoff, backoff * 2);

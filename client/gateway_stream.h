@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -17,6 +18,17 @@
 
 namespace uwb::client {
 
+// One failed stream that GatewayStream will retry; what a CLI prints as one line per retry.
+struct RetryEvent {
+  absl::Status status;  // how the stream ended, e.g. UNAVAILABLE with the database's reason
+  int attempt = 0;      // failed connections in a row, from 1
+  std::chrono::milliseconds backoff{0};  // wait before the next attempt
+  size_t unacked_batches = 0;            // to be resent
+};
+
+// "gateway G: stream ended (UNAVAILABLE: ...); retry 2 in 0.4 s, 3 batches to resend".
+std::string DescribeRetry(const std::string& gateway, const RetryEvent& event);
+
 struct GatewayOptions {
   std::string gateway_id;
   int batch_size = 500;           // samples per SampleBatch
@@ -25,6 +37,9 @@ struct GatewayOptions {
   std::chrono::milliseconds initial_backoff{100};
   std::chrono::milliseconds max_backoff{5000};
   int max_reconnects = -1;  // -1: retry forever; otherwise give up (Flush fails) after this many
+  // Called on the stream's thread for every failure that will be retried (never for the last
+  // one, which Flush returns); keep it short.
+  std::function<void(const RetryEvent&)> on_retry;
 };
 
 struct Rejection {
@@ -38,6 +53,7 @@ struct IngestTotals {
   int64_t accepted = 0;
   int64_t duplicates = 0;
   int64_t rejected = 0;
+  int64_t reused_seq = 0;  // of accepted: seqs the gateway had used for other exchanges
   int64_t batches_acked = 0;
   int64_t reconnects = 0;
   std::vector<Rejection> rejections;  // the first 1000

@@ -27,6 +27,13 @@ std::vector<FlagSpec> Specs() {
        "samples of unregistered devices: accept (store them) or reject"},
       {"max-message-mb", "4", "largest accepted request message, MiB"},
       {"max-in-flight", "8", "batches per ingest stream awaiting commit before reading pauses"},
+      {"stream-idle-timeout-s", "600",
+       "close an ingest stream that sends no batch for this long (0: never)"},
+      {"max-streams-gateway", "256", "concurrent streams (ingest, watch) of gateway tokens"},
+      {"max-streams-operator", "64", "concurrent streams of operator tokens"},
+      {"max-streams-viewer", "256", "concurrent streams (watchers) of viewer tokens"},
+      {"keepalive-s", "30",
+       "ping idle connections this often; a peer silent 10 s more is dropped (0: off)"},
       {"calibration-workers", "1", "calibration jobs running at once"},
       {"calibration-threads", "1", "threads per job for the paper method's per-pair searches"},
       {"retention-days", "0", "delete samples older than this many days (0 keeps all)"},
@@ -64,10 +71,24 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
     return absl::InvalidArgumentError(
         absl::StrCat("--unknown-devices: '", unknown, "' is not accepted; use accept or reject"));
   }
-  c.ingest.unknown_devices =
-      unknown == "accept" ? rpc::UnknownDevicePolicy::kAccept : rpc::UnknownDevicePolicy::kReject;
+  c.ingest.policy.unknown_devices = unknown == "accept" ? ingest::UnknownDevicePolicy::kAccept
+                                                        : ingest::UnknownDevicePolicy::kReject;
   absl::StatusOr<int64_t> mb = f.Int("max-message-mb", 1, 1024);
   absl::StatusOr<int64_t> in_flight = f.Int("max-in-flight", 1, 1024);
+  absl::StatusOr<int64_t> idle = f.Int("stream-idle-timeout-s", 0, 86400 * 365);
+  absl::StatusOr<int64_t> max_gateway = f.Int("max-streams-gateway", 1, 100000);
+  absl::StatusOr<int64_t> max_operator = f.Int("max-streams-operator", 1, 100000);
+  absl::StatusOr<int64_t> max_viewer = f.Int("max-streams-viewer", 1, 100000);
+  absl::StatusOr<int64_t> keepalive = f.Int("keepalive-s", 0, 86400);
+  for (const absl::Status& s : {idle.status(), max_gateway.status(), max_operator.status(),
+                                max_viewer.status(), keepalive.status()}) {
+    if (!s.ok()) return s;
+  }
+  c.ingest.idle_timeout = std::chrono::seconds(*idle);
+  c.stream_limits.max_gateway_streams = static_cast<int>(*max_gateway);
+  c.stream_limits.max_operator_streams = static_cast<int>(*max_operator);
+  c.stream_limits.max_viewer_streams = static_cast<int>(*max_viewer);
+  c.keepalive_time = std::chrono::seconds(*keepalive);
   absl::StatusOr<double> retention = f.Double("retention-days", 0, 36500);
   absl::StatusOr<int64_t> workers = f.Int("calibration-workers", 1, 64);
   absl::StatusOr<int64_t> threads = f.Int("calibration-threads", 1, 256);

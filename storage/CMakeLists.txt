@@ -10,6 +10,7 @@ add_library(uwb_storage
   internal/reader_pool.cc
   internal/retention.cc
   internal/sample_insert.cc
+  internal/sample_key.cc
   internal/schema.cc
   internal/sqlite.cc
   internal/writer.cc

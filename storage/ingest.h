@@ -1,6 +1,8 @@
 // Ingest types: a gateway's batch of ranging samples and what its commit reported.
-// Batches are idempotent per (gateway, seq): a resent batch is counted as duplicates, never
-// stored twice. Samples without seq cannot be recognised again and are always inserted.
+// Ingest is idempotent per exchange: a sample with the same gateway, seq and content as a stored
+// one is a resend, counted as a duplicate and never stored twice. The same seq with other content
+// is a new exchange (a gateway that restarted its numbering): stored, and counted as a warning.
+// Samples without seq get one derived from their content, so resending them is idempotent too.
 // Plain value types; thread-compatible.
 #pragma once
 
@@ -17,8 +19,9 @@ namespace uwb::storage {
 struct IngestBatch {
   // The sending gateway, required. Each sample's own `gateway` must be empty or equal to it.
   std::string gateway;
-  // Already validated by the server (ValidateIntervals). The store only rejects what would
-  // corrupt its rows: empty device ids, timestamps wider than 40 bits, seq above INT64_MAX.
+  // Already validated by the server (ValidateSample). The store only rejects what would
+  // corrupt its rows: empty device ids, timestamps wider than 40 bits, seq above
+  // kMaxGatewaySeq.
   // A sample without time_ns is stamped with the store's clock at submission.
   std::vector<RangingSample> samples;
 };
@@ -26,7 +29,10 @@ struct IngestBatch {
 // Known once the transaction holding the batch has committed.
 struct IngestResult {
   int64_t inserted = 0;    // new rows
-  int64_t duplicates = 0;  // (gateway, seq) already stored, or repeated within the batch
+  int64_t duplicates = 0;  // the same exchange already stored, or repeated within the batch
+  // Of `inserted`: samples whose (gateway, seq) was already stored with other content — the
+  // gateway restarted its numbering, or two logs share a gateway name. Stored; worth a warning.
+  int64_t reused_seq = 0;
   friend bool operator==(const IngestResult&, const IngestResult&) = default;
 };
 

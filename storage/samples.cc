@@ -7,6 +7,7 @@
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
 #include "storage/internal/context.h"
+#include "storage/internal/sample_key.h"
 #include "storage/internal/status_macros.h"
 
 namespace uwb::storage {
@@ -127,7 +128,11 @@ absl::StatusOr<int64_t> SampleReader::ForEachSample(const SampleQuery& query,
           out.initiator = static_cast<DeviceKey>(initiator);
           out.responder = static_cast<DeviceKey>(responder);
           out.gateway = static_cast<GatewayKey>(sqlite3_column_int64(s, 3));
-          out.seq = sqlite3_column_type(s, 4) == SQLITE_NULL ? -1 : sqlite3_column_int64(s, 4);
+          // NULL (before schema v4) or derived by the store: the gateway sent none.
+          out.seq = sqlite3_column_type(s, 4) == SQLITE_NULL ||
+                            internal::IsDerivedSeq(sqlite3_column_int64(s, 4))
+                        ? -1
+                        : sqlite3_column_int64(s, 4);
           out.time_ns = sqlite3_column_int64(s, 5);
           out.ads_tof_ticks = sqlite3_column_double(s, 6);
           if (sqlite3_column_type(s, 7) != SQLITE_NULL) {

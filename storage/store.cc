@@ -150,6 +150,22 @@ SampleReader& Store::samples() { return context_->samples; }
 CalibrationStore& Store::calibrations() { return context_->calibrations; }
 PositionStore& Store::positions() { return context_->positions; }
 
+absl::Status Store::SubmitWhenRoom(IngestBatch batch, IngestCallback done,
+                                   std::function<void()> queued) {
+  return context_->writer->SubmitWhenRoom(std::move(batch), std::move(done), std::move(queued));
+}
+
+absl::Status Store::ProbeWrite() {
+  return context_->writer->Run([](internal::WriteContext& w) {
+    STORAGE_ASSIGN_OR_RETURN(
+        internal::Statement * upsert,
+        w.db.Prepare("INSERT INTO store_probe (singleton, written_ns) VALUES (1, ?1) "
+                     "ON CONFLICT (singleton) DO UPDATE SET written_ns = excluded.written_ns"));
+    upsert->Bind(1, w.now_ns);
+    return upsert->Run("write the store probe");
+  });
+}
+
 absl::StatusOr<int64_t> Store::RunRetention() {
   const StoreOptions& o = context_->options;
   if (o.sample_retention_ns <= 0) {

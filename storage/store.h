@@ -57,9 +57,14 @@ struct StoreStats {
   int64_t samples_duplicate = 0;
   int64_t batches_committed = 0;
   int64_t batches_failed = 0;
-  int64_t transactions = 0;  // write transactions committed by the writer
+  int64_t transactions = 0;        // write transactions committed by the writer
+  int64_t samples_reused_seq = 0;  // of samples_inserted: a seq reused with other content
   int64_t retention_deleted = 0;
   int64_t last_commit_ns = 0;  // store clock, 0 before the first commit
+  // Write transactions in a row that the database refused (full disk, read-only or corrupt
+  // file, I/O error), and the last such error; 0 and "" once a write succeeds again.
+  int64_t failing_writes = 0;
+  std::string last_write_error;
 };
 
 namespace internal {
@@ -83,12 +88,20 @@ class Store {
   absl::Status Submit(IngestBatch batch, IngestCallback done);
   // Like Submit but RESOURCE_EXHAUSTED instead of blocking when the queue is full.
   absl::Status TrySubmit(IngestBatch batch, IngestCallback done);
+  // Never blocks and never refuses for room: a batch that does not fit waits, in order, until
+  // earlier work is committed; `queued` runs when it enters the queue (at once on this thread,
+  // or later on the writer thread), so an event-driven caller knows when to read more. Errors
+  // as Submit.
+  absl::Status SubmitWhenRoom(IngestBatch batch, IngestCallback done, std::function<void()> queued);
   // Blocking submit; the future is ready after the commit (or holds the error).
   std::future<absl::StatusOr<IngestResult>> Submit(IngestBatch batch);
   // Submit and wait for the commit.
   absl::StatusOr<IngestResult> Write(IngestBatch batch);
   // Returns once everything submitted before the call is committed or failed.
   absl::Status Flush();
+  // Commits a one-row write through the writer: tells whether the database takes writes now
+  // (after failures, nothing else may be writing to find out). Updates stats().failing_writes.
+  absl::Status ProbeWrite();
 
   FleetRegistry& fleet();
   SampleReader& samples();

@@ -126,6 +126,9 @@ absl::Status StreamToServer(const FlagSet& f, const Simulation& sim) {
   client::GatewayOptions options;
   options.gateway_id = f.String("gateway");
   options.batch_size = static_cast<int>(*batch);
+  options.on_retry = [gateway = options.gateway_id](const client::RetryEvent& e) {
+    std::cerr << "uwb-sim gateway: " << client::DescribeRetry(gateway, e) << "\n";
+  };
   LiveGatewayReport report;
   if (absl::Status s = StreamLive(sim.samples, connection, options, *rate, report); !s.ok()) {
     return s;

@@ -52,6 +52,9 @@ absl::Status Ingest(const Context& c) {
       options.gateway_id = gateway;
       options.batch_size = static_cast<int>(*batch_size);
       options.max_reconnects = 10;
+      options.on_retry = [gateway](const client::RetryEvent& e) {
+        std::cerr << "uwbctl ingest: " << client::DescribeRetry(gateway, e) << "\n";
+      };
       stream = std::make_unique<client::GatewayStream>(c.connection, options);
     }
     if (absl::Status s = stream->Add(sample, reader->line_number()); !s.ok()) return s;
@@ -65,20 +68,29 @@ absl::Status Ingest(const Context& c) {
     all.accepted += t.accepted;
     all.duplicates += t.duplicates;
     all.rejected += t.rejected;
+    all.reused_seq += t.reused_seq;
     all.reconnects += t.reconnects;
     all.rejections.insert(all.rejections.end(), t.rejections.begin(), t.rejections.end());
   }
   if (c.json) {
     std::cout << absl::StrFormat(
         "{\"file\": %s, \"samples_read\": %d, \"unreadable_lines\": %d, \"accepted\": %d, "
-        "\"duplicates\": %d, \"rejected\": %d, \"gateways\": %d, \"reconnects\": %d}\n",
+        "\"duplicates\": %d, \"rejected\": %d, \"reused_seq\": %d, \"gateways\": %d, "
+        "\"reconnects\": %d}\n",
         JsonQuote(path), read, unreadable_count, all.accepted, all.duplicates, all.rejected,
-        streams.size(), all.reconnects);
+        all.reused_seq, streams.size(), all.reconnects);
   } else {
     std::cout << absl::StrFormat(
         "%s: %d samples read, %d stored, %d duplicates (already stored), %d rejected, %d "
         "unreadable lines\n",
         path, read, all.accepted, all.duplicates, all.rejected, unreadable_count);
+  }
+  if (all.reused_seq > 0) {
+    std::cerr << absl::StrFormat(
+        "warning: %d stored samples reuse seqs that their gateway already used for other "
+        "exchanges (a restarted gateway, or two logs under one gateway name); they are stored "
+        "as new samples\n",
+        all.reused_seq);
   }
   for (const std::string& problem : unreadable) std::cerr << "unreadable: " << problem << "\n";
   for (size_t k = 0; k < all.rejections.size() && k < kShownProblems; ++k) {

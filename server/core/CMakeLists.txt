@@ -2,6 +2,7 @@
 add_library(uwb_core
   antenna_delay.cc
   ds_twr.cc
+  printable.cc
   sample_validation.cc
 )
 target_include_directories(uwb_core PUBLIC ${PROJECT_SOURCE_DIR})

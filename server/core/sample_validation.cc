@@ -1,22 +1,32 @@
 #include "server/core/sample_validation.h"
 
+#include <algorithm>
 #include <cmath>
+#include <string_view>
 
 #include "absl/strings/str_cat.h"
+#include "server/core/printable.h"
 
 namespace uwb {
 
 std::optional<std::string> DeviceIdProblem(const std::string& id) {
+  // Ids are quoted through Printable: the reason goes into a proto3 string (valid UTF-8 only)
+  // and into logs, and an id may hold anything a gateway sends.
   if (id.empty() || id.size() > kMaxDeviceIdLength) {
-    return absl::StrCat("'", id.substr(0, kMaxDeviceIdLength),
-                        id.size() > kMaxDeviceIdLength ? "...'" : "'", " has ", id.size(),
-                        " characters; 1 to ", kMaxDeviceIdLength, " are accepted");
+    std::string shown = id.substr(0, kMaxDeviceIdLength);
+    while (!shown.empty() && !IsValidUtf8(shown)) shown.pop_back();  // never cut a character
+    return absl::StrCat("'", Printable(shown), id.size() > kMaxDeviceIdLength ? "...'" : "'",
+                        " has ", id.size(), " bytes; 1 to ", kMaxDeviceIdLength,
+                        " characters of [A-Za-z0-9_.:-] are accepted");
   }
-  for (char c : id) {
+  for (size_t k = 0; k < id.size(); ++k) {
+    const char c = id[k];
     const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
                     c == '_' || c == '.' || c == ':' || c == '-';
     if (!ok) {
-      return absl::StrCat("'", id, "' contains '", std::string(1, c),
+      // The whole character (all bytes of a multi-byte one), or the one byte that is not UTF-8.
+      const size_t length = std::max<size_t>(1, Utf8SequenceLength(std::string_view(id).substr(k)));
+      return absl::StrCat("'", Printable(id), "' contains '", Printable(id.substr(k, length)),
                           "'; accepted are letters, digits and _ . : -");
     }
   }
@@ -44,6 +54,12 @@ std::optional<SampleProblem> ValidateSample(const RangingSample& s, const Interv
                                                     "accepted are 0 to ",
                                                     kTimestampMask)};
     }
+  }
+  if (s.seq && *s.seq > kMaxGatewaySeq) {
+    return SampleProblem{"seq", absl::StrCat(*s.seq,
+                                             " is not a gateway sequence number; accepted are 0 "
+                                             "(none) to 2^62 - 1 (",
+                                             kMaxGatewaySeq, ")")};
   }
   if (s.rx_power_dbm &&
       (!std::isfinite(*s.rx_power_dbm) || *s.rx_power_dbm < -200 || *s.rx_power_dbm > 50)) {

@@ -14,7 +14,8 @@ add_library(uwb_rpc
   ingest_service.cc
   positioning_service.cc
   server.cc
+  stream_limits.cc
 )
-target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_jobs uwb_live uwb_storage uwb_util uwb_proto
+target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_jobs uwb_live uwb_ingest uwb_storage uwb_util uwb_proto
   gRPC::grpc++ gRPC::grpc++_reflection)
 uwb_strict(uwb_rpc)

@@ -48,6 +48,7 @@ absl::StatusOr<Authorizer> Authorizer::FromFile(const std::string& path) {
     }
     if (token.size() < 16) return error("the token is missing or shorter than 16 characters");
     p.name = name.empty() ? absl::StrCat(role_text, "@line", number) : name;
+    p.named = !name.empty();
     if (!tokens.emplace(token, p).second) return error("the token is listed twice");
   }
   if (tokens.empty()) {
@@ -68,7 +69,7 @@ Authorizer Authorizer::AllowAll() {
   return a;
 }
 
-absl::StatusOr<Principal> Authorizer::Authorize(const grpc::ServerContext& context,
+absl::StatusOr<Principal> Authorizer::Authorize(const grpc::ServerContextBase& context,
                                                 std::initializer_list<Role> allowed) const {
   if (!enabled_) return Principal{Role::kOperator, "anonymous"};
   const auto& metadata = context.client_metadata();

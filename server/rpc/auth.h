@@ -19,7 +19,8 @@ const char* RoleName(Role role);
 
 struct Principal {
   Role role = Role::kViewer;
-  std::string name;  // for logs; never the token
+  std::string name;    // for logs; never the token
+  bool named = false;  // the token file gave the name (a named gateway token is bound to it)
 };
 
 class Authorizer {
@@ -31,7 +32,7 @@ class Authorizer {
   static Authorizer AllowAll();
 
   // Checks the "authorization: Bearer <token>" metadata of a call against the allowed roles.
-  absl::StatusOr<Principal> Authorize(const grpc::ServerContext& context,
+  absl::StatusOr<Principal> Authorize(const grpc::ServerContextBase& context,
                                       std::initializer_list<Role> allowed) const;
 
   bool enabled() const { return enabled_; }

@@ -1,48 +1,74 @@
-// The Ingest gRPC service: each gateway stream's batches are validated sample by sample, handed
-// to the store's writer, and acknowledged in order once committed. At most `max_in_flight`
-// batches per stream await their commit; beyond that the handler stops reading, so HTTP/2 flow
-// control slows the gateway and server memory stays bounded. Thread-safe.
+// The Ingest gRPC service. Each gateway stream is an event-driven reactor (no thread per
+// stream): batches are read as raw bytes and parsed here, so a malformed message is told apart
+// from the end of the stream (INVALID_ARGUMENT with a reason); the ingest policy splits each
+// batch into samples to store and rejections; the store commits; acks go out in order once
+// committed. At most `max_in_flight` batches of a stream await their commit, and a full store
+// queue pauses reading — HTTP/2 flow control then slows the gateway. A failed commit ends the
+// stream at once with UNAVAILABLE and the database's reason, and a stream silent for
+// `idle_timeout` is closed. Thread-safe.
 #pragma once
 
+#include <chrono>
+#include <condition_variable>
 #include <cstdint>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
 
-#include "server/core/ds_twr.h"
+#include "grpcpp/support/byte_buffer.h"
+#include "grpcpp/support/server_callback.h"
+#include "server/ingest/ingest_policy.h"
 #include "server/live/position_tracker.h"
 #include "server/rpc/auth.h"
+#include "server/rpc/stream_limits.h"
 #include "storage/store.h"
 #include "uwb/v1/ingest.grpc.pb.h"
 
 namespace uwb::rpc {
 
-// What happens to samples naming devices that are not in the fleet registry.
-enum class UnknownDevicePolicy {
-  kAccept,  // store them (nothing a gateway measured is lost); register the devices later
-  kReject,  // reject them, field "initiator"/"responder", until an operator registers them
-};
-
 struct IngestOptions {
-  int max_samples_per_batch = 10000;
+  ingest::PolicyOptions policy;
   int max_in_flight = 8;  // batches per stream awaiting commit
-  UnknownDevicePolicy unknown_devices = UnknownDevicePolicy::kAccept;
-  IntervalLimits limits;
+  // A stream that delivers no batch for this long is closed with UNAVAILABLE (the gateway
+  // reconnects when it has data); 0 never closes.
+  std::chrono::milliseconds idle_timeout{std::chrono::minutes(10)};
 };
 
-class IngestService final : public v1::Ingest::Service {
+class IngestStream;
+
+class IngestService final
+    : public v1::Ingest::WithRawCallbackMethod_StreamSamples<v1::Ingest::Service> {
  public:
   // `tracker` (may be null) gets every committed batch that held no duplicates.
-  IngestService(storage::Store& store, const Authorizer& auth, IngestOptions options,
-                live::PositionTracker* tracker = nullptr)
-      : store_(store), auth_(auth), options_(options), tracker_(tracker) {}
+  IngestService(storage::Store& store, const Authorizer& auth, StreamLimits& limits,
+                IngestOptions options, live::PositionTracker* tracker = nullptr);
+  ~IngestService() override;
 
-  grpc::Status StreamSamples(
-      grpc::ServerContext* context,
-      grpc::ServerReaderWriter<v1::BatchAck, v1::SampleBatch>* stream) override;
+  grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* StreamSamples(
+      grpc::CallbackServerContext* context) override;
+
+  // Server shutdown: every stream stops reading, acks what it has committed and ends with
+  // UNAVAILABLE ("shutting down"), so gateways resend the rest to the next server.
+  void Drain();
 
  private:
+  friend class IngestStream;
+  void SweepIdle();
+
   storage::Store& store_;
   const Authorizer& auth_;
+  StreamLimits& limits_;
   const IngestOptions options_;
+  const ingest::IngestPolicy policy_;
   live::PositionTracker* tracker_;
+
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::vector<std::weak_ptr<IngestStream>> streams_;  // pruned by the sweeper
+  bool draining_ = false;
+  bool stopping_ = false;
+  std::thread sweeper_;  // closes idle streams
 };
 
 }  // namespace uwb::rpc

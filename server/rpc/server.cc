@@ -1,5 +1,6 @@
 #include "server/rpc/server.h"
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
@@ -48,8 +49,9 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   if (!store.ok()) return store.status();
   s->store_ = std::move(*store);
   s->tracker_ = std::make_unique<live::PositionTracker>(*s->store_, s->config_.positioning);
-  s->ingest_ = std::make_unique<IngestService>(*s->store_, s->config_.auth, s->config_.ingest,
-                                               s->tracker_.get());
+  s->limits_ = std::make_unique<StreamLimits>(s->config_.stream_limits);
+  s->ingest_ = std::make_unique<IngestService>(*s->store_, s->config_.auth, *s->limits_,
+                                               s->config_.ingest, s->tracker_.get());
   s->fleet_ = std::make_unique<FleetService>(*s->store_, s->config_.auth, s->tracker_.get());
   s->jobs_ = std::make_unique<jobs::CalibrationJobs>(*s->store_, s->config_.jobs);
   s->calibration_ = std::make_unique<CalibrationService>(*s->store_, *s->jobs_, s->config_.auth,
@@ -61,6 +63,18 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   grpc::ServerBuilder builder;
   builder.AddListeningPort(s->config_.listen, *credentials, &s->port_);
   builder.SetMaxReceiveMessageSize(s->config_.max_message_bytes);
+  if (s->config_.keepalive_time.count() > 0) {
+    const int time_ms = static_cast<int>(s->config_.keepalive_time.count());
+    builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, time_ms);
+    builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS,
+                               static_cast<int>(s->config_.keepalive_timeout.count()));
+    builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+    // Clients may ping as often as the server does (uwb clients ping every 30 s) without being
+    // told "too many pings".
+    builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS,
+                               std::min(time_ms, 10'000));
+    builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PING_STRIKES, 0);
+  }
   builder.RegisterService(s->ingest_.get());
   builder.RegisterService(s->fleet_.get());
   builder.RegisterService(s->calibration_.get());
@@ -71,6 +85,7 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
         absl::StrCat("cannot listen on '", s->config_.listen,
                      "': address in use, not local, or malformed (expected host:port)"));
   }
+  s->health_thread_ = std::thread([raw = s.get()] { raw->WatchHealth(); });
   Log(LogLevel::kInfo, "server.started",
       {{"listen", s->config_.listen},
        {"port", s->port_},
@@ -80,13 +95,48 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   return s;
 }
 
+void UwbServer::WatchHealth() {
+  grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
+  bool serving = true;
+  std::unique_lock lock(health_mu_);
+  while (!health_cv_.wait_for(lock, config_.health_interval, [this] { return health_stop_; })) {
+    lock.unlock();
+    storage::StoreStats stats = store_->stats();
+    // After a failure nothing else may write for a while (gateways back off): find out
+    // whether the database takes writes again rather than waiting for them.
+    if (stats.failing_writes > 0 && store_->ProbeWrite().ok()) stats = store_->stats();
+    const bool ok = stats.failing_writes == 0;
+    if (ok != serving) {
+      serving = ok;
+      if (health != nullptr) health->SetServingStatus(ok);
+      if (ok) {
+        Log(LogLevel::kInfo, "server.healthy", {{"reason", "the database takes writes again"}});
+      } else {
+        Log(LogLevel::kError, "server.unhealthy",
+            {{"reason", "the database refuses writes"},
+             {"failing_writes", stats.failing_writes},
+             {"error", stats.last_write_error}});
+      }
+    }
+    lock.lock();
+  }
+}
+
 void UwbServer::Shutdown(std::chrono::system_clock::time_point deadline) {
   if (shut_down_) return;
   shut_down_ = true;
   Log(LogLevel::kInfo, "server.draining");
+  {
+    std::lock_guard lock(health_mu_);
+    health_stop_ = true;
+  }
+  health_cv_.notify_all();
+  if (health_thread_.joinable()) health_thread_.join();
   // Live positions stop first, so position watchers end now rather than at the deadline; what
-  // ingest commits from here on is stored but not positioned live.
+  // ingest commits from here on is stored but not positioned live. Ingest streams ack what
+  // they have committed and end, so gateways do not hold the server until the deadline.
   tracker_->Stop();
+  ingest_->Drain();
   server_->Shutdown(deadline);
   server_->Wait();
   jobs_.reset();  // cancels running calibrations; their jobs end as cancelled

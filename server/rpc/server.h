@@ -5,8 +5,11 @@
 #pragma once
 
 #include <chrono>
+#include <condition_variable>
 #include <memory>
+#include <mutex>
 #include <string>
+#include <thread>
 
 #include "absl/status/statusor.h"
 #include "grpcpp/server.h"
@@ -17,6 +20,7 @@
 #include "server/rpc/fleet_service.h"
 #include "server/rpc/ingest_service.h"
 #include "server/rpc/positioning_service.h"
+#include "server/rpc/stream_limits.h"
 #include "storage/store.h"
 
 namespace uwb::rpc {
@@ -28,6 +32,13 @@ struct ServerConfig {
   std::string tls_key_path;
   Authorizer auth = Authorizer::AllowAll();
   IngestOptions ingest;
+  StreamLimitOptions stream_limits;
+  // HTTP/2 keepalive: a peer that does not answer a ping within keepalive_timeout is dropped,
+  // so a vanished gateway or dashboard frees its stream. 0 disables the pings.
+  std::chrono::milliseconds keepalive_time{std::chrono::seconds(30)};
+  std::chrono::milliseconds keepalive_timeout{std::chrono::seconds(10)};
+  // How often the store is checked for failing writes (health NOT_SERVING until they succeed).
+  std::chrono::milliseconds health_interval{std::chrono::seconds(1)};
   jobs::JobsOptions jobs;
   live::TrackerOptions positioning;
   int max_message_bytes = 4 << 20;
@@ -49,8 +60,11 @@ class UwbServer {
  private:
   UwbServer() = default;
 
+  void WatchHealth();
+
   ServerConfig config_;
   std::unique_ptr<storage::Store> store_;
+  std::unique_ptr<StreamLimits> limits_;
   std::unique_ptr<jobs::CalibrationJobs> jobs_;
   std::unique_ptr<live::PositionTracker> tracker_;
   std::unique_ptr<IngestService> ingest_;
@@ -60,6 +74,11 @@ class UwbServer {
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
   bool shut_down_ = false;
+
+  std::mutex health_mu_;
+  std::condition_variable health_cv_;
+  bool health_stop_ = false;
+  std::thread health_thread_;  // NOT_SERVING while the database refuses writes
 };
 
 }  // namespace uwb::rpc

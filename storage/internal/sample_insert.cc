@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "server/core/ds_twr.h"
+#include "storage/internal/sample_key.h"
 #include "storage/internal/status_macros.h"
 
 namespace uwb::storage::internal {
@@ -63,8 +64,8 @@ absl::Status ValidateBatch(const IngestBatch& batch) {
         return BadSample(k, name, absl::StrCat(value), "a 40-bit tick count (< 2^40)");
       }
     }
-    if (s.seq && *s.seq > static_cast<uint64_t>(std::numeric_limits<int64_t>::max())) {
-      return BadSample(k, "seq", absl::StrCat(*s.seq), "at most 2^63 - 1");
+    if (s.seq && *s.seq > kMaxGatewaySeq) {
+      return BadSample(k, "seq", absl::StrCat(*s.seq), "0 to 2^62 - 1, or none");
     }
     if (s.rx_power_dbm && !std::isfinite(*s.rx_power_dbm)) {
       return BadSample(k, "rx_power_dbm", absl::StrCat(*s.rx_power_dbm), "a finite dBm value");
@@ -83,9 +84,23 @@ absl::StatusOr<int32_t> KeyInterner::Gateway(const std::string& id, int64_t now_
                 "INSERT INTO gateways (id, created_ns) VALUES (?1, ?2)", id, now_ns);
 }
 
+absl::StatusOr<int64_t*> KeyInterner::MaxSeq(int32_t gateway) {
+  if (auto it = max_seq_.find(gateway); it != max_seq_.end()) return &it->second;
+  STORAGE_ASSIGN_OR_RETURN(
+      Statement * select,
+      db_.Prepare("SELECT max(seq) FROM samples WHERE gateway = ?1 AND seq < ?2"));
+  select->Bind(1, int64_t{gateway});
+  select->Bind(2, static_cast<int64_t>(kDerivedSeqBit));
+  STORAGE_ASSIGN_OR_RETURN(bool found, select->Step("look up the highest seq of a gateway"));
+  const int64_t max_seq = found ? select->Int(0) : 0;  // max() of no rows is NULL, read as 0
+  select->Reset();
+  return &max_seq_.emplace(gateway, max_seq).first->second;
+}
+
 void KeyInterner::Clear() {
   devices_.clear();
   gateways_.clear();
+  max_seq_.clear();
 }
 
 absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
@@ -93,6 +108,10 @@ absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
                                          int64_t now_ns) {
   STORAGE_ASSIGN_OR_RETURN(const int32_t gateway, keys.Gateway(batch.gateway, now_ns));
   STORAGE_ASSIGN_OR_RETURN(Statement * insert, db.Prepare(kInsertSampleSql));
+  STORAGE_ASSIGN_OR_RETURN(
+      Statement * same_seq,
+      db.Prepare("SELECT count(*) FROM samples WHERE gateway = ?1 AND seq = ?2"));
+  STORAGE_ASSIGN_OR_RETURN(int64_t* const max_seq, keys.MaxSeq(gateway));
   IngestResult result;
   // Consecutive samples usually repeat the pair: skip the hash lookups then.
   const std::string* last_initiator = nullptr;
@@ -108,12 +127,9 @@ absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
       last_responder = &s.responder;
     }
     const DsTwrTimestamps& t = s.timestamps;
+    const int64_t seq = s.seq ? static_cast<int64_t>(*s.seq) : DerivedSeq(initiator, t.poll_tx);
     insert->Bind(1, int64_t{gateway});
-    if (s.seq) {
-      insert->Bind(2, static_cast<int64_t>(*s.seq));
-    } else {
-      insert->BindNull(2);
-    }
+    insert->Bind(2, seq);
     insert->Bind(3, int64_t{initiator});
     insert->Bind(4, int64_t{responder});
     insert->Bind(5, s.time_ns.value_or(submit_ns));
@@ -125,6 +141,7 @@ absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
     insert->Bind(11, static_cast<int64_t>(t.final_rx));
     insert->Bind(12, AdsTofTicks(ComputeIntervals(t)));
     insert->Bind(13, s.rx_power_dbm);
+    insert->Bind(14, ContentHash(initiator, responder, t));
     const int rc = sqlite3_step(insert->get());
     if (rc != SQLITE_DONE) {
       absl::Status status = SqliteStatus(db.get(), rc, "insert sample");
@@ -132,11 +149,21 @@ absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
       return status;
     }
     sqlite3_reset(insert->get());
-    // DO NOTHING leaves changes() at 0: the (gateway, seq) row already exists.
-    if (sqlite3_changes(db.get()) > 0) {
-      ++result.inserted;
-    } else {
+    // DO NOTHING leaves changes() at 0: this very exchange is already stored.
+    if (sqlite3_changes(db.get()) == 0) {
       ++result.duplicates;
+      continue;
+    }
+    ++result.inserted;
+    if (!s.seq) continue;  // a derived seq says nothing about the gateway's numbering
+    if (seq <= *max_seq) {
+      same_seq->Bind(1, int64_t{gateway});
+      same_seq->Bind(2, seq);
+      STORAGE_ASSIGN_OR_RETURN(bool found, same_seq->Step("count samples of a seq"));
+      if (found && same_seq->Int(0) > 1) ++result.reused_seq;
+      same_seq->Reset();
+    } else {
+      *max_seq = seq;
     }
   }
   return result;

@@ -17,12 +17,13 @@
 namespace uwb::storage::internal {
 
 // Parameters: 1 gateway, 2 seq, 3 initiator, 4 responder, 5 time_ns, 6-11 the timestamps in
-// DsTwrTimestamps order, 12 ads_tof_ticks, 13 rx_power_dbm.
+// DsTwrTimestamps order, 12 ads_tof_ticks, 13 rx_power_dbm, 14 content_hash. A conflict on the
+// whole dedupe key (sample_key.h) is a resend of the same exchange.
 inline constexpr char kInsertSampleSql[] =
     "INSERT INTO samples (gateway, seq, initiator, responder, time_ns, poll_tx, poll_rx, "
-    "resp_tx, resp_rx, final_tx, final_rx, ads_tof_ticks, rx_power_dbm) "
-    "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13) "
-    "ON CONFLICT (gateway, seq) DO NOTHING";
+    "resp_tx, resp_rx, final_tx, final_rx, ads_tof_ticks, rx_power_dbm, content_hash) "
+    "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14) "
+    "ON CONFLICT (gateway, seq, content_hash) DO NOTHING";
 
 // INVALID_ARGUMENT naming the sample index, the field and its value.
 absl::Status ValidateBatch(const IngestBatch& batch);
@@ -35,12 +36,17 @@ class KeyInterner {
   absl::StatusOr<int32_t> Device(const std::string& id);
   // A new gateway is registered with created_ns = now_ns.
   absl::StatusOr<int32_t> Gateway(const std::string& id, int64_t now_ns);
+  // The highest gateway-given seq stored for `gateway` (0 if none), loaded once and then kept
+  // up to date by InsertBatch: a seq above it cannot have been used before, so only seqs at or
+  // below it need the look-up that detects a reused seq. Overestimating only costs look-ups.
+  absl::StatusOr<int64_t*> MaxSeq(int32_t gateway);
   void Clear();
 
  private:
   Connection& db_;
   absl::flat_hash_map<std::string, int32_t> devices_;
   absl::flat_hash_map<std::string, int32_t> gateways_;
+  absl::flat_hash_map<int32_t, int64_t> max_seq_;
 };
 
 // Inserts a validated batch; samples without time_ns get `submit_ns`. Must run inside a

@@ -8,6 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "server/core/ds_twr.h"
+#include "storage/internal/sample_key.h"
 #include "storage/internal/status_macros.h"
 
 namespace uwb::storage::internal {
@@ -140,8 +141,29 @@ DROP TABLE calibration_delays;
 ALTER TABLE calibration_delays_v3 RENAME TO calibration_delays;
 )sql";
 
+// Version 4: a duplicate is the same exchange resent, not merely the same number. The unique key
+// becomes (gateway, seq, content hash), so a gateway whose seq restarted (a reboot, a second log
+// under its name) is stored instead of being counted as "already stored". Seqs the server used
+// to derive for seq-less samples (a random hash: slow, scattered inserts) and the store's NULL
+// seqs become the append-friendly DerivedSeq; the old index goes first so that rewriting them
+// cannot clash. `store_probe` is a one-row table the server writes to find out whether the
+// database has become writable again after failed commits.
+constexpr char kSchemaV4[] = R"sql(
+DROP INDEX samples_gateway_seq;
+ALTER TABLE samples ADD COLUMN content_hash INTEGER NOT NULL DEFAULT 0;
+UPDATE samples SET content_hash =
+  uwb_content_hash(initiator, responder, poll_tx, poll_rx, resp_tx, resp_rx, final_tx, final_rx);
+UPDATE samples SET seq = uwb_derived_seq(initiator, poll_tx)
+  WHERE seq IS NULL OR seq >= 4611686018427387904;
+CREATE UNIQUE INDEX samples_dedupe ON samples (gateway, seq, content_hash);
+CREATE TABLE store_probe (
+  singleton INTEGER PRIMARY KEY CHECK (singleton = 1),
+  written_ns INTEGER NOT NULL
+);
+)sql";
+
 const std::vector<const char*>& Migrations() {
-  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3};
+  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3, kSchemaV4};
   return migrations;
 }
 
@@ -158,6 +180,29 @@ void AdsTofFunction(sqlite3_context* context, int argc, sqlite3_value** argv) {
   sqlite3_result_double(context, AdsTofTicks(ComputeIntervals(t)));
 }
 
+void ContentHashFunction(sqlite3_context* context, int argc, sqlite3_value** argv) {
+  if (argc != 8) {
+    sqlite3_result_error(context, "uwb_content_hash takes 2 keys and 6 timestamps", -1);
+    return;
+  }
+  DsTwrTimestamps t;
+  uint64_t* fields[] = {&t.poll_tx, &t.poll_rx, &t.resp_tx, &t.resp_rx, &t.final_tx, &t.final_rx};
+  for (int k = 0; k < 6; ++k) {
+    *fields[k] = static_cast<uint64_t>(sqlite3_value_int64(argv[k + 2]));
+  }
+  sqlite3_result_int64(context, ContentHash(static_cast<int32_t>(sqlite3_value_int64(argv[0])),
+                                            static_cast<int32_t>(sqlite3_value_int64(argv[1])), t));
+}
+
+void DerivedSeqFunction(sqlite3_context* context, int argc, sqlite3_value** argv) {
+  if (argc != 2) {
+    sqlite3_result_error(context, "uwb_derived_seq takes an initiator key and poll_tx", -1);
+    return;
+  }
+  sqlite3_result_int64(context, DerivedSeq(static_cast<int32_t>(sqlite3_value_int64(argv[0])),
+                                           static_cast<uint64_t>(sqlite3_value_int64(argv[1]))));
+}
+
 absl::Status NewerSchemaError(const std::string& path, int64_t version) {
   return absl::FailedPreconditionError(absl::StrCat(
       "database '", path, "' has schema version ", version, ", newer than this binary supports (",
@@ -167,10 +212,20 @@ absl::Status NewerSchemaError(const std::string& path, int64_t version) {
 }  // namespace
 
 absl::Status RegisterFunctions(Connection& db) {
-  const int rc =
-      sqlite3_create_function(db.get(), "uwb_ads_tof_ticks", 6, SQLITE_UTF8 | SQLITE_DETERMINISTIC,
-                              nullptr, &AdsTofFunction, nullptr, nullptr);
-  return SqliteStatus(db.get(), rc, "register uwb_ads_tof_ticks");
+  const struct {
+    const char* name;
+    int args;
+    void (*function)(sqlite3_context*, int, sqlite3_value**);
+  } functions[] = {{"uwb_ads_tof_ticks", 6, &AdsTofFunction},
+                   {"uwb_content_hash", 8, &ContentHashFunction},
+                   {"uwb_derived_seq", 2, &DerivedSeqFunction}};
+  for (const auto& f : functions) {
+    const int rc =
+        sqlite3_create_function(db.get(), f.name, f.args, SQLITE_UTF8 | SQLITE_DETERMINISTIC,
+                                nullptr, f.function, nullptr, nullptr);
+    if (rc != SQLITE_OK) return SqliteStatus(db.get(), rc, absl::StrCat("register ", f.name));
+  }
+  return absl::OkStatus();
 }
 
 absl::Status InspectExistingFile(const std::string& path) {

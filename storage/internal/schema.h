@@ -1,6 +1,7 @@
 // The database schema and its versioned migrations (PRAGMA user_version), and the check that a
 // file is ours before anything writes to it. Version 1 is the first released schema; version 2
-// stores the raw ADS-TWR ToF per sample (back-filled) and the per-device "resolved" flag.
+// stores the raw ADS-TWR ToF per sample (back-filled) and the per-device "resolved" flag; 3 lets
+// standard errors be NULL; 4 dedupes on (gateway, seq, content hash) (schema.cc says why).
 // Functions take a Connection owned by the calling thread.
 #pragma once
 
@@ -13,7 +14,7 @@
 
 namespace uwb::storage::internal {
 
-inline constexpr int kSchemaVersion = 3;
+inline constexpr int kSchemaVersion = 4;
 // PRAGMA application_id of our files, "UWB1": tells our databases from other applications'.
 inline constexpr int32_t kApplicationId = 0x55574231;
 
@@ -26,8 +27,9 @@ absl::Status InspectExistingFile(const std::string& path);
 // transaction, re-checking the version inside it. FAILED_PRECONDITION for a newer schema.
 absl::Status Migrate(Connection& db, int target_version = kSchemaVersion);
 
-// SQL function uwb_ads_tof_ticks(poll_tx, poll_rx, resp_tx, resp_rx, final_tx, final_rx), the
-// same AdsTofTicks the writer stores. Needed by the version 2 back-fill.
+// SQL functions for the back-fills: uwb_ads_tof_ticks(poll_tx, poll_rx, resp_tx, resp_rx,
+// final_tx, final_rx) (v2), uwb_content_hash(initiator, responder, six timestamps) and
+// uwb_derived_seq(initiator, poll_tx) (v4) — the same functions the writer uses.
 absl::Status RegisterFunctions(Connection& db);
 
 }  // namespace uwb::storage::internal

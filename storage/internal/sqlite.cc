@@ -18,11 +18,11 @@ absl::Status SqliteStatus(sqlite3* db, int rc, const std::string& what) {
     case SQLITE_IOERR:
     case SQLITE_CANTOPEN:
     case SQLITE_PROTOCOL:
+    case SQLITE_READONLY:  // e.g. the file or its file system became read-only: may come back
       return absl::UnavailableError(text);
     case SQLITE_CORRUPT:
       return absl::DataLossError(text);
     case SQLITE_NOTADB:
-    case SQLITE_READONLY:
     case SQLITE_CONSTRAINT:
       return absl::FailedPreconditionError(text);
     case SQLITE_FULL:

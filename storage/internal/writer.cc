@@ -16,6 +16,20 @@ namespace {
 // nothing more can be done inside it.
 bool TransactionAlive(Connection& db) { return sqlite3_get_autocommit(db.get()) == 0; }
 
+// Errors of the database itself (full disk, read-only or corrupt file, I/O) rather than of the
+// item written: they make the store unhealthy until a write succeeds again.
+bool IsStorageFault(const absl::Status& status) {
+  switch (status.code()) {
+    case absl::StatusCode::kUnavailable:
+    case absl::StatusCode::kResourceExhausted:
+    case absl::StatusCode::kDataLoss:
+    case absl::StatusCode::kInternal:
+      return true;
+    default:
+      return false;
+  }
+}
+
 absl::Status RunPrepared(Connection& db, const std::string& sql) {
   STORAGE_ASSIGN_OR_RETURN(Statement * stmt, db.Prepare(sql));
   return stmt->Run(sql);
@@ -36,11 +50,7 @@ absl::Status Writer::Submit(IngestBatch batch, IngestCallback done, bool block) 
   const int64_t n = static_cast<int64_t>(batch.samples.size());
   const int64_t submit_ns = now_ns_();
   std::unique_lock lock(mu_);
-  // Room when the batch fits, or when nothing is waiting (an oversized batch goes alone).
-  auto has_room = [this, n] {
-    return closing_ || pending_capacity_ == 0 ||
-           pending_capacity_ + n <= options_.queue_capacity_samples;
-  };
+  auto has_room = [this, n] { return HasRoom(n); };
   if (!has_room()) {
     if (!block) {
       return absl::ResourceExhaustedError(absl::StrCat(
@@ -50,12 +60,52 @@ absl::Status Writer::Submit(IngestBatch batch, IngestCallback done, bool block) 
     room_cv_.wait(lock, has_room);
   }
   if (closing_) return absl::FailedPreconditionError("store is closing; batch not accepted");
-  queue_.push_back(Item{std::move(batch), submit_ns, std::move(done), {}, {}, n});
-  pending_capacity_ += n;
-  queued_samples_ += n;
-  ++queued_batches_;
-  work_cv_.notify_one();
+  Enqueue(Item{std::move(batch), submit_ns, std::move(done), {}, {}, n, {}});
   return absl::OkStatus();
+}
+
+void Writer::Enqueue(Item item) {
+  pending_capacity_ += item.samples;
+  queued_samples_ += item.samples;
+  ++queued_batches_;
+  queue_.push_back(std::move(item));
+  work_cv_.notify_one();
+}
+
+absl::Status Writer::SubmitWhenRoom(IngestBatch batch, IngestCallback done,
+                                    std::function<void()> queued) {
+  STORAGE_RETURN_IF_ERROR(ValidateBatch(batch));
+  const int64_t n = static_cast<int64_t>(batch.samples.size());
+  Item item{std::move(batch), now_ns_(), std::move(done), {}, {}, n, {}};
+  {
+    std::lock_guard lock(mu_);
+    if (closing_) return absl::FailedPreconditionError("store is closing; batch not accepted");
+    if (!waiting_.empty() || !HasRoom(n)) {  // behind earlier waiters, never past them
+      item.queued = std::move(queued);
+      waiting_.push_back(std::move(item));
+      return absl::OkStatus();
+    }
+    Enqueue(std::move(item));
+  }
+  if (queued) queued();
+  return absl::OkStatus();
+}
+
+std::vector<std::function<void()>> Writer::AdmitWaiting() {
+  std::vector<std::function<void()>> admitted;
+  while (!waiting_.empty() && HasRoom(waiting_.front().samples)) {
+    Item item = std::move(waiting_.front());
+    waiting_.pop_front();
+    if (item.queued) admitted.push_back(std::move(item.queued));
+    Enqueue(std::move(item));
+  }
+  return admitted;
+}
+
+bool Writer::HasRoom(int64_t samples) const {
+  // Room when the batch fits, or when nothing is waiting (an oversized batch goes alone).
+  return closing_ || pending_capacity_ == 0 ||
+         pending_capacity_ + samples <= options_.queue_capacity_samples;
 }
 
 absl::Status Writer::Run(WriteTask task) {
@@ -74,12 +124,15 @@ absl::Status Writer::Run(WriteTask task) {
 }
 
 void Writer::Close() {
+  std::vector<std::function<void()>> admitted;
   {
     std::lock_guard lock(mu_);
     closing_ = true;
+    admitted = AdmitWaiting();  // HasRoom is true once closing: every waiting batch is committed
   }
   work_cv_.notify_all();
   room_cv_.notify_all();
+  for (auto& queued : admitted) queued();
   if (thread_.joinable()) thread_.join();
 }
 
@@ -100,6 +153,7 @@ void Writer::Loop() {
   const bool retention = options_.sample_retention_ns > 0;
   for (;;) {
     std::deque<Item> items;
+    std::vector<std::function<void()>> admitted;  // SubmitWhenRoom batches now queued
     {
       std::unique_lock lock(mu_);
       auto has_work = [this] { return closing_ || !queue_.empty(); };
@@ -118,8 +172,10 @@ void Writer::Loop() {
         queue_.pop_front();
       }
       pending_capacity_ -= samples;
+      admitted = AdmitWaiting();
     }
     room_cv_.notify_all();
+    for (auto& queued : admitted) queued();
     if (!items.empty()) Commit(items);
     if (retention && std::chrono::steady_clock::now() >= next_retention_) RetentionStep();
   }
@@ -182,16 +238,19 @@ void Writer::Commit(std::deque<Item>& items) {
 
   // Completion only now: every OK result below is durable at the configured level.
   int64_t samples = 0, batches = 0;
+  absl::Status fault = IsStorageFault(txn) ? txn : absl::OkStatus();
   {
     std::lock_guard lock(mu_);
     for (size_t k = 0; k < items.size(); ++k) {
       if (!txn.ok() && results[k].ok()) results[k] = txn;
+      if (fault.ok() && IsStorageFault(results[k].status())) fault = results[k].status();
       if (items[k].task) continue;
       samples += items[k].samples;
       ++batches;
       if (results[k].ok()) {
         stats_.samples_inserted += results[k]->inserted;
         stats_.samples_duplicate += results[k]->duplicates;
+        stats_.samples_reused_seq += results[k]->reused_seq;
         ++stats_.batches_committed;
       } else {
         ++stats_.batches_failed;
@@ -202,6 +261,13 @@ void Writer::Commit(std::deque<Item>& items) {
     if (txn.ok()) {
       ++stats_.transactions;
       stats_.last_commit_ns = now_ns;
+    }
+    if (!fault.ok()) {
+      ++stats_.failing_writes;
+      stats_.last_write_error = std::string(fault.message());
+    } else if (txn.ok()) {
+      stats_.failing_writes = 0;
+      stats_.last_write_error.clear();
     }
   }
   for (size_t k = 0; k < items.size(); ++k) {

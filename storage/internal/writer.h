@@ -13,6 +13,8 @@
 #include <memory>
 #include <mutex>
 #include <thread>
+#include <utility>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "storage/ingest.h"
@@ -40,6 +42,11 @@ class Writer {
   // Validates on the caller's thread, then queues. `block`: wait for room (else
   // RESOURCE_EXHAUSTED). FAILED_PRECONDITION once closing.
   absl::Status Submit(IngestBatch batch, IngestCallback done, bool block);
+  // Like Submit, but never blocks and never refuses for room: a batch that does not fit waits
+  // (in order) beside the queue and enters it when earlier work is committed. `queued` runs once
+  // it is in the queue — at once on this thread, or later on the writer thread — so an
+  // event-driven caller knows when to accept more. Waiting batches are committed on Close too.
+  absl::Status SubmitWhenRoom(IngestBatch batch, IngestCallback done, std::function<void()> queued);
   // Queues a task (not counted against the sample capacity: tasks are small and must not starve
   // behind backpressure) and waits for its commit.
   absl::Status Run(WriteTask task);
@@ -58,8 +65,13 @@ class Writer {
     WriteTask task;  // set for tasks, empty for sample batches
     std::function<void(absl::Status)> task_done;
     int64_t samples = 0;
+    std::function<void()> queued;  // SubmitWhenRoom's
   };
 
+  bool HasRoom(int64_t samples) const;  // caller holds mu_
+  // Moves waiting batches that now fit into the queue; returns their `queued` callbacks.
+  std::vector<std::function<void()>> AdmitWaiting();  // caller holds mu_
+  void Enqueue(Item item);                            // caller holds mu_
   void Loop();
   void Commit(std::deque<Item>& items);
   void RetentionStep();
@@ -76,6 +88,7 @@ class Writer {
   std::condition_variable room_cv_;  // blocked submitters wait for capacity
   // Guarded by mu_:
   std::deque<Item> queue_;
+  std::deque<Item> waiting_;      // SubmitWhenRoom batches that did not fit yet, in order
   int64_t pending_capacity_ = 0;  // samples in queue_, counted against the capacity
   int64_t queued_samples_ = 0;    // queued, or in the open transaction
   int64_t queued_batches_ = 0;

@@ -82,8 +82,7 @@ TEST(IngestServiceTest, SamplesWithoutSeqAreDedupedByContent) {
   EXPECT_EQ(Send(*server, sent).accepted, 300);
   EXPECT_EQ(Send(*server, sent).duplicates, 300);
   for (const RangingSample& s : Stored(*server)) {
-    ASSERT_TRUE(s.seq.has_value());
-    EXPECT_NE(*s.seq & rpc::kDerivedSeqBit, 0u);
+    EXPECT_FALSE(s.seq.has_value()) << "a seq the store derived reads back as none";
   }
 }
 
@@ -113,7 +112,7 @@ TEST(IngestServiceTest, BadSamplesAreRejectedWithReasonsAndGoodOnesKept) {
 TEST(IngestServiceTest, UnknownDevicesRejectedWhenThePolicySaysSo) {
   TempDir dir("ingest-unknown");
   rpc::ServerConfig config;
-  config.ingest.unknown_devices = rpc::UnknownDevicePolicy::kReject;
+  config.ingest.policy.unknown_devices = ingest::UnknownDevicePolicy::kReject;
   auto server = StartServer(dir, config);
   for (const char* id : {"A0", "A1"}) {
     storage::Device device;
@@ -158,7 +157,7 @@ TEST(IngestServiceTest, MalformedBatchEndsTheStreamWithInvalidArgument) {
 TEST(IngestServiceTest, TooManySamplesInOneBatchIsRefused) {
   TempDir dir("ingest-toomany");
   rpc::ServerConfig config;
-  config.ingest.max_samples_per_batch = 100;
+  config.ingest.policy.max_samples_per_batch = 100;
   auto server = StartServer(dir, config);
   v1::SampleBatch batch;
   batch.set_gateway_id("gw-1");

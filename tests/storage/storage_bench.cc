@@ -21,6 +21,7 @@
 #include "absl/strings/str_cat.h"
 #include "client/sim/scenario.h"
 #include "storage/internal/sample_insert.h"
+#include "storage/internal/sample_key.h"
 #include "storage/internal/schema.h"
 #include "storage/store.h"
 
@@ -132,6 +133,7 @@ struct Row {
   int64_t gateway, seq, initiator, responder, time_ns;
   int64_t t[6];
   double tof, rx_power_dbm;
+  int64_t content_hash;
 };
 
 double RunBareLoop(const std::string& path, Durability durability, const std::vector<Row>& rows,
@@ -182,6 +184,7 @@ double RunBareLoop(const std::string& path, Durability durability, const std::ve
     for (int j = 0; j < 6; ++j) sqlite3_bind_int64(insert, 6 + j, r.t[j]);
     sqlite3_bind_double(insert, 12, r.tof);
     sqlite3_bind_double(insert, 13, r.rx_power_dbm);
+    sqlite3_bind_int64(insert, 14, r.content_hash);
     Check(sqlite3_step(insert) == SQLITE_DONE, "insert");
     sqlite3_reset(insert);
   }
@@ -209,16 +212,19 @@ std::vector<Row> PrepareRows(const std::vector<std::vector<IngestBatch>>& stream
               .first->second;
         };
         const DsTwrTimestamps& t = s.timestamps;
+        const int64_t initiator = key(s.initiator), responder = key(s.responder);
         rows.push_back({static_cast<int64_t>(g) + 1,
                         static_cast<int64_t>(*s.seq),
-                        key(s.initiator),
-                        key(s.responder),
+                        initiator,
+                        responder,
                         *s.time_ns,
                         {static_cast<int64_t>(t.poll_tx), static_cast<int64_t>(t.poll_rx),
                          static_cast<int64_t>(t.resp_tx), static_cast<int64_t>(t.resp_rx),
                          static_cast<int64_t>(t.final_tx), static_cast<int64_t>(t.final_rx)},
                         AdsTofTicks(ComputeIntervals(t)),
-                        s.rx_power_dbm.value_or(0)});
+                        s.rx_power_dbm.value_or(0),
+                        internal::ContentHash(static_cast<int32_t>(initiator),
+                                              static_cast<int32_t>(responder), t)});
       }
     }
   }

@@ -101,15 +101,57 @@ TEST(StorageStoreTest, RepeatedSeqWithinABatchIsOneSample) {
   EXPECT_EQ(*(*store)->Write({"gw-1", samples}), (IngestResult{3, 1}));
 }
 
-TEST(StorageStoreTest, SamplesWithoutSeqAreAlwaysInserted) {
+TEST(StorageStoreTest, SamplesWithoutSeqAreDedupedByTheirContent) {
   TempDir dir;
   auto store = Store::Open(Options(dir));
   ASSERT_TRUE(store.ok()) << store.status();
-  std::vector<RangingSample> samples = {MakeSample("A0", "A1", 5, std::nullopt),
-                                        MakeSample("A0", "A1", 6, std::nullopt)};
+  std::vector<RangingSample> samples = {MakeSample("A0", "A1", 5, std::nullopt, "", 1),
+                                        MakeSample("A0", "A1", 6, std::nullopt, "", 2)};
   EXPECT_EQ(*(*store)->Write({"gw-1", samples}), (IngestResult{2, 0}));
-  EXPECT_EQ(*(*store)->Write({"gw-1", samples}), (IngestResult{2, 0}));
-  EXPECT_EQ(*(*store)->samples().CountSamples(), 4);
+  // The same exchanges again (a resent log): duplicates, even when the receive time differs.
+  samples[0].time_ns = 99;
+  EXPECT_EQ(*(*store)->Write({"gw-1", samples}), (IngestResult{0, 2}));
+  EXPECT_EQ(*(*store)->samples().CountSamples(), 2);
+  auto stored = (*store)->samples().ReadSamples({});
+  ASSERT_TRUE(stored.ok()) << stored.status();
+  for (const RangingSample& s : *stored) EXPECT_FALSE(s.seq) << "the store's own seq is hidden";
+}
+
+TEST(StorageStoreTest, ARestartedGatewayIsStoredNotCountedAsDuplicates) {
+  TempDir dir;
+  auto store = Store::Open(Options(dir));
+  ASSERT_TRUE(store.ok()) << store.status();
+  // The first life of gw-1: seqs 1..50.
+  std::vector<RangingSample> first = MakeSamples({"A0", "A1", "T0"}, 50, 1);
+  EXPECT_EQ(*(*store)->Write({"gw-1", first}), (IngestResult{50, 0, 0}));
+  // After a reboot it counts from 1 again, with new exchanges: stored, and flagged.
+  std::vector<RangingSample> second;
+  for (uint64_t k = 1; k <= 30; ++k) {
+    second.push_back(
+        MakeSample("A0", "T0", 5'000'000'000 + static_cast<int64_t>(k), k, "", 1000 + k));
+  }
+  EXPECT_EQ(*(*store)->Write({"gw-1", second}), (IngestResult{30, 0, 30}));
+  // Its resend after a dropped ack is a duplicate; numbers past the old ones are not reuses.
+  EXPECT_EQ(*(*store)->Write({"gw-1", second}), (IngestResult{0, 30, 0}));
+  EXPECT_EQ(*(*store)->Write({"gw-1", {MakeSample("A0", "T0", 7, 51, "", 5000)}}),
+            (IngestResult{1, 0, 0}));
+  // Another gateway's seqs are its own.
+  EXPECT_EQ(*(*store)->Write({"gw-2", MakeSamples({"A0", "A1"}, 10, 1)}), (IngestResult{10, 0, 0}));
+  EXPECT_EQ(*(*store)->samples().CountSamples(), 91);
+  EXPECT_EQ((*store)->stats().samples_reused_seq, 30);
+}
+
+TEST(StorageStoreTest, ReusedSeqsAreFoundAfterReopening) {
+  TempDir dir;
+  {
+    auto store = Store::Open(Options(dir));
+    ASSERT_TRUE(store.ok()) << store.status();
+    ASSERT_TRUE((*store)->Write({"gw-1", MakeSamples({"A0", "A1"}, 20, 1)}).ok());
+  }
+  auto store = Store::Open(Options(dir));  // the highest seq per gateway is read back
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ(*(*store)->Write({"gw-1", {MakeSample("A0", "A1", 7, 5, "", 777)}}),
+            (IngestResult{1, 0, 1}));
 }
 
 TEST(StorageStoreTest, StoredRowsRoundTripWithRawTofAndDefaultTime) {

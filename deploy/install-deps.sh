@@ -9,7 +9,7 @@ packages=(
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libsqlite3-dev sqlite3
   libgtest-dev libgmock-dev libbenchmark-dev
-  openssl
+  libssl-dev openssl
 )
 
 missing=()

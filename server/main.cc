@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "absl/strings/str_cat.h"
+#include "server/rpc/listen_address.h"
 #include "server/rpc/server.h"
 #include "server/util/flags.h"
 #include "server/util/log.h"
@@ -15,7 +16,10 @@ namespace {
 
 std::vector<FlagSpec> Specs() {
   return {
-      {"listen", "127.0.0.1:50051", "address to listen on, host:port (0.0.0.0:50051 for all)"},
+      {"listen", "127.0.0.1:50051",
+       "address to listen on: host:port or [ipv6]:port, port 0..65535 (0.0.0.0:50051 for all)"},
+      {"allow-insecure-remote", "",
+       "allow plaintext (no TLS) on a non-loopback --listen address (trusted networks only)", true},
       {"db", "./data/uwb.db", "SQLite database file (created with its folder if missing)"},
       {"durability", "full",
        "full: an acked batch survives power loss; normal: survives a process crash"},
@@ -39,6 +43,12 @@ std::vector<FlagSpec> Specs() {
 absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   rpc::ServerConfig c;
   c.listen = f.String("listen");
+  // Checked here too (Start checks it again) so a typo is a usage error, exit 2, before the
+  // token file or the database is touched.
+  if (absl::StatusOr<rpc::ListenAddress> a = rpc::ParseListenAddress(c.listen); !a.ok()) {
+    return a.status();
+  }
+  c.allow_insecure_remote = f.Bool("allow-insecure-remote");
   c.store.path = f.String("db");
   const std::string durability = f.String("durability");
   if (durability != "full" && durability != "normal") {

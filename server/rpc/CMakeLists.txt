@@ -12,9 +12,11 @@ add_library(uwb_rpc
   fleet_convert.cc
   fleet_service.cc
   ingest_service.cc
+  listen_address.cc
   positioning_service.cc
   server.cc
+  tls_files.cc
 )
 target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_jobs uwb_live uwb_storage uwb_util uwb_proto
-  gRPC::grpc++ gRPC::grpc++_reflection)
+  gRPC::grpc++ gRPC::grpc++_reflection OpenSSL::SSL OpenSSL::Crypto)
 uwb_strict(uwb_rpc)

@@ -1,25 +1,24 @@
 #include "server/rpc/server.h"
 
-#include <fstream>
-#include <sstream>
+#include <netdb.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 
 #include "absl/strings/str_cat.h"
+#include "grpc/grpc.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/health_check_service_interface.h"
 #include "grpcpp/security/server_credentials.h"
 #include "grpcpp/server_builder.h"
+#include "server/rpc/listen_address.h"
+#include "server/rpc/tls_files.h"
 #include "server/util/log.h"
 
 namespace uwb::rpc {
 namespace {
-
-absl::StatusOr<std::string> ReadFile(const std::string& path, const char* what) {
-  std::ifstream in(path);
-  if (!in) return absl::NotFoundError(absl::StrCat("cannot read the ", what, " '", path, "'"));
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
 
 absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> Credentials(const ServerConfig& c) {
   if (c.tls_cert_path.empty() && c.tls_key_path.empty()) {
@@ -28,20 +27,69 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> Credentials(const Serve
   if (c.tls_cert_path.empty() || c.tls_key_path.empty()) {
     return absl::InvalidArgumentError("TLS needs both --tls-cert and --tls-key");
   }
-  absl::StatusOr<std::string> cert = ReadFile(c.tls_cert_path, "TLS certificate");
-  if (!cert.ok()) return cert.status();
-  absl::StatusOr<std::string> key = ReadFile(c.tls_key_path, "TLS key");
-  if (!key.ok()) return key.status();
+  absl::StatusOr<TlsPair> pair = LoadTlsPair(c.tls_cert_path, c.tls_key_path);
+  if (!pair.ok()) return pair.status();
   grpc::SslServerCredentialsOptions options;
-  options.pem_key_cert_pairs.push_back({*key, *cert});
+  options.pem_key_cert_pairs.push_back({pair->key_pem, pair->cert_pem});
   return grpc::SslServerCredentials(options);
+}
+
+// gRPC says only that it could not bind; binding the address ourselves (as gRPC does, with
+// SO_REUSEADDR) gives the kernel's reason: in use, not an address of this machine, no
+// permission for ports below 1024.
+std::string WhyCannotBind(const ListenAddress& address) {
+  addrinfo hints{};
+  hints.ai_family = AF_UNSPEC;
+  hints.ai_socktype = SOCK_STREAM;
+  hints.ai_flags = AI_PASSIVE;
+  addrinfo* found = nullptr;
+  const std::string port = std::to_string(address.port);
+  if (const int e = getaddrinfo(address.host.c_str(), port.c_str(), &hints, &found); e != 0) {
+    return absl::StrCat("host '", address.host, "' does not resolve (", gai_strerror(e), ")");
+  }
+  std::string why;
+  for (const addrinfo* a = found; a != nullptr && why.empty(); a = a->ai_next) {
+    const int fd = socket(a->ai_family, a->ai_socktype, a->ai_protocol);
+    if (fd < 0) continue;
+    const int one = 1;
+    setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+    if (bind(fd, a->ai_addr, a->ai_addrlen) != 0) {
+      const int e = errno;
+      why = e == EADDRINUSE
+                ? absl::StrCat("address already in use: another process listens on port ",
+                               address.port,
+                               " (another uwb-server?); stop it or choose a free "
+                               "port")
+                : absl::StrCat(std::strerror(e), " (errno ", e, ")");
+    }
+    close(fd);
+  }
+  freeaddrinfo(found);
+  return why.empty() ? "gRPC could not bind it; see its log lines above" : why;
 }
 
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config) {
+  absl::StatusOr<ListenAddress> address = ParseListenAddress(config.listen);
+  if (!address.ok()) return address.status();
   absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials = Credentials(config);
   if (!credentials.ok()) return credentials.status();
+  const bool tls = !config.tls_cert_path.empty();
+  if (!tls && !address->IsLoopback()) {
+    if (!config.allow_insecure_remote) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "--listen '", config.listen,
+          "' is not a loopback address (127.0.0.0/8, ::1, localhost) and TLS is off: tokens and "
+          "samples would cross the network in the clear; give --tls-cert and --tls-key, or "
+          "--allow-insecure-remote on a trusted network"));
+    }
+    Log(LogLevel::kWarning, "server.insecure_remote",
+        {{"listen", config.listen},
+         {"why",
+          "plaintext on a non-loopback address (--allow-insecure-remote): tokens and "
+          "samples cross the network unencrypted"}});
+  }
   std::unique_ptr<UwbServer> s(new UwbServer());
   s->config_ = std::move(config);
   absl::StatusOr<std::unique_ptr<storage::Store>> store = storage::Store::Open(s->config_.store);
@@ -59,7 +107,10 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(s->config_.listen, *credentials, &s->port_);
+  // gRPC's default SO_REUSEPORT lets a second server bind the same port and the kernel then
+  // splits connections between the two at random; off, the second one fails to bind.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  builder.AddListeningPort(address->ToString(), *credentials, &s->port_);
   builder.SetMaxReceiveMessageSize(s->config_.max_message_bytes);
   builder.RegisterService(s->ingest_.get());
   builder.RegisterService(s->fleet_.get());
@@ -67,9 +118,8 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   builder.RegisterService(s->positioning_.get());
   s->server_ = builder.BuildAndStart();
   if (s->server_ == nullptr || s->port_ == 0) {
-    return absl::UnavailableError(
-        absl::StrCat("cannot listen on '", s->config_.listen,
-                     "': address in use, not local, or malformed (expected host:port)"));
+    return absl::UnavailableError(absl::StrCat("cannot listen on --listen '", s->config_.listen,
+                                               "': ", WhyCannotBind(*address)));
   }
   Log(LogLevel::kInfo, "server.started",
       {{"listen", s->config_.listen},

@@ -22,7 +22,10 @@
 namespace uwb::rpc {
 
 struct ServerConfig {
-  std::string listen = "127.0.0.1:50051";  // host:port; port 0 picks a free one
+  std::string listen = "127.0.0.1:50051";  // host:port or [ipv6]:port; port 0 picks a free one
+  // Plaintext on a non-loopback address sends tokens and samples in the clear to the network;
+  // refused unless this is set (then a warning is logged).
+  bool allow_insecure_remote = false;
   storage::StoreOptions store;
   std::string tls_cert_path;  // PEM; both set -> TLS, both empty -> plaintext
   std::string tls_key_path;

@@ -7,6 +7,7 @@ uwb_strict(uwb_rpc_convert)
 
 add_library(uwb_rpc
   auth.cc
+  call_method.cc
   calibration_convert.cc
   calibration_service.cc
   fleet_convert.cc

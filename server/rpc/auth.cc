@@ -1,12 +1,36 @@
 #include "server/rpc/auth.h"
 
+#include <sys/stat.h>
+
+#include <cstdio>
 #include <fstream>
 #include <sstream>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "server/rpc/call_method.h"
+#include "server/util/log.h"
 
 namespace uwb::rpc {
+namespace {
+
+// Tokens are passwords: a file other local users can read leaks every role. Loud, but not
+// fatal, so a deployment that shares the file on purpose (a group of admins) still starts.
+void WarnIfShared(const std::string& path) {
+  struct stat st {};
+  if (stat(path.c_str(), &st) != 0 || (st.st_mode & 077) == 0) return;
+  char mode[8];
+  std::snprintf(mode, sizeof mode, "%04o", static_cast<unsigned>(st.st_mode & 07777));
+  Log(LogLevel::kWarning, "auth.token_file_readable_by_others",
+      {{"path", path},
+       {"mode", std::string(mode)},
+       {"fix", absl::StrCat("chmod 600 ", path,
+                            " (tokens grant roles; only the server's user "
+                            "should read them)")}});
+}
+
+}  // namespace
 
 const char* RoleName(Role role) {
   switch (role) {
@@ -23,19 +47,27 @@ const char* RoleName(Role role) {
 absl::StatusOr<Authorizer> Authorizer::FromFile(const std::string& path) {
   std::ifstream in(path);
   if (!in) return absl::NotFoundError(absl::StrCat("cannot open the token file '", path, "'"));
+  WarnIfShared(path);
   std::map<std::string, Principal> tokens;
   std::string line;
   for (int number = 1; std::getline(in, line); ++number) {
-    if (const size_t hash = line.find('#'); hash != std::string::npos) line.resize(hash);
-    std::istringstream fields(line);
-    std::string role_text, token, name;
-    if (!(fields >> role_text)) continue;
-    fields >> token >> name;
     auto error = [&](const std::string& what) {
       return absl::InvalidArgumentError(absl::StrCat(path, ":", number, ": ", what,
                                                      "; expected lines 'ROLE TOKEN [NAME]' with "
                                                      "ROLE one of gateway, operator, viewer"));
     };
+    std::istringstream stream(line);
+    std::vector<std::string> fields;
+    for (std::string field; stream >> field;) fields.push_back(field);
+    if (fields.empty() || fields[0][0] == '#') continue;
+    if (fields.size() > 3) {
+      // Never echo the fields: one of them is probably a token.
+      return error(absl::StrCat(fields.size(),
+                                " fields where at most 3 are accepted (comments "
+                                "go on their own line, starting with '#')"));
+    }
+    const std::string& role_text = fields[0];
+    const std::string token = fields.size() > 1 ? fields[1] : "";
     Principal p;
     if (role_text == "gateway") {
       p.role = Role::kGateway;
@@ -47,7 +79,8 @@ absl::StatusOr<Authorizer> Authorizer::FromFile(const std::string& path) {
       return error(absl::StrCat("role '", role_text, "' is unknown"));
     }
     if (token.size() < 16) return error("the token is missing or shorter than 16 characters");
-    p.name = name.empty() ? absl::StrCat(role_text, "@line", number) : name;
+    p.named = fields.size() == 3;
+    p.name = p.named ? fields[2] : absl::StrCat(role_text, "@line", number);
     if (!tokens.emplace(token, p).second) return error("the token is listed twice");
   }
   if (tokens.empty()) {
@@ -75,23 +108,42 @@ absl::StatusOr<Principal> Authorizer::Authorize(const grpc::ServerContext& conte
   auto it = metadata.find("authorization");
   constexpr std::string_view kBearer = "Bearer ";
   if (it == metadata.end()) {
-    return absl::UnauthenticatedError(
-        "no credentials: send the metadata 'authorization: Bearer <token>' (uwbctl --token)");
+    return Fail(context, "no_credentials",
+                absl::UnauthenticatedError("no credentials: send the metadata 'authorization: "
+                                           "Bearer <token>' (uwbctl --token)"));
   }
   const std::string_view value(it->second.data(), it->second.size());
   if (value.substr(0, kBearer.size()) != kBearer) {
-    return absl::UnauthenticatedError("the authorization metadata must be 'Bearer <token>'");
+    return Fail(context, "not_bearer",
+                absl::UnauthenticatedError("the authorization metadata must be 'Bearer <token>'"));
   }
   auto token = tokens_.find(std::string(value.substr(kBearer.size())));
-  if (token == tokens_.end()) return absl::UnauthenticatedError("the token is not recognised");
+  if (token == tokens_.end()) {
+    return Fail(context, "unknown_token",
+                absl::UnauthenticatedError("the token is not recognised"));
+  }
   for (Role role : allowed) {
     if (token->second.role == role) return token->second;
   }
   std::vector<std::string> names;
   for (Role role : allowed) names.push_back(RoleName(role));
-  return absl::PermissionDeniedError(absl::StrCat("role '", RoleName(token->second.role),
-                                                  "' may not call this; it needs ",
-                                                  absl::StrJoin(names, " or ")));
+  return Fail(context, "role_not_allowed",
+              absl::PermissionDeniedError(absl::StrCat("role '", RoleName(token->second.role),
+                                                       "' may not call this; it needs ",
+                                                       absl::StrJoin(names, " or "))));
+}
+
+absl::Status Authorizer::Fail(const grpc::ServerContext& context, const char* reason,
+                              absl::Status status) const {
+  if (std::optional<int64_t> suppressed = failure_log_->Admit(reason)) {
+    Log(LogLevel::kWarning, "auth.failed",
+        {{"peer", context.peer()},
+         {"method", MethodOf(context)},
+         {"reason", reason},
+         {"code", absl::StatusCodeToString(status.code())},
+         {"suppressed_before", *suppressed}});
+  }
+  return status;
 }
 
 }  // namespace uwb::rpc

@@ -13,6 +13,7 @@
 #include "grpcpp/health_check_service_interface.h"
 #include "grpcpp/security/server_credentials.h"
 #include "grpcpp/server_builder.h"
+#include "server/rpc/call_method.h"
 #include "server/rpc/listen_address.h"
 #include "server/rpc/tls_files.h"
 #include "server/util/log.h"
@@ -111,6 +112,9 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   // splits connections between the two at random; off, the second one fails to bind.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   builder.AddListeningPort(address->ToString(), *credentials, &s->port_);
+  std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> recorders;
+  recorders.push_back(MethodRecorder());
+  builder.experimental().SetInterceptorCreators(std::move(recorders));
   builder.SetMaxReceiveMessageSize(s->config_.max_message_bytes);
   builder.RegisterService(s->ingest_.get());
   builder.RegisterService(s->fleet_.get());

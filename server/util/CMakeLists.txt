@@ -1,5 +1,5 @@
 # Small shared utilities of the binaries (flag parsing, structured logs). No domain logic.
-add_library(uwb_util flags.cc log.cc)
+add_library(uwb_util flags.cc log.cc rate_limiter.cc)
 target_include_directories(uwb_util PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(uwb_util PUBLIC absl::status absl::statusor absl::strings absl::str_format)
 uwb_strict(uwb_util)

@@ -1,5 +1,6 @@
 #include <fstream>
 
+#include "grpcpp/test/server_context_test_spouse.h"
 #include "gtest/gtest.h"
 #include "server/rpc/auth.h"
 #include "tests/rpc/test_server.h"
@@ -13,14 +14,48 @@ std::string Write(const testing::TempDir& dir, const std::string& text) {
   return path;
 }
 
+// The principal a token file grants to `token`, through the same check every RPC makes.
+absl::StatusOr<rpc::Principal> Lookup(const rpc::Authorizer& a, const std::string& token) {
+  grpc::ServerContext context;
+  grpc::testing::ServerContextTestSpouse spouse(&context);
+  spouse.AddClientMetadata("authorization", token);
+  return a.Authorize(context, {rpc::Role::kGateway, rpc::Role::kOperator, rpc::Role::kViewer});
+}
+
 TEST(AuthFileTest, ReadsRolesTokensAndComments) {
   testing::TempDir dir("auth-file");
   absl::StatusOr<rpc::Authorizer> a = rpc::Authorizer::FromFile(
       Write(dir,
-            "# site tokens\ngateway 0123456789abcdef0 gw-hall\n\noperator "
-            "fedcba98765432100 # ops team\nviewer viewer-token-000000\n"));
+            "# site tokens\ngateway 0123456789abcdef0 gw-hall\n\n  # ops team\noperator "
+            "fedcba98765432100\nviewer viewer-token-000000\n"));
   ASSERT_TRUE(a.ok()) << a.status();
   EXPECT_TRUE(a->enabled());
+}
+
+TEST(AuthFileTest, HashInsideATokenIsPartOfIt) {
+  testing::TempDir dir("auth-hash");
+  absl::StatusOr<rpc::Authorizer> a =
+      rpc::Authorizer::FromFile(Write(dir, "operator abc#defghijklmnop0123 ops\n"));
+  ASSERT_TRUE(a.ok()) << a.status();
+  const std::string bearer = "Bearer abc#defghijklmnop0123";
+  absl::StatusOr<rpc::Principal> p = Lookup(*a, bearer);
+  ASSERT_TRUE(p.ok()) << p.status();
+  EXPECT_EQ(p->name, "ops");
+  EXPECT_FALSE(Lookup(*a, "Bearer abc").ok()) << "the token was cut at '#'";
+}
+
+TEST(AuthFileTest, NamedTellsAGivenNameFromAMadeUpOne) {
+  testing::TempDir dir("auth-named");
+  absl::StatusOr<rpc::Authorizer> a = rpc::Authorizer::FromFile(
+      Write(dir, "gateway gateway-token-0123456789 gw-hall\ngateway gateway-token-9876543210\n"));
+  ASSERT_TRUE(a.ok()) << a.status();
+  absl::StatusOr<rpc::Principal> named = Lookup(*a, "Bearer gateway-token-0123456789");
+  absl::StatusOr<rpc::Principal> anonymous = Lookup(*a, "Bearer gateway-token-9876543210");
+  ASSERT_TRUE(named.ok() && anonymous.ok());
+  EXPECT_TRUE(named->named);
+  EXPECT_EQ(named->name, "gw-hall");
+  EXPECT_FALSE(anonymous->named);
+  EXPECT_EQ(anonymous->name, "gateway@line2");
 }
 
 TEST(AuthFileTest, BadLinesNameTheLineAndTheRule) {
@@ -33,6 +68,9 @@ TEST(AuthFileTest, BadLinesNameTheLineAndTheRule) {
       {"gateway short\n", ":1: the token is missing or shorter than 16 characters"},
       {"gateway 0123456789abcdef0\nviewer 0123456789abcdef0\n", ":2: the token is listed twice"},
       {"# nothing\n", "lists no tokens"},
+      {"viewer viewer-token-000000\noperator fedcba98765432100 ops # the ops team\n",
+       ":2: 7 fields where at most 3 are accepted (comments go on their own line"},
+      {"operator fedcba98765432100 ops extra\n", ":1: 4 fields where at most 3"},
   };
   for (const auto& c : cases) {
     absl::StatusOr<rpc::Authorizer> a = rpc::Authorizer::FromFile(Write(dir, c.text));

@@ -1,11 +1,16 @@
 // uwb-server start-up as an operator sees it: the real binary as a child process, its exit code
 // and its log lines. Refusals must name what is wrong before anything listens.
 #include <signal.h>
+#include <sys/stat.h>
+
+#include <fstream>
 
 #include "absl/strings/str_cat.h"
+#include "client/connection.h"
 #include "gtest/gtest.h"
 #include "tests/rpc/server_process.h"
 #include "tests/rpc/test_server.h"
+#include "uwb/v1/fleet.grpc.pb.h"
 
 namespace uwb {
 namespace {
@@ -89,6 +94,73 @@ TEST(StartupTest, PlaintextOnANonLoopbackAddressNeedsAllowInsecureRemote) {
     EXPECT_EQ(LinesWith(loopback.Log(), {"event=server.insecure_remote"}).size(), 0u);
     EXPECT_EQ(loopback.Stop(SIGTERM), 0);
   }
+}
+
+std::string WriteTokens(const testing::TempDir& dir, mode_t mode) {
+  const std::string path = (dir.path() / "tokens").string();
+  std::ofstream(path) << "operator operator-token-0123456789 ops\n";
+  chmod(path.c_str(), mode);
+  return path;
+}
+
+TEST(StartupTest, TokenFileReadableByOthersIsWarnedAbout) {
+  testing::TempDir dir("startup-tokens");
+  const std::string listen = "127.0.0.1:0";
+  for (const mode_t mode : {0644, 0640, 0600}) {
+    const std::string tokens = WriteTokens(dir, mode);
+    ServerProcess server(Args(dir, "uwb.db", listen, {"--auth-tokens", tokens}),
+                         dir.path() / "tokens.log");
+    ASSERT_TRUE(server.WaitForLog(kStarted, seconds(20))) << server.Log();
+    const size_t expected = mode == 0600 ? 0 : 1;
+    EXPECT_EQ(LinesWith(server.Log(),
+                        {"level=warn", "event=auth.token_file_readable_by_others", "chmod 600"})
+                  .size(),
+              expected)
+        << std::oct << mode << "\n"
+        << server.Log();
+    EXPECT_EQ(server.Stop(SIGTERM), 0);
+  }
+}
+
+TEST(StartupTest, FailedAuthenticationsAreLoggedWithoutTheToken) {
+  testing::TempDir dir("startup-authlog");
+  const int port = testing::FreeLoopbackPort();
+  ServerProcess server(Args(dir, "uwb.db", absl::StrCat("127.0.0.1:", port),
+                            {"--auth-tokens", WriteTokens(dir, 0600)}),
+                       dir.path() / "auth.log");
+  ASSERT_TRUE(server.WaitForLog(kStarted, seconds(20))) << server.Log();
+
+  const std::string wrong_token = "wrong-token-but-secret-42";
+  constexpr int kCalls = 5;
+  {  // the channel closes before the server stops, so it need not wait for it
+    client::Connection c;
+    c.server = absl::StrCat("127.0.0.1:", port);
+    c.token = wrong_token;
+    auto stub = v1::Fleet::NewStub(*client::MakeChannel(c));
+    for (int k = 0; k < kCalls; ++k) {
+      grpc::ClientContext context;
+      client::AttachToken(c, context);
+      v1::ListDevicesResponse response;
+      ASSERT_EQ(stub->ListDevices(&context, {}, &response).error_code(),
+                grpc::StatusCode::UNAUTHENTICATED);
+    }
+    grpc::ClientContext no_token;
+    v1::ListDevicesResponse response;
+    ASSERT_EQ(stub->ListDevices(&no_token, {}, &response).error_code(),
+              grpc::StatusCode::UNAUTHENTICATED);
+  }
+  ASSERT_TRUE(server.WaitForLog("reason=unknown_token", seconds(20))) << server.Log();
+  EXPECT_EQ(server.Stop(SIGTERM), 0);
+  const std::string log = server.Log();
+  const std::vector<std::string> lines = LinesWith(
+      log, {"level=warn", "event=auth.failed",
+            "peer=ipv4:127.0.0.1:", "method=/uwb.v1.Fleet/ListDevices", "reason=unknown_token"});
+  // At most one line a second: how many appear depends on the machine's speed, but each call
+  // is either a line or counted in the next one.
+  EXPECT_GE(lines.size(), 1u) << log;
+  EXPECT_LE(lines.size(), static_cast<size_t>(kCalls)) << log;
+  EXPECT_EQ(LinesWith(log, {"event=auth.failed", "reason=no_credentials"}).size(), 1u) << log;
+  EXPECT_EQ(log.find(wrong_token), std::string::npos) << "the token must never be logged";
 }
 
 }  // namespace

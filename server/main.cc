@@ -17,7 +17,8 @@ namespace {
 std::vector<FlagSpec> Specs() {
   return {
       {"listen", "127.0.0.1:50051",
-       "address to listen on: host:port or [ipv6]:port, port 0..65535 (0.0.0.0:50051 for all)"},
+       "address to listen on: host:port or [ipv6]:port, port 0..65535; 0.0.0.0:50051 for all "
+       "interfaces (with TLS or --allow-insecure-remote)"},
       {"allow-insecure-remote", "",
        "allow plaintext (no TLS) on a non-loopback --listen address (trusted networks only)", true},
       {"db", "./data/uwb.db", "SQLite database file (created with its folder if missing)"},

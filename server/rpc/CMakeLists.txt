@@ -7,15 +7,18 @@ uwb_strict(uwb_rpc_convert)
 
 add_library(uwb_rpc
   auth.cc
+  call_method.cc
   calibration_convert.cc
   calibration_service.cc
   fleet_convert.cc
   fleet_service.cc
   ingest_service.cc
+  listen_address.cc
   positioning_service.cc
   server.cc
   stream_limits.cc
+  tls_files.cc
 )
 target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_jobs uwb_live uwb_ingest uwb_storage uwb_util uwb_proto
-  gRPC::grpc++ gRPC::grpc++_reflection)
+  gRPC::grpc++ gRPC::grpc++_reflection OpenSSL::SSL OpenSSL::Crypto)
 uwb_strict(uwb_rpc)

@@ -31,10 +31,13 @@ absl::StatusOr<Device> ReadDeviceRow(const Statement& row) {
 }
 
 // Devices matching `where` (with its one optional text parameter), metadata included.
+// `+k.id`: ordering by the bare column lets SQLite walk device_keys' id index, i.e. every id
+// ever ingested (millions, from any gateway), to list a registry of a few; the unary + makes it
+// scan the registry and sort that instead (a `k.id = ?` lookup still uses the index).
 absl::StatusOr<std::vector<Device>> QueryDevices(Connection& db, const std::string& where,
                                                  const std::optional<std::string>& param) {
   STORAGE_ASSIGN_OR_RETURN(Statement * stmt,
-                           db.Prepare(absl::StrCat(kDeviceColumns, where, " ORDER BY k.id")));
+                           db.Prepare(absl::StrCat(kDeviceColumns, where, " ORDER BY +k.id")));
   if (param) stmt->Bind(1, *param);
   std::vector<Device> devices;
   absl::flat_hash_map<int64_t, size_t> by_key;

@@ -43,6 +43,9 @@ absl::Status ValidateOptions(const StoreOptions& o) {
   if (o.busy_timeout_ms < 0) {
     return BadOption("busy_timeout_ms", absl::StrCat(o.busy_timeout_ms), ">= 0");
   }
+  if (o.key_cache_ids < 2) {
+    return BadOption("key_cache_ids", absl::StrCat(o.key_cache_ids), ">= 2");
+  }
   if (o.max_idle_readers < 0) {
     return BadOption("max_idle_readers", absl::StrCat(o.max_idle_readers), ">= 0");
   }

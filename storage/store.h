@@ -45,6 +45,10 @@ struct StoreOptions {
   int64_t retention_interval_ns = 60'000'000'000;  // how often the writer looks for old rows
   int busy_timeout_ms = 10'000;                    // every connection waits this long on locks
   int max_idle_readers = 4;                        // pooled reader connections kept open
+  // The writer's id -> key caches (devices, gateways) hold at most this many ids each, so a
+  // gateway sending ever new ids cannot grow memory (~100 B an id); beyond it ids are looked up
+  // in SQLite again. A fleet with more active devices than this only pays an indexed SELECT.
+  int64_t key_cache_ids = 64 * 1024;
   // Unix ns for created/updated times, default sample times and the retention cutoff; called
   // from any thread. The system clock when empty.
   std::function<int64_t()> now_ns;

@@ -16,10 +16,39 @@ absl::Status BadSample(size_t index, const std::string& field, const std::string
                                                  "' is not accepted; expected ", expected));
 }
 
-absl::StatusOr<int32_t> Intern(Connection& db, absl::flat_hash_map<std::string, int32_t>& cache,
+}  // namespace
+
+std::optional<int32_t> KeyInterner::Cache::Find(const std::string& id) {
+  if (auto it = hot_.find(id); it != hot_.end()) return it->second;
+  auto it = cold_.find(id);
+  if (it == cold_.end()) return std::nullopt;
+  const int32_t key = it->second;
+  cold_.erase(it);
+  Insert(id, key);  // still in use: survives the next rotation
+  return key;
+}
+
+void KeyInterner::Cache::Insert(const std::string& id, int32_t key) {
+  if (hot_.size() >= half_) {
+    // clear() of a large absl table frees its array, so the dropped generation's memory goes
+    // back to the allocator rather than staying reserved at its high-water mark.
+    cold_.clear();
+    std::swap(hot_, cold_);
+  }
+  hot_.emplace(id, key);
+}
+
+void KeyInterner::Cache::Clear() {
+  hot_.clear();
+  cold_.clear();
+}
+
+namespace {
+
+absl::StatusOr<int32_t> Intern(Connection& db, KeyInterner::Cache& cache,
                                const std::string& select_sql, const std::string& insert_sql,
                                const std::string& id, std::optional<int64_t> now_ns) {
-  if (auto it = cache.find(id); it != cache.end()) return it->second;
+  if (std::optional<int32_t> key = cache.Find(id)) return *key;
   STORAGE_ASSIGN_OR_RETURN(Statement * select, db.Prepare(select_sql));
   select->Bind(1, id);
   STORAGE_ASSIGN_OR_RETURN(bool found, select->Step("look up key of '" + id + "'"));
@@ -35,7 +64,7 @@ absl::StatusOr<int32_t> Intern(Connection& db, absl::flat_hash_map<std::string, 
   if (key <= 0 || key > std::numeric_limits<int32_t>::max()) {
     return absl::InternalError(absl::StrCat("key ", key, " of '", id, "' is out of range"));
   }
-  cache.emplace(id, static_cast<int32_t>(key));
+  cache.Insert(id, static_cast<int32_t>(key));
   return static_cast<int32_t>(key);
 }
 
@@ -84,8 +113,8 @@ absl::StatusOr<int32_t> KeyInterner::Gateway(const std::string& id, int64_t now_
 }
 
 void KeyInterner::Clear() {
-  devices_.clear();
-  gateways_.clear();
+  devices_.Clear();
+  gateways_.Clear();
 }
 
 absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,

@@ -4,11 +4,12 @@
 // so both write exactly the same rows. Thread-compatible; KeyInterner is writer-thread only.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "absl/container/flat_hash_map.h"
-#include "absl/container/flat_hash_set.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "storage/ingest.h"
@@ -29,18 +30,46 @@ absl::Status ValidateBatch(const IngestBatch& batch);
 
 // Maps device and gateway ids to their integer keys, creating them on first use. Caches, so
 // after a rollback the cache must be Clear()ed (a rolled-back key may be reused).
+// Each cache holds at most `capacity` ids, so ids invented by a gateway cannot grow memory
+// without bound: it is only a cache in front of an indexed SELECT, so whatever it forgets is
+// looked up again and gets the same key. Two generations approximate LRU cheaply: when the hot
+// one holds capacity / 2 ids it becomes the cold one (the old cold is dropped), and a hit in the
+// cold one moves back to hot, so ids in steady use survive any number of one-off ids.
 class KeyInterner {
  public:
-  explicit KeyInterner(Connection& db) : db_(db) {}
+  static constexpr size_t kDefaultCapacity = 64 * 1024;
+
+  explicit KeyInterner(Connection& db, size_t capacity = kDefaultCapacity)
+      : db_(db), capacity_(capacity) {}
   absl::StatusOr<int32_t> Device(const std::string& id);
   // A new gateway is registered with created_ns = now_ns.
   absl::StatusOr<int32_t> Gateway(const std::string& id, int64_t now_ns);
   void Clear();
 
+  // Ids cached now (both generations of both caches); for tests and stats.
+  size_t cached_devices() const { return devices_.size(); }
+  size_t cached_gateways() const { return gateways_.size(); }
+
+  // One id -> key cache of at most `capacity` (>= 2) entries.
+  class Cache {
+   public:
+    explicit Cache(size_t capacity) : half_(std::max<size_t>(1, capacity / 2)) {}
+    std::optional<int32_t> Find(const std::string& id);
+    void Insert(const std::string& id, int32_t key);
+    void Clear();
+    size_t size() const { return hot_.size() + cold_.size(); }
+
+   private:
+    const size_t half_;
+    absl::flat_hash_map<std::string, int32_t> hot_;
+    absl::flat_hash_map<std::string, int32_t> cold_;
+  };
+
  private:
   Connection& db_;
-  absl::flat_hash_map<std::string, int32_t> devices_;
-  absl::flat_hash_map<std::string, int32_t> gateways_;
+  const size_t capacity_;
+  Cache devices_{capacity_};
+  Cache gateways_{capacity_};
 };
 
 // Inserts a validated batch; samples without time_ns get `submit_ns`. Must run inside a

@@ -25,7 +25,10 @@ absl::Status RunPrepared(Connection& db, const std::string& sql) {
 
 Writer::Writer(std::unique_ptr<Connection> db, const StoreOptions& options,
                std::function<int64_t()> now_ns)
-    : db_(std::move(db)), keys_(*db_), options_(options), now_ns_(std::move(now_ns)) {
+    : db_(std::move(db)),
+      keys_(*db_, static_cast<size_t>(options.key_cache_ids)),
+      options_(options),
+      now_ns_(std::move(now_ns)) {
   thread_ = std::thread([this] { Loop(); });
 }
 

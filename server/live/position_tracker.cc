@@ -66,6 +66,10 @@ void PositionTracker::Offer(std::vector<RangingSample> samples) {
   input_cv_.notify_one();
 }
 
+std::chrono::steady_clock::time_point PositionTracker::Now() const {
+  return options_.now ? options_.now() : std::chrono::steady_clock::now();
+}
+
 TrackerStats PositionTracker::stats() const {
   std::lock_guard lock(mu_);
   return stats_;
@@ -86,7 +90,7 @@ std::vector<storage::PositionFix> PositionTracker::WaitForFixes(uint64_t* cursor
 
 void PositionTracker::Refresh() {
   auto next = std::make_unique<Context>();
-  next->loaded = std::chrono::steady_clock::now();
+  next->loaded = Now();
   if (auto devices = store_.fleet().ListDevices(); devices.ok()) {
     for (const storage::Device& d : *devices) {
       if (d.antenna_delay_ticks) next->calibrated_delay_ticks[d.id] = *d.antenna_delay_ticks;
@@ -156,7 +160,11 @@ void PositionTracker::Take(const RangingSample& s, std::vector<storage::Position
   const std::string& tag = initiator_anchor ? s.responder : s.initiator;
   const std::string& anchor = initiator_anchor ? s.initiator : s.responder;
   const int64_t time_ns = s.time_ns.value_or(0);
-  Epoch& epoch = epochs_[tag];
+  auto [it, added] = tags_.try_emplace(tag);
+  TagState& state = it->second;
+  state.last_update = ++updates_;
+  state.last_seen = Now();
+  Epoch& epoch = state.epoch;
   if (!epoch.range_m_by_anchor.empty() && time_ns - epoch.start_ns >= options_.epoch_ns) {
     Solve(tag, epoch, fixes);
   }
@@ -164,6 +172,34 @@ void PositionTracker::Take(const RangingSample& s, std::vector<storage::Position
   const double pair_delay = context_->Delay(tag).first + context_->Delay(anchor).first;
   const double tof = DelayCorrectedAdsTofTicks(ComputeIntervals(s.timestamps), pair_delay);
   epoch.range_m_by_anchor[anchor] = TicksToMeters(tof, options_.speed_of_light_mps);
+  if (added && tags_.size() > options_.max_tags) Evict(/*over_cap=*/true, fixes);
+}
+
+void PositionTracker::Evict(bool over_cap, std::vector<storage::PositionFix>& fixes) {
+  std::vector<const std::string*> victims;
+  if (over_cap) {
+    // A tenth at once, so a stream of new ids costs one O(tags) pass per tenth, not per id.
+    const size_t keep = options_.max_tags - options_.max_tags / 10;
+    std::vector<std::pair<uint64_t, const std::string*>> by_age;
+    by_age.reserve(tags_.size());
+    for (const auto& [tag, state] : tags_) by_age.emplace_back(state.last_update, &tag);
+    const size_t drop = by_age.size() - std::min(keep, by_age.size());
+    std::nth_element(by_age.begin(), by_age.begin() + drop, by_age.end());
+    for (size_t k = 0; k < drop; ++k) victims.push_back(by_age[k].second);
+  } else {
+    const auto cutoff = Now() - options_.tag_idle;
+    for (const auto& [tag, state] : tags_) {
+      if (state.last_seen < cutoff) victims.push_back(&tag);
+    }
+  }
+  for (const std::string* tag : victims) {
+    auto it = tags_.find(*tag);
+    // What an idle flush would have done with the open epoch; the fix is not lost.
+    if (!it->second.epoch.range_m_by_anchor.empty()) Solve(it->first, it->second.epoch, fixes);
+    tags_.erase(it);
+  }
+  std::lock_guard lock(mu_);
+  stats_.tags_evicted += static_cast<int64_t>(victims.size());
 }
 
 void PositionTracker::Publish(std::vector<storage::PositionFix> fixes) {
@@ -198,15 +234,20 @@ void PositionTracker::Run() {
         queued_samples_ -= batch.size();
       }
     }
-    if (invalidated || std::chrono::steady_clock::now() - context_->loaded > options_.refresh) {
-      Refresh();
-    }
     std::vector<storage::PositionFix> fixes;
+    if (invalidated || Now() - context_->loaded > options_.refresh) {
+      Refresh();
+      Evict(/*over_cap=*/false, fixes);
+    }
     for (const RangingSample& s : batch) Take(s, fixes);
     if (batch.empty()) {  // idle (or stopping): solve the epochs left open
-      for (auto& [tag, epoch] : epochs_) {
-        if (!epoch.range_m_by_anchor.empty()) Solve(tag, epoch, fixes);
+      for (auto& [tag, state] : tags_) {
+        if (!state.epoch.range_m_by_anchor.empty()) Solve(tag, state.epoch, fixes);
       }
+    }
+    {
+      std::lock_guard lock(mu_);
+      stats_.tags = static_cast<int64_t>(tags_.size());
     }
     Publish(std::move(fixes));
     if (stopping && batch.empty()) return;

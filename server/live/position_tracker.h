@@ -2,13 +2,15 @@
 // ranges with the active calibration's delays, grouped into each tag's ranging epoch, solved by
 // trilateration, appended to the position history and published to watchers. Ingest never
 // waits on it: Offer() drops samples (counted) when the queue is full — they are stored anyway,
-// only that live fix is skipped. One worker thread; every method is thread-safe.
+// only that live fix is skipped. Per-tag state is bounded (max_tags, tag_idle) because tag ids
+// come from gateways. One worker thread; every method is thread-safe.
 #pragma once
 
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -16,6 +18,7 @@
 #include <thread>
 #include <vector>
 
+#include "absl/container/flat_hash_map.h"
 #include "server/core/dw1000_time.h"
 #include "server/core/ranging_sample.h"
 #include "storage/store.h"
@@ -30,6 +33,14 @@ struct TrackerOptions {
   double tag_height_m = 0;  // the tag height of 2D fixes (anchors all at one height)
   double speed_of_light_mps = kSpeedOfLightAirMps;
   size_t published_history = 4096;  // fixes kept in memory for watchers
+  // Tags whose epoch state is held. Ids come from gateways, so without a cap every distinct id
+  // ever seen would stay in memory. Beyond it the least recently updated tenth is forgotten
+  // (their open epochs solved first); a forgotten tag simply starts a new epoch when it returns.
+  size_t max_tags = 100'000;
+  // A tag without a sample for this long is forgotten (checked at every refresh).
+  std::chrono::milliseconds tag_idle{10 * 60 * 1000};
+  // The clock of refreshes and idle tags; steady_clock when empty. Tests inject their own.
+  std::function<std::chrono::steady_clock::time_point()> now;
 };
 
 struct TrackerStats {
@@ -37,6 +48,8 @@ struct TrackerStats {
   int64_t samples_dropped = 0;  // queue full
   int64_t fixes = 0;
   int64_t epochs_skipped = 0;  // too few anchors or degenerate geometry
+  int64_t tags = 0;            // tags with state held now (at most max_tags)
+  int64_t tags_evicted = 0;    // forgotten for max_tags or tag_idle
 };
 
 class PositionTracker {
@@ -67,16 +80,25 @@ class PositionTracker {
     int64_t start_ns = 0;
     std::map<std::string, double> range_m_by_anchor;  // the latest range per anchor
   };
+  struct TagState {
+    Epoch epoch;
+    uint64_t last_update = 0;  // update counter: orders tags for max_tags
+    std::chrono::steady_clock::time_point last_seen;
+  };
   void Run();
   void Refresh();
   void Take(const RangingSample& sample, std::vector<storage::PositionFix>& fixes);
   void Solve(const std::string& tag, Epoch& epoch, std::vector<storage::PositionFix>& fixes);
   void Publish(std::vector<storage::PositionFix> fixes);
+  std::chrono::steady_clock::time_point Now() const;
+  // Forgets tags idle longer than tag_idle, or (`over_cap`) the least recently updated tenth.
+  void Evict(bool over_cap, std::vector<storage::PositionFix>& fixes);
 
   storage::Store& store_;
   const TrackerOptions options_;
-  std::unique_ptr<Context> context_;     // worker thread only
-  std::map<std::string, Epoch> epochs_;  // worker thread only
+  std::unique_ptr<Context> context_;                 // worker thread only
+  absl::flat_hash_map<std::string, TagState> tags_;  // worker thread only
+  uint64_t updates_ = 0;                             // worker thread only
 
   mutable std::mutex mu_;
   std::condition_variable input_cv_, output_cv_;

@@ -80,7 +80,10 @@ void Writer::Close() {
   }
   work_cv_.notify_all();
   room_cv_.notify_all();
-  if (thread_.joinable()) thread_.join();
+  if (thread_.joinable()) {
+    thread_.join();
+    CheckpointOnClose();
+  }
 }
 
 StoreStats Writer::stats() const {
@@ -236,6 +239,16 @@ void Writer::RetentionStep() {
     std::lock_guard lock(mu_);
     stats_.retention_deleted += deleted;
   }
+}
+
+// After the final commit: copy the WAL into the database file and truncate it, so that after a
+// clean stop the .db file alone holds everything (a plain copy of it is complete). SQLite does
+// this by itself only when the last connection of every process closes; our readers, or another
+// process reading the file, would keep it from happening. A failure loses nothing: the WAL is
+// still there and the next open recovers it.
+void Writer::CheckpointOnClose() {
+  db_->ResetActiveStatements();
+  db_->Exec("PRAGMA wal_checkpoint(TRUNCATE)").IgnoreError();
 }
 
 }  // namespace uwb::storage::internal

@@ -43,7 +43,7 @@ class Writer {
   // Queues a task (not counted against the sample capacity: tasks are small and must not starve
   // behind backpressure) and waits for its commit.
   absl::Status Run(WriteTask task);
-  // Drains the queue, commits and stops the thread. Idempotent.
+  // Drains the queue, commits, stops the thread and checkpoints the WAL. Idempotent.
   void Close();
 
   StoreStats stats() const;
@@ -63,6 +63,7 @@ class Writer {
   void Loop();
   void Commit(std::deque<Item>& items);
   void RetentionStep();
+  void CheckpointOnClose();
 
   std::unique_ptr<Connection> db_;
   KeyInterner keys_;

@@ -7,6 +7,8 @@ add_library(uwb_storage
   positions.cc
   samples.cc
   store.cc
+  internal/backup.cc
+  internal/db_file.cc
   internal/reader_pool.cc
   internal/retention.cc
   internal/sample_insert.cc

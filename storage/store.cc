@@ -5,7 +5,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "storage/internal/backup.h"
 #include "storage/internal/context.h"
+#include "storage/internal/db_file.h"
 #include "storage/internal/retention.h"
 #include "storage/internal/schema.h"
 #include "storage/internal/status_macros.h"
@@ -57,12 +59,21 @@ absl::StatusOr<std::string> QueryText(internal::Connection& db, const std::strin
   return value;
 }
 
+// `migration_backup` receives the path of the copy made before migrating an older schema.
 absl::StatusOr<std::unique_ptr<internal::Connection>> OpenWriterConnection(
-    const StoreOptions& options) {
+    const StoreOptions& options, std::string* migration_backup) {
   STORAGE_ASSIGN_OR_RETURN(
       std::unique_ptr<internal::Connection> db,
       internal::Connection::Open(options.path, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE,
                                  options.busy_timeout_ms));
+  // SQLite quietly opens a write-protected file read-only; CheckWritable cannot see every case
+  // (root passes access() on a 0400 file, but a read-only mount or attribute still refuses).
+  if (sqlite3_db_readonly(db->get(), "main") == 1) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "database '", options.path,
+        "' can only be opened read-only by this process (write-protected file, folder or file "
+        "system); the store must write every sample it acknowledges. Make it writable."));
+  }
   // WAL: readers keep their snapshot while the writer commits, and a commit is one append
   // (plus one fsync with FULL) instead of a rollback journal's several.
   STORAGE_ASSIGN_OR_RETURN(std::string mode, QueryText(*db, "PRAGMA journal_mode = WAL"));
@@ -80,6 +91,11 @@ absl::StatusOr<std::unique_ptr<internal::Connection>> OpenWriterConnection(
       // Checkpoints leave the WAL file at most this size instead of its high-water mark.
       "; PRAGMA journal_size_limit = 67108864"
       "; PRAGMA temp_store = MEMORY")));
+  STORAGE_ASSIGN_OR_RETURN(const int64_t version, db->QueryInt("PRAGMA user_version"));
+  if (version >= 1 && version < internal::kSchemaVersion) {
+    // A migration rewrites tables in place; the copy is the way back if the new binary is wrong.
+    STORAGE_ASSIGN_OR_RETURN(*migration_backup, internal::BackupBeforeMigration(*db, version));
+  }
   STORAGE_RETURN_IF_ERROR(internal::Migrate(*db));
   return db;
 }
@@ -97,10 +113,16 @@ absl::StatusOr<std::unique_ptr<Store>> Store::Open(const StoreOptions& options) 
                                                  parent.string(), "': ", error.message()));
     }
   }
-  STORAGE_RETURN_IF_ERROR(internal::InspectExistingFile(options.path));
-  STORAGE_ASSIGN_OR_RETURN(std::unique_ptr<internal::Connection> db, OpenWriterConnection(options));
-
+  STORAGE_RETURN_IF_ERROR(internal::CheckWritable(options.path));
   auto context = std::make_unique<internal::StoreContext>();
+  // Before anything reads the file: a second store on it must not even inspect or migrate it.
+  STORAGE_ASSIGN_OR_RETURN(internal::DbFileLock lock, internal::DbFileLock::Acquire(options.path));
+  context->lock.emplace(std::move(lock));
+  STORAGE_RETURN_IF_ERROR(internal::InspectExistingFile(options.path));
+  STORAGE_RETURN_IF_ERROR(internal::CreateIfMissing(options.path));
+  STORAGE_ASSIGN_OR_RETURN(std::unique_ptr<internal::Connection> db,
+                           OpenWriterConnection(options, &context->migration_backup_path));
+
   context->options = options;
   context->now_ns = options.now_ns ? options.now_ns : [] { return absl::GetCurrentTimeNanos(); };
   context->readers = std::make_unique<internal::ReaderPool>(options.path, options.busy_timeout_ms,
@@ -171,6 +193,19 @@ absl::StatusOr<int64_t> Store::RunRetention() {
     if (deleted < o.retention_step_rows) return total;
   }
 }
+
+absl::StatusOr<BackupInfo> Store::Backup(const std::string& path) {
+  if (path.empty()) {
+    return absl::InvalidArgumentError("backup path '' is not accepted; expected a file path");
+  }
+  // A reader's snapshot: the writer keeps committing while the copy is written.
+  absl::StatusOr<internal::ReaderPool::Lease> lease = context_->readers->Acquire();
+  if (!lease.ok()) return lease.status();
+  STORAGE_RETURN_IF_ERROR(internal::VacuumInto(**lease, path));
+  return internal::DescribeBackup(path);
+}
+
+const std::string& Store::migration_backup_path() const { return context_->migration_backup_path; }
 
 StoreStats Store::stats() const { return context_->writer->stats(); }
 const StoreOptions& Store::options() const { return context_->options; }

@@ -62,18 +62,32 @@ struct StoreStats {
   int64_t last_commit_ns = 0;  // store clock, 0 before the first commit
 };
 
+// What Store::Backup wrote (also what the server streams and uwbctl prints).
+struct BackupInfo {
+  std::string path;
+  int64_t bytes = 0;  // size of the copy
+  int64_t schema_version = 0;
+  int64_t samples = 0;
+  int64_t calibration_jobs = 0;
+  int64_t devices = 0;  // registered devices
+};
+
 namespace internal {
 struct StoreContext;
 }
 
 class Store {
  public:
-  // Creates the file (schema v1, then migrations) or opens and upgrades an existing one.
+  // Creates the file (schema v1, then migrations; mode 0600) or opens and upgrades an existing
+  // one, after copying an older schema to `<path>.pre-v<N>.bak` (see migration_backup_path()).
   // FAILED_PRECONDITION for a file that is not an SQLite database, another application's
-  // database or a newer schema; DATA_LOSS for a corrupt one. A refused file is never written.
+  // database, a newer schema, a file or folder this process cannot write, or a database another
+  // Store (in this or another process) holds open; DATA_LOSS for a corrupt one. A refused file
+  // is never written.
   static absl::StatusOr<std::unique_ptr<Store>> Open(const StoreOptions& options);
 
-  // Stops accepting work, commits everything already accepted, then closes.
+  // Stops accepting work, commits everything already accepted, checkpoints the WAL into the
+  // database file (so after a clean close the .db alone is complete), then closes.
   ~Store();
   Store(const Store&) = delete;
   Store& operator=(const Store&) = delete;
@@ -98,6 +112,13 @@ class Store {
   // Deletes every sample older than sample_retention_ns now, in steps that interleave with
   // ingest; returns the rows deleted. FAILED_PRECONDITION when retention is off.
   absl::StatusOr<int64_t> RunRetention();
+
+  // Writes a consistent snapshot of the database (every commit before the call) to the new file
+  // `path` while ingest goes on, from a read connection (VACUUM INTO): compact, mode 0600,
+  // fsynced, a valid store on its own (no -wal). ALREADY_EXISTS when `path` exists.
+  absl::StatusOr<BackupInfo> Backup(const std::string& path);
+  // Where Open copied the file before migrating an older schema; empty when it did not.
+  const std::string& migration_backup_path() const;
 
   StoreStats stats() const;
   const StoreOptions& options() const;

@@ -5,9 +5,12 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
+#include <string>
 
 #include "storage/calibrations.h"
 #include "storage/fleet.h"
+#include "storage/internal/db_file.h"
 #include "storage/internal/reader_pool.h"
 #include "storage/internal/writer.h"
 #include "storage/positions.h"
@@ -17,6 +20,9 @@
 namespace uwb::storage::internal {
 
 struct StoreContext {
+  // First, so it is released last: after the writer and every reader connection closed.
+  std::optional<DbFileLock> lock;
+  std::string migration_backup_path;
   StoreOptions options;
   std::function<int64_t()> now_ns;
   std::unique_ptr<ReaderPool> readers;

@@ -72,39 +72,42 @@ TEST(StorageSchemaTest, ReopeningIsIdempotent) {
   }
 }
 
+// Builds `path` exactly as a version-1 binary left it, then adds rows with v1's columns: three
+// device keys, a gateway, one succeeded job with one delay and `old`'s samples.
+void BuildVersion1File(const std::string& path, const std::vector<RangingSample>& old) {
+  auto db = internal::Connection::Open(path, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, 1000);
+  ASSERT_TRUE(db.ok()) << db.status();
+  ASSERT_TRUE((*db)->Exec("PRAGMA journal_mode = WAL").ok());
+  ASSERT_TRUE(internal::Migrate(**db, 1).ok());
+  ASSERT_EQ(*(*db)->QueryInt("PRAGMA user_version"), 1);
+  ASSERT_TRUE((*db)
+                  ->Exec("INSERT INTO device_keys (key, id) VALUES (1, 'A0'), (2, 'A1'), "
+                         "(3, 'T0'); INSERT INTO gateways (key, id, created_ns) VALUES "
+                         "(1, 'gw-1', 5); INSERT INTO calibration_jobs (id, method, parameters, "
+                         "status, created_ns) VALUES (1, 'ads_jig', '{}', 'succeeded', 7); "
+                         "INSERT INTO calibration_delays VALUES (1, 'A0', 32870.5, 0.4)")
+                  .ok());
+  for (const RangingSample& s : old) {
+    const int64_t a = s.initiator == "A0" ? 1 : s.initiator == "A1" ? 2 : 3;
+    const int64_t b = s.responder == "A0" ? 1 : s.responder == "A1" ? 2 : 3;
+    const DsTwrTimestamps& t = s.timestamps;
+    ASSERT_TRUE((*db)
+                    ->Exec(absl::StrCat("INSERT INTO samples (gateway, seq, initiator, "
+                                        "responder, time_ns, poll_tx, poll_rx, resp_tx, "
+                                        "resp_rx, final_tx, final_rx, rx_power_dbm) VALUES (1, ",
+                                        *s.seq, ", ", a, ", ", b, ", ", *s.time_ns, ", ", t.poll_tx,
+                                        ", ", t.poll_rx, ", ", t.resp_tx, ", ", t.resp_rx, ", ",
+                                        t.final_tx, ", ", t.final_rx, ", ", *s.rx_power_dbm, ")"))
+                    .ok());
+  }
+}
+
 TEST(StorageSchemaTest, UpgradesARealVersion1File) {
   TempDir dir;
   const std::string path = dir.File("v1.db");
   const std::vector<RangingSample> old = MakeSamples({"A0", "A1", "T0"}, 30, 1);
-  {
-    // Build the file exactly as a version-1 binary left it, then add rows with v1's columns.
-    auto db = internal::Connection::Open(path, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, 1000);
-    ASSERT_TRUE(db.ok()) << db.status();
-    ASSERT_TRUE((*db)->Exec("PRAGMA journal_mode = WAL").ok());
-    ASSERT_TRUE(internal::Migrate(**db, 1).ok());
-    ASSERT_EQ(*(*db)->QueryInt("PRAGMA user_version"), 1);
-    ASSERT_TRUE((*db)
-                    ->Exec("INSERT INTO device_keys (key, id) VALUES (1, 'A0'), (2, 'A1'), "
-                           "(3, 'T0'); INSERT INTO gateways (key, id, created_ns) VALUES "
-                           "(1, 'gw-1', 5); INSERT INTO calibration_jobs (id, method, parameters, "
-                           "status, created_ns) VALUES (1, 'ads_jig', '{}', 'succeeded', 7); "
-                           "INSERT INTO calibration_delays VALUES (1, 'A0', 32870.5, 0.4)")
-                    .ok());
-    for (const RangingSample& s : old) {
-      const int64_t a = s.initiator == "A0" ? 1 : s.initiator == "A1" ? 2 : 3;
-      const int64_t b = s.responder == "A0" ? 1 : s.responder == "A1" ? 2 : 3;
-      const DsTwrTimestamps& t = s.timestamps;
-      ASSERT_TRUE(
-          (*db)
-              ->Exec(absl::StrCat("INSERT INTO samples (gateway, seq, initiator, "
-                                  "responder, time_ns, poll_tx, poll_rx, resp_tx, "
-                                  "resp_rx, final_tx, final_rx, rx_power_dbm) VALUES (1, ",
-                                  *s.seq, ", ", a, ", ", b, ", ", *s.time_ns, ", ", t.poll_tx, ", ",
-                                  t.poll_rx, ", ", t.resp_tx, ", ", t.resp_rx, ", ", t.final_tx,
-                                  ", ", t.final_rx, ", ", *s.rx_power_dbm, ")"))
-              .ok());
-    }
-  }
+  BuildVersion1File(path, old);
+  if (HasFatalFailure()) return;
   auto store = OpenAt(path);
   ASSERT_TRUE(store.ok()) << store.status();
   {
@@ -146,6 +149,44 @@ TEST(StorageSchemaTest, UpgradesARealVersion1File) {
   EXPECT_TRUE(result->delays[0].resolved);
   EXPECT_EQ(result->delays[0].delay_ticks, 32870.5);
   EXPECT_EQ(result->delays[0].std_error_ticks, 0.4);  // carried through the v3 rebuild
+}
+
+TEST(StorageSchemaTest, MigrationCopiesTheOldFileFirst) {
+  TempDir dir;
+  const std::string path = dir.File("v1.db");
+  BuildVersion1File(path, MakeSamples({"A0", "A1", "T0"}, 30, 1));
+  if (HasFatalFailure()) return;
+  const std::string expected_backup =
+      absl::StrCat(path, ".pre-v", internal::kSchemaVersion, ".bak");
+  {
+    auto store = OpenAt(path);
+    ASSERT_TRUE(store.ok()) << store.status();
+    EXPECT_EQ((*store)->migration_backup_path(), expected_backup);
+  }
+  {
+    RawDb copy(expected_backup, SQLITE_OPEN_READONLY);
+    EXPECT_EQ(copy.Query("PRAGMA user_version"), "1") << "the copy is of the old schema";
+    EXPECT_EQ(copy.Query("SELECT count(*) FROM samples"), "30");
+    EXPECT_EQ(copy.Query("SELECT count(*) FROM calibration_jobs"), "1");
+    EXPECT_EQ(copy.Query("PRAGMA integrity_check"), "ok");
+  }
+  const std::string first_backup = ReadBytes(expected_backup);
+  {
+    auto store = OpenAt(path);  // already current: nothing to copy
+    ASSERT_TRUE(store.ok()) << store.status();
+    EXPECT_EQ((*store)->migration_backup_path(), "");
+  }
+  // An earlier backup (say, of a failed upgrade) is kept; the next one gets another name.
+  const std::string again = dir.File("again.db");
+  BuildVersion1File(again, MakeSamples({"A0", "A1", "T0"}, 5, 1));
+  if (HasFatalFailure()) return;
+  const std::string taken = absl::StrCat(again, ".pre-v", internal::kSchemaVersion, ".bak");
+  WriteBytes(taken, "an older backup");
+  auto store = OpenAt(again);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ((*store)->migration_backup_path(), taken + ".2");
+  EXPECT_EQ(ReadBytes(taken), "an older backup");
+  EXPECT_EQ(ReadBytes(expected_backup), first_backup);
 }
 
 TEST(StorageSchemaTest, NewerSchemaIsRefusedAndUntouched) {

@@ -1,9 +1,12 @@
 // The server process is SIGKILLed in the middle of a gateway stream and restarted on the same
-// address and database: after the client's resends, every sample is stored exactly once.
+// address and database: after the client's resends, every sample is stored exactly once. And a
+// second server process on a database already in use is refused.
+#include <fcntl.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <fstream>
 #include <set>
 #include <thread>
 
@@ -18,9 +21,14 @@
 namespace uwb {
 namespace {
 
-pid_t StartServerProcess(int port, const std::string& db) {
+// `stderr_path`: where the child's stderr goes (empty: inherited).
+pid_t StartServerProcess(int port, const std::string& db, const std::string& stderr_path = "") {
   const pid_t pid = fork();
   if (pid == 0) {
+    if (!stderr_path.empty()) {
+      const int fd = open(stderr_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+      if (fd < 0 || dup2(fd, STDERR_FILENO) < 0) _exit(126);
+    }
     const std::string listen = absl::StrCat("127.0.0.1:", port);
     execl(UWB_SERVER_BINARY, "uwb-server", "--listen", listen.c_str(), "--db", db.c_str(),
           "--insecure-no-auth", "--log-level", "warn", static_cast<char*>(nullptr));
@@ -36,6 +44,7 @@ class ChildServer {
   ChildServer(int port, std::string db) : port_(port), db_(std::move(db)) { Start(); }
   ~ChildServer() { Kill(SIGKILL); }
   void Start() { pid_ = StartServerProcess(port_, db_); }
+  pid_t pid() const { return pid_; }
   // Sends `signal` and reaps the child; returns its wait status.
   int Kill(int signal) {
     if (pid_ <= 0) return 0;
@@ -118,6 +127,36 @@ TEST(RestartTest, KilledServerLosesNothingAndDuplicatesNothing) {
   EXPECT_EQ(seqs.size(), samples.size());
   EXPECT_EQ(*seqs.begin(), *samples.front().seq);
   EXPECT_EQ(*seqs.rbegin(), *samples.back().seq);
+}
+
+TEST(RestartTest, SecondServerOnTheSameDatabaseExitsNamingTheFileAndTheOwner) {
+  testing::TempDir dir("second-server");
+  const std::string db = (dir.path() / "uwb.db").string();
+  const int port = testing::FreeLoopbackPort();
+  ChildServer first(port, db);
+  ASSERT_TRUE(WaitServing(port));
+
+  const std::string log = (dir.path() / "second.log").string();
+  const pid_t second = StartServerProcess(testing::FreeLoopbackPort(), db, log);
+  // Hang guard only (a second server that starts would never exit): not a timing assertion.
+  int status = 0;
+  pid_t done = 0;
+  for (int k = 0; k < 600 && done == 0; ++k) {
+    done = waitpid(second, &status, WNOHANG);
+    if (done == 0) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  if (done == 0) {
+    kill(second, SIGKILL);
+    waitpid(second, &status, 0);
+    FAIL() << "a second uwb-server started on a database already in use";
+  }
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) != 0) << "wait status " << status;
+  std::ifstream in(log);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find(db), std::string::npos) << text;
+  EXPECT_NE(text.find(absl::StrCat("process ", first.pid())), std::string::npos) << text;
+  EXPECT_NE(text.find("already in use"), std::string::npos) << text;
+  EXPECT_TRUE(WaitServing(port)) << "the first server is unaffected";
 }
 
 }  // namespace

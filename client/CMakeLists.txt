@@ -4,13 +4,13 @@ target_include_directories(uwb_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(uwb_client PUBLIC uwb_core)
 uwb_strict(uwb_client)
 
-# The C++ client library: connections and the at-least-once gateway stream.
-add_library(uwb_grpc_client connection.cc gateway_stream.cc)
-target_link_libraries(uwb_grpc_client PUBLIC uwb_client uwb_rpc_convert uwb_proto gRPC::grpc++)
+# The C++ client library: connections, the at-least-once gateway stream, backup downloads.
+add_library(uwb_grpc_client backup.cc connection.cc gateway_stream.cc)
+target_link_libraries(uwb_grpc_client PUBLIC uwb_client uwb_rpc_convert uwb_proto uwb_util gRPC::grpc++)
 uwb_strict(uwb_grpc_client)
 
-add_executable(uwbctl uwbctl/main.cc uwbctl/calibration_commands.cc uwbctl/fleet_commands.cc
-  uwbctl/ingest_command.cc uwbctl/positions_commands.cc)
+add_executable(uwbctl uwbctl/main.cc uwbctl/backup_command.cc uwbctl/calibration_commands.cc
+  uwbctl/fleet_commands.cc uwbctl/ingest_command.cc uwbctl/positions_commands.cc)
 target_link_libraries(uwbctl PRIVATE uwb_grpc_client uwb_calibration uwb_util)
 uwb_strict(uwbctl)
 

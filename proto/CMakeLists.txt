@@ -1,6 +1,7 @@
 # The contract, package uwb.v1. Generated code lands in the build tree under proto/uwb/v1/.
 add_library(uwb_proto
   grpc/health/v1/health.proto
+  uwb/v1/admin.proto
   uwb/v1/calibration.proto
   uwb/v1/common.proto
   uwb/v1/fleet.proto

@@ -33,6 +33,7 @@ std::vector<Command> FleetCommands();
 std::vector<Command> IngestCommands();
 std::vector<Command> CalibrationCommands();
 std::vector<Command> PositionCommands();
+std::vector<Command> BackupCommands();
 
 // A stub of `Service` on the connection's channel (e.g. MakeStub<v1::Fleet>(c)).
 template <typename Service>

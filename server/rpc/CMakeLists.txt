@@ -6,6 +6,7 @@ target_link_libraries(uwb_rpc_convert PUBLIC uwb_core uwb_proto)
 uwb_strict(uwb_rpc_convert)
 
 add_library(uwb_rpc
+  admin_service.cc
   auth.cc
   calibration_convert.cc
   calibration_service.cc

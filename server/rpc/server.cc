@@ -47,6 +47,10 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   absl::StatusOr<std::unique_ptr<storage::Store>> store = storage::Store::Open(s->config_.store);
   if (!store.ok()) return store.status();
   s->store_ = std::move(*store);
+  if (!s->store_->migration_backup_path().empty()) {
+    Log(LogLevel::kInfo, "store.migrated",
+        {{"db", s->config_.store.path}, {"backup", s->store_->migration_backup_path()}});
+  }
   s->tracker_ = std::make_unique<live::PositionTracker>(*s->store_, s->config_.positioning);
   s->ingest_ = std::make_unique<IngestService>(*s->store_, s->config_.auth, s->config_.ingest,
                                                s->tracker_.get());
@@ -55,6 +59,7 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   s->calibration_ = std::make_unique<CalibrationService>(*s->store_, *s->jobs_, s->config_.auth,
                                                          s->tracker_.get());
   s->positioning_ = std::make_unique<PositioningService>(*s->store_, *s->tracker_, s->config_.auth);
+  s->admin_ = std::make_unique<AdminService>(*s->store_, s->config_.auth);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -65,6 +70,7 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   builder.RegisterService(s->fleet_.get());
   builder.RegisterService(s->calibration_.get());
   builder.RegisterService(s->positioning_.get());
+  builder.RegisterService(s->admin_.get());
   s->server_ = builder.BuildAndStart();
   if (s->server_ == nullptr || s->port_ == 0) {
     return absl::UnavailableError(

@@ -1,7 +1,7 @@
 // The assembled uwb-server: opens the store, starts the calibration workers, registers the
-// services (Ingest, Fleet, Calibration, Positioning, health, reflection) and listens. Used by main
-// and, in-process, by the integration tests. Start and Shutdown from one thread; the services
-// themselves are thread-safe.
+// services (Ingest, Fleet, Calibration, Positioning, Admin, health, reflection) and listens. Used
+// by main and, in-process, by the integration tests. Start and Shutdown from one thread; the
+// services themselves are thread-safe.
 #pragma once
 
 #include <chrono>
@@ -12,6 +12,7 @@
 #include "grpcpp/server.h"
 #include "server/jobs/calibration_jobs.h"
 #include "server/live/position_tracker.h"
+#include "server/rpc/admin_service.h"
 #include "server/rpc/auth.h"
 #include "server/rpc/calibration_service.h"
 #include "server/rpc/fleet_service.h"
@@ -57,6 +58,7 @@ class UwbServer {
   std::unique_ptr<FleetService> fleet_;
   std::unique_ptr<CalibrationService> calibration_;
   std::unique_ptr<PositioningService> positioning_;
+  std::unique_ptr<AdminService> admin_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
   bool shut_down_ = false;

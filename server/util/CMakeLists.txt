@@ -1,5 +1,6 @@
-# Small shared utilities of the binaries (flag parsing, structured logs). No domain logic.
-add_library(uwb_util flags.cc log.cc)
+# Small shared utilities of the binaries (flag parsing, structured logs, SHA-256). No domain logic.
+add_library(uwb_util flags.cc log.cc sha256.cc)
 target_include_directories(uwb_util PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(uwb_util PUBLIC absl::status absl::statusor absl::strings absl::str_format)
+target_link_libraries(uwb_util PUBLIC absl::status absl::statusor absl::strings absl::str_format
+  PRIVATE OpenSSL::Crypto)
 uwb_strict(uwb_util)

@@ -6,6 +6,7 @@
 #include "client/connection.h"
 #include "gtest/gtest.h"
 #include "tests/rpc/test_server.h"
+#include "uwb/v1/admin.grpc.pb.h"
 #include "uwb/v1/calibration.grpc.pb.h"
 #include "uwb/v1/fleet.grpc.pb.h"
 #include "uwb/v1/ingest.grpc.pb.h"
@@ -84,6 +85,17 @@ grpc::Status StreamOneBatch(const client::Connection& c) {
   return stream->Finish();
 }
 
+grpc::Status BackupToNowhere(const client::Connection& c) {
+  auto stub = v1::Admin::NewStub(*client::MakeChannel(c));
+  grpc::ClientContext context;
+  client::AttachToken(c, context);
+  auto reader = stub->Backup(&context, {});
+  v1::BackupChunk chunk;
+  while (reader->Read(&chunk)) {
+  }
+  return reader->Finish();
+}
+
 struct Rpc {
   std::string name;
   Call call;
@@ -150,6 +162,7 @@ std::vector<Rpc> AllRpcs() {
        Calibration<v1::GetDeviceConfigRequest, v1::GetDeviceConfigResponse>(&C::GetDeviceConfig),
        true, true, true},
       {"Ingest.StreamSamples", StreamOneBatch, true, true, false},
+      {"Admin.Backup", BackupToNowhere, false, true, false},
       {"Fleet.CreateDevice", Unary<v1::CreateDeviceRequest, v1::Device>(&S::CreateDevice, create),
        false, true, false},
       {"Fleet.UpdateDevice", Unary<v1::UpdateDeviceRequest, v1::Device>(&S::UpdateDevice, update),

@@ -1,0 +1,30 @@
+// The Admin gRPC service: Backup snapshots the store into a temporary file next to the database
+// (Store::Backup, ingest goes on), streams it in 1 MiB chunks with a SHA-256 at the end and
+// deletes the file. Needs `operator`. Thread-safe (concurrent backups use their own files).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+
+#include "server/rpc/auth.h"
+#include "storage/store.h"
+#include "uwb/v1/admin.grpc.pb.h"
+
+namespace uwb::rpc {
+
+class AdminService final : public v1::Admin::Service {
+ public:
+  AdminService(storage::Store& store, const Authorizer& auth) : store_(store), auth_(auth) {}
+
+  grpc::Status Backup(grpc::ServerContext* context, const v1::BackupRequest* request,
+                      grpc::ServerWriter<v1::BackupChunk>* writer) override;
+
+  static constexpr int64_t kChunkBytes = 1 << 20;
+
+ private:
+  storage::Store& store_;
+  const Authorizer& auth_;
+  std::atomic<int64_t> next_backup_{1};  // names the temporary files
+};
+
+}  // namespace uwb::rpc

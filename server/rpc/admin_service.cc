@@ -29,7 +29,26 @@ class TempFile {
   std::string path_;
 };
 
+std::string SnapshotPrefix(const std::string& db_path) { return db_path + ".backup-"; }
+
 }  // namespace
+
+void AdminService::RemoveStaleSnapshots(const std::string& db_path) {
+  const std::filesystem::path db(db_path);
+  const std::filesystem::path folder = db.has_parent_path() ? db.parent_path() : ".";
+  const std::string prefix = db.filename().string() + ".backup-";
+  std::error_code error;
+  for (const auto& entry : std::filesystem::directory_iterator(folder, error)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind(prefix, 0) != 0 || name.size() < 4 || name.substr(name.size() - 4) != ".tmp") {
+      continue;
+    }
+    std::error_code ignored;
+    if (std::filesystem::remove(entry.path(), ignored)) {
+      Log(LogLevel::kInfo, "admin.stale_snapshot_removed", {{"file", entry.path().string()}});
+    }
+  }
+}
 
 grpc::Status AdminService::Backup(grpc::ServerContext* context, const v1::BackupRequest*,
                                   grpc::ServerWriter<v1::BackupChunk>* writer) {
@@ -37,7 +56,7 @@ grpc::Status AdminService::Backup(grpc::ServerContext* context, const v1::Backup
   if (!who.ok()) return ToGrpcStatus(who.status());
   // Next to the database: same file system (room is checked where the data is), and the folder
   // is one the store can already write.
-  TempFile snapshot(absl::StrCat(store_.options().path, ".backup-", getpid(), "-",
+  TempFile snapshot(absl::StrCat(SnapshotPrefix(store_.options().path), getpid(), "-",
                                  next_backup_.fetch_add(1), ".tmp"));
   const int64_t snapshot_ns = absl::GetCurrentTimeNanos();
   absl::StatusOr<storage::BackupInfo> info = store_.Backup(snapshot.path());

@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <string>
 
 #include "server/rpc/auth.h"
 #include "storage/store.h"
@@ -20,6 +21,10 @@ class AdminService final : public v1::Admin::Service {
                       grpc::ServerWriter<v1::BackupChunk>* writer) override;
 
   static constexpr int64_t kChunkBytes = 1 << 20;
+
+  // Deletes snapshots a killed server left next to `db_path` (`<db>.backup-*.tmp`). Only safe
+  // while this server holds the database's lock: no other process can be streaming one.
+  static void RemoveStaleSnapshots(const std::string& db_path);
 
  private:
   storage::Store& store_;

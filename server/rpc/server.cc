@@ -59,6 +59,7 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   s->calibration_ = std::make_unique<CalibrationService>(*s->store_, *s->jobs_, s->config_.auth,
                                                          s->tracker_.get());
   s->positioning_ = std::make_unique<PositioningService>(*s->store_, *s->tracker_, s->config_.auth);
+  AdminService::RemoveStaleSnapshots(s->config_.store.path);  // the store's lock is ours now
   s->admin_ = std::make_unique<AdminService>(*s->store_, s->config_.auth);
 
   grpc::EnableDefaultHealthCheckService(true);

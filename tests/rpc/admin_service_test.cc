@@ -128,5 +128,18 @@ TEST(AdminServiceTest, ViewerMayNotTakeABackupAndNothingIsWritten) {
   EXPECT_FALSE(std::filesystem::exists(file + ".partial"));
 }
 
+TEST(AdminServiceTest, SnapshotsLeftByAKilledServerAreRemovedAtStart) {
+  testing::TempDir dir("admin-stale");
+  const std::filesystem::path db = dir.path() / "uwb.db";
+  const std::string stale = db.string() + ".backup-4242-1.tmp";
+  const std::string unrelated = db.string() + ".backup-notes.txt";
+  std::ofstream(stale) << "half a snapshot";
+  std::ofstream(unrelated) << "not ours";
+  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  ASSERT_NE(server, nullptr);
+  EXPECT_FALSE(std::filesystem::exists(stale));
+  EXPECT_TRUE(std::filesystem::exists(unrelated));
+}
+
 }  // namespace
 }  // namespace uwb

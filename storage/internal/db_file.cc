@@ -111,11 +111,11 @@ absl::StatusOr<DbFileLock> DbFileLock::Acquire(const std::string& db_path) {
                      "another database file."));
   }
   // The pid is only for the message above; the lock itself is the flock, released by the kernel
-  // when the process dies, so a stale pid in the file never blocks anyone.
+  // when the process dies, so a stale pid in the file never blocks anyone. Writing it may fail
+  // without harm: the refusal then says "another process".
   const std::string pid = absl::StrCat(getpid(), "\n");
-  if (ftruncate(fd, 0) != 0 || pwrite(fd, pid.data(), pid.size(), 0) < 0) {
-    // Not fatal: the lock is held; the refusal message just cannot name us.
-  }
+  const bool named = ftruncate(fd, 0) == 0 && pwrite(fd, pid.data(), pid.size(), 0) > 0;
+  static_cast<void>(named);
   return DbFileLock(fd);
 }
 

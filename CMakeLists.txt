@@ -19,6 +19,7 @@ find_package(gRPC CONFIG REQUIRED)
 find_package(OpenSSL REQUIRED)  # checks the TLS key against its certificate before gRPC loads them
 find_package(Eigen3 3.4 CONFIG REQUIRED)
 find_package(SQLite3 REQUIRED)
+find_package(OpenSSL REQUIRED)  # SHA-256 of streamed backups (libssl-dev, also gRPC's TLS)
 find_package(GTest CONFIG REQUIRED)
 find_package(benchmark CONFIG REQUIRED)
 

@@ -7,6 +7,8 @@ add_library(uwb_storage
   positions.cc
   samples.cc
   store.cc
+  internal/backup.cc
+  internal/db_file.cc
   internal/reader_pool.cc
   internal/retention.cc
   internal/sample_insert.cc
@@ -17,7 +19,7 @@ add_library(uwb_storage
 )
 target_include_directories(uwb_storage PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(uwb_storage
-  PUBLIC uwb_core SQLite::SQLite3 absl::status absl::statusor absl::strings
+  PUBLIC uwb_core SQLite::SQLite3 absl::status absl::statusor absl::strings absl::str_format
          absl::flat_hash_map absl::flat_hash_set absl::span absl::time
          Threads::Threads)
 uwb_strict(uwb_storage)

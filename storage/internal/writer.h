@@ -50,7 +50,7 @@ class Writer {
   // Queues a task (not counted against the sample capacity: tasks are small and must not starve
   // behind backpressure) and waits for its commit.
   absl::Status Run(WriteTask task);
-  // Drains the queue, commits and stops the thread. Idempotent.
+  // Drains the queue, commits, stops the thread and checkpoints the WAL. Idempotent.
   void Close();
 
   StoreStats stats() const;
@@ -75,6 +75,7 @@ class Writer {
   void Loop();
   void Commit(std::deque<Item>& items);
   void RetentionStep();
+  void CheckpointOnClose();
 
   std::unique_ptr<Connection> db_;
   KeyInterner keys_;

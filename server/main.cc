@@ -42,6 +42,9 @@ std::vector<FlagSpec> Specs() {
       {"calibration-workers", "1", "calibration jobs running at once"},
       {"calibration-threads", "1", "threads per job for the paper method's per-pair searches"},
       {"retention-days", "0", "delete samples older than this many days (0 keeps all)"},
+      {"max-db-mb", "0",
+       "largest size of the database file, MiB (0: no limit); past it ingest fails as on a full "
+       "disk and health is NOT_SERVING"},
       {"shutdown-grace-s", "10", "on SIGTERM, how long running calls may finish"},
       {"log-level", "info", "debug, info, warn or error"},
       {"help", "", "show the flags", true},
@@ -91,6 +94,9 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   absl::StatusOr<int64_t> max_operator = f.Int("max-streams-operator", 1, 100000);
   absl::StatusOr<int64_t> max_viewer = f.Int("max-streams-viewer", 1, 100000);
   absl::StatusOr<int64_t> keepalive = f.Int("keepalive-s", 0, 86400);
+  absl::StatusOr<int64_t> max_db_mb = f.Int("max-db-mb", 0, int64_t{1} << 30);
+  if (!max_db_mb.ok()) return max_db_mb.status();
+  c.store.max_size_bytes = *max_db_mb << 20;
   for (const absl::Status& s : {idle.status(), max_gateway.status(), max_operator.status(),
                                 max_viewer.status(), keepalive.status()}) {
     if (!s.ok()) return s;

@@ -45,6 +45,9 @@ absl::Status ValidateOptions(const StoreOptions& o) {
   if (o.busy_timeout_ms < 0) {
     return BadOption("busy_timeout_ms", absl::StrCat(o.busy_timeout_ms), ">= 0");
   }
+  if (o.max_size_bytes < 0) {
+    return BadOption("max_size_bytes", absl::StrCat(o.max_size_bytes), ">= 0 (0: no limit)");
+  }
   if (o.key_cache_ids < 2) {
     return BadOption("key_cache_ids", absl::StrCat(o.key_cache_ids), ">= 2");
   }
@@ -100,6 +103,7 @@ absl::StatusOr<std::unique_ptr<internal::Connection>> OpenWriterConnection(
     STORAGE_ASSIGN_OR_RETURN(*migration_backup, internal::BackupBeforeMigration(*db, version));
   }
   STORAGE_RETURN_IF_ERROR(internal::Migrate(*db));
+  STORAGE_RETURN_IF_ERROR(internal::SetMaxPageCount(*db, options.max_size_bytes));
   return db;
 }
 
@@ -180,15 +184,30 @@ absl::Status Store::SubmitWhenRoom(IngestBatch batch, IngestCallback done,
   return context_->writer->SubmitWhenRoom(std::move(batch), std::move(done), std::move(queued));
 }
 
+absl::Status Store::SetMaxSizeBytes(int64_t bytes) {
+  if (bytes < 0) return BadOption("max_size_bytes", absl::StrCat(bytes), ">= 0 (0: no limit)");
+  return context_->writer->Run(
+      [bytes](internal::WriteContext& w) { return internal::SetMaxPageCount(w.db, bytes); });
+}
+
 absl::Status Store::ProbeWrite() {
-  return context_->writer->Run([](internal::WriteContext& w) {
+  STORAGE_RETURN_IF_ERROR(context_->writer->Run([](internal::WriteContext& w) {
+    // 1 MiB written then cleared, about the largest batch: the probe needs fresh pages (or WAL
+    // room) as a batch would, so it fails while the database is full and succeeds once a batch
+    // fits again. It runs only while writes fail, once per health check.
     STORAGE_ASSIGN_OR_RETURN(
         internal::Statement * upsert,
-        w.db.Prepare("INSERT INTO store_probe (singleton, written_ns) VALUES (1, ?1) "
-                     "ON CONFLICT (singleton) DO UPDATE SET written_ns = excluded.written_ns"));
+        w.db.Prepare("INSERT INTO store_probe (singleton, written_ns, pad) "
+                     "VALUES (1, ?1, zeroblob(1048576)) ON CONFLICT (singleton) DO UPDATE "
+                     "SET written_ns = excluded.written_ns, pad = excluded.pad"));
     upsert->Bind(1, w.now_ns);
-    return upsert->Run("write the store probe");
-  });
+    STORAGE_RETURN_IF_ERROR(upsert->Run("write the store probe"));
+    STORAGE_ASSIGN_OR_RETURN(internal::Statement * clear,
+                             w.db.Prepare("UPDATE store_probe SET pad = NULL"));
+    return clear->Run("clear the store probe");
+  }));
+  context_->writer->ClearFailingWrites();
+  return absl::OkStatus();
 }
 
 absl::StatusOr<int64_t> Store::RunRetention() {

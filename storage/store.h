@@ -44,7 +44,10 @@ struct StoreOptions {
   int64_t retention_step_rows = 4096;
   int64_t retention_interval_ns = 60'000'000'000;  // how often the writer looks for old rows
   int busy_timeout_ms = 10'000;                    // every connection waits this long on locks
-  int max_idle_readers = 4;                        // pooled reader connections kept open
+  // The largest the database file may grow, bytes (0: no limit). Past it writes fail as on a
+  // full disk (RESOURCE_EXHAUSTED "database or disk is full"), well before the disk is.
+  int64_t max_size_bytes = 0;
+  int max_idle_readers = 4;  // pooled reader connections kept open
   // The writer's id -> key caches (devices, gateways) hold at most this many ids each, so a
   // gateway sending ever new ids cannot grow memory (~100 B an id); beyond it ids are looked up
   // in SQLite again. A fleet with more active devices than this only pays an indexed SELECT.
@@ -117,6 +120,9 @@ class Store {
   absl::StatusOr<IngestResult> Write(IngestBatch batch);
   // Returns once everything submitted before the call is committed or failed.
   absl::Status Flush();
+  // Changes max_size_bytes of a running store (0: no limit); a limit below the file's size
+  // stops its growth there.
+  absl::Status SetMaxSizeBytes(int64_t bytes);
   // Commits a one-row write through the writer: tells whether the database takes writes now
   // (after failures, nothing else may be writing to find out). Updates stats().failing_writes.
   absl::Status ProbeWrite();

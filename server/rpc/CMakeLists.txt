@@ -15,6 +15,7 @@ add_library(uwb_rpc
   fleet_service.cc
   ingest_service.cc
   listen_address.cc
+  malformed_request.cc
   positioning_service.cc
   server.cc
   stream_limits.cc

@@ -84,7 +84,10 @@ grpc::Status CalibrationService::ListJobs(grpc::ServerContext* context,
 grpc::Status CalibrationService::WatchJob(grpc::ServerContext* context,
                                           const v1::WatchJobRequest* request,
                                           grpc::ServerWriter<v1::CalibrationJob>* writer) {
-  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<Principal> who = auth_.Authorize(*context, kReaders);
+  if (!who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<StreamLimits::Slot> slot = limits_.Acquire(who->role, "this job watch");
+  if (!slot.ok()) return ToGrpcStatus(slot.status());
   v1::CalibrationJob last, now;
   bool first = true;
   // Polls the store: jobs change a few times a second at most, and the store is the one truth

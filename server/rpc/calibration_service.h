@@ -6,6 +6,7 @@
 #include "server/jobs/calibration_jobs.h"
 #include "server/live/position_tracker.h"
 #include "server/rpc/auth.h"
+#include "server/rpc/stream_limits.h"
 #include "storage/store.h"
 #include "uwb/v1/calibration.grpc.pb.h"
 
@@ -13,10 +14,11 @@ namespace uwb::rpc {
 
 class CalibrationService final : public v1::Calibration::Service {
  public:
-  // `tracker` (may be null) is told when the active calibration changes.
+  // `tracker` (may be null) is told when the active calibration changes. Every WatchJob holds a
+  // slot of `limits` while open.
   CalibrationService(storage::Store& store, jobs::CalibrationJobs& jobs, const Authorizer& auth,
-                     live::PositionTracker* tracker = nullptr)
-      : store_(store), jobs_(jobs), auth_(auth), tracker_(tracker) {}
+                     StreamLimits& limits, live::PositionTracker* tracker = nullptr)
+      : store_(store), jobs_(jobs), auth_(auth), limits_(limits), tracker_(tracker) {}
 
   grpc::Status StartCalibration(grpc::ServerContext* context,
                                 const v1::StartCalibrationRequest* request,
@@ -43,6 +45,7 @@ class CalibrationService final : public v1::Calibration::Service {
   storage::Store& store_;
   jobs::CalibrationJobs& jobs_;
   const Authorizer& auth_;
+  StreamLimits& limits_;
   live::PositionTracker* tracker_;
 };
 

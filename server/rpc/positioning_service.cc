@@ -48,7 +48,10 @@ grpc::Status PositioningService::ListLatest(grpc::ServerContext* context,
 grpc::Status PositioningService::WatchPositions(grpc::ServerContext* context,
                                                 const v1::WatchPositionsRequest* request,
                                                 grpc::ServerWriter<v1::TagPosition>* writer) {
-  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<Principal> who = auth_.Authorize(*context, kReaders);
+  if (!who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<StreamLimits::Slot> slot = limits_.Acquire(who->role, "this position watch");
+  if (!slot.ok()) return ToGrpcStatus(slot.status());
   const std::set<std::string> tags(request->tag_ids().begin(), request->tag_ids().end());
   uint64_t cursor = std::numeric_limits<uint64_t>::max();  // only fixes from now on
   tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(0));

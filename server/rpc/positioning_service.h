@@ -4,6 +4,7 @@
 
 #include "server/live/position_tracker.h"
 #include "server/rpc/auth.h"
+#include "server/rpc/stream_limits.h"
 #include "storage/store.h"
 #include "uwb/v1/positioning.grpc.pb.h"
 
@@ -11,8 +12,9 @@ namespace uwb::rpc {
 
 class PositioningService final : public v1::Positioning::Service {
  public:
-  PositioningService(storage::Store& store, live::PositionTracker& tracker, const Authorizer& auth)
-      : store_(store), tracker_(tracker), auth_(auth) {}
+  PositioningService(storage::Store& store, live::PositionTracker& tracker, const Authorizer& auth,
+                     StreamLimits& limits)
+      : store_(store), tracker_(tracker), auth_(auth), limits_(limits) {}
 
   grpc::Status GetLatest(grpc::ServerContext* context, const v1::GetLatestRequest* request,
                          v1::TagPosition* response) override;
@@ -28,6 +30,7 @@ class PositioningService final : public v1::Positioning::Service {
   storage::Store& store_;
   live::PositionTracker& tracker_;
   const Authorizer& auth_;
+  StreamLimits& limits_;  // every WatchPositions holds a slot (and a thread) while open
 };
 
 }  // namespace uwb::rpc

@@ -16,6 +16,7 @@
 #include "grpcpp/server_builder.h"
 #include "server/rpc/call_method.h"
 #include "server/rpc/listen_address.h"
+#include "server/rpc/malformed_request.h"
 #include "server/rpc/tls_files.h"
 #include "server/util/log.h"
 
@@ -108,8 +109,9 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   s->fleet_ = std::make_unique<FleetService>(*s->store_, s->config_.auth, s->tracker_.get());
   s->jobs_ = std::make_unique<jobs::CalibrationJobs>(*s->store_, s->config_.jobs);
   s->calibration_ = std::make_unique<CalibrationService>(*s->store_, *s->jobs_, s->config_.auth,
-                                                         s->tracker_.get());
-  s->positioning_ = std::make_unique<PositioningService>(*s->store_, *s->tracker_, s->config_.auth);
+                                                         *s->limits_, s->tracker_.get());
+  s->positioning_ =
+      std::make_unique<PositioningService>(*s->store_, *s->tracker_, s->config_.auth, *s->limits_);
   AdminService::RemoveStaleSnapshots(s->config_.store.path);  // the store's lock is ours now
   s->admin_ = std::make_unique<AdminService>(*s->store_, s->config_.auth);
 
@@ -122,6 +124,7 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   builder.AddListeningPort(address->ToString(), *credentials, &s->port_);
   std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> recorders;
   recorders.push_back(MethodRecorder());
+  recorders.push_back(MalformedRequestInterceptor());
   builder.experimental().SetInterceptorCreators(std::move(recorders));
   builder.SetMaxReceiveMessageSize(s->config_.max_message_bytes);
   if (s->config_.keepalive_time.count() > 0) {

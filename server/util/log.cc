@@ -6,6 +6,7 @@
 #include <ctime>
 
 #include "absl/strings/str_cat.h"
+#include "server/core/printable.h"
 
 namespace uwb {
 namespace {
@@ -26,13 +27,16 @@ const char* LevelName(LogLevel level) {
   return "?";
 }
 
-// Quotes values with spaces, quotes or '=' so every line stays parseable.
-std::string Value(const std::string& v) {
-  if (!v.empty() && v.find_first_of(" \"=\n") == std::string::npos) return v;
+// Values come from outside (gateway ids, peers, error texts): Printable makes them valid UTF-8
+// with control characters escaped, so a '\r' or ESC cannot forge or hide a line; then values
+// with spaces, quotes, backslashes or '=' are quoted so every line stays parseable.
+std::string Value(const std::string& raw) {
+  const std::string v = Printable(raw);
+  if (!v.empty() && v.find_first_of(" \"=\\") == std::string::npos) return v;
   std::string out = "\"";
   for (char c : v) {
     if (c == '"' || c == '\\') out += '\\';
-    out += c == '\n' ? ' ' : c;
+    out += c;
   }
   return out + "\"";
 }

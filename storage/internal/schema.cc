@@ -158,7 +158,8 @@ UPDATE samples SET seq = uwb_derived_seq(initiator, poll_tx)
 CREATE UNIQUE INDEX samples_dedupe ON samples (gateway, seq, content_hash);
 CREATE TABLE store_probe (
   singleton INTEGER PRIMARY KEY CHECK (singleton = 1),
-  written_ns INTEGER NOT NULL
+  written_ns INTEGER NOT NULL,
+  pad BLOB  -- written and cleared by each probe, so that it needs new pages as a batch would
 );
 )sql";
 

@@ -1,5 +1,6 @@
 #include "storage/internal/sqlite.h"
 
+#include <algorithm>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
@@ -168,6 +169,16 @@ absl::StatusOr<int64_t> Connection::QueryInt(const std::string& sql) {
   const int64_t value = *row ? (*stmt)->Int(0) : 0;
   (*stmt)->Reset();
   return value;
+}
+
+absl::Status SetMaxPageCount(Connection& db, int64_t max_size_bytes) {
+  int64_t pages = 4294967294;  // SQLite's largest page count
+  if (max_size_bytes > 0) {
+    absl::StatusOr<int64_t> page_size = db.QueryInt("PRAGMA page_size");
+    if (!page_size.ok()) return page_size.status();
+    pages = std::max<int64_t>(1, max_size_bytes / *page_size);
+  }
+  return db.QueryInt(absl::StrCat("PRAGMA max_page_count = ", pages)).status();
 }
 
 }  // namespace uwb::storage::internal

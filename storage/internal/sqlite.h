@@ -86,4 +86,7 @@ class Connection {
   absl::flat_hash_map<std::string, std::unique_ptr<Statement>> cache_;
 };
 
+// PRAGMA max_page_count for a size limit in bytes (0: SQLite's own maximum).
+absl::Status SetMaxPageCount(Connection& db, int64_t max_size_bytes);
+
 }  // namespace uwb::storage::internal

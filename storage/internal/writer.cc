@@ -150,6 +150,12 @@ StoreStats Writer::stats() const {
   return stats;
 }
 
+void Writer::ClearFailingWrites() {
+  std::lock_guard lock(mu_);
+  stats_.failing_writes = 0;
+  stats_.last_write_error.clear();
+}
+
 void Writer::CountRetention(int64_t rows) {
   std::lock_guard lock(mu_);
   stats_.retention_deleted += rows;
@@ -268,10 +274,12 @@ void Writer::Commit(std::deque<Item>& items) {
       ++stats_.transactions;
       stats_.last_commit_ns = now_ns;
     }
+    // Healthy again only when samples were committed: a small task may still fit where the
+    // gateways' batches do not (a nearly full disk). Store::ProbeWrite also clears it.
     if (!fault.ok()) {
       ++stats_.failing_writes;
       stats_.last_write_error = std::string(fault.message());
-    } else if (txn.ok()) {
+    } else if (txn.ok() && batches > 0) {
       stats_.failing_writes = 0;
       stats_.last_write_error.clear();
     }

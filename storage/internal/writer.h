@@ -54,6 +54,8 @@ class Writer {
   void Close();
 
   StoreStats stats() const;
+  // After a successful probe write: the database takes writes again.
+  void ClearFailingWrites();
   // Adds rows deleted by retention tasks run through Run() to the stats.
   void CountRetention(int64_t rows);
 

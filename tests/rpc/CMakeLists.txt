@@ -4,7 +4,7 @@ target_link_libraries(uwb_test_server PUBLIC uwb_rpc uwb_grpc_client GTest::gtes
 uwb_strict(uwb_test_server)
 
 uwb_test(rpc_tests
-  SOURCES admin_service_test.cc calibration_service_test.cc ingest_service_test.cc positioning_service_test.cc roles_test.cc tls_test.cc restart_test.cc auth_file_test.cc
+  SOURCES admin_service_test.cc calibration_service_test.cc ingest_failure_test.cc ingest_service_test.cc positioning_service_test.cc roles_test.cc tls_test.cc restart_test.cc auth_file_test.cc
           listen_address_test.cc server_start_test.cc startup_test.cc server_process.cc
   LIBS uwb_test_server uwb_sim)
 target_compile_definitions(rpc_tests PRIVATE UWB_SERVER_BINARY="$<TARGET_FILE:uwb-server>")

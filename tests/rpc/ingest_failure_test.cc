@@ -1,0 +1,168 @@
+// What a gateway sees when the database stops taking writes (a full disk, simulated with the
+// store's size limit, which fails exactly as SQLite does on a full disk): the stream ends at
+// once with UNAVAILABLE and the reason, the client reports every retry, health says
+// NOT_SERVING, and everything recovers by itself once there is room again.
+#include <chrono>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "client/gateway_stream.h"
+#include "client/sim/scenario.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "grpcpp/create_channel.h"
+#include "gtest/gtest.h"
+#include "server/rpc/sample_convert.h"
+#include "tests/rpc/test_server.h"
+#include "uwb/v1/ingest.grpc.pb.h"
+
+namespace uwb {
+namespace {
+
+using testing::ConnectionTo;
+using testing::kGatewayToken;
+using testing::StartServer;
+using testing::TempDir;
+
+constexpr int64_t kSmallDb = 512 * 1024;  // room for the schema and a few thousand samples
+
+std::vector<RangingSample> ManySamples(int per_pair, uint64_t seed) {
+  sim::JigParams jig;
+  jig.devices = 6;
+  jig.samples_per_pair = per_pair;
+  return sim::SimulateJig(jig, {}, {}, seed).samples;
+}
+
+rpc::ServerConfig SmallDatabase() {
+  rpc::ServerConfig config;
+  config.store.max_size_bytes = kSmallDb;
+  config.health_interval = std::chrono::milliseconds(50);
+  return config;
+}
+
+std::string HealthOf(const rpc::UwbServer& server) {
+  auto channel = grpc::CreateChannel(absl::StrCat("127.0.0.1:", server.port()),
+                                     grpc::InsecureChannelCredentials());
+  auto stub = grpc::health::v1::Health::NewStub(channel);
+  grpc::ClientContext context;
+  grpc::health::v1::HealthCheckRequest request;
+  grpc::health::v1::HealthCheckResponse response;
+  const grpc::Status status = stub->Check(&context, request, &response);
+  if (!status.ok()) return status.error_message();
+  return grpc::health::v1::HealthCheckResponse::ServingStatus_Name(response.status());
+}
+
+// Waits (at most `polls` x 50 ms) until the server's health is `want`; returns the last answer.
+std::string WaitForHealth(const rpc::UwbServer& server, const std::string& want, int polls = 200) {
+  std::string health;
+  for (int k = 0; k < polls; ++k) {
+    health = HealthOf(server);
+    if (health == want) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return health;
+}
+
+TEST(IngestFailureTest, AFailedCommitEndsTheStreamAtOnceWithTheDatabaseReason) {
+  TempDir dir("ingest-full");
+  auto server = StartServer(dir, SmallDatabase());
+  auto channel = grpc::CreateChannel(absl::StrCat("127.0.0.1:", server->port()),
+                                     grpc::InsecureChannelCredentials());
+  auto stub = v1::Ingest::NewStub(channel);
+  grpc::ClientContext context;
+  // Bounded: before the fix the server stopped acking and waited for the half-close forever.
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  auto stream = stub->StreamSamples(&context);
+  const std::vector<RangingSample> samples = ManySamples(2000, 1);  // far more than fits
+  std::thread writer([&] {
+    v1::SampleBatch batch;
+    batch.set_gateway_id("gw-1");
+    for (size_t k = 0; k < samples.size(); ++k) {
+      rpc::SampleToProto(samples[k], batch.add_samples());
+      if (batch.samples_size() == 500 || k + 1 == samples.size()) {
+        batch.set_batch_seq(batch.batch_seq() + 1);
+        if (!stream->Write(batch)) return;  // the server ended the stream
+        batch.clear_samples();
+      }
+    }
+    // Deliberately no WritesDone: a gateway with unacked batches keeps its stream open.
+  });
+  v1::BatchAck ack;
+  int64_t acked = 0;
+  while (stream->Read(&ack)) acked += ack.accepted();
+  const grpc::Status status = stream->Finish();
+  writer.join();
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAVAILABLE) << status.error_message();
+  EXPECT_NE(status.error_message().find("was not committed"), std::string::npos)
+      << status.error_message();
+  EXPECT_NE(status.error_message().find("full"), std::string::npos) << status.error_message();
+  EXPECT_GT(acked, 0) << "what fitted is acknowledged before the stream ends";
+  EXPECT_LT(acked, static_cast<int64_t>(samples.size()));
+  // Nothing acknowledged is missing.
+  absl::StatusOr<int64_t> stored = server->store().samples().CountSamples();
+  ASSERT_TRUE(stored.ok()) << stored.status();
+  EXPECT_EQ(*stored, acked);
+}
+
+TEST(IngestFailureTest, TheClientReportsEachRetryAndGivesUpWithTheReason) {
+  TempDir dir("ingest-full-client");
+  auto server = StartServer(dir, SmallDatabase());
+  std::vector<client::RetryEvent> retries;
+  client::GatewayOptions options;
+  options.gateway_id = "gw-1";
+  options.max_reconnects = 2;
+  options.initial_backoff = std::chrono::milliseconds(10);
+  options.on_retry = [&](const client::RetryEvent& e) { retries.push_back(e); };
+  client::GatewayStream stream(ConnectionTo(*server, kGatewayToken), options);
+  for (const RangingSample& s : ManySamples(2000, 2)) {
+    if (!stream.Add(s).ok()) break;
+  }
+  const absl::Status closed = stream.Close();
+  EXPECT_EQ(closed.code(), absl::StatusCode::kUnavailable) << closed;
+  EXPECT_NE(closed.message().find("gave up"), std::string::npos) << closed;
+  EXPECT_NE(closed.message().find("full"), std::string::npos) << closed;
+  // Retries that made progress (part of the backlog still fitted) start the count afresh; the
+  // last two in a row failed without progress, then the client gave up.
+  ASSERT_GE(retries.size(), 2u);
+  for (const client::RetryEvent& e : retries) {
+    EXPECT_EQ(e.status.code(), absl::StatusCode::kUnavailable);
+    EXPECT_NE(e.status.message().find("full"), std::string::npos) << e.status;
+    EXPECT_GT(e.unacked_batches, 0u);
+    EXPECT_NE(client::DescribeRetry("gw-1", e).find("retry"), std::string::npos);
+  }
+  EXPECT_EQ(retries[retries.size() - 2].attempt, 1);
+  EXPECT_EQ(retries.back().attempt, 2);
+}
+
+TEST(IngestFailureTest, HealthIsNotServingWhileWritesFailAndRecoversByItself) {
+  TempDir dir("ingest-health");
+  rpc::ServerConfig config;
+  config.health_interval = std::chrono::milliseconds(50);
+  auto server = StartServer(dir, config);
+  EXPECT_EQ(HealthOf(*server), "SERVING");
+  const std::vector<RangingSample> samples = ManySamples(200, 3);
+  auto send = [&](int max_reconnects) {
+    client::GatewayOptions options;
+    options.gateway_id = "gw-1";
+    options.max_reconnects = max_reconnects;
+    client::GatewayStream stream(ConnectionTo(*server, kGatewayToken), options);
+    for (const RangingSample& s : samples) {
+      if (!stream.Add(s).ok()) break;
+    }
+    return stream.Close();
+  };
+  // The disk is full: not a page more (a limit below the file's size stops its growth).
+  ASSERT_TRUE(server->store().SetMaxSizeBytes(1).ok());
+  EXPECT_FALSE(send(0).ok());
+  EXPECT_EQ(WaitForHealth(*server, "NOT_SERVING"), "NOT_SERVING");
+  EXPECT_GT(server->store().stats().failing_writes, 0);
+  EXPECT_EQ(WaitForHealth(*server, "SERVING", 20), "NOT_SERVING") << "the probe must fail too";
+
+  // The operator frees space; nobody writes, yet the server notices and serves again.
+  ASSERT_TRUE(server->store().SetMaxSizeBytes(0).ok());
+  EXPECT_EQ(WaitForHealth(*server, "SERVING"), "SERVING");
+  EXPECT_TRUE(send(-1).ok());
+  EXPECT_EQ(*server->store().samples().CountSamples(), static_cast<int64_t>(samples.size()));
+}
+
+}  // namespace
+}  // namespace uwb

@@ -13,8 +13,14 @@ std::optional<std::string> DeviceIdProblem(const std::string& id) {
   // Ids are quoted through Printable: the reason goes into a proto3 string (valid UTF-8 only)
   // and into logs, and an id may hold anything a gateway sends.
   if (id.empty() || id.size() > kMaxDeviceIdLength) {
-    std::string shown = id.substr(0, kMaxDeviceIdLength);
-    while (!shown.empty() && !IsValidUtf8(shown)) shown.pop_back();  // never cut a character
+    // The first 64 bytes, never cutting a character; bytes that are not UTF-8 stay (escaped).
+    size_t cut = 0;
+    while (cut < id.size()) {
+      const size_t step = std::max<size_t>(1, Utf8SequenceLength(std::string_view(id).substr(cut)));
+      if (cut + step > kMaxDeviceIdLength) break;
+      cut += step;
+    }
+    const std::string shown = id.substr(0, cut);
     return absl::StrCat("'", Printable(shown), id.size() > kMaxDeviceIdLength ? "...'" : "'",
                         " has ", id.size(), " bytes; 1 to ", kMaxDeviceIdLength,
                         " characters of [A-Za-z0-9_.:-] are accepted");

@@ -248,6 +248,9 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
                       /*now=*/true);
             commit_failed_ = true;
           } else {
+            // The buffer of the previous ack must be released first: serializing into a buffer
+            // that still holds one aborts (gRPC asserts an empty buffer for larger messages).
+            write_buf_.Clear();
             bool own = false;
             grpc::SerializationTraits<v1::BatchAck>::Serialize(front->ack, &write_buf_, &own);
             writing_ = true;

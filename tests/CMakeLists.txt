@@ -15,14 +15,14 @@ endfunction()
 
 uwb_test(core_tests
   SOURCES core/antenna_delay_test.cc core/ds_twr_test.cc core/dw1000_time_test.cc
-          core/reference_vectors_test.cc
+          core/printable_test.cc core/reference_vectors_test.cc
   LIBS uwb_core)
 target_compile_definitions(core_tests PRIVATE
   UWB_VECTORS_CSV="${CMAKE_CURRENT_SOURCE_DIR}/data/ds_twr_exchanges.csv")
 
 uwb_test(client_tests
   SOURCES client/fleet_file_test.cc client/sample_log_test.cc client/simulator_test.cc
-          util/flags_test.cc util/rate_limiter_test.cc
+          util/flags_test.cc util/log_test.cc util/rate_limiter_test.cc
   LIBS uwb_sim uwb_client uwb_util)
 
 add_subdirectory(storage)

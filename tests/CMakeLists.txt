@@ -26,6 +26,7 @@ uwb_test(client_tests
   LIBS uwb_sim uwb_client uwb_util)
 
 add_subdirectory(storage)
+add_subdirectory(ingest)
 add_subdirectory(live)
 add_subdirectory(rpc)
 add_subdirectory(calibration)

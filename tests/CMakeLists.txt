@@ -27,6 +27,7 @@ uwb_test(client_tests
 
 add_subdirectory(storage)
 add_subdirectory(ingest)
+add_subdirectory(cli)
 add_subdirectory(live)
 add_subdirectory(rpc)
 add_subdirectory(calibration)

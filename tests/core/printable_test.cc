@@ -267,6 +267,14 @@ TEST(DeviceIdProblemTest, NamesAMultiByteCharacterWhole) {
   }
 }
 
+TEST(DeviceIdProblemTest, SixtyFourBytesOfMultiByteCharactersAreNotTooLong) {
+  std::string id;
+  for (int k = 0; k < 32; ++k) id += "\xC3\xA9";  // 64 bytes
+  const std::string problem = ProblemOf(id);
+  EXPECT_THAT(problem, HasSubstr("' contains '\xC3\xA9'")) << problem;
+  EXPECT_THAT(problem, Not(HasSubstr("bytes"))) << problem;
+}
+
 TEST(DeviceIdProblemTest, TooLongIdIsNeverCutInsideACharacter) {
   // Cut at 64 bytes: "x" + 2-byte characters puts a character across bytes 63..64, and "a" +
   // 4-byte characters puts one across bytes 61..64.

@@ -109,6 +109,15 @@ class LogTest : public ::testing::Test {
   ~LogTest() override { SetMinLogLevel(LogLevel::kInfo); }
 };
 
+// The checks below are only as strict as this parser.
+TEST(LogfmtParserTest, RejectsBrokenLines) {
+  EXPECT_TRUE(ParseLogfmt("a=b c=\"d e\" f=\"\\\"\"").has_value());
+  for (const std::string line :
+       {"a=b c=\"d", "a=b a=c", "a=b  c=d", "a=b\"c", "a=b=c", "=b", "a=b c", "a=\"x\\y\""}) {
+    EXPECT_FALSE(ParseLogfmt(line).has_value()) << line;
+  }
+}
+
 TEST_F(LogTest, PlainFieldsAreBare) {
   const std::string line = OneLine(CaptureStderr([] {
     Log(LogLevel::kInfo, "ingest.stream_end", {{"gateway", "gw-1"}, {"samples", 42}});

@@ -361,5 +361,19 @@ TEST(DeviceIdProblemTest, TooLongIdWithControlsIsEscaped) {
   EXPECT_THAT(problem, HasSubstr("72 bytes"));
 }
 
+// A byte that is not UTF-8 inside a too-long id is shown escaped; only a character cut at the
+// 64-byte end is dropped (it once made the cut pop back past the bad byte, hiding it).
+TEST(DeviceIdProblemTest, TooLongIdWithAnInvalidByteIsShownEscapedNotDropped) {
+  const std::optional<std::string> leading = DeviceIdProblem("\xFF" + std::string(70, 'a'));
+  ASSERT_TRUE(leading.has_value());
+  EXPECT_THAT(*leading, HasSubstr("'\\xFF" + std::string(63, 'a') + "...'")) << *leading;
+
+  const std::optional<std::string> inner =
+      DeviceIdProblem(std::string(60, 'a') + "\xFF" + std::string(10, 'b'));
+  ASSERT_TRUE(inner.has_value());
+  EXPECT_THAT(*inner, HasSubstr("\\xFFbbb...'")) << *inner;
+  EXPECT_TRUE(IsValidUtf8(*inner));
+}
+
 }  // namespace
 }  // namespace uwb

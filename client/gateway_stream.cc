@@ -20,11 +20,21 @@ struct Batch {
   std::vector<int64_t> tags;  // one per sample
 };
 
-// Errors that resending cannot fix.
-bool IsPermanent(grpc::StatusCode code) {
-  return code == grpc::StatusCode::INVALID_ARGUMENT || code == grpc::StatusCode::UNAUTHENTICATED ||
-         code == grpc::StatusCode::PERMISSION_DENIED ||
-         code == grpc::StatusCode::RESOURCE_EXHAUSTED || code == grpc::StatusCode::UNIMPLEMENTED;
+// Errors that resending cannot fix. RESOURCE_EXHAUSTED is one only for a batch larger than the
+// server's message limit (gRPC's own "larger than max"); the server's stream limit is also
+// RESOURCE_EXHAUSTED and frees up (e.g. once keepalive drops this gateway's dead connection).
+bool IsPermanent(const grpc::Status& status) {
+  switch (status.error_code()) {
+    case grpc::StatusCode::INVALID_ARGUMENT:
+    case grpc::StatusCode::UNAUTHENTICATED:
+    case grpc::StatusCode::PERMISSION_DENIED:
+    case grpc::StatusCode::UNIMPLEMENTED:
+      return true;
+    case grpc::StatusCode::RESOURCE_EXHAUSTED:
+      return status.error_message().find("larger than max") != std::string::npos;
+    default:
+      return false;
+  }
 }
 
 }  // namespace
@@ -149,7 +159,7 @@ struct GatewayStream::State {
         failures = 0;  // progress was made: start the backoff afresh
         backoff = options.initial_backoff;
       }
-      if (IsPermanent(status.error_code())) {
+      if (IsPermanent(status)) {
         fatal = rpc::FromGrpcStatus(status);
         cv.notify_all();
         return;

@@ -98,7 +98,7 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
       std::lock_guard lock(mu_);
       if (!pending_.empty() || now - last_read_ < idle) return;
       EndLocked(absl::UnavailableError(
-                    absl::StrCat("no batch for ", idle.count() / 1000,
+                    absl::StrCat("no batch for ", static_cast<double>(idle.count()) / 1000,
                                  " s: the server closes idle streams "
                                  "(--stream-idle-timeout-s); reconnect when there is data")),
                 /*now=*/false);

@@ -1,13 +1,7 @@
-// Product bugs these tests found, kept here DISABLED_ until the product is fixed (run them with
-// --gtest_also_run_disabled_tests). Each names the bug; delete the prefix with the fix.
-//
-// BUG: IngestStream::Pump (server/rpc/ingest_service.cc) serializes each ack into the same
-// `write_buf_` without clearing it after the previous write. gRPC's ProtoBufferWriter asserts
-// that the buffer is empty ("assertion failed: !byte_buffer->Valid()", proto_buffer_writer.h:65)
-// and aborts the whole server process. Acks of at most GRPC_SLICE_INLINED_SIZE (23) bytes take
-// another path that swaps the buffer, so only an ack that is not the stream's first and is
-// longer than that aborts: one with a rejection, or any ack of a gateway id longer than ~10
-// characters. Fix: write_buf_.Clear() before Serialize (or in OnWriteDone).
+// Regressions: every ack after a stream's first once went into a buffer that still held the
+// previous one, and gRPC aborted the whole server process on it for acks over 23 bytes (an ack
+// with a rejection, or of a gateway id longer than ~10 characters). Fixed by clearing the buffer
+// before each ack (IngestStream::Pump).
 #include "absl/strings/str_cat.h"
 #include "gtest/gtest.h"
 #include "tests/rpc/integrity_support.h"
@@ -25,8 +19,7 @@ std::string Address(const rpc::UwbServer& server) {
   return absl::StrCat("127.0.0.1:", server.port());
 }
 
-// BUG: the second ack of a gateway with a 24-character id aborts the server.
-TEST(KnownBugsTest, DISABLED_TwoBatchesOfAGatewayWithALongIdAreAcked) {
+TEST(AckRegressionTest, TwoBatchesOfAGatewayWithALongIdAreAcked) {
   TempDir dir("bugs-long-id");
   auto server = StartServer(dir);
   const client::IngestTotals totals =
@@ -36,8 +29,7 @@ TEST(KnownBugsTest, DISABLED_TwoBatchesOfAGatewayWithALongIdAreAcked) {
 }
 
 // The client library sees rejections as final: it neither resends nor reconnects for them.
-// BUG: the second ack (it holds rejections) aborts the server.
-TEST(KnownBugsTest, DISABLED_RejectedSamplesNeverMakeTheClientResend) {
+TEST(AckRegressionTest, RejectedSamplesNeverMakeTheClientResend) {
   TempDir dir("integrity-noresend");
   auto server = StartServer(dir);
   std::vector<RangingSample> samples = JigSamples(10, 7);  // 60

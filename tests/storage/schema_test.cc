@@ -102,6 +102,48 @@ void BuildVersion1File(const std::string& path, const std::vector<RangingSample>
   }
 }
 
+// Version 4 dedupes on (gateway, seq, content). Rows of older versions — gateway seqs, seqs the
+// server used to derive from a hash (bit 62 set), NULL seqs — keep deduplicating after it.
+TEST(StorageSchemaTest, UpgradeToVersion4KeepsEveryOldRowDeduplicating) {
+  TempDir dir;
+  const std::string path = dir.File("v1.db");
+  const std::vector<RangingSample> old = MakeSamples({"A0", "A1", "T0"}, 10, 1);
+  BuildVersion1File(path, old);
+  if (HasFatalFailure()) return;
+  // Two seq-less exchanges as older servers stored them.
+  const RangingSample hashed = testing::MakeSample("A0", "T0", 5, std::nullopt, "gw-1", 501);
+  const RangingSample null_seq = testing::MakeSample("A1", "T0", 6, std::nullopt, "gw-1", 502);
+  {
+    RawDb raw(path);
+    for (const auto& [sample, seq] : {std::pair{&hashed, std::string("4611686018427400000")},
+                                      std::pair{&null_seq, std::string("NULL")}}) {
+      const DsTwrTimestamps& t = sample->timestamps;
+      raw.Exec(absl::StrCat(
+          "INSERT INTO samples (gateway, seq, initiator, responder, time_ns, poll_tx, poll_rx, "
+          "resp_tx, resp_rx, final_tx, final_rx) VALUES (1, ",
+          seq, ", ", sample->initiator == "A0" ? 1 : 2, ", 3, ", *sample->time_ns, ", ", t.poll_tx,
+          ", ", t.poll_rx, ", ", t.resp_tx, ", ", t.resp_rx, ", ", t.final_tx, ", ", t.final_rx,
+          ")"));
+    }
+  }
+  auto store = OpenAt(path);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ(*(*store)->samples().CountSamples(), 12);
+  {
+    RawDb raw(path, SQLITE_OPEN_READONLY);
+    EXPECT_EQ(raw.Query("SELECT count(*) FROM samples WHERE seq IS NULL OR content_hash = 0"), "0");
+    EXPECT_EQ(raw.Query("PRAGMA integrity_check"), "ok");
+  }
+  // The same exchanges again — with their seqs, and the two seq-less ones without — are all
+  // duplicates; seq 3 with other content is a restarted gateway: stored and counted.
+  std::vector<RangingSample> again = old;
+  again.push_back(hashed);
+  again.push_back(null_seq);
+  EXPECT_EQ(*(*store)->Write({"gw-1", again}), (IngestResult{0, 12, 0}));
+  EXPECT_EQ(*(*store)->Write({"gw-1", {testing::MakeSample("A0", "A1", 7, 3, "", 999)}}),
+            (IngestResult{1, 0, 1}));
+}
+
 TEST(StorageSchemaTest, UpgradesARealVersion1File) {
   TempDir dir;
   const std::string path = dir.File("v1.db");

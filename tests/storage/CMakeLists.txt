@@ -11,3 +11,9 @@ uwb_test(storage_tests
 add_executable(storage_bench storage_bench.cc)
 target_link_libraries(storage_bench PRIVATE uwb_storage uwb_sim)
 uwb_strict(storage_bench)
+
+# Seq-less against seq'd ingest of the same samples, per million up to 10 M (a program that
+# prints ratios; not run by CTest).
+add_executable(seqless_bench seqless_bench.cc)
+target_link_libraries(seqless_bench PRIVATE uwb_storage uwb_sim)
+uwb_strict(seqless_bench)

@@ -1,8 +1,9 @@
 // End-to-end ingest (acknowledged = committed) through a uwb-server child process, from 1 and
 // from 8 concurrent gateway streams with batches of 500, against the same samples written
 // through the storage layer alone in the same run (the ratio's baseline). Prints samples/s,
-// ack latency p50/p99 and the server's peak RSS.
-//   usage: ingest_bench [--samples N] [--durability normal|full]
+// ack latency p50/p99 and the server's peak RSS. The three runs are repeated `--reps` times in
+// turn and the best of each is kept (the machine is shared: noise only slows a run down).
+//   usage: ingest_bench [--samples N] [--durability normal|full] [--reps R]
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -19,6 +20,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "client/connection.h"
+#include "client/gateway_stream.h"
 #include "client/sim/scenario.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/rpc/sample_convert.h"
@@ -32,7 +34,8 @@ namespace {
 using bench::Clock;
 using bench::Seconds;
 constexpr int kBatch = 500;
-constexpr int kInFlight = 8;
+// The gateway client's own window: what a real gateway keeps unacknowledged.
+const int kInFlight = client::GatewayOptions{}.max_in_flight;
 
 std::vector<RangingSample> MakeSamples(int64_t n) {
   sim::JigParams jig;
@@ -197,10 +200,12 @@ EndToEnd RunEndToEnd(const std::vector<RangingSample>& samples, int streams, con
 
 int main(int argc, char** argv) {
   int64_t n = 400000;
+  int reps = 3;
   std::string durability = "normal";
   for (int k = 1; k + 1 < argc; k += 2) {
     if (std::string(argv[k]) == "--samples") n = std::stoll(argv[k + 1]);
     if (std::string(argv[k]) == "--durability") durability = argv[k + 1];
+    if (std::string(argv[k]) == "--reps") reps = std::max(1, std::stoi(argv[k + 1]));
   }
   const std::filesystem::path dir =
       std::filesystem::temp_directory_path() / absl::StrCat("ingest-bench-", getpid());
@@ -208,23 +213,41 @@ int main(int argc, char** argv) {
   const std::vector<uwb::RangingSample> samples = uwb::MakeSamples(n);
   const auto mode =
       durability == "full" ? uwb::storage::Durability::kFull : uwb::storage::Durability::kNormal;
-  std::printf("ingest of %lld samples, batches of %d, synchronous=%s\n", static_cast<long long>(n),
-              uwb::kBatch, durability.c_str());
-  const double baseline = uwb::StorageOnlyRate(samples, (dir / "baseline.db").string(), mode);
+  std::printf(
+      "ingest of %lld samples, batches of %d, %d in flight per stream, synchronous=%s, "
+      "best of %d\n",
+      static_cast<long long>(n), uwb::kBatch, uwb::kInFlight, durability.c_str(), reps);
+  auto remove_db = [](const std::string& db) {
+    for (const char* suffix : {"", "-wal", "-shm", ".lock"}) std::filesystem::remove(db + suffix);
+  };
+  double baseline = 0;
+  uwb::EndToEnd best[2];
+  for (int rep = 0; rep < reps; ++rep) {
+    const std::string db = (dir / absl::StrCat("baseline-", rep, ".db")).string();
+    baseline = std::max(baseline, uwb::StorageOnlyRate(samples, db, mode));
+    remove_db(db);
+    for (int k = 0; k < 2; ++k) {
+      const int streams = k == 0 ? 1 : 8;
+      const std::string e2e_db = (dir / absl::StrCat("e2e-", streams, ".db")).string();
+      const uwb::EndToEnd e = uwb::RunEndToEnd(samples, streams, e2e_db, durability);
+      remove_db(e2e_db);
+      if (e.rate > best[k].rate) best[k] = e;
+    }
+  }
   std::printf("%-26s %10.0f samples/s\n", "storage layer alone", baseline);
-  for (int streams : {1, 8}) {
-    const uwb::EndToEnd e = uwb::RunEndToEnd(
-        samples, streams, (dir / absl::StrCat("e2e-", streams, ".db")).string(), durability);
+  for (int k = 0; k < 2; ++k) {
+    const uwb::EndToEnd& e = best[k];
     std::printf(
         "%-26s %10.0f samples/s = %.2fx storage  ack p50 %.1f ms  p99 %.1f ms  "
         "server peak RSS %.1f MiB\n",
-        absl::StrCat("end to end, ", streams, " stream(s)").c_str(), e.rate, e.rate / baseline,
-        e.p50_ms, e.p99_ms, e.server_peak_rss_kib / 1024.0);
-    if (streams == 1) {
-      std::printf("  targets: >= 200000 samples/s from one stream: %s; >= 0.5x storage: %s\n",
-                  e.rate >= 200000 ? "met" : "MISSED", e.rate >= 0.5 * baseline ? "met" : "MISSED");
-    }
+        absl::StrCat("end to end, ", k == 0 ? 1 : 8, " stream(s)").c_str(), e.rate,
+        e.rate / baseline, e.p50_ms, e.p99_ms, e.server_peak_rss_kib / 1024.0);
   }
+  std::printf(
+      "  targets: >= 200000 samples/s from one stream: %s; >= 0.8x storage from 1 and 8 "
+      "streams: %s\n",
+      best[0].rate >= 200000 ? "met" : "MISSED",
+      std::min(best[0].rate, best[1].rate) >= 0.8 * baseline ? "met" : "MISSED");
   std::filesystem::remove_all(dir);
   return 0;
 }

@@ -31,9 +31,11 @@ std::string DescribeRetry(const std::string& gateway, const RetryEvent& event);
 
 struct GatewayOptions {
   std::string gateway_id;
-  int batch_size = 500;           // samples per SampleBatch
-  int max_in_flight = 8;          // batches sent and not yet acknowledged
-  int max_buffered_batches = 64;  // Add blocks beyond this many unacknowledged batches
+  int batch_size = 500;  // samples per SampleBatch
+  // Batches sent and not yet acknowledged: 64 of 500 match the server's default window
+  // (--max-in-flight-samples 32768), enough to keep its group commits large.
+  int max_in_flight = 64;
+  int max_buffered_batches = 128;  // Add blocks beyond this many unacknowledged batches
   std::chrono::milliseconds initial_backoff{100};
   std::chrono::milliseconds max_backoff{5000};
   int max_reconnects = -1;  // -1: retry forever; otherwise give up (Flush fails) after this many

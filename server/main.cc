@@ -31,7 +31,8 @@ std::vector<FlagSpec> Specs() {
       {"unknown-devices", "accept",
        "samples of unregistered devices: accept (store them) or reject"},
       {"max-message-mb", "4", "largest accepted request message, MiB"},
-      {"max-in-flight", "8", "batches per ingest stream awaiting commit before reading pauses"},
+      {"max-in-flight-samples", "32768",
+       "samples per ingest stream awaiting commit before reading pauses"},
       {"stream-idle-timeout-s", "600",
        "close an ingest stream that sends no batch for this long (0: never)"},
       {"max-streams-gateway", "256", "concurrent streams (ingest, watch) of gateway tokens"},
@@ -88,7 +89,7 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   c.ingest.policy.unknown_devices = unknown == "accept" ? ingest::UnknownDevicePolicy::kAccept
                                                         : ingest::UnknownDevicePolicy::kReject;
   absl::StatusOr<int64_t> mb = f.Int("max-message-mb", 1, 1024);
-  absl::StatusOr<int64_t> in_flight = f.Int("max-in-flight", 1, 1024);
+  absl::StatusOr<int64_t> in_flight = f.Int("max-in-flight-samples", 1, 1 << 24);
   absl::StatusOr<int64_t> idle = f.Int("stream-idle-timeout-s", 0, 86400 * 365);
   absl::StatusOr<int64_t> max_gateway = f.Int("max-streams-gateway", 1, 100000);
   absl::StatusOr<int64_t> max_operator = f.Int("max-streams-operator", 1, 100000);
@@ -114,7 +115,7 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
     if (!s.ok()) return s;
   }
   c.max_message_bytes = static_cast<int>(*mb << 20);
-  c.ingest.max_in_flight = static_cast<int>(*in_flight);
+  c.ingest.max_in_flight_samples = *in_flight;
   c.store.sample_retention_ns = static_cast<int64_t>(*retention * 86400e9);
   c.jobs.workers = static_cast<int>(*workers);
   c.jobs.engine_threads = static_cast<int>(*threads);

@@ -1,5 +1,6 @@
 #include "server/rpc/ingest_service.h"
 
+#include <algorithm>
 #include <deque>
 #include <optional>
 #include <utility>
@@ -109,6 +110,7 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
  private:
   struct Pending {
     v1::BatchAck ack;
+    int64_t samples = 0;  // counted against max_in_flight_samples until acknowledged
     bool done = false;
     absl::Status error;  // the commit failed
   };
@@ -156,6 +158,8 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
       out->set_field(std::move(r.field));
       out->set_reason(std::move(r.reason));
     }
+    pending->samples = std::max(1, batch.samples_size());
+    in_flight_samples_ += pending->samples;
     pending_.push_back(pending);
     if (prepared.valid.samples.empty()) {
       pending->done = true;
@@ -240,6 +244,7 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
         if (!writing_ && !end_now_ && !pending_.empty() && pending_.front()->done) {
           std::shared_ptr<Pending> front = std::move(pending_.front());
           pending_.pop_front();
+          in_flight_samples_ -= front->samples;
           if (!front->error.ok()) {
             EndLocked(absl::UnavailableError(absl::StrCat(
                           "batch ", front->ack.batch_seq(), " of gateway '", Printable(gateway_),
@@ -262,7 +267,7 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
           action = Action::kFinish;
         }
         if (action == Action::kNone && end_.ok() && !read_closed_ && !reading_ && !parked_ &&
-            pending_.size() < static_cast<size_t>(service_.options_.max_in_flight)) {
+            in_flight_samples_ < service_.options_.max_in_flight_samples) {
           reading_ = true;
           action = Action::kRead;
         }
@@ -326,6 +331,7 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
 
   std::mutex mu_;
   std::deque<std::shared_ptr<Pending>> pending_;  // read, not yet acknowledged, in order
+  int64_t in_flight_samples_ = 0;                 // of pending_
   grpc::ByteBuffer read_buf_;
   grpc::ByteBuffer write_buf_;
   bool reading_ = false;

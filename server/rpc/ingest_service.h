@@ -2,10 +2,10 @@
 // stream): batches are read as raw bytes and parsed here, so a malformed message is told apart
 // from the end of the stream (INVALID_ARGUMENT with a reason); the ingest policy splits each
 // batch into samples to store and rejections; the store commits; acks go out in order once
-// committed. At most `max_in_flight` batches of a stream await their commit, and a full store
-// queue pauses reading — HTTP/2 flow control then slows the gateway. A failed commit ends the
-// stream at once with UNAVAILABLE and the database's reason, and a stream silent for
-// `idle_timeout` is closed. Thread-safe.
+// committed. At most `max_in_flight_samples` samples of a stream await their commit (plus the
+// batch that crossed the limit), and a full store queue pauses reading — HTTP/2 flow control then
+// slows the gateway. A failed commit ends the stream at once with UNAVAILABLE and the database's
+// reason, and a stream silent for `idle_timeout` is closed. Thread-safe.
 #pragma once
 
 #include <chrono>
@@ -29,7 +29,11 @@ namespace uwb::rpc {
 
 struct IngestOptions {
   ingest::PolicyOptions policy;
-  int max_in_flight = 8;  // batches per stream awaiting commit
+  // Samples per stream read and not yet acknowledged before reading pauses; counted in samples
+  // (a batch counts at least 1) so the window does not depend on the gateway's batch size. Large
+  // enough that a single gateway keeps the writer's group commit big (~64 batches of 500): the
+  // samples themselves wait in the store's bounded queue, this only bounds a stream's share.
+  int64_t max_in_flight_samples = 32 * 1024;
   // A stream that delivers no batch for this long is closed with UNAVAILABLE (the gateway
   // reconnects when it has data); 0 never closes.
   std::chrono::milliseconds idle_timeout{std::chrono::minutes(10)};

@@ -97,10 +97,11 @@ TEST(IngestFailureTest, AFailedCommitEndsTheStreamAtOnceWithTheDatabaseReason) {
   EXPECT_NE(status.error_message().find("full"), std::string::npos) << status.error_message();
   EXPECT_GT(acked, 0) << "what fitted is acknowledged before the stream ends";
   EXPECT_LT(acked, static_cast<int64_t>(samples.size()));
-  // Nothing acknowledged is missing.
+  // Nothing acknowledged is missing. Batches already queued behind the failed one may still
+  // commit (a smaller transaction can fit): stored, never acknowledged, deduped when resent.
   absl::StatusOr<int64_t> stored = server->store().samples().CountSamples();
   ASSERT_TRUE(stored.ok()) << stored.status();
-  EXPECT_EQ(*stored, acked);
+  EXPECT_GE(*stored, acked);
 }
 
 TEST(IngestFailureTest, TheClientReportsEachRetryAndGivesUpWithTheReason) {

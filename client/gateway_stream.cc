@@ -209,7 +209,16 @@ GatewayStream::~GatewayStream() { Close().IgnoreError(); }
 absl::Status GatewayStream::Add(const RangingSample& sample, int64_t tag) {
   std::unique_lock lock(state_->mu);
   if (!state_->fatal.ok()) return state_->fatal;
-  rpc::SampleToProto(sample, state_->building.proto.add_samples());
+  v1::Sample* added = state_->building.proto.add_samples();
+  rpc::SampleToProto(sample, added);
+  // A sample without a gateway time gets this client's time now, once: every resend of it then
+  // carries the same time, so the server recognises it as a duplicate however late it comes
+  // (without seq, the server's dedupe key of a sample depends on its time).
+  if (added->time_ns() == 0) {
+    added->set_time_ns(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                           std::chrono::system_clock::now().time_since_epoch())
+                           .count());
+  }
   state_->building.tags.push_back(tag);
   if (state_->building.proto.samples_size() >= state_->options.batch_size) state_->Seal(lock);
   return state_->fatal;

@@ -122,6 +122,13 @@ absl::StatusOr<SampleLogReader> SampleLogReader::Create(std::istream& in) {
   return reader;
 }
 
+bool SampleLogReader::HasColumn(const std::string& name) const {
+  for (int c = 0; c < kColumnCount; ++c) {
+    if (name == kColumnNames[c]) return column_of_[c] >= 0;
+  }
+  return false;
+}
+
 absl::StatusOr<std::optional<RangingSample>> SampleLogReader::Next() {
   std::string line;
   if (!ReadLine(*in_, line, line_number_)) return std::optional<RangingSample>();

@@ -29,6 +29,8 @@ class SampleLogReader {
   absl::StatusOr<std::optional<RangingSample>> Next();
 
   int64_t line_number() const { return line_number_; }
+  // Whether the header has this column ("seq", "time_ns", ...).
+  bool HasColumn(const std::string& name) const;
 
  private:
   explicit SampleLogReader(std::istream& in) : in_(&in) {}

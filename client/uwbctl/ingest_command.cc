@@ -29,6 +29,10 @@ absl::Status Ingest(const Context& c) {
   if (!reader.ok())
     return absl::InvalidArgumentError(absl::StrCat(path, ": ", reader.status().message()));
 
+  // A log without a seq column is numbered by line: ingesting the same file again is then
+  // recognised sample by sample (a resend), and the server's index stays append-only. Another
+  // such file under the same gateway name reuses the numbers: stored, and warned about.
+  const bool number_by_line = !reader->HasColumn("seq");
   // One stream per gateway: --gateway for all samples, else each line's gateway column.
   const std::string forced = c.flags->String("gateway");
   std::map<std::string, std::unique_ptr<client::GatewayStream>> streams;
@@ -43,6 +47,7 @@ absl::Status Ingest(const Context& c) {
     }
     if (!next->has_value()) break;
     RangingSample& sample = **next;
+    if (number_by_line) sample.seq = static_cast<uint64_t>(reader->line_number());
     std::string gateway = !forced.empty()           ? forced
                           : !sample.gateway.empty() ? sample.gateway
                                                     : "uwbctl";

@@ -11,6 +11,10 @@
 namespace uwb::storage::internal {
 namespace {
 
+// How late a resend of a seq-less sample stamped with the server's time may come and still be
+// recognised across a lap boundary (clients that resend later stamp time_ns themselves).
+constexpr int64_t kResendWindowNs = 5'000'000'000;
+
 absl::Status BadSample(size_t index, const std::string& field, const std::string& value,
                        const std::string& expected) {
   return absl::InvalidArgumentError(absl::StrCat("sample ", index, ": ", field, " = '", value,
@@ -141,6 +145,9 @@ absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
   STORAGE_ASSIGN_OR_RETURN(
       Statement * same_seq,
       db.Prepare("SELECT count(*) FROM samples WHERE gateway = ?1 AND seq = ?2"));
+  STORAGE_ASSIGN_OR_RETURN(
+      Statement * stored_as,
+      db.Prepare("SELECT 1 FROM samples WHERE gateway = ?1 AND seq = ?2 AND content_hash = ?3"));
   STORAGE_ASSIGN_OR_RETURN(int64_t* const max_seq, keys.MaxSeq(gateway));
   IngestResult result;
   // Consecutive samples usually repeat the pair: skip the hash lookups then.
@@ -157,12 +164,29 @@ absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
       last_responder = &s.responder;
     }
     const DsTwrTimestamps& t = s.timestamps;
-    const int64_t seq = s.seq ? static_cast<int64_t>(*s.seq) : DerivedSeq(initiator, t.poll_tx);
+    const int64_t time_ns = s.time_ns.value_or(submit_ns);
+    const int64_t seq = s.seq ? static_cast<int64_t>(*s.seq) : DerivedSeq(time_ns, t.poll_tx);
+    const int64_t content_hash = ContentHash(initiator, responder, t);
+    if (!s.seq) {
+      // A resend stamped with a later server time may sit one lap on (the unique key catches
+      // the same lap itself): look there only near a lap's start, for resends up to 5 s late.
+      if (std::optional<int64_t> previous = PreviousLapSeq(time_ns, t.poll_tx, kResendWindowNs)) {
+        stored_as->Bind(1, int64_t{gateway});
+        stored_as->Bind(2, *previous);
+        stored_as->Bind(3, content_hash);
+        STORAGE_ASSIGN_OR_RETURN(bool found, stored_as->Step("look for a resent exchange"));
+        stored_as->Reset();
+        if (found) {
+          ++result.duplicates;
+          continue;
+        }
+      }
+    }
     insert->Bind(1, int64_t{gateway});
     insert->Bind(2, seq);
     insert->Bind(3, int64_t{initiator});
     insert->Bind(4, int64_t{responder});
-    insert->Bind(5, s.time_ns.value_or(submit_ns));
+    insert->Bind(5, time_ns);
     insert->Bind(6, static_cast<int64_t>(t.poll_tx));
     insert->Bind(7, static_cast<int64_t>(t.poll_rx));
     insert->Bind(8, static_cast<int64_t>(t.resp_tx));
@@ -171,7 +195,7 @@ absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
     insert->Bind(11, static_cast<int64_t>(t.final_rx));
     insert->Bind(12, AdsTofTicks(ComputeIntervals(t)));
     insert->Bind(13, s.rx_power_dbm);
-    insert->Bind(14, ContentHash(initiator, responder, t));
+    insert->Bind(14, content_hash);
     const int rc = sqlite3_step(insert->get());
     if (rc != SQLITE_DONE) {
       absl::Status status = SqliteStatus(db.get(), rc, "insert sample");

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 
 #include "server/core/ds_twr.h"
 #include "server/core/ranging_sample.h"
@@ -16,11 +17,21 @@ namespace uwb::storage::internal {
 // devices' keys and the six timestamps. FNV-1a, stable across platforms and releases.
 int64_t ContentHash(int32_t initiator_key, int32_t responder_key, const DsTwrTimestamps& t);
 
-// A seq for a sample sent without one: bit 62 set (gateways' own seqs are below 2^62), then 22
-// bits of the initiator's key, then its 40-bit poll_tx. A random content hash as the key would
-// scatter inserts over the whole index (one dirty page per sample, slower as the table grows);
-// this one grows per initiator with its clock, so each initiator has one hot insertion point.
-int64_t DerivedSeq(int32_t initiator_key, uint64_t poll_tx);
+// A seq for a sample sent without one, from its time and the initiator's 40-bit poll_tx: bit 62
+// set (gateways' own seqs are below 2^62), 22 bits of the lap — which 17.2 s turn of the
+// initiator's clock the sample's time falls in — then poll_tx. Keys are only about where the
+// row goes in the index: a random content hash scatters inserts over the whole index (a dirty
+// page per sample, slower as the table grows), and poll_tx alone puts every lap of a clock into
+// the same key range (slower with every lap stored). Lap-then-poll_tx grows with time: each
+// initiator has one hot insertion point in fresh key space. A resend of the same exchange with
+// the same time_ns gets the same seq; one stamped with a later server time lands in the same lap
+// or the next (see NeighbourLapSeq).
+int64_t DerivedSeq(int64_t time_ns, uint64_t poll_tx);
+
+// The derived seq the same exchange had one lap earlier, if a resend stamped with a later server
+// time could have crossed into this lap: only when `time_ns` is within `window_ns` of the lap's
+// start (a resend up to that much later); nullopt otherwise.
+std::optional<int64_t> PreviousLapSeq(int64_t time_ns, uint64_t poll_tx, int64_t window_ns);
 
 inline bool IsDerivedSeq(int64_t seq) { return seq >= static_cast<int64_t>(kDerivedSeqBit); }
 

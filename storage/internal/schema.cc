@@ -153,7 +153,7 @@ DROP INDEX samples_gateway_seq;
 ALTER TABLE samples ADD COLUMN content_hash INTEGER NOT NULL DEFAULT 0;
 UPDATE samples SET content_hash =
   uwb_content_hash(initiator, responder, poll_tx, poll_rx, resp_tx, resp_rx, final_tx, final_rx);
-UPDATE samples SET seq = uwb_derived_seq(initiator, poll_tx)
+UPDATE samples SET seq = uwb_derived_seq(time_ns, poll_tx)
   WHERE seq IS NULL OR seq >= 4611686018427387904;
 CREATE UNIQUE INDEX samples_dedupe ON samples (gateway, seq, content_hash);
 CREATE TABLE store_probe (
@@ -197,10 +197,10 @@ void ContentHashFunction(sqlite3_context* context, int argc, sqlite3_value** arg
 
 void DerivedSeqFunction(sqlite3_context* context, int argc, sqlite3_value** argv) {
   if (argc != 2) {
-    sqlite3_result_error(context, "uwb_derived_seq takes an initiator key and poll_tx", -1);
+    sqlite3_result_error(context, "uwb_derived_seq takes time_ns and poll_tx", -1);
     return;
   }
-  sqlite3_result_int64(context, DerivedSeq(static_cast<int32_t>(sqlite3_value_int64(argv[0])),
+  sqlite3_result_int64(context, DerivedSeq(sqlite3_value_int64(argv[0]),
                                            static_cast<uint64_t>(sqlite3_value_int64(argv[1]))));
 }
 

@@ -29,7 +29,7 @@ absl::Status Migrate(Connection& db, int target_version = kSchemaVersion);
 
 // SQL functions for the back-fills: uwb_ads_tof_ticks(poll_tx, poll_rx, resp_tx, resp_rx,
 // final_tx, final_rx) (v2), uwb_content_hash(initiator, responder, six timestamps) and
-// uwb_derived_seq(initiator, poll_tx) (v4) — the same functions the writer uses.
+// uwb_derived_seq(time_ns, poll_tx) (v4) — the same functions the writer uses.
 absl::Status RegisterFunctions(Connection& db);
 
 }  // namespace uwb::storage::internal

@@ -117,6 +117,32 @@ TEST(StorageStoreTest, SamplesWithoutSeqAreDedupedByTheirContent) {
   for (const RangingSample& s : *stored) EXPECT_FALSE(s.seq) << "the store's own seq is hidden";
 }
 
+// Without seq, where a row goes depends on the 17.2 s turn ("lap") of the initiator's clock
+// that its time falls in. A resend is still a duplicate: with the same time_ns at any later
+// moment, and with a server time a few seconds later even across a lap boundary.
+TEST(StorageStoreTest, SeqlessResendsAreDuplicatesAcrossALapBoundary) {
+  TempDir dir;
+  auto store = Store::Open(Options(dir));
+  ASSERT_TRUE(store.ok()) << store.status();
+  constexpr int64_t kLapNs = 17'207'401'026;  // 2^40 ticks
+  RangingSample s = MakeSample("A0", "A1", 0, std::nullopt, "", 7);
+  // A time 1 s before the lap boundary of this sample's poll_tx.
+  const int64_t poll_tx_ns = static_cast<int64_t>(static_cast<long double>(s.timestamps.poll_tx) *
+                                                  1e9L / (128.0L * 499.2e6L));
+  const int64_t boundary_ns = 1'767'225'600'000'000'000 / kLapNs * kLapNs + poll_tx_ns + kLapNs;
+  s.time_ns = boundary_ns - 1'000'000'000;
+  EXPECT_EQ(*(*store)->Write({"gw-1", {s}}), (IngestResult{1, 0}));
+  RangingSample late = s;
+  late.time_ns = boundary_ns + 2'000'000'000;  // resent 3 s later, in the next lap
+  EXPECT_EQ(*(*store)->Write({"gw-1", {late}}), (IngestResult{0, 1}));
+  // Hours later with the gateway's own time: the same row.
+  EXPECT_EQ(*(*store)->Write({"gw-1", {s}}), (IngestResult{0, 1}));
+  // A different exchange at the late time is stored.
+  RangingSample other = MakeSample("A0", "A1", *late.time_ns, std::nullopt, "", 8);
+  EXPECT_EQ(*(*store)->Write({"gw-1", {other}}), (IngestResult{1, 0}));
+  EXPECT_EQ(*(*store)->samples().CountSamples(), 2);
+}
+
 TEST(StorageStoreTest, ARestartedGatewayIsStoredNotCountedAsDuplicates) {
   TempDir dir;
   auto store = Store::Open(Options(dir));

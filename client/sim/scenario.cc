@@ -43,7 +43,14 @@ class Session {
     p.reply2_ticks = SecondsToTicks(
         1e-6 * (radio_.reply_us + radio_.reply_asymmetry_us + rng_.Uniform(-jitter, jitter)));
     p.rx_noise_sigma_ticks = radio_.rx_noise_ticks;
-    const bool nlos = rng_.Chance(radio_.nlos_fraction);
+    double nlos_fraction = radio_.nlos_fraction;
+    for (const SimDevice* d : {&a, &b}) {
+      if (auto it = radio_.device_nlos_fraction.find(d->id);
+          it != radio_.device_nlos_fraction.end()) {
+        nlos_fraction = std::max(nlos_fraction, it->second);
+      }
+    }
+    const bool nlos = rng_.Chance(nlos_fraction);
     if (nlos) p.excess_path_m = rng_.Uniform(radio_.nlos_min_m, radio_.nlos_max_m);
     const ExchangeResult r = SimulateExchange(a, b, t, distance_m, p, rng_);
 

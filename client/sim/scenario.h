@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -30,6 +31,9 @@ struct RadioParams {
   double nlos_fraction = 0;         // share of exchanges with a blocked direct path
   double nlos_min_m = 0.1;          // NLOS excess path, uniform in [min, max]
   double nlos_max_m = 1.0;
+  // Per device id: an exchange involving the device is NLOS with this share instead, when it
+  // is larger than nlos_fraction (e.g. one anchor mounted behind a pillar). Empty: none.
+  std::map<std::string, double> device_nlos_fraction;
   double interval_ms = 10;  // gap between consecutive exchanges of one pair
   int64_t start_unix_ns = 1767225600LL * 1000000000LL;  // 2026-01-01T00:00:00Z
   std::string gateway = "gw-1";

@@ -4,7 +4,8 @@
 //     pair error| and the delay error RMS of each method;
 //  2. the acceptance site (20 surveyed anchors, 30-300 samples per pair, 10 % NLOS): per seed
 //     the delay error RMS of each method and best / paper.
-// Usage: calibration_eval [--seeds N] [--tuning C] [--loss cauchy|huber]
+// Usage: calibration_eval [--seeds N] [--model mixture|mestimator] [--tuning C]
+//                         [--loss cauchy|huber]  (tuning and loss: the M-estimator's)
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -40,6 +41,9 @@ int Main(int argc, char** argv) {
       seeds = std::atoi(value.c_str());
     else if (flag == "--tuning")
       options.robust.tuning = std::atof(value.c_str());
+    else if (flag == "--model")
+      options.robust.model =
+          value == "mestimator" ? RobustParams::Model::kMEstimator : RobustParams::Model::kMixture;
     else if (flag == "--loss")
       options.robust.loss =
           value == "huber" ? RobustParams::Loss::kHuber : RobustParams::Loss::kCauchy;

@@ -1,8 +1,9 @@
 // The calibration engine under NLOS, against the simulator's truth (issue 10, items 7-9):
 //  7. `paper` vs the exact minimiser of the same objective: a 10-device jig at 1 m with 5 % NLOS
-//     and 600 samples per pair, and the acceptance site (20 anchors, 10 % NLOS); per seed the
-//     delay RMS of paper and of the exact reference (closed-form minimiser per pair + LS (14)),
-//     and the worst |PSO - exact| pair sum;
+//     and 600 samples per pair, and the acceptance site (20 anchors, 10 % NLOS); per simulation
+//     seed the delay RMS of paper for job (PSO) seeds 1..5 and of the exact reference (closed-form
+//     minimiser per pair + LS (14)), and the worst distance of a PSO pair sum from the exact
+//     minimisers, over job seeds 1..5;
 //  8. one heavily NLOS device: a 10-anchor site where A3's exchanges are 50 % NLOS (others 2 %);
 //     per seed A3's error, its stderr and the worst |z| over devices, for best and paper;
 //  9. honest standard errors: the acceptance site at 0, 5, 10, 20 % NLOS; per method the std of
@@ -32,8 +33,15 @@ CalibrationResult Run(const CalibrationDataset& dataset, Method method) {
   return *std::move(r);
 }
 
+// Distance of x from the interval of minimisers of `objective` (0 inside).
+double GapTicks(const PairL1Objective& objective, double x) {
+  const auto [lo, hi] = objective.MinimizerInterval();
+  return std::max({0.0, lo - x, x - hi});
+}
+
 // The exact minimiser of (11) per pair, then least squares (14): delay RMS against the truth;
-// `worst_gap` gets the largest |PSO - exact| pair sum with the default PSO and seed 1.
+// `worst_gap` gets the largest distance of the PSO's pair sum from the exact minimisers over
+// job seeds 1..5.
 double ExactPaperRms(const CalibrationDataset& data, const sim::Truth& truth, double* worst_gap) {
   const std::vector<std::string>& ids = data.device_ids();
   const int m = static_cast<int>(ids.size());
@@ -45,8 +53,10 @@ double ExactPaperRms(const CalibrationDataset& data, const sim::Truth& truth, do
     const PairData& pair = data.pairs()[p];
     const PairL1Objective objective(pair, ticks_per_m);
     const double exact = objective.ClosedFormMinimizer();
-    const PairDelayFit fit = FitPairDelayPso(objective, PsoParams{}, MixSeed(1, p));
-    *worst_gap = std::max(*worst_gap, std::abs(fit.pair_delay_ticks - exact));
+    for (uint64_t job_seed = 1; job_seed <= 5; ++job_seed) {
+      const PairDelayFit fit = FitPairDelayPso(objective, PsoParams{}, MixSeed(job_seed, p));
+      *worst_gap = std::max(*worst_gap, GapTicks(objective, fit.pair_delay_ticks));
+    }
     const int a = pair.initiator, b = pair.responder;
     h(a, a) += 1;
     h(b, b) += 1;
@@ -66,16 +76,25 @@ double ExactPaperRms(const CalibrationDataset& data, const sim::Truth& truth, do
 
 void PaperVsExact(const char* name, int seeds, sim::Simulation (*make)(uint64_t),
                   const char* reference) {
-  std::printf("-- %s --\n%-5s %10s %10s %16s\n", name, "seed", "paper rms", "exact rms",
-              "max|pso-exact|");
+  std::printf("-- %s --\n%-5s %-36s %10s %16s\n", name, "seed", "paper rms, job seeds 1..5",
+              "exact rms", "max|pso-exact|");
   for (int seed = 1; seed <= seeds; ++seed) {
     const sim::Simulation sim = make(seed);
     const CalibrationDataset data = simfix::FeedDataset(
         sim, *Reference::Parse(reference, simfix::SurveyedPositions(sim.truth)));
     double gap = 0;
     const double exact = ExactPaperRms(data, sim.truth, &gap);
-    const double paper = simfix::DelayRmsTicks(Run(data, Method::kPaper), sim.truth);
-    std::printf("%-5d %10.3f %10.3f %16.4f\n", seed, paper, exact, gap);
+    std::string per_job;
+    for (uint64_t job_seed = 1; job_seed <= 5; ++job_seed) {
+      CalibrationOptions options;
+      options.pso.seed = job_seed;
+      absl::StatusOr<CalibrationResult> r = Calibrate(data, Method::kPaper, options);
+      if (!r.ok()) std::exit(1);
+      char buf[16];
+      std::snprintf(buf, sizeof buf, "%.3f ", simfix::DelayRmsTicks(*r, sim.truth));
+      per_job += buf;
+    }
+    std::printf("%-5d %-36s %10.3f %16.4f\n", seed, per_job.c_str(), exact, gap);
   }
 }
 

@@ -3,6 +3,7 @@ add_library(uwb_calibration
   baseline_methods.cc
   calibrate.cc
   dataset.cc
+  mixture_method.cc
   observability.cc
   paper_method.cc
   problem.cc

@@ -32,6 +32,12 @@ std::vector<Method> AllMethods();
 
 // The robust joint solver of `best`.
 struct RobustParams {
+  // kMixture (default): per pair a LOS Gaussian plus a positive NLOS component (uniform excess
+  // path convolved with the same noise), fitted jointly by EM; see mixture_method.cc.
+  // kMEstimator: the earlier symmetric Cauchy/Huber IRLS with per-pair MAD scales; `loss` and
+  // `tuning` apply to it only. Kept for comparison (calibration_eval --model mestimator).
+  enum class Model { kMixture, kMEstimator };
+  Model model = Model::kMixture;
   enum class Loss { kCauchy, kHuber };
   Loss loss = Loss::kCauchy;
   // Tuning constant in units of the pair's robust noise scale. 2.385 would give Cauchy 95%

@@ -57,6 +57,48 @@ std::pair<double, double> PairL1Objective::Bracket() const {
   return {lo, hi};
 }
 
+std::vector<double> PairL1Objective::SortedZeroErrorDelays() const {
+  std::vector<double> t(size());
+  for (size_t k = 0; k < size(); ++k) t[k] = ZeroErrorDelayTicks(k);
+  std::sort(t.begin(), t.end());
+  return t;
+}
+
+std::pair<double, double> PairL1Objective::MinimizerBracket() const {
+  const std::vector<double> t = SortedZeroErrorDelays();
+  const size_t n = t.size();
+  // |d eq9_k / dT| over the full bracket (it is monotone in T between the ends).
+  double w_min = std::numeric_limits<double>::infinity(), w_max = 0;
+  for (size_t k = 0; k < n; ++k) {
+    for (double at : {t.front(), t.back()}) {
+      const double den = s_[k] + 2.0 * at;
+      const double num = n0_[k] - psum_[k] * at - at * at;
+      const double w = std::abs((-psum_[k] - 2.0 * at) * den - 2.0 * num) / (den * den);
+      w_min = std::min(w_min, w);
+      w_max = std::max(w_max, w);
+    }
+  }
+  const double rho = w_max > 0 ? w_min / w_max : 1.0;
+  const double half = 0.5 * static_cast<double>(n) * rho;
+  const auto lo = static_cast<int64_t>(std::floor(half)) - 1;
+  const auto hi = static_cast<int64_t>(std::ceil(static_cast<double>(n) - half));
+  const auto at = [&](int64_t j) {
+    return t[static_cast<size_t>(std::clamp<int64_t>(j, 0, static_cast<int64_t>(n) - 1))];
+  };
+  return {at(lo), at(hi)};
+}
+
+double PairL1Objective::MinimizerStdErrorTicks() const {
+  const std::vector<double> t = SortedZeroErrorDelays();
+  const double n = static_cast<double>(t.size());
+  if (t.size() < 3) return std::numeric_limits<double>::quiet_NaN();
+  // c = round((n + 1) / 2 - 1.96 sqrt(n / 4)); SE = (t_(n - c + 1) - t_(c)) / (2 1.96), 1-based.
+  const double c = std::max(1.0, std::round((n + 1) / 2 - 1.96 * std::sqrt(n / 4)));
+  const double upper = t[static_cast<size_t>(n - c)];
+  const double lower = t[static_cast<size_t>(c - 1)];
+  return (upper - lower) / (2 * 1.96);
+}
+
 double PairL1Objective::ClosedFormMinimizer() const {
   const size_t n = size();
   std::vector<double> t(n);
@@ -87,21 +129,32 @@ double PairL1Objective::ClosedFormMinimizer() const {
   return candidate;
 }
 
+std::pair<double, double> PairL1Objective::MinimizerInterval(double tolerance_ticks) const {
+  const std::vector<double> t = SortedZeroErrorDelays();
+  const double exact = ClosedFormMinimizer();
+  const double best = (*this)(exact);
+  const size_t j = static_cast<size_t>(std::lower_bound(t.begin(), t.end(), exact) - t.begin());
+  double lo = exact, hi = exact;
+  if (j > 0 && (*this)(t[j - 1]) <= best + tolerance_ticks) lo = t[j - 1];
+  if (j + 1 < t.size() && (*this)(t[j + 1]) <= best + tolerance_ticks) hi = t[j + 1];
+  return {lo, hi};
+}
+
 PairDelayFit FitPairDelayPso(const PairL1Objective& objective, const PsoParams& params,
                              uint64_t seed) {
-  const auto [lo, hi] = objective.Bracket();
+  const auto [lo, hi] = objective.MinimizerBracket();
   PsoParams p = params;
   p.seed = seed;
   const PsoResult r = MinimizePso([&](const Eigen::VectorXd& x) { return objective(x(0)); },
-                                  Eigen::VectorXd::Constant(1, lo - 1.0),
-                                  Eigen::VectorXd::Constant(1, hi + 1.0), p);
+                                  Eigen::VectorXd::Constant(1, lo - 0.5),
+                                  Eigen::VectorXd::Constant(1, hi + 0.5), p);
   return {r.x(0), r.value, r.iterations};
 }
 
 absl::StatusOr<MethodOutput> SolvePaper(const CalibrationProblem& problem) {
   const CalibrationOptions& options = *problem.options;
   const int64_t pairs = static_cast<int64_t>(problem.pairs.size());
-  std::vector<double> pair_sum(pairs), weights(pairs, 1.0);
+  std::vector<double> pair_sum(pairs), weights(pairs, 1.0), variance(pairs);
   std::vector<int> iterations(pairs, 0);
   std::atomic<int64_t> next{0}, done{0};
   std::atomic<bool> cancelled{false};
@@ -115,6 +168,8 @@ absl::StatusOr<MethodOutput> SolvePaper(const CalibrationProblem& problem) {
       const PairDelayFit fit =
           FitPairDelayPso(objective, options.pso, MixSeed(options.pso.seed, p));
       pair_sum[p] = fit.pair_delay_ticks;
+      const double se = objective.MinimizerStdErrorTicks();
+      variance[p] = se * se;
       iterations[p] = fit.iterations;
       const int64_t finished = done.fetch_add(1) + 1;
       if (reporter) problem.Report("paper pso pairs", finished, pairs);
@@ -129,7 +184,7 @@ absl::StatusOr<MethodOutput> SolvePaper(const CalibrationProblem& problem) {
   for (std::thread& t : helpers) t.join();
   if (cancelled || problem.Cancelled()) return absl::CancelledError("calibration cancelled");
   problem.Report("paper pso pairs", pairs, pairs);
-  absl::StatusOr<MethodOutput> out = SolvePairSums(problem, pair_sum, weights);
+  absl::StatusOr<MethodOutput> out = SolvePairSums(problem, pair_sum, weights, &variance);
   if (out.ok()) out->iterations = std::accumulate(iterations.begin(), iterations.end(), 0);
   return out;
 }

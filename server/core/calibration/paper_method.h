@@ -33,12 +33,27 @@ class PairL1Objective {
   double ZeroErrorDelayTicks(size_t k) const;
   // [min_k, max_k] of ZeroErrorDelayTicks: the minimiser lies inside. The PSO's search box.
   std::pair<double, double> Bracket() const;
+  // A bracket of the minimiser a few ticks wide: the order statistics of the T_k that must
+  // enclose the weighted median given the spread of the weights over the full Bracket() (the
+  // median index moves by at most n (1 - w_min / w_max) / 2), one more on each side. NLOS
+  // outliers widen Bracket() to hundreds of ticks; this one stays at the noise of the median.
+  std::pair<double, double> MinimizerBracket() const;
+  // Standard error of the minimiser (ticks) from the order statistics of the T_k
+  // (McKean-Schrader: the distribution-free 95 % interval of a median over 2 x 1.96), so it
+  // reflects the actual, NLOS-skewed distribution rather than a Gaussian model.
+  double MinimizerStdErrorTicks() const;
   // The exact minimiser: each term is ~|e_k'| |T - T_k|, so (11) is minimised at the median of
   // the T_k weighted by |d eq9_k / dT| (equal to ~1e-6 here; computed anyway).
   double ClosedFormMinimizer() const;
+  // The interval of minimisers around ClosedFormMinimizer(): with an even sample count (11) is
+  // flat to ~1e-6 relative between the two middle T_k, so any point there is a minimum (to
+  // `tolerance_ticks` of objective); with an odd count, the closed form alone.
+  std::pair<double, double> MinimizerInterval(double tolerance_ticks = 1e-7) const;
   size_t size() const { return tau_.size(); }
 
  private:
+  std::vector<double> SortedZeroErrorDelays() const;
+
   std::vector<double> n0_, psum_, s_, tau_;
 };
 
@@ -48,7 +63,7 @@ struct PairDelayFit {
   int iterations = 0;
 };
 
-// PSO over Bracket() (widened by 1 tick) with `params`, seeded `seed`.
+// PSO over MinimizerBracket() (widened by 0.5 tick) with `params`, seeded `seed`.
 PairDelayFit FitPairDelayPso(const PairL1Objective& objective, const PsoParams& params,
                              uint64_t seed);
 

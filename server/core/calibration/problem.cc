@@ -17,7 +17,8 @@ void CalibrationProblem::Report(const char* stage, int64_t done, int64_t total) 
 
 absl::StatusOr<MethodOutput> SolvePairSums(const CalibrationProblem& problem,
                                            const std::vector<double>& pair_sum_ticks,
-                                           const std::vector<double>& weights) {
+                                           const std::vector<double>& weights,
+                                           const std::vector<double>* pair_variances) {
   const int m = problem.device_count();
   const size_t pairs = problem.pairs.size();
   Eigen::MatrixXd h = Eigen::MatrixXd::Zero(m, m);
@@ -41,7 +42,20 @@ absl::StatusOr<MethodOutput> SolvePairSums(const CalibrationProblem& problem,
   MethodOutput out;
   out.delay_ticks = ldlt.solve(g);
   out.stderr_ticks = Eigen::VectorXd::Constant(m, std::numeric_limits<double>::quiet_NaN());
-  if (static_cast<int>(pairs) > m) {
+  if (pair_variances != nullptr) {
+    Eigen::MatrixXd b = Eigen::MatrixXd::Zero(m, m);
+    for (size_t p = 0; p < pairs; ++p) {
+      const int a = problem.pairs[p].a, c = problem.pairs[p].b;
+      const double v = weights[p] * weights[p] * (*pair_variances)[p];
+      b(a, a) += v;
+      b(c, c) += v;
+      b(a, c) += v;
+      b(c, a) += v;
+    }
+    const Eigen::MatrixXd left = ldlt.solve(b);
+    const Eigen::MatrixXd cov = ldlt.solve(left.transpose());
+    out.stderr_ticks = cov.diagonal().cwiseMax(0.0).cwiseSqrt();
+  } else if (static_cast<int>(pairs) > m) {
     double weighted_sq = 0;
     for (size_t p = 0; p < pairs; ++p) {
       const double r = pair_sum_ticks[p] - out.delay_ticks(problem.pairs[p].a) -

@@ -41,17 +41,21 @@ struct MethodOutput {
 };
 
 // Least squares (14) over pairs: per pair one estimate of T_dA + T_dB with a weight; the
-// delays minimise sum_p w_p (t_p - T_dA - T_dB)^2. Standard errors from the weighted residual
-// variance when there are more pairs than devices, else NaN. Needs an observable graph.
+// delays minimise sum_p w_p (t_p - T_dA - T_dB)^2. Standard errors: with `pair_variances`
+// (ticks^2 per t_p) propagated through the solve, H^-1 (sum_p w_p^2 v_p a_p a_p^T) H^-1; else
+// from the weighted residual variance when there are more pairs than devices, else NaN. Needs
+// an observable graph.
 absl::StatusOr<MethodOutput> SolvePairSums(const CalibrationProblem& problem,
                                            const std::vector<double>& pair_sum_ticks,
-                                           const std::vector<double>& weights);
+                                           const std::vector<double>& weights,
+                                           const std::vector<double>* pair_variances = nullptr);
 
 // One per method (none and rough in baseline_methods.cc with official).
 absl::StatusOr<MethodOutput> SolveNone(const CalibrationProblem& problem);
 absl::StatusOr<MethodOutput> SolveRough(const CalibrationProblem& problem);
 absl::StatusOr<MethodOutput> SolveOfficial(const CalibrationProblem& problem);
 absl::StatusOr<MethodOutput> SolvePaper(const CalibrationProblem& problem);
-absl::StatusOr<MethodOutput> SolveBest(const CalibrationProblem& problem);
+absl::StatusOr<MethodOutput> SolveBest(const CalibrationProblem& problem);  // mixture_method.cc
+absl::StatusOr<MethodOutput> SolveMEstimator(const CalibrationProblem& problem);
 
 }  // namespace uwb::calibration

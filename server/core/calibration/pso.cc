@@ -92,8 +92,13 @@ PsoResult MinimizePso(const PsoObjective& f, const Eigen::VectorXd& lo, const Ei
       spread = std::max(spread, (x.col(i) - result.x).cwiseAbs().maxCoeff());
     }
     if (spread < params.position_tolerance) break;
+    double memory_spread = 0;
+    for (int i = 0; i < n; ++i) {
+      memory_spread = std::max(memory_spread, (pbest.col(i) - result.x).cwiseAbs().maxCoeff());
+    }
     const double moved = (result.x - previous_best).cwiseAbs().maxCoeff();
-    stalled = moved < params.position_tolerance ? stalled + 1 : 0;
+    const bool agreed = memory_spread < params.position_tolerance;
+    stalled = agreed && moved < params.position_tolerance ? stalled + 1 : 0;
     if (stalled >= params.stall_iterations) break;
   }
   return result;

@@ -23,7 +23,10 @@ struct PsoParams {
   // Converged when every particle is within this of the swarm's best (per dimension, in the
   // objective's units of x; for T_dAB: ticks) ...
   double position_tolerance = 1e-3;
-  // ... or when the best has moved less than position_tolerance for this many iterations.
+  // ... or when every particle's own best is within position_tolerance of the swarm's best and
+  // that best has moved less than it for this many iterations (the swarm agrees and only
+  // oscillates). A stall of the best alone is no convergence: on a wide, flat box the swarm's
+  // best can sit still for dozens of iterations far from the minimum.
   int stall_iterations = 25;
   uint64_t seed = 1;
 };

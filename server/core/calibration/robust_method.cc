@@ -1,4 +1,5 @@
-// `best`: every device at once from every sample. Per sample k of pair (A, B) the
+// `best` with RobustParams::Model::kMEstimator (the mixture model is the default; see
+// mixture_method.cc): every device jointly from every sample. Per sample k of pair (A, B) the
 // delay-corrected ADS model (eq. (9) = ADS - T_dAB / 2, exact under the delay model) gives
 //   y_k = ADS_k - reference ToF_k = (T_dA + T_dB) / 2 + e_k,
 // linear in the delays. e_k is timestamp noise plus NLOS outliers (always positive). We minimise
@@ -50,7 +51,8 @@ struct Loss {
 
 }  // namespace
 
-absl::StatusOr<MethodOutput> SolveBest(const CalibrationProblem& problem) {
+// The symmetric M-estimator (RobustParams::Model::kMEstimator).
+absl::StatusOr<MethodOutput> SolveMEstimator(const CalibrationProblem& problem) {
   const RobustParams& params = problem.options->robust;
   if (!(params.tuning > 0)) {
     return absl::InvalidArgumentError("robust tuning constant must be positive");

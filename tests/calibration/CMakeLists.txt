@@ -12,6 +12,7 @@ uwb_strict(calibration_nlos_eval)
 uwb_test(calibration_tests
   SOURCES calibrate_test.cc dataset_test.cc observability_test.cc paper_method_test.cc
           pso_test.cc reference_test.cc report_test.cc robust_method_test.cc
+          verdict_test.cc
   LIBS uwb_calibration uwb_sim)
 
 # Not a test: timing is printed, not asserted.

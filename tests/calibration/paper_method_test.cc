@@ -2,7 +2,9 @@
 // the objective's closed-form minimiser (a weighted median).
 #include "server/core/calibration/paper_method.h"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "gtest/gtest.h"
 #include "server/core/ds_twr.h"
@@ -60,6 +62,50 @@ TEST(PaperMethodTest, PsoFindsTheClosedFormMinimiserOnEveryPair) {
       EXPECT_LT(objective(exact), objective(exact + 0.05));
       EXPECT_GT(fit.iterations, 0);
     }
+  }
+}
+
+// Issue 10 item 7: on a wide NLOS bracket the old stall rule stopped the swarm up to ~24 ticks
+// from the minimum, and the result depended on the job's seed. Every pair, job seeds 1..5.
+TEST(PaperMethodTest, PsoMatchesTheExactMinimumOnEveryPairAndJobSeed) {
+  sim::JigParams jig;
+  jig.devices = 10;
+  jig.distance_m = 1.0;
+  jig.samples_per_pair = 600;
+  sim::RadioParams radio;
+  radio.nlos_fraction = 0.05;
+  const std::vector<CalibrationDataset> cases = {
+      simfix::FeedDataset(sim::SimulateJig(jig, {}, radio, 1), *Reference::Parse("jig:1")), [] {
+        const sim::Simulation site = simfix::AcceptanceSite(1);
+        return simfix::FeedDataset(
+            site, *Reference::Parse("surveyed", simfix::SurveyedPositions(site.truth)));
+      }()};
+  for (size_t c = 0; c < cases.size(); ++c) {
+    for (size_t p = 0; p < cases[c].pairs().size(); ++p) {
+      const PairL1Objective objective(cases[c].pairs()[p], kTicksPerM);
+      // Even sample counts: (11) is flat between the two middle T_k; any point there is exact.
+      const auto [lo, hi] = objective.MinimizerInterval();
+      for (uint64_t job_seed = 1; job_seed <= 5; ++job_seed) {
+        const double x =
+            FitPairDelayPso(objective, PsoParams{}, MixSeed(job_seed, p)).pair_delay_ticks;
+        const double gap = std::max({0.0, lo - x, x - hi});
+        EXPECT_LE(gap, 0.05) << "case " << c << " pair " << p << " job seed " << job_seed
+                             << ": PSO " << x << ", exact minimisers [" << lo << ", " << hi << "]";
+      }
+    }
+  }
+}
+
+TEST(PaperMethodTest, MinimizerBracketEnclosesTheExactMinimiser) {
+  const CalibrationDataset data = PaperJigDataset(4, 300);
+  for (const PairData& pair : data.pairs()) {
+    const PairL1Objective objective(pair, kTicksPerM);
+    const auto [lo, hi] = objective.MinimizerBracket();
+    const double exact = objective.ClosedFormMinimizer();
+    EXPECT_LE(lo, exact);
+    EXPECT_GE(hi, exact);
+    EXPECT_LT(hi - lo, 0.2 * (objective.Bracket().second - objective.Bracket().first))
+        << "bracket [" << lo << ", " << hi << "] barely narrower than the full one";
   }
 }
 

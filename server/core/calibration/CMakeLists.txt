@@ -11,6 +11,7 @@ add_library(uwb_calibration
   reference.cc
   report.cc
   robust_method.cc
+  verdict.cc
 )
 target_link_libraries(uwb_calibration PUBLIC uwb_core Eigen3::Eigen absl::status absl::statusor
   absl::strings absl::str_format Threads::Threads)

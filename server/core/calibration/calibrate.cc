@@ -26,6 +26,7 @@ void EvaluatePairs(const CalibrationProblem& problem, const Eigen::VectorXd& del
     const double t_ab = delay(pair.a) + delay(pair.b);
     const std::vector<PairSample>& s = pair.data->samples;
     double before = 0, after = 0, after_sq = 0;
+    std::vector<double> errors(s.size());
     for (size_t k = 0; k < s.size(); ++k) {
       const DsTwrIntervals i = s[k].Intervals();
       const double tau = problem.ReferenceTofTicks(pair, k);
@@ -33,7 +34,16 @@ void EvaluatePairs(const CalibrationProblem& problem, const Eigen::VectorXd& del
       const double e = DelayCorrectedAdsTofTicks(i, t_ab) - tau;
       after += e;
       after_sq += e * e;
+      errors[k] = e;
     }
+    const size_t mid = errors.size() / 2;
+    std::nth_element(errors.begin(), errors.begin() + static_cast<std::ptrdiff_t>(mid),
+                     errors.end());
+    const double median = errors[mid];
+    for (double& e : errors) e = std::abs(e - median);
+    std::nth_element(errors.begin(), errors.begin() + static_cast<std::ptrdiff_t>(mid),
+                     errors.end());
+    const double mad = errors[mid];
     const double n = static_cast<double>(s.size());
     const double mean_after = after / n;
     PairReport row;
@@ -47,6 +57,8 @@ void EvaluatePairs(const CalibrationProblem& problem, const Eigen::VectorXd& del
         n > 1 ? std::sqrt(std::max(0.0, (after_sq - n * mean_after * mean_after) / (n - 1))) *
                     m_per_tick
               : 0.0;
+    row.median_error_after_m = median * m_per_tick;
+    row.robust_std_after_m = 1.482602218505602 * mad * m_per_tick;
     result.pairs.push_back(std::move(row));
   }
   std::sort(result.pairs.begin(), result.pairs.end(), [](const PairReport& x, const PairReport& y) {
@@ -197,6 +209,7 @@ absl::StatusOr<CalibrationResult> Calibrate(const CalibrationDataset& dataset, M
   }
   problem.Report("report", 0, 1);
   EvaluatePairs(problem, out->delay_ticks, result);
+  result.verdict = AssessCalibration(result, options.verdict);
   problem.Report("report", 1, 1);
   return result;
 }

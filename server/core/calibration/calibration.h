@@ -14,6 +14,7 @@
 #include "absl/status/statusor.h"
 #include "server/core/calibration/dataset.h"
 #include "server/core/calibration/pso.h"
+#include "server/core/calibration/verdict.h"
 #include "server/core/dw1000_time.h"
 
 namespace uwb::calibration {
@@ -68,7 +69,8 @@ struct CalibrationOptions {
   std::vector<std::string> devices;
   PsoParams pso;        // `paper`
   RobustParams robust;  // `best`
-  int threads = 0;      // `paper`'s per-pair searches; 0: hardware concurrency
+  VerdictLimits verdict;
+  int threads = 0;  // `paper`'s per-pair searches; 0: hardware concurrency
   ProgressFn progress;
   // Checked between pairs and iterations; when set, Calibrate returns CANCELLED.
   const std::atomic<bool>* cancel = nullptr;
@@ -89,6 +91,8 @@ struct PairReport {
   double mean_error_before_m = 0;  // eq. (9) with delays 0, minus the reference
   double mean_error_after_m = 0;   // eq. (9) with this method's T_dA + T_dB
   double std_after_m = 0;
+  double median_error_after_m = 0;  // robust: NLOS moves the mean, not the median
+  double robust_std_after_m = 0;    // 1.4826 x MAD of the errors after
 };
 
 struct ExcludedPair {
@@ -108,6 +112,7 @@ struct CalibrationResult {
   int64_t unreferenced_samples = 0;  // from the dataset
   int iterations = 0;                // IRLS iterations (best); PSO iterations summed (paper)
   double speed_of_light_mps = 0;
+  Verdict verdict;  // AssessCalibration with CalibrationOptions::verdict
 };
 
 // FAILED_PRECONDITION when the pair graph does not determine the delays (see observability.h),

@@ -15,11 +15,23 @@ using internal::Connection;
 using internal::Statement;
 using internal::WriteContext;
 
+std::vector<std::string> SplitReasons(const std::string& text) {
+  std::vector<std::string> out;
+  size_t start = 0;
+  while (start < text.size()) {
+    const size_t end = std::min(text.find('\n', start), text.size());
+    out.push_back(text.substr(start, end - start));
+    start = end + 1;
+  }
+  return out;
+}
+
 absl::StatusOr<CalibrationJob> ReadJob(Connection& db, int64_t job_id) {
   STORAGE_ASSIGN_OR_RETURN(
       Statement * stmt,
-      db.Prepare("SELECT id, method, parameters, status, progress, error, created_ns, "
-                 "started_ns, finished_ns FROM calibration_jobs WHERE id = ?1"));
+      db.Prepare(
+          "SELECT id, method, parameters, status, progress, error, created_ns, "
+          "started_ns, finished_ns, verdict, verdict_reasons FROM calibration_jobs WHERE id = ?1"));
   stmt->Bind(1, job_id);
   STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("read calibration job"));
   if (!row) return absl::NotFoundError(absl::StrCat("calibration job ", job_id, " does not exist"));
@@ -33,6 +45,8 @@ absl::StatusOr<CalibrationJob> ReadJob(Connection& db, int64_t job_id) {
   job.created_ns = stmt->Int(6);
   job.started_ns = stmt->OptionalInt(7);
   job.finished_ns = stmt->OptionalInt(8);
+  job.verdict = stmt->Text(9);
+  job.verdict_reasons = SplitReasons(stmt->Text(10));
   stmt->Reset();
   return job;
 }
@@ -57,6 +71,15 @@ absl::Status ValidateResult(const CalibrationResult& r) {
                               ", std_error_ticks = ", d.std_error_ticks,
                               " are not accepted; expected a finite delay and a std error >= 0 "
                               "(NaN: the method has none)"));
+    }
+  }
+  if (!r.verdict.empty() && r.verdict != "good" && r.verdict != "suspect" && r.verdict != "bad") {
+    return bad(absl::StrCat("verdict = '", r.verdict,
+                            "' is not accepted; expected good, suspect, bad or empty"));
+  }
+  for (const std::string& reason : r.verdict_reasons) {
+    if (reason.empty() || reason.find('\n') != std::string::npos) {
+      return bad("a verdict reason must be one non-empty line");
     }
   }
   for (const PairResidual& p : r.pairs) {
@@ -226,9 +249,16 @@ absl::StatusOr<CalibrationJob> CalibrationStore::Complete(const CalibrationResul
     STORAGE_ASSIGN_OR_RETURN(
         Statement * done,
         w.db.Prepare("UPDATE calibration_jobs SET status = 'succeeded', progress = 1, "
-                     "error = '', finished_ns = ?2 WHERE id = ?1"));
+                     "error = '', finished_ns = ?2, verdict = ?3, verdict_reasons = ?4 "
+                     "WHERE id = ?1"));
+    std::string reasons;
+    for (const std::string& r : result.verdict_reasons) {
+      absl::StrAppend(&reasons, reasons.empty() ? "" : "\n", r);
+    }
     done->Bind(1, result.job_id);
     done->Bind(2, w.now_ns);
+    done->Bind(3, result.verdict);
+    done->Bind(4, reasons);
     STORAGE_RETURN_IF_ERROR(done->Run("complete calibration job"));
     STORAGE_ASSIGN_OR_RETURN(job, ReadJob(w.db, result.job_id));
     return absl::OkStatus();
@@ -273,6 +303,8 @@ absl::StatusOr<CalibrationResult> CalibrationStore::GetResult(int64_t job_id) {
         }
         CalibrationResult result;
         result.job_id = job_id;
+        result.verdict = job.verdict;
+        result.verdict_reasons = job.verdict_reasons;
         STORAGE_ASSIGN_OR_RETURN(
             Statement * delays,
             db.Prepare("SELECT device, delay_ticks, std_error_ticks, resolved FROM "

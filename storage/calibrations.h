@@ -33,6 +33,10 @@ struct CalibrationJob {
   int64_t created_ns = 0;
   std::optional<int64_t> started_ns;   // when it became running
   std::optional<int64_t> finished_ns;  // when it reached a terminal status
+  // Quality verdict of a succeeded job: "good", "suspect", "bad"; "" when not assessed (jobs
+  // stored before schema version 5, or not succeeded). One reason per line.
+  std::string verdict;
+  std::vector<std::string> verdict_reasons;
 };
 
 struct DeviceDelayEstimate {
@@ -64,6 +68,8 @@ struct CalibrationResult {
   int64_t job_id = 0;
   std::vector<DeviceDelayEstimate> delays;  // by device id
   std::vector<PairResidual> pairs;          // by (initiator, responder)
+  std::string verdict;                      // stored with the job (CalibrationJob::verdict)
+  std::vector<std::string> verdict_reasons;
   friend bool operator==(const CalibrationResult&, const CalibrationResult&) = default;
 };
 

@@ -94,6 +94,19 @@ absl::Status WriteCsv(const std::string& prefix,
 }
 
 // Prints one finished job: JSON, or the device and pair tables; the job's failure as a status.
+std::string VerdictText(v1::CalibrationVerdict verdict) {
+  switch (verdict) {
+    case v1::CALIBRATION_VERDICT_GOOD:
+      return "good";
+    case v1::CALIBRATION_VERDICT_SUSPECT:
+      return "suspect";
+    case v1::CALIBRATION_VERDICT_BAD:
+      return "bad";
+    default:
+      return "-";
+  }
+}
+
 absl::Status PrintJob(const Context& c, const v1::CalibrationJob& job) {
   if (c.json) {
     PrintJson(job);
@@ -102,7 +115,9 @@ absl::Status PrintJob(const Context& c, const v1::CalibrationJob& job) {
     std::cout << absl::StrFormat("calibration job %d (%s)%s\n\n", job.job_id(), job.method(),
                                  job.active() ? ", active" : "")
               << calibration::FormatDeviceTable(results) << "\n"
-              << calibration::FormatPairTable(results);
+              << calibration::FormatPairTable(results)
+              << "\nverdict: " << VerdictText(job.verdict()) << "\n";
+    for (const std::string& reason : job.verdict_reasons()) std::cout << "  - " << reason << "\n";
   } else {
     std::cout << absl::StrFormat("calibration job %d (%s): %s %.0f%%\n", job.job_id(), job.method(),
                                  StatusText(job.status()), 100 * job.progress());
@@ -210,12 +225,15 @@ absl::Status List(const Context& c) {
     PrintJson(response);
     return absl::OkStatus();
   }
-  std::cout << absl::StrFormat("%6s %-9s %-10s %5s %-6s %s\n", "JOB", "METHOD", "STATUS", "DONE",
-                               "ACTIVE", "ERROR");
+  std::cout << absl::StrFormat("%6s %-9s %-10s %5s %-6s %-8s %s\n", "JOB", "METHOD", "STATUS",
+                               "DONE", "ACTIVE", "VERDICT", "ERROR / FIRST REASON");
   for (const v1::CalibrationJob& j : response.jobs()) {
-    std::cout << absl::StrFormat("%6d %-9s %-10s %4.0f%% %-6s %s\n", j.job_id(), j.method(),
+    const std::string note = !j.error().empty()             ? j.error()
+                             : j.verdict_reasons_size() > 0 ? j.verdict_reasons(0)
+                                                            : "";
+    std::cout << absl::StrFormat("%6d %-9s %-10s %4.0f%% %-6s %-8s %s\n", j.job_id(), j.method(),
                                  StatusText(j.status()), 100 * j.progress(),
-                                 j.active() ? "yes" : "", j.error());
+                                 j.active() ? "yes" : "", VerdictText(j.verdict()), note);
   }
   return absl::OkStatus();
 }
@@ -261,6 +279,7 @@ absl::Status Activate(const Context& c) {
   if (!ids.ok()) return ids.status();
   v1::ActivateCalibrationRequest request;
   request.set_job_id((*ids)[0]);
+  request.set_force(c.flags->Bool("force"));
   v1::ActivateCalibrationResponse response;
   if (auto s = Call(c, &v1::Calibration::Stub::ActivateCalibration, request, &response); !s.ok()) {
     return s;
@@ -343,7 +362,11 @@ std::vector<Command> CalibrationCommands() {
        "the paper's Table 1 across jobs: one column per method",
        {csv},
        Compare},
-      {"calibration activate", "ID", "make a succeeded job the live calibration", {}, Activate},
+      {"calibration activate",
+       "ID [--force]",
+       "make a succeeded job the live calibration (a bad verdict needs --force)",
+       {{"force", "", "activate even a job whose verdict is bad", true}},
+       Activate},
       {"calibration cancel", "ID", "cancel a queued or running job", {}, Cancel},
       {"calibration config",
        "[--job ID] [--devices A,B]",

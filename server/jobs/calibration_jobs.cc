@@ -27,6 +27,8 @@ storage::CalibrationResult ToStored(int64_t job_id, const calibration::Calibrati
     out.pairs.push_back({p.initiator, p.responder, p.reference_m, p.samples, p.mean_error_before_m,
                          p.mean_error_after_m, p.std_after_m});
   }
+  out.verdict = calibration::VerdictName(r.verdict.level);
+  out.verdict_reasons = r.verdict.reasons;
   return out;
 }
 
@@ -238,6 +240,7 @@ void CalibrationJobs::Run(Pending& job) {
        {"samples", result->samples_used},
        {"devices", static_cast<int64_t>(result->devices.size())},
        {"excluded_pairs", static_cast<int64_t>(result->excluded_pairs.size())},
+       {"verdict", calibration::VerdictName(result->verdict.level)},
        {"read_s", absl::StrCat(seconds(loaded - started))},
        {"solve_s", absl::StrCat(seconds(std::chrono::steady_clock::now() - loaded))}});
 }

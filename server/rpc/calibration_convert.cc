@@ -59,6 +59,10 @@ void JobToProto(const storage::CalibrationJob& job, v1::CalibrationJob* out) {
   out->set_created_ns(job.created_ns);
   out->set_started_ns(job.started_ns.value_or(0));
   out->set_finished_ns(job.finished_ns.value_or(0));
+  if (job.verdict == "good") out->set_verdict(v1::CALIBRATION_VERDICT_GOOD);
+  if (job.verdict == "suspect") out->set_verdict(v1::CALIBRATION_VERDICT_SUSPECT);
+  if (job.verdict == "bad") out->set_verdict(v1::CALIBRATION_VERDICT_BAD);
+  for (const std::string& r : job.verdict_reasons) out->add_verdict_reasons(r);
 }
 
 void ReportToProto(const storage::CalibrationResult& result, v1::CalibrationReport* out) {

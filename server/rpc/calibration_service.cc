@@ -5,6 +5,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "google/protobuf/util/json_util.h"
 #include "google/protobuf/util/message_differencer.h"
 #include "server/core/antenna_delay.h"
@@ -126,6 +127,23 @@ grpc::Status CalibrationService::ActivateCalibration(grpc::ServerContext* contex
                                                      v1::ActivateCalibrationResponse* response) {
   absl::StatusOr<Principal> who = auth_.Authorize(*context, kOperators);
   if (!who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<storage::CalibrationJob> job = store_.calibrations().GetJob(request->job_id());
+  if (!job.ok()) return ToGrpcStatus(job.status());
+  if (job->verdict == "bad") {
+    if (!request->force()) {
+      return grpc::Status(
+          grpc::StatusCode::FAILED_PRECONDITION,
+          absl::StrCat("calibration job ", job->id,
+                       " has verdict bad: ", absl::StrJoin(job->verdict_reasons, "; "),
+                       ". Check the reference and the data, or activate anyway with force "
+                       "(uwbctl calibration activate ",
+                       job->id, " --force)"));
+    }
+    Log(LogLevel::kWarning, "calibration.activated_bad",
+        {{"job", job->id},
+         {"by", who->name},
+         {"reasons", absl::StrJoin(job->verdict_reasons, "; ")}});
+  }
   if (auto s = store_.calibrations().SetActive(request->job_id()); !s.ok()) return ToGrpcStatus(s);
   if (tracker_ != nullptr) tracker_->Invalidate();
   absl::StatusOr<std::optional<storage::ActiveCalibration>> active =

@@ -163,8 +163,16 @@ CREATE TABLE store_probe (
 );
 )sql";
 
+// Version 5: a succeeded job's quality verdict (good | suspect | bad, '' = not assessed, as for
+// every job stored before) and its reasons, one per line; activation refuses a bad one.
+constexpr char kSchemaV5[] = R"sql(
+ALTER TABLE calibration_jobs ADD COLUMN verdict TEXT NOT NULL DEFAULT '';
+ALTER TABLE calibration_jobs ADD COLUMN verdict_reasons TEXT NOT NULL DEFAULT '';
+)sql";
+
 const std::vector<const char*>& Migrations() {
-  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3, kSchemaV4};
+  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3, kSchemaV4,
+                                                      kSchemaV5};
   return migrations;
 }
 

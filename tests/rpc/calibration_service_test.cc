@@ -305,5 +305,66 @@ TEST(CalibrationJobsTest, JobsLeftRunningByAStoppedServerAreMarkedFailed) {
   EXPECT_NE(job->error.find("server stopped"), std::string::npos) << job->error;
 }
 
+// Issue 10 item 10: `calibrate --reference jig:2` on site data "succeeded" with delays ~1500
+// ticks off and activation took it. Now the job says bad, with reasons, and activation refuses
+// it with FAILED_PRECONDITION unless forced; the surveyed calibration of the same data is good.
+TEST_F(CalibrationServiceTest, JigReferenceOnSiteDataIsBadAndActivationNeedsForce) {
+  sim::SiteParams site;
+  site.anchors = 8;
+  site.tags = 0;
+  const sim::Simulation sim = sim::SimulateSite(site, {}, {}, 3);
+  RegisterAnchors(sim.truth);
+  Ingest(sim.samples);
+  auto activate = [&](int64_t job_id, bool force) {
+    grpc::ClientContext context;
+    client::AttachToken(op_, context);
+    v1::ActivateCalibrationRequest r;
+    r.set_job_id(job_id);
+    r.set_force(force);
+    v1::ActivateCalibrationResponse activated;
+    return stub_->ActivateCalibration(&context, r, &activated);
+  };
+
+  const v1::CalibrationJob good = Run("best", "surveyed");
+  ASSERT_EQ(good.status(), v1::JOB_STATUS_SUCCEEDED) << good.error();
+  EXPECT_EQ(good.verdict(), v1::CALIBRATION_VERDICT_GOOD)
+      << (good.verdict_reasons_size() ? good.verdict_reasons(0) : "");
+  EXPECT_TRUE(activate(good.job_id(), false).ok());
+
+  const v1::CalibrationJob wrong = Run("paper", "jig:2");
+  ASSERT_EQ(wrong.status(), v1::JOB_STATUS_SUCCEEDED) << wrong.error();
+  ASSERT_EQ(wrong.verdict(), v1::CALIBRATION_VERDICT_BAD);
+  ASSERT_GT(wrong.verdict_reasons_size(), 0);
+  const grpc::Status refused = activate(wrong.job_id(), false);
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_NE(refused.error_message().find("verdict bad"), std::string::npos)
+      << refused.error_message();
+  EXPECT_NE(refused.error_message().find(wrong.verdict_reasons(0)), std::string::npos)
+      << "expected the reasons in: " << refused.error_message();
+  EXPECT_NE(refused.error_message().find("--force"), std::string::npos);
+
+  // Still the good one; the verdict is stored with the job and listed.
+  v1::ListJobsResponse list;
+  {
+    grpc::ClientContext context;
+    client::AttachToken(op_, context);
+    ASSERT_TRUE(stub_->ListJobs(&context, v1::ListJobsRequest(), &list).ok());
+  }
+  ASSERT_EQ(list.jobs_size(), 2);
+  EXPECT_EQ(list.jobs(0).verdict(), v1::CALIBRATION_VERDICT_BAD);
+  EXPECT_FALSE(list.jobs(0).active());
+  EXPECT_TRUE(list.jobs(1).active());
+
+  EXPECT_TRUE(activate(wrong.job_id(), true).ok());
+  grpc::ClientContext context;
+  client::AttachToken(op_, context);
+  v1::GetJobRequest get;
+  get.set_job_id(wrong.job_id());
+  v1::CalibrationJob now;
+  ASSERT_TRUE(stub_->GetJob(&context, get, &now).ok());
+  EXPECT_TRUE(now.active());
+  EXPECT_EQ(now.verdict_reasons_size(), wrong.verdict_reasons_size());
+}
+
 }  // namespace
 }  // namespace uwb

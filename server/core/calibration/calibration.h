@@ -14,6 +14,7 @@
 #include "absl/status/statusor.h"
 #include "server/core/calibration/dataset.h"
 #include "server/core/calibration/pso.h"
+#include "server/core/calibration/verdict.h"
 #include "server/core/dw1000_time.h"
 
 namespace uwb::calibration {
@@ -32,6 +33,12 @@ std::vector<Method> AllMethods();
 
 // The robust joint solver of `best`.
 struct RobustParams {
+  // kMixture (default): per pair a LOS Gaussian plus a positive NLOS component (uniform excess
+  // path convolved with the same noise), fitted jointly by EM; see mixture_method.cc.
+  // kMEstimator: the earlier symmetric Cauchy/Huber IRLS with per-pair MAD scales; `loss` and
+  // `tuning` apply to it only. Kept for comparison (calibration_eval --model mestimator).
+  enum class Model { kMixture, kMEstimator };
+  Model model = Model::kMixture;
   enum class Loss { kCauchy, kHuber };
   Loss loss = Loss::kCauchy;
   // Tuning constant in units of the pair's robust noise scale. 2.385 would give Cauchy 95%
@@ -62,7 +69,8 @@ struct CalibrationOptions {
   std::vector<std::string> devices;
   PsoParams pso;        // `paper`
   RobustParams robust;  // `best`
-  int threads = 0;      // `paper`'s per-pair searches; 0: hardware concurrency
+  VerdictLimits verdict;
+  int threads = 0;  // `paper`'s per-pair searches; 0: hardware concurrency
   ProgressFn progress;
   // Checked between pairs and iterations; when set, Calibrate returns CANCELLED.
   const std::atomic<bool>* cancel = nullptr;
@@ -83,6 +91,8 @@ struct PairReport {
   double mean_error_before_m = 0;  // eq. (9) with delays 0, minus the reference
   double mean_error_after_m = 0;   // eq. (9) with this method's T_dA + T_dB
   double std_after_m = 0;
+  double median_error_after_m = 0;  // robust: NLOS moves the mean, not the median
+  double robust_std_after_m = 0;    // 1.4826 x MAD of the errors after
 };
 
 struct ExcludedPair {
@@ -102,6 +112,7 @@ struct CalibrationResult {
   int64_t unreferenced_samples = 0;  // from the dataset
   int iterations = 0;                // IRLS iterations (best); PSO iterations summed (paper)
   double speed_of_light_mps = 0;
+  Verdict verdict;  // AssessCalibration with CalibrationOptions::verdict
 };
 
 // FAILED_PRECONDITION when the pair graph does not determine the delays (see observability.h),

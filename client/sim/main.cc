@@ -52,6 +52,10 @@ std::vector<FlagSpec> CommonSpecs() {
       {"nlos-fraction", "0", "share of exchanges with NLOS excess path"},
       {"nlos-min-m", "0.1", "NLOS excess path lower bound, metres"},
       {"nlos-max-m", "1.0", "NLOS excess path upper bound, metres"},
+      {"anchor-nlos-fraction", "",
+       "site: NLOS share of anchor-anchor exchanges (default: nlos-fraction)"},
+      {"tag-nlos-fraction", "",
+       "site: NLOS share of tag-anchor exchanges (default: nlos-fraction)"},
       {"interval-ms", "10", "gap between exchanges of a pair, milliseconds"},
       {"gateway", "gw-1", "gateway id written to the log"},
       {"help", "", "show the flags", true},
@@ -85,6 +89,13 @@ absl::Status ParamsFromFlags(const FlagSet& f, FleetParams& fleet, RadioParams& 
   if (radio.nlos_max_m < radio.nlos_min_m) {
     return absl::InvalidArgumentError(absl::StrFormat("--nlos-max-m %g is below --nlos-min-m %g",
                                                       radio.nlos_max_m, radio.nlos_min_m));
+  }
+  for (auto [name, target] : {std::pair{"anchor-nlos-fraction", &radio.anchor_nlos_fraction},
+                              std::pair{"tag-nlos-fraction", &radio.tag_nlos_fraction}}) {
+    if (!f.Given(name)) continue;
+    absl::StatusOr<double> v = f.Double(name, 0, 1);
+    if (!v.ok()) return v.status();
+    *target = *v;
   }
   radio.gateway = f.String("gateway");
   return absl::OkStatus();
@@ -155,17 +166,20 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
                     {"rate", "1000", "samples per second to send (0: as fast as possible)"},
                     {"batch-size", "500", "samples per batch"}});
     }
-    specs.insert(specs.end(),
-                 {{"anchors", "8", "anchors along the room's walls"},
-                  {"tags", "2", "tags walking random paths"},
-                  {"3d", "", "anchors at alternating heights, tags at 0.8-1.8 m", true},
-                  {"room", "20x15x3", "room size X x Y x Z, metres"},
-                  {"anchor-samples", "100", "exchanges per anchor pair"},
-                  {"anchor-samples-max", "", "if set: per pair uniform in [anchor-samples, max]"},
-                  {"duration", "30", "tag phase length, seconds"},
-                  {"tag-rate", "10", "tag ranging epochs per second"},
-                  {"tag-speed", "1.0", "tag walking speed, m/s"},
-                  {"max-range", "60", "pairs farther apart do not range, metres"}});
+    specs.insert(
+        specs.end(),
+        {{"anchors", "8", "anchors along the room's walls"},
+         {"tags", "2", "tags walking random paths"},
+         {"3d", "", "anchors at alternating heights, tags at 0.8-1.8 m", true},
+         {"room", "20x15x3", "room size X x Y x Z, metres"},
+         {"anchor-samples", "100", "exchanges per anchor pair"},
+         {"anchor-samples-max", "", "if set: per pair uniform in [anchor-samples, max]"},
+         {"duration", "30", "tag phase length, seconds"},
+         {"tag-rate", "10", "tag ranging epochs per second"},
+         {"tag-speed", "1.0", "tag walking speed, m/s"},
+         {"max-range", "60", "pairs farther apart do not range, metres"},
+         {"anchor-height", "0", "2D: the z of every anchor, metres"},
+         {"tag-height", "", "every tag at this z, metres (default: 0 in 2D, 0.8-1.8 in 3D)"}});
   }
   FlagSet f(specs);
   if (absl::Status s = f.Parse(args); !s.ok()) return s;
@@ -232,6 +246,14 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
   site.tag_rate_hz = *rate;
   site.tag_speed_mps = *speed;
   site.max_range_m = *range;
+  absl::StatusOr<double> anchor_height = f.Double("anchor-height", -100, 100);
+  if (!anchor_height.ok()) return anchor_height.status();
+  site.anchor_height_m = *anchor_height;
+  if (f.Given("tag-height")) {
+    absl::StatusOr<double> tag_height = f.Double("tag-height", -100, 100);
+    if (!tag_height.ok()) return tag_height.status();
+    site.tag_height_m = *tag_height;
+  }
   const Simulation sim = SimulateSite(site, fleet, radio, static_cast<uint64_t>(*seed));
   if (absl::Status s = WriteOutputs(f, sim); !s.ok()) return s;
   return command == "gateway" ? StreamToServer(f, sim) : absl::OkStatus();

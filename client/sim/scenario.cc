@@ -36,14 +36,15 @@ class Session {
 
   // Runs one exchange starting at true time t and records it; returns when the next may start.
   long double Exchange(const SimDevice& a, const SimDevice& b, long double t,
-                       const std::function<double(long double)>& distance_m) {
+                       const std::function<double(long double)>& distance_m,
+                       std::optional<double> nlos_fraction = std::nullopt) {
     ExchangeParams p;
     const double jitter = radio_.reply_jitter_us;
     p.reply1_ticks = SecondsToTicks(1e-6 * (radio_.reply_us + rng_.Uniform(-jitter, jitter)));
     p.reply2_ticks = SecondsToTicks(
         1e-6 * (radio_.reply_us + radio_.reply_asymmetry_us + rng_.Uniform(-jitter, jitter)));
     p.rx_noise_sigma_ticks = radio_.rx_noise_ticks;
-    const bool nlos = rng_.Chance(radio_.nlos_fraction);
+    const bool nlos = rng_.Chance(nlos_fraction.value_or(radio_.nlos_fraction));
     if (nlos) p.excess_path_m = rng_.Uniform(radio_.nlos_min_m, radio_.nlos_max_m);
     const ExchangeResult r = SimulateExchange(a, b, t, distance_m, p, rng_);
 
@@ -99,7 +100,7 @@ std::vector<Eigen::Vector3d> AnchorLayout(const SiteParams& site, Rng& rng) {
     } else {
       p = {0, perimeter - s, 0};
     }
-    if (site.three_d) p.z() = (k % 2 == 0) ? site.room_z_m - 0.3 : 0.3;
+    p.z() = site.three_d ? ((k % 2 == 0) ? site.room_z_m - 0.3 : 0.3) : site.anchor_height_m;
     out.push_back(p);
   }
   return out;
@@ -107,7 +108,8 @@ std::vector<Eigen::Vector3d> AnchorLayout(const SiteParams& site, Rng& rng) {
 
 // A random-waypoint walk inside the room at constant speed, sampled every `step_s`.
 std::vector<Eigen::Vector3d> WalkPath(const SiteParams& site, double step_s, int steps, Rng& rng) {
-  const double z = site.three_d ? rng.Uniform(0.8, 1.8) : 0.0;
+  double z = site.three_d ? rng.Uniform(0.8, 1.8) : 0.0;
+  if (site.tag_height_m) z = *site.tag_height_m;
   auto random_point = [&] {
     return Eigen::Vector3d(rng.Uniform(1, site.room_x_m - 1), rng.Uniform(1, site.room_y_m - 1), z);
   };
@@ -187,7 +189,9 @@ Simulation SimulateSite(const SiteParams& site, const FleetParams& fleet, const 
       const int n = static_cast<int>(
           session.rng().UniformInt(site.anchor_samples_min, site.anchor_samples_max));
       for (int k = 0; k < n; ++k) {
-        t = session.Exchange(anchors[i], anchors[j], t, [d](long double) { return d; }) +
+        t = session.Exchange(
+                anchors[i], anchors[j], t, [d](long double) { return d; },
+                radio.anchor_nlos_fraction) +
             session.IntervalTicks();
       }
     }
@@ -214,7 +218,8 @@ Simulation SimulateSite(const SiteParams& site, const FleetParams& fleet, const 
           return (*truth.PositionAt(tag.id, session.ToUnixNs(when)) - layout[i]).norm();
         };
         if (distance(te) > site.max_range_m) continue;
-        te = session.Exchange(tag, anchors[i], te, distance) + SecondsToTicks(200e-6);
+        te = session.Exchange(tag, anchors[i], te, distance, radio.tag_nlos_fraction) +
+             SecondsToTicks(200e-6);
       }
     }
   }

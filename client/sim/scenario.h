@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,6 +31,10 @@ struct RadioParams {
   double nlos_fraction = 0;         // share of exchanges with a blocked direct path
   double nlos_min_m = 0.1;          // NLOS excess path, uniform in [min, max]
   double nlos_max_m = 1.0;
+  // Per phase of a site: anchor-anchor (calibration) and tag-anchor (live) exchanges; unset:
+  // nlos_fraction.
+  std::optional<double> anchor_nlos_fraction;
+  std::optional<double> tag_nlos_fraction;
   double interval_ms = 10;  // gap between consecutive exchanges of one pair
   int64_t start_unix_ns = 1767225600LL * 1000000000LL;  // 2026-01-01T00:00:00Z
   std::string gateway = "gw-1";
@@ -51,7 +56,10 @@ struct SiteParams {
   double duration_s = 30;  // of the tag phase
   double tag_rate_hz = 10;
   double tag_speed_mps = 1.0;
-  double max_range_m = 60;  // pairs farther apart do not range
+  double max_range_m = 60;     // pairs farther apart do not range
+  double anchor_height_m = 0;  // 2D only: the z of every anchor
+  // Every tag walks at this z; unset: 0 in 2D, uniform in [0.8, 1.8] m per tag in 3D.
+  std::optional<double> tag_height_m;
 };
 
 struct Simulation {

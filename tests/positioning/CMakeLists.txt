@@ -3,3 +3,8 @@
 uwb_test(positioning_tests
   SOURCES trilateration_test.cc
   LIBS uwb_positioning uwb_sim)
+
+# Not a test: prints before/after accuracy per case and seed, and the Table 2 analogue.
+add_executable(positioning_eval positioning_eval.cc)
+target_link_libraries(positioning_eval PRIVATE uwb_positioning uwb_calibration uwb_sim)
+uwb_strict(positioning_eval)

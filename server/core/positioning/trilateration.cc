@@ -37,20 +37,31 @@ absl::Status CheckInput(const std::vector<AnchorRange>& ranges, const FixOptions
   return absl::OkStatus();
 }
 
+bool UsesPrior(const FixOptions& o) {
+  return o.dimensions == Dimensions::k3D && o.height_prior && o.range_sigma_m > 0;
+}
+
 // Residuals r_i = |p - a_i| + bias - d_i and their Jacobian over the unknowns
-// (coordinates, then the bias when estimated).
+// (coordinates, then the bias when estimated); with a height prior one more row,
+// (z - h) x sigma_range / sigma_h, so every row is in metres of range at unit weight.
 void Linearize(const std::vector<AnchorRange>& ranges, const Eigen::Vector3d& p, double bias,
                const FixOptions& o, Eigen::VectorXd& residual, Eigen::MatrixXd& jacobian) {
   const int n = static_cast<int>(ranges.size());
   const int k = Coordinates(o);
-  residual.resize(n);
-  jacobian.resize(n, Unknowns(o));
+  const int rows = n + (UsesPrior(o) ? 1 : 0);
+  residual.resize(rows);
+  jacobian.setZero(rows, Unknowns(o));
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector3d delta = p - ranges[i].anchor_m;
     const double distance = std::max(delta.norm(), 1e-9);
     residual(i) = distance + bias - ranges[i].range_m;
     jacobian.row(i).head(k) = (delta / distance).head(k).transpose();
     if (o.estimate_range_bias) jacobian(i, k) = 1.0;
+  }
+  if (UsesPrior(o)) {
+    const double w = o.range_sigma_m / o.height_prior->sigma_m;
+    residual(n) = (p.z() - o.height_prior->height_m) * w;
+    jacobian(n, 2) = w;
   }
 }
 
@@ -88,7 +99,20 @@ absl::StatusOr<Eigen::Vector3d> LinearFix(const std::vector<AnchorRange>& ranges
 }
 
 absl::StatusOr<Fix> SolveFix(const std::vector<AnchorRange>& ranges, const FixOptions& o) {
+  if (o.height_prior && !(o.height_prior->sigma_m > 0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("height prior sigma ", o.height_prior->sigma_m, " m is not > 0"));
+  }
   absl::StatusOr<Eigen::Vector3d> initial = LinearFix(ranges, o);
+  if (!initial.ok() && UsesPrior(o) &&
+      initial.status().code() != absl::StatusCode::kInvalidArgument) {
+    // Anchors at one height: start from the planar fix at the prior's height.
+    FixOptions planar = o;
+    planar.dimensions = Dimensions::k2D;
+    planar.tag_height_m = o.height_prior->height_m;
+    planar.estimate_range_bias = false;
+    initial = LinearFix(ranges, planar);
+  }
   if (!initial.ok()) return initial.status();
   const int k = Coordinates(o);
   const int unknowns = Unknowns(o);
@@ -105,6 +129,7 @@ absl::StatusOr<Fix> SolveFix(const std::vector<AnchorRange>& ranges, const FixOp
     const Eigen::VectorXd gradient = j.transpose() * r;
     Eigen::MatrixXd damped = jtj;
     damped.diagonal() += lambda * jtj.diagonal();
+    damped.diagonal().array() += 1e-12;  // coplanar anchors without a prior: keep it solvable
     const Eigen::VectorXd step = damped.ldlt().solve(-gradient);
     Eigen::Vector3d candidate = fix.position_m;
     candidate.head(k) += step.head(k);
@@ -126,13 +151,26 @@ absl::StatusOr<Fix> SolveFix(const std::vector<AnchorRange>& ranges, const FixOp
     }
   }
   const int n = fix.anchors_used;
-  fix.residual_rms_m = std::sqrt(cost / n);
+  fix.residuals_m.assign(r.data(), r.data() + n);
+  fix.residual_rms_m = std::sqrt(r.head(n).squaredNorm() / n);
+  const int measurements = static_cast<int>(r.size());
+  fix.dof = measurements - unknowns;
   // The position block of (J^T J)^-1: with a bias, its uncertainty is folded in.
-  const Eigen::MatrixXd position_inverse = (j.transpose() * j).inverse().topLeftCorner(k, k);
-  fix.dop = std::sqrt(position_inverse.trace());
-  const double variance =
-      n > unknowns ? cost / (n - unknowns) : std::numeric_limits<double>::quiet_NaN();
+  const Eigen::MatrixXd inverse = (j.transpose() * j).inverse();
+  const Eigen::MatrixXd position_inverse = inverse.topLeftCorner(k, k);
+  fix.dop = std::sqrt(position_inverse.trace());  // with a prior, its information included
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  double variance = kNaN;
+  if (o.range_sigma_m > 0) {
+    variance = o.range_sigma_m * o.range_sigma_m;
+    fix.chi2 = cost / variance;
+  } else {
+    fix.chi2 = kNaN;
+    if (n > unknowns) variance = cost / (n - unknowns);
+  }
   fix.covariance_m2.topLeftCorner(k, k) = variance * position_inverse;
+  fix.horizontal_sigma_m = std::sqrt(fix.covariance_m2(0, 0) + fix.covariance_m2(1, 1));
+  fix.vertical_sigma_m = k == 3 ? std::sqrt(fix.covariance_m2(2, 2)) : o.tag_height_sigma_m;
   return fix;
 }
 

@@ -4,6 +4,7 @@
 // residual RMS, DOP, covariance). 2D sites solve x, y at a known tag height. Pure; thread-safe.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -20,9 +21,22 @@ struct AnchorRange {
 
 enum class Dimensions { k2D, k3D };
 
+// A soft constraint on the tag's z (3D only): one pseudo-measurement z = height_m +- sigma_m.
+struct HeightPrior {
+  double height_m = 0;
+  double sigma_m = 0.1;  // > 0
+};
+
 struct FixOptions {
   Dimensions dimensions = Dimensions::k3D;
-  double tag_height_m = 0;  // 2D only: the z the tag is assumed to be at
+  double tag_height_m = 0;        // 2D only: the z the tag is assumed to be at
+  double tag_height_sigma_m = 0;  // 2D only: its uncertainty, reported as the vertical sigma
+  // The known range noise (1 sigma, m). When > 0 the covariance is sigma^2 (J^T J)^-1 and the
+  // fix's chi2 is computed; when 0 the covariance uses the residual variance.
+  double range_sigma_m = 0;
+  // 3D only: the tag's height as a pseudo-measurement (needs range_sigma_m > 0). With it,
+  // anchors at one height (coplanar) still give a 3D fix, started from the 2D one at the prior.
+  std::optional<HeightPrior> height_prior;
   // Also solve one range offset common to every anchor of the fix: the tag's own antenna delay
   // error (c x delta T_d / 2) when the tag is not calibrated. Needs one anchor more.
   bool estimate_range_bias = false;
@@ -41,6 +55,15 @@ struct Fix {
   Eigen::Matrix3d covariance_m2 = Eigen::Matrix3d::Zero();
   int iterations = 0;
   double range_bias_m = 0;  // the solved common offset (estimate_range_bias), else 0
+  // With range_sigma_m: sum of squared normalised residuals (the prior's included) and its
+  // degrees of freedom (measurements - unknowns); NaN / 0 without.
+  double chi2 = 0;
+  int dof = 0;
+  // 1-sigma uncertainty from the covariance: horizontal sqrt(var x + var y), vertical sqrt(var
+  // z) (2D: tag_height_sigma_m). NaN when unknown.
+  double horizontal_sigma_m = 0;
+  double vertical_sigma_m = 0;
+  std::vector<double> residuals_m;  // per range, |p - a| + bias - range, in input order
 };
 
 // The paper's closed form (no range bias). FAILED_PRECONDITION with too few anchors (3 for 2D,

@@ -5,6 +5,8 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
 #include "storage/internal/context.h"
 #include "storage/internal/status_macros.h"
 
@@ -16,7 +18,8 @@ using internal::Statement;
 using internal::WriteContext;
 
 constexpr char kColumns[] =
-    "SELECT time_ns, x_m, y_m, z_m, anchors_used, residual_rms_m, dop, calibration_id "
+    "SELECT time_ns, x_m, y_m, z_m, anchors_used, residual_rms_m, dop, calibration_id, quality, "
+    "excluded_anchors, quality_reasons, horizontal_sigma_m, vertical_sigma_m "
     "FROM positions ";
 
 PositionFix ReadFix(const Statement& row, const std::string& tag) {
@@ -31,6 +34,13 @@ PositionFix ReadFix(const Statement& row, const std::string& tag) {
   fix.residual_rms_m = row.IsNull(5) ? kUnknown : row.Double(5);
   fix.dop = row.IsNull(6) ? kUnknown : row.Double(6);
   fix.calibration_id = row.OptionalInt(7);
+  if (!row.IsNull(8)) fix.quality = row.Text(8);
+  if (!row.IsNull(9) && !row.Text(9).empty()) {
+    fix.excluded_anchors = absl::StrSplit(row.Text(9), ',');
+  }
+  if (!row.IsNull(10)) fix.quality_reasons = row.Text(10);
+  fix.horizontal_sigma_m = row.IsNull(11) ? kUnknown : row.Double(11);
+  fix.vertical_sigma_m = row.IsNull(12) ? kUnknown : row.Double(12);
   return fix;
 }
 
@@ -53,6 +63,16 @@ absl::Status ValidateFix(size_t index, const PositionFix& f) {
     return bad("residual_rms_m", f.residual_rms_m, ">= 0 or NaN");
   }
   if (std::isinf(f.dop) || f.dop < 0) return bad("dop", f.dop, ">= 0 or NaN");
+  for (double sigma : {f.horizontal_sigma_m, f.vertical_sigma_m}) {
+    if (std::isinf(sigma) || sigma < 0) return bad("sigma_m", sigma, ">= 0 or NaN");
+  }
+  for (const std::string& a : f.excluded_anchors) {
+    if (a.empty() || a.find(',') != std::string::npos) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("position ", index, " (tag '", f.tag, "'): excluded anchor '", a,
+                       "' is not accepted; expected an id without ','"));
+    }
+  }
   return absl::OkStatus();
 }
 
@@ -90,8 +110,9 @@ absl::Status PositionStore::Append(const std::vector<PositionFix>& fixes) {
     STORAGE_ASSIGN_OR_RETURN(
         Statement * stmt,
         w.db.Prepare("INSERT INTO positions (tag, time_ns, x_m, y_m, z_m, anchors_used, "
-                     "residual_rms_m, dop, calibration_id) "
-                     "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"));
+                     "residual_rms_m, dop, calibration_id, quality, excluded_anchors, "
+                     "quality_reasons, horizontal_sigma_m, vertical_sigma_m) "
+                     "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14)"));
     for (const PositionFix& f : fixes) {
       STORAGE_ASSIGN_OR_RETURN(const int32_t tag, w.keys.Device(f.tag));
       stmt->Bind(1, int64_t{tag});
@@ -104,6 +125,11 @@ absl::Status PositionStore::Append(const std::vector<PositionFix>& fixes) {
       stmt->Bind(7, f.residual_rms_m);
       stmt->Bind(8, f.dop);
       stmt->Bind(9, f.calibration_id);
+      stmt->Bind(10, f.quality);
+      stmt->Bind(11, absl::StrJoin(f.excluded_anchors, ","));
+      stmt->Bind(12, f.quality_reasons);
+      stmt->Bind(13, f.horizontal_sigma_m);
+      stmt->Bind(14, f.vertical_sigma_m);
       STORAGE_RETURN_IF_ERROR(stmt->Run("append position of '" + f.tag + "'"));
     }
     return absl::OkStatus();

@@ -26,6 +26,13 @@ struct PositionFix {
   double residual_rms_m = 0;              // NaN when unknown
   double dop = 0;                         // geometric dilution of precision; NaN when unknown
   std::optional<int64_t> calibration_id;  // job whose delays were applied, if any
+  // What the fix's checks said: "good", "suspect", "outside_site"; "" unknown (stored before
+  // schema 5). Anchors dropped from the fix as inconsistent (NLOS), and why / why not good.
+  std::string quality;
+  std::vector<std::string> excluded_anchors;
+  std::string quality_reasons;    // "; "-separated
+  double horizontal_sigma_m = 0;  // 1 sigma from the covariance; NaN when unknown
+  double vertical_sigma_m = 0;
   friend bool operator==(const PositionFix&, const PositionFix&) = default;
 };
 

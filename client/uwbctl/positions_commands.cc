@@ -2,6 +2,7 @@
 #include <iostream>
 
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "client/uwbctl/command.h"
 #include "server/rpc/status.h"
@@ -10,18 +11,38 @@
 namespace uwb::uwbctl {
 namespace {
 
-constexpr char kHeader[] = "%-12s %20s %9s %9s %9s %7s %10s %6s %6s\n";
-constexpr char kRow[] = "%-12s %20d %9.3f %9.3f %9.3f %7d %10.3f %6.2f %6d\n";
+constexpr char kHeader[] = "%-12s %20s %9s %9s %9s %7s %10s %6s %7s %7s %-12s %-12s %6s\n";
+constexpr char kRow[] =
+    "%-12s %20d %9.3f %9.3f %9.3f %7d %10.3f %6.2f %7.3f %7.3f %-12s %-12s %6d\n";
+
+std::string QualityName(v1::FixQuality q) {
+  switch (q) {
+    case v1::FIX_QUALITY_GOOD:
+      return "good";
+    case v1::FIX_QUALITY_SUSPECT:
+      return "SUSPECT";
+    case v1::FIX_QUALITY_OUTSIDE_SITE:
+      return "OUTSIDE";
+    default:
+      return "-";
+  }
+}
 
 void PrintHeader() {
   std::cout << absl::StrFormat(kHeader, "TAG", "TIME (Unix ns)", "X (m)", "Y (m)", "Z (m)",
-                               "ANCHORS", "RESID (m)", "DOP", "CALIB");
+                               "ANCHORS", "RESID (m)", "DOP", "SIG_H", "SIG_V", "QUALITY",
+                               "EXCLUDED", "CALIB");
 }
 
 void PrintRow(const v1::TagPosition& p) {
-  std::cout << absl::StrFormat(kRow, p.tag_id(), p.time_ns(), p.position().x_m(),
-                               p.position().y_m(), p.position().z_m(), p.anchors_used(),
-                               p.residual_rms_m(), p.dop(), p.calibration_job_id());
+  std::cout << absl::StrFormat(
+      kRow, p.tag_id(), p.time_ns(), p.position().x_m(), p.position().y_m(), p.position().z_m(),
+      p.anchors_used(), p.residual_rms_m(), p.dop(), p.horizontal_sigma_m(), p.vertical_sigma_m(),
+      QualityName(p.quality()),
+      p.excluded_anchor_ids().empty() ? std::string("-")
+                                      : absl::StrJoin(p.excluded_anchor_ids(), ","),
+      p.calibration_job_id());
+  for (const std::string& r : p.quality_reasons()) std::cout << "    " << r << "\n";
 }
 
 // A list of fixes (ListLatestResponse or GetTrackResponse): JSON, or one table row each.

@@ -2,11 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <utility>
 
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_join.h"
 #include "server/core/antenna_delay.h"
 #include "server/core/ds_twr.h"
-#include "server/core/positioning/trilateration.h"
+#include "server/core/positioning/checked_fix.h"
 #include "server/util/log.h"
 
 namespace uwb::live {
@@ -16,7 +19,8 @@ struct PositionTracker::Context {
   std::map<std::string, Eigen::Vector3d> anchors;        // surveyed anchors
   std::map<std::string, double> calibrated_delay_ticks;  // active calibration, then registry
   std::optional<int64_t> calibration_id;
-  positioning::Dimensions dimensions = positioning::Dimensions::k3D;
+  positioning::Site site;                                     // the anchors' box and height span
+  std::map<std::string, positioning::TagHeight> tag_heights;  // from registry metadata
   std::chrono::steady_clock::time_point loaded;
 
   // A device's total delay, and whether it is known (calibrated or programmed) or the default.
@@ -97,6 +101,15 @@ void PositionTracker::Refresh() {
       if (d.role == storage::DeviceRole::kAnchor && d.position) {
         next->anchors[d.id] = {d.position->x_m, d.position->y_m, d.position->z_m};
       }
+      auto height = d.metadata.find("tag_height_m");
+      double h = 0, sigma = 0;
+      if (height != d.metadata.end() && absl::SimpleAtod(height->second, &h) && std::isfinite(h)) {
+        auto s = d.metadata.find("tag_height_sigma_m");
+        if (s != d.metadata.end() && !(absl::SimpleAtod(s->second, &sigma) && sigma >= 0)) {
+          sigma = 0;
+        }
+        next->tag_heights[d.id] = {h, std::isfinite(sigma) ? sigma : 0.0, true};
+      }
     }
   }
   if (auto active = store_.calibrations().GetActive(); active.ok() && active->has_value()) {
@@ -107,14 +120,10 @@ void PositionTracker::Refresh() {
       }
     }
   }
-  // Anchors all at (nearly) one height cannot resolve z: solve in the plane instead.
-  double z_min = 1e300, z_max = -1e300;
-  for (const auto& [id, p] : next->anchors) {
-    z_min = std::min(z_min, p.z());
-    z_max = std::max(z_max, p.z());
-  }
-  next->dimensions =
-      z_max - z_min < 0.5 ? positioning::Dimensions::k2D : positioning::Dimensions::k3D;
+  // Anchors all at (nearly) one height cannot resolve z: ModeFor solves in the plane instead.
+  std::vector<Eigen::Vector3d> anchors;
+  for (const auto& [id, p] : next->anchors) anchors.push_back(p);
+  next->site = positioning::MakeSite(anchors);
   context_ = std::move(next);
 }
 
@@ -126,30 +135,52 @@ void PositionTracker::Solve(const std::string& tag, Epoch& epoch,
     if (it != context_->anchors.end()) ranges.push_back({anchor, it->second, range});
   }
   epoch.range_m_by_anchor.clear();
-  positioning::FixOptions options;
-  options.dimensions = context_->dimensions;
-  options.tag_height_m = options_.tag_height_m;
+  positioning::CheckOptions check;
+  check.enabled = options_.check_fixes;
+  check.range_sigma_m = options_.range_sigma_m;
+  check.site_margin_m = options_.site_margin_m;
+  positioning::TagHeight height{options_.tag_height_m, options_.tag_height_sigma_m, false};
+  if (auto it = context_->tag_heights.find(tag); it != context_->tag_heights.end()) {
+    height = it->second;
+  }
+  positioning::FixOptions options = positioning::ModeFor(context_->site, height, check);
   // An uncalibrated tag's delay error is one offset on all its ranges: solve it when there is
   // an anchor to spare.
   const int coordinates = options.dimensions == positioning::Dimensions::k2D ? 2 : 3;
   options.estimate_range_bias =
       !context_->Delay(tag).second && static_cast<int>(ranges.size()) >= coordinates + 2;
-  absl::StatusOr<positioning::Fix> fix = positioning::SolveFix(ranges, options);
-  if (!fix.ok()) {
+  absl::StatusOr<positioning::CheckedFix> checked =
+      positioning::SolveCheckedFix(ranges, context_->site, options, check);
+  if (!checked.ok()) {
     std::lock_guard lock(mu_);
     ++stats_.epochs_skipped;
     return;
   }
+  const positioning::Fix& fix = checked->fix;
   storage::PositionFix out;
   out.tag = tag;
   out.time_ns = epoch.start_ns;
-  out.x_m = fix->position_m.x();
-  out.y_m = fix->position_m.y();
-  out.z_m = fix->position_m.z();
-  out.anchors_used = fix->anchors_used;
-  out.residual_rms_m = fix->residual_rms_m;
-  out.dop = fix->dop;
+  out.x_m = fix.position_m.x();
+  out.y_m = fix.position_m.y();
+  out.z_m = fix.position_m.z();
+  out.anchors_used = fix.anchors_used;
+  out.residual_rms_m = fix.residual_rms_m;
+  out.dop = fix.dop;
   out.calibration_id = context_->calibration_id;
+  // Published and stored whatever the quality: flagged, never silently good.
+  out.quality = positioning::FixQualityName(checked->quality);
+  out.excluded_anchors = checked->excluded_anchors;
+  out.quality_reasons = absl::StrJoin(checked->reasons, "; ");
+  auto finite_or_nan = [](double v) {
+    return std::isfinite(v) ? v : std::numeric_limits<double>::quiet_NaN();
+  };
+  out.horizontal_sigma_m = finite_or_nan(fix.horizontal_sigma_m);
+  out.vertical_sigma_m = finite_or_nan(fix.vertical_sigma_m);
+  {
+    std::lock_guard lock(mu_);
+    if (checked->quality != positioning::FixQuality::kGood) ++stats_.fixes_flagged;
+    stats_.anchors_excluded += static_cast<int64_t>(checked->excluded_anchors.size());
+  }
   fixes.push_back(std::move(out));
 }
 

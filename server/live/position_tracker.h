@@ -30,7 +30,17 @@ struct TrackerOptions {
   size_t queue_capacity = 200'000;            // samples waiting for the worker
   std::chrono::milliseconds refresh{1000};    // how often anchors and delays are re-read
   std::chrono::milliseconds idle_flush{200};  // solve open epochs after this long without input
-  double tag_height_m = 0;  // the tag height of 2D fixes (anchors all at one height)
+  // The site's default tag height and its 1-sigma uncertainty, metres. Anchors spanning < 0.5 m
+  // in z: 2D fixes at this height (sigma 0) or 3D fixes with it as a prior (sigma > 0); < 1 m: a
+  // prior when sigma > 0. A tag's registry metadata `tag_height_m` / `tag_height_sigma_m`
+  // overrides it for that tag and is used at any anchor span.
+  double tag_height_m = 0;
+  double tag_height_sigma_m = 0;
+  // Known range noise, 1 sigma, metres: the residual test and the fix covariance use it.
+  double range_sigma_m = 0.023;
+  // Residual tests, NLOS anchor exclusion and the site-box check; false: the plain LM fix.
+  bool check_fixes = true;
+  double site_margin_m = 1.0;  // a fix farther outside the anchors' box is OUTSIDE_SITE
   double speed_of_light_mps = kSpeedOfLightAirMps;
   size_t published_history = 4096;  // fixes kept in memory for watchers
   // Tags whose epoch state is held. Ids come from gateways, so without a cap every distinct id
@@ -47,9 +57,11 @@ struct TrackerStats {
   int64_t samples_offered = 0;
   int64_t samples_dropped = 0;  // queue full
   int64_t fixes = 0;
-  int64_t epochs_skipped = 0;  // too few anchors or degenerate geometry
-  int64_t tags = 0;            // tags with state held now (at most max_tags)
-  int64_t tags_evicted = 0;    // forgotten for max_tags or tag_idle
+  int64_t epochs_skipped = 0;    // too few anchors or degenerate geometry
+  int64_t fixes_flagged = 0;     // published with a quality other than good
+  int64_t anchors_excluded = 0;  // ranges dropped from fixes as inconsistent (NLOS)
+  int64_t tags = 0;              // tags with state held now (at most max_tags)
+  int64_t tags_evicted = 0;      // forgotten for max_tags or tag_idle
 };
 
 class PositionTracker {

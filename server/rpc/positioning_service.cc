@@ -4,6 +4,7 @@
 #include <limits>
 #include <set>
 
+#include "absl/strings/str_split.h"
 #include "server/rpc/status.h"
 
 namespace uwb::rpc {
@@ -21,6 +22,19 @@ void ToProto(const storage::PositionFix& f, v1::TagPosition* p) {
   p->set_residual_rms_m(std::isnan(f.residual_rms_m) ? 0 : f.residual_rms_m);
   p->set_dop(std::isnan(f.dop) ? 0 : f.dop);
   p->set_calibration_job_id(f.calibration_id.value_or(0));
+  if (f.quality == "good") {
+    p->set_quality(v1::FIX_QUALITY_GOOD);
+  } else if (f.quality == "suspect") {
+    p->set_quality(v1::FIX_QUALITY_SUSPECT);
+  } else if (f.quality == "outside_site") {
+    p->set_quality(v1::FIX_QUALITY_OUTSIDE_SITE);
+  }
+  for (const std::string& a : f.excluded_anchors) p->add_excluded_anchor_ids(a);
+  for (absl::string_view r : absl::StrSplit(f.quality_reasons, "; ", absl::SkipEmpty())) {
+    p->add_quality_reasons(std::string(r));
+  }
+  p->set_horizontal_sigma_m(std::isfinite(f.horizontal_sigma_m) ? f.horizontal_sigma_m : 0);
+  p->set_vertical_sigma_m(std::isfinite(f.vertical_sigma_m) ? f.vertical_sigma_m : 0);
 }
 
 }  // namespace

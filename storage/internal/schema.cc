@@ -163,8 +163,19 @@ CREATE TABLE store_probe (
 );
 )sql";
 
+// Version 5 (positioning; renumbered 6 if calibration's version 5 lands first): what the fix's
+// checks said. NULL on fixes stored before: their quality is unknown, not good.
+constexpr char kSchemaV5[] = R"sql(
+ALTER TABLE positions ADD COLUMN quality TEXT;
+ALTER TABLE positions ADD COLUMN excluded_anchors TEXT;
+ALTER TABLE positions ADD COLUMN quality_reasons TEXT;
+ALTER TABLE positions ADD COLUMN horizontal_sigma_m REAL;
+ALTER TABLE positions ADD COLUMN vertical_sigma_m REAL;
+)sql";
+
 const std::vector<const char*>& Migrations() {
-  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3, kSchemaV4};
+  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3, kSchemaV4,
+                                                      kSchemaV5};
   return migrations;
 }
 

@@ -1,7 +1,8 @@
 // The database schema and its versioned migrations (PRAGMA user_version), and the check that a
 // file is ours before anything writes to it. Version 1 is the first released schema; version 2
 // stores the raw ADS-TWR ToF per sample (back-filled) and the per-device "resolved" flag; 3 lets
-// standard errors be NULL; 4 dedupes on (gateway, seq, content hash) (schema.cc says why).
+// standard errors be NULL; 4 dedupes on (gateway, seq, content hash) (schema.cc says why); 5 adds
+// each position's quality, excluded anchors and 1-sigma uncertainty.
 // Functions take a Connection owned by the calling thread.
 #pragma once
 
@@ -14,7 +15,7 @@
 
 namespace uwb::storage::internal {
 
-inline constexpr int kSchemaVersion = 4;
+inline constexpr int kSchemaVersion = 5;
 // PRAGMA application_id of our files, "UWB1": tells our databases from other applications'.
 inline constexpr int32_t kApplicationId = 0x55574231;
 

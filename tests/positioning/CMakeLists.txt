@@ -1,7 +1,7 @@
 # Tests of trilateration (server/core/positioning/), against exact geometry, Monte Carlo noise
 # and the simulator's tag trajectories.
 uwb_test(positioning_tests
-  SOURCES trilateration_test.cc
+  SOURCES trilateration_test.cc checked_fix_test.cc
   LIBS uwb_positioning uwb_sim)
 
 # Not a test: prints before/after accuracy per case and seed, and the Table 2 analogue.

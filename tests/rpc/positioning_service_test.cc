@@ -115,16 +115,26 @@ TEST(PositioningServiceTest, CalibratedSiteGivesCentimetreFixesThroughEveryRead)
     ASSERT_TRUE(positioning->GetTrack(&context, request, &track).ok());
     ASSERT_GT(track.positions_size(), 40);  // ~51 epochs at 10 Hz for 5 s
     std::vector<double> errors;
+    int flagged = 0, excluded = 0;
     for (const v1::TagPosition& p : track.positions()) {
       EXPECT_EQ(p.calibration_job_id(), job.job_id());
-      EXPECT_EQ(p.anchors_used(), 8);
+      // Every range is either used or named as excluded; every fix says what its checks said
+      // and how uncertain it is.
+      EXPECT_EQ(p.anchors_used() + p.excluded_anchor_ids_size(), 8);
+      EXPECT_NE(p.quality(), v1::FIX_QUALITY_UNSPECIFIED);
+      if (p.quality() != v1::FIX_QUALITY_GOOD) ++flagged;
+      excluded += p.excluded_anchor_ids_size();
+      EXPECT_GT(p.horizontal_sigma_m(), 0);
+      EXPECT_GT(p.vertical_sigma_m(), 0);
       const Eigen::Vector3d fix(p.position().x_m(), p.position().y_m(), p.position().z_m());
       errors.push_back((fix - *walk.truth.PositionAt(tag, p.time_ns())).norm());
     }
     std::sort(errors.begin(), errors.end());
     const double median = errors[errors.size() / 2];
-    std::printf("%s: %zu fixes, median 3D error %.3f m, p95 %.3f m\n", tag, errors.size(), median,
-                errors[errors.size() * 95 / 100]);
+    std::printf(
+        "%s: %zu fixes, median 3D error %.3f m, p95 %.3f m; %d flagged, %d anchors "
+        "excluded\n",
+        tag, errors.size(), median, errors[errors.size() * 95 / 100], flagged, excluded);
     EXPECT_LT(median, 0.10);
   }
   grpc::ClientContext context;

@@ -14,7 +14,8 @@ namespace {
 using testing::TempDir;
 
 PositionFix Fix(const std::string& tag, int64_t t, double x) {
-  return {tag, t, x, 2 * x, 1.0, 5, 0.03, 1.2, std::nullopt};
+  return {tag,           t,    x,   2 * x, 1.0, 5, 0.03, 1.2, std::nullopt, "good", {"A1", "A7"},
+          "A1 excluded", 0.02, 0.05};
 }
 
 TEST(StoragePositionsTest, TrackLatestAndLatestAll) {

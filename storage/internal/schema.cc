@@ -170,9 +170,19 @@ ALTER TABLE calibration_jobs ADD COLUMN verdict TEXT NOT NULL DEFAULT '';
 ALTER TABLE calibration_jobs ADD COLUMN verdict_reasons TEXT NOT NULL DEFAULT '';
 )sql";
 
+// Version 6: what a position fix's checks said. NULL on fixes stored before: their quality is
+// unknown, not good.
+constexpr char kSchemaV6[] = R"sql(
+ALTER TABLE positions ADD COLUMN quality TEXT;
+ALTER TABLE positions ADD COLUMN excluded_anchors TEXT;
+ALTER TABLE positions ADD COLUMN quality_reasons TEXT;
+ALTER TABLE positions ADD COLUMN horizontal_sigma_m REAL;
+ALTER TABLE positions ADD COLUMN vertical_sigma_m REAL;
+)sql";
+
 const std::vector<const char*>& Migrations() {
   static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3, kSchemaV4,
-                                                      kSchemaV5};
+                                                      kSchemaV5, kSchemaV6};
   return migrations;
 }
 

@@ -43,6 +43,13 @@ std::vector<FlagSpec> Specs() {
       {"calibration-workers", "1", "calibration jobs running at once"},
       {"calibration-threads", "1", "threads per job for the paper method's per-pair searches"},
       {"retention-days", "0", "delete samples older than this many days (0 keeps all)"},
+      {"tag-height-m", "0",
+       "site default tag height, metres (a tag's registry metadata tag_height_m wins)"},
+      {"tag-height-sigma-m", "0",
+       "its uncertainty; > 0 makes it a soft constraint when anchor heights span too little"},
+      {"range-sigma-m", "0.023", "line-of-sight ranging noise the fix checks test against, m"},
+      {"site-margin-m", "1", "fixes farther outside the anchors' box are marked OUTSIDE_SITE"},
+      {"no-fix-checks", "", "publish the plain least-squares fix without the checks", true},
       {"max-db-mb", "0",
        "largest size of the database file, MiB (0: no limit); past it ingest fails as on a full "
        "disk and health is NOT_SERVING"},
@@ -95,6 +102,19 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   absl::StatusOr<int64_t> max_operator = f.Int("max-streams-operator", 1, 100000);
   absl::StatusOr<int64_t> max_viewer = f.Int("max-streams-viewer", 1, 100000);
   absl::StatusOr<int64_t> keepalive = f.Int("keepalive-s", 0, 86400);
+  absl::StatusOr<double> tag_height = f.Double("tag-height-m", -100, 1000);
+  absl::StatusOr<double> tag_height_sigma = f.Double("tag-height-sigma-m", 0, 100);
+  absl::StatusOr<double> range_sigma = f.Double("range-sigma-m", 0.001, 10);
+  absl::StatusOr<double> site_margin = f.Double("site-margin-m", 0, 1000);
+  for (const absl::Status& s : {tag_height.status(), tag_height_sigma.status(),
+                                range_sigma.status(), site_margin.status()}) {
+    if (!s.ok()) return s;
+  }
+  c.positioning.tag_height_m = *tag_height;
+  c.positioning.tag_height_sigma_m = *tag_height_sigma;
+  c.positioning.range_sigma_m = *range_sigma;
+  c.positioning.site_margin_m = *site_margin;
+  c.positioning.check_fixes = !f.Bool("no-fix-checks");
   absl::StatusOr<int64_t> max_db_mb = f.Int("max-db-mb", 0, int64_t{1} << 30);
   if (!max_db_mb.ok()) return max_db_mb.status();
   c.store.max_size_bytes = *max_db_mb << 20;

@@ -1,5 +1,6 @@
 // Every RPC against every role: no token -> UNAUTHENTICATED, wrong role -> PERMISSION_DENIED,
 // allowed role -> anything but those two.
+#include <chrono>
 #include <functional>
 
 #include "absl/strings/str_cat.h"
@@ -22,6 +23,10 @@ Call UnaryOf(Method method, Request request = {}) {
   return [method, request](const client::Connection& c) {
     auto stub = Service::NewStub(*client::MakeChannel(c));
     grpc::ClientContext context;
+    // A fresh channel per call: on a loaded machine its first connection attempt may fail
+    // (UNAVAILABLE) before the call is even sent; wait for it, bounded, rather than flake.
+    context.set_wait_for_ready(true);
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
     client::AttachToken(c, context);
     Response response;
     return ((*stub).*method)(&context, request, &response);

@@ -1,5 +1,6 @@
 // uwb-server: the positioning server. Listens for gateways (Ingest), operators (Fleet) and
-// viewers; stores everything in one SQLite file. SIGTERM/SIGINT drain in-flight batches.
+// viewers; stores everything in one SQLite file. SIGTERM/SIGINT drain in-flight batches. Every
+// flag can also be given as a UWB_* environment variable (containers); flags win.
 #include <signal.h>
 
 #include <chrono>
@@ -13,6 +14,8 @@
 
 namespace uwb {
 namespace {
+
+constexpr char kEnvPrefix[] = "UWB_";
 
 std::vector<FlagSpec> Specs() {
   return {
@@ -63,8 +66,8 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   c.store.path = f.String("db");
   const std::string durability = f.String("durability");
   if (durability != "full" && durability != "normal") {
-    return absl::InvalidArgumentError(
-        absl::StrCat("--durability: '", durability, "' is not accepted; use full or normal"));
+    return absl::InvalidArgumentError(absl::StrCat(f.Origin("durability"), ": '", durability,
+                                                   "' is not accepted; use full or normal"));
   }
   c.store.durability =
       durability == "full" ? storage::Durability::kFull : storage::Durability::kNormal;
@@ -82,8 +85,8 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   }
   const std::string unknown = f.String("unknown-devices");
   if (unknown != "accept" && unknown != "reject") {
-    return absl::InvalidArgumentError(
-        absl::StrCat("--unknown-devices: '", unknown, "' is not accepted; use accept or reject"));
+    return absl::InvalidArgumentError(absl::StrCat(f.Origin("unknown-devices"), ": '", unknown,
+                                                   "' is not accepted; use accept or reject"));
   }
   c.ingest.policy.unknown_devices = unknown == "accept" ? ingest::UnknownDevicePolicy::kAccept
                                                         : ingest::UnknownDevicePolicy::kReject;
@@ -123,12 +126,22 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
 
 int Main(int argc, char** argv) {
   FlagSet f(Specs());
-  if (absl::Status s = f.Parse(std::vector<std::string>(argv + 1, argv + argc)); !s.ok()) {
-    std::cerr << "uwb-server: " << s.message() << "\n";
+  std::vector<std::string> unknown_env;
+  absl::Status parsed = f.Parse(std::vector<std::string>(argv + 1, argv + argc));
+  if (parsed.ok()) {
+    parsed = f.ApplyEnvironment(kEnvPrefix, FlagSet::ProcessEnvironment(), &unknown_env);
+  }
+  if (!parsed.ok()) {
+    std::cerr << "uwb-server: " << parsed.message() << "\n";
     return 2;
   }
   if (f.Bool("help")) {
-    std::cout << "usage: uwb-server [flags]\n" << f.Usage();
+    std::cout << "usage: uwb-server [flags]\n"
+              << "Each flag may also be set by the environment variable in brackets: UWB_ and the "
+                 "flag's name\nin upper case with '-' as '_' (UWB_DB=/data/uwb.db, "
+                 "UWB_INSECURE_NO_AUTH=true). A flag on the\ncommand line wins over its "
+                 "variable; an empty variable counts as unset.\n"
+              << f.Usage(kEnvPrefix);
     return 0;
   }
   const std::string level = f.String("log-level");
@@ -136,6 +149,11 @@ int Main(int argc, char** argv) {
                  : level == "warn"  ? LogLevel::kWarning
                  : level == "error" ? LogLevel::kError
                                     : LogLevel::kInfo);
+  for (const std::string& variable : unknown_env) {
+    if (variable == "UWB_TOKEN") continue;  // uwbctl's and uwb-sim's, set beside the server
+    Log(LogLevel::kWarning, "server.unknown_env",
+        {{"variable", variable}, {"why", "names no uwb-server flag; ignored (see --help)"}});
+  }
   absl::StatusOr<rpc::ServerConfig> config = ConfigFromFlags(f);
   absl::StatusOr<int64_t> grace = f.Int("shutdown-grace-s", 0, 3600);
   if (!config.ok() || !grace.ok()) {

@@ -1,8 +1,11 @@
 #include "server/util/flags.h"
 
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+
+extern char** environ;
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -40,22 +43,71 @@ absl::Status FlagSet::Parse(const std::vector<std::string>& args) {
     }
     if (spec->is_bool) {
       if (!has_value) value = "true";
-      if (value != "true" && value != "false") {
-        return absl::InvalidArgumentError(
-            absl::StrCat("--", name, ": '", value, "' is not a boolean; use true or false"));
-      }
     } else if (!has_value) {
       if (k + 1 >= args.size()) {
         return absl::InvalidArgumentError(absl::StrCat("--", name, " needs a value: ", spec->help));
       }
       value = args[++k];
     }
-    values_[name] = value;
+    if (absl::Status s = Set(*spec, "--" + name, value); !s.ok()) return s;
+  }
+  return absl::OkStatus();
+}
+
+absl::Status FlagSet::Set(const FlagSpec& spec, const std::string& origin, std::string value) {
+  if (spec.is_bool && value != "true" && value != "false") {
+    return absl::InvalidArgumentError(
+        absl::StrCat(origin, ": '", value, "' is not a boolean; use true or false"));
+  }
+  values_[spec.name] = std::move(value);
+  return absl::OkStatus();
+}
+
+std::string FlagSet::EnvName(const std::string& prefix, const std::string& flag) {
+  std::string name = prefix;
+  for (const char c : flag) {
+    name += c == '-' ? '_' : static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  }
+  return name;
+}
+
+std::vector<std::string> FlagSet::ProcessEnvironment() {
+  std::vector<std::string> entries;
+  for (char** e = environ; e != nullptr && *e != nullptr; ++e) entries.emplace_back(*e);
+  return entries;
+}
+
+absl::Status FlagSet::ApplyEnvironment(const std::string& prefix,
+                                       const std::vector<std::string>& environment,
+                                       std::vector<std::string>* unknown) {
+  std::map<std::string, const FlagSpec*> by_variable;
+  for (const FlagSpec& spec : specs_) {
+    if (spec.name != "help") by_variable[EnvName(prefix, spec.name)] = &spec;
+  }
+  for (const std::string& entry : environment) {
+    if (entry.rfind(prefix, 0) != 0) continue;
+    const size_t eq = entry.find('=');
+    const std::string variable = entry.substr(0, eq);
+    const std::string value = eq == std::string::npos ? "" : entry.substr(eq + 1);
+    auto it = by_variable.find(variable);
+    if (it == by_variable.end()) {
+      if (unknown != nullptr) unknown->push_back(variable);
+      continue;
+    }
+    const FlagSpec& spec = *it->second;
+    if (value.empty() || values_.count(spec.name) > 0) continue;  // unset, or the flag wins
+    if (absl::Status s = Set(spec, variable, value); !s.ok()) return s;
+    env_origin_[spec.name] = variable;
   }
   return absl::OkStatus();
 }
 
 bool FlagSet::Given(const std::string& name) const { return values_.count(name) > 0; }
+
+std::string FlagSet::Origin(const std::string& name) const {
+  auto it = env_origin_.find(name);
+  return it != env_origin_.end() ? it->second : "--" + name;
+}
 
 std::string FlagSet::String(const std::string& name) const {
   if (auto it = values_.find(name); it != values_.end()) return it->second;
@@ -72,7 +124,7 @@ absl::StatusOr<int64_t> FlagSet::Int(const std::string& name, int64_t min, int64
   const long long value = std::strtoll(text.c_str(), &end, 10);
   if (text.empty() || *end != '\0' || errno == ERANGE || value < min || value > max) {
     return absl::InvalidArgumentError(absl::StrFormat(
-        "--%s: '%s' is not accepted; expected an integer in [%d, %d]", name, text, min, max));
+        "%s: '%s' is not accepted; expected an integer in [%d, %d]", Origin(name), text, min, max));
   }
   return value;
 }
@@ -83,12 +135,12 @@ absl::StatusOr<double> FlagSet::Double(const std::string& name, double min, doub
   const double value = std::strtod(text.c_str(), &end);
   if (text.empty() || *end != '\0' || !std::isfinite(value) || value < min || value > max) {
     return absl::InvalidArgumentError(absl::StrFormat(
-        "--%s: '%s' is not accepted; expected a number in [%g, %g]", name, text, min, max));
+        "%s: '%s' is not accepted; expected a number in [%g, %g]", Origin(name), text, min, max));
   }
   return value;
 }
 
-std::string FlagSet::Usage() const {
+std::string FlagSet::Usage(const std::string& env_prefix) const {
   std::string out;
   for (const FlagSpec& spec : specs_) {
     std::string left = absl::StrCat("  --", spec.name);
@@ -96,6 +148,9 @@ std::string FlagSet::Usage() const {
     absl::StrAppend(&out, absl::StrFormat("%-28s %s", left, spec.help));
     if (!spec.default_value.empty() && !spec.is_bool) {
       absl::StrAppend(&out, " (default ", spec.default_value, ")");
+    }
+    if (!env_prefix.empty() && spec.name != "help") {
+      absl::StrAppend(&out, " [", EnvName(env_prefix, spec.name), "]");
     }
     absl::StrAppend(&out, "\n");
   }

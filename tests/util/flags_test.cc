@@ -46,5 +46,57 @@ TEST(FlagsTest, BadValuesNameTheFlagTheValueAndTheRange) {
   EXPECT_FALSE(h.Parse({"--json=maybe"}).ok());
 }
 
+TEST(FlagsTest, EnvironmentNameRuleIsPrefixAndUpperCaseWithUnderscores) {
+  EXPECT_EQ(FlagSet::EnvName("UWB_", "listen"), "UWB_LISTEN");
+  EXPECT_EQ(FlagSet::EnvName("UWB_", "max-streams-gateway"), "UWB_MAX_STREAMS_GATEWAY");
+  EXPECT_EQ(FlagSet::EnvName("UWB_", "tls-key"), "UWB_TLS_KEY");
+}
+
+TEST(FlagsTest, EnvironmentFillsWhatTheCommandLineDidNotGiveAndFlagsWin) {
+  FlagSet f = MakeFlags();
+  ASSERT_TRUE(f.Parse({"--samples", "10"}).ok());
+  std::vector<std::string> unknown;
+  ASSERT_TRUE(f.ApplyEnvironment("T_", {"T_SAMPLES=99", "T_DISTANCE=4.5", "T_JSON=true", "PATH=/x"},
+                                 &unknown)
+                  .ok());
+  EXPECT_EQ(*f.Int("samples", 1, 100), 10) << "the flag wins";
+  EXPECT_DOUBLE_EQ(*f.Double("distance", 0, 10), 4.5);
+  EXPECT_TRUE(f.Bool("json"));
+  EXPECT_TRUE(f.Given("distance"));
+  EXPECT_EQ(f.Origin("distance"), "T_DISTANCE");
+  EXPECT_EQ(f.Origin("samples"), "--samples");
+  EXPECT_TRUE(unknown.empty());
+}
+
+TEST(FlagsTest, EmptyVariableIsUnsetAndUnknownOnesAreReportedNotFatal) {
+  FlagSet f = MakeFlags();
+  ASSERT_TRUE(f.Parse({}).ok());
+  std::vector<std::string> unknown;
+  ASSERT_TRUE(
+      f.ApplyEnvironment("T_", {"T_SAMPLES=", "T_SAMPLE=3", "T_HELP=true", "T_"}, &unknown).ok());
+  EXPECT_EQ(*f.Int("samples", 1, 1000), 900);
+  EXPECT_FALSE(f.Given("samples"));
+  EXPECT_EQ(unknown, (std::vector<std::string>{"T_SAMPLE", "T_HELP", "T_"}));
+}
+
+TEST(FlagsTest, BadEnvironmentValuesNameTheVariable) {
+  FlagSet f = MakeFlags();
+  ASSERT_TRUE(f.Parse({}).ok());
+  const absl::Status bad_bool = f.ApplyEnvironment("T_", {"T_JSON=yes"}, nullptr);
+  EXPECT_EQ(bad_bool.message(), "T_JSON: 'yes' is not a boolean; use true or false");
+  FlagSet g = MakeFlags();
+  ASSERT_TRUE(g.Parse({}).ok());
+  ASSERT_TRUE(g.ApplyEnvironment("T_", {"T_SAMPLES=ten"}, nullptr).ok());
+  EXPECT_EQ(g.Int("samples", 1, 100).status().message(),
+            "T_SAMPLES: 'ten' is not accepted; expected an integer in [1, 100]");
+}
+
+TEST(FlagsTest, UsageWithAPrefixNamesEachVariable) {
+  const std::string usage = MakeFlags().Usage("T_");
+  EXPECT_NE(usage.find("[T_SAMPLES]"), std::string::npos) << usage;
+  EXPECT_NE(usage.find("[T_JSON]"), std::string::npos) << usage;
+  EXPECT_EQ(MakeFlags().Usage().find("T_SAMPLES"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace uwb

@@ -93,6 +93,10 @@ grpc::Status CalibrationService::WatchJob(grpc::ServerContext* context,
   // Polls the store: jobs change a few times a second at most, and the store is the one truth
   // (the job may even run in another process sharing the database).
   while (!context->IsCancelled()) {
+    if (stopping_) {
+      return grpc::Status(grpc::StatusCode::UNAVAILABLE,
+                          "the server is shutting down; watch the job again when it is back");
+    }
     if (auto s = DescribeJob(request->job_id(), true, &now); !s.ok()) return ToGrpcStatus(s);
     if (first || !google::protobuf::util::MessageDifferencer::Equals(now, last)) {
       if (!writer->Write(now)) return grpc::Status::OK;

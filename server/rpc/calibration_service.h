@@ -3,6 +3,8 @@
 // `gateway` (gateways program the registers). Thread-safe.
 #pragma once
 
+#include <atomic>
+
 #include "server/jobs/calibration_jobs.h"
 #include "server/live/position_tracker.h"
 #include "server/rpc/auth.h"
@@ -38,6 +40,10 @@ class CalibrationService final : public v1::Calibration::Service {
                                const v1::GetDeviceConfigRequest* request,
                                v1::GetDeviceConfigResponse* response) override;
 
+  // Server shutdown: open job watches end with UNAVAILABLE now instead of holding the server
+  // until their job ends or the grace runs out.
+  void StopWatches() { stopping_ = true; }
+
  private:
   // The job as the API shows it: with its report once succeeded, `active` filled in.
   absl::Status DescribeJob(int64_t job_id, bool with_report, v1::CalibrationJob* out);
@@ -47,6 +53,7 @@ class CalibrationService final : public v1::Calibration::Service {
   const Authorizer& auth_;
   StreamLimits& limits_;
   live::PositionTracker* tracker_;
+  std::atomic<bool> stopping_{false};
 };
 
 }  // namespace uwb::rpc

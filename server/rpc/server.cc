@@ -71,6 +71,34 @@ std::string WhyCannotBind(const ListenAddress& address) {
   return why.empty() ? "gRPC could not bind it; see its log lines above" : why;
 }
 
+// Counts the calls running on the server: an interceptor lives exactly as long as its call.
+class CallCounter final : public grpc::experimental::Interceptor {
+ public:
+  explicit CallCounter(std::shared_ptr<std::atomic<int>> running) : running_(std::move(running)) {
+    ++*running_;
+  }
+  ~CallCounter() override { --*running_; }
+  void Intercept(grpc::experimental::InterceptorBatchMethods* methods) override {
+    methods->Proceed();
+  }
+
+ private:
+  std::shared_ptr<std::atomic<int>> running_;
+};
+
+class CallCounterFactory final : public grpc::experimental::ServerInterceptorFactoryInterface {
+ public:
+  explicit CallCounterFactory(std::shared_ptr<std::atomic<int>> running)
+      : running_(std::move(running)) {}
+  grpc::experimental::Interceptor* CreateServerInterceptor(
+      grpc::experimental::ServerRpcInfo*) override {
+    return new CallCounter(running_);
+  }
+
+ private:
+  std::shared_ptr<std::atomic<int>> running_;
+};
+
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config) {
@@ -125,6 +153,7 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> recorders;
   recorders.push_back(MethodRecorder());
   recorders.push_back(MalformedRequestInterceptor());
+  recorders.push_back(std::make_unique<CallCounterFactory>(s->running_calls_));
   builder.experimental().SetInterceptorCreators(std::move(recorders));
   builder.SetMaxReceiveMessageSize(s->config_.max_message_bytes);
   if (s->config_.keepalive_time.count() > 0) {
@@ -201,7 +230,16 @@ void UwbServer::Shutdown(std::chrono::system_clock::time_point deadline) {
   // they have committed and end, so gateways do not hold the server until the deadline.
   tracker_->Stop();
   ingest_->Drain();
+  calibration_->StopWatches();
+  // gRPC's Shutdown sends GOAWAY to every connection and waits until all are gone, but with
+  // the sync API nothing polls an idle connection meanwhile, so its GOAWAY write completes
+  // only when some timer wakes a poller: ~5 s per shutdown with any idle client channel
+  // (measured; grpc/grpc#13429 describes the same stall). Once no call runs, disconnecting
+  // what is left loses nothing, so a helper does that while Shutdown waits.
+  std::thread closer([this, deadline] { CloseIdleConnections(deadline); });
   server_->Shutdown(deadline);
+  grpc_shut_down_ = true;
+  closer.join();
   server_->Wait();
   jobs_.reset();  // cancels running calibrations; their jobs end as cancelled
   if (absl::Status s = store_->Flush(); !s.ok()) {
@@ -213,6 +251,15 @@ void UwbServer::Shutdown(std::chrono::system_clock::time_point deadline) {
       {{"samples_inserted", stats.samples_inserted},
        {"samples_duplicate", stats.samples_duplicate},
        {"batches_committed", stats.batches_committed}});
+}
+
+void UwbServer::CloseIdleConnections(std::chrono::system_clock::time_point deadline) {
+  // Checked every 10 ms; repeated while Shutdown runs, because a connection may arrive between
+  // a check and gRPC's own shutdown starting. Past the deadline gRPC cancels calls itself.
+  while (!grpc_shut_down_ && std::chrono::system_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if (*running_calls_ == 0 && !grpc_shut_down_) grpc_server_cancel_all_calls(server_->c_server());
+  }
 }
 
 UwbServer::~UwbServer() {

@@ -4,6 +4,7 @@
 // services themselves are thread-safe.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <memory>
@@ -65,6 +66,9 @@ class UwbServer {
   UwbServer() = default;
 
   void WatchHealth();
+  // Runs beside grpc::Server::Shutdown: once no call is running, closes the connections left
+  // (idle channels), which gRPC would otherwise wait for (see Shutdown in server.cc).
+  void CloseIdleConnections(std::chrono::system_clock::time_point deadline);
 
   ServerConfig config_;
   std::unique_ptr<storage::Store> store_;
@@ -77,6 +81,9 @@ class UwbServer {
   std::unique_ptr<PositioningService> positioning_;
   std::unique_ptr<AdminService> admin_;
   std::unique_ptr<grpc::Server> server_;
+  // Calls running now (a server interceptor counts them), shared with the interceptors.
+  std::shared_ptr<std::atomic<int>> running_calls_ = std::make_shared<std::atomic<int>>(0);
+  std::atomic<bool> grpc_shut_down_{false};
   int port_ = 0;
   bool shut_down_ = false;
 

@@ -1,0 +1,60 @@
+# uwb-server stack (plain Docker Compose format; podman-compose runs it too):
+#   docker compose -f deploy/compose.yaml up -d                  # the server
+#   docker compose -f deploy/compose.yaml --profile sim up -d    # and a simulated site
+# Needs a token file first (README, "Docker"): UWB_TOKENS_FILE, default deploy/secrets/tokens.txt,
+# owned by uid 10001 (the image's user) and mode 600.
+name: uwb
+
+services:
+  uwb-server:
+    build:
+      context: ..
+      dockerfile: deploy/Dockerfile
+    image: ${UWB_IMAGE:-uwb-server:latest}
+    restart: unless-stopped
+    ports:
+      - "${UWB_PORT:-50051}:50051"
+    volumes:
+      - uwb-data:/data
+      - ${UWB_TOKENS_FILE:-./secrets/tokens.txt}:/run/secrets/uwb-tokens:ro
+    environment:
+      UWB_AUTH_TOKENS: /run/secrets/uwb-tokens
+      # Inside the container the server listens on 0.0.0.0 to be reachable through the
+      # published port; without TLS that needs this flag. Every call still needs a token. On
+      # an untrusted network mount a certificate and key instead and remove this line:
+      #   UWB_TLS_CERT: /run/secrets/uwb-tls.crt
+      #   UWB_TLS_KEY: /run/secrets/uwb-tls.key
+      UWB_ALLOW_INSECURE_REMOTE: "true"
+      UWB_LOG_LEVEL: ${UWB_LOG_LEVEL:-info}
+    healthcheck:
+      test: ["CMD", "/bin/sh", "/usr/local/bin/uwb-healthcheck"]
+      interval: 10s
+      timeout: 5s
+      start_period: 10s
+      retries: 3
+    stop_signal: SIGTERM
+    stop_grace_period: 10s
+
+  # A simulated gateway: registers a surveyed site (8 anchors) and streams it with two tags
+  # walking for an hour, so `uwbctl positions` shows live fixes. Tokens come from the same file.
+  gateway-sim:
+    image: ${UWB_IMAGE:-uwb-server:latest}
+    profiles: ["sim"]
+    depends_on:
+      uwb-server:
+        condition: service_healthy
+    volumes:
+      - ${UWB_TOKENS_FILE:-./secrets/tokens.txt}:/run/secrets/uwb-tokens:ro
+    working_dir: /tmp
+    entrypoint: ["/bin/sh", "-c"]
+    command:
+      - |
+        set -e
+        token() { awk -v role="$$1" '$$1 == role { print $$2; exit }' /run/secrets/uwb-tokens; }
+        uwb-sim site --anchors 8 --tags 0 --fleet fleet.csv --out /dev/null
+        UWB_TOKEN=$$(token operator) uwbctl --server uwb-server:50051 devices import fleet.csv
+        UWB_TOKEN=$$(token gateway) exec uwb-sim gateway --server uwb-server:50051 \
+          --anchors 8 --tags 2 --anchor-samples 100 --duration 3600 --rate 200 --gateway sim-gw
+
+volumes:
+  uwb-data:

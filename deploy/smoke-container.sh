@@ -33,7 +33,7 @@ skip() {
 
 stage "podman"
 need=()
-for p in podman runc debootstrap podman-compose; do
+for p in podman runc debootstrap podman-compose iptables; do
   command -v "$p" >/dev/null || need+=("$p")
 done
 if [ ${#need[@]} -gt 0 ]; then
@@ -42,7 +42,7 @@ if [ ${#need[@]} -gt 0 ]; then
   echo "installing ${need[*]}"
   { $sudo apt-get update -qq &&
     DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends \
-      podman runc debootstrap podman-compose uidmap netavark aardvark-dns >/dev/null; } ||
+      podman runc debootstrap podman-compose iptables uidmap netavark aardvark-dns >/dev/null; } ||
     skip "podman could not be installed with apt-get"
 fi
 [ "$(id -u)" -eq 0 ] || skip "debootstrap and rootful podman need root (or sudo) here"

@@ -6,7 +6,8 @@
 # container (timed), starts it again on the same volume and checks that samples, jobs and the
 # active calibration survived. Everything it keeps is under build/container (the base image's
 # rootfs, podman's storage). Skips, saying why, only where podman cannot run at all.
-# Needs the host binaries in build/ (deploy/build.sh).
+# Needs the host binaries in build/ (deploy/build.sh). UWB_SMOKE_REUSE_IMAGE=1 skips the image
+# build when localhost/uwb-server:smoke exists (for working on the later stages only).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$PWD
@@ -93,8 +94,12 @@ rm -rf "$work/clone"
 git clone --quiet --no-hardlinks "$root" "$work/clone"
 git -C "$work/clone" checkout --quiet "$(git rev-parse HEAD)"
 build_start=$SECONDS
-podman build --pull=never --format docker -f deploy/Dockerfile -t localhost/uwb-server:smoke \
-  "$work/clone" >"$work/build.log" 2>&1 || fail "image build: $(tail -20 "$work/build.log")"
+if [ "${UWB_SMOKE_REUSE_IMAGE:-}" = 1 ] && podman image exists localhost/uwb-server:smoke; then
+  echo "    reusing localhost/uwb-server:smoke (UWB_SMOKE_REUSE_IMAGE=1)"
+else
+  podman build --pull=never --format docker -f deploy/Dockerfile -t localhost/uwb-server:smoke \
+    "$work/clone" >"$work/build.log" 2>&1 || fail "image build: $(tail -20 "$work/build.log")"
+fi
 build_s=$((SECONDS - build_start))
 size=$(podman image inspect --format '{{.Size}}' localhost/uwb-server:smoke)
 size_mb=$((size / 1000000))
@@ -143,12 +148,12 @@ $sim site --anchors 12 --tags 0 --anchor-samples 60 --seed 3 --fleet "$out/fleet
   --truth "$out/truth.json" --out "$out/site.csv" >/dev/null
 $ctl devices import "$out/fleet.csv" >/dev/null
 UWB_TOKEN=$gateway_token $sim gateway --server "127.0.0.1:$port" --anchors 12 --tags 0 \
-  --anchor-samples 60 --seed 3 --rate 0 --gateway site-gw >"$out/gateway.log"
+  --anchor-samples 60 --seed 3 --rate 0 --gateway site-gw >"$out/gateway.log" 2>&1
 job=$($ctl calibrate --method best --reference surveyed --wait --json |
   sed -n 's/^ *"job_id": "\([0-9]*\)".*/\1/p')
 [ -n "$job" ] || fail "calibration job did not succeed"
 $ctl calibration activate "$job" >/dev/null
-echo "    samples streamed: $(grep -o 'accepted[^,]*' "$out/gateway.log" | head -1); job $job active"
+echo "    $(grep -m1 '^streamed' "$out/gateway.log"); job $job (best) active"
 took
 
 stage "live positions"
@@ -161,13 +166,17 @@ grep -q '^T0' "$out/positions.txt" || fail "no live position for T0"
 took
 
 stage "backup while ingest runs"
+# About 20 000 samples at 5000/s: the gateway streams for ~4 s around the backup.
 $sim gateway --server "127.0.0.1:$port" --anchors 12 --tags 0 \
-  --anchor-samples 300 --seed 4 --rate 20000 --gateway backup-gw >"$out/ingest2.log" 2>&1 &
+  --anchor-samples 300 --seed 4 --rate 5000 --gateway backup-gw >"$out/ingest2.log" 2>&1 &
 ingest=$!
 sleep 1
-$ctl backup "$out/during.db" >/dev/null
-kill -0 $ingest 2>/dev/null && echo "    (ingest still running at the backup's end)"
+kill -0 $ingest 2>/dev/null || fail "the ingest ended before the backup started"
+$ctl backup "$out/during.db" >"$out/backup.log"
+kill -0 $ingest 2>/dev/null && running="ingest still running" || running="ingest done"
+echo "    backup finished ($running): $(tail -1 "$out/backup.log")"
 wait $ingest || fail "ingest during the backup failed: $(tail -3 "$out/ingest2.log")"
+echo "    $(grep -m1 '^streamed' "$out/ingest2.log")"
 [ "$(sqlite3 "$out/during.db" 'PRAGMA integrity_check')" = ok ] || fail "backup integrity"
 echo "    backup: integrity ok, $(sqlite3 "$out/during.db" 'SELECT count(*) FROM samples') samples"
 took
@@ -179,15 +188,25 @@ $ctl backup "$out/before.db" >/dev/null
 before=$(count "$out/before.db")
 
 stage "stop (SIGTERM, timed) and start on the same volume"
+# A position watcher stays open across the stop: the server must end it, not wait for it.
+$ctl positions watch >"$out/watch.log" 2>&1 &
+watcher=$!
+sleep 0.5
+# podman complains on stderr that no systemd runs its healthcheck timers: harmless here.
 stop_start=$(date +%s%N)
-podman stop -t 10 "$container" >/dev/null
+podman stop -t 10 "$container" >/dev/null 2>>"$work/podman.log"
 stop_ms=$((($(date +%s%N) - stop_start) / 1000000))
 code=$(podman inspect --format '{{.State.ExitCode}}' "$container")
-echo "    stop took ${stop_ms} ms, exit code $code"
+echo "    podman stop took ${stop_ms} ms, exit code $code; the server's own log:"
+podman logs "$container" 2>&1 | grep -E 'event=server\.(signal|draining|stopped)' | tail -3 |
+  cut -c1-110 | sed 's/^/      /'
 [ "$code" = 0 ] || fail "uwb-server exited $code on SIGTERM: $(podman logs "$container" | tail)"
 podman logs "$container" 2>&1 | grep -q 'event=server.stopped' || fail "no server.stopped line"
 [ "$stop_ms" -lt 10000 ] || fail "stop took ${stop_ms} ms: killed at Docker's 10 s grace"
-podman start "$container" >/dev/null
+for _ in $(seq 50); do kill -0 $watcher 2>/dev/null || break; sleep 0.1; done
+kill -0 $watcher 2>/dev/null && fail "the position watcher was not ended by the stop"
+echo "    the open position watcher ended: $(tail -1 "$out/watch.log" | cut -c1-80)"
+podman start "$container" >/dev/null 2>>"$work/podman.log"
 wait_healthy
 $ctl backup "$out/after.db" >/dev/null
 after=$(count "$out/after.db")

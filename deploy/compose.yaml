@@ -36,7 +36,8 @@ services:
     stop_grace_period: 10s
 
   # A simulated gateway: registers a surveyed site (8 anchors) and streams it with two tags
-  # walking for an hour, so `uwbctl positions` shows live fixes. Tokens come from the same file.
+  # walking, 60 s of exchanges at a time in about real time (another seed each round), so
+  # `uwbctl positions` shows live fixes. Tokens come from the same file.
   gateway-sim:
     image: ${UWB_IMAGE:-uwb-server:latest}
     profiles: ["sim"]
@@ -50,11 +51,18 @@ services:
     command:
       - |
         set -e
-        token() { awk -v role="$$1" '$$1 == role { print $$2; exit }' /run/secrets/uwb-tokens; }
+        # field 2 of the first line of a role; field 3 is a gateway token's gateway name
+        token() { awk -v role="$$1" -v f="$${2:-2}" '$$1 == role { print $$f; exit }' \
+          /run/secrets/uwb-tokens; }
+        name=$$(token gateway 3)
         uwb-sim site --anchors 8 --tags 0 --fleet fleet.csv --out /dev/null
         UWB_TOKEN=$$(token operator) uwbctl --server uwb-server:50051 devices import fleet.csv
-        UWB_TOKEN=$$(token gateway) exec uwb-sim gateway --server uwb-server:50051 \
-          --anchors 8 --tags 2 --anchor-samples 100 --duration 3600 --rate 200 --gateway sim-gw
+        seed=1
+        while true; do
+          UWB_TOKEN=$$(token gateway) uwb-sim gateway --server uwb-server:50051 --seed $$seed \
+            --anchors 8 --tags 2 --anchor-samples 20 --duration 60 --rate 200 --gateway "$${name:-sim-gw}"
+          seed=$$((seed + 1))
+        done
 
 volumes:
   uwb-data:

@@ -71,6 +71,15 @@ $sim site --anchors 20 --tags 3 --anchor-samples 0 --duration 20 --nlos-fraction
   --seed "$seed" --out "$out/tags.csv" --truth "$out/tags-truth.json"
 $ctl ingest "$out/tags.csv"
 sleep 0.5  # the tracker solves each tag's last epoch after 200 ms without input
+# A whole log arrives at once, faster than the fix checks solve it: wait (bounded) until the
+# stored fixes stop growing.
+previous=-1
+for _ in $(seq 60); do
+  fixes=$($ctl positions track T2 --json | grep -c '"quality"' || true)
+  [ "$fixes" = "$previous" ] && break
+  previous=$fixes
+  sleep 0.5
+done
 $ctl positions
 for tag in T0 T1 T2; do $ctl positions track "$tag" --json >"$out/track-$tag.json"; done
 echo

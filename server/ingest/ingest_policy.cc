@@ -16,14 +16,12 @@ IngestPolicy::IngestPolicy(storage::FleetRegistry& fleet, PolicyOptions options,
 absl::Status IngestPolicy::CheckBatch(const std::string& gateway_id, uint64_t batch_seq,
                                       int sample_count) const {
   if (auto problem = DeviceIdProblem(gateway_id)) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("batch ", batch_seq, ": gateway_id ", *problem));
+    return absl::InvalidArgumentError(absl::StrCat("batch ", batch_seq, ": gateway_id ", *problem));
   }
   if (sample_count > options_.max_samples_per_batch) {
-    return absl::InvalidArgumentError(absl::StrCat("batch ", batch_seq, " holds ", sample_count,
-                                                   " samples; at most ",
-                                                   options_.max_samples_per_batch,
-                                                   " per batch are accepted"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("batch ", batch_seq, " holds ", sample_count, " samples; at most ",
+                     options_.max_samples_per_batch, " per batch are accepted"));
   }
   return absl::OkStatus();
 }
@@ -41,10 +39,10 @@ PreparedBatch IngestPolicy::Prepare(const std::string& gateway_id,
   };
   if (!sender.bound_gateway.empty() && sender.bound_gateway != gateway_id) {
     return reject_all(
-        "gateway_id", absl::StrCat("the token of '", Printable(sender.name),
-                                   "' may only send as gateway '", Printable(sender.bound_gateway),
-                                   "', not as '", Printable(gateway_id),
-                                   "' (its name in the token file); nothing of the batch is kept"));
+        "gateway_id",
+        absl::StrCat("the token of '", Printable(sender.name), "' may only send as gateway '",
+                     Printable(sender.bound_gateway), "', not as '", Printable(gateway_id),
+                     "' (its name in the token file); nothing of the batch is kept"));
   }
   std::set<std::string> unknown;
   if (options_.unknown_devices == UnknownDevicePolicy::kReject) {
@@ -66,8 +64,7 @@ PreparedBatch IngestPolicy::Prepare(const std::string& gateway_id,
           "time_ns", absl::StrCat(*s.time_ns,
                                   " ns is not a plausible gateway time; accepted are Unix ns from "
                                   "2000-01-01 to a day ahead of the server (",
-                                  options_.min_time_ns, " to ", max_time_ns,
-                                  "), or 0 for none")};
+                                  options_.min_time_ns, " to ", max_time_ns, "), or 0 for none")};
     }
     if (!problem) {
       for (const std::string* id : {&s.initiator, &s.responder}) {

@@ -36,8 +36,8 @@ struct PolicyOptions {
 
 // Who sends: a gateway token named in the token file may only send as that gateway.
 struct Sender {
-  std::string name;             // for messages
-  std::string bound_gateway;    // empty: may send as any gateway (operators, unnamed tokens)
+  std::string name;           // for messages
+  std::string bound_gateway;  // empty: may send as any gateway (operators, unnamed tokens)
 };
 
 struct Rejection {

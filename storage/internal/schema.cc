@@ -181,8 +181,8 @@ ALTER TABLE positions ADD COLUMN vertical_sigma_m REAL;
 )sql";
 
 const std::vector<const char*>& Migrations() {
-  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3, kSchemaV4,
-                                                      kSchemaV5, kSchemaV6};
+  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3,
+                                                      kSchemaV4, kSchemaV5, kSchemaV6};
   return migrations;
 }
 

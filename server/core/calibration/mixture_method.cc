@@ -116,11 +116,7 @@ absl::StatusOr<MethodOutput> SolveBest(const CalibrationProblem& problem) {
   Eigen::MatrixXd h(m, m);
   Eigen::VectorXd g(m);
   auto add_pair = [&](Eigen::MatrixXd& mat, size_t p, double w) {
-    const int a = problem.pairs[p].a, b = problem.pairs[p].b;
-    mat(a, a) += 0.25 * w;
-    mat(b, b) += 0.25 * w;
-    mat(a, b) += 0.25 * w;
-    mat(b, a) += 0.25 * w;
+    AddPairTerm(problem, p, w, mat);
   };
   std::vector<double> r_sum(pairs), r_e2(pairs), e_max(pairs);
   MethodOutput out;
@@ -188,12 +184,8 @@ absl::StatusOr<MethodOutput> SolveBest(const CalibrationProblem& problem) {
     add_pair(bs, p, psi2);
     add_pair(h, p, rs);
   }
-  Eigen::LDLT<Eigen::MatrixXd> hinv(hs);
-  if (hinv.info() != Eigen::Success || hinv.vectorD().minCoeff() <= 0) hinv.compute(h);
-  const Eigen::MatrixXd left = hinv.solve(bs);
-  const Eigen::MatrixXd cov = hinv.solve(left.transpose());
   out.delay_ticks = delay;
-  out.stderr_ticks = cov.diagonal().cwiseMax(0.0).cwiseSqrt();
+  out.stderr_ticks = SandwichStandardErrors(hs, bs, h);
   return out;
 }
 

@@ -69,4 +69,22 @@ absl::StatusOr<MethodOutput> SolvePairSums(const CalibrationProblem& problem,
   return out;
 }
 
+void AddPairTerm(const CalibrationProblem& problem, size_t p, double w, Eigen::MatrixXd& mat) {
+  const int a = problem.pairs[p].a, b = problem.pairs[p].b;
+  mat(a, a) += 0.25 * w;
+  mat(b, b) += 0.25 * w;
+  mat(a, b) += 0.25 * w;
+  mat(b, a) += 0.25 * w;
+}
+
+Eigen::VectorXd SandwichStandardErrors(const Eigen::MatrixXd& hessian,
+                                       const Eigen::MatrixXd& scores,
+                                       const Eigen::MatrixXd& fallback) {
+  Eigen::LDLT<Eigen::MatrixXd> hinv(hessian);
+  if (hinv.info() != Eigen::Success || hinv.vectorD().minCoeff() <= 0) hinv.compute(fallback);
+  const Eigen::MatrixXd left = hinv.solve(scores);
+  const Eigen::MatrixXd cov = hinv.solve(left.transpose());
+  return cov.diagonal().cwiseMax(0.0).cwiseSqrt();
+}
+
 }  // namespace uwb::calibration

@@ -50,6 +50,17 @@ absl::StatusOr<MethodOutput> SolvePairSums(const CalibrationProblem& problem,
                                            const std::vector<double>& weights,
                                            const std::vector<double>* pair_variances = nullptr);
 
+// Adds w / 4 to the (a,a), (b,b), (a,b) and (b,a) entries of `mat` for pair p = (a, b): the
+// joint methods' per-sample model depends on T_dA + T_dB with slope 1/2 each.
+void AddPairTerm(const CalibrationProblem& problem, size_t p, double w, Eigen::MatrixXd& mat);
+
+// Sandwich standard errors sqrt(diag(H^-1 B H^-1)) of an M-estimate: H the observed Hessian
+// (`hessian`, or `fallback` — the expected one — when that is not positive definite), B the
+// outer product of the scores (`scores`).
+Eigen::VectorXd SandwichStandardErrors(const Eigen::MatrixXd& hessian,
+                                       const Eigen::MatrixXd& scores,
+                                       const Eigen::MatrixXd& fallback);
+
 // One per method (none and rough in baseline_methods.cc with official).
 absl::StatusOr<MethodOutput> SolveNone(const CalibrationProblem& problem);
 absl::StatusOr<MethodOutput> SolveRough(const CalibrationProblem& problem);

@@ -67,28 +67,20 @@ absl::StatusOr<MethodOutput> SolveBest(const CalibrationProblem& problem) {
   const int m = problem.device_count();
   const size_t pairs = problem.pairs.size();
 
-  // y_k per pair, once (float: ~0.002 tick resolution on ~3e4, far below the noise).
-  std::vector<size_t> offset(pairs + 1, 0);
-  for (size_t p = 0; p < pairs; ++p) {
-    offset[p + 1] = offset[p] + problem.pairs[p].data->samples.size();
-  }
-  std::vector<float> y(offset[pairs]), scratch;
+  absl::StatusOr<PairResiduals> residuals = ReferencedResiduals(problem);
+  if (!residuals.ok()) return residuals.status();
+  const std::vector<size_t>& offset = residuals->offset;
+  const std::vector<float>& y = residuals->y;
+  std::vector<float> scratch;
   std::vector<double> start_sum(pairs), pair_n(pairs), start_scale(pairs);
   for (size_t p = 0; p < pairs; ++p) {
-    if (problem.Cancelled()) return absl::CancelledError("calibration cancelled");
-    const SolvePair& pair = problem.pairs[p];
-    const std::vector<PairSample>& s = pair.data->samples;
-    for (size_t k = 0; k < s.size(); ++k) {
-      y[offset[p] + k] =
-          static_cast<float>(AdsTofTicks(s[k].Intervals()) - problem.ReferenceTofTicks(pair, k));
-    }
     scratch.assign(y.begin() + static_cast<std::ptrdiff_t>(offset[p]),
                    y.begin() + static_cast<std::ptrdiff_t>(offset[p + 1]));
     const double q30 = Quantile(scratch, 0.30), q05 = Quantile(scratch, 0.05);
     start_sum[p] = 2.0 * q30;
     // LOS sigma from the lower tail: q30 - q05 = 1.121 sigma for a Gaussian.
     start_scale[p] = std::max((q30 - q05) / 1.1214, 1e-3);
-    pair_n[p] = static_cast<double>(s.size());
+    pair_n[p] = static_cast<double>(offset[p + 1] - offset[p]);
   }
   absl::StatusOr<MethodOutput> start = SolvePairSums(problem, start_sum, pair_n);
   if (!start.ok()) return start.status();

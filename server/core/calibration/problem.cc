@@ -4,6 +4,7 @@
 #include <limits>
 
 #include "Eigen/Dense"
+#include "server/core/ds_twr.h"
 
 namespace uwb::calibration {
 
@@ -65,6 +66,26 @@ absl::StatusOr<MethodOutput> SolvePairSums(const CalibrationProblem& problem,
     const double variance = weighted_sq / static_cast<double>(static_cast<int>(pairs) - m);
     const Eigen::MatrixXd cov = ldlt.solve(Eigen::MatrixXd::Identity(m, m)) * variance;
     out.stderr_ticks = cov.diagonal().cwiseMax(0.0).cwiseSqrt();
+  }
+  return out;
+}
+
+absl::StatusOr<PairResiduals> ReferencedResiduals(const CalibrationProblem& problem) {
+  const size_t pairs = problem.pairs.size();
+  PairResiduals out;
+  out.offset.assign(pairs + 1, 0);
+  for (size_t p = 0; p < pairs; ++p) {
+    out.offset[p + 1] = out.offset[p] + problem.pairs[p].data->samples.size();
+  }
+  out.y.resize(out.offset[pairs]);
+  for (size_t p = 0; p < pairs; ++p) {
+    if (problem.Cancelled()) return absl::CancelledError("calibration cancelled");
+    const SolvePair& pair = problem.pairs[p];
+    const std::vector<PairSample>& s = pair.data->samples;
+    for (size_t k = 0; k < s.size(); ++k) {
+      out.y[out.offset[p] + k] =
+          static_cast<float>(AdsTofTicks(s[k].Intervals()) - problem.ReferenceTofTicks(pair, k));
+    }
   }
   return out;
 }

@@ -50,6 +50,15 @@ absl::StatusOr<MethodOutput> SolvePairSums(const CalibrationProblem& problem,
                                            const std::vector<double>& weights,
                                            const std::vector<double>* pair_variances = nullptr);
 
+// Per sample of every pair, raw ADS-TWR ToF minus the reference ToF, ticks: pair p's samples
+// are y[offset[p] .. offset[p + 1]). Float: ~0.002 tick resolution on ~3e4, far below the noise.
+struct PairResiduals {
+  std::vector<size_t> offset;
+  std::vector<float> y;
+};
+// CANCELLED when the job is cancelled meanwhile.
+absl::StatusOr<PairResiduals> ReferencedResiduals(const CalibrationProblem& problem);
+
 // Adds w / 4 to the (a,a), (b,b), (a,b) and (b,a) entries of `mat` for pair p = (a, b): the
 // joint methods' per-sample model depends on T_dA + T_dB with slope 1/2 each.
 void AddPairTerm(const CalibrationProblem& problem, size_t p, double w, Eigen::MatrixXd& mat);

@@ -7,7 +7,8 @@
 //  8. one heavily NLOS device: a 10-anchor site where A3's exchanges are 50 % NLOS (others 2 %);
 //     per seed A3's error, its stderr and the worst |z| over devices, for best and paper;
 //  9. honest standard errors: the acceptance site at 0, 5, 10, 20 % NLOS; per method the std of
-//     z = (estimate - truth) / stderr per seed, and the count of |z| > 3.
+//     z = (estimate - truth) / stderr per seed, pooled, its mean and RMS (a shift common to
+//     every device hides from the std, not from the RMS), and the count of |z| > 3.
 // Usage: calibration_nlos_eval [--seeds N]
 #include <algorithm>
 #include <cmath>
@@ -181,18 +182,21 @@ int Main(int argc, char** argv) {
   }
 
   std::printf("\n== 9. z = (estimate - truth) / stderr, site 20 anchors, 30-300 samples/pair ==\n");
-  std::printf("%-6s %-6s %-40s %8s %8s\n", "NLOS", "method", "std of z per seed", "pooled",
-              "|z|>3");
+  std::printf("%-6s %-6s %-40s %8s %8s %8s %8s\n", "NLOS", "method", "std of z per seed", "pooled",
+              "mean z", "rms z", "|z|>3");
   for (double nlos : {0.0, 0.05, 0.1, 0.2}) {
     for (Method m : {Method::kBest, Method::kPaper}) {
       std::string per_seed;
-      double sum2 = 0;
-      int n = 0, over3 = 0;
+      double sum2 = 0, sum_z = 0, sum_z2 = 0;
+      int n = 0, over3 = 0, count = 0;
       for (int seed = 1; seed <= seeds; ++seed) {
         const sim::Simulation sim = SiteWithNlos(seed, 20, nlos, {});
         const CalibrationDataset data = simfix::FeedDataset(
             sim, *Reference::Parse("surveyed", simfix::SurveyedPositions(sim.truth)));
         const ZStats z = Z(Run(data, m), sim.truth);
+        sum_z += z.mean * z.n;
+        sum_z2 += z.std * z.std * (z.n - 1) + z.mean * z.mean * z.n;
+        count += z.n;
         char buf[16];
         std::snprintf(buf, sizeof buf, "%.2f ", z.std);
         per_seed += buf;
@@ -200,8 +204,9 @@ int Main(int argc, char** argv) {
         n += z.n - 1;
         over3 += z.over3;
       }
-      std::printf("%-6.2f %-6s %-40s %8.2f %4d/%d\n", nlos, MethodName(m).c_str(), per_seed.c_str(),
-                  std::sqrt(sum2 / n), over3, n + seeds);
+      std::printf("%-6.2f %-6s %-40s %8.2f %8.2f %8.2f %4d/%d\n", nlos, MethodName(m).c_str(),
+                  per_seed.c_str(), std::sqrt(sum2 / n), sum_z / count, std::sqrt(sum_z2 / count),
+                  over3, count);
     }
   }
   return 0;

@@ -109,5 +109,57 @@ TEST(PaperMethodTest, MinimizerBracketEnclosesTheExactMinimiser) {
   }
 }
 
+// The median of one-sided NLOS samples is pulled up by the same amount on every pair, so the
+// paper's standard errors must carry that shift: NlosShiftTicks estimates it.
+TEST(PaperMethodTest, NlosShiftEstimatesHowFarTheMedianWasPulled) {
+  for (double nlos : {0.0, 0.2}) {
+    for (uint64_t seed : {1, 2, 3}) {
+      sim::JigParams jig;
+      jig.samples_per_pair = 2000;
+      sim::RadioParams radio;
+      radio.nlos_fraction = nlos;
+      const sim::Simulation sim = sim::SimulateJig(jig, {}, radio, seed);
+      const CalibrationDataset data = simfix::FeedDataset(sim, *Reference::Parse("jig:2"));
+      for (const PairData& pair : data.pairs()) {
+        const PairL1Objective objective(pair, kTicksPerM);
+        const double true_sum = sim.truth.Find(data.device_ids()[pair.initiator])->delay_ticks +
+                                sim.truth.Find(data.device_ids()[pair.responder])->delay_ticks;
+        const double pulled = objective.ClosedFormMinimizer() - true_sum;
+        const double se = objective.MinimizerStdErrorTicks();
+        SCOPED_TRACE(::testing::Message() << "NLOS " << nlos << " seed " << seed << " pulled "
+                                          << pulled << " se " << se);
+        if (nlos == 0) {
+          EXPECT_LT(std::abs(objective.NlosShiftTicks()), 1.0 * se);
+        } else {
+          EXPECT_GT(pulled, 3 * se) << "the case must matter";
+          EXPECT_NEAR(objective.NlosShiftTicks(), pulled, 3 * se);
+        }
+      }
+    }
+  }
+}
+
+// With the shift in its standard errors the paper's delays are within 3 of them at 20 % NLOS
+// (before: the median's shift alone was 3-6 standard errors on most devices).
+TEST(PaperMethodTest, StandardErrorsCoverTheNlosShift) {
+  sim::SiteParams site;
+  site.anchors = 12;
+  site.tags = 0;
+  site.anchor_samples_min = 100;
+  site.anchor_samples_max = 300;
+  sim::RadioParams radio;
+  radio.nlos_fraction = 0.2;
+  const sim::Simulation sim = sim::SimulateSite(site, sim::FleetParams{}, radio, 7);
+  const CalibrationDataset data =
+      simfix::FeedDataset(sim, *Reference::Parse("surveyed", simfix::SurveyedPositions(sim.truth)));
+  absl::StatusOr<CalibrationResult> r = Calibrate(data, Method::kPaper);
+  ASSERT_TRUE(r.ok()) << r.status();
+  for (const DeviceDelay& d : r->devices) {
+    const double error = d.delay_ticks - sim.truth.Find(d.id)->delay_ticks;
+    EXPECT_LE(std::abs(error), 3 * d.stderr_ticks)
+        << d.id << " error " << error << " stderr " << d.stderr_ticks;
+  }
+}
+
 }  // namespace
 }  // namespace uwb::calibration

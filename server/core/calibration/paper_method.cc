@@ -99,6 +99,37 @@ double PairL1Objective::MinimizerStdErrorTicks() const {
   return (upper - lower) / (2 * 1.96);
 }
 
+namespace {
+
+// Median of a sorted, non-empty range.
+double SortedMedian(std::vector<double>::const_iterator begin,
+                    std::vector<double>::const_iterator end) {
+  const auto n = end - begin;
+  return n % 2 == 1 ? begin[n / 2] : 0.5 * (begin[n / 2 - 1] + begin[n / 2]);
+}
+
+}  // namespace
+
+double PairL1Objective::NlosShiftTicks() const {
+  const std::vector<double> t = SortedZeroErrorDelays();
+  if (t.size() < 8) return 0;
+  const double median = SortedMedian(t.begin(), t.end());
+  double centre = median;
+  for (int round = 0; round < 3; ++round) {
+    const auto split = std::upper_bound(t.begin(), t.end(), centre);
+    std::vector<double> below(t.begin(), split);
+    for (double& x : below) x = centre - x;
+    std::sort(below.begin(), below.end());
+    if (below.size() < 4) break;
+    const double window = 3 * 1.4826 * SortedMedian(below.begin(), below.end());
+    const auto lo = std::lower_bound(t.begin(), t.end(), centre - window);
+    const auto hi = std::upper_bound(t.begin(), t.end(), centre + window);
+    if (hi - lo < 4) break;
+    centre = SortedMedian(lo, hi);
+  }
+  return median - centre;
+}
+
 double PairL1Objective::ClosedFormMinimizer() const {
   const size_t n = size();
   std::vector<double> t(n);
@@ -154,7 +185,7 @@ PairDelayFit FitPairDelayPso(const PairL1Objective& objective, const PsoParams& 
 absl::StatusOr<MethodOutput> SolvePaper(const CalibrationProblem& problem) {
   const CalibrationOptions& options = *problem.options;
   const int64_t pairs = static_cast<int64_t>(problem.pairs.size());
-  std::vector<double> pair_sum(pairs), weights(pairs, 1.0), variance(pairs);
+  std::vector<double> pair_sum(pairs), weights(pairs, 1.0), variance(pairs), bias(pairs);
   std::vector<int> iterations(pairs, 0);
   std::atomic<int64_t> next{0}, done{0};
   std::atomic<bool> cancelled{false};
@@ -170,6 +201,7 @@ absl::StatusOr<MethodOutput> SolvePaper(const CalibrationProblem& problem) {
       pair_sum[p] = fit.pair_delay_ticks;
       const double se = objective.MinimizerStdErrorTicks();
       variance[p] = se * se;
+      bias[p] = objective.NlosShiftTicks();
       iterations[p] = fit.iterations;
       const int64_t finished = done.fetch_add(1) + 1;
       if (reporter) problem.Report("paper pso pairs", finished, pairs);
@@ -184,7 +216,7 @@ absl::StatusOr<MethodOutput> SolvePaper(const CalibrationProblem& problem) {
   for (std::thread& t : helpers) t.join();
   if (cancelled || problem.Cancelled()) return absl::CancelledError("calibration cancelled");
   problem.Report("paper pso pairs", pairs, pairs);
-  absl::StatusOr<MethodOutput> out = SolvePairSums(problem, pair_sum, weights, &variance);
+  absl::StatusOr<MethodOutput> out = SolvePairSums(problem, pair_sum, weights, &variance, &bias);
   if (out.ok()) out->iterations = std::accumulate(iterations.begin(), iterations.end(), 0);
   return out;
 }

@@ -42,6 +42,14 @@ class PairL1Objective {
   // (McKean-Schrader: the distribution-free 95 % interval of a median over 2 x 1.96), so it
   // reflects the actual, NLOS-skewed distribution rather than a Gaussian model.
   double MinimizerStdErrorTicks() const;
+  // How far NLOS has pulled the minimiser (ticks, >= 0 up to noise): the median minus the centre
+  // of the line-of-sight samples. Excess path only ever lengthens a range, so NLOS samples sit
+  // on one side (larger T_k) and shift the median by about sigma Phi^-1(0.5 / (1 - eps)) at an
+  // NLOS fraction eps -- with 20 % NLOS and a few hundred samples several times its standard
+  // error, and the same sign on every pair. The LOS centre: the median of the samples within
+  // 3 sigma of the current centre, sigma from the spread below it (the side NLOS cannot reach),
+  // iterated from the median. 0 with fewer than 8 samples.
+  double NlosShiftTicks() const;
   // The exact minimiser: each term is ~|e_k'| |T - T_k|, so (11) is minimised at the median of
   // the T_k weighted by |d eq9_k / dT| (equal to ~1e-6 here; computed anyway).
   double ClosedFormMinimizer() const;

@@ -19,7 +19,8 @@ void CalibrationProblem::Report(const char* stage, int64_t done, int64_t total) 
 absl::StatusOr<MethodOutput> SolvePairSums(const CalibrationProblem& problem,
                                            const std::vector<double>& pair_sum_ticks,
                                            const std::vector<double>& weights,
-                                           const std::vector<double>* pair_variances) {
+                                           const std::vector<double>* pair_variances,
+                                           const std::vector<double>* pair_biases) {
   const int m = problem.device_count();
   const size_t pairs = problem.pairs.size();
   Eigen::MatrixXd h = Eigen::MatrixXd::Zero(m, m);
@@ -55,7 +56,16 @@ absl::StatusOr<MethodOutput> SolvePairSums(const CalibrationProblem& problem,
     }
     const Eigen::MatrixXd left = ldlt.solve(b);
     const Eigen::MatrixXd cov = ldlt.solve(left.transpose());
-    out.stderr_ticks = cov.diagonal().cwiseMax(0.0).cwiseSqrt();
+    Eigen::VectorXd variance = cov.diagonal().cwiseMax(0.0);
+    if (pair_biases != nullptr) {
+      Eigen::VectorXd gb = Eigen::VectorXd::Zero(m);
+      for (size_t p = 0; p < pairs; ++p) {
+        gb(problem.pairs[p].a) += weights[p] * (*pair_biases)[p];
+        gb(problem.pairs[p].b) += weights[p] * (*pair_biases)[p];
+      }
+      variance += ldlt.solve(gb).cwiseAbs2();
+    }
+    out.stderr_ticks = variance.cwiseSqrt();
   } else if (static_cast<int>(pairs) > m) {
     double weighted_sq = 0;
     for (size_t p = 0; p < pairs; ++p) {

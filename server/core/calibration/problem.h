@@ -43,12 +43,16 @@ struct MethodOutput {
 // Least squares (14) over pairs: per pair one estimate of T_dA + T_dB with a weight; the
 // delays minimise sum_p w_p (t_p - T_dA - T_dB)^2. Standard errors: with `pair_variances`
 // (ticks^2 per t_p) propagated through the solve, H^-1 (sum_p w_p^2 v_p a_p a_p^T) H^-1; else
-// from the weighted residual variance when there are more pairs than devices, else NaN. Needs
-// an observable graph.
+// from the weighted residual variance when there are more pairs than devices, else NaN. With
+// `pair_biases` too (ticks per t_p: a systematic error the estimate is known to carry, not
+// noise), their propagated sum H^-1 sum_p w_p b_p a_p is added in quadrature to each delay's
+// standard error: biases shared by many pairs do not average out as noise does. Needs an
+// observable graph.
 absl::StatusOr<MethodOutput> SolvePairSums(const CalibrationProblem& problem,
                                            const std::vector<double>& pair_sum_ticks,
                                            const std::vector<double>& weights,
-                                           const std::vector<double>* pair_variances = nullptr);
+                                           const std::vector<double>* pair_variances = nullptr,
+                                           const std::vector<double>* pair_biases = nullptr);
 
 // Per sample of every pair, raw ADS-TWR ToF minus the reference ToF, ticks: pair p's samples
 // are y[offset[p] .. offset[p + 1]). Float: ~0.002 tick resolution on ~3e4, far below the noise.

@@ -11,6 +11,25 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
+# Sanitizer builds (issue 15): UWB_SANITIZE=address,undefined or thread instruments every
+# target of this tree (the Debian libraries stay uninstrumented); UWB_FUZZ=ON (clang only)
+# builds the libFuzzer targets in tests/fuzz under ASan+UBSan. Both go in their own build folder
+# (see deploy/sanitize.sh and tests/fuzz/run.sh).
+set(UWB_SANITIZE "" CACHE STRING "sanitizers for every target: address,undefined or thread")
+option(UWB_FUZZ "build the libFuzzer targets (clang), with ASan and UBSan" OFF)
+if(UWB_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "UWB_FUZZ needs clang (CXX=clang++), not ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  set(UWB_SANITIZE "address,undefined")
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+if(UWB_SANITIZE)
+  add_compile_options(-fsanitize=${UWB_SANITIZE} -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=${UWB_SANITIZE})
+endif()
+
 # Every dependency is a Debian 12 package found the ordinary way; nothing is downloaded.
 find_package(Threads REQUIRED)
 find_package(absl CONFIG REQUIRED)
@@ -26,7 +45,8 @@ find_package(benchmark CONFIG REQUIRED)
 # Warnings are errors on project code only; generated protobuf code is compiled without them.
 function(uwb_strict target)
   # -Wno-restrict: GCC 12 reports false positives inside std::string at -O2 (GCC PR 105329).
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror -Wno-restrict)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror
+                         $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 endfunction()
 
 enable_testing()
@@ -36,3 +56,6 @@ add_subdirectory(server)
 add_subdirectory(storage)
 add_subdirectory(client)
 add_subdirectory(tests)
+if(UWB_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()

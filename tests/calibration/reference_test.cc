@@ -7,6 +7,7 @@
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "server/core/printable.h"
 
 namespace uwb::calibration {
 namespace {
@@ -70,6 +71,22 @@ TEST(ReferenceTest, SpecErrors) {
   EXPECT_THAT(std::string(Reference::Parse("surveyed").status().message()), HasSubstr("positions"));
   EXPECT_EQ(Reference::Parse("pairs:/nonexistent/x.csv").status().code(),
             absl::StatusCode::kNotFound);
+}
+
+// Found by tests/fuzz/reference_fuzz: a header with a byte that is not UTF-8 was echoed raw into
+// the error, which a proto3 status message or a JSON error cannot carry.
+TEST(ReferenceTest, ErrorsEchoOnlyValidUtf8) {
+  Reference ref;
+  const absl::Status header = ref.AddPairsCsv("\xff\n/", "ref\xfe.csv");
+  EXPECT_TRUE(IsValidUtf8(std::string(header.message()))) << header.message();
+  EXPECT_THAT(std::string(header.message()), HasSubstr("\\xFF"));
+  const absl::Status ids = ref.AddPairsCsv("a,b,distance_m\nA\xc3,B,1\nA\xc3,B,2\n", "r.csv");
+  EXPECT_TRUE(IsValidUtf8(std::string(ids.message()))) << ids.message();
+  for (const char* spec : {"jig:\xff", "las\xe2\x82" "er", "jig:1,\x80"}) {
+    const absl::Status s = Reference::Parse(spec).status();
+    EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << spec;
+    EXPECT_TRUE(IsValidUtf8(std::string(s.message()))) << s.message();
+  }
 }
 
 TEST(ReferenceTest, PairsFileFromDisk) {

@@ -9,6 +9,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
+#include "server/core/printable.h"
 
 namespace uwb::calibration {
 namespace {
@@ -24,8 +25,8 @@ std::string Clean(absl::string_view field) {
 absl::StatusOr<double> ParseDistance(const std::string& text) {
   double v = 0;
   if (!absl::SimpleAtod(text, &v) || !std::isfinite(v) || v < 0) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("'", text, "' is not accepted; expected a non-negative distance in metres"));
+    return absl::InvalidArgumentError(absl::StrCat(
+        "'", Printable(text), "' is not accepted; expected a non-negative distance in metres"));
   }
   return v;
 }
@@ -45,7 +46,7 @@ absl::StatusOr<Reference> Reference::Parse(const std::string& spec,
       absl::StatusOr<double> d = ParseDistance(part.substr(4));
       if (!d.ok())
         return absl::InvalidArgumentError(
-            absl::StrCat("reference ", part, ": ", d.status().message()));
+            absl::StrCat("reference ", Printable(part), ": ", d.status().message()));
       ref.SetJig(*d);
     } else if (part == "surveyed") {
       if (positions.empty()) {
@@ -57,7 +58,7 @@ absl::StatusOr<Reference> Reference::Parse(const std::string& spec,
       if (absl::Status s = ref.AddPairsFile(part.substr(6)); !s.ok()) return s;
     } else {
       return absl::InvalidArgumentError(
-          absl::StrCat("reference part '", part,
+          absl::StrCat("reference part '", Printable(part),
                        "' is not accepted; expected jig:<metres>, surveyed or pairs:<file.csv>"));
     }
   }
@@ -89,40 +90,41 @@ absl::Status Reference::AddPairsCsv(const std::string& text, const std::string& 
         if (fields[k] == "distance_m") col_d = static_cast<int>(k);
       }
       if (col_a < 0 || col_b < 0 || col_d < 0) {
-        return absl::InvalidArgumentError(
-            absl::StrCat(source, " line ", line_no, ": header '", stripped,
-                         "' is not accepted; expected a header naming the columns a,b,distance_m"));
+        return absl::InvalidArgumentError(absl::StrCat(
+            Printable(source), " line ", line_no, ": header '", Printable(std::string(stripped)),
+            "' is not accepted; expected a header naming the columns a,b,distance_m"));
       }
       columns = fields.size();
       continue;
     }
     if (fields.size() != columns) {
-      return absl::InvalidArgumentError(absl::StrCat(source, " line ", line_no, ": ", fields.size(),
-                                                     " fields; the header has ", columns));
+      return absl::InvalidArgumentError(absl::StrCat(Printable(source), " line ", line_no, ": ",
+                                                     fields.size(), " fields; the header has ",
+                                                     columns));
     }
     const std::string& a = fields[col_a];
     const std::string& b = fields[col_b];
     if (a.empty() || b.empty() || a == b) {
-      return absl::InvalidArgumentError(absl::StrCat(source, " line ", line_no, ": a = '", a,
-                                                     "', b = '", b,
-                                                     "' is not accepted; expected two distinct "
-                                                     "device ids"));
+      return absl::InvalidArgumentError(absl::StrCat(
+          Printable(source), " line ", line_no, ": a = '", Printable(a), "', b = '", Printable(b),
+          "' is not accepted; expected two distinct "
+          "device ids"));
     }
     absl::StatusOr<double> d = ParseDistance(fields[col_d]);
     if (!d.ok()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat(source, " line ", line_no, ": distance_m = ", d.status().message()));
+      return absl::InvalidArgumentError(absl::StrCat(Printable(source), " line ", line_no,
+                                                     ": distance_m = ", d.status().message()));
     }
     auto [it, inserted] = seen.emplace(Key(a, b), std::make_pair(*d, line_no));
     if (!inserted && it->second.first != *d) {
-      return absl::InvalidArgumentError(
-          absl::StrCat(source, " line ", line_no, ": pair ", a, ",", b, " = ", *d,
-                       " m contradicts line ", it->second.second, " (", it->second.first, " m)"));
+      return absl::InvalidArgumentError(absl::StrCat(
+          Printable(source), " line ", line_no, ": pair ", Printable(a), ",", Printable(b), " = ",
+          *d, " m contradicts line ", it->second.second, " (", it->second.first, " m)"));
     }
   }
   if (col_a < 0) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(source, ": no header; expected a header naming the columns a,b,distance_m"));
+    return absl::InvalidArgumentError(absl::StrCat(
+        Printable(source), ": no header; expected a header naming the columns a,b,distance_m"));
   }
   for (const auto& [key, value] : seen) pairs_[key] = value.first;
   return absl::OkStatus();
@@ -131,7 +133,8 @@ absl::Status Reference::AddPairsCsv(const std::string& text, const std::string& 
 absl::Status Reference::AddPairsFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in)
-    return absl::NotFoundError(absl::StrCat("cannot read reference pairs file '", path, "'"));
+    return absl::NotFoundError(
+        absl::StrCat("cannot read reference pairs file '", Printable(path), "'"));
   std::ostringstream text;
   text << in.rdbuf();
   return AddPairsCsv(text.str(), path);

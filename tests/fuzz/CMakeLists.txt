@@ -1,0 +1,18 @@
+# libFuzzer targets (UWB_FUZZ=ON, clang): each links the project's own code under ASan+UBSan and
+# checks invariants, not only "no crash". tests/fuzz/run.sh runs each for a bounded time from its
+# seed corpus in corpus/<name>/.
+function(uwb_fuzz name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS})
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  uwb_strict(${name})
+  list(APPEND UWB_FUZZ_TARGETS ${name})
+  set(UWB_FUZZ_TARGETS ${UWB_FUZZ_TARGETS} PARENT_SCOPE)
+endfunction()
+
+uwb_fuzz(ds_twr_fuzz SOURCES ds_twr_fuzz.cc LIBS uwb_core)
+uwb_fuzz(reference_fuzz SOURCES reference_fuzz.cc LIBS uwb_calibration)
+uwb_fuzz(sample_batch_fuzz SOURCES sample_batch_fuzz.cc LIBS uwb_ingest uwb_rpc_convert)
+
+add_custom_target(fuzz_all DEPENDS ${UWB_FUZZ_TARGETS})

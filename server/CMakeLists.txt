@@ -1,10 +1,12 @@
 add_subdirectory(core)
 add_subdirectory(core/calibration)
 add_subdirectory(core/positioning)
+add_subdirectory(core/zones)
 add_subdirectory(util)
 add_subdirectory(ingest)
 add_subdirectory(jobs)
 add_subdirectory(live)
+add_subdirectory(zones)
 add_subdirectory(rpc)
 
 add_executable(uwb-server main.cc)

@@ -1,0 +1,5 @@
+# Zones: the pure core (polygons, occupancy state machine) and the monitor that runs it on the
+# live tracker's fixes against a real store.
+uwb_test(zones_tests
+  SOURCES zone_test.cc occupancy_test.cc
+  LIBS uwb_zones_core)

@@ -178,6 +178,7 @@ FleetRegistry& Store::fleet() { return context_->fleet; }
 SampleReader& Store::samples() { return context_->samples; }
 CalibrationStore& Store::calibrations() { return context_->calibrations; }
 PositionStore& Store::positions() { return context_->positions; }
+ZoneStore& Store::zones() { return context_->zones; }
 
 absl::Status Store::SubmitWhenRoom(IngestBatch batch, IngestCallback done,
                                    std::function<void()> queued) {

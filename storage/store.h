@@ -17,6 +17,7 @@
 #include "storage/ingest.h"
 #include "storage/positions.h"
 #include "storage/samples.h"
+#include "storage/zones.h"
 
 namespace uwb::storage {
 
@@ -131,6 +132,7 @@ class Store {
   SampleReader& samples();
   CalibrationStore& calibrations();
   PositionStore& positions();
+  ZoneStore& zones();
 
   // Deletes every sample older than sample_retention_ns now, in steps that interleave with
   // ingest; returns the rows deleted. FAILED_PRECONDITION when retention is off.

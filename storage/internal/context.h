@@ -16,6 +16,7 @@
 #include "storage/positions.h"
 #include "storage/samples.h"
 #include "storage/store.h"
+#include "storage/zones.h"
 
 namespace uwb::storage::internal {
 
@@ -31,6 +32,7 @@ struct StoreContext {
   SampleReader samples{this};
   CalibrationStore calibrations{this};
   PositionStore positions{this};
+  ZoneStore zones{this};
 };
 
 }  // namespace uwb::storage::internal

@@ -180,9 +180,49 @@ ALTER TABLE positions ADD COLUMN horizontal_sigma_m REAL;
 ALTER TABLE positions ADD COLUMN vertical_sigma_m REAL;
 )sql";
 
+// Version 7: zones (geofencing). A zone is a polygon (its vertices in order) with an optional
+// height band, named by the operator. Events keep the zone's and tag's names as text, not keys:
+// they are history and outlive a deleted zone. `zone_occupancy` is who is in which zone now,
+// maintained with the events in one transaction, so a restart resumes without entering everyone
+// again; it goes with its zone.
+constexpr char kSchemaV7[] = R"sql(
+CREATE TABLE zones (
+  key INTEGER PRIMARY KEY,
+  id TEXT NOT NULL UNIQUE,
+  z_min_m REAL,
+  z_max_m REAL,
+  created_ns INTEGER NOT NULL,
+  CHECK ((z_min_m IS NULL) = (z_max_m IS NULL))
+);
+CREATE TABLE zone_vertices (
+  zone_key INTEGER NOT NULL REFERENCES zones(key) ON DELETE CASCADE,
+  idx INTEGER NOT NULL,
+  x_m REAL NOT NULL,
+  y_m REAL NOT NULL,
+  PRIMARY KEY (zone_key, idx)
+) WITHOUT ROWID;
+CREATE TABLE zone_events (
+  id INTEGER PRIMARY KEY,
+  zone TEXT NOT NULL,
+  tag TEXT NOT NULL,
+  kind TEXT NOT NULL CHECK (kind IN ('enter', 'exit')),
+  time_ns INTEGER NOT NULL,
+  confirmed_ns INTEGER NOT NULL,
+  x_m REAL NOT NULL, y_m REAL NOT NULL, z_m REAL NOT NULL
+);
+CREATE INDEX zone_events_time ON zone_events (time_ns);
+CREATE INDEX zone_events_tag_time ON zone_events (tag, time_ns);
+CREATE TABLE zone_occupancy (
+  zone_key INTEGER NOT NULL REFERENCES zones(key) ON DELETE CASCADE,
+  tag TEXT NOT NULL,
+  since_ns INTEGER NOT NULL,
+  PRIMARY KEY (zone_key, tag)
+) WITHOUT ROWID;
+)sql";
+
 const std::vector<const char*>& Migrations() {
-  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3,
-                                                      kSchemaV4, kSchemaV5, kSchemaV6};
+  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3, kSchemaV4,
+                                                      kSchemaV5, kSchemaV6, kSchemaV7};
   return migrations;
 }
 

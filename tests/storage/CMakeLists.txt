@@ -3,7 +3,7 @@
 uwb_test(storage_tests
   SOURCES backup_test.cc calibrations_test.cc crash_test.cc db_file_test.cc fleet_test.cc
           positions_test.cc retention_test.cc sample_insert_test.cc samples_test.cc schema_test.cc
-          store_test.cc
+          store_test.cc zones_test.cc
   LIBS uwb_storage absl::strings absl::time)
 
 # Ingest and calibration-read throughput against bare SQLite loops in the same run (a program

@@ -193,6 +193,53 @@ TEST(StorageSchemaTest, UpgradesARealVersion1File) {
   EXPECT_EQ(result->delays[0].std_error_ticks, 0.4);  // carried through the v3 rebuild
 }
 
+// Version 7 adds the zone tables to a version-6 file: its positions stay readable and zones,
+// events and occupancy work on it at once.
+TEST(StorageSchemaTest, UpgradeToVersion7AddsZonesAndKeepsPositions) {
+  TempDir dir;
+  const std::string path = dir.File("v6.db");
+  {
+    auto db = internal::Connection::Open(path, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, 1000);
+    ASSERT_TRUE(db.ok()) << db.status();
+    ASSERT_TRUE((*db)->Exec("PRAGMA journal_mode = WAL").ok());
+    ASSERT_TRUE(internal::Migrate(**db, 6).ok());
+    ASSERT_TRUE((*db)
+                    ->Exec("INSERT INTO device_keys (key, id) VALUES (1, 'T0'); "
+                           "INSERT INTO positions (tag, time_ns, x_m, y_m, z_m, anchors_used, "
+                           "quality) VALUES (1, 42, 1.5, 2.5, 0, 4, 'good')")
+                    .ok());
+    RawDb raw(path, SQLITE_OPEN_READONLY);
+    EXPECT_EQ(raw.Query("SELECT count(*) FROM sqlite_schema WHERE name LIKE 'zone%'"), "0");
+  }
+  auto store = OpenAt(path);
+  ASSERT_TRUE(store.ok()) << store.status();
+  EXPECT_EQ((*store)->migration_backup_path(), path + ".pre-v7.bak");
+  {
+    RawDb raw(path, SQLITE_OPEN_READONLY);
+    EXPECT_EQ(raw.Query("PRAGMA user_version"), "7");
+    EXPECT_EQ(raw.Query("SELECT group_concat(name, ',') FROM (SELECT name FROM sqlite_schema "
+                        "WHERE type = 'table' AND name LIKE 'zone%' ORDER BY name)"),
+              "zone_events,zone_occupancy,zone_vertices,zones");
+    EXPECT_EQ(raw.Query("PRAGMA integrity_check"), "ok");
+  }
+  auto fix = (*store)->positions().Latest("T0");
+  ASSERT_TRUE(fix.ok()) << fix.status();
+  EXPECT_EQ(fix->time_ns, 42);
+  EXPECT_EQ(fix->quality, "good");
+  zones::Zone zone{"dock", {{0, 0}, {4, 0}, {4, 3}}, {}, {}};
+  ASSERT_TRUE((*store)->zones().CreateZone(zone).ok());
+  std::vector<zones::ZoneEvent> events(1);
+  events[0].zone = "dock";
+  events[0].tag = "T0";
+  events[0].time_ns = 50;
+  ASSERT_TRUE((*store)->zones().AppendEvents(events).ok());
+  auto zones = (*store)->zones().ListZones();
+  ASSERT_TRUE(zones.ok()) << zones.status();
+  ASSERT_EQ(zones->size(), 1u);
+  EXPECT_EQ((*zones)[0].zone, zone);
+  EXPECT_EQ((*zones)[0].occupants, std::vector<std::string>{"T0"});
+}
+
 TEST(StorageSchemaTest, MigrationCopiesTheOldFileFirst) {
   TempDir dir;
   const std::string path = dir.File("v1.db");
@@ -248,9 +295,11 @@ TEST(StorageSchemaTest, NewerSchemaInWalModeIsRefusedAndUntouched) {
   ASSERT_TRUE(OpenAt(path).ok());
   {
     RawDb raw(path);
-    raw.Exec("PRAGMA user_version = 7");  // stays in WAL mode, as a newer binary would leave it
+    // Stays in WAL mode, as a newer binary would leave it.
+    raw.Exec(absl::StrCat("PRAGMA user_version = ", internal::kSchemaVersion + 1));
   }
-  ExpectRefusedUnchanged(path, absl::StatusCode::kFailedPrecondition, "schema version 7");
+  ExpectRefusedUnchanged(path, absl::StatusCode::kFailedPrecondition,
+                         absl::StrCat("schema version ", internal::kSchemaVersion + 1));
 }
 
 TEST(StorageSchemaTest, ForeignSqliteDatabaseIsRefusedAndUntouched) {

@@ -8,6 +8,7 @@ add_library(uwb_proto
   uwb/v1/ingest.proto
   uwb/v1/positioning.proto
   uwb/v1/simulation.proto
+  uwb/v1/zones.proto
 )
 target_link_libraries(uwb_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 target_include_directories(uwb_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR})

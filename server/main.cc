@@ -53,6 +53,10 @@ std::vector<FlagSpec> Specs() {
       {"range-sigma-m", "0.023", "line-of-sight ranging noise the fix checks test against, m"},
       {"site-margin-m", "1", "fixes farther outside the anchors' box are marked OUTSIDE_SITE"},
       {"no-fix-checks", "", "publish the plain least-squares fix without the checks", true},
+      {"zone-hysteresis-m", "0.3",
+       "zone events: enter when this far inside a zone, exit when this far outside, metres"},
+      {"zone-min-dwell-ms", "1000",
+       "zone events: a tag must stay beyond the hysteresis margin this long before it fires"},
       {"max-db-mb", "0",
        "largest size of the database file, MiB (0: no limit); past it ingest fails as on a full "
        "disk and health is NOT_SERVING"},
@@ -118,6 +122,13 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   c.positioning.range_sigma_m = *range_sigma;
   c.positioning.site_margin_m = *site_margin;
   c.positioning.check_fixes = !f.Bool("no-fix-checks");
+  absl::StatusOr<double> zone_margin = f.Double("zone-hysteresis-m", 0, 1000);
+  absl::StatusOr<int64_t> zone_dwell = f.Int("zone-min-dwell-ms", 0, 86'400'000);
+  for (const absl::Status& s : {zone_margin.status(), zone_dwell.status()}) {
+    if (!s.ok()) return s;
+  }
+  c.zones.hysteresis.margin_m = *zone_margin;
+  c.zones.hysteresis.min_dwell_ns = *zone_dwell * 1'000'000;
   absl::StatusOr<int64_t> max_db_mb = f.Int("max-db-mb", 0, int64_t{1} << 30);
   if (!max_db_mb.ok()) return max_db_mb.status();
   c.store.max_size_bytes = *max_db_mb << 20;

@@ -131,10 +131,15 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
         {{"db", s->config_.store.path}, {"backup", s->store_->migration_backup_path()}});
   }
   s->tracker_ = std::make_unique<live::PositionTracker>(*s->store_, s->config_.positioning);
+  absl::StatusOr<std::unique_ptr<zones::ZoneMonitor>> zone_monitor =
+      zones::ZoneMonitor::Start(*s->store_, *s->tracker_, s->config_.zones);
+  if (!zone_monitor.ok()) return zone_monitor.status();
+  s->zones_ = std::move(*zone_monitor);
   s->limits_ = std::make_unique<StreamLimits>(s->config_.stream_limits);
   s->ingest_ = std::make_unique<IngestService>(*s->store_, s->config_.auth, *s->limits_,
                                                s->config_.ingest, s->tracker_.get());
-  s->fleet_ = std::make_unique<FleetService>(*s->store_, s->config_.auth, s->tracker_.get());
+  s->fleet_ = std::make_unique<FleetService>(*s->store_, s->config_.auth, s->tracker_.get(),
+                                             s->zones_.get(), s->limits_.get());
   s->jobs_ = std::make_unique<jobs::CalibrationJobs>(*s->store_, s->config_.jobs);
   s->calibration_ = std::make_unique<CalibrationService>(*s->store_, *s->jobs_, s->config_.auth,
                                                          *s->limits_, s->tracker_.get());
@@ -229,6 +234,7 @@ void UwbServer::Shutdown(std::chrono::system_clock::time_point deadline) {
   // ingest commits from here on is stored but not positioned live. Ingest streams ack what
   // they have committed and end, so gateways do not hold the server until the deadline.
   tracker_->Stop();
+  zones_->Stop();  // zone watchers end too
   ingest_->Drain();
   calibration_->StopWatches();
   // gRPC's Shutdown sends GOAWAY to every connection and waits until all are gone, but with
@@ -245,6 +251,7 @@ void UwbServer::Shutdown(std::chrono::system_clock::time_point deadline) {
   if (absl::Status s = store_->Flush(); !s.ok()) {
     Log(LogLevel::kError, "server.flush_failed", {{"error", std::string(s.message())}});
   }
+  zones_.reset();    // it watches the tracker
   tracker_.reset();  // after the flush: commit callbacks may still offer to it
   const storage::StoreStats stats = store_->stats();
   Log(LogLevel::kInfo, "server.stopped",

@@ -1,6 +1,7 @@
 // The assembled uwb-server: opens the store, starts the calibration workers, registers the
 // services (Ingest, Fleet, Calibration, Positioning, Admin, health, reflection) and listens. Used
-// by main and, in-process, by the integration tests. Start and Shutdown from one thread; the
+// by main and, in-process, by the integration tests. The zone monitor is reachable for wiring
+// listeners (zone_monitor()). Start and Shutdown from one thread; the
 // services themselves are thread-safe.
 #pragma once
 
@@ -23,6 +24,7 @@
 #include "server/rpc/ingest_service.h"
 #include "server/rpc/positioning_service.h"
 #include "server/rpc/stream_limits.h"
+#include "server/zones/zone_monitor.h"
 #include "storage/store.h"
 
 namespace uwb::rpc {
@@ -46,6 +48,7 @@ struct ServerConfig {
   std::chrono::milliseconds health_interval{std::chrono::seconds(1)};
   jobs::JobsOptions jobs;
   live::TrackerOptions positioning;
+  zones::ZoneMonitorOptions zones;  // hysteresis and dwell of zone events
   int max_message_bytes = 4 << 20;
 };
 
@@ -56,6 +59,8 @@ class UwbServer {
 
   int port() const { return port_; }
   storage::Store& store() { return *store_; }
+  // Zone events: add listeners (e.g. a publisher) here, after Start.
+  zones::ZoneMonitor& zone_monitor() { return *zones_; }
 
   // Stops accepting calls, lets running calls finish until `deadline` (then cancels them),
   // cancels running calibrations, and commits every batch already handed to the store.
@@ -75,6 +80,7 @@ class UwbServer {
   std::unique_ptr<StreamLimits> limits_;
   std::unique_ptr<jobs::CalibrationJobs> jobs_;
   std::unique_ptr<live::PositionTracker> tracker_;
+  std::unique_ptr<zones::ZoneMonitor> zones_;  // watches tracker_
   std::unique_ptr<IngestService> ingest_;
   std::unique_ptr<FleetService> fleet_;
   std::unique_ptr<CalibrationService> calibration_;

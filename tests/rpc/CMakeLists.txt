@@ -12,3 +12,9 @@ uwb_test(rpc_tests
 target_compile_definitions(rpc_tests PRIVATE UWB_SERVER_BINARY="$<TARGET_FILE:uwb-server>"
                                             UWBCTL_BINARY="$<TARGET_FILE:uwbctl>")
 add_dependencies(rpc_tests uwb-server uwbctl)
+
+# Zones end to end: gRPC zone management, a tag walking in and out through the real ingest,
+# tracker and zone monitor, roles and refusals.
+uwb_test(zone_rpc_tests
+  SOURCES zone_service_test.cc
+  LIBS uwb_test_server)

@@ -12,6 +12,7 @@ uwb_strict(uwb_grpc_client)
 
 add_executable(uwbctl uwbctl/main.cc uwbctl/backup_command.cc uwbctl/calibration_commands.cc
   uwbctl/fleet_commands.cc uwbctl/ingest_command.cc uwbctl/positions_commands.cc)
+target_sources(uwbctl PRIVATE uwbctl/zones_commands.cc)
 target_link_libraries(uwbctl PRIVATE uwb_grpc_client uwb_calibration uwb_util)
 uwb_strict(uwbctl)
 

@@ -34,6 +34,7 @@ std::vector<Command> IngestCommands();
 std::vector<Command> CalibrationCommands();
 std::vector<Command> PositionCommands();
 std::vector<Command> BackupCommands();
+std::vector<Command> ZoneCommands();  // zones_commands.cc
 
 // A stub of `Service` on the connection's channel (e.g. MakeStub<v1::Fleet>(c)).
 template <typename Service>

@@ -62,6 +62,7 @@ int Main(int argc, char** argv) {
   for (Command& c : CalibrationCommands()) commands.push_back(std::move(c));
   for (Command& c : PositionCommands()) commands.push_back(std::move(c));
   for (Command& c : BackupCommands()) commands.push_back(std::move(c));
+  for (Command& c : ZoneCommands()) commands.push_back(std::move(c));
   // Global flags may come before the command ("uwbctl --server X health"): set them aside.
   std::vector<std::string> leading, args;
   const std::vector<FlagSpec> globals = GlobalFlags();

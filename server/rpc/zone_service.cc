@@ -118,6 +118,7 @@ grpc::Status FleetService::WatchZoneEvents(grpc::ServerContext* context,
   const std::set<std::string> tag_filter(request->tag_ids().begin(), request->tag_ids().end());
   uint64_t cursor = std::numeric_limits<uint64_t>::max();  // only events from now on
   zones_->WaitForEvents(&cursor, std::chrono::milliseconds(0));
+  Log(LogLevel::kDebug, "zones.watch_started", {{"by", who->name}});
   int64_t skipped_total = 0;
   while (!context->IsCancelled()) {
     if (zones_->stopped()) return grpc::Status::OK;  // server shutting down

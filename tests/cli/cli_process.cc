@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <fstream>
 #include <iterator>
 #include <regex>
@@ -65,7 +66,7 @@ std::string ReadFile(const std::string& path) {
 
 RunResult RunBinary(const std::string& binary, const std::vector<std::string>& args,
                     std::chrono::seconds timeout, const TempFolder& folder) {
-  static int runs = 0;
+  static std::atomic<int> runs{0};  // tests may run two binaries at once (a watch)
   const std::string base = folder.File("run" + std::to_string(++runs));
   RunResult result;
   const pid_t pid = Spawn(binary, args, base + ".out", base + ".err");

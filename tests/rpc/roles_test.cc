@@ -62,6 +62,19 @@ grpc::Status WatchPositionsBriefly(const client::Connection& c) {
   return s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED ? grpc::Status::OK : s;
 }
 
+grpc::Status WatchZoneEventsBriefly(const client::Connection& c) {
+  auto stub = v1::Fleet::NewStub(*client::MakeChannel(c));
+  grpc::ClientContext context;
+  client::AttachToken(c, context);
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(300));
+  auto reader = stub->WatchZoneEvents(&context, {});
+  v1::ZoneEvent e;
+  while (reader->Read(&e)) {
+  }
+  const grpc::Status s = reader->Finish();
+  return s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED ? grpc::Status::OK : s;
+}
+
 grpc::Status WatchMissingJob(const client::Connection& c) {
   auto stub = v1::Calibration::NewStub(*client::MakeChannel(c));
   grpc::ClientContext context;
@@ -137,6 +150,15 @@ std::vector<Rpc> AllRpcs() {
   latest.set_tag_id("T0");
   v1::GetTrackRequest track;
   track.set_tag_id("T0");
+  v1::CreateZoneRequest create_zone;
+  create_zone.mutable_zone()->set_id("roles");
+  for (const auto& [x, y] : {std::pair{0.0, 0.0}, std::pair{1.0, 0.0}, std::pair{0.0, 1.0}}) {
+    v1::Vertex* v = create_zone.mutable_zone()->add_polygon();
+    v->set_x_m(x);
+    v->set_y_m(y);
+  }
+  v1::DeleteZoneRequest delete_zone;
+  delete_zone.set_id("nowhere");
   return {
       {"Positioning.GetLatest",
        Positioning<v1::GetLatestRequest, v1::TagPosition>(&P::GetLatest, latest), false, true,
@@ -186,6 +208,17 @@ std::vector<Rpc> AllRpcs() {
       {"Fleet.ListGateways",
        Unary<v1::ListGatewaysRequest, v1::ListGatewaysResponse>(&S::ListGateways), false, true,
        true},
+      {"Fleet.CreateZone", Unary<v1::CreateZoneRequest, v1::Zone>(&S::CreateZone, create_zone),
+       false, true, false},
+      {"Fleet.ListZones", Unary<v1::ListZonesRequest, v1::ListZonesResponse>(&S::ListZones), false,
+       true, true},
+      {"Fleet.DeleteZone",
+       Unary<v1::DeleteZoneRequest, v1::DeleteZoneResponse>(&S::DeleteZone, delete_zone), false,
+       true, false},
+      {"Fleet.ListZoneEvents",
+       Unary<v1::ListZoneEventsRequest, v1::ListZoneEventsResponse>(&S::ListZoneEvents), false,
+       true, true},
+      {"Fleet.WatchZoneEvents", WatchZoneEventsBriefly, false, true, true},
   };
 }
 

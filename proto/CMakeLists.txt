@@ -6,6 +6,7 @@ add_library(uwb_proto
   uwb/v1/common.proto
   uwb/v1/fleet.proto
   uwb/v1/ingest.proto
+  uwb/v1/mqtt.proto
   uwb/v1/positioning.proto
   uwb/v1/simulation.proto
 )

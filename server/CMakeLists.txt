@@ -5,6 +5,7 @@ add_subdirectory(util)
 add_subdirectory(ingest)
 add_subdirectory(jobs)
 add_subdirectory(live)
+add_subdirectory(mqtt)
 add_subdirectory(rpc)
 
 add_executable(uwb-server main.cc)

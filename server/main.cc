@@ -7,6 +7,8 @@
 #include <iostream>
 
 #include "absl/strings/str_cat.h"
+#include "server/mqtt/options.h"
+#include "server/mqtt/topics.h"
 #include "server/rpc/listen_address.h"
 #include "server/rpc/server.h"
 #include "server/util/flags.h"
@@ -56,10 +58,69 @@ std::vector<FlagSpec> Specs() {
       {"max-db-mb", "0",
        "largest size of the database file, MiB (0: no limit); past it ingest fails as on a full "
        "disk and health is NOT_SERVING"},
+      {"mqtt-url", "",
+       "publish positions to this MQTT broker: mqtt://host[:port] or mqtts://host[:port] "
+       "(TLS); empty: off"},
+      {"mqtt-prefix", "uwb", "topic prefix, one or more levels: <prefix>/<site>/..."},
+      {"mqtt-site", "site", "this server's site name, one topic level"},
+      {"mqtt-qos", "1", "QoS of the published messages: 0, 1 or 2"},
+      {"mqtt-retain", "true", "retain each tag's location message (true or false)"},
+      {"mqtt-client-id", "", "MQTT client id (default uwb-server-<site>)"},
+      {"mqtt-username", "", "broker user name"},
+      {"mqtt-password-file", "", "file whose first line is the broker password"},
+      {"mqtt-tls-ca", "", "PEM CA file of the broker's certificate (mqtts; default: system CAs)"},
+      {"mqtt-tls-cert", "", "PEM client certificate for the broker (with --mqtt-tls-key)"},
+      {"mqtt-tls-key", "", "PEM key of --mqtt-tls-cert"},
+      {"mqtt-queue", "10000",
+       "messages waiting for the broker; beyond it the oldest location is dropped (counted)"},
       {"shutdown-grace-s", "10", "on SIGTERM, how long running calls may finish"},
       {"log-level", "info", "debug, info, warn or error"},
       {"help", "", "show the flags", true},
   };
+}
+
+absl::Status MqttFromFlags(const FlagSet& f, rpc::ServerConfig& c) {
+  const std::string url = f.String("mqtt-url");
+  c.mqtt_enabled = !url.empty();
+  if (!c.mqtt_enabled) return absl::OkStatus();
+  mqtt::MqttOptions& m = c.mqtt;
+  absl::StatusOr<mqtt::BrokerAddress> broker = mqtt::ParseBrokerUrl(f.Origin("mqtt-url"), url);
+  if (!broker.ok()) return broker.status();
+  m.broker = *broker;
+  m.prefix = f.String("mqtt-prefix");
+  if (auto s = mqtt::ValidateTopicPrefix(f.Origin("mqtt-prefix"), m.prefix); !s.ok()) return s;
+  m.site = f.String("mqtt-site");
+  if (auto s = mqtt::ValidateTopicLevel(f.Origin("mqtt-site"), m.site); !s.ok()) return s;
+  absl::StatusOr<int64_t> qos = f.Int("mqtt-qos", 0, 2);
+  absl::StatusOr<int64_t> queue = f.Int("mqtt-queue", 1, 10'000'000);
+  for (const absl::Status& s : {qos.status(), queue.status()}) {
+    if (!s.ok()) return s;
+  }
+  m.qos = static_cast<int>(*qos);
+  m.queue_capacity = static_cast<size_t>(*queue);
+  const std::string retain = f.String("mqtt-retain");
+  if (retain != "true" && retain != "false") {
+    return absl::InvalidArgumentError(absl::StrCat(f.Origin("mqtt-retain"), ": '", retain,
+                                                   "' is not accepted; use true or false"));
+  }
+  m.retain = retain == "true";
+  m.client_id = f.String("mqtt-client-id");
+  m.username = f.String("mqtt-username");
+  if (const std::string file = f.String("mqtt-password-file"); !file.empty()) {
+    bool others_can_read = false;
+    absl::StatusOr<std::string> password =
+        mqtt::ReadPasswordFile(f.Origin("mqtt-password-file"), file, &others_can_read);
+    if (!password.ok()) return password.status();
+    m.password = *std::move(password);
+    if (others_can_read) {
+      Log(LogLevel::kWarning, "server.secret_readable",
+          {{"file", file}, {"why", "group or others may read the MQTT password; chmod 600"}});
+    }
+  }
+  m.tls_ca = f.String("mqtt-tls-ca");
+  m.tls_cert = f.String("mqtt-tls-cert");
+  m.tls_key = f.String("mqtt-tls-key");
+  return mqtt::ValidateOptions(m);
 }
 
 absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
@@ -142,6 +203,7 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   c.store.sample_retention_ns = static_cast<int64_t>(*retention * 86400e9);
   c.jobs.workers = static_cast<int>(*workers);
   c.jobs.engine_threads = static_cast<int>(*threads);
+  if (absl::Status s = MqttFromFlags(f, c); !s.ok()) return s;
   return c;
 }
 

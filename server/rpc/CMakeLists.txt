@@ -21,6 +21,6 @@ add_library(uwb_rpc
   stream_limits.cc
   tls_files.cc
 )
-target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_jobs uwb_live uwb_ingest uwb_storage uwb_util uwb_proto
+target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_jobs uwb_live uwb_mqtt uwb_ingest uwb_storage uwb_util uwb_proto
   gRPC::grpc++ gRPC::grpc++_reflection OpenSSL::SSL OpenSSL::Crypto)
 uwb_strict(uwb_rpc)

@@ -131,6 +131,12 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
         {{"db", s->config_.store.path}, {"backup", s->store_->migration_backup_path()}});
   }
   s->tracker_ = std::make_unique<live::PositionTracker>(*s->store_, s->config_.positioning);
+  if (s->config_.mqtt_enabled) {
+    absl::StatusOr<std::unique_ptr<mqtt::MqttPublisher>> publisher =
+        mqtt::MqttPublisher::Start(s->config_.mqtt, *s->tracker_, *s->store_);
+    if (!publisher.ok()) return publisher.status();
+    s->mqtt_ = std::move(*publisher);
+  }
   s->limits_ = std::make_unique<StreamLimits>(s->config_.stream_limits);
   s->ingest_ = std::make_unique<IngestService>(*s->store_, s->config_.auth, *s->limits_,
                                                s->config_.ingest, s->tracker_.get());
@@ -245,6 +251,8 @@ void UwbServer::Shutdown(std::chrono::system_clock::time_point deadline) {
   if (absl::Status s = store_->Flush(); !s.ok()) {
     Log(LogLevel::kError, "server.flush_failed", {{"error", std::string(s.message())}});
   }
+  if (mqtt_) mqtt_->Stop();  // publishes the last fixes (briefly), then "offline"
+  mqtt_.reset();
   tracker_.reset();  // after the flush: commit callbacks may still offer to it
   const storage::StoreStats stats = store_->stats();
   Log(LogLevel::kInfo, "server.stopped",

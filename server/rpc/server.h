@@ -16,6 +16,7 @@
 #include "grpcpp/server.h"
 #include "server/jobs/calibration_jobs.h"
 #include "server/live/position_tracker.h"
+#include "server/mqtt/publisher.h"
 #include "server/rpc/admin_service.h"
 #include "server/rpc/auth.h"
 #include "server/rpc/calibration_service.h"
@@ -46,6 +47,9 @@ struct ServerConfig {
   std::chrono::milliseconds health_interval{std::chrono::seconds(1)};
   jobs::JobsOptions jobs;
   live::TrackerOptions positioning;
+  // The MQTT feed: off when `mqtt_enabled` is false (no --mqtt-url).
+  bool mqtt_enabled = false;
+  mqtt::MqttOptions mqtt;
   int max_message_bytes = 4 << 20;
 };
 
@@ -56,6 +60,8 @@ class UwbServer {
 
   int port() const { return port_; }
   storage::Store& store() { return *store_; }
+  // The MQTT publisher, null when MQTT is off: zone events go through PublishZoneEvent.
+  mqtt::MqttPublisher* mqtt() { return mqtt_.get(); }
 
   // Stops accepting calls, lets running calls finish until `deadline` (then cancels them),
   // cancels running calibrations, and commits every batch already handed to the store.
@@ -75,6 +81,7 @@ class UwbServer {
   std::unique_ptr<StreamLimits> limits_;
   std::unique_ptr<jobs::CalibrationJobs> jobs_;
   std::unique_ptr<live::PositionTracker> tracker_;
+  std::unique_ptr<mqtt::MqttPublisher> mqtt_;  // a tracker watcher: destroyed before it
   std::unique_ptr<IngestService> ingest_;
   std::unique_ptr<FleetService> fleet_;
   std::unique_ptr<CalibrationService> calibration_;

@@ -1,0 +1,98 @@
+#include "server/mqtt/payloads.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "google/protobuf/util/json_util.h"
+#include "google/protobuf/util/time_util.h"
+
+namespace uwb::mqtt {
+namespace {
+
+using google::protobuf::util::TimeUtil;
+
+// Accuracy radius (2DRMS) at which a good fix's quality reaches its floor.
+constexpr double kZeroQualityRadiusM = 1.0;
+
+double KnownOrZero(double v) { return std::isfinite(v) && v > 0 ? v : 0.0; }
+
+v1::FixQuality QualityOf(const std::string& name) {
+  if (name == "good") return v1::FIX_QUALITY_GOOD;
+  if (name == "suspect") return v1::FIX_QUALITY_SUSPECT;
+  if (name == "outside_site") return v1::FIX_QUALITY_OUTSIDE_SITE;
+  return v1::FIX_QUALITY_UNSPECIFIED;
+}
+
+}  // namespace
+
+int QualityPercent(v1::FixQuality quality, double accuracy_radius_m) {
+  if (quality != v1::FIX_QUALITY_GOOD && quality != v1::FIX_QUALITY_SUSPECT) return 0;
+  int score = 50;
+  if (std::isfinite(accuracy_radius_m) && accuracy_radius_m > 0) {
+    const double fraction = 1.0 - accuracy_radius_m / kZeroQualityRadiusM;
+    score = std::clamp(static_cast<int>(std::lround(100 * fraction)), 1, 100);
+  }
+  return quality == v1::FIX_QUALITY_SUSPECT ? std::min(score, 50) : score;
+}
+
+v1::MqttTagLocation LocationMessage(const std::string& site, const storage::PositionFix& fix) {
+  v1::MqttTagLocation m;
+  m.set_site(site);
+  m.set_tag_id(fix.tag);
+  *m.mutable_time() = TimeUtil::NanosecondsToTimestamp(fix.time_ns);
+  m.set_time_unix_ns(fix.time_ns);
+  m.mutable_position()->set_x_m(fix.x_m);
+  m.mutable_position()->set_y_m(fix.y_m);
+  m.mutable_position()->set_z_m(fix.z_m);
+  const v1::FixQuality quality = QualityOf(fix.quality);
+  const double horizontal = KnownOrZero(fix.horizontal_sigma_m);
+  m.set_fix_quality(quality);
+  m.set_accuracy_radius_m(2 * horizontal);
+  m.set_quality_percent(QualityPercent(quality, m.accuracy_radius_m()));
+  m.set_horizontal_sigma_m(horizontal);
+  m.set_vertical_sigma_m(KnownOrZero(fix.vertical_sigma_m));
+  m.set_anchors_used(fix.anchors_used);
+  for (const std::string& a : fix.excluded_anchors) m.add_excluded_anchor_ids(a);
+  for (absl::string_view r : absl::StrSplit(fix.quality_reasons, "; ", absl::SkipEmpty())) {
+    m.add_quality_reasons(std::string(r));
+  }
+  m.set_residual_rms_m(KnownOrZero(fix.residual_rms_m));
+  m.set_dop(KnownOrZero(fix.dop));
+  m.set_calibration_job_id(fix.calibration_id.value_or(0));
+  m.set_filtered(false);
+  return m;
+}
+
+v1::MqttActiveCalibration CalibrationMessage(
+    const std::string& site, const std::optional<storage::ActiveCalibration>& active,
+    const storage::CalibrationJob* job, int devices) {
+  v1::MqttActiveCalibration m;
+  m.set_site(site);
+  if (!active.has_value()) return m;
+  m.set_job_id(active->job_id);
+  *m.mutable_activated_time() = TimeUtil::NanosecondsToTimestamp(active->activated_ns);
+  m.set_activated_unix_ns(active->activated_ns);
+  if (job != nullptr) {
+    m.set_method(job->method);
+    m.set_verdict(job->verdict);
+  }
+  m.set_devices(devices);
+  return m;
+}
+
+absl::StatusOr<std::string> ToJson(const google::protobuf::Message& message) {
+  google::protobuf::util::JsonPrintOptions options;
+  options.preserve_proto_field_names = true;
+  options.always_print_primitive_fields = true;
+  std::string out;
+  const auto status = google::protobuf::util::MessageToJsonString(message, &out, options);
+  if (!status.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("cannot print ", message.GetTypeName(), " as JSON: ", status.ToString()));
+  }
+  return out;
+}
+
+}  // namespace uwb::mqtt

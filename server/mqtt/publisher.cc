@@ -1,0 +1,452 @@
+#include "server/mqtt/publisher.h"
+
+#include <mosquitto.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <mutex>
+
+#include "absl/strings/str_cat.h"
+#include "google/protobuf/util/time_util.h"
+#include "server/mqtt/payloads.h"
+#include "server/util/log.h"
+
+namespace uwb::mqtt {
+namespace {
+
+using std::chrono::milliseconds;
+using std::chrono::steady_clock;
+
+constexpr char kOnline[] = "online";
+constexpr char kOffline[] = "offline";
+constexpr int kPresenceQos = 1;
+
+int64_t NowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+std::string ConnackHint(int rc) {
+  // MQTT 3.1.1 CONNACK codes 4 and 5: the broker's password file or ACL refused us.
+  if (rc == 4 || rc == 5) {
+    return "check --mqtt-username and --mqtt-password-file against the broker's password file "
+           "and ACL";
+  }
+  if (rc == 2) return "the broker refused --mqtt-client-id";
+  return "see the broker's log";
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<MqttPublisher>> MqttPublisher::Start(MqttOptions options,
+                                                                    live::PositionTracker& tracker,
+                                                                    storage::Store& store) {
+  if (absl::Status s = ValidateOptions(options); !s.ok()) return s;
+  static std::once_flag init;
+  std::call_once(init, [] { mosquitto_lib_init(); });
+  std::unique_ptr<MqttPublisher> p(new MqttPublisher(std::move(options), tracker, store));
+  const MqttOptions& o = p->options_;
+  const std::string id = o.client_id.empty() ? absl::StrCat("uwb-server-", o.site) : o.client_id;
+  p->client_ = mosquitto_new(id.c_str(), /*clean_session=*/true, p.get());
+  if (p->client_ == nullptr) return absl::ResourceExhaustedError("mosquitto_new failed");
+  mosquitto_threaded_set(p->client_, true);  // we publish from the sender thread
+  mosquitto_max_inflight_messages_set(p->client_, static_cast<unsigned>(o.max_in_flight));
+  mosquitto_connect_callback_set(p->client_, &MqttPublisher::OnConnect);
+  mosquitto_disconnect_callback_set(p->client_, &MqttPublisher::OnDisconnect);
+  mosquitto_publish_callback_set(p->client_, &MqttPublisher::OnPublish);
+  const std::string status = p->topics_.Status();
+  int rc = mosquitto_will_set(p->client_, status.c_str(), sizeof kOffline - 1, kOffline,
+                              kPresenceQos, /*retain=*/true);
+  if (rc == MOSQ_ERR_SUCCESS && !o.username.empty()) {
+    rc = mosquitto_username_pw_set(p->client_, o.username.c_str(),
+                                   o.password.empty() ? nullptr : o.password.c_str());
+  }
+  if (rc == MOSQ_ERR_SUCCESS && o.broker.tls) {
+    rc = mosquitto_tls_set(p->client_, o.tls_ca.empty() ? nullptr : o.tls_ca.c_str(),
+                           o.tls_ca.empty() ? "/etc/ssl/certs" : nullptr,
+                           o.tls_cert.empty() ? nullptr : o.tls_cert.c_str(),
+                           o.tls_key.empty() ? nullptr : o.tls_key.c_str(), nullptr);
+  }
+  if (rc != MOSQ_ERR_SUCCESS) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("MQTT client setup failed: ", mosquitto_strerror(rc)));
+  }
+  p->PollCalibration();  // so that the first session publishes it
+  p->watcher_ = std::thread([raw = p.get()] { raw->WatchTracker(); });
+  p->sender_ = std::thread([raw = p.get()] { raw->Send(); });
+  p->network_ = std::thread([raw = p.get()] { raw->RunNetwork(); });
+  Log(LogLevel::kInfo, "mqtt.started",
+      {{"broker",
+        absl::StrCat(o.broker.tls ? "mqtts://" : "mqtt://", o.broker.host, ":", o.broker.port)},
+       {"topics", absl::StrCat(o.prefix, "/", o.site, "/#")},
+       {"client_id", id},
+       {"qos", o.qos},
+       {"retain", o.retain ? "true" : "false"},
+       {"queue", static_cast<int64_t>(o.queue_capacity)}});
+  return p;
+}
+
+MqttPublisher::MqttPublisher(MqttOptions options, live::PositionTracker& tracker,
+                             storage::Store& store)
+    : options_(std::move(options)),
+      topics_(options_.prefix, options_.site),
+      tracker_(tracker),
+      store_(store),
+      outbox_(options_.queue_capacity),
+      backoff_(options_.reconnect_min) {
+  counters_.set_site(options_.site);
+}
+
+MqttPublisher::~MqttPublisher() {
+  Stop();
+  if (client_ != nullptr) mosquitto_destroy(client_);
+}
+
+void MqttPublisher::PutControl(Control slot, OutboxMessage message) {
+  {
+    std::lock_guard lock(mu_);
+    control_[slot] = std::move(message);
+  }
+  send_cv_.notify_one();
+}
+
+absl::Status MqttPublisher::PublishZoneEvent(const std::string& zone_id,
+                                             const google::protobuf::Message& event) {
+  if (absl::Status s = ValidateTopicLevel("zone_id", zone_id); !s.ok()) return s;
+  absl::StatusOr<std::string> json = ToJson(event);
+  bool dropped = false;
+  {
+    std::lock_guard lock(mu_);
+    if (!json.ok()) {
+      counters_.set_publish_errors(counters_.publish_errors() + 1);
+      return json.status();
+    }
+    dropped = !outbox_.PutEvent({topics_.ZoneEvents(zone_id), *std::move(json), options_.qos,
+                                 /*retain=*/false, /*key=*/""});
+  }
+  send_cv_.notify_one();
+  if (dropped) {
+    Log(LogLevel::kWarning, "mqtt.event_dropped",
+        {{"zone", zone_id},
+         {"why", "the outbox is full of events (broker away?); the oldest was dropped"},
+         {"events_dropped", stats().events_dropped()}});
+  }
+  return absl::OkStatus();
+}
+
+bool MqttPublisher::WaitStop(milliseconds timeout) {
+  std::unique_lock lock(mu_);
+  return stop_cv_.wait_for(lock, timeout, [this] { return stopping_; });
+}
+
+void MqttPublisher::WatchTracker() {
+  uint64_t cursor = 0;
+  auto next_poll = steady_clock::now() + options_.calibration_poll;
+  auto next_stats = steady_clock::now() + options_.stats_interval;
+  for (;;) {
+    {
+      std::lock_guard lock(mu_);
+      if (stopping_) return;
+    }
+    const uint64_t before = cursor;
+    std::vector<storage::PositionFix> fixes = tracker_.WaitForFixes(
+        &cursor, std::min<milliseconds>(options_.calibration_poll, milliseconds(100)));
+    const int64_t missed =
+        static_cast<int64_t>(cursor - before) - static_cast<int64_t>(fixes.size());
+    if (fixes.empty() && tracker_.stopped() && WaitStop(milliseconds(100))) return;
+    std::vector<OutboxMessage> messages;
+    messages.reserve(fixes.size());
+    for (const storage::PositionFix& f : fixes) {
+      absl::StatusOr<std::string> json = ToJson(LocationMessage(options_.site, f));
+      if (!json.ok()) continue;  // cannot happen for our own message; counted below
+      messages.push_back(
+          {topics_.Location(f.tag), *std::move(json), options_.qos, options_.retain, f.tag});
+    }
+    {
+      std::lock_guard lock(mu_);
+      counters_.set_locations_missed(counters_.locations_missed() + std::max<int64_t>(missed, 0));
+      counters_.set_publish_errors(counters_.publish_errors() +
+                                   static_cast<int64_t>(fixes.size() - messages.size()));
+      for (OutboxMessage& m : messages) outbox_.PutLatest(std::move(m));
+    }
+    if (!messages.empty()) send_cv_.notify_one();
+    const auto now = steady_clock::now();
+    if (now >= next_poll) {
+      PollCalibration();
+      next_poll = now + options_.calibration_poll;
+    }
+    if (now >= next_stats) {
+      QueueStats();
+      LogDrops(/*final=*/false);
+      next_stats = now + options_.stats_interval;
+    }
+  }
+}
+
+void MqttPublisher::PollCalibration() {
+  // Polled rather than hooked into ActivateCalibration: the store is the one source of truth
+  // (a restore or another activation path is seen too) and the RPC layer stays unaware of MQTT.
+  // One indexed read a second costs nothing next to ingest.
+  absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
+      store_.calibrations().GetActive();
+  if (!active.ok()) {
+    Log(LogLevel::kWarning, "mqtt.calibration_read_failed",
+        {{"error", std::string(active.status().message())}});
+    return;
+  }
+  const int64_t job_id = active->has_value() ? (*active)->job_id : 0;
+  const int64_t activated_ns = active->has_value() ? (*active)->activated_ns : 0;
+  if (job_id == last_job_id_ && activated_ns == last_activated_ns_) return;
+  last_job_id_ = job_id;
+  last_activated_ns_ = activated_ns;
+  std::optional<storage::CalibrationJob> job;
+  int devices = 0;
+  if (job_id != 0) {
+    if (auto j = store_.calibrations().GetJob(job_id); j.ok()) job = *j;
+    if (auto r = store_.calibrations().GetResult(job_id); r.ok()) {
+      devices = static_cast<int>(r->delays.size());
+    }
+  }
+  absl::StatusOr<std::string> json =
+      ToJson(CalibrationMessage(options_.site, *active, job ? &*job : nullptr, devices));
+  if (!json.ok()) return;
+  {
+    std::lock_guard lock(mu_);
+    calibration_json_ = *json;
+  }
+  PutControl(kCalibration,
+             {topics_.CalibrationActive(), *std::move(json), options_.qos, /*retain=*/true, ""});
+}
+
+v1::MqttPublisherStats MqttPublisher::stats() const {
+  std::lock_guard lock(mu_);
+  v1::MqttPublisherStats s = counters_;
+  *s.mutable_time() = google::protobuf::util::TimeUtil::NanosecondsToTimestamp(NowNs());
+  s.set_connected(connected_);
+  const OutboxStats& o = outbox_.stats();
+  s.set_locations_queued(o.latest_queued);
+  s.set_locations_overwritten(o.latest_overwritten);
+  s.set_locations_dropped(o.latest_dropped);
+  s.set_events_queued(o.events_queued);
+  s.set_events_dropped(o.events_dropped);
+  s.set_queue_depth(static_cast<int64_t>(outbox_.size() + control_.size()));
+  return s;
+}
+
+void MqttPublisher::QueueStats() {
+  absl::StatusOr<std::string> json = ToJson(stats());
+  if (!json.ok()) return;
+  PutControl(kStats, {topics_.Stats(), *std::move(json), options_.qos, /*retain=*/false, ""});
+}
+
+void MqttPublisher::LogDrops(bool final) {
+  const v1::MqttPublisherStats s = stats();
+  const int64_t drops =
+      s.locations_overwritten() + s.locations_dropped() + s.locations_missed() + s.events_dropped();
+  if (!final && drops == logged_drops_) return;
+  logged_drops_ = drops;
+  Log(final ? LogLevel::kInfo : LogLevel::kWarning, final ? "mqtt.stopped" : "mqtt.dropped",
+      {{"published", s.messages_published()},
+       {"locations_queued", s.locations_queued()},
+       {"locations_overwritten", s.locations_overwritten()},
+       {"locations_dropped", s.locations_dropped()},
+       {"locations_missed", s.locations_missed()},
+       {"events_dropped", s.events_dropped()},
+       {"publish_errors", s.publish_errors()},
+       {"connects", s.connects()},
+       {"queue_depth", s.queue_depth()}});
+}
+
+void MqttPublisher::Send() {
+  std::unique_lock lock(mu_);
+  for (;;) {
+    auto ready = [this] {
+      return connected_ && in_flight_ < options_.max_in_flight &&
+             (!control_.empty() || !outbox_.empty());
+    };
+    if (stopping_) {
+      // Flushing: send while connected, until empty or the deadline.
+      send_cv_.wait_until(lock, flush_deadline_, [&] {
+        return ready() || !connected_ || (control_.empty() && outbox_.empty());
+      });
+      if (!ready() || steady_clock::now() >= flush_deadline_) return;
+    } else {
+      send_cv_.wait(lock, [&] { return stopping_ || ready(); });
+      if (!ready()) continue;
+    }
+    std::optional<Control> slot;
+    OutboxMessage m;
+    if (!control_.empty()) {
+      slot = control_.begin()->first;
+      m = std::move(control_.begin()->second);
+      control_.erase(control_.begin());
+    } else {
+      m = *outbox_.Pop();
+    }
+    ++in_flight_;
+    lock.unlock();
+    const int rc =
+        mosquitto_publish(client_, nullptr, m.topic.c_str(), static_cast<int>(m.payload.size()),
+                          m.payload.data(), m.qos, m.retain);
+    lock.lock();
+    if (rc == MOSQ_ERR_SUCCESS) {
+      counters_.set_messages_published(counters_.messages_published() + 1);
+      continue;
+    }
+    --in_flight_;
+    // Not connected after all (the session just ended): keep it for the next session.
+    if (rc == MOSQ_ERR_NO_CONN) {
+      if (!slot) {
+        outbox_.PutBack(std::move(m));
+      } else {
+        control_.try_emplace(*slot, std::move(m));  // unless a newer one is queued
+      }
+      connected_ = false;
+      continue;
+    }
+    counters_.set_publish_errors(counters_.publish_errors() + 1);
+    lock.unlock();
+    Log(LogLevel::kWarning, "mqtt.publish_failed",
+        {{"topic", m.topic}, {"error", mosquitto_strerror(rc)}});
+    lock.lock();
+  }
+}
+
+void MqttPublisher::OnConnect(mosquitto*, void* self, int rc) {
+  auto* p = static_cast<MqttPublisher*>(self);
+  if (rc != 0) {
+    {
+      std::lock_guard lock(p->mu_);
+      p->counters_.set_connect_failures(p->counters_.connect_failures() + 1);
+    }
+    Log(LogLevel::kError, "mqtt.connect_refused",
+        {{"broker", absl::StrCat(p->options_.broker.host, ":", p->options_.broker.port)},
+         {"reason", mosquitto_connack_string(rc)},
+         {"hint", ConnackHint(rc)},
+         {"retry_in_ms", static_cast<int64_t>(p->backoff_.count())}});
+    return;
+  }
+  p->session_up_ = true;
+  p->backoff_ = p->options_.reconnect_min;
+  std::string calibration;
+  int64_t connects = 0;
+  {
+    std::lock_guard lock(p->mu_);
+    p->connected_ = true;
+    p->in_flight_ = 0;
+    p->counters_.set_connects(p->counters_.connects() + 1);
+    connects = p->counters_.connects();
+    calibration = p->calibration_json_;
+    // Presence first; the calibration again, as a broker without persistence lost it.
+    if (!calibration.empty()) {
+      p->control_.try_emplace(
+          kCalibration, OutboxMessage{p->topics_.CalibrationActive(), calibration, p->options_.qos,
+                                      /*retain=*/true, ""});
+    }
+    p->control_[kStatus] = {p->topics_.Status(), kOnline, kPresenceQos, /*retain=*/true, ""};
+  }
+  p->send_cv_.notify_one();
+  Log(LogLevel::kInfo, "mqtt.connected",
+      {{"broker", absl::StrCat(p->options_.broker.host, ":", p->options_.broker.port)},
+       {"session", connects}});
+}
+
+void MqttPublisher::OnDisconnect(mosquitto*, void* self, int rc) {
+  auto* p = static_cast<MqttPublisher*>(self);
+  bool was_connected = false;
+  {
+    std::lock_guard lock(p->mu_);
+    was_connected = p->connected_;
+    p->connected_ = false;
+    p->in_flight_ = 0;  // QoS 0 packets not yet written are gone; QoS 1-2 are resent
+    if (was_connected) p->counters_.set_disconnects(p->counters_.disconnects() + 1);
+  }
+  if (was_connected && !p->closing_) {
+    Log(LogLevel::kWarning, "mqtt.disconnected",
+        {{"broker", absl::StrCat(p->options_.broker.host, ":", p->options_.broker.port)},
+         {"reason", rc == 0 ? "closed" : mosquitto_strerror(rc)},
+         {"retry_in_ms", static_cast<int64_t>(p->backoff_.count())}});
+  }
+}
+
+void MqttPublisher::OnPublish(mosquitto*, void* self, int) {
+  auto* p = static_cast<MqttPublisher*>(self);
+  {
+    std::lock_guard lock(p->mu_);
+    p->in_flight_ = std::max(p->in_flight_ - 1, 0);
+  }
+  p->send_cv_.notify_one();
+}
+
+void MqttPublisher::RunNetwork() {
+  const BrokerAddress& b = options_.broker;
+  int64_t attempt = 0;
+  while (!closing_) {
+    ++attempt;
+    session_up_ = false;
+    int rc = mosquitto_connect_async(client_, b.host.c_str(), b.port, options_.keepalive_s);
+    while (rc == MOSQ_ERR_SUCCESS && !closing_) rc = mosquitto_loop(client_, 100, 1);
+    if (closing_) break;
+    if (!session_up_) {
+      // Unreachable or refused before a session (a refusal was logged by OnConnect).
+      std::lock_guard lock(mu_);
+      if (rc != MOSQ_ERR_CONN_REFUSED) {
+        counters_.set_connect_failures(counters_.connect_failures() + 1);
+      }
+    }
+    if (!session_up_ && rc != MOSQ_ERR_CONN_REFUSED) {
+      Log(attempt == 1 ? LogLevel::kWarning : LogLevel::kDebug, "mqtt.connect_failed",
+          {{"broker", absl::StrCat(b.host, ":", b.port)},
+           {"error", rc == MOSQ_ERR_ERRNO ? std::strerror(errno) : mosquitto_strerror(rc)},
+           {"attempt", attempt},
+           {"retry_in_ms", static_cast<int64_t>(backoff_.count())}});
+    }
+    {
+      std::lock_guard lock(mu_);
+      connected_ = false;
+    }
+    // Backoff, woken early by Stop.
+    const auto until = steady_clock::now() + backoff_;
+    while (!closing_ && steady_clock::now() < until) {
+      std::this_thread::sleep_for(std::min<milliseconds>(
+          milliseconds(20), std::chrono::duration_cast<milliseconds>(until - steady_clock::now())));
+    }
+    backoff_ = std::min(backoff_ * 2, options_.reconnect_max);
+  }
+  // A clean stop: say offline ourselves (the broker sends the will only on a lost connection).
+  bool connected = false;
+  {
+    std::lock_guard lock(mu_);
+    connected = connected_;
+  }
+  if (connected) {
+    const std::string status = topics_.Status();
+    mosquitto_publish(client_, nullptr, status.c_str(), sizeof kOffline - 1, kOffline, kPresenceQos,
+                      /*retain=*/true);
+    mosquitto_disconnect(client_);
+    const auto deadline = steady_clock::now() + milliseconds(1000);
+    while (steady_clock::now() < deadline && mosquitto_loop(client_, 50, 1) == MOSQ_ERR_SUCCESS) {
+    }
+  }
+}
+
+void MqttPublisher::Stop(milliseconds flush) {
+  if (stopped_) return;
+  stopped_ = true;
+  {
+    std::lock_guard lock(mu_);
+    stopping_ = true;
+    flush_deadline_ = steady_clock::now() + flush;
+  }
+  stop_cv_.notify_all();
+  send_cv_.notify_all();
+  if (watcher_.joinable()) watcher_.join();
+  if (sender_.joinable()) sender_.join();
+  closing_ = true;
+  if (network_.joinable()) network_.join();
+  LogDrops(/*final=*/true);
+}
+
+}  // namespace uwb::mqtt

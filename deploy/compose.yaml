@@ -26,6 +26,11 @@ services:
       #   UWB_TLS_KEY: /run/secrets/uwb-tls.key
       UWB_ALLOW_INSECURE_REMOTE: "true"
       UWB_LOG_LEVEL: ${UWB_LOG_LEVEL:-info}
+      # Positions, calibration activations and presence to the mosquitto service below
+      # (README "MQTT"); UWB_MQTT_URL= (empty) turns it off. No depends_on: the server starts
+      # without the broker and connects when it is up (backoff), as with any remote broker.
+      UWB_MQTT_URL: ${UWB_MQTT_URL-mqtt://mosquitto:1883}
+      UWB_MQTT_SITE: ${UWB_MQTT_SITE:-site}
     healthcheck:
       test: ["CMD", "/bin/sh", "/usr/local/bin/uwb-healthcheck"]
       interval: 10s
@@ -34,6 +39,20 @@ services:
       retries: 3
     stop_signal: SIGTERM
     stop_grace_period: 10s
+
+  # The site's MQTT broker (Debian's mosquitto, deploy/mqtt/Dockerfile): subscribe with
+  # `mosquitto_sub -h localhost -p 1883 -v -t 'uwb/#'`. For a site bridged to a central broker
+  # use deploy/mqtt/site-broker.conf instead of deploy/mqtt/mosquitto.conf.
+  mosquitto:
+    build:
+      context: ..
+      dockerfile: deploy/mqtt/Dockerfile
+    image: ${UWB_MQTT_IMAGE:-uwb-mosquitto:latest}
+    restart: unless-stopped
+    ports:
+      - "${UWB_MQTT_PORT:-1883}:1883"
+    volumes:
+      - mqtt-data:/var/lib/mosquitto
 
   # A simulated gateway: registers a surveyed site (8 anchors) and streams it with two tags
   # walking, 60 s of exchanges at a time in about real time (another seed each round), so
@@ -66,3 +85,4 @@ services:
 
 volumes:
   uwb-data:
+  mqtt-data:

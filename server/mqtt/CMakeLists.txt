@@ -2,7 +2,7 @@
 # latest-wins outbox are pure (uwb_mqtt_core, testable without a broker); the publisher adapts
 # them to Eclipse Mosquitto's client library (Debian's libmosquitto-dev).
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(MOSQUITTO REQUIRED IMPORTED_TARGET libmosquitto)
+pkg_check_modules(MOSQUITTO REQUIRED IMPORTED_TARGET GLOBAL libmosquitto)
 
 add_library(uwb_mqtt_core options.cc outbox.cc payloads.cc topics.cc)
 target_include_directories(uwb_mqtt_core PUBLIC ${PROJECT_SOURCE_DIR})

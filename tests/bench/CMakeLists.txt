@@ -17,3 +17,9 @@ uwb_strict(calibration_e2e_bench)
 add_executable(distinct_ids_bench distinct_ids_bench.cc)
 target_link_libraries(distinct_ids_bench PRIVATE uwb_rpc uwb_grpc_client uwb_sim)
 uwb_strict(distinct_ids_bench)
+
+# 1000 tags at 10 Hz through the MQTT feed to a real mosquitto: latency and ingest with vs
+# without MQTT (needs Debian's mosquitto at run time).
+add_executable(mqtt_bench mqtt_bench.cc ../mqtt/broker.cc)
+target_link_libraries(mqtt_bench PRIVATE uwb_test_server uwb_sim PkgConfig::MOSQUITTO)
+uwb_strict(mqtt_bench)

@@ -1,0 +1,284 @@
+// The MQTT feed under load: N tags at 10 Hz (default 1000) positioned by an in-process
+// uwb-server and published to a real Mosquitto broker on loopback, received by a subscriber in
+// this process (libmosquitto).
+//  1. Paced: the samples replayed in real time, cut into 10 ms chunks, each sent and flushed
+//     (acknowledged = committed). Per fix, the latency from the moment the sample that closed
+//     its epoch was sent to its arrival at the subscriber: an upper bound of commit ->
+//     subscriber (it includes the gRPC send and the commit; the chunk ack times are printed
+//     too). Also the achieved ingest rate against the target.
+//  2. Unpaced: the same samples ingested as fast as they go, once without and once with MQTT
+//     (fresh databases), and the ratio of the two rates.
+//   usage: mqtt_bench [--tags 1000] [--seconds 10] [--anchors 5]
+#include <mosquitto.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <unordered_map>
+
+#include "absl/strings/numbers.h"
+#include "client/gateway_stream.h"
+#include "client/sim/scenario.h"
+#include "tests/bench/bench_util.h"
+#include "tests/mqtt/broker.h"
+#include "tests/rpc/test_server.h"
+
+namespace uwb {
+namespace {
+
+using bench::Clock;
+constexpr int64_t kEpochNs = 50'000'000;  // the tracker's epoch window (TrackerOptions)
+constexpr int64_t kChunkNs = 10'000'000;
+
+struct Params {
+  int tags = 1000;
+  double seconds = 10;
+  int anchors = 5;
+};
+
+std::string Key(const std::string& tag, int64_t time_ns) {
+  return tag + "@" + std::to_string(time_ns);
+}
+
+// Every tag at 10 Hz from the first epoch on: the simulator runs a round's exchanges one after
+// another (1000 tags take seconds of simulated time), so each tag's times are shifted to start
+// within the first 100 ms. The chip timestamps are untouched (the tracker uses time_ns).
+sim::Simulation Simulate(const Params& p) {
+  sim::SiteParams site;
+  site.anchors = p.anchors;
+  site.tags = p.tags;
+  site.anchor_samples_min = site.anchor_samples_max = 0;
+  site.duration_s = p.seconds;
+  sim::Simulation s = sim::SimulateSite(site, {}, {}, 3);
+  std::map<std::string, int64_t> first;
+  for (const RangingSample& r : s.samples) {
+    const std::string& tag = r.initiator[0] == 'T' ? r.initiator : r.responder;
+    first.try_emplace(tag, *r.time_ns);
+  }
+  const int64_t t0 = s.samples.front().time_ns.value_or(0);
+  int k = 0;
+  std::map<std::string, int64_t> shift;
+  for (const auto& [tag, t] : first) shift[tag] = t - t0 - (k++ % 100) * 1'000'000;
+  for (RangingSample& r : s.samples) {
+    const std::string& tag = r.initiator[0] == 'T' ? r.initiator : r.responder;
+    *r.time_ns -= shift[tag];
+  }
+  std::stable_sort(
+      s.samples.begin(), s.samples.end(),
+      [](const RangingSample& a, const RangingSample& b) { return *a.time_ns < *b.time_ns; });
+  return s;
+}
+
+struct Receiver {
+  std::mutex mu;
+  std::unordered_map<std::string, Clock::time_point> arrived;
+  std::atomic<int64_t> messages{0};
+  static void OnMessage(mosquitto*, void* self, const mosquitto_message* m) {
+    auto* r = static_cast<Receiver*>(self);
+    const auto now = Clock::now();
+    const std::string payload(static_cast<const char*>(m->payload), m->payloadlen);
+    auto field = [&](const char* name) {
+      const size_t at = payload.find(name);
+      if (at == std::string::npos) return std::string();
+      const size_t start = at + std::strlen(name);
+      return payload.substr(start, payload.find('"', start) - start);
+    };
+    const std::string tag = field("\"tag_id\":\"");
+    int64_t time_ns = 0;
+    if (!absl::SimpleAtoi(field("\"time_unix_ns\":\""), &time_ns)) return;
+    ++r->messages;
+    std::lock_guard lock(r->mu);
+    r->arrived.try_emplace(Key(tag, time_ns), now);
+  }
+};
+
+double Percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())))];
+}
+
+rpc::ServerConfig Config(const testing::Broker* broker) {
+  rpc::ServerConfig c;
+  c.store.durability = storage::Durability::kNormal;
+  if (broker != nullptr) {
+    c.mqtt_enabled = true;
+    c.mqtt.broker = {"127.0.0.1", broker->port(), false};
+    c.mqtt.site = "bench";
+    c.mqtt.qos = 1;
+  }
+  return c;
+}
+
+void Register(rpc::UwbServer& server, const sim::Simulation& s) {
+  for (const sim::TruthDevice& d : s.truth.devices) {
+    if (!d.is_anchor) continue;
+    storage::Device device;
+    device.id = d.id;
+    device.role = storage::DeviceRole::kAnchor;
+    device.position = storage::Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
+    (void)server.store().fleet().UpsertDevice(device);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(1200));  // the tracker re-reads
+}
+
+// Unpaced: samples/s until everything is acknowledged.
+double IngestRate(rpc::UwbServer& server, const std::vector<RangingSample>& samples) {
+  client::GatewayOptions options;
+  options.gateway_id = "gw";
+  client::GatewayStream stream(testing::ConnectionTo(server, ""), options);
+  const auto start = Clock::now();
+  for (const RangingSample& s : samples) (void)stream.Add(s);
+  (void)stream.Close();
+  return static_cast<double>(samples.size()) / bench::SecondsSince(start);
+}
+
+int Main(int argc, char** argv) {
+  Params p;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string flag = argv[i];
+    if (flag == "--tags") p.tags = std::atoi(argv[i + 1]);
+    if (flag == "--seconds") p.seconds = std::atof(argv[i + 1]);
+    if (flag == "--anchors") p.anchors = std::atoi(argv[i + 1]);
+  }
+  if (testing::MosquittoBinary().empty()) {
+    std::fprintf(stderr, "mqtt_bench: mosquitto is not installed\n");
+    return 1;
+  }
+  const auto sim_start = Clock::now();
+  const sim::Simulation sim = Simulate(p);
+  const std::vector<RangingSample>& samples = sim.samples;
+  const double span_s =
+      static_cast<double>(*samples.back().time_ns - *samples.front().time_ns) * 1e-9;
+  std::printf("%d tags, %d anchors, %.1f s: %zu samples (%.0f/s), simulated in %.1f s\n", p.tags,
+              p.anchors, span_s, samples.size(), static_cast<double>(samples.size()) / span_s,
+              bench::SecondsSince(sim_start));
+
+  // Which chunk's sample closes each epoch (the tracker's rule: a tag's next sample at least
+  // kEpochNs after the epoch's first); the fix is published under the epoch's first time.
+  std::vector<size_t> chunk_of(samples.size());
+  const int64_t t0 = *samples.front().time_ns;
+  for (size_t i = 0; i < samples.size(); ++i) {
+    chunk_of[i] = static_cast<size_t>((*samples[i].time_ns - t0) / kChunkNs);
+  }
+  std::unordered_map<std::string, size_t> trigger;  // fix key -> chunk
+  {
+    std::unordered_map<std::string, int64_t> epoch_start;
+    for (size_t i = 0; i < samples.size(); ++i) {
+      const RangingSample& r = samples[i];
+      const std::string& tag = r.initiator[0] == 'T' ? r.initiator : r.responder;
+      auto [it, added] = epoch_start.try_emplace(tag, *r.time_ns);
+      if (!added && *r.time_ns - it->second >= kEpochNs) {
+        trigger[Key(tag, it->second)] = chunk_of[i];
+        it->second = *r.time_ns;
+      }
+    }
+  }
+
+  testing::TempDir dir("mqtt_bench");
+  testing::Broker broker(dir.path(), "broker", "max_queued_messages 100000\n");
+  if (!broker.Start()) {
+    std::fprintf(stderr, "broker did not start: %s\n", broker.Log().c_str());
+    return 1;
+  }
+  mosquitto_lib_init();
+  Receiver receiver;
+  mosquitto* sub = mosquitto_new("bench-sub", true, &receiver);
+  mosquitto_message_callback_set(sub, &Receiver::OnMessage);
+  mosquitto_connect(sub, "127.0.0.1", broker.port(), 30);
+  mosquitto_subscribe(sub, nullptr, "uwb/bench/tags/+/location", 1);
+  mosquitto_loop_start(sub);
+
+  // 1. Paced, with MQTT.
+  std::vector<Clock::time_point> sent;
+  std::vector<double> ack_ms;
+  v1::MqttPublisherStats paced_stats;
+  double paced_rate = 0;
+  int64_t fixes = 0;
+  {
+    testing::TempDir db("mqtt_bench_paced");
+    auto server = testing::StartServer(db, Config(&broker));
+    Register(*server, sim);
+    client::GatewayOptions options;
+    options.gateway_id = "gw";
+    client::GatewayStream stream(testing::ConnectionTo(*server, ""), options);
+    const auto start = Clock::now();
+    size_t i = 0;
+    while (i < samples.size()) {
+      const size_t chunk = chunk_of[i];
+      std::this_thread::sleep_until(start + std::chrono::nanoseconds(chunk * kChunkNs));
+      const auto t_send = Clock::now();
+      sent.push_back(t_send);
+      while (sent.size() <= chunk) sent.push_back(t_send);
+      for (; i < samples.size() && chunk_of[i] == chunk; ++i) (void)stream.Add(samples[i]);
+      (void)stream.Flush();
+      ack_ms.push_back(bench::Seconds(Clock::now() - t_send) * 1e3);
+    }
+    paced_rate = static_cast<double>(samples.size()) / bench::SecondsSince(start);
+    (void)stream.Close();
+    std::this_thread::sleep_for(std::chrono::seconds(1));  // last epochs, last messages
+    paced_stats = server->mqtt()->stats();
+    server->Shutdown(std::chrono::system_clock::now());
+    fixes = paced_stats.locations_queued();
+  }
+  std::vector<double> latency_ms;
+  {
+    std::lock_guard lock(receiver.mu);
+    for (const auto& [key, chunk] : trigger) {
+      auto it = receiver.arrived.find(key);
+      if (it == receiver.arrived.end() || chunk >= sent.size()) continue;
+      latency_ms.push_back(bench::Seconds(it->second - sent[chunk]) * 1e3);
+    }
+  }
+  const double target_rate = static_cast<double>(samples.size()) / span_s;
+  std::printf(
+      "paced: ingest %.0f samples/s (target %.0f, %.2fx); chunk ack p50 %.1f ms p99 %.1f ms\n",
+      paced_rate, target_rate, paced_rate / target_rate, Percentile(ack_ms, 0.5),
+      Percentile(ack_ms, 0.99));
+  std::printf(
+      "paced: %lld fixes queued for MQTT, %lld messages published, %lld overwritten (latest "
+      "wins), %lld dropped, %lld missed; %zu of %zu epoch-closing fixes matched at the "
+      "subscriber\n",
+      static_cast<long long>(fixes), static_cast<long long>(paced_stats.messages_published()),
+      static_cast<long long>(paced_stats.locations_overwritten()),
+      static_cast<long long>(paced_stats.locations_dropped()),
+      static_cast<long long>(paced_stats.locations_missed()), latency_ms.size(), trigger.size());
+  std::printf(
+      "paced: send of the epoch-closing sample -> subscriber: p50 %.1f ms, p99 %.1f ms, "
+      "max %.1f ms\n",
+      Percentile(latency_ms, 0.5), Percentile(latency_ms, 0.99), Percentile(latency_ms, 1.0));
+
+  // 2. Unpaced, without and with MQTT, best of two interleaved runs each.
+  double without = 0, with = 0;
+  for (int rep = 0; rep < 2; ++rep) {
+    {
+      testing::TempDir db("mqtt_bench_off");
+      auto server = testing::StartServer(db, Config(nullptr));
+      Register(*server, sim);
+      without = std::max(without, IngestRate(*server, samples));
+    }
+    {
+      testing::TempDir db("mqtt_bench_on");
+      auto server = testing::StartServer(db, Config(&broker));
+      Register(*server, sim);
+      with = std::max(with, IngestRate(*server, samples));
+    }
+  }
+  std::printf("unpaced ingest: without MQTT %.0f samples/s, with MQTT %.0f samples/s: %.3fx\n",
+              without, with, with / without);
+  mosquitto_loop_stop(sub, true);
+  mosquitto_destroy(sub);
+  broker.Stop();
+  return 0;
+}
+
+}  // namespace
+}  // namespace uwb
+
+int main(int argc, char** argv) { return uwb::Main(argc, argv); }

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "absl/container/flat_hash_map.h"
+#include "storage/positions.h"
 
 namespace uwb::mqtt {
 
@@ -22,6 +23,9 @@ struct OutboxMessage {
   int qos = 0;
   bool retain = false;
   std::string key;  // latest-wins key ("" for events)
+  // A location whose payload is built only when it is sent: most fixes of a burst are
+  // replaced before that, and their JSON would be wasted work on the watcher's thread.
+  std::optional<storage::PositionFix> fix;
 };
 
 struct OutboxStats {

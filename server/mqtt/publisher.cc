@@ -124,7 +124,7 @@ absl::Status MqttPublisher::PublishZoneEvent(const std::string& zone_id,
       return json.status();
     }
     dropped = !outbox_.PutEvent({topics_.ZoneEvents(zone_id), *std::move(json), options_.qos,
-                                 /*retain=*/false, /*key=*/""});
+                                 /*retain=*/false, /*key=*/"", std::nullopt});
   }
   send_cv_.notify_one();
   if (dropped) {
@@ -158,17 +158,15 @@ void MqttPublisher::WatchTracker() {
     if (fixes.empty() && tracker_.stopped() && WaitStop(milliseconds(100))) return;
     std::vector<OutboxMessage> messages;
     messages.reserve(fixes.size());
-    for (const storage::PositionFix& f : fixes) {
-      absl::StatusOr<std::string> json = ToJson(LocationMessage(options_.site, f));
-      if (!json.ok()) continue;  // cannot happen for our own message; counted below
+    for (storage::PositionFix& f : fixes) {
+      std::string topic = topics_.Location(f.tag);
+      std::string key = f.tag;
       messages.push_back(
-          {topics_.Location(f.tag), *std::move(json), options_.qos, options_.retain, f.tag});
+          {std::move(topic), "", options_.qos, options_.retain, std::move(key), std::move(f)});
     }
     {
       std::lock_guard lock(mu_);
       counters_.set_locations_missed(counters_.locations_missed() + std::max<int64_t>(missed, 0));
-      counters_.set_publish_errors(counters_.publish_errors() +
-                                   static_cast<int64_t>(fixes.size() - messages.size()));
       for (OutboxMessage& m : messages) outbox_.PutLatest(std::move(m));
     }
     if (!messages.empty()) send_cv_.notify_one();
@@ -216,8 +214,8 @@ void MqttPublisher::PollCalibration() {
     std::lock_guard lock(mu_);
     calibration_json_ = *json;
   }
-  PutControl(kCalibration,
-             {topics_.CalibrationActive(), *std::move(json), options_.qos, /*retain=*/true, ""});
+  PutControl(kCalibration, {topics_.CalibrationActive(), *std::move(json), options_.qos,
+                            /*retain=*/true, "", std::nullopt});
 }
 
 v1::MqttPublisherStats MqttPublisher::stats() const {
@@ -238,7 +236,8 @@ v1::MqttPublisherStats MqttPublisher::stats() const {
 void MqttPublisher::QueueStats() {
   absl::StatusOr<std::string> json = ToJson(stats());
   if (!json.ok()) return;
-  PutControl(kStats, {topics_.Stats(), *std::move(json), options_.qos, /*retain=*/false, ""});
+  PutControl(kStats,
+             {topics_.Stats(), *std::move(json), options_.qos, /*retain=*/false, "", std::nullopt});
 }
 
 void MqttPublisher::LogDrops(bool final) {
@@ -287,6 +286,10 @@ void MqttPublisher::Send() {
     }
     ++in_flight_;
     lock.unlock();
+    if (m.fix) {  // built now: only the fixes that are sent cost their JSON
+      absl::StatusOr<std::string> json = ToJson(LocationMessage(options_.site, *m.fix));
+      m.payload = json.ok() ? *std::move(json) : std::string();
+    }
     const int rc =
         mosquitto_publish(client_, nullptr, m.topic.c_str(), static_cast<int>(m.payload.size()),
                           m.payload.data(), m.qos, m.retain);
@@ -343,9 +346,10 @@ void MqttPublisher::OnConnect(mosquitto*, void* self, int rc) {
     if (!calibration.empty()) {
       p->control_.try_emplace(
           kCalibration, OutboxMessage{p->topics_.CalibrationActive(), calibration, p->options_.qos,
-                                      /*retain=*/true, ""});
+                                      /*retain=*/true, "", std::nullopt});
     }
-    p->control_[kStatus] = {p->topics_.Status(), kOnline, kPresenceQos, /*retain=*/true, ""};
+    p->control_[kStatus] = {p->topics_.Status(), kOnline, kPresenceQos,
+                            /*retain=*/true,     "",      std::nullopt};
   }
   p->send_cv_.notify_one();
   Log(LogLevel::kInfo, "mqtt.connected",

@@ -128,6 +128,50 @@ void Register(rpc::UwbServer& server, const sim::Simulation& s) {
   std::this_thread::sleep_for(std::chrono::milliseconds(1200));  // the tracker re-reads
 }
 
+struct Paced {
+  double rate = 0;  // samples/s achieved
+  std::vector<double> ack_ms;
+  std::vector<Clock::time_point> sent;  // by chunk
+  v1::MqttPublisherStats stats;
+  int64_t fixes = 0;  // stored by the tracker
+};
+
+// The samples in real time, 10 ms chunks each sent and flushed (acknowledged).
+Paced RunPaced(const testing::Broker* broker, const sim::Simulation& sim,
+               const std::vector<size_t>& chunk_of) {
+  const std::vector<RangingSample>& samples = sim.samples;
+  Paced out;
+  testing::TempDir db(broker ? "mqtt_bench_paced_on" : "mqtt_bench_paced_off");
+  auto server = testing::StartServer(db, Config(broker));
+  Register(*server, sim);
+  client::GatewayOptions options;
+  options.gateway_id = "gw";
+  client::GatewayStream stream(testing::ConnectionTo(*server, ""), options);
+  const auto start = Clock::now();
+  size_t i = 0;
+  while (i < samples.size()) {
+    const size_t chunk = chunk_of[i];
+    std::this_thread::sleep_until(start + std::chrono::nanoseconds(chunk * kChunkNs));
+    const auto t_send = Clock::now();
+    while (out.sent.size() <= chunk) out.sent.push_back(t_send);
+    for (; i < samples.size() && chunk_of[i] == chunk; ++i) (void)stream.Add(samples[i]);
+    (void)stream.Flush();
+    out.ack_ms.push_back(bench::Seconds(Clock::now() - t_send) * 1e3);
+  }
+  out.rate = static_cast<double>(samples.size()) / bench::SecondsSince(start);
+  (void)stream.Close();
+  std::this_thread::sleep_for(std::chrono::seconds(2));  // last epochs, last messages
+  if (server->mqtt() != nullptr) out.stats = server->mqtt()->stats();
+  for (const sim::TruthDevice& d : sim.truth.devices) {
+    if (d.is_anchor) continue;
+    if (auto track = server->store().positions().Track(d.id); track.ok()) {
+      out.fixes += static_cast<int64_t>(track->size());
+    }
+  }
+  server->Shutdown(std::chrono::system_clock::now());
+  return out;
+}
+
 // Unpaced: samples/s until everything is acknowledged.
 double IngestRate(rpc::UwbServer& server, const std::vector<RangingSample>& samples) {
   client::GatewayOptions options;
@@ -195,38 +239,12 @@ int Main(int argc, char** argv) {
   mosquitto_subscribe(sub, nullptr, "uwb/bench/tags/+/location", 1);
   mosquitto_loop_start(sub);
 
-  // 1. Paced, with MQTT.
-  std::vector<Clock::time_point> sent;
-  std::vector<double> ack_ms;
-  v1::MqttPublisherStats paced_stats;
-  double paced_rate = 0;
-  int64_t fixes = 0;
-  {
-    testing::TempDir db("mqtt_bench_paced");
-    auto server = testing::StartServer(db, Config(&broker));
-    Register(*server, sim);
-    client::GatewayOptions options;
-    options.gateway_id = "gw";
-    client::GatewayStream stream(testing::ConnectionTo(*server, ""), options);
-    const auto start = Clock::now();
-    size_t i = 0;
-    while (i < samples.size()) {
-      const size_t chunk = chunk_of[i];
-      std::this_thread::sleep_until(start + std::chrono::nanoseconds(chunk * kChunkNs));
-      const auto t_send = Clock::now();
-      sent.push_back(t_send);
-      while (sent.size() <= chunk) sent.push_back(t_send);
-      for (; i < samples.size() && chunk_of[i] == chunk; ++i) (void)stream.Add(samples[i]);
-      (void)stream.Flush();
-      ack_ms.push_back(bench::Seconds(Clock::now() - t_send) * 1e3);
-    }
-    paced_rate = static_cast<double>(samples.size()) / bench::SecondsSince(start);
-    (void)stream.Close();
-    std::this_thread::sleep_for(std::chrono::seconds(1));  // last epochs, last messages
-    paced_stats = server->mqtt()->stats();
-    server->Shutdown(std::chrono::system_clock::now());
-    fixes = paced_stats.locations_queued();
-  }
+  // 1. Paced, without and then with MQTT.
+  const Paced off = RunPaced(nullptr, sim, chunk_of);
+  const Paced on = RunPaced(&broker, sim, chunk_of);
+  const std::vector<Clock::time_point>& sent = on.sent;
+  const v1::MqttPublisherStats& paced_stats = on.stats;
+  const int64_t fixes = paced_stats.locations_queued();
   std::vector<double> latency_ms;
   {
     std::lock_guard lock(receiver.mu);
@@ -237,10 +255,15 @@ int Main(int argc, char** argv) {
     }
   }
   const double target_rate = static_cast<double>(samples.size()) / span_s;
-  std::printf(
-      "paced: ingest %.0f samples/s (target %.0f, %.2fx); chunk ack p50 %.1f ms p99 %.1f ms\n",
-      paced_rate, target_rate, paced_rate / target_rate, Percentile(ack_ms, 0.5),
-      Percentile(ack_ms, 0.99));
+  for (const Paced* run : {&off, &on}) {
+    std::printf(
+        "paced, MQTT %s: ingest %.0f samples/s (target %.0f, %.2fx); chunk ack p50 %.1f ms p99 "
+        "%.1f ms; %lld fixes stored\n",
+        run == &off ? "off" : "on", run->rate, target_rate, run->rate / target_rate,
+        Percentile(run->ack_ms, 0.5), Percentile(run->ack_ms, 0.99),
+        static_cast<long long>(run->fixes));
+  }
+  std::printf("paced: ingest rate with / without MQTT %.3fx\n", on.rate / off.rate);
   std::printf(
       "paced: %lld fixes queued for MQTT, %lld messages published, %lld overwritten (latest "
       "wins), %lld dropped, %lld missed; %zu of %zu epoch-closing fixes matched at the "

@@ -169,6 +169,12 @@ TEST(MqttFeedTest, EveryFixOfAWalkArrivesInOrderPerTagAndAThirdPartyParsesIt) {
     EXPECT_GT(times.size(), 30u) << tag;  // ~40 epochs at 10 Hz in 4 s
     EXPECT_TRUE(std::is_sorted(times.begin(), times.end())) << tag;
   }
+  for (const testing::Message& m : sub.Messages()) {
+    if (m.topic == "uwb/hall/tags/T1/location") {
+      std::printf("as published: %s %s\n", m.topic.c_str(), m.payload.c_str());
+      break;
+    }
+  }
   const v1::MqttPublisherStats stats = server->mqtt()->stats();
   EXPECT_EQ(stats.locations_overwritten() + stats.locations_dropped() + stats.locations_missed(),
             0);

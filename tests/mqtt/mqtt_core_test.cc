@@ -198,9 +198,11 @@ TEST(PayloadTest, QualityPercentFollowsChecksAndAccuracy) {
 }
 
 OutboxMessage Location(const std::string& tag, const std::string& payload) {
-  return {"t/" + tag, payload, 1, true, tag};
+  return {"t/" + tag, payload, 1, true, tag, std::nullopt};
 }
-OutboxMessage Event(const std::string& payload) { return {"e", payload, 1, false, ""}; }
+OutboxMessage Event(const std::string& payload) {
+  return {"e", payload, 1, false, "", std::nullopt};
+}
 
 TEST(OutboxTest, LatestWinsPerTagInPlaceAndCounts) {
   Outbox box(10);

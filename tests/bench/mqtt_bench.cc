@@ -10,6 +10,7 @@
 //     (fresh databases), and the ratio of the two rates.
 //   usage: mqtt_bench [--tags 1000] [--seconds 10] [--anchors 5]
 #include <mosquitto.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -128,12 +129,28 @@ void Register(rpc::UwbServer& server, const sim::Simulation& s) {
   std::this_thread::sleep_for(std::chrono::milliseconds(1200));  // the tracker re-reads
 }
 
+// CPU seconds (user + system) a process has used so far: this one, or the broker.
+double CpuSeconds(pid_t pid) {
+  std::FILE* f = std::fopen(("/proc/" + std::to_string(pid) + "/stat").c_str(), "r");
+  if (f == nullptr) return 0;
+  char buffer[1024] = {0};
+  const size_t n = std::fread(buffer, 1, sizeof buffer - 1, f);
+  std::fclose(f);
+  // Fields after the command's closing parenthesis; utime and stime are the 12th and 13th.
+  const char* rest = std::strrchr(buffer, ')');
+  if (rest == nullptr || n == 0) return 0;
+  unsigned long utime = 0, stime = 0;
+  std::sscanf(rest + 2, "%*c %*d %*d %*d %*d %*d %*u %*u %*u %*u %*u %lu %lu", &utime, &stime);
+  return static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+
 struct Paced {
   double rate = 0;  // samples/s achieved
   std::vector<double> ack_ms;
   std::vector<Clock::time_point> sent;  // by chunk
   v1::MqttPublisherStats stats;
-  int64_t fixes = 0;  // stored by the tracker
+  int64_t fixes = 0;                           // stored by the tracker
+  double process_cpu_s = 0, broker_cpu_s = 0;  // during the run
 };
 
 // The samples in real time, 10 ms chunks each sent and flushed (acknowledged).
@@ -147,6 +164,7 @@ Paced RunPaced(const testing::Broker* broker, const sim::Simulation& sim,
   client::GatewayOptions options;
   options.gateway_id = "gw";
   client::GatewayStream stream(testing::ConnectionTo(*server, ""), options);
+  const double cpu0 = CpuSeconds(getpid()), broker0 = broker ? CpuSeconds(broker->pid()) : 0;
   const auto start = Clock::now();
   size_t i = 0;
   while (i < samples.size()) {
@@ -161,6 +179,8 @@ Paced RunPaced(const testing::Broker* broker, const sim::Simulation& sim,
   out.rate = static_cast<double>(samples.size()) / bench::SecondsSince(start);
   (void)stream.Close();
   std::this_thread::sleep_for(std::chrono::seconds(2));  // last epochs, last messages
+  out.process_cpu_s = CpuSeconds(getpid()) - cpu0;
+  out.broker_cpu_s = broker ? CpuSeconds(broker->pid()) - broker0 : 0;
   if (server->mqtt() != nullptr) out.stats = server->mqtt()->stats();
   for (const sim::TruthDevice& d : sim.truth.devices) {
     if (d.is_anchor) continue;
@@ -258,10 +278,11 @@ int Main(int argc, char** argv) {
   for (const Paced* run : {&off, &on}) {
     std::printf(
         "paced, MQTT %s: ingest %.0f samples/s (target %.0f, %.2fx); chunk ack p50 %.1f ms p99 "
-        "%.1f ms; %lld fixes stored\n",
+        "%.1f ms; %lld fixes stored; CPU: this process (server + client + subscriber) %.1f s, "
+        "broker %.1f s\n",
         run == &off ? "off" : "on", run->rate, target_rate, run->rate / target_rate,
         Percentile(run->ack_ms, 0.5), Percentile(run->ack_ms, 0.99),
-        static_cast<long long>(run->fixes));
+        static_cast<long long>(run->fixes), run->process_cpu_s, run->broker_cpu_s);
   }
   std::printf("paced: ingest rate with / without MQTT %.3fx\n", on.rate / off.rate);
   std::printf(

@@ -27,6 +27,7 @@ class Child {
   Child& operator=(const Child&) = delete;
   int Stop(int signal);  // sends it and reaps; the exit code (128 + signal when killed)
   bool running();
+  pid_t pid() const { return pid_; }
 
  private:
   pid_t pid_ = -1;
@@ -42,6 +43,7 @@ class Broker {
   int port() const { return port_; }
   std::string url() const { return "mqtt://127.0.0.1:" + std::to_string(port_); }
   std::string Log() const;
+  pid_t pid() const { return process_ ? process_->pid() : -1; }
 
  private:
   std::filesystem::path dir_;

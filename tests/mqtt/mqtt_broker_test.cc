@@ -523,3 +523,90 @@ TEST(MqttFeedTest, TwoSitesBridgedToACentralBrokerShowUnderTheirSiteNames) {
 
 }  // namespace
 }  // namespace uwb
+
+namespace uwb {
+namespace {
+
+// No broker needed below: refusals at start and how the server stops.
+
+TEST(MqttStartTest, BadMqttFlagsAreUsageErrorsNamingFlagValueAndWhatIsAccepted) {
+  testing::TempDir dir("mqtt_flags");
+  struct Case {
+    std::vector<std::string> args;
+    std::string expected;
+  };
+  const std::vector<Case> cases = {
+      {{"--mqtt-url", "tcp://h:1883"}, "--mqtt-url: 'tcp://h:1883' is not accepted"},
+      {{"--mqtt-url", "mqtt://h", "--mqtt-site", "a/b"}, "--mqtt-site: 'a/b' is not accepted"},
+      {{"--mqtt-url", "mqtt://h", "--mqtt-prefix", "uwb/#"}, "--mqtt-prefix: 'uwb/#'"},
+      {{"--mqtt-url", "mqtt://h", "--mqtt-qos", "3"}, "--mqtt-qos: '3' is not accepted"},
+      {{"--mqtt-url", "mqtt://h", "--mqtt-retain", "yes"}, "use true or false"},
+      {{"--mqtt-url", "mqtt://h", "--mqtt-queue", "0"}, "--mqtt-queue: '0'"},
+      {{"--mqtt-url", "mqtt://h", "--mqtt-username", "u", "--mqtt-password-file",
+        (dir.path() / "missing").string()},
+       "--mqtt-password-file: '"},
+      {{"--mqtt-url", "mqtt://h", "--mqtt-tls-ca", "/etc/hostname"}, "need an mqtts://"},
+  };
+  for (const Case& c : cases) {
+    std::vector<std::string> args = {"--insecure-no-auth", "--db",
+                                     (dir.path() / "uwb.db").string()};
+    args.insert(args.end(), c.args.begin(), c.args.end());
+    testing::ServerProcess server(args, dir.path() / "server.log");
+    EXPECT_EQ(server.WaitExit(seconds(10)), 2) << c.expected << "\n" << server.Log();
+    EXPECT_NE(server.Log().find(c.expected), std::string::npos) << server.Log();
+  }
+  // Read from the environment, the variable is named.
+  setenv("UWB_MQTT_QOS", "7", 1);
+  testing::ServerProcess server(
+      {"--insecure-no-auth", "--db", (dir.path() / "uwb.db").string(), "--mqtt-url", "mqtt://h"},
+      dir.path() / "env.log");
+  EXPECT_EQ(server.WaitExit(seconds(10)), 2);
+  unsetenv("UWB_MQTT_QOS");
+  EXPECT_NE(server.Log().find("UWB_MQTT_QOS: '7'"), std::string::npos) << server.Log();
+}
+
+TEST(MqttStartTest, InProcessStartRefusesOptionsTheChecksRefuse) {
+  testing::TempDir dir("mqtt_options_start");
+  rpc::ServerConfig config = testing::WithTestTokens();
+  config.listen = "127.0.0.1:0";
+  config.store.path = (dir.path() / "uwb.db").string();
+  config.mqtt_enabled = true;
+  config.mqtt.qos = 5;
+  auto server = rpc::UwbServer::Start(config);
+  ASSERT_FALSE(server.ok());
+  EXPECT_NE(server.status().message().find("--mqtt-qos: '5'"), absl::string_view::npos)
+      << server.status();
+}
+
+TEST(MqttStartTest, StopIsPromptWithTheBrokerUnreachableAndSaysOfflineWhenConnected) {
+  testing::TempDir dir("mqtt_stop");
+  // Nothing listens on this port: the publisher retries with backoff meanwhile.
+  testing::ServerProcess lonely(
+      {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", (dir.path() / "a.db").string(),
+       "--mqtt-url", "mqtt://127.0.0.1:" + std::to_string(testing::FreeLoopbackPort())},
+      dir.path() / "lonely.log");
+  ASSERT_TRUE(lonely.WaitForLog("event=mqtt.connect_failed", seconds(10))) << lonely.Log();
+  ASSERT_TRUE(lonely.WaitForLog("event=server.started", seconds(10))) << lonely.Log();
+  EXPECT_EQ(lonely.Stop(SIGTERM), 0) << lonely.Log();
+  EXPECT_FALSE(testing::LinesWith(lonely.Log(), {"event=server.stopped"}).empty()) << lonely.Log();
+  if (testing::MosquittoBinary().empty()) {
+    GTEST_SKIP() << "mosquitto not installed: the connected half of this test needs it";
+  }
+  testing::Broker broker(dir.path(), "broker");
+  ASSERT_TRUE(broker.Start()) << broker.Log();
+  testing::Subscriber sub(dir.path(), "status", broker.port(), "uwb/+/server/status");
+  testing::ServerProcess server({"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db",
+                                 (dir.path() / "b.db").string(), "--mqtt-url", broker.url()},
+                                dir.path() / "server.log");
+  ASSERT_TRUE(server.WaitForLog("event=mqtt.connected", seconds(10))) << server.Log();
+  ASSERT_TRUE(
+      sub.WaitFor([](auto m) { return Has(m, "uwb/site/server/status", "online"); }, seconds(5)));
+  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+  // A clean stop sends no will: the server says offline itself before disconnecting.
+  EXPECT_TRUE(
+      sub.WaitFor([](auto m) { return Has(m, "uwb/site/server/status", "offline"); }, seconds(5)));
+  EXPECT_FALSE(testing::LinesWith(server.Log(), {"event=mqtt.stopped"}).empty()) << server.Log();
+}
+
+}  // namespace
+}  // namespace uwb

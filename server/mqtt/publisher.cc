@@ -21,6 +21,7 @@ using std::chrono::steady_clock;
 constexpr char kOnline[] = "online";
 constexpr char kOffline[] = "offline";
 constexpr int kPresenceQos = 1;
+constexpr size_t kSendBatch = 64;  // messages taken from the outbox per lock
 
 int64_t NowNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -275,45 +276,74 @@ void MqttPublisher::Send() {
       send_cv_.wait(lock, [&] { return stopping_ || ready(); });
       if (!ready()) continue;
     }
-    std::optional<Control> slot;
-    OutboxMessage m;
-    if (!control_.empty()) {
-      slot = control_.begin()->first;
-      m = std::move(control_.begin()->second);
-      control_.erase(control_.begin());
-    } else {
-      m = *outbox_.Pop();
-    }
-    ++in_flight_;
-    lock.unlock();
-    if (m.fix) {  // built now: only the fixes that are sent cost their JSON
-      absl::StatusOr<std::string> json = ToJson(LocationMessage(options_.site, *m.fix));
-      m.payload = json.ok() ? *std::move(json) : std::string();
-    }
-    const int rc =
-        mosquitto_publish(client_, nullptr, m.topic.c_str(), static_cast<int>(m.payload.size()),
-                          m.payload.data(), m.qos, m.retain);
-    lock.lock();
-    if (rc == MOSQ_ERR_SUCCESS) {
-      counters_.set_messages_published(counters_.messages_published() + 1);
-      continue;
-    }
-    --in_flight_;
-    // Not connected after all (the session just ended): keep it for the next session.
-    if (rc == MOSQ_ERR_NO_CONN) {
-      if (!slot) {
-        outbox_.PutBack(std::move(m));
+    // A few at a time per lock: one hand-over per message would cost more than the message.
+    struct Taken {
+      std::optional<Control> slot;
+      OutboxMessage message;
+    };
+    std::vector<Taken> batch;
+    while (batch.size() < kSendBatch && in_flight_ < options_.max_in_flight &&
+           (!control_.empty() || !outbox_.empty())) {
+      Taken t;
+      if (!control_.empty()) {
+        t.slot = control_.begin()->first;
+        t.message = std::move(control_.begin()->second);
+        control_.erase(control_.begin());
       } else {
-        control_.try_emplace(*slot, std::move(m));  // unless a newer one is queued
+        t.message = *outbox_.Pop();
       }
-      connected_ = false;
-      continue;
+      ++in_flight_;
+      batch.push_back(std::move(t));
     }
-    counters_.set_publish_errors(counters_.publish_errors() + 1);
     lock.unlock();
-    Log(LogLevel::kWarning, "mqtt.publish_failed",
-        {{"topic", m.topic}, {"error", mosquitto_strerror(rc)}});
+    int64_t published = 0, errors = 0;
+    size_t sent = 0;
+    int last_error = MOSQ_ERR_SUCCESS;
+    std::string failed_topic;
+    for (; sent < batch.size(); ++sent) {
+      OutboxMessage& m = batch[sent].message;
+      if (m.fix) {  // built now: only the fixes that are sent cost their JSON
+        absl::StatusOr<std::string> json = ToJson(LocationMessage(options_.site, *m.fix));
+        if (!json.ok()) {  // cannot happen for our own message (no Any); counted if it does
+          ++errors;
+          continue;
+        }
+        m.payload = *std::move(json);
+      }
+      const int rc =
+          mosquitto_publish(client_, nullptr, m.topic.c_str(), static_cast<int>(m.payload.size()),
+                            m.payload.data(), m.qos, m.retain);
+      if (rc == MOSQ_ERR_SUCCESS) {
+        ++published;
+      } else if (rc == MOSQ_ERR_NO_CONN) {
+        break;  // the session just ended: this one and the rest wait for the next
+      } else {
+        ++errors;
+        last_error = rc;
+        failed_topic = m.topic;
+      }
+    }
     lock.lock();
+    in_flight_ -= static_cast<int>(batch.size() - static_cast<size_t>(published));
+    in_flight_ = std::max(in_flight_, 0);
+    counters_.set_messages_published(counters_.messages_published() + published);
+    counters_.set_publish_errors(counters_.publish_errors() + errors);
+    if (sent < batch.size()) {
+      connected_ = false;
+      for (size_t k = batch.size(); k-- > sent;) {  // newest first: PutBack goes to the front
+        if (!batch[k].slot) {
+          outbox_.PutBack(std::move(batch[k].message));
+        } else {
+          control_.try_emplace(*batch[k].slot, std::move(batch[k].message));
+        }
+      }
+    }
+    if (last_error != MOSQ_ERR_SUCCESS) {
+      lock.unlock();
+      Log(LogLevel::kWarning, "mqtt.publish_failed",
+          {{"topic", failed_topic}, {"error", mosquitto_strerror(last_error)}, {"failed", errors}});
+      lock.lock();
+    }
   }
 }
 
@@ -377,11 +407,15 @@ void MqttPublisher::OnDisconnect(mosquitto*, void* self, int rc) {
 
 void MqttPublisher::OnPublish(mosquitto*, void* self, int) {
   auto* p = static_cast<MqttPublisher*>(self);
+  bool wake = false;
   {
     std::lock_guard lock(p->mu_);
+    // The sender waits for an ack only when every slot is taken (or while flushing at stop);
+    // waking it for every ack would cost a context switch per message.
+    wake = p->in_flight_ >= p->options_.max_in_flight || p->stopping_;
     p->in_flight_ = std::max(p->in_flight_ - 1, 0);
   }
-  p->send_cv_.notify_one();
+  if (wake) p->send_cv_.notify_one();
 }
 
 void MqttPublisher::RunNetwork() {

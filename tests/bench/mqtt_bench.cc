@@ -8,7 +8,7 @@
 //     too). Also the achieved ingest rate against the target.
 //  2. Unpaced: the same samples ingested as fast as they go, once without and once with MQTT
 //     (fresh databases), and the ratio of the two rates.
-//   usage: mqtt_bench [--tags 1000] [--seconds 10] [--anchors 5]
+//   usage: mqtt_bench [--tags 1000] [--seconds 10] [--anchors 5] [--qos 1]
 #include <mosquitto.h>
 #include <unistd.h>
 
@@ -41,7 +41,9 @@ struct Params {
   int tags = 1000;
   double seconds = 10;
   int anchors = 5;
+  int qos = 1;
 };
+int g_qos = 1;
 
 std::string Key(const std::string& tag, int64_t time_ns) {
   return tag + "@" + std::to_string(time_ns);
@@ -112,7 +114,7 @@ rpc::ServerConfig Config(const testing::Broker* broker) {
     c.mqtt_enabled = true;
     c.mqtt.broker = {"127.0.0.1", broker->port(), false};
     c.mqtt.site = "bench";
-    c.mqtt.qos = 1;
+    c.mqtt.qos = g_qos;
   }
   return c;
 }
@@ -210,6 +212,7 @@ int Main(int argc, char** argv) {
     if (flag == "--tags") p.tags = std::atoi(argv[i + 1]);
     if (flag == "--seconds") p.seconds = std::atof(argv[i + 1]);
     if (flag == "--anchors") p.anchors = std::atoi(argv[i + 1]);
+    if (flag == "--qos") g_qos = p.qos = std::atoi(argv[i + 1]);
   }
   if (testing::MosquittoBinary().empty()) {
     std::fprintf(stderr, "mqtt_bench: mosquitto is not installed\n");
@@ -220,9 +223,9 @@ int Main(int argc, char** argv) {
   const std::vector<RangingSample>& samples = sim.samples;
   const double span_s =
       static_cast<double>(*samples.back().time_ns - *samples.front().time_ns) * 1e-9;
-  std::printf("%d tags, %d anchors, %.1f s: %zu samples (%.0f/s), simulated in %.1f s\n", p.tags,
-              p.anchors, span_s, samples.size(), static_cast<double>(samples.size()) / span_s,
-              bench::SecondsSince(sim_start));
+  std::printf("%d tags, %d anchors, QoS %d, %.1f s: %zu samples (%.0f/s), simulated in %.1f s\n",
+              p.tags, p.anchors, p.qos, span_s, samples.size(),
+              static_cast<double>(samples.size()) / span_s, bench::SecondsSince(sim_start));
 
   // Which chunk's sample closes each epoch (the tracker's rule: a tag's next sample at least
   // kEpochNs after the epoch's first); the fix is published under the epoch's first time.

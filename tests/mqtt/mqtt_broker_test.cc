@@ -610,3 +610,61 @@ TEST(MqttStartTest, StopIsPromptWithTheBrokerUnreachableAndSaysOfflineWhenConnec
 
 }  // namespace
 }  // namespace uwb
+
+namespace uwb {
+namespace {
+
+TEST(MqttTlsTest, ClientCertificateIsPresentedAndWithoutItTheBrokerRefuses) {
+  SKIP_WITHOUT_MOSQUITTO();
+  testing::TempDir dir("mqtt_tls");
+  const std::string d = dir.path().string();
+  // A CA, the broker's certificate for localhost and a client certificate, by the openssl CLI.
+  const std::string make =
+      "cd " + d +
+      " && openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=test-ca -keyout ca.key "
+      "-out ca.crt"
+      " && openssl req -newkey rsa:2048 -nodes -subj /CN=localhost -keyout server.key -out "
+      "server.csr"
+      " && printf 'subjectAltName=DNS:localhost,IP:127.0.0.1\\n' > san.ext"
+      " && openssl x509 -req -in server.csr -CA ca.crt -CAkey ca.key -CAcreateserial -days 1 "
+      "-extfile san.ext -out server.crt"
+      " && openssl req -newkey rsa:2048 -nodes -subj /CN=uwb-server -keyout client.key -out "
+      "client.csr"
+      " && openssl x509 -req -in client.csr -CA ca.crt -CAkey ca.key -CAcreateserial -days 1 "
+      "-out client.crt"
+      // The broker may drop root to its own user: let it read its files.
+      " && chmod 755 . && chmod 644 ca.crt server.crt server.key) >/dev/null 2>&1";
+  ASSERT_EQ(std::system(("(" + make).c_str()), 0) << "openssl failed";
+  const int tls_port = testing::FreeLoopbackPort();
+  // Port one is plain for the test's subscriber; the TLS listener requires a client certificate.
+  testing::Broker broker(dir.path(), "broker",
+                         "listener " + std::to_string(tls_port) + " 127.0.0.1\ncafile " + d +
+                             "/ca.crt\ncertfile " + d + "/server.crt\nkeyfile " + d +
+                             "/server.key\nrequire_certificate true\n");
+  ASSERT_TRUE(broker.Start()) << broker.Log();
+  testing::Subscriber sub(dir.path(), "status", broker.port(), "uwb/+/server/status");
+  const std::string url = "mqtts://localhost:" + std::to_string(tls_port);
+  testing::ServerProcess with_cert(
+      {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", d + "/a.db", "--mqtt-url", url,
+       "--mqtt-site", "tls", "--mqtt-tls-ca", d + "/ca.crt", "--mqtt-tls-cert", d + "/client.crt",
+       "--mqtt-tls-key", d + "/client.key"},
+      dir.path() / "with.log");
+  ASSERT_TRUE(with_cert.WaitForLog("event=mqtt.connected", seconds(10)))
+      << with_cert.Log() << broker.Log();
+  EXPECT_TRUE(
+      sub.WaitFor([](auto m) { return Has(m, "uwb/tls/server/status", "online"); }, seconds(5)));
+  testing::ServerProcess without_cert(
+      {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", d + "/b.db", "--mqtt-url", url,
+       "--mqtt-site", "nocert", "--mqtt-tls-ca", d + "/ca.crt"},
+      dir.path() / "without.log");
+  ASSERT_TRUE(without_cert.WaitForLog("event=server.started", seconds(10)));
+  std::this_thread::sleep_for(milliseconds(1500));
+  EXPECT_TRUE(testing::LinesWith(without_cert.Log(), {"event=mqtt.connected"}).empty())
+      << without_cert.Log();
+  EXPECT_FALSE(testing::LinesWith(without_cert.Log(), {"event=mqtt.connect_failed"}).empty())
+      << without_cert.Log();
+  EXPECT_FALSE(without_cert.WaitExit(milliseconds(0)).has_value()) << "it keeps serving";
+}
+
+}  // namespace
+}  // namespace uwb

@@ -26,8 +26,10 @@
 #include "absl/strings/numbers.h"
 #include "client/gateway_stream.h"
 #include "client/sim/scenario.h"
+#include "server/mqtt/payloads.h"
 #include "tests/bench/bench_util.h"
 #include "tests/mqtt/broker.h"
+#include "tests/mqtt/site_support.h"
 #include "tests/rpc/test_server.h"
 
 namespace uwb {
@@ -120,13 +122,9 @@ rpc::ServerConfig Config(const testing::Broker* broker) {
 }
 
 void Register(rpc::UwbServer& server, const sim::Simulation& s) {
-  for (const sim::TruthDevice& d : s.truth.devices) {
-    if (!d.is_anchor) continue;
-    storage::Device device;
-    device.id = d.id;
-    device.role = storage::DeviceRole::kAnchor;
-    device.position = storage::Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
-    (void)server.store().fleet().UpsertDevice(device);
+  if (absl::Status st = testing::RegisterAnchors(server.store(), s); !st.ok()) {
+    std::fprintf(stderr, "%s\n", std::string(st.message()).c_str());
+    std::exit(1);
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(1200));  // the tracker re-reads
 }
@@ -217,6 +215,24 @@ int Main(int argc, char** argv) {
   if (testing::MosquittoBinary().empty()) {
     std::fprintf(stderr, "mqtt_bench: mosquitto is not installed\n");
     return 1;
+  }
+  {
+    // The payload's cost alone: protobuf's JSON mapping of one location.
+    storage::PositionFix fix;
+    fix.tag = "T123";
+    fix.time_ns = 1767225600123456789;
+    fix.x_m = 12.345678;
+    fix.anchors_used = 5;
+    fix.quality = "good";
+    fix.horizontal_sigma_m = 0.021;
+    constexpr int kJson = 20000;
+    size_t bytes = 0;
+    const auto json_start = Clock::now();
+    for (int k = 0; k < kJson; ++k) {
+      bytes += mqtt::ToJson(mqtt::LocationMessage("bench", fix))->size();
+    }
+    std::printf("location payload: %.1f us per message (protobuf JSON mapping), %zu bytes\n",
+                bench::SecondsSince(json_start) * 1e6 / kJson, bytes / kJson);
   }
   const auto sim_start = Clock::now();
   const sim::Simulation sim = Simulate(p);

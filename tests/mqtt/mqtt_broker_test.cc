@@ -15,6 +15,7 @@
 #include "google/protobuf/util/json_util.h"
 #include "gtest/gtest.h"
 #include "tests/mqtt/broker.h"
+#include "tests/mqtt/site_support.h"
 #include "tests/rpc/server_process.h"
 #include "tests/rpc/test_server.h"
 #include "uwb/v1/mqtt.pb.h"
@@ -42,14 +43,7 @@ sim::SiteParams Walk(int tags, double duration_s) {
 }
 
 void RegisterAnchors(storage::Store& store, const sim::Simulation& sim) {
-  for (const sim::TruthDevice& d : sim.truth.devices) {
-    if (!d.is_anchor) continue;
-    storage::Device device;
-    device.id = d.id;
-    device.role = storage::DeviceRole::kAnchor;
-    device.position = storage::Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
-    ASSERT_TRUE(store.fleet().UpsertDevice(device).ok());
-  }
+  ASSERT_TRUE(testing::RegisterAnchors(store, sim).ok());
 }
 
 void Ingest(const client::Connection& c, const std::string& gateway,

@@ -81,9 +81,8 @@ std::vector<FlagSpec> Specs() {
 
 absl::Status MqttFromFlags(const FlagSet& f, rpc::ServerConfig& c) {
   const std::string url = f.String("mqtt-url");
-  c.mqtt_enabled = !url.empty();
-  if (!c.mqtt_enabled) return absl::OkStatus();
-  mqtt::MqttOptions& m = c.mqtt;
+  if (url.empty()) return absl::OkStatus();
+  mqtt::MqttOptions& m = c.mqtt.emplace();
   absl::StatusOr<mqtt::BrokerAddress> broker = mqtt::ParseBrokerUrl(f.Origin("mqtt-url"), url);
   if (!broker.ok()) return broker.status();
   m.broker = *broker;

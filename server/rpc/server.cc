@@ -131,9 +131,9 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
         {{"db", s->config_.store.path}, {"backup", s->store_->migration_backup_path()}});
   }
   s->tracker_ = std::make_unique<live::PositionTracker>(*s->store_, s->config_.positioning);
-  if (s->config_.mqtt_enabled) {
+  if (s->config_.mqtt) {
     absl::StatusOr<std::unique_ptr<mqtt::MqttPublisher>> publisher =
-        mqtt::MqttPublisher::Start(s->config_.mqtt, *s->tracker_, *s->store_);
+        mqtt::MqttPublisher::Start(*s->config_.mqtt, *s->tracker_, *s->store_);
     if (!publisher.ok()) return publisher.status();
     s->mqtt_ = std::move(*publisher);
   }

@@ -9,6 +9,7 @@
 #include <condition_variable>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -47,9 +48,8 @@ struct ServerConfig {
   std::chrono::milliseconds health_interval{std::chrono::seconds(1)};
   jobs::JobsOptions jobs;
   live::TrackerOptions positioning;
-  // The MQTT feed: off when `mqtt_enabled` is false (no --mqtt-url).
-  bool mqtt_enabled = false;
-  mqtt::MqttOptions mqtt;
+  // The MQTT feed; none: off (no --mqtt-url).
+  std::optional<mqtt::MqttOptions> mqtt;
   int max_message_bytes = 4 << 20;
 };
 

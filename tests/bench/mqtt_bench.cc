@@ -113,10 +113,10 @@ rpc::ServerConfig Config(const testing::Broker* broker) {
   rpc::ServerConfig c;
   c.store.durability = storage::Durability::kNormal;
   if (broker != nullptr) {
-    c.mqtt_enabled = true;
-    c.mqtt.broker = {"127.0.0.1", broker->port(), false};
-    c.mqtt.site = "bench";
-    c.mqtt.qos = g_qos;
+    mqtt::MqttOptions& m = c.mqtt.emplace();
+    m.broker = {"127.0.0.1", broker->port(), false};
+    m.site = "bench";
+    m.qos = g_qos;
   }
   return c;
 }

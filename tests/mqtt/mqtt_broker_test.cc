@@ -80,11 +80,11 @@ void IngestLive(const client::Connection& c, const std::string& gateway,
 
 rpc::ServerConfig Publishing(const testing::Broker& broker, const std::string& site) {
   rpc::ServerConfig config = testing::WithTestTokens();
-  config.mqtt_enabled = true;
-  config.mqtt.broker = {"127.0.0.1", broker.port(), false};
-  config.mqtt.site = site;
-  config.mqtt.reconnect_max = milliseconds(500);
-  config.mqtt.stats_interval = milliseconds(500);
+  mqtt::MqttOptions& m = config.mqtt.emplace();
+  m.broker = {"127.0.0.1", broker.port(), false};
+  m.site = site;
+  m.reconnect_max = milliseconds(500);
+  m.stats_interval = milliseconds(500);
   return config;
 }
 
@@ -564,8 +564,7 @@ TEST(MqttStartTest, InProcessStartRefusesOptionsTheChecksRefuse) {
   rpc::ServerConfig config = testing::WithTestTokens();
   config.listen = "127.0.0.1:0";
   config.store.path = (dir.path() / "uwb.db").string();
-  config.mqtt_enabled = true;
-  config.mqtt.qos = 5;
+  config.mqtt.emplace().qos = 5;
   auto server = rpc::UwbServer::Start(config);
   ASSERT_FALSE(server.ok());
   EXPECT_NE(server.status().message().find("--mqtt-qos: '5'"), absl::string_view::npos)

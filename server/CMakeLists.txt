@@ -6,6 +6,7 @@ add_subdirectory(util)
 add_subdirectory(ingest)
 add_subdirectory(jobs)
 add_subdirectory(live)
+add_subdirectory(mqtt)
 add_subdirectory(zones)
 add_subdirectory(rpc)
 

@@ -23,6 +23,6 @@ add_library(uwb_rpc
   zone_convert.cc
   zone_service.cc
 )
-target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_jobs uwb_live uwb_zones uwb_ingest uwb_storage uwb_util uwb_proto
+target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_jobs uwb_live uwb_zones uwb_mqtt uwb_ingest uwb_storage uwb_util uwb_proto
   gRPC::grpc++ gRPC::grpc++_reflection OpenSSL::SSL OpenSSL::Crypto)
 uwb_strict(uwb_rpc)

@@ -18,6 +18,7 @@
 #include "server/rpc/listen_address.h"
 #include "server/rpc/malformed_request.h"
 #include "server/rpc/tls_files.h"
+#include "server/rpc/zone_convert.h"
 #include "server/util/log.h"
 
 namespace uwb::rpc {
@@ -131,10 +132,28 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
         {{"db", s->config_.store.path}, {"backup", s->store_->migration_backup_path()}});
   }
   s->tracker_ = std::make_unique<live::PositionTracker>(*s->store_, s->config_.positioning);
+  if (s->config_.mqtt) {
+    absl::StatusOr<std::unique_ptr<mqtt::MqttPublisher>> publisher =
+        mqtt::MqttPublisher::Start(*s->config_.mqtt, *s->tracker_, *s->store_);
+    if (!publisher.ok()) return publisher.status();
+    s->mqtt_ = std::move(*publisher);
+  }
   absl::StatusOr<std::unique_ptr<zones::ZoneMonitor>> zone_monitor =
       zones::ZoneMonitor::Start(*s->store_, *s->tracker_, s->config_.zones);
   if (!zone_monitor.ok()) return zone_monitor.status();
   s->zones_ = std::move(*zone_monitor);
+  if (s->mqtt_) {
+    // Zone events go out on <prefix>/<site>/zones/<zone>/events; zone ids are checked as topic
+    // levels when zones are created, so a refusal here is a defect worth a log line.
+    s->zones_->AddListener([publisher = s->mqtt_.get()](const zones::ZoneEvent& event) {
+      v1::ZoneEvent proto;
+      ZoneEventToProto(event, &proto);
+      if (absl::Status st = publisher->PublishZoneEvent(event.zone, proto); !st.ok()) {
+        Log(LogLevel::kError, "mqtt.zone_event_refused",
+            {{"zone", event.zone}, {"error", std::string(st.message())}});
+      }
+    });
+  }
   s->limits_ = std::make_unique<StreamLimits>(s->config_.stream_limits);
   s->ingest_ = std::make_unique<IngestService>(*s->store_, s->config_.auth, *s->limits_,
                                                s->config_.ingest, s->tracker_.get());
@@ -252,6 +271,8 @@ void UwbServer::Shutdown(std::chrono::system_clock::time_point deadline) {
     Log(LogLevel::kError, "server.flush_failed", {{"error", std::string(s.message())}});
   }
   zones_.reset();    // it watches the tracker
+  if (mqtt_) mqtt_->Stop();  // publishes the last fixes (briefly), then "offline"
+  mqtt_.reset();
   tracker_.reset();  // after the flush: commit callbacks may still offer to it
   const storage::StoreStats stats = store_->stats();
   Log(LogLevel::kInfo, "server.stopped",

@@ -10,6 +10,7 @@
 #include <condition_variable>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -17,6 +18,7 @@
 #include "grpcpp/server.h"
 #include "server/jobs/calibration_jobs.h"
 #include "server/live/position_tracker.h"
+#include "server/mqtt/publisher.h"
 #include "server/rpc/admin_service.h"
 #include "server/rpc/auth.h"
 #include "server/rpc/calibration_service.h"
@@ -49,6 +51,8 @@ struct ServerConfig {
   jobs::JobsOptions jobs;
   live::TrackerOptions positioning;
   zones::ZoneMonitorOptions zones;  // hysteresis and dwell of zone events
+  // The MQTT feed; none: off (no --mqtt-url).
+  std::optional<mqtt::MqttOptions> mqtt;
   int max_message_bytes = 4 << 20;
 };
 
@@ -61,6 +65,8 @@ class UwbServer {
   storage::Store& store() { return *store_; }
   // Zone events: add listeners (e.g. a publisher) here, after Start.
   zones::ZoneMonitor& zone_monitor() { return *zones_; }
+  // The MQTT publisher, null when MQTT is off: zone events go through PublishZoneEvent.
+  mqtt::MqttPublisher* mqtt() { return mqtt_.get(); }
 
   // Stops accepting calls, lets running calls finish until `deadline` (then cancels them),
   // cancels running calibrations, and commits every batch already handed to the store.
@@ -81,6 +87,7 @@ class UwbServer {
   std::unique_ptr<jobs::CalibrationJobs> jobs_;
   std::unique_ptr<live::PositionTracker> tracker_;
   std::unique_ptr<zones::ZoneMonitor> zones_;  // watches tracker_
+  std::unique_ptr<mqtt::MqttPublisher> mqtt_;  // a tracker watcher: destroyed before it
   std::unique_ptr<IngestService> ingest_;
   std::unique_ptr<FleetService> fleet_;
   std::unique_ptr<CalibrationService> calibration_;

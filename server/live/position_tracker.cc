@@ -9,6 +9,7 @@
 #include "absl/strings/str_join.h"
 #include "server/core/antenna_delay.h"
 #include "server/core/ds_twr.h"
+#include "server/core/dw1000_time.h"
 #include "server/core/positioning/checked_fix.h"
 #include "server/util/log.h"
 
@@ -32,7 +33,12 @@ struct PositionTracker::Context {
 };
 
 PositionTracker::PositionTracker(storage::Store& store, TrackerOptions options)
-    : store_(store), options_(options), context_(std::make_unique<Context>()) {
+    : store_(store),
+      options_(options),
+      window_ticks_(
+          static_cast<int64_t>(SecondsToTicks(static_cast<double>(options.epoch_ns) * 1e-9))),
+      writer_(store, options.store_queue_capacity, options.store_batch),
+      context_(std::make_unique<Context>()) {
   worker_ = std::thread([this] { Run(); });
 }
 
@@ -75,19 +81,35 @@ std::chrono::steady_clock::time_point PositionTracker::Now() const {
 }
 
 TrackerStats PositionTracker::stats() const {
+  const FixWriterStats written = writer_.stats();
   std::lock_guard lock(mu_);
-  return stats_;
+  TrackerStats s = stats_;
+  s.fixes_stored = written.stored;
+  s.fixes_not_stored = written.dropped + written.failed;
+  return s;
 }
+
+void PositionTracker::FlushStore() { writer_.Flush(); }
 
 std::vector<storage::PositionFix> PositionTracker::WaitForFixes(uint64_t* cursor,
                                                                 std::chrono::milliseconds timeout) {
+  return WaitForFixes(cursor, timeout, nullptr);
+}
+
+std::vector<storage::PositionFix> PositionTracker::WaitForFixes(uint64_t* cursor,
+                                                                std::chrono::milliseconds timeout,
+                                                                uint64_t* skipped) {
   std::unique_lock lock(mu_);
   output_cv_.wait_for(lock, timeout, [&] { return stopping_ || published_count_ > *cursor; });
   const uint64_t oldest = published_count_ - published_.size();
+  // Cursor 0 asks for the oldest kept; any other cursor before it fell behind.
+  const uint64_t missed = *cursor != 0 && *cursor < oldest ? oldest - *cursor : 0;
+  stats_.watcher_fixes_skipped += static_cast<int64_t>(missed);
+  if (skipped != nullptr) *skipped = missed;
   std::vector<storage::PositionFix> out;
-  for (uint64_t k = std::max(*cursor, oldest); k < published_count_; ++k) {
-    out.push_back(published_[k - oldest]);
-  }
+  const uint64_t from = std::max(*cursor, oldest);
+  if (from < published_count_) out.reserve(published_count_ - from);
+  for (uint64_t k = from; k < published_count_; ++k) out.push_back(published_[k - oldest]);
   *cursor = published_count_;
   return out;
 }
@@ -127,14 +149,16 @@ void PositionTracker::Refresh() {
   context_ = std::move(next);
 }
 
-void PositionTracker::Solve(const std::string& tag, Epoch& epoch,
+void PositionTracker::Solve(const std::string& tag, const ClosedEpoch& epoch,
                             std::vector<storage::PositionFix>& fixes) {
+  if (epoch.why == ClosedEpoch::Why::kComplete) ++local_.epochs_complete;
+  if (epoch.why == ClosedEpoch::Why::kDeadline) ++local_.epochs_deadline;
   std::vector<positioning::AnchorRange> ranges;
-  for (const auto& [anchor, range] : epoch.range_m_by_anchor) {
+  ranges.reserve(epoch.ranges_m.size());
+  for (const auto& [anchor, range] : epoch.ranges_m) {
     auto it = context_->anchors.find(anchor);  // it may have been deleted since the range
     if (it != context_->anchors.end()) ranges.push_back({anchor, it->second, range});
   }
-  epoch.range_m_by_anchor.clear();
   positioning::CheckOptions check;
   check.enabled = options_.check_fixes;
   check.range_sigma_m = options_.range_sigma_m;
@@ -151,15 +175,14 @@ void PositionTracker::Solve(const std::string& tag, Epoch& epoch,
       !context_->Delay(tag).second && static_cast<int>(ranges.size()) >= coordinates + 2;
   absl::StatusOr<positioning::CheckedFix> checked =
       positioning::SolveCheckedFix(ranges, context_->site, options, check);
-  if (!checked.ok()) {
-    std::lock_guard lock(mu_);
-    ++stats_.epochs_skipped;
+  if (!checked.ok() || !checked->fix.position_m.allFinite()) {
+    ++local_.epochs_skipped;
     return;
   }
   const positioning::Fix& fix = checked->fix;
   storage::PositionFix out;
   out.tag = tag;
-  out.time_ns = epoch.start_ns;
+  out.time_ns = epoch.unix_ns;
   out.x_m = fix.position_m.x();
   out.y_m = fix.position_m.y();
   out.z_m = fix.position_m.z();
@@ -176,34 +199,62 @@ void PositionTracker::Solve(const std::string& tag, Epoch& epoch,
   };
   out.horizontal_sigma_m = finite_or_nan(fix.horizontal_sigma_m);
   out.vertical_sigma_m = finite_or_nan(fix.vertical_sigma_m);
-  {
-    std::lock_guard lock(mu_);
-    if (checked->quality != positioning::FixQuality::kGood) ++stats_.fixes_flagged;
-    stats_.anchors_excluded += static_cast<int64_t>(checked->excluded_anchors.size());
-  }
+  if (checked->quality != positioning::FixQuality::kGood) ++local_.fixes_flagged;
+  local_.anchors_excluded += static_cast<int64_t>(checked->excluded_anchors.size());
   fixes.push_back(std::move(out));
 }
 
-void PositionTracker::Take(const RangingSample& s, std::vector<storage::PositionFix>& fixes) {
+void PositionTracker::SolveClosed(const std::string& tag,
+                                  std::vector<storage::PositionFix>& fixes) {
+  for (const ClosedEpoch& epoch : closed_) Solve(tag, epoch, fixes);
+  closed_.clear();
+}
+
+void PositionTracker::Take(const RangingSample& s, std::chrono::steady_clock::time_point now,
+                           std::vector<storage::PositionFix>& fixes) {
   const bool initiator_anchor = context_->anchors.count(s.initiator) > 0;
   const bool responder_anchor = context_->anchors.count(s.responder) > 0;
   if (initiator_anchor == responder_anchor) return;  // anchor pairs calibrate, tag pairs nothing
   const std::string& tag = initiator_anchor ? s.responder : s.initiator;
   const std::string& anchor = initiator_anchor ? s.initiator : s.responder;
-  const int64_t time_ns = s.time_ns.value_or(0);
-  auto [it, added] = tags_.try_emplace(tag);
+  auto [it, added] = tags_.try_emplace(tag, window_ticks_);
   TagState& state = it->second;
   state.last_update = ++updates_;
-  state.last_seen = Now();
-  Epoch& epoch = state.epoch;
-  if (!epoch.range_m_by_anchor.empty() && time_ns - epoch.start_ns >= options_.epoch_ns) {
-    Solve(tag, epoch, fixes);
+  state.last_seen = now;
+  const TagClock::Reading at = state.clock.Read(
+      TagStampOf(s, /*tag_is_initiator=*/!initiator_anchor), s.time_ns.value_or(0));
+  if (at.reset) {
+    state.epochs.Close(ClosedEpoch::Why::kFlush, closed_);
+    state.epochs.ForgetClosed();
+    ++local_.clock_resets;
   }
-  if (epoch.range_m_by_anchor.empty()) epoch.start_ns = time_ns;
   const double pair_delay = context_->Delay(tag).first + context_->Delay(anchor).first;
   const double tof = DelayCorrectedAdsTofTicks(ComputeIntervals(s.timestamps), pair_delay);
-  epoch.range_m_by_anchor[anchor] = TicksToMeters(tof, options_.speed_of_light_mps);
+  const uint64_t open_before = state.epochs.open() ? state.epochs.open_id() : 0;
+  if (!state.epochs.Add(anchor, TicksToMeters(tof, options_.speed_of_light_mps), at.ticks,
+                        at.unix_ns, closed_)) {
+    ++local_.samples_late;
+  }
+  if (state.epochs.open() && state.epochs.open_id() != open_before) {
+    deadlines_.push_back(
+        {std::chrono::steady_clock::now() + options_.epoch_deadline, tag, state.epochs.open_id()});
+  }
+  SolveClosed(tag, fixes);
   if (added && tags_.size() > options_.max_tags) Evict(/*over_cap=*/true, fixes);
+}
+
+void PositionTracker::ExpireDeadlines(std::chrono::steady_clock::time_point now,
+                                      std::vector<storage::PositionFix>& fixes) {
+  while (!deadlines_.empty() && deadlines_.front().at <= now) {
+    const Deadline& d = deadlines_.front();
+    auto it = tags_.find(d.tag);
+    if (it != tags_.end() && it->second.epochs.open() &&
+        it->second.epochs.open_id() == d.epoch_id) {
+      it->second.epochs.Close(ClosedEpoch::Why::kDeadline, closed_);
+      SolveClosed(it->first, fixes);
+    }
+    deadlines_.pop_front();
+  }
 }
 
 void PositionTracker::Evict(bool over_cap, std::vector<storage::PositionFix>& fixes) {
@@ -225,64 +276,121 @@ void PositionTracker::Evict(bool over_cap, std::vector<storage::PositionFix>& fi
   }
   for (const std::string* tag : victims) {
     auto it = tags_.find(*tag);
-    // What an idle flush would have done with the open epoch; the fix is not lost.
-    if (!it->second.epoch.range_m_by_anchor.empty()) Solve(it->first, it->second.epoch, fixes);
+    // What its deadline would have done with the open epoch; the fix is not lost.
+    it->second.epochs.Close(ClosedEpoch::Why::kFlush, closed_);
+    SolveClosed(it->first, fixes);
     tags_.erase(it);
   }
-  std::lock_guard lock(mu_);
-  stats_.tags_evicted += static_cast<int64_t>(victims.size());
+  local_.tags_evicted += static_cast<int64_t>(victims.size());
 }
 
 void PositionTracker::Publish(std::vector<storage::PositionFix> fixes) {
-  if (fixes.empty()) return;
-  if (absl::Status s = store_.positions().Append(fixes); !s.ok()) {
-    Log(LogLevel::kWarning, "positions.append_failed", {{"error", std::string(s.message())}});
+  {
+    std::lock_guard lock(mu_);
+    // Counters of this pass; `tags`, `fixes_stored` and `fixes_not_stored` are not summed.
+    TrackerStats& t = stats_;
+    const TrackerStats& d = local_;
+    t.samples_late += d.samples_late;
+    t.clock_resets += d.clock_resets;
+    t.epochs_complete += d.epochs_complete;
+    t.epochs_deadline += d.epochs_deadline;
+    t.epochs_skipped += d.epochs_skipped;
+    t.fixes_flagged += d.fixes_flagged;
+    t.anchors_excluded += d.anchors_excluded;
+    t.tags_evicted += d.tags_evicted;
+    t.tags = static_cast<int64_t>(tags_.size());
+    t.fixes += static_cast<int64_t>(fixes.size());
+    for (const storage::PositionFix& f : fixes) {
+      published_.push_back(f);
+      ++published_count_;
+      if (published_.size() > options_.published_history) published_.pop_front();
+    }
+    if (!fixes.empty()) output_cv_.notify_all();
   }
-  std::lock_guard lock(mu_);
-  stats_.fixes += static_cast<int64_t>(fixes.size());
-  for (storage::PositionFix& f : fixes) {
-    published_.push_back(std::move(f));
-    ++published_count_;
-    if (published_.size() > options_.published_history) published_.pop_front();
+  local_ = TrackerStats();
+  // Watchers first; the history after, batched on the writer's thread.
+  writer_.Write(std::move(fixes));
+}
+
+void PositionTracker::MaybeLogStats(std::chrono::steady_clock::time_point now) {
+  if (options_.stats_log_interval.count() <= 0 ||
+      now - last_stats_log_ < options_.stats_log_interval) {
+    return;
   }
-  output_cv_.notify_all();
+  last_stats_log_ = now;
+  const TrackerStats s = stats();
+  if (s.samples_offered == logged_.samples_offered && s.fixes == logged_.fixes) return;
+  const bool dropped = s.samples_dropped > logged_.samples_dropped ||
+                       s.fixes_not_stored > logged_.fixes_not_stored ||
+                       s.watcher_fixes_skipped > logged_.watcher_fixes_skipped;
+  Log(dropped ? LogLevel::kWarning : LogLevel::kInfo, "positions.stats",
+      {{"samples_offered", s.samples_offered},
+       {"samples_dropped", s.samples_dropped},
+       {"samples_late", s.samples_late},
+       {"fixes", s.fixes},
+       {"fixes_stored", s.fixes_stored},
+       {"fixes_not_stored", s.fixes_not_stored},
+       {"watcher_fixes_skipped", s.watcher_fixes_skipped},
+       {"epochs_complete", s.epochs_complete},
+       {"epochs_deadline", s.epochs_deadline},
+       {"epochs_skipped", s.epochs_skipped},
+       {"fixes_flagged", s.fixes_flagged},
+       {"clock_resets", s.clock_resets},
+       {"tags", s.tags}});
+  logged_ = s;
 }
 
 void PositionTracker::Run() {
+  using SteadyClock = std::chrono::steady_clock;
   Refresh();
+  last_stats_log_ = Now();
   while (true) {
-    std::vector<RangingSample> batch;
+    std::deque<std::vector<RangingSample>> batches;
     bool stopping = false, invalidated = false;
     {
       std::unique_lock lock(mu_);
-      const bool got = input_cv_.wait_for(lock, options_.idle_flush,
-                                          [&] { return stopping_ || !queue_.empty(); });
+      auto ready = [&] { return stopping_ || !queue_.empty(); };
+      SteadyClock::duration wait = options_.refresh;
+      if (!deadlines_.empty()) {
+        wait =
+            std::clamp(deadlines_.front().at - SteadyClock::now(), SteadyClock::duration(0), wait);
+      }
+      input_cv_.wait_for(lock, wait, ready);
       stopping = stopping_;
       invalidated = std::exchange(invalidated_, false);
-      if (got && !queue_.empty()) {
-        batch = std::move(queue_.front());
-        queue_.pop_front();
-        queued_samples_ -= batch.size();
-      }
+      batches.swap(queue_);
+      queued_samples_ = 0;
     }
     std::vector<storage::PositionFix> fixes;
-    if (invalidated || Now() - context_->loaded > options_.refresh) {
+    const auto now = Now();
+    if (invalidated || now - context_->loaded > options_.refresh) {
       Refresh();
       Evict(/*over_cap=*/false, fixes);
     }
-    for (const RangingSample& s : batch) Take(s, fixes);
-    if (batch.empty()) {  // idle (or stopping): solve the epochs left open
-      for (auto& [tag, state] : tags_) {
-        if (!state.epoch.range_m_by_anchor.empty()) Solve(tag, state.epoch, fixes);
+    // Batch by batch, so the first batch's fixes reach watchers before the rest is solved.
+    do {
+      if (!batches.empty()) {
+        for (const RangingSample& s : batches.front()) Take(s, now, fixes);
+        batches.pop_front();
       }
-    }
-    {
+      // Deadlines run on the real clock (an injected one only drives refreshes and idle tags).
+      ExpireDeadlines(SteadyClock::now(), fixes);
+      if (stopping && batches.empty()) {  // solve the epochs left open
+        for (auto& [tag, state] : tags_) {
+          state.epochs.Close(ClosedEpoch::Why::kFlush, closed_);
+          SolveClosed(tag, fixes);
+        }
+      }
+      Publish(std::move(fixes));
+      fixes.clear();
+    } while (!batches.empty());
+    MaybeLogStats(now);
+    if (stopping) {
       std::lock_guard lock(mu_);
-      stats_.tags = static_cast<int64_t>(tags_.size());
+      if (queue_.empty()) break;
     }
-    Publish(std::move(fixes));
-    if (stopping && batch.empty()) return;
   }
+  writer_.Flush();
 }
 
 }  // namespace uwb::live

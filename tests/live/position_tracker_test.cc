@@ -9,15 +9,14 @@
 #include <thread>
 
 #include "gtest/gtest.h"
+#include "tests/live/tag_exchanges.h"
 #include "tests/storage/test_util.h"
 
 namespace uwb::live {
 namespace {
 
-using storage::testing::MakeSample;
-
 // Four anchors on a 2 m circle at one height: a tag at the centre ranges 2 m to each, which is
-// what MakeSample's exchanges measure with default delays.
+// what testing::Exchange measures at 2 m with default delays.
 std::unique_ptr<storage::Store> OpenSite(const storage::testing::TempDir& dir) {
   storage::StoreOptions options;
   options.path = dir.File("uwb.db");
@@ -34,12 +33,13 @@ std::unique_ptr<storage::Store> OpenSite(const storage::testing::TempDir& dir) {
   return std::move(*store);
 }
 
-// One epoch of `tag`: an exchange with every anchor at `time_ns`.
+// One epoch of `tag` at the centre: an exchange with every anchor, 1 ms apart on the tag's
+// clock, from `time_ns` (also the samples' wall time).
 std::vector<RangingSample> Epoch(const std::string& tag, int64_t time_ns) {
   std::vector<RangingSample> samples;
   for (int k = 0; k < 4; ++k) {
-    samples.push_back(MakeSample(tag, absl::StrCat("A", k), time_ns, std::nullopt, "",
-                                 static_cast<uint64_t>(time_ns + k)));
+    const double t_s = static_cast<double>(time_ns) * 1e-9 + k * 1e-3;
+    samples.push_back(testing::Exchange(tag, absl::StrCat("A", k), t_s, 2.0, {}, time_ns));
   }
   return samples;
 }

@@ -40,7 +40,7 @@ void TagClock::Start(uint64_t raw, int64_t wall_ns) {
   newest_ticks_ = static_cast<int64_t>(raw);
   newest_wall_ns_ = wall_ns;
   origin_ticks_ = newest_ticks_;
-  origin_ns_ = static_cast<double>(wall_ns);
+  origin_ns_ = static_cast<long double>(wall_ns);
 }
 
 TagClock::Reading TagClock::Read(const TagStamp& stamp, int64_t wall_ns) {
@@ -70,21 +70,22 @@ TagClock::Reading TagClock::Read(const TagStamp& stamp, int64_t wall_ns) {
   }
   if (step > 0) {
     // Advance the mapping to the new newest stamp, then let it follow the wall clock.
-    const double elapsed_ns = static_cast<double>(ticks - origin_ticks_) * NsPerTick();
+    const long double elapsed_ns = static_cast<long double>(ticks - origin_ticks_) * NsPerTick();
     origin_ns_ += elapsed_ns;
     origin_ticks_ = ticks;
-    const double lead_ns = origin_ns_ - static_cast<double>(wall_ns);
-    if (lead_ns < -static_cast<double>(options_.max_behind_ns)) {
-      origin_ns_ = static_cast<double>(wall_ns);
+    const long double lead_ns = origin_ns_ - static_cast<long double>(wall_ns);
+    if (lead_ns < -static_cast<long double>(options_.max_behind_ns)) {
+      origin_ns_ = static_cast<long double>(wall_ns);
     } else {
-      const double slew = options_.max_slew * elapsed_ns;
+      const long double slew = options_.max_slew * elapsed_ns;
       origin_ns_ += std::clamp(-lead_ns, -slew, slew);
     }
     newest_raw_ = raw;
     newest_ticks_ = ticks;
     newest_wall_ns_ = std::max(newest_wall_ns_, wall_ns);
   }
-  const double unix_ns = origin_ns_ + static_cast<double>(ticks - origin_ticks_) * NsPerTick();
+  const long double unix_ns =
+      origin_ns_ + static_cast<long double>(ticks - origin_ticks_) * NsPerTick();
   return {ticks, static_cast<int64_t>(std::llround(unix_ns)), false};
 }
 

@@ -61,8 +61,8 @@ class TagClock {
   uint64_t newest_raw_ = 0;
   int64_t newest_ticks_ = 0;
   int64_t newest_wall_ns_ = 0;
-  int64_t origin_ticks_ = 0;  // the mapping: origin_ns at origin_ticks, then NsPerTick()
-  double origin_ns_ = 0;
+  int64_t origin_ticks_ = 0;   // the mapping: origin_ns at origin_ticks, then NsPerTick()
+  long double origin_ns_ = 0;  // Unix ns need 64 bits of mantissa (a double's ulp is 256 ns)
   double drift_ppm_ = 0;
   int drift_samples_ = 0;
 };

@@ -4,8 +4,11 @@
 // clock is injected.
 #include "server/live/position_tracker.h"
 
+#include <algorithm>
 #include <atomic>
 #include <functional>
+#include <limits>
+#include <map>
 #include <thread>
 
 #include "gtest/gtest.h"
@@ -111,6 +114,138 @@ TEST(PositionTrackerTest, ForgetsTagsIdleLongerThanTagIdle) {
   ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.fixes == 6 && s.tags == 2; }))
       << "fixes " << tracker.stats().fixes << ", tags " << tracker.stats().tags;
   EXPECT_EQ(tracker.stats().tags_evicted, 4);
+}
+
+// `rounds` rounds of `tag` every 100 ms with the four anchors, every sample stamped with the
+// same wall time: a log replayed without time_ns.
+std::vector<RangingSample> Replay(const std::string& tag, int rounds,
+                                  const testing::TagRadio& radio, int64_t wall_ns) {
+  std::vector<RangingSample> samples;
+  for (int r = 0; r < rounds; ++r) {
+    for (int k = 0; k < 4; ++k) {
+      samples.push_back(testing::Exchange(tag, absl::StrCat("A", k), 3.0 + r * 0.1 + k * 1e-3, 2.0,
+                                          radio, wall_ns));
+    }
+  }
+  return samples;
+}
+
+TEST(PositionTrackerTest, ALogReplayedWithoutTimesGivesOneFixPerRoundOnTheTagsClock) {
+  storage::testing::TempDir dir;
+  auto store = OpenSite(dir);
+  PositionTracker tracker(*store);
+  testing::TagRadio initiator, responder, wrapping;
+  responder.initiates = false;  // the anchors poll this tag
+  responder.ppm = 15;
+  wrapping.origin_ticks = kTimestampMask - static_cast<uint64_t>(SecondsToTicks(4.5));
+  std::vector<RangingSample> all;
+  for (const auto& [tag, radio] :
+       {std::pair{"T0", initiator}, {"T1", responder}, {"T2", wrapping}}) {
+    std::vector<RangingSample> log = Replay(tag, 30, radio, 5'000'000'000);
+    // Within each round the gateway forwarded the exchanges in reverse order.
+    for (size_t k = 0; k + 4 <= log.size(); k += 4)
+      std::reverse(log.begin() + k, log.begin() + k + 4);
+    all.insert(all.end(), log.begin(), log.end());
+  }
+  uint64_t cursor = 0;
+  tracker.Offer(all);
+  std::map<std::string, std::vector<int64_t>> times;
+  for (int k = 0; k < 300 && tracker.stats().fixes < 90; ++k) {
+    for (const storage::PositionFix& f :
+         tracker.WaitForFixes(&cursor, std::chrono::milliseconds(100))) {
+      times[f.tag].push_back(f.time_ns);
+      EXPECT_NEAR(f.x_m, 0, 0.01) << f.tag;
+      EXPECT_EQ(f.anchors_used, 4) << f.tag;
+    }
+  }
+  for (const storage::PositionFix& f :
+       tracker.WaitForFixes(&cursor, std::chrono::milliseconds(0))) {
+    times[f.tag].push_back(f.time_ns);
+  }
+  for (const char* tag : {"T0", "T1", "T2"}) {
+    SCOPED_TRACE(tag);
+    ASSERT_EQ(times[tag].size(), 30u) << "one fix per round";
+    std::sort(times[tag].begin(), times[tag].end());
+    // The first sample to arrive (A3, reversed) maps to the replay's time; A0 ranged 3 ms before.
+    EXPECT_EQ(times[tag][0], 4'997'000'000);
+    for (size_t k = 1; k < times[tag].size(); ++k) {
+      EXPECT_NEAR(static_cast<double>(times[tag][k] - times[tag][k - 1]), 1e8, 2e5)
+          << "rounds 100 ms apart on the tag's clock";
+    }
+  }
+  const TrackerStats stats = tracker.stats();
+  EXPECT_EQ(stats.samples_late, 0);
+  EXPECT_EQ(stats.epochs_complete, 3 * 29) << "every round after the first solved once complete";
+  tracker.FlushStore();
+  auto track = store->positions().Track("T2");
+  ASSERT_TRUE(track.ok());
+  EXPECT_EQ(track->size(), 30u);
+  EXPECT_EQ(tracker.stats().fixes_stored, 90);
+}
+
+TEST(PositionTrackerTest, ACompleteRoundIsSolvedAtOnceAnIncompleteOneByItsDeadline) {
+  storage::testing::TempDir dir;
+  auto store = OpenSite(dir);
+  TrackerOptions options;
+  options.epoch_deadline = std::chrono::hours(1);  // only completeness can solve the second
+  PositionTracker tracker(*store, options);
+  tracker.Offer(Replay("T0", 2, {}, 5'000'000'000));
+  ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.fixes == 2; }));
+  EXPECT_EQ(tracker.stats().epochs_complete, 1);
+
+  PositionTracker quick(*store, [] {
+    TrackerOptions o;
+    o.epoch_deadline = std::chrono::milliseconds(20);
+    return o;
+  }());
+  std::vector<RangingSample> one = Replay("T1", 1, {}, 5'000'000'000);
+  quick.Offer(one);  // the tag's first round: nothing says it is complete
+  ASSERT_TRUE(WaitFor(quick, [](const TrackerStats& s) { return s.fixes == 1; }));
+  EXPECT_EQ(quick.stats().epochs_deadline, 1);
+  // Its straggler, one anchor again 2 ms later on the tag's clock: its round is solved.
+  quick.Offer({testing::Exchange("T1", "A2", 3.0025, 2.0, {}, 5'000'000'000)});
+  ASSERT_TRUE(WaitFor(quick, [](const TrackerStats& s) { return s.samples_late == 1; }));
+  EXPECT_EQ(quick.stats().fixes, 1);
+}
+
+TEST(PositionTrackerTest, DroppedSamplesAreCountedAndLoggedAsAWarning) {
+  storage::testing::TempDir dir;
+  auto store = OpenSite(dir);
+  TrackerOptions options;
+  options.queue_capacity = 3;
+  options.stats_log_interval = std::chrono::milliseconds(1);
+  ::testing::internal::CaptureStderr();
+  {
+    PositionTracker tracker(*store, options);
+    tracker.Offer(Replay("T0", 1, {}, 5'000'000'000));  // 4 samples > 3: dropped whole
+    EXPECT_EQ(tracker.stats().samples_dropped, 4);
+    tracker.Offer({testing::Exchange("T0", "A0", 3.0, 2.0, {}, 5'000'000'000)});
+    ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.samples_offered == 5; }));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // a log pass after it
+  }
+  const std::string log = ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(log.find("level=warn event=positions.stats"), std::string::npos) << log;
+  EXPECT_NE(log.find("samples_dropped=4"), std::string::npos) << log;
+}
+
+TEST(PositionTrackerTest, AWatcherFallingBehindTheHistoryIsToldWhatItMissed) {
+  storage::testing::TempDir dir;
+  auto store = OpenSite(dir);
+  TrackerOptions options;
+  options.published_history = 5;
+  PositionTracker tracker(*store, options);
+  tracker.Offer(Replay("T9", 1, {}, 5'000'000'000));
+  ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.fixes == 1; }));
+  uint64_t cursor = std::numeric_limits<uint64_t>::max();
+  (void)tracker.WaitForFixes(&cursor, std::chrono::milliseconds(0));  // from now on
+  tracker.Offer(Replay("T0", 12, {}, 5'000'000'000));
+  ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.fixes == 13; }));
+  uint64_t skipped = 0;
+  std::vector<storage::PositionFix> got =
+      tracker.WaitForFixes(&cursor, std::chrono::milliseconds(0), &skipped);
+  EXPECT_EQ(got.size(), 5u);
+  EXPECT_EQ(skipped, 7u);
+  EXPECT_EQ(tracker.stats().watcher_fixes_skipped, 7);
 }
 
 }  // namespace

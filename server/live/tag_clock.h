@@ -23,7 +23,7 @@ struct TagClockOptions {
   int64_t wall_hint_after_ns = 4'000'000'000;
   // The Unix mapping follows the wall clock at most this fast (fraction of elapsed time), so it
   // absorbs drift and gateway jitter yet stays monotonic and keeps a replay's spacing.
-  double max_slew = 1e-3;
+  double max_slew = 1e-4;
   // A mapping more than this behind the wall clock jumps to it (missed laps, a drift estimate
   // gone wrong): fixes never lag the samples' time by more.
   int64_t max_behind_ns = 1'000'000'000;

@@ -56,6 +56,7 @@ class UwbServer {
 
   int port() const { return port_; }
   storage::Store& store() { return *store_; }
+  live::PositionTracker& tracker() { return *tracker_; }  // live positions (tests, benchmarks)
 
   // Stops accepting calls, lets running calls finish until `deadline` (then cancels them),
   // cancels running calibrations, and commits every batch already handed to the store.

@@ -57,8 +57,8 @@ TEST(TagClockTest, RoundsEvery100MsAcrossThreeWrapsWithoutWallTimeKeepTheirSpaci
           << "round " << round;
     }
     previous_ticks = r.ticks;
-    // The mapping follows the (frozen) wall clock at most 0.1 %: the replay keeps its spacing.
-    EXPECT_NEAR(static_cast<double>(r.unix_ns - first_ns), t * 1e9, t * 1e9 * 1.01e-3 + 2)
+    // The mapping follows the (frozen) wall clock at most 100 ppm: the replay keeps its spacing.
+    EXPECT_NEAR(static_cast<double>(r.unix_ns - first_ns), t * 1e9, t * 1e9 * 1.01e-4 + 2)
         << "round " << round;
   }
   EXPECT_GT(previous_ticks, static_cast<int64_t>(3 * kTimestampModulus));
@@ -126,10 +126,10 @@ TEST(TagClockTest, AMappingFallingBehindTheWallClockByMoreThanASecondJumpsToIt) 
   const TagClock::Reading r =
       clock.Read(TagStampOf(Exchange("T0", "A0", 0.1, 3.0, radio), true), kStartNs + Ns(3.0));
   EXPECT_EQ(r.unix_ns, kStartNs + Ns(3.0));
-  // Behind by less: followed at most 0.1 % of the elapsed time.
+  // Behind by less: followed at most 100 ppm of the elapsed time.
   const TagClock::Reading s =
       clock.Read(TagStampOf(Exchange("T0", "A0", 0.2, 3.0, radio), true), kStartNs + Ns(3.5));
-  EXPECT_NEAR(static_cast<double>(s.unix_ns - r.unix_ns), 0.1e9 * (1 + 1e-3), 2);
+  EXPECT_NEAR(static_cast<double>(s.unix_ns - r.unix_ns), 0.1e9 * (1 + 1e-4), 2);
 }
 
 }  // namespace

@@ -56,6 +56,18 @@ grpc::Status PositioningService::ListLatest(grpc::ServerContext* context,
   absl::StatusOr<std::vector<storage::PositionFix>> fixes = store_.positions().LatestAll();
   if (!fixes.ok()) return ToGrpcStatus(fixes.status());
   for (const storage::PositionFix& f : *fixes) ToProto(f, response->add_positions());
+  const live::TrackerStats s = tracker_.stats();
+  v1::PositioningStats* out = response->mutable_stats();
+  out->set_samples_offered(s.samples_offered);
+  out->set_samples_dropped(s.samples_dropped);
+  out->set_samples_late(s.samples_late);
+  out->set_fixes(s.fixes);
+  out->set_fixes_stored(s.fixes_stored);
+  out->set_fixes_not_stored(s.fixes_not_stored);
+  out->set_watcher_fixes_skipped(s.watcher_fixes_skipped);
+  out->set_epochs_skipped(s.epochs_skipped);
+  out->set_fixes_flagged(s.fixes_flagged);
+  out->set_tags(s.tags);
   return grpc::Status::OK;
 }
 

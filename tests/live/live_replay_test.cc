@@ -8,6 +8,7 @@
 #include "client/sim/scenario.h"
 #include "gtest/gtest.h"
 #include "tests/rpc/test_server.h"
+#include "uwb/v1/positioning.grpc.pb.h"
 
 namespace uwb {
 namespace {
@@ -70,6 +71,21 @@ TEST(LiveReplayTest, ALogWithoutTimesGivesOneFixPerRound) {
     std::sort(errors.begin(), errors.end());
     EXPECT_LT(errors[errors.size() / 2], 0.15) << "median error against the round's true place";
   }
+  // The tracker's counters as a dashboard reads them.
+  const client::Connection viewer = testing::ConnectionTo(*server, testing::kViewerToken);
+  auto positioning = v1::Positioning::NewStub(*client::MakeChannel(viewer));
+  grpc::ClientContext context;
+  client::AttachToken(viewer, context);
+  v1::ListLatestResponse latest;
+  ASSERT_TRUE(positioning->ListLatest(&context, {}, &latest).ok());
+  EXPECT_EQ(latest.positions_size(), 3);
+  EXPECT_EQ(latest.stats().samples_offered(), static_cast<int64_t>(walk.samples.size()));
+  EXPECT_EQ(latest.stats().samples_dropped(), 0);
+  EXPECT_EQ(latest.stats().samples_late(), 0);
+  EXPECT_EQ(latest.stats().fixes(), static_cast<int64_t>(3 * rounds));
+  EXPECT_EQ(latest.stats().fixes_stored(), static_cast<int64_t>(3 * rounds));
+  EXPECT_EQ(latest.stats().fixes_not_stored(), 0);
+  EXPECT_EQ(latest.stats().tags(), 3);
 }
 
 }  // namespace

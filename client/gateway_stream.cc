@@ -58,11 +58,33 @@ struct GatewayStream::State {
   size_t sent = 0;
   bool stream_broken = false;
   Batch building;
+  std::chrono::steady_clock::time_point building_since;  // when its first sample was added
   uint64_t next_batch_seq = 1;
   bool closing = false;
   absl::Status fatal;
   IngestTotals totals;
   std::thread worker;
+  std::thread linger;
+
+  // Seals the partial batch once it has lingered long enough and there is room for it (never
+  // waits for room itself: Add's Seal does, and two sealers waiting at once could race).
+  void LingerLoop() {
+    std::unique_lock lock(mu);
+    while (!closing) {
+      if (building.proto.samples_size() == 0 || !fatal.ok()) {
+        cv.wait(lock);
+        continue;
+      }
+      const auto due = building_since + options.linger;
+      if (std::chrono::steady_clock::now() < due) {
+        cv.wait_until(lock, due);
+      } else if (unacked.size() < static_cast<size_t>(options.max_buffered_batches)) {
+        Seal(lock);
+      } else {
+        cv.wait(lock);  // an ack makes room
+      }
+    }
+  }
 
   // Moves the partial batch into the send queue. Caller holds `mu` (as `lock`).
   void Seal(std::unique_lock<std::mutex>& lock) {
@@ -202,6 +224,9 @@ GatewayStream::GatewayStream(Connection connection, GatewayOptions options)
   }
   state_->stub = v1::Ingest::NewStub(*channel);
   state_->worker = std::thread([s = state_.get()] { s->Run(); });
+  if (state_->options.linger.count() > 0) {
+    state_->linger = std::thread([s = state_.get()] { s->LingerLoop(); });
+  }
 }
 
 GatewayStream::~GatewayStream() { Close().IgnoreError(); }
@@ -209,6 +234,10 @@ GatewayStream::~GatewayStream() { Close().IgnoreError(); }
 absl::Status GatewayStream::Add(const RangingSample& sample, int64_t tag) {
   std::unique_lock lock(state_->mu);
   if (!state_->fatal.ok()) return state_->fatal;
+  if (state_->building.proto.samples_size() == 0) {
+    state_->building_since = std::chrono::steady_clock::now();
+    state_->cv.notify_all();  // the linger timer starts
+  }
   v1::Sample* added = state_->building.proto.add_samples();
   rpc::SampleToProto(sample, added);
   // A sample without a gateway time gets this client's time now, once: every resend of it then
@@ -240,6 +269,7 @@ absl::Status GatewayStream::Close() {
     state_->cv.notify_all();
   }
   if (state_->worker.joinable()) state_->worker.join();
+  if (state_->linger.joinable()) state_->linger.join();
   return flushed;
 }
 

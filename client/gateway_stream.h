@@ -2,7 +2,8 @@
 // least once — a batch stays buffered until the server acknowledges its commit; on any stream
 // failure the client reconnects with exponential backoff and resends every unacknowledged batch
 // in order (the server's (gateway, seq) dedupe makes storage exactly-once). Memory is bounded:
-// Add blocks while `max_buffered_batches` await their ack. Thread-safe; one background thread.
+// Add blocks while `max_buffered_batches` await their ack. A partial batch is sent after
+// `linger`. Thread-safe; two background threads (the stream, the linger timer).
 #pragma once
 
 #include <chrono>
@@ -32,6 +33,10 @@ std::string DescribeRetry(const std::string& gateway, const RetryEvent& event);
 struct GatewayOptions {
   std::string gateway_id;
   int batch_size = 500;  // samples per SampleBatch
+  // A partial batch is sent once its first sample has waited this long, full or not, so a slow
+  // gateway's samples (and the live fixes made from them) do not wait for a batch to fill.
+  // 0: only full batches are sent, and what Flush/Close sends.
+  std::chrono::milliseconds linger{20};
   // Batches sent and not yet acknowledged: 64 of 500 match the server's default window
   // (--max-in-flight-samples 32768), enough to keep its group commits large.
   int max_in_flight = 64;

@@ -1,0 +1,62 @@
+// A slow gateway's partial batch is sent after GatewayOptions::linger instead of waiting to fill
+// (issue 10: a 20-tag site waited ~300 ms for batches of 500), against a real in-process server;
+// with linger off the same samples wait for Flush.
+#include <thread>
+
+#include "client/gateway_stream.h"
+#include "gtest/gtest.h"
+#include "tests/live/tag_exchanges.h"
+#include "tests/rpc/test_server.h"
+
+namespace uwb {
+namespace {
+
+// Polls until `done` or 10 s (the deadline only ends a hang; no timing is asserted).
+bool Eventually(const std::function<bool()>& done) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (done()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return false;
+}
+
+TEST(GatewayLingerTest, APartialBatchIsSentAfterTheLingerWithoutFlush) {
+  testing::TempDir dir("linger");
+  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  ASSERT_NE(server, nullptr);
+  client::GatewayOptions options;
+  options.gateway_id = "gw-slow";
+  options.linger = std::chrono::milliseconds(20);
+  client::GatewayStream stream(testing::ConnectionTo(*server, testing::kGatewayToken), options);
+  for (int k = 0; k < 3; ++k) {
+    ASSERT_TRUE(stream.Add(live::testing::Exchange("T0", "A0", 1.0 + k * 0.1, 3.0)).ok());
+  }
+  ASSERT_TRUE(Eventually([&] { return stream.totals().samples_acked == 3; }))
+      << "acked " << stream.totals().samples_acked << " of 3 without Flush";
+  EXPECT_EQ(stream.totals().batches_acked, 1);
+  // Later samples go in a batch of their own, again without Flush.
+  ASSERT_TRUE(stream.Add(live::testing::Exchange("T0", "A0", 2.0, 3.0)).ok());
+  ASSERT_TRUE(Eventually([&] { return stream.totals().samples_acked == 4; }));
+  EXPECT_EQ(stream.totals().batches_acked, 2);
+  EXPECT_TRUE(stream.Close().ok());
+}
+
+TEST(GatewayLingerTest, WithoutLingerAPartialBatchWaitsForFlush) {
+  testing::TempDir dir("no-linger");
+  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  ASSERT_NE(server, nullptr);
+  client::GatewayOptions options;
+  options.gateway_id = "gw-slow";
+  options.linger = std::chrono::milliseconds(0);
+  client::GatewayStream stream(testing::ConnectionTo(*server, testing::kGatewayToken), options);
+  ASSERT_TRUE(stream.Add(live::testing::Exchange("T0", "A0", 1.0, 3.0)).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_EQ(stream.totals().samples_acked, 0);
+  ASSERT_TRUE(stream.Flush().ok());
+  EXPECT_EQ(stream.totals().samples_acked, 1);
+  EXPECT_TRUE(stream.Close().ok());
+}
+
+}  // namespace
+}  // namespace uwb

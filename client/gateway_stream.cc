@@ -131,14 +131,19 @@ struct GatewayStream::State {
     }
     std::thread reader([&] {
       v1::BatchAck ack;
+      std::vector<int64_t> acked_tags;
       while (stream->Read(&ack)) {
-        std::lock_guard lock(mu);
-        if (sent == 0 || unacked.front().proto.batch_seq() != ack.batch_seq()) {
-          context.TryCancel();  // out of order: start over on a new stream
-          break;
+        {
+          std::lock_guard lock(mu);
+          if (sent == 0 || unacked.front().proto.batch_seq() != ack.batch_seq()) {
+            context.TryCancel();  // out of order: start over on a new stream
+            break;
+          }
+          if (options.on_acked) acked_tags = unacked.front().tags;
+          Acknowledge(ack);
+          cv.notify_all();
         }
-        Acknowledge(ack);
-        cv.notify_all();
+        if (options.on_acked) options.on_acked(acked_tags);
       }
       std::lock_guard lock(mu);
       stream_broken = true;

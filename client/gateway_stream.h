@@ -47,6 +47,9 @@ struct GatewayOptions {
   // Called on the stream's thread for every failure that will be retried (never for the last
   // one, which Flush returns); keep it short.
   std::function<void(const RetryEvent&)> on_retry;
+  // Called on the stream's thread after each batch is acknowledged (committed), with the tags
+  // given to Add for its samples, in order; keep it short and do not call this GatewayStream.
+  std::function<void(const std::vector<int64_t>& tags)> on_acked;
 };
 
 struct Rejection {

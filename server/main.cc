@@ -53,6 +53,11 @@ std::vector<FlagSpec> Specs() {
       {"range-sigma-m", "0.023", "line-of-sight ranging noise the fix checks test against, m"},
       {"site-margin-m", "1", "fixes farther outside the anchors' box are marked OUTSIDE_SITE"},
       {"no-fix-checks", "", "publish the plain least-squares fix without the checks", true},
+      {"epoch-deadline-ms", "100",
+       "a tag's ranging round not complete this long after its first exchange arrived is solved "
+       "with the anchors it has"},
+      {"positions-stats-log-s", "60",
+       "how often the live tracker's counters are logged (event=positions.stats); 0: never"},
       {"max-db-mb", "0",
        "largest size of the database file, MiB (0: no limit); past it ingest fails as on a full "
        "disk and health is NOT_SERVING"},
@@ -118,6 +123,12 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   c.positioning.range_sigma_m = *range_sigma;
   c.positioning.site_margin_m = *site_margin;
   c.positioning.check_fixes = !f.Bool("no-fix-checks");
+  absl::StatusOr<int64_t> epoch_deadline = f.Int("epoch-deadline-ms", 1, 60'000);
+  if (!epoch_deadline.ok()) return epoch_deadline.status();
+  c.positioning.epoch_deadline = std::chrono::milliseconds(*epoch_deadline);
+  absl::StatusOr<int64_t> stats_log = f.Int("positions-stats-log-s", 0, 86400);
+  if (!stats_log.ok()) return stats_log.status();
+  c.positioning.stats_log_interval = std::chrono::seconds(*stats_log);
   absl::StatusOr<int64_t> max_db_mb = f.Int("max-db-mb", 0, int64_t{1} << 30);
   if (!max_db_mb.ok()) return max_db_mb.status();
   c.store.max_size_bytes = *max_db_mb << 20;

@@ -17,3 +17,11 @@ uwb_strict(calibration_e2e_bench)
 add_executable(distinct_ids_bench distinct_ids_bench.cc)
 target_link_libraries(distinct_ids_bench PRIVATE uwb_rpc uwb_grpc_client uwb_sim)
 uwb_strict(distinct_ids_bench)
+
+add_executable(fix_bench fix_bench.cc)
+target_link_libraries(fix_bench PRIVATE uwb_positioning benchmark::benchmark)
+uwb_strict(fix_bench)
+
+add_executable(live_bench live_bench.cc)
+target_link_libraries(live_bench PRIVATE uwb_rpc uwb_grpc_client)
+uwb_strict(live_bench)

@@ -1,6 +1,7 @@
 // A slow gateway's partial batch is sent after GatewayOptions::linger instead of waiting to fill
 // (issue 10: a 20-tag site waited ~300 ms for batches of 500), against a real in-process server;
 // with linger off the same samples wait for Flush.
+#include <mutex>
 #include <thread>
 
 #include "client/gateway_stream.h"
@@ -28,18 +29,27 @@ TEST(GatewayLingerTest, APartialBatchIsSentAfterTheLingerWithoutFlush) {
   client::GatewayOptions options;
   options.gateway_id = "gw-slow";
   options.linger = std::chrono::milliseconds(20);
+  std::mutex mu;
+  std::vector<std::vector<int64_t>> acked;  // the tags of each acknowledged batch
+  options.on_acked = [&](const std::vector<int64_t>& tags) {
+    std::lock_guard lock(mu);
+    acked.push_back(tags);
+  };
   client::GatewayStream stream(testing::ConnectionTo(*server, testing::kGatewayToken), options);
   for (int k = 0; k < 3; ++k) {
-    ASSERT_TRUE(stream.Add(live::testing::Exchange("T0", "A0", 1.0 + k * 0.1, 3.0)).ok());
+    ASSERT_TRUE(stream.Add(live::testing::Exchange("T0", "A0", 1.0 + k * 0.1, 3.0), 10 + k).ok());
   }
   ASSERT_TRUE(Eventually([&] { return stream.totals().samples_acked == 3; }))
       << "acked " << stream.totals().samples_acked << " of 3 without Flush";
   EXPECT_EQ(stream.totals().batches_acked, 1);
   // Later samples go in a batch of their own, again without Flush.
-  ASSERT_TRUE(stream.Add(live::testing::Exchange("T0", "A0", 2.0, 3.0)).ok());
+  ASSERT_TRUE(stream.Add(live::testing::Exchange("T0", "A0", 2.0, 3.0), 13).ok());
   ASSERT_TRUE(Eventually([&] { return stream.totals().samples_acked == 4; }));
   EXPECT_EQ(stream.totals().batches_acked, 2);
   EXPECT_TRUE(stream.Close().ok());
+  std::lock_guard lock(mu);
+  EXPECT_EQ(acked, (std::vector<std::vector<int64_t>>{{10, 11, 12}, {13}}))
+      << "on_acked names each committed batch's samples";
 }
 
 TEST(GatewayLingerTest, WithoutLingerAPartialBatchWaitsForFlush) {

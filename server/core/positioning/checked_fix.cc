@@ -22,14 +22,19 @@ struct Candidate {
   double threshold = 0;       // the chi-square quantile it was tested against
 };
 
-// Standard normal upper quantile by bisection on erfc (only called with a handful of values).
+// Standard normal upper quantile by bisection on erfc. 80 erfc calls cost microseconds, more
+// than a fix: the last confidence asked for is remembered per thread.
 double NormalQuantile(double confidence) {
+  thread_local double cached_confidence = -1, cached = 0;
+  if (confidence == cached_confidence) return cached;
   double lo = 0, hi = 10;
   for (int k = 0; k < 80; ++k) {
     const double mid = (lo + hi) / 2;
     (0.5 * std::erfc(mid / std::sqrt(2.0)) > 1 - confidence ? lo : hi) = mid;
   }
-  return (lo + hi) / 2;
+  cached_confidence = confidence;
+  cached = (lo + hi) / 2;
+  return cached;
 }
 
 // How far beyond the anchors' box. Anchors spanning little height say nothing of the tag's z

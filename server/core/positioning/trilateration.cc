@@ -41,35 +41,53 @@ bool UsesPrior(const FixOptions& o) {
   return o.dimensions == Dimensions::k3D && o.height_prior && o.range_sigma_m > 0;
 }
 
-// Residuals r_i = |p - a_i| + bias - d_i and their Jacobian over the unknowns
-// (coordinates, then the bias when estimated); with a height prior one more row,
-// (z - h) x sigma_range / sigma_h, so every row is in metres of range at unit weight.
-void Linearize(const std::vector<AnchorRange>& ranges, const Eigen::Vector3d& p, double bias,
-               const FixOptions& o, Eigen::VectorXd& residual, Eigen::MatrixXd& jacobian) {
-  const int n = static_cast<int>(ranges.size());
+// At most 3 coordinates and the bias: fixed-capacity types keep the solver off the heap.
+using Normal = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 4, 4>;
+using Gradient = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 4, 1>;
+
+// The normal equations of the residuals r_i = |p - a_i| + bias - d_i over the unknowns
+// (coordinates, then the bias when estimated): J^T J, J^T r and the cost r^T r, accumulated row
+// by row without forming J. With a height prior one more row, (z - h) x sigma_range / sigma_h,
+// so every row is in metres of range at unit weight. `residuals` (if given) gets the n ranges'.
+double Accumulate(const std::vector<AnchorRange>& ranges, const Eigen::Vector3d& p, double bias,
+                  const FixOptions& o, Normal& jtj, Gradient& jtr,
+                  std::vector<double>* residuals = nullptr) {
   const int k = Coordinates(o);
-  const int rows = n + (UsesPrior(o) ? 1 : 0);
-  residual.resize(rows);
-  jacobian.setZero(rows, Unknowns(o));
-  for (int i = 0; i < n; ++i) {
-    const Eigen::Vector3d delta = p - ranges[i].anchor_m;
+  const int u = Unknowns(o);
+  jtj.setZero(u, u);
+  jtr.setZero(u);
+  double cost = 0;
+  Gradient row(u);
+  for (const AnchorRange& range : ranges) {
+    const Eigen::Vector3d delta = p - range.anchor_m;
     const double distance = std::max(delta.norm(), 1e-9);
-    residual(i) = distance + bias - ranges[i].range_m;
-    jacobian.row(i).head(k) = (delta / distance).head(k).transpose();
-    if (o.estimate_range_bias) jacobian(i, k) = 1.0;
+    const double r = distance + bias - range.range_m;
+    row.head(k) = (delta / distance).head(k);
+    if (o.estimate_range_bias) row(k) = 1.0;
+    jtj.noalias() += row * row.transpose();
+    jtr += row * r;
+    cost += r * r;
+    if (residuals != nullptr) residuals->push_back(r);
   }
   if (UsesPrior(o)) {
     const double w = o.range_sigma_m / o.height_prior->sigma_m;
-    residual(n) = (p.z() - o.height_prior->height_m) * w;
-    jacobian(n, 2) = w;
+    const double r = (p.z() - o.height_prior->height_m) * w;
+    jtj(2, 2) += w * w;
+    jtr(2) += w * r;
+    cost += r * r;
   }
+  return cost;
 }
 
 }  // namespace
 
-absl::StatusOr<Eigen::Vector3d> LinearFix(const std::vector<AnchorRange>& ranges,
-                                          const FixOptions& o) {
-  if (absl::Status s = CheckInput(ranges, o); !s.ok()) return s;
+namespace {
+
+// Eq. 15-19 with the matrices of type `Matrix` (fixed capacity for the usual anchor counts, so
+// no heap; dynamic beyond).
+template <typename Matrix, typename Vector>
+absl::StatusOr<Eigen::Vector3d> SolveLinear(const std::vector<AnchorRange>& ranges,
+                                            const FixOptions& o) {
   const int k = Coordinates(o);
   const int n = static_cast<int>(ranges.size());
   const AnchorRange& ref = ranges.back();
@@ -78,14 +96,16 @@ absl::StatusOr<Eigen::Vector3d> LinearFix(const std::vector<AnchorRange>& ranges
     const double dz = o.dimensions == Dimensions::k2D ? r.anchor_m.z() - o.tag_height_m : 0.0;
     return r.range_m * r.range_m - dz * dz;
   };
-  Eigen::MatrixXd a(n - 1, k);
-  Eigen::VectorXd b(n - 1);
+  Matrix a(n - 1, k);
+  Vector b(n - 1);
+  const Eigen::Vector3d& an = ref.anchor_m;
+  const double an2 = an.head(k).squaredNorm();
   for (int i = 0; i < n - 1; ++i) {
-    const Eigen::VectorXd ai = ranges[i].anchor_m.head(k), an = ref.anchor_m.head(k);
-    a.row(i) = 2.0 * (ai - an).transpose();
-    b(i) = ai.squaredNorm() - an.squaredNorm() + planar_d2(ref) - planar_d2(ranges[i]);
+    const Eigen::Vector3d& ai = ranges[i].anchor_m;
+    a.row(i) = 2.0 * (ai - an).head(k).transpose();
+    b(i) = ai.head(k).squaredNorm() - an2 + planar_d2(ref) - planar_d2(ranges[i]);
   }
-  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(a);
+  Eigen::ColPivHouseholderQR<Matrix> qr(a);
   qr.setThreshold(1e-9);
   if (qr.rank() < k) {
     return absl::FailedPreconditionError(absl::StrCat(
@@ -96,6 +116,20 @@ absl::StatusOr<Eigen::Vector3d> LinearFix(const std::vector<AnchorRange>& ranges
   Eigen::Vector3d p = Eigen::Vector3d::Constant(o.tag_height_m);
   p.head(k) = qr.solve(b);
   return p;
+}
+
+constexpr int kStackAnchors = 32;
+
+}  // namespace
+
+absl::StatusOr<Eigen::Vector3d> LinearFix(const std::vector<AnchorRange>& ranges,
+                                          const FixOptions& o) {
+  if (absl::Status s = CheckInput(ranges, o); !s.ok()) return s;
+  if (ranges.size() <= kStackAnchors + 1) {
+    return SolveLinear<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kStackAnchors, 3>,
+                       Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kStackAnchors, 1>>(ranges, o);
+  }
+  return SolveLinear<Eigen::MatrixXd, Eigen::VectorXd>(ranges, o);
 }
 
 absl::StatusOr<Fix> SolveFix(const std::vector<AnchorRange>& ranges, const FixOptions& o) {
@@ -119,30 +153,26 @@ absl::StatusOr<Fix> SolveFix(const std::vector<AnchorRange>& ranges, const FixOp
   Fix fix;
   fix.position_m = *initial;
   fix.anchors_used = static_cast<int>(ranges.size());
-  Eigen::VectorXd r;
-  Eigen::MatrixXd j;
-  Linearize(ranges, fix.position_m, fix.range_bias_m, o, r, j);
-  double cost = r.squaredNorm();
+  Normal jtj, jtj_new;
+  Gradient jtr, jtr_new;
+  double cost = Accumulate(ranges, fix.position_m, fix.range_bias_m, o, jtj, jtr);
   double lambda = 1e-3;
   for (fix.iterations = 0; fix.iterations < o.max_iterations; ++fix.iterations) {
-    const Eigen::MatrixXd jtj = j.transpose() * j;
-    const Eigen::VectorXd gradient = j.transpose() * r;
-    Eigen::MatrixXd damped = jtj;
+    Normal damped = jtj;
     damped.diagonal() += lambda * jtj.diagonal();
     damped.diagonal().array() += 1e-12;  // coplanar anchors without a prior: keep it solvable
-    const Eigen::VectorXd step = damped.ldlt().solve(-gradient);
+    const Gradient step = damped.ldlt().solve(-jtr);
     Eigen::Vector3d candidate = fix.position_m;
     candidate.head(k) += step.head(k);
     const double candidate_bias = o.estimate_range_bias ? fix.range_bias_m + step(k) : 0.0;
-    Eigen::VectorXd r_new;
-    Eigen::MatrixXd j_new;
-    Linearize(ranges, candidate, candidate_bias, o, r_new, j_new);
-    if (r_new.squaredNorm() < cost) {
+    const double candidate_cost =
+        Accumulate(ranges, candidate, candidate_bias, o, jtj_new, jtr_new);
+    if (candidate_cost < cost) {
       fix.position_m = candidate;
       fix.range_bias_m = candidate_bias;
-      r = r_new;
-      j = j_new;
-      cost = r.squaredNorm();
+      jtj = jtj_new;
+      jtr = jtr_new;
+      cost = candidate_cost;
       lambda = std::max(lambda / 10, 1e-12);
       if (step.norm() < o.tolerance_m) break;
     } else {
@@ -151,13 +181,17 @@ absl::StatusOr<Fix> SolveFix(const std::vector<AnchorRange>& ranges, const FixOp
     }
   }
   const int n = fix.anchors_used;
-  fix.residuals_m.assign(r.data(), r.data() + n);
-  fix.residual_rms_m = std::sqrt(r.head(n).squaredNorm() / n);
-  const int measurements = static_cast<int>(r.size());
+  fix.residuals_m.reserve(static_cast<size_t>(n));
+  Accumulate(ranges, fix.position_m, fix.range_bias_m, o, jtj, jtr, &fix.residuals_m);
+  double range_cost = 0;
+  for (double r : fix.residuals_m) range_cost += r * r;
+  fix.residual_rms_m = std::sqrt(range_cost / n);
+  const int measurements = n + (UsesPrior(o) ? 1 : 0);
   fix.dof = measurements - unknowns;
   // The position block of (J^T J)^-1: with a bias, its uncertainty is folded in.
-  const Eigen::MatrixXd inverse = (j.transpose() * j).inverse();
-  const Eigen::MatrixXd position_inverse = inverse.topLeftCorner(k, k);
+  const Normal inverse = jtj.inverse();
+  const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 3, 3> position_inverse =
+      inverse.topLeftCorner(k, k);
   fix.dop = std::sqrt(position_inverse.trace());  // with a prior, its information included
   constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
   double variance = kNaN;

@@ -211,6 +211,7 @@ void PositionTracker::SolveClosed(const std::string& tag,
 }
 
 void PositionTracker::Take(const RangingSample& s, std::chrono::steady_clock::time_point now,
+                           const uint64_t* gateway_batches,
                            std::vector<storage::PositionFix>& fixes) {
   const bool initiator_anchor = context_->anchors.count(s.initiator) > 0;
   const bool responder_anchor = context_->anchors.count(s.responder) > 0;
@@ -221,6 +222,8 @@ void PositionTracker::Take(const RangingSample& s, std::chrono::steady_clock::ti
   TagState& state = it->second;
   state.last_update = ++updates_;
   state.last_seen = now;
+  state.gateway_batches = gateway_batches;
+  state.gateway_batch = *gateway_batches;
   const TagClock::Reading at = state.clock.Read(
       TagStampOf(s, /*tag_is_initiator=*/!initiator_anchor), s.time_ns.value_or(0));
   if (at.reset) {
@@ -236,8 +239,8 @@ void PositionTracker::Take(const RangingSample& s, std::chrono::steady_clock::ti
     ++local_.samples_late;
   }
   if (state.epochs.open() && state.epochs.open_id() != open_before) {
-    deadlines_.push_back(
-        {std::chrono::steady_clock::now() + options_.epoch_deadline, tag, state.epochs.open_id()});
+    const auto arrived = std::chrono::steady_clock::now();
+    deadlines_.push_back({arrived + options_.epoch_deadline, arrived, tag, state.epochs.open_id()});
   }
   SolveClosed(tag, fixes);
   if (added && tags_.size() > options_.max_tags) Evict(/*over_cap=*/true, fixes);
@@ -246,14 +249,22 @@ void PositionTracker::Take(const RangingSample& s, std::chrono::steady_clock::ti
 void PositionTracker::ExpireDeadlines(std::chrono::steady_clock::time_point now,
                                       std::vector<storage::PositionFix>& fixes) {
   while (!deadlines_.empty() && deadlines_.front().at <= now) {
-    const Deadline& d = deadlines_.front();
-    auto it = tags_.find(d.tag);
-    if (it != tags_.end() && it->second.epochs.open() &&
-        it->second.epochs.open_id() == d.epoch_id) {
-      it->second.epochs.Close(ClosedEpoch::Why::kDeadline, closed_);
-      SolveClosed(it->first, fixes);
-    }
+    Deadline d = std::move(deadlines_.front());
     deadlines_.pop_front();
+    auto it = tags_.find(d.tag);
+    if (it == tags_.end() || !it->second.epochs.open() ||
+        it->second.epochs.open_id() != d.epoch_id) {
+      continue;  // solved meanwhile
+    }
+    const TagState& state = it->second;
+    if (*state.gateway_batches == state.gateway_batch &&
+        now - d.opened < 10 * options_.epoch_deadline) {
+      d.at = now + options_.epoch_deadline;  // nothing newer from its gateway yet: wait on
+      deadlines_.push_back(std::move(d));    // still in order: every other entry is due earlier
+      continue;
+    }
+    it->second.epochs.Close(ClosedEpoch::Why::kDeadline, closed_);
+    SolveClosed(it->first, fixes);
   }
 }
 
@@ -370,7 +381,11 @@ void PositionTracker::Run() {
     // Batch by batch, so the first batch's fixes reach watchers before the rest is solved.
     do {
       if (!batches.empty()) {
-        for (const RangingSample& s : batches.front()) Take(s, now, fixes);
+        const std::vector<RangingSample>& batch = batches.front();
+        // One committed batch holds one gateway's samples.
+        uint64_t* count = batch.empty() ? nullptr : &gateway_batches_[batch.front().gateway];
+        if (count != nullptr) ++*count;
+        for (const RangingSample& s : batch) Take(s, now, count, fixes);
         batches.pop_front();
       }
       // Deadlines run on the real clock (an injected one only drives refreshes and idle tags).

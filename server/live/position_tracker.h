@@ -19,6 +19,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <unordered_map>
 #include <vector>
 
 #include "absl/container/flat_hash_map.h"
@@ -38,6 +39,8 @@ struct TrackerOptions {
   std::chrono::milliseconds refresh{1000};  // how often anchors and delays are re-read
   // A round not complete this long after its first range reached the tracker is solved with
   // what it has (its anchor set changed, or it is the tag's first); later ranges of it are late.
+  // While the gateway of its last range has sent no later batch (a commit stall: the rest may be
+  // on its way), it waits on, up to 10 x this.
   std::chrono::milliseconds epoch_deadline{100};
   // How often the counters are logged (event=positions.stats; a warning when anything was
   // dropped since the last line); 0: never.
@@ -121,16 +124,18 @@ class PositionTracker {
     TagEpochs epochs;
     uint64_t last_update = 0;  // update counter: orders tags for max_tags
     std::chrono::steady_clock::time_point last_seen;
+    const uint64_t* gateway_batches = nullptr;  // of the gateway of its last range
+    uint64_t gateway_batch = 0;                 // that gateway's batch it came in
   };
   struct Deadline {
-    std::chrono::steady_clock::time_point at;
+    std::chrono::steady_clock::time_point at, opened;
     std::string tag;
     uint64_t epoch_id = 0;  // stale once the tag's open epoch has another id
   };
   void Run();
   void Refresh();
   void Take(const RangingSample& sample, std::chrono::steady_clock::time_point now,
-            std::vector<storage::PositionFix>& fixes);
+            const uint64_t* gateway_batches, std::vector<storage::PositionFix>& fixes);
   void Solve(const std::string& tag, const ClosedEpoch& epoch,
              std::vector<storage::PositionFix>& fixes);
   void SolveClosed(const std::string& tag, std::vector<storage::PositionFix>& fixes);
@@ -150,7 +155,9 @@ class PositionTracker {
   std::unique_ptr<Context> context_;
   absl::flat_hash_map<std::string, TagState> tags_;
   uint64_t updates_ = 0;
-  std::deque<Deadline> deadlines_;   // in time order: every epoch gets the same wait
+  std::deque<Deadline> deadlines_;  // in time order: every epoch gets the same wait
+  // Batches taken per gateway (node-based: TagState points at the counts).
+  std::unordered_map<std::string, uint64_t> gateway_batches_;
   std::vector<ClosedEpoch> closed_;  // scratch
   TrackerStats local_;               // counts of this pass, merged into stats_ after it
   std::chrono::steady_clock::time_point last_stats_log_;

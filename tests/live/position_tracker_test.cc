@@ -248,5 +248,45 @@ TEST(PositionTrackerTest, AWatcherFallingBehindTheHistoryIsToldWhatItMissed) {
   EXPECT_EQ(tracker.stats().watcher_fixes_skipped, 7);
 }
 
+TEST(PositionTrackerTest, ARoundSplitAcrossAStalledGatewaysBatchesWaitsForItsRest) {
+  storage::testing::TempDir dir;
+  auto store = OpenSite(dir);
+  TrackerOptions options;
+  options.epoch_deadline = std::chrono::milliseconds(20);
+  PositionTracker tracker(*store, options);
+  std::vector<RangingSample> round = Replay("T0", 1, {}, 5'000'000'000);
+  for (RangingSample& s : round) s.gateway = "gw-1";
+  tracker.Offer({round[0], round[1]});
+  // The gateway's next commit comes 100 ms later (five deadlines): nothing newer came from it
+  // meanwhile, so the round waits for its other half.
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_EQ(tracker.stats().fixes, 0);
+  tracker.Offer({round[2], round[3]});
+  ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.fixes == 1; }));
+  uint64_t cursor = 0;
+  std::vector<storage::PositionFix> fixes = tracker.WaitForFixes(&cursor, std::chrono::seconds(1));
+  ASSERT_EQ(fixes.size(), 1u);
+  EXPECT_EQ(fixes[0].anchors_used, 4);
+  EXPECT_EQ(tracker.stats().samples_late, 0);
+
+  // The same gateway sends on without the rest of T1's round: solved by the deadline with what
+  // it has (three anchors: too few for a fix here, counted as skipped); the straggler is late.
+  std::vector<RangingSample> other = Replay("T1", 1, {}, 5'000'000'000);
+  for (RangingSample& s : other) s.gateway = "gw-1";
+  tracker.Offer({other[0], other[1], other[2]});
+  tracker.Offer({testing::Exchange("T2", "A0", 3.0, 2.0, {}, 5'000'000'000)});  // gw "" != gw-1
+  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  RangingSample unrelated = testing::Exchange("T3", "A0", 3.0, 2.0, {}, 5'000'000'000);
+  unrelated.gateway = "gw-1";
+  tracker.Offer({unrelated});
+  // T1's round is solved (3 anchors: skipped) once gw-1 sent something newer; T2 and T3 wait
+  // for their gateways until 10 deadlines (200 ms).
+  ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.epochs_skipped >= 1; }));
+  tracker.Offer({other[3]});
+  ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.samples_late == 1; }))
+      << "late " << tracker.stats().samples_late << ", deadline " << tracker.stats().epochs_deadline
+      << ", skipped " << tracker.stats().epochs_skipped << ", fixes " << tracker.stats().fixes;
+}
+
 }  // namespace
 }  // namespace uwb::live

@@ -5,9 +5,10 @@
 // watcher, the time from the commit of the round's last exchange (its batch's ack, the
 // baseline measured in the same run) to the fix, and from the gateway's Add of it. Scenarios:
 //   20, 200 tags live; 200 tags while a bulk import streams as fast as it can; 1000 tags live
-//   (10 k fixes/s); a 200-tag log replayed without times as fast as ingest allows.
+//   (10 k fixes/s); a 200-tag log replayed without times as fast as ingest allows; the tracker
+//   alone fed 10 k rounds/s, then as fast as it takes them (its capacity).
 // Prints fixes / rounds, p50 / p99 / max, and the tracker's drop counters.
-//   usage: live_bench [--seconds S] [--only 20|200|bulk|1000|replay] [--linger-ms L]
+//   usage: live_bench [--seconds S] [--only 20|200|bulk|1000|replay|tracker] [--linger-ms L]
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
@@ -365,6 +366,74 @@ void Replay(int n_tags, double seconds) {
   StopServer(s);
 }
 
+// The tracker alone (real store, no gRPC): 1000 tags' rounds offered as committed batches of
+// 500, first paced at 10 k rounds/s, then as fast as the tracker takes them. The second is its
+// capacity, the baseline the paced rate is compared with.
+void TrackerCapacity(double seconds) {
+  Server s = StartServer("tracker");
+  live::PositionTracker& tracker = s.server->tracker();
+  std::vector<Tag> tags = Tags(1000, 13);
+  const std::vector<Eigen::Vector3d> anchors = Anchors();
+  auto make = [&](int64_t first_round, int64_t rounds) {
+    std::vector<std::vector<RangingSample>> batches(1);
+    for (int64_t r = first_round; r < first_round + rounds; ++r) {
+      for (const Tag& tag : tags) {
+        for (int k = 0; k < kAnchors; ++k) {
+          if (batches.back().size() == 500) batches.emplace_back();
+          batches.back().push_back(Exchange(tag.id, absl::StrCat("A", k),
+                                            10.0 + tag.phase_s + r * kRoundS + k * 1e-3,
+                                            (tag.position - anchors[k]).norm(), tag.radio, 1));
+          batches.back().back().time_ns = 1'700'000'000'000'000'000 + r * 100'000'000;
+          batches.back().back().gateway = "gw-0";
+        }
+      }
+    }
+    return batches;
+  };
+  const int64_t paced_rounds = static_cast<int64_t>(seconds / kRoundS);
+  auto paced = make(0, paced_rounds);
+  const auto start = Clock::now();
+  const double batch_s = seconds / static_cast<double>(paced.size());
+  for (size_t b = 0; b < paced.size(); ++b) {
+    std::this_thread::sleep_until(start +
+                                  std::chrono::nanoseconds(std::llround(b * batch_s * 1e9)));
+    tracker.Offer(std::move(paced[b]));
+  }
+  WaitQuiet(tracker);
+  const live::TrackerStats after_paced = tracker.stats();
+  std::printf("tracker alone, 1000 tags x 8 anchors paced at %.0f fixes/s for %.0f s:\n",
+              1000 / kRoundS, seconds);
+  std::printf("    fixes / rounds: %lld / %lld = %.4f\n", static_cast<long long>(after_paced.fixes),
+              static_cast<long long>(paced_rounds * 1000),
+              static_cast<double>(after_paced.fixes) / static_cast<double>(paced_rounds * 1000));
+  PrintDrops(after_paced);
+  // As fast as it goes: offer while its queue has room (Offer never blocks; it would drop).
+  auto burst = make(paced_rounds, 100);
+  const auto burst_start = Clock::now();
+  // Samples not yet turned into a fix (every round here has all 8 anchors): the queue.
+  auto queued = [&] {
+    const live::TrackerStats st = tracker.stats();
+    return st.samples_offered - st.samples_dropped - kAnchors * (st.fixes + st.epochs_skipped);
+  };
+  for (auto& batch : burst) {
+    while (queued() > 100'000) std::this_thread::sleep_for(std::chrono::microseconds(200));
+    tracker.Offer(std::move(batch));
+  }
+  while (tracker.stats().fixes + tracker.stats().epochs_skipped <
+         after_paced.fixes + after_paced.epochs_skipped + 100 * 1000) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    if (bench::SecondsSince(burst_start) > 120) break;
+  }
+  const double burst_s = bench::SecondsSince(burst_start);
+  const live::TrackerStats end = tracker.stats();
+  const double capacity = static_cast<double>(end.fixes - after_paced.fixes) / burst_s;
+  std::printf("    capacity: %.0f fixes/s (%.0f samples/s) = %.1f x the 10 k fixes/s target\n",
+              capacity, capacity * kAnchors, capacity / 1e4);
+  tracker.FlushStore();
+  PrintDrops(tracker.stats());
+  StopServer(s);
+}
+
 }  // namespace
 }  // namespace uwb
 
@@ -382,7 +451,7 @@ int main(int argc, char** argv) {
       linger_ms = std::stoi(argv[k + 1]);
     } else {
       std::fprintf(stderr,
-                   "usage: live_bench [--seconds S] [--only 20|200|bulk|1000|replay] "
+                   "usage: live_bench [--seconds S] [--only 20|200|bulk|1000|replay|tracker] "
                    "[--linger-ms L]\n");
       return 2;
     }
@@ -394,5 +463,6 @@ int main(int argc, char** argv) {
   if (want("bulk")) uwb::Live("200 tags + bulk import", 200, 4, seconds, true, linger_ms);
   if (want("1000")) uwb::Live("1000 tags", 1000, 8, seconds, false, linger_ms);
   if (want("replay")) uwb::Replay(200, 30);
+  if (want("tracker")) uwb::TrackerCapacity(seconds);
   return 0;
 }

@@ -59,6 +59,11 @@ std::vector<FlagSpec> Specs() {
        "zone events: enter when this far inside a zone, exit when this far outside, metres"},
       {"zone-min-dwell-ms", "1000",
        "zone events: a tag must stay beyond the hysteresis margin this long before it fires"},
+      {"epoch-deadline-ms", "100",
+       "a tag's ranging round not complete this long after its first exchange arrived is solved "
+       "with the anchors it has"},
+      {"positions-stats-log-s", "60",
+       "how often the live tracker's counters are logged (event=positions.stats); 0: never"},
       {"max-db-mb", "0",
        "largest size of the database file, MiB (0: no limit); past it ingest fails as on a full "
        "disk and health is NOT_SERVING"},
@@ -189,6 +194,12 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   }
   c.zones.hysteresis.margin_m = *zone_margin;
   c.zones.hysteresis.min_dwell_ns = *zone_dwell * 1'000'000;
+  absl::StatusOr<int64_t> epoch_deadline = f.Int("epoch-deadline-ms", 1, 60'000);
+  if (!epoch_deadline.ok()) return epoch_deadline.status();
+  c.positioning.epoch_deadline = std::chrono::milliseconds(*epoch_deadline);
+  absl::StatusOr<int64_t> stats_log = f.Int("positions-stats-log-s", 0, 86400);
+  if (!stats_log.ok()) return stats_log.status();
+  c.positioning.stats_log_interval = std::chrono::seconds(*stats_log);
   absl::StatusOr<int64_t> max_db_mb = f.Int("max-db-mb", 0, int64_t{1} << 30);
   if (!max_db_mb.ok()) return max_db_mb.status();
   c.store.max_size_bytes = *max_db_mb << 20;

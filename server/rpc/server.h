@@ -67,6 +67,7 @@ class UwbServer {
   zones::ZoneMonitor& zone_monitor() { return *zones_; }
   // The MQTT publisher, null when MQTT is off: zone events go through PublishZoneEvent.
   mqtt::MqttPublisher* mqtt() { return mqtt_.get(); }
+  live::PositionTracker& tracker() { return *tracker_; }  // live positions (tests, benchmarks)
 
   // Stops accepting calls, lets running calls finish until `deadline` (then cancels them),
   // cancels running calibrations, and commits every batch already handed to the store.

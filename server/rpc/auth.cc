@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <vector>
 
@@ -106,20 +107,30 @@ absl::StatusOr<Principal> Authorizer::Authorize(const grpc::ServerContextBase& c
   if (!enabled_) return Principal{Role::kOperator, "anonymous"};
   const auto& metadata = context.client_metadata();
   auto it = metadata.find("authorization");
+  std::optional<std::string> value;
+  if (it != metadata.end()) value.emplace(it->second.data(), it->second.size());
+  return AuthorizeHeader(value ? &*value : nullptr, context.peer(), MethodOf(context), allowed);
+}
+
+absl::StatusOr<Principal> Authorizer::AuthorizeHeader(const std::string* authorization,
+                                                      const std::string& peer,
+                                                      const std::string& method,
+                                                      std::initializer_list<Role> allowed) const {
+  if (!enabled_) return Principal{Role::kOperator, "anonymous"};
   constexpr std::string_view kBearer = "Bearer ";
-  if (it == metadata.end()) {
-    return Fail(context, "no_credentials",
+  if (authorization == nullptr) {
+    return Fail(peer, method, "no_credentials",
                 absl::UnauthenticatedError("no credentials: send the metadata 'authorization: "
                                            "Bearer <token>' (uwbctl --token)"));
   }
-  const std::string_view value(it->second.data(), it->second.size());
+  const std::string_view value(*authorization);
   if (value.substr(0, kBearer.size()) != kBearer) {
-    return Fail(context, "not_bearer",
+    return Fail(peer, method, "not_bearer",
                 absl::UnauthenticatedError("the authorization metadata must be 'Bearer <token>'"));
   }
   auto token = tokens_.find(std::string(value.substr(kBearer.size())));
   if (token == tokens_.end()) {
-    return Fail(context, "unknown_token",
+    return Fail(peer, method, "unknown_token",
                 absl::UnauthenticatedError("the token is not recognised"));
   }
   for (Role role : allowed) {
@@ -127,18 +138,18 @@ absl::StatusOr<Principal> Authorizer::Authorize(const grpc::ServerContextBase& c
   }
   std::vector<std::string> names;
   for (Role role : allowed) names.push_back(RoleName(role));
-  return Fail(context, "role_not_allowed",
+  return Fail(peer, method, "role_not_allowed",
               absl::PermissionDeniedError(absl::StrCat("role '", RoleName(token->second.role),
                                                        "' may not call this; it needs ",
                                                        absl::StrJoin(names, " or "))));
 }
 
-absl::Status Authorizer::Fail(const grpc::ServerContextBase& context, const char* reason,
-                              absl::Status status) const {
+absl::Status Authorizer::Fail(const std::string& peer, const std::string& method,
+                              const char* reason, absl::Status status) const {
   if (std::optional<int64_t> suppressed = failure_log_->Admit(reason)) {
     Log(LogLevel::kWarning, "auth.failed",
-        {{"peer", context.peer()},
-         {"method", MethodOf(context)},
+        {{"peer", peer},
+         {"method", method},
          {"reason", reason},
          {"code", absl::StatusCodeToString(status.code())},
          {"suppressed_before", *suppressed}});

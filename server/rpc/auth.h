@@ -44,11 +44,16 @@ class Authorizer {
   // per second, each with the number left out before it.
   absl::StatusOr<Principal> Authorize(const grpc::ServerContextBase& context,
                                       std::initializer_list<Role> allowed) const;
+  // The same check for a call from another edge (the HTTP API): `authorization` is the value of
+  // its Authorization header (null when absent); `peer` and `method` name the call in logs.
+  absl::StatusOr<Principal> AuthorizeHeader(const std::string* authorization,
+                                            const std::string& peer, const std::string& method,
+                                            std::initializer_list<Role> allowed) const;
 
   bool enabled() const { return enabled_; }
 
  private:
-  absl::Status Fail(const grpc::ServerContextBase& context, const char* reason,
+  absl::Status Fail(const std::string& peer, const std::string& method, const char* reason,
                     absl::Status status) const;
 
   bool enabled_ = true;

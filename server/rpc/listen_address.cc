@@ -1,8 +1,12 @@
 #include "server/rpc/listen_address.h"
 
 #include <arpa/inet.h>
+#include <netdb.h>
 #include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
+#include <cerrno>
 #include <cstring>
 
 #include "absl/strings/ascii.h"
@@ -92,6 +96,37 @@ absl::StatusOr<ListenAddress> ParseListenAddress(const std::string& text) {
   }
   a.port = static_cast<int>(port);
   return a;
+}
+
+std::string WhyCannotBind(const ListenAddress& address) {
+  addrinfo hints{};
+  hints.ai_family = AF_UNSPEC;
+  hints.ai_socktype = SOCK_STREAM;
+  hints.ai_flags = AI_PASSIVE;
+  addrinfo* found = nullptr;
+  const std::string port = std::to_string(address.port);
+  if (const int e = getaddrinfo(address.host.c_str(), port.c_str(), &hints, &found); e != 0) {
+    return absl::StrCat("host '", address.host, "' does not resolve (", gai_strerror(e), ")");
+  }
+  std::string why;
+  for (const addrinfo* a = found; a != nullptr && why.empty(); a = a->ai_next) {
+    const int fd = socket(a->ai_family, a->ai_socktype, a->ai_protocol);
+    if (fd < 0) continue;
+    const int one = 1;
+    setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+    if (bind(fd, a->ai_addr, a->ai_addrlen) != 0) {
+      const int e = errno;
+      why = e == EADDRINUSE
+                ? absl::StrCat("address already in use: another process listens on port ",
+                               address.port,
+                               " (another uwb-server?); stop it or choose a free "
+                               "port")
+                : absl::StrCat(std::strerror(e), " (errno ", e, ")");
+    }
+    close(fd);
+  }
+  freeaddrinfo(found);
+  return why;
 }
 
 }  // namespace uwb::rpc

@@ -1,6 +1,6 @@
 // The --listen address of uwb-server, parsed and checked before anything binds: gRPC itself
 // accepts "host:70000" (wrapping the port) and "0.0.0.0:" (binding 443 everywhere), so nothing
-// reaches it unchecked. Pure functions (no sockets, no DNS); thread-safe.
+// reaches it unchecked. Pure functions (no sockets, no DNS) except WhyCannotBind; thread-safe.
 #pragma once
 
 #include <string>
@@ -24,5 +24,10 @@ struct ListenAddress {
 // Accepts "host:port" (host an IPv4 address or a name) and "[ipv6]:port"; the error names the
 // flag --listen, the value and the accepted forms.
 absl::StatusOr<ListenAddress> ParseListenAddress(const std::string& text);
+
+// Why a listener could not bind `address`, in the kernel's words: listeners (gRPC, HTTP) say only
+// that they could not, so the address is bound here as they do (SO_REUSEADDR) to learn whether
+// it is in use, not an address of this machine, or a port below 1024. Empty when it binds now.
+std::string WhyCannotBind(const ListenAddress& address);
 
 }  // namespace uwb::rpc

@@ -1,41 +1,15 @@
 #include "server/rpc/positioning_service.h"
 
-#include <cmath>
 #include <limits>
 #include <set>
 
-#include "absl/strings/str_split.h"
+#include "server/rpc/position_convert.h"
 #include "server/rpc/status.h"
 
 namespace uwb::rpc {
 namespace {
 
 constexpr std::initializer_list<Role> kReaders = {Role::kOperator, Role::kViewer};
-
-void ToProto(const storage::PositionFix& f, v1::TagPosition* p) {
-  p->set_tag_id(f.tag);
-  p->set_time_ns(f.time_ns);
-  p->mutable_position()->set_x_m(f.x_m);
-  p->mutable_position()->set_y_m(f.y_m);
-  p->mutable_position()->set_z_m(f.z_m);
-  p->set_anchors_used(f.anchors_used);
-  p->set_residual_rms_m(std::isnan(f.residual_rms_m) ? 0 : f.residual_rms_m);
-  p->set_dop(std::isnan(f.dop) ? 0 : f.dop);
-  p->set_calibration_job_id(f.calibration_id.value_or(0));
-  if (f.quality == "good") {
-    p->set_quality(v1::FIX_QUALITY_GOOD);
-  } else if (f.quality == "suspect") {
-    p->set_quality(v1::FIX_QUALITY_SUSPECT);
-  } else if (f.quality == "outside_site") {
-    p->set_quality(v1::FIX_QUALITY_OUTSIDE_SITE);
-  }
-  for (const std::string& a : f.excluded_anchors) p->add_excluded_anchor_ids(a);
-  for (absl::string_view r : absl::StrSplit(f.quality_reasons, "; ", absl::SkipEmpty())) {
-    p->add_quality_reasons(std::string(r));
-  }
-  p->set_horizontal_sigma_m(std::isfinite(f.horizontal_sigma_m) ? f.horizontal_sigma_m : 0);
-  p->set_vertical_sigma_m(std::isfinite(f.vertical_sigma_m) ? f.vertical_sigma_m : 0);
-}
 
 }  // namespace
 
@@ -45,7 +19,7 @@ grpc::Status PositioningService::GetLatest(grpc::ServerContext* context,
   if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
   absl::StatusOr<storage::PositionFix> fix = store_.positions().Latest(request->tag_id());
   if (!fix.ok()) return ToGrpcStatus(fix.status());
-  ToProto(*fix, response);
+  PositionToProto(*fix, response);
   return grpc::Status::OK;
 }
 
@@ -55,7 +29,7 @@ grpc::Status PositioningService::ListLatest(grpc::ServerContext* context,
   if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
   absl::StatusOr<std::vector<storage::PositionFix>> fixes = store_.positions().LatestAll();
   if (!fixes.ok()) return ToGrpcStatus(fixes.status());
-  for (const storage::PositionFix& f : *fixes) ToProto(f, response->add_positions());
+  for (const storage::PositionFix& f : *fixes) PositionToProto(f, response->add_positions());
   return grpc::Status::OK;
 }
 
@@ -75,7 +49,7 @@ grpc::Status PositioningService::WatchPositions(grpc::ServerContext* context,
          tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(200))) {
       if (!tags.empty() && !tags.count(f.tag)) continue;
       v1::TagPosition p;
-      ToProto(f, &p);
+      PositionToProto(f, &p);
       if (!writer->Write(p)) return grpc::Status::OK;
     }
   }
@@ -92,7 +66,7 @@ grpc::Status PositioningService::GetTrack(grpc::ServerContext* context,
   absl::StatusOr<std::vector<storage::PositionFix>> fixes =
       store_.positions().Track(request->tag_id(), from, to, request->limit());
   if (!fixes.ok()) return ToGrpcStatus(fixes.status());
-  for (const storage::PositionFix& f : *fixes) ToProto(f, response->add_positions());
+  for (const storage::PositionFix& f : *fixes) PositionToProto(f, response->add_positions());
   return grpc::Status::OK;
 }
 

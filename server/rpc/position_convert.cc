@@ -1,0 +1,34 @@
+#include "server/rpc/position_convert.h"
+
+#include <cmath>
+
+#include "absl/strings/str_split.h"
+
+namespace uwb::rpc {
+
+void PositionToProto(const storage::PositionFix& f, v1::TagPosition* p) {
+  p->set_tag_id(f.tag);
+  p->set_time_ns(f.time_ns);
+  p->mutable_position()->set_x_m(f.x_m);
+  p->mutable_position()->set_y_m(f.y_m);
+  p->mutable_position()->set_z_m(f.z_m);
+  p->set_anchors_used(f.anchors_used);
+  p->set_residual_rms_m(std::isnan(f.residual_rms_m) ? 0 : f.residual_rms_m);
+  p->set_dop(std::isnan(f.dop) ? 0 : f.dop);
+  p->set_calibration_job_id(f.calibration_id.value_or(0));
+  if (f.quality == "good") {
+    p->set_quality(v1::FIX_QUALITY_GOOD);
+  } else if (f.quality == "suspect") {
+    p->set_quality(v1::FIX_QUALITY_SUSPECT);
+  } else if (f.quality == "outside_site") {
+    p->set_quality(v1::FIX_QUALITY_OUTSIDE_SITE);
+  }
+  for (const std::string& a : f.excluded_anchors) p->add_excluded_anchor_ids(a);
+  for (absl::string_view r : absl::StrSplit(f.quality_reasons, "; ", absl::SkipEmpty())) {
+    p->add_quality_reasons(std::string(r));
+  }
+  p->set_horizontal_sigma_m(std::isfinite(f.horizontal_sigma_m) ? f.horizontal_sigma_m : 0);
+  p->set_vertical_sigma_m(std::isfinite(f.vertical_sigma_m) ? f.vertical_sigma_m : 0);
+}
+
+}  // namespace uwb::rpc

@@ -1,0 +1,12 @@
+// A stored or live position fix as the API shows it (uwb.v1.TagPosition): one conversion shared
+// by the Positioning service and the HTTP push feed, so the two cannot differ. Pure; thread-safe.
+#pragma once
+
+#include "storage/positions.h"
+#include "uwb/v1/positioning.pb.h"
+
+namespace uwb::rpc {
+
+void PositionToProto(const storage::PositionFix& f, v1::TagPosition* p);
+
+}  // namespace uwb::rpc

@@ -4,6 +4,7 @@
 // of Submit run on the writer thread after the commit that made the batch durable.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <future>
@@ -57,6 +58,11 @@ struct StoreOptions {
   std::function<int64_t()> now_ns;
 };
 
+// Upper bounds, seconds, of the commit latency histogram: a batch's time from Submit to the
+// COMMIT that made it durable (queueing plus the transaction), so fsync stalls show.
+inline constexpr std::array<double, 12> kCommitLatencyBoundsS = {
+    0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5};
+
 struct StoreStats {
   int64_t queue_samples = 0;  // samples submitted, not yet committed
   int64_t queue_batches = 0;
@@ -68,6 +74,10 @@ struct StoreStats {
   int64_t samples_reused_seq = 0;  // of samples_inserted: a seq reused with other content
   int64_t retention_deleted = 0;
   int64_t last_commit_ns = 0;  // store clock, 0 before the first commit
+  // Committed batches by commit latency: [k] counts those <= kCommitLatencyBoundsS[k] and above
+  // the bound before; the last entry those above every bound. Not cumulative.
+  std::array<int64_t, kCommitLatencyBoundsS.size() + 1> commit_latency_counts{};
+  double commit_latency_sum_s = 0;
   // Write transactions in a row that the database refused (full disk, read-only or corrupt
   // file, I/O error), and the last such error; 0 and "" once a write succeeds again.
   int64_t failing_writes = 0;

@@ -296,6 +296,7 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
     accepted_ += ack.accepted();
     duplicates_ += ack.duplicates();
     rejected_ += ack.rejected();
+    service_.counters_.Add(gateway_, ack.accepted(), ack.duplicates(), ack.rejected());
     if (ack.reused_seq() > 0 && reused_seq_ == 0) {
       Log(LogLevel::kWarning, "ingest.seq_reused",
           {{"gateway", gateway_},

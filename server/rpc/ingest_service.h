@@ -21,6 +21,7 @@
 #include "server/ingest/ingest_policy.h"
 #include "server/live/position_tracker.h"
 #include "server/rpc/auth.h"
+#include "server/rpc/ingest_counters.h"
 #include "server/rpc/stream_limits.h"
 #include "storage/store.h"
 #include "uwb/v1/ingest.grpc.pb.h"
@@ -56,6 +57,9 @@ class IngestService final
   // UNAVAILABLE ("shutting down"), so gateways resend the rest to the next server.
   void Drain();
 
+  // Totals by gateway of every batch acknowledged so far (for /metrics).
+  const IngestCounters& counters() const { return counters_; }
+
  private:
   friend class IngestStream;
   void SweepIdle();
@@ -66,6 +70,7 @@ class IngestService final
   const IngestOptions options_;
   const ingest::IngestPolicy policy_;
   live::PositionTracker* tracker_;
+  IngestCounters counters_;
 
   std::mutex mu_;
   std::condition_variable cv_;

@@ -1,5 +1,6 @@
 #include "storage/internal/writer.h"
 
+#include <algorithm>
 #include <future>
 #include <utility>
 #include <vector>
@@ -156,6 +157,14 @@ void Writer::ClearFailingWrites() {
   stats_.last_write_error.clear();
 }
 
+void Writer::CountCommitLatency(int64_t latency_ns) {
+  const double seconds = static_cast<double>(latency_ns) * 1e-9;
+  const auto bound =
+      std::lower_bound(kCommitLatencyBoundsS.begin(), kCommitLatencyBoundsS.end(), seconds);
+  ++stats_.commit_latency_counts[static_cast<size_t>(bound - kCommitLatencyBoundsS.begin())];
+  stats_.commit_latency_sum_s += seconds;
+}
+
 void Writer::CountRetention(int64_t rows) {
   std::lock_guard lock(mu_);
   stats_.retention_deleted += rows;
@@ -251,6 +260,7 @@ void Writer::Commit(std::deque<Item>& items) {
   // Completion only now: every OK result below is durable at the configured level.
   int64_t samples = 0, batches = 0;
   absl::Status fault = IsStorageFault(txn) ? txn : absl::OkStatus();
+  const int64_t committed_ns = now_ns_();
   {
     std::lock_guard lock(mu_);
     for (size_t k = 0; k < items.size(); ++k) {
@@ -264,6 +274,7 @@ void Writer::Commit(std::deque<Item>& items) {
         stats_.samples_duplicate += results[k]->duplicates;
         stats_.samples_reused_seq += results[k]->reused_seq;
         ++stats_.batches_committed;
+        CountCommitLatency(std::max<int64_t>(0, committed_ns - items[k].submit_ns));
       } else {
         ++stats_.batches_failed;
       }

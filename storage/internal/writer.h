@@ -60,6 +60,7 @@ class Writer {
   void CountRetention(int64_t rows);
 
  private:
+  void CountCommitLatency(int64_t latency_ns);  // caller holds mu_
   struct Item {
     IngestBatch batch;
     int64_t submit_ns = 0;

@@ -7,6 +7,7 @@
 #include <iostream>
 
 #include "absl/strings/str_cat.h"
+#include "server/http/http_server.h"
 #include "server/rpc/listen_address.h"
 #include "server/rpc/server.h"
 #include "server/util/flags.h"
@@ -24,6 +25,11 @@ std::vector<FlagSpec> Specs() {
        "interfaces (with TLS or --allow-insecure-remote)"},
       {"allow-insecure-remote", "",
        "allow plaintext (no TLS) on a non-loopback --listen address (trusted networks only)", true},
+      {"http-listen", "",
+       "HTTP/JSON API, push feed and /metrics on host:port (off when empty); loopback unless "
+       "TLS (--tls-cert/--tls-key, shared with gRPC) or --allow-insecure-remote"},
+      {"http-max-feed-clients", "100",
+       "push feed (SSE) clients at once; each holds one HTTP worker thread"},
       {"db", "./data/uwb.db", "SQLite database file (created with its folder if missing)"},
       {"durability", "full",
        "full: an acked batch survives power loss; normal: survives a process crash"},
@@ -71,6 +77,10 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
     return a.status();
   }
   c.allow_insecure_remote = f.Bool("allow-insecure-remote");
+  c.http.listen = f.String("http-listen");
+  absl::StatusOr<int64_t> feed_clients = f.Int("http-max-feed-clients", 1, 10000);
+  if (!feed_clients.ok()) return feed_clients.status();
+  c.http.feed.max_clients = static_cast<int>(*feed_clients);
   c.store.path = f.String("db");
   const std::string durability = f.String("durability");
   if (durability != "full" && durability != "normal") {
@@ -142,6 +152,12 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   c.store.sample_retention_ns = static_cast<int64_t>(*retention * 86400e9);
   c.jobs.workers = static_cast<int>(*workers);
   c.jobs.engine_threads = static_cast<int>(*threads);
+  // The HTTP address and TLS pair are checked now too, so a typo is a usage error (exit 2).
+  if (absl::Status h = http::CheckHttpOptions(
+          c.http, {c.tls_cert_path, c.tls_key_path, c.allow_insecure_remote});
+      !h.ok()) {
+    return h;
+  }
   return c;
 }
 

@@ -13,14 +13,20 @@ add_library(uwb_rpc
   calibration_service.cc
   fleet_convert.cc
   fleet_service.cc
+  ingest_counters.cc
   ingest_service.cc
   listen_address.cc
   malformed_request.cc
+  position_convert.cc
   positioning_service.cc
-  server.cc
   stream_limits.cc
   tls_files.cc
 )
 target_link_libraries(uwb_rpc PUBLIC uwb_rpc_convert uwb_jobs uwb_live uwb_ingest uwb_storage uwb_util uwb_proto
   gRPC::grpc++ gRPC::grpc++_reflection OpenSSL::SSL OpenSSL::Crypto)
 uwb_strict(uwb_rpc)
+
+# The assembled uwb-server (UwbServer): the gRPC services and, when configured, the HTTP listener.
+add_library(uwb_server server.cc)
+target_link_libraries(uwb_server PUBLIC uwb_rpc uwb_http)
+uwb_strict(uwb_server)

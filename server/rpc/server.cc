@@ -1,12 +1,6 @@
 #include "server/rpc/server.h"
 
-#include <netdb.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
-#include <cstring>
 
 #include "absl/strings/str_cat.h"
 #include "grpc/grpc.h"
@@ -35,40 +29,6 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> Credentials(const Serve
   grpc::SslServerCredentialsOptions options;
   options.pem_key_cert_pairs.push_back({pair->key_pem, pair->cert_pem});
   return grpc::SslServerCredentials(options);
-}
-
-// gRPC says only that it could not bind; binding the address ourselves (as gRPC does, with
-// SO_REUSEADDR) gives the kernel's reason: in use, not an address of this machine, no
-// permission for ports below 1024.
-std::string WhyCannotBind(const ListenAddress& address) {
-  addrinfo hints{};
-  hints.ai_family = AF_UNSPEC;
-  hints.ai_socktype = SOCK_STREAM;
-  hints.ai_flags = AI_PASSIVE;
-  addrinfo* found = nullptr;
-  const std::string port = std::to_string(address.port);
-  if (const int e = getaddrinfo(address.host.c_str(), port.c_str(), &hints, &found); e != 0) {
-    return absl::StrCat("host '", address.host, "' does not resolve (", gai_strerror(e), ")");
-  }
-  std::string why;
-  for (const addrinfo* a = found; a != nullptr && why.empty(); a = a->ai_next) {
-    const int fd = socket(a->ai_family, a->ai_socktype, a->ai_protocol);
-    if (fd < 0) continue;
-    const int one = 1;
-    setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
-    if (bind(fd, a->ai_addr, a->ai_addrlen) != 0) {
-      const int e = errno;
-      why = e == EADDRINUSE
-                ? absl::StrCat("address already in use: another process listens on port ",
-                               address.port,
-                               " (another uwb-server?); stop it or choose a free "
-                               "port")
-                : absl::StrCat(std::strerror(e), " (errno ", e, ")");
-    }
-    close(fd);
-  }
-  freeaddrinfo(found);
-  return why.empty() ? "gRPC could not bind it; see its log lines above" : why;
 }
 
 // Counts the calls running on the server: an interceptor lives exactly as long as its call.
@@ -106,6 +66,9 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   if (!address.ok()) return address.status();
   absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials = Credentials(config);
   if (!credentials.ok()) return credentials.status();
+  const http::HttpSecurity http_security{config.tls_cert_path, config.tls_key_path,
+                                         config.allow_insecure_remote};
+  if (absl::Status h = http::CheckHttpOptions(config.http, http_security); !h.ok()) return h;
   const bool tls = !config.tls_cert_path.empty();
   if (!tls && !address->IsLoopback()) {
     if (!config.allow_insecure_remote) {
@@ -175,10 +138,22 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   builder.RegisterService(s->admin_.get());
   s->server_ = builder.BuildAndStart();
   if (s->server_ == nullptr || s->port_ == 0) {
-    return absl::UnavailableError(absl::StrCat("cannot listen on --listen '", s->config_.listen,
-                                               "': ", WhyCannotBind(*address)));
+    std::string why = WhyCannotBind(*address);
+    if (why.empty()) why = "gRPC could not bind it; see its log lines above";
+    return absl::UnavailableError(
+        absl::StrCat("cannot listen on --listen '", s->config_.listen, "': ", why));
   }
   s->health_thread_ = std::thread([raw = s.get()] { raw->WatchHealth(); });
+  if (!s->config_.http.listen.empty()) {
+    grpc::ChannelArguments args;
+    args.SetMaxReceiveMessageSize(-1);  // the in-process calls of the HTTP routes
+    absl::StatusOr<std::unique_ptr<http::HttpServer>> h = http::HttpServer::Start(
+        s->config_.http, http_security,
+        {s->server_->InProcessChannel(args), &s->config_.auth, s->tracker_.get(), s->store_.get(),
+         &s->ingest_->counters(), s->limits_.get()});
+    if (!h.ok()) return h.status();
+    s->http_ = std::move(*h);
+  }
   Log(LogLevel::kInfo, "server.started",
       {{"listen", s->config_.listen},
        {"port", s->port_},
@@ -225,6 +200,7 @@ void UwbServer::Shutdown(std::chrono::system_clock::time_point deadline) {
   }
   health_cv_.notify_all();
   if (health_thread_.joinable()) health_thread_.join();
+  if (http_) http_->Stop();  // feeds end and HTTP calls finish before the services stop
   // Live positions stop first, so position watchers end now rather than at the deadline; what
   // ingest commits from here on is stored but not positioned live. Ingest streams ack what
   // they have committed and end, so gateways do not hold the server until the deadline.

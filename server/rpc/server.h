@@ -1,5 +1,6 @@
 // The assembled uwb-server: opens the store, starts the calibration workers, registers the
-// services (Ingest, Fleet, Calibration, Positioning, Admin, health, reflection) and listens. Used
+// services (Ingest, Fleet, Calibration, Positioning, Admin, health, reflection) and listens
+// (and serves HTTP when configured). Used
 // by main and, in-process, by the integration tests. Start and Shutdown from one thread; the
 // services themselves are thread-safe.
 #pragma once
@@ -14,6 +15,7 @@
 
 #include "absl/status/statusor.h"
 #include "grpcpp/server.h"
+#include "server/http/http_server.h"
 #include "server/jobs/calibration_jobs.h"
 #include "server/live/position_tracker.h"
 #include "server/rpc/admin_service.h"
@@ -47,6 +49,9 @@ struct ServerConfig {
   jobs::JobsOptions jobs;
   live::TrackerOptions positioning;
   int max_message_bytes = 4 << 20;
+  // The HTTP/JSON listener (--http-listen; off when empty), with the TLS files and
+  // allow_insecure_remote above.
+  http::HttpOptions http;
 };
 
 class UwbServer {
@@ -55,6 +60,7 @@ class UwbServer {
   ~UwbServer();
 
   int port() const { return port_; }
+  int http_port() const { return http_ ? http_->port() : 0; }  // 0: no HTTP listener
   storage::Store& store() { return *store_; }
 
   // Stops accepting calls, lets running calls finish until `deadline` (then cancels them),
@@ -81,6 +87,7 @@ class UwbServer {
   std::unique_ptr<PositioningService> positioning_;
   std::unique_ptr<AdminService> admin_;
   std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<http::HttpServer> http_;
   // Calls running now (a server interceptor counts them), shared with the interceptors.
   std::shared_ptr<std::atomic<int>> running_calls_ = std::make_shared<std::atomic<int>>(0);
   std::atomic<bool> grpc_shut_down_{false};

@@ -15,5 +15,5 @@ target_link_libraries(calibration_e2e_bench PRIVATE uwb_jobs uwb_storage uwb_cal
 uwb_strict(calibration_e2e_bench)
 
 add_executable(distinct_ids_bench distinct_ids_bench.cc)
-target_link_libraries(distinct_ids_bench PRIVATE uwb_rpc uwb_grpc_client uwb_sim)
+target_link_libraries(distinct_ids_bench PRIVATE uwb_server uwb_grpc_client uwb_sim)
 uwb_strict(distinct_ids_bench)

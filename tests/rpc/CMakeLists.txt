@@ -1,6 +1,6 @@
 # The gRPC layer against real servers on loopback and real SQLite files.
 add_library(uwb_test_server test_server.cc)
-target_link_libraries(uwb_test_server PUBLIC uwb_rpc uwb_grpc_client GTest::gtest)
+target_link_libraries(uwb_test_server PUBLIC uwb_server uwb_grpc_client GTest::gtest)
 uwb_strict(uwb_test_server)
 
 uwb_test(rpc_tests

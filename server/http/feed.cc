@@ -1,0 +1,161 @@
+#include "server/http/feed.h"
+
+#include <algorithm>
+#include <limits>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "server/http/json.h"
+#include "server/rpc/position_convert.h"
+#include "server/util/log.h"
+
+namespace uwb::http {
+
+FeedHub::Subscription::Batch FeedHub::Subscription::Wait(std::chrono::milliseconds timeout) {
+  std::unique_lock lock(mu_);
+  cv_.wait_for(lock, timeout, [this] { return stopped_ || !queue_.empty(); });
+  Batch batch;
+  batch.stopped = stopped_;
+  const size_t n = std::min(queue_.size(), options_.max_batch);
+  batch.items.assign(queue_.begin(), queue_.begin() + static_cast<std::ptrdiff_t>(n));
+  queue_.erase(queue_.begin(), queue_.begin() + static_cast<std::ptrdiff_t>(n));
+  batch.skipped = skipped_;
+  skipped_ = 0;
+  return batch;
+}
+
+int64_t FeedHub::Subscription::Push(const std::vector<FeedItem>& items, int64_t* accepted) {
+  int64_t dropped = 0;
+  {
+    std::lock_guard lock(mu_);
+    for (const FeedItem& item : items) {
+      if (!keys_.empty() && !keys_.count(item.key)) continue;
+      if (queue_.size() >= options_.client_queue) {
+        queue_.pop_front();  // the oldest goes: a live view wants the newest positions
+        ++dropped;
+      }
+      queue_.push_back(item.json);
+      ++*accepted;
+    }
+    skipped_ += dropped;
+  }
+  cv_.notify_one();
+  return dropped;
+}
+
+void FeedHub::Subscription::Stop() {
+  {
+    std::lock_guard lock(mu_);
+    stopped_ = true;
+  }
+  cv_.notify_all();
+}
+
+FeedHub::FeedHub(live::PositionTracker& tracker, FeedOptions options)
+    : tracker_(tracker), options_(options), reader_([this] { ReadFixes(); }) {}
+
+FeedHub::~FeedHub() { Stop(); }
+
+absl::StatusOr<std::shared_ptr<FeedHub::Subscription>> FeedHub::Subscribe(
+    const std::string& topic, std::set<std::string> keys) {
+  if (std::find_if(kFeedTopics.begin(), kFeedTopics.end(),
+                   [&](const char* t) { return topic == t; }) == kFeedTopics.end()) {
+    return absl::InvalidArgumentError(absl::StrCat("query parameter topic='", topic,
+                                                   "' is not accepted; use one of ",
+                                                   absl::StrJoin(kFeedTopics, ", ")));
+  }
+  std::lock_guard lock(mu_);
+  if (stopping_) return absl::UnavailableError("the server is shutting down");
+  if (static_cast<int>(subscriptions_.size()) >= options_.max_clients) {
+    ++stats_.refused_total;
+    return absl::ResourceExhaustedError(
+        absl::StrCat("the push feed has its maximum of ", options_.max_clients,
+                     " clients (--http-max-feed-clients); close one or raise the limit"));
+  }
+  const int64_t id = next_id_++;
+  auto subscription =
+      std::shared_ptr<Subscription>(new Subscription(id, topic, std::move(keys), options_));
+  subscriptions_[id] = subscription;
+  ++stats_.subscriptions_total;
+  return subscription;
+}
+
+void FeedHub::Unsubscribe(const Subscription& subscription) {
+  std::lock_guard lock(mu_);
+  subscriptions_.erase(subscription.id());
+}
+
+void FeedHub::Publish(const std::string& topic, const std::vector<FeedItem>& items) {
+  std::lock_guard lock(mu_);
+  stats_.items_published += static_cast<int64_t>(items.size());
+  for (auto& [id, subscription] : subscriptions_) {
+    if (subscription->topic() != topic) continue;
+    int64_t accepted = 0;
+    stats_.items_skipped += subscription->Push(items, &accepted);
+    stats_.items_sent += accepted;
+  }
+}
+
+void FeedHub::Stop() {
+  {
+    std::lock_guard lock(mu_);
+    if (stopping_ && !reader_.joinable()) return;
+    stopping_ = true;
+    for (auto& [id, subscription] : subscriptions_) subscription->Stop();
+  }
+  stop_cv_.notify_all();
+  if (reader_.joinable()) reader_.join();
+}
+
+FeedStats FeedHub::stats() const {
+  std::lock_guard lock(mu_);
+  FeedStats s = stats_;
+  s.clients = static_cast<int64_t>(subscriptions_.size());
+  for (const auto& [id, subscription] : subscriptions_) {
+    std::lock_guard sub_lock(subscription->mu_);
+    s.queued_items += static_cast<int64_t>(subscription->queue_.size());
+  }
+  return s;
+}
+
+void FeedHub::ReadFixes() {
+  uint64_t cursor = std::numeric_limits<uint64_t>::max();  // fixes from now on
+  tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(0));
+  std::unique_lock lock(mu_);
+  while (!stopping_) {
+    if (tracker_.stopped()) {  // WaitForFixes no longer waits: idle until the hub stops
+      stop_cv_.wait(lock, [this] { return stopping_; });
+      break;
+    }
+    lock.unlock();
+    const uint64_t before = cursor;
+    std::vector<storage::PositionFix> fixes =
+        tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(100));
+    const int64_t missed =
+        static_cast<int64_t>(cursor - before) - static_cast<int64_t>(fixes.size());
+    // Printed once for every client, and only when someone listens.
+    bool anyone = false;
+    {
+      std::lock_guard check(mu_);
+      anyone = !subscriptions_.empty();
+      stats_.reader_skipped += missed;
+    }
+    std::vector<FeedItem> items;
+    if (anyone) {
+      items.reserve(fixes.size());
+      for (const storage::PositionFix& f : fixes) {
+        v1::TagPosition p;
+        rpc::PositionToProto(f, &p);
+        items.push_back({f.tag, std::make_shared<const std::string>(MessageJson(p))});
+      }
+    }
+    if (missed > 0) {
+      Log(LogLevel::kWarning, "http.feed_reader_skipped",
+          {{"fixes", missed}, {"why", "the feed reader fell behind the tracker's history"}});
+    }
+    if (!items.empty()) Publish(kLocationUpdates, items);
+    lock.lock();
+  }
+}
+
+}  // namespace uwb::http

@@ -1,0 +1,82 @@
+// The HTTP listener of uwb-server (--http-listen): the REST resources (api_routes.h), the live
+// push feed as Server-Sent Events (feed.h), /metrics, and the /healthz and /readyz probes, on
+// cpp-httplib with TLS from the same files as gRPC. Off unless an address is given; loopback
+// unless TLS or allow_insecure_remote, like --listen. Start and Stop from one thread; requests
+// run on the listener's worker pool (one worker per open feed, plus api_threads).
+#pragma once
+
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "absl/status/statusor.h"
+#include "grpcpp/channel.h"
+#include "server/http/feed.h"
+#include "server/rpc/auth.h"
+#include "server/rpc/ingest_counters.h"
+#include "server/rpc/stream_limits.h"
+#include "storage/store.h"
+
+namespace httplib {
+class Server;
+}
+
+namespace uwb::http {
+
+struct HttpOptions {
+  std::string listen;  // host:port or [ipv6]:port; empty: no HTTP listener
+  FeedOptions feed;
+  int api_threads = 8;  // workers for everything but open feeds
+  // Idle keep-alive connections are closed after this long; it also bounds how long Stop waits
+  // for one.
+  int keep_alive_s = 1;
+  // SO_SNDBUF of every connection, bytes; 0 leaves the kernel's autotuning, which lets one
+  // stalled feed client pin megabytes before its queue starts skipping. Tests make it small.
+  int socket_send_buffer_bytes = 0;
+};
+
+// What the listener serves from; owned by the UwbServer, alive until Stop returns.
+struct HttpSources {
+  std::shared_ptr<grpc::Channel> channel;  // in-process channel to the gRPC services
+  const rpc::Authorizer* auth = nullptr;
+  live::PositionTracker* tracker = nullptr;
+  storage::Store* store = nullptr;
+  const rpc::IngestCounters* ingest = nullptr;
+  const rpc::StreamLimits* limits = nullptr;
+};
+
+// TLS and remote access settings shared with gRPC's --listen.
+struct HttpSecurity {
+  std::string tls_cert_path, tls_key_path;
+  bool allow_insecure_remote = false;
+};
+
+// The checks Start makes before binding (address, TLS pair, loopback), errors naming the flag.
+absl::Status CheckHttpOptions(const HttpOptions& options, const HttpSecurity& security);
+
+class HttpServer {
+ public:
+  static absl::StatusOr<std::unique_ptr<HttpServer>> Start(const HttpOptions& options,
+                                                           const HttpSecurity& security,
+                                                           HttpSources sources);
+  ~HttpServer();
+
+  int port() const { return port_; }
+  // Ends every feed, stops listening and waits for running requests. Idempotent.
+  void Stop();
+
+ private:
+  HttpServer() = default;
+  void Routes();
+  bool Ready();
+
+  HttpOptions options_;
+  HttpSources sources_;
+  std::unique_ptr<FeedHub> feed_;
+  std::unique_ptr<httplib::Server> server_;
+  std::thread listener_;
+  int port_ = 0;
+  bool stopped_ = false;
+};
+
+}  // namespace uwb::http

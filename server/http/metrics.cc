@@ -1,0 +1,177 @@
+#include "server/http/metrics.h"
+
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <map>
+
+#include "server/http/metrics_text.h"
+#include "server/util/log.h"
+
+namespace uwb::http {
+namespace {
+
+double FileBytes(const std::string& path) {
+  struct stat st {};
+  return stat(path.c_str(), &st) == 0 ? static_cast<double>(st.st_size) : 0;
+}
+
+void Single(MetricsText& m, const std::string& name, const char* type, const std::string& help,
+            double value) {
+  m.Family(name, type, help);
+  m.Sample({}, value);
+}
+
+void IngestMetrics(MetricsText& m, const rpc::IngestCounters& ingest) {
+  const std::map<std::string, rpc::GatewayIngestTotals> totals = ingest.Snapshot();
+  struct Column {
+    const char* name;
+    const char* help;
+    int64_t rpc::GatewayIngestTotals::*field;
+  };
+  for (const Column& c : {
+           Column{"uwb_ingest_samples_total", "Samples stored (new rows), by gateway",
+                  &rpc::GatewayIngestTotals::samples_accepted},
+           Column{"uwb_ingest_duplicate_samples_total",
+                  "Samples already stored (resends), by gateway",
+                  &rpc::GatewayIngestTotals::samples_duplicate},
+           Column{"uwb_ingest_rejected_samples_total",
+                  "Samples refused by the ingest policy, by gateway",
+                  &rpc::GatewayIngestTotals::samples_rejected},
+           Column{"uwb_ingest_batches_total", "Batches acknowledged, by gateway",
+                  &rpc::GatewayIngestTotals::batches},
+       }) {
+    m.Family(c.name, "counter", c.help);
+    for (const auto& [gateway, t] : totals) {
+      m.Sample({{"gateway", gateway}}, static_cast<double>(t.*c.field));
+    }
+  }
+}
+
+void StoreMetrics(MetricsText& m, const storage::Store& store) {
+  const storage::StoreStats s = store.stats();
+  Single(m, "uwb_store_samples_inserted_total", "counter", "Sample rows committed since start",
+         static_cast<double>(s.samples_inserted));
+  Single(m, "uwb_store_samples_duplicate_total", "counter",
+         "Samples found already stored at commit since start",
+         static_cast<double>(s.samples_duplicate));
+  Single(m, "uwb_store_batches_committed_total", "counter", "Batches committed since start",
+         static_cast<double>(s.batches_committed));
+  Single(m, "uwb_store_batches_failed_total", "counter", "Batches the database refused",
+         static_cast<double>(s.batches_failed));
+  Single(m, "uwb_store_transactions_total", "counter", "Write transactions committed",
+         static_cast<double>(s.transactions));
+  Single(m, "uwb_store_retention_deleted_total", "counter", "Samples deleted by retention",
+         static_cast<double>(s.retention_deleted));
+  Single(m, "uwb_store_failing_writes", "gauge",
+         "Write transactions in a row the database refused (0: healthy)",
+         static_cast<double>(s.failing_writes));
+  Single(m, "uwb_store_queue_samples", "gauge", "Samples submitted, not yet committed",
+         static_cast<double>(s.queue_samples));
+  Single(m, "uwb_store_queue_batches", "gauge", "Batches submitted, not yet committed",
+         static_cast<double>(s.queue_batches));
+  m.Family("uwb_store_commit_latency_seconds", "histogram",
+           "Time of a batch from submit to the commit that made it durable");
+  m.Histogram({}, storage::kCommitLatencyBoundsS, s.commit_latency_counts, s.commit_latency_sum_s);
+  const std::string& path = store.options().path;
+  m.Family("uwb_database_bytes", "gauge", "Size of the SQLite database files");
+  m.Sample({{"file", "db"}}, FileBytes(path));
+  m.Sample({{"file", "wal"}}, FileBytes(path + "-wal"));
+}
+
+void TrackerMetrics(MetricsText& m, const live::PositionTracker& tracker) {
+  const live::TrackerStats t = tracker.stats();
+  Single(m, "uwb_tracker_samples_offered_total", "counter",
+         "Committed samples handed to live positioning", static_cast<double>(t.samples_offered));
+  Single(m, "uwb_tracker_samples_dropped_total", "counter",
+         "Samples live positioning dropped (its queue was full; they are stored)",
+         static_cast<double>(t.samples_dropped));
+  Single(m, "uwb_tracker_fixes_total", "counter", "Position fixes published",
+         static_cast<double>(t.fixes));
+  Single(m, "uwb_tracker_fixes_flagged_total", "counter",
+         "Fixes published with a quality other than good", static_cast<double>(t.fixes_flagged));
+  Single(m, "uwb_tracker_epochs_skipped_total", "counter",
+         "Ranging epochs without a fix (too few anchors, degenerate geometry)",
+         static_cast<double>(t.epochs_skipped));
+  Single(m, "uwb_tracker_anchors_excluded_total", "counter",
+         "Ranges dropped from fixes as inconsistent (NLOS)",
+         static_cast<double>(t.anchors_excluded));
+  Single(m, "uwb_tracker_tags", "gauge", "Tags whose ranging state is held",
+         static_cast<double>(t.tags));
+  Single(m, "uwb_tracker_tags_evicted_total", "counter", "Tags forgotten (idle or over the cap)",
+         static_cast<double>(t.tags_evicted));
+}
+
+void FeedMetrics(MetricsText& m, const FeedHub& feed) {
+  const FeedStats f = feed.stats();
+  Single(m, "uwb_http_feed_clients", "gauge", "Push feed clients connected",
+         static_cast<double>(f.clients));
+  Single(m, "uwb_http_feed_subscriptions_total", "counter", "Push feed subscriptions opened",
+         static_cast<double>(f.subscriptions_total));
+  Single(m, "uwb_http_feed_refused_total", "counter",
+         "Push feed subscriptions refused (client limit)", static_cast<double>(f.refused_total));
+  Single(m, "uwb_http_feed_items_sent_total", "counter", "Items queued to push feed clients",
+         static_cast<double>(f.items_sent));
+  Single(m, "uwb_http_feed_items_skipped_total", "counter",
+         "Items dropped from the queues of slow push feed clients",
+         static_cast<double>(f.items_skipped));
+  Single(m, "uwb_http_feed_reader_skipped_total", "counter",
+         "Fixes the push feed's reader missed (it fell behind the tracker)",
+         static_cast<double>(f.reader_skipped));
+  Single(m, "uwb_http_feed_queued_items", "gauge", "Items waiting in push feed client queues",
+         static_cast<double>(f.queued_items));
+}
+
+void JobMetrics(MetricsText& m, storage::Store& store) {
+  absl::StatusOr<std::vector<storage::CalibrationJob>> jobs = store.calibrations().ListJobs();
+  if (!jobs.ok()) {
+    Log(LogLevel::kWarning, "http.metrics_jobs_failed",
+        {{"error", std::string(jobs.status().message())}});
+    return;  // the scrape still gets every other metric
+  }
+  std::map<std::string, int64_t> by_status;
+  struct Durations {
+    std::array<int64_t, kJobDurationBoundsS.size() + 1> counts{};
+    double sum_s = 0;
+  };
+  std::map<std::string, Durations> durations;
+  for (const storage::CalibrationJob& job : *jobs) {
+    const std::string status = storage::JobStatusName(job.status);
+    ++by_status[status];
+    if (!job.started_ns || !job.finished_ns) continue;
+    const double seconds = static_cast<double>(*job.finished_ns - *job.started_ns) * 1e-9;
+    Durations& d = durations[status];
+    ++d.counts[static_cast<size_t>(
+        std::lower_bound(kJobDurationBoundsS.begin(), kJobDurationBoundsS.end(), seconds) -
+        kJobDurationBoundsS.begin())];
+    d.sum_s += seconds;
+  }
+  m.Family("uwb_calibration_jobs", "gauge", "Calibration jobs in the database, by status");
+  for (const auto& [status, n] : by_status) m.Sample({{"status", status}}, static_cast<double>(n));
+  m.Family("uwb_calibration_job_duration_seconds", "histogram",
+           "Run time of finished calibration jobs in the database, by final status");
+  for (const auto& [status, d] : durations) {
+    m.Histogram({{"status", status}}, kJobDurationBoundsS, d.counts, d.sum_s);
+  }
+}
+
+}  // namespace
+
+std::string RenderMetrics(const MetricsSources& sources, bool ready) {
+  MetricsText m;
+  Single(m, "uwb_ready", "gauge", "1 while the server takes writes (readiness), else 0",
+         ready ? 1 : 0);
+  IngestMetrics(m, *sources.ingest);
+  StoreMetrics(m, *sources.store);
+  TrackerMetrics(m, *sources.tracker);
+  m.Family("uwb_streams_open", "gauge",
+           "Long-lived gRPC calls (ingest streams, watches) open now, by role");
+  for (const rpc::Role role : {rpc::Role::kGateway, rpc::Role::kOperator, rpc::Role::kViewer}) {
+    m.Sample({{"role", rpc::RoleName(role)}}, sources.limits->open(role));
+  }
+  FeedMetrics(m, *sources.feed);
+  JobMetrics(m, *sources.store);
+  return m.text();
+}
+
+}  // namespace uwb::http

@@ -1,0 +1,31 @@
+// GET /metrics: the server's counters and gauges in the Prometheus text format, read at scrape
+// time from where they are kept (the store, the tracker, ingest, stream limits, the push feed,
+// the calibration jobs in the database, the database files). Thread-safe.
+#pragma once
+
+#include <string>
+
+#include "server/http/feed.h"
+#include "server/live/position_tracker.h"
+#include "server/rpc/ingest_counters.h"
+#include "server/rpc/stream_limits.h"
+#include "storage/store.h"
+
+namespace uwb::http {
+
+struct MetricsSources {
+  storage::Store* store = nullptr;
+  live::PositionTracker* tracker = nullptr;
+  const rpc::IngestCounters* ingest = nullptr;
+  const rpc::StreamLimits* limits = nullptr;
+  const FeedHub* feed = nullptr;
+};
+
+// Upper bounds, seconds, of the calibration job duration histogram.
+inline constexpr std::array<double, 9> kJobDurationBoundsS = {0.1, 0.5, 1,   5,   10,
+                                                              30,  60,  300, 1800};
+
+// The exposition text; `ready` is the readiness /readyz reports.
+std::string RenderMetrics(const MetricsSources& sources, bool ready);
+
+}  // namespace uwb::http

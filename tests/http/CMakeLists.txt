@@ -1,0 +1,15 @@
+# The HTTP API over real HTTP on loopback against the in-process server (real SQLite, data fed
+# through real gRPC ingest); /metrics checked with Debian's python3-prometheus-client parser.
+# Debian's interpreter, where python3-prometheus-client is installed (not a venv's on PATH).
+find_program(UWB_TEST_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
+
+add_library(uwb_http_fixture http_fixture.cc)
+target_link_libraries(uwb_http_fixture PUBLIC uwb_test_server uwb_sim uwb_http)
+uwb_strict(uwb_http_fixture)
+
+uwb_test(http_tests
+  SOURCES http_api_test.cc feed_test.cc metrics_test.cc metrics_text_test.cc query_params_test.cc
+  LIBS uwb_http_fixture)
+target_compile_definitions(http_tests PRIVATE
+  UWB_PYTHON="${UWB_TEST_PYTHON}"
+  UWB_PARSE_METRICS="${CMAKE_CURRENT_SOURCE_DIR}/parse_metrics.py")

@@ -1,0 +1,261 @@
+// The push feed over real HTTP: fixes of a simulated walk (ingested over gRPC) reach every
+// subscriber, filtered by tag, equal to the stored positions; a client that stops reading
+// skips (counted, and told) while ingest and the other clients go on; the client limit; feeds
+// end at once on shutdown.
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <map>
+#include <regex>
+#include <set>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "google/protobuf/util/message_differencer.h"
+#include "gtest/gtest.h"
+#include "tests/http/http_fixture.h"
+
+namespace uwb {
+namespace {
+
+using testing::FeedEvent;
+using testing::FeedReader;
+using testing::kOperatorToken;
+using testing::kViewerToken;
+
+int CountPositions(const std::vector<FeedEvent>& events) {
+  int n = 0;
+  for (const FeedEvent& e : events) {
+    if (e.name == "message") n += static_cast<int>(testing::PayloadPositions(e.data).size());
+  }
+  return n;
+}
+
+bool Subscribed(const std::vector<FeedEvent>& events) {
+  return !events.empty() && events[0].name == "subscribed";
+}
+
+// The positions of `tag` stored by the server, by time.
+std::map<int64_t, v1::TagPosition> StoredTrack(const rpc::UwbServer& server,
+                                               const std::string& tag) {
+  httplib::Result r = testing::HttpGet(server, "/api/v1/positions/" + tag + "/track", kViewerToken);
+  EXPECT_TRUE(r && r->status == 200);
+  std::map<int64_t, v1::TagPosition> out;
+  if (!r) return out;
+  for (const v1::TagPosition& p :
+       testing::PayloadPositions(absl::StrCat("{\"payload\":", r->body.substr(r->body.find('[')))))
+    out[p.time_ns()] = p;
+  return out;
+}
+
+int64_t MetricValue(const rpc::UwbServer& server, const std::string& name) {
+  httplib::Result r = testing::HttpGet(server, "/metrics", kViewerToken);
+  EXPECT_TRUE(r && r->status == 200);
+  std::smatch m;
+  const std::string body = r ? r->body : "";
+  if (!std::regex_search(body, m, std::regex("\n" + name + " ([0-9]+)\n"))) return -1;
+  return std::stoll(m[1]);
+}
+
+TEST(FeedTest, DeliversEveryFixOfTheWalkFilteredByTag) {
+  testing::TempDir dir("http-feed");
+  auto server = testing::StartServer(dir, testing::WithHttp());
+  ASSERT_NE(server, nullptr);
+  const sim::Simulation walk = testing::SimulatedWalk(2, 3, 7);
+  testing::RegisterDevices(*server, walk);
+  FeedReader t1(*server, "/api/v1/feed?topic=location_updates&tag_id=T1", kViewerToken);
+  FeedReader all(*server, "/api/v1/feed", kOperatorToken);
+  ASSERT_TRUE(t1.WaitFor(Subscribed, std::chrono::seconds(5)));
+  ASSERT_TRUE(all.WaitFor(Subscribed, std::chrono::seconds(5)));
+  EXPECT_EQ(t1.status(), 200);
+
+  testing::IngestOverGrpc(*server, "gw-walk", walk.samples);
+  std::map<int64_t, v1::TagPosition> stored_t0, stored_t1;
+  for (int k = 0; k < 100; ++k) {  // until the tracker has solved the last epochs
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    stored_t0 = StoredTrack(*server, "T0");
+    stored_t1 = StoredTrack(*server, "T1");
+    if (stored_t0.size() + stored_t1.size() >= 50 &&
+        CountPositions(all.events()) == static_cast<int>(stored_t0.size() + stored_t1.size())) {
+      break;
+    }
+  }
+  ASSERT_GE(stored_t1.size(), 25u);
+  // A fast client gets every fix, in the envelope documented in the README.
+  ASSERT_TRUE(all.WaitFor(
+      [&](const auto& events) {
+        return CountPositions(events) == static_cast<int>(stored_t0.size() + stored_t1.size());
+      },
+      std::chrono::seconds(5)));
+  ASSERT_TRUE(t1.WaitFor(
+      [&](const auto& events) {
+        return CountPositions(events) == static_cast<int>(stored_t1.size());
+      },
+      std::chrono::seconds(5)))
+      << CountPositions(t1.events()) << " of " << stored_t1.size();
+
+  const std::vector<FeedEvent> events = t1.events();
+  const std::regex subscribed(
+      R"(\{"event":"subscribed","topic":"location_updates","subscription_id":([0-9]+)\})");
+  std::smatch id;
+  ASSERT_TRUE(std::regex_match(events[0].data, id, subscribed)) << events[0].data;
+  const std::string envelope =
+      absl::StrCat(R"({"event":"message","topic":"location_updates","subscription_id":)",
+                   id[1].str(), R"(,"payload":[)");
+  std::set<int64_t> seen;
+  for (size_t k = 1; k < events.size(); ++k) {
+    ASSERT_EQ(events[k].name, "message");
+    EXPECT_EQ(events[k].data.rfind(envelope, 0), 0u) << events[k].data;
+    for (const v1::TagPosition& p : testing::PayloadPositions(events[k].data)) {
+      EXPECT_EQ(p.tag_id(), "T1");
+      ASSERT_TRUE(stored_t1.count(p.time_ns())) << p.time_ns();
+      // The pushed fix is the stored one, field by field (one conversion serves both).
+      EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(p, stored_t1.at(p.time_ns())));
+      EXPECT_TRUE(seen.insert(p.time_ns()).second) << "twice: " << p.time_ns();
+    }
+  }
+  EXPECT_EQ(MetricValue(*server, "uwb_http_feed_clients"), 2);
+  EXPECT_EQ(MetricValue(*server, "uwb_http_feed_items_skipped_total"), 0);
+}
+
+// A client that connects, subscribes and then reads nothing, with a tiny receive buffer.
+class StalledClient {
+ public:
+  StalledClient(int port, const std::string& path) {
+    fd_ = socket(AF_INET, SOCK_STREAM, 0);
+    const int small = 4096;
+    setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<uint16_t>(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    EXPECT_EQ(connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    const std::string request = absl::StrCat("GET ", path, " HTTP/1.1\r\nHost: x\r\n",
+                                             "Authorization: Bearer ", kViewerToken, "\r\n\r\n");
+    EXPECT_EQ(send(fd_, request.data(), request.size(), 0), static_cast<ssize_t>(request.size()));
+  }
+  ~StalledClient() { close(fd_); }
+  // Reads for up to `timeout` until `text` has arrived; returns what was read.
+  std::string ReadUntil(const std::string& text, std::chrono::milliseconds timeout) {
+    std::string got;
+    timeval tv{0, 100'000};
+    setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    char buffer[65536];
+    while (got.find(text) == std::string::npos && std::chrono::steady_clock::now() < deadline) {
+      const ssize_t n = recv(fd_, buffer, sizeof buffer, 0);
+      if (n == 0) break;
+      if (n > 0) got.append(buffer, static_cast<size_t>(n));
+    }
+    return got;
+  }
+
+ private:
+  int fd_ = -1;
+};
+
+TEST(FeedTest, AStalledClientSkipsWhileIngestAndOtherClientsGoOn) {
+  testing::TempDir dir("http-feed-slow");
+  rpc::ServerConfig config = testing::WithHttp();
+  config.http.feed.client_queue = 256;
+  config.http.socket_send_buffer_bytes = 4096;  // the kernel holds little for the stalled one
+  auto server = testing::StartServer(dir, config);
+  ASSERT_NE(server, nullptr);
+  const sim::Simulation walk = testing::SimulatedWalk(40, 4, 9);
+  testing::RegisterDevices(*server, walk);
+  StalledClient stalled(server->http_port(), "/api/v1/feed");
+  FeedReader fast(*server, "/api/v1/feed", kViewerToken);
+  ASSERT_TRUE(fast.WaitFor(Subscribed, std::chrono::seconds(5)));
+  for (int k = 0; k < 100 && MetricValue(*server, "uwb_http_feed_clients") < 2; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_EQ(MetricValue(*server, "uwb_http_feed_clients"), 2);
+
+  // Every batch is acknowledged although one client reads nothing.
+  testing::IngestOverGrpc(*server, "gw-walk", walk.samples);
+  int64_t skipped = 0;
+  for (int k = 0; k < 100 && skipped == 0; ++k) {
+    skipped = MetricValue(*server, "uwb_http_feed_items_skipped_total");
+    if (skipped == 0) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_GT(skipped, 0);
+  // Once it reads again it is told how many it missed (before the server's 5 s write timeout
+  // would drop it).
+  const std::string got = stalled.ReadUntil("event: skipped", std::chrono::seconds(3));
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(got, m, std::regex(R"("skipped":([0-9]+)\})"))) << got.size();
+  EXPECT_GT(std::stoll(m[1]), 0);
+
+  // The fast client lost nothing.
+  int64_t fixes = -1;
+  for (int k = 0; k < 100; ++k) {  // until the last epochs are solved and pushed
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    const int64_t now = MetricValue(*server, "uwb_tracker_fixes_total");
+    if (now == fixes && CountPositions(fast.events()) == fixes) break;
+    fixes = now;
+  }
+  ASSERT_GT(fixes, 40 * 30);  // ~41 epochs per tag in 4 s
+  EXPECT_EQ(CountPositions(fast.events()), fixes);
+  for (const FeedEvent& e : fast.events()) EXPECT_NE(e.name, "skipped") << e.data;
+  std::printf("%lld fixes; the stalled client skipped %lld\n", static_cast<long long>(fixes),
+              static_cast<long long>(MetricValue(*server, "uwb_http_feed_items_skipped_total")));
+}
+
+TEST(FeedTest, ClientsBeyondTheLimitAreRefused) {
+  testing::TempDir dir("http-feed-limit");
+  rpc::ServerConfig config = testing::WithHttp();
+  config.http.feed.max_clients = 2;
+  auto server = testing::StartServer(dir, config);
+  ASSERT_NE(server, nullptr);
+  auto first = std::make_unique<FeedReader>(*server, "/api/v1/feed", kViewerToken);
+  FeedReader second(*server, "/api/v1/feed", kViewerToken);
+  ASSERT_TRUE(first->WaitFor(Subscribed, std::chrono::seconds(5)));
+  ASSERT_TRUE(second.WaitFor(Subscribed, std::chrono::seconds(5)));
+  httplib::Result third = testing::HttpGet(*server, "/api/v1/feed", kViewerToken);
+  ASSERT_TRUE(third);
+  EXPECT_EQ(third->status, 429);
+  EXPECT_NE(third->body.find("RESOURCE_EXHAUSTED"), std::string::npos);
+  EXPECT_NE(third->body.find("--http-max-feed-clients"), std::string::npos) << third->body;
+  // The API still answers while the feeds hold their workers.
+  httplib::Result api = testing::HttpGet(*server, "/api/v1/positions", kViewerToken);
+  ASSERT_TRUE(api);
+  EXPECT_EQ(api->status, 200);
+  first.reset();  // its slot is freed once the server notices (at the next heartbeat)
+  bool admitted = false;
+  for (int k = 0; k < 50 && !admitted; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    admitted = MetricValue(*server, "uwb_http_feed_clients") < 2;
+  }
+  EXPECT_TRUE(admitted);
+  FeedReader fourth(*server, "/api/v1/feed", kViewerToken);
+  EXPECT_TRUE(fourth.WaitFor(Subscribed, std::chrono::seconds(5)));
+}
+
+TEST(FeedTest, ShutdownEndsOpenFeedsAtOnce) {
+  testing::TempDir dir("http-feed-stop");
+  rpc::ServerConfig config = testing::WithHttp();
+  config.http.feed.heartbeat = std::chrono::seconds(60);  // no heartbeat ends them by chance
+  auto server = testing::StartServer(dir, config);
+  ASSERT_NE(server, nullptr);
+  FeedReader a(*server, "/api/v1/feed", kViewerToken);
+  FeedReader b(*server, "/api/v1/feed?tag_id=T1", kViewerToken);
+  ASSERT_TRUE(a.WaitFor(Subscribed, std::chrono::seconds(5)));
+  ASSERT_TRUE(b.WaitFor(Subscribed, std::chrono::seconds(5)));
+  // And an idle keep-alive connection.
+  httplib::Client idle("127.0.0.1", server->http_port());
+  idle.set_keep_alive(true);
+  ASSERT_TRUE(idle.Get("/healthz"));
+  const auto start = std::chrono::steady_clock::now();
+  server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(30));
+  const auto took = std::chrono::steady_clock::now() - start;
+  EXPECT_LT(took, std::chrono::seconds(5));  // far below the 30 s grace
+  std::printf(
+      "shutdown with two open feeds took %lld ms\n",
+      static_cast<long long>(std::chrono::duration_cast<std::chrono::milliseconds>(took).count()));
+  EXPECT_TRUE(a.WaitFor([&](const auto&) { return a.ended(); }, std::chrono::seconds(5)));
+  EXPECT_TRUE(b.WaitFor([&](const auto&) { return b.ended(); }, std::chrono::seconds(5)));
+}
+
+}  // namespace
+}  // namespace uwb

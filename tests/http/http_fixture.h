@@ -1,0 +1,78 @@
+// Test support for the HTTP API: an in-process uwb-server with its HTTP listener on a free
+// loopback port (tokens of tests/rpc/test_server.h), a simulated site whose devices are
+// registered through the HTTP API and whose tag exchanges arrive through real gRPC ingest, plain
+// HTTP requests, and a push feed reader. Not thread-safe unless said.
+#pragma once
+
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "client/connection.h"
+#include "client/sim/scenario.h"
+#include "httplib.h"
+#include "tests/rpc/test_server.h"
+#include "uwb/v1/positioning.pb.h"
+
+namespace uwb::testing {
+
+// WithTestTokens() with the HTTP listener on 127.0.0.1, a port of its choosing.
+rpc::ServerConfig WithHttp();
+
+// GET/POST/PUT/DELETE on the server's HTTP port with `token` (none when empty).
+httplib::Result HttpGet(const rpc::UwbServer& server, const std::string& path,
+                        const std::string& token);
+httplib::Result HttpSend(const rpc::UwbServer& server, const std::string& method,
+                         const std::string& path, const std::string& token,
+                         const std::string& body);
+
+// A site of 8 surveyed anchors and `tags` tags walking for `duration_s` at 10 Hz. The devices
+// are registered (with their true positions and delays, so fixes are good without a
+// calibration) by the operator through POST /api/v1/devices.
+sim::Simulation SimulatedWalk(int tags, double duration_s, uint64_t seed);
+void RegisterDevices(const rpc::UwbServer& server, const sim::Simulation& walk);
+// Streams `samples` over gRPC as `gateway`; every batch acknowledged when it returns.
+void IngestOverGrpc(const rpc::UwbServer& server, const std::string& gateway,
+                    const std::vector<RangingSample>& samples);
+
+struct FeedEvent {
+  std::string name;  // subscribed, message, skipped
+  std::string data;  // the JSON of its data line
+};
+
+// Reads GET `path` as Server-Sent Events on its own thread until destroyed (or the server ends
+// the feed). Thread-safe accessors.
+class FeedReader {
+ public:
+  FeedReader(const rpc::UwbServer& server, const std::string& path, const std::string& token);
+  ~FeedReader();
+  std::vector<FeedEvent> events() const;
+  // Waits up to `timeout` until `predicate(events)` holds; returns whether it did.
+  bool WaitFor(const std::function<bool(const std::vector<FeedEvent>&)>& predicate,
+               std::chrono::milliseconds timeout) const;
+  bool ended() const { return ended_; }
+  // What arrived after the last complete event (an error reply's JSON body).
+  std::string unparsed() const;
+  int status() const { return status_; }
+
+ private:
+  void Feed(const char* data, size_t size);
+
+  httplib::Client client_;
+  mutable std::mutex mu_;
+  std::vector<FeedEvent> events_;
+  std::string partial_;
+  std::atomic<bool> stop_{false}, ended_{false};
+  std::atomic<int> status_{0};
+  std::thread thread_;
+};
+
+// The positions of a `message` event's payload, each parsed as a uwb.v1.TagPosition (a parse
+// failure fails the test).
+std::vector<v1::TagPosition> PayloadPositions(const std::string& data);
+
+}  // namespace uwb::testing

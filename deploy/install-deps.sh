@@ -10,6 +10,7 @@ packages=(
   libsqlite3-dev sqlite3 libssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libssl-dev openssl
+  libcpp-httplib-dev python3-prometheus-client
 )
 
 missing=()

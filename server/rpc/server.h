@@ -62,6 +62,7 @@ class UwbServer {
   int port() const { return port_; }
   int http_port() const { return http_ ? http_->port() : 0; }  // 0: no HTTP listener
   storage::Store& store() { return *store_; }
+  live::PositionTracker& tracker() { return *tracker_; }  // benchmarks observe its fixes
 
   // Stops accepting calls, lets running calls finish until `deadline` (then cancels them),
   // cancels running calibrations, and commits every batch already handed to the store.

@@ -17,3 +17,7 @@ uwb_strict(calibration_e2e_bench)
 add_executable(distinct_ids_bench distinct_ids_bench.cc)
 target_link_libraries(distinct_ids_bench PRIVATE uwb_server uwb_grpc_client uwb_sim)
 uwb_strict(distinct_ids_bench)
+
+add_executable(feed_bench feed_bench.cc)
+target_link_libraries(feed_bench PRIVATE uwb_server uwb_grpc_client uwb_sim)
+uwb_strict(feed_bench)

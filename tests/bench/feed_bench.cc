@@ -1,0 +1,277 @@
+// Push feed benchmark: N SSE clients of the HTTP listener and T simulated tags ranging with 8
+// anchors, against an in-process uwb-server (real SQLite in a temp folder, gRPC ingest).
+//   1. ingest rate, as fast as one gateway stream goes, without feed clients (baseline), then
+//      the same amount again with N clients connected: the ratio says whether feeds slow ingest;
+//   2. ingest paced in real time (T tags at 10 Hz) with N clients: latency from the tracker
+//      publishing a fix to each client parsing it (p50/p99/max), and what clients skipped.
+// Usage: feed_bench [--clients N] [--tags T] [--seconds S]. Not a CTest test.
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <unordered_map>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "client/gateway_stream.h"
+#include "client/sim/scenario.h"
+#include "httplib.h"
+#include "server/rpc/server.h"
+#include "tests/bench/bench_util.h"
+
+namespace uwb {
+namespace {
+
+using bench::Clock;
+
+struct Args {
+  int clients = 100;
+  int tags = 200;
+  double seconds = 5;
+};
+
+Args Parse(int argc, char** argv) {
+  Args a;
+  for (int k = 1; k + 1 < argc; k += 2) {
+    if (!std::strcmp(argv[k], "--clients")) a.clients = std::atoi(argv[k + 1]);
+    if (!std::strcmp(argv[k], "--tags")) a.tags = std::atoi(argv[k + 1]);
+    if (!std::strcmp(argv[k], "--seconds")) a.seconds = std::atof(argv[k + 1]);
+  }
+  return a;
+}
+
+sim::Simulation Walk(const Args& a, uint64_t seed, int64_t shift_ns) {
+  sim::SiteParams site;
+  site.anchors = 8;
+  site.tags = a.tags;
+  site.three_d = true;
+  site.anchor_samples_min = site.anchor_samples_max = 0;
+  site.duration_s = a.seconds;
+  sim::Simulation s = sim::SimulateSite(site, {}, {}, seed);
+  for (RangingSample& r : s.samples) r.time_ns = *r.time_ns + shift_ns;  // later than the last
+  return s;
+}
+
+client::Connection To(const rpc::UwbServer& server) {
+  client::Connection c;
+  c.server = absl::StrCat("127.0.0.1:", server.port());
+  return c;
+}
+
+// Streams every sample; `paced`: each at its simulated time from now. Returns samples/s.
+double Ingest(const rpc::UwbServer& server, const std::vector<RangingSample>& samples, bool paced,
+              const std::string& gateway) {
+  client::GatewayOptions options;
+  options.gateway_id = gateway;        // one per run: each run's seqs start again
+  if (paced) options.batch_size = 50;  // a batch every few ms, as a live gateway sends
+  client::GatewayStream stream(To(server), options);
+  const auto start = Clock::now();
+  const int64_t t0 = *samples.front().time_ns;
+  for (const RangingSample& s : samples) {
+    // Sleeps only when ahead by a millisecond: one sleep per sample would cost more than the
+    // samples' spacing.
+    const auto due = start + std::chrono::nanoseconds(*s.time_ns - t0);
+    if (paced && due > Clock::now() + std::chrono::milliseconds(1))
+      std::this_thread::sleep_until(due);
+    if (!stream.Add(s).ok()) break;
+  }
+  if (absl::Status st = stream.Close(); !st.ok()) {
+    std::fprintf(stderr, "ingest failed: %s\n", std::string(st.message()).c_str());
+  }
+  return static_cast<double>(samples.size()) / bench::SecondsSince(start);
+}
+
+// One SSE client: notes when each fix ("tag@time_ns") arrived.
+class Client {
+ public:
+  Client(int port) : http_("127.0.0.1", port) {
+    http_.set_read_timeout(std::chrono::seconds(60));
+    thread_ = std::thread([this] {
+      http_.Get("/api/v1/feed", [this](const char* data, size_t size) {
+        Feed(data, size, Clock::now());
+        return !stop_;
+      });
+    });
+  }
+  void Stop() {
+    stop_ = true;
+    http_.stop();
+    thread_.join();
+  }
+  std::vector<std::pair<std::string, Clock::time_point>> arrivals;
+  int64_t skipped = 0;
+  bool subscribed = false;
+
+ private:
+  void Feed(const char* data, size_t size, Clock::time_point now) {
+    partial_.append(data, size);
+    size_t end;
+    while ((end = partial_.find("\n\n")) != std::string::npos) {
+      const std::string event = partial_.substr(0, end);
+      partial_.erase(0, end + 2);
+      if (event.rfind("event: subscribed", 0) == 0) subscribed = true;
+      if (event.rfind("event: skipped", 0) == 0) {
+        skipped += std::atoll(event.c_str() + event.rfind("\"skipped\":") + 10);
+      }
+      if (event.rfind("event: message", 0) != 0) continue;
+      // Items print tag_id then time_ns (protobuf's JSON follows field numbers).
+      for (size_t at = 0; (at = event.find("{\"tag_id\":\"", at)) != std::string::npos;) {
+        const size_t tag_end = event.find('"', at + 11);
+        const size_t time_at = event.find("\"time_ns\":\"", tag_end) + 11;
+        const size_t time_end = event.find('"', time_at);
+        arrivals.emplace_back(absl::StrCat(event.substr(at + 11, tag_end - at - 11), "@",
+                                           event.substr(time_at, time_end - time_at)),
+                              now);
+        at = time_end;
+      }
+    }
+  }
+  httplib::Client http_;
+  std::string partial_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+int Main(int argc, char** argv) {
+  const Args args = Parse(argc, argv);
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / absl::StrCat("feed_bench_", getpid());
+  std::filesystem::create_directories(dir);
+  rpc::ServerConfig config;
+  config.listen = "127.0.0.1:0";
+  config.store.path = (dir / "uwb.db").string();
+  config.http.listen = "127.0.0.1:0";
+  config.http.feed.max_clients = args.clients;
+  absl::StatusOr<std::unique_ptr<rpc::UwbServer>> started = rpc::UwbServer::Start(config);
+  if (!started.ok()) {
+    std::fprintf(stderr, "%s\n", std::string(started.status().message()).c_str());
+    return 1;
+  }
+  rpc::UwbServer& server = **started;
+  const int64_t span_ns = static_cast<int64_t>(args.seconds * 1e9) + 1'000'000'000;
+  const sim::Simulation base = Walk(args, 1, 0);
+  for (const sim::TruthDevice& d : base.truth.devices) {
+    storage::Device device;
+    device.id = d.id;
+    device.role = d.is_anchor ? storage::DeviceRole::kAnchor : storage::DeviceRole::kTag;
+    device.antenna_delay_ticks = d.delay_ticks;
+    if (d.position_m) {
+      device.position = storage::Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
+    }
+    if (!server.store().fleet().UpsertDevice(device).ok()) return 1;
+  }
+  server.tracker().Invalidate();
+
+  // Fix publish times, seen directly on the tracker.
+  std::mutex published_mu;
+  std::unordered_map<std::string, Clock::time_point> published;
+  std::atomic<bool> stop_reference{false};
+  std::thread reference([&] {
+    uint64_t cursor = UINT64_MAX;
+    server.tracker().WaitForFixes(&cursor, std::chrono::milliseconds(0));
+    while (!stop_reference) {
+      auto fixes = server.tracker().WaitForFixes(&cursor, std::chrono::milliseconds(100));
+      const auto now = Clock::now();
+      std::lock_guard lock(published_mu);
+      for (const auto& f : fixes) published.emplace(absl::StrCat(f.tag, "@", f.time_ns), now);
+    }
+  });
+
+  std::printf(
+      "feed_bench: %d feed clients, %d tags x 8 anchors, %.0f s of 10 Hz ranging "
+      "(%zu samples a run)\n",
+      args.clients, args.tags, args.seconds, base.samples.size());
+  const auto began = Clock::now();
+  auto phase = [&](const char* what) {
+    std::fprintf(stderr, "[%6.1f s] %s\n", bench::SecondsSince(began), what);
+  };
+  const double alone_before = Ingest(server, base.samples, false, "gw-1");
+  phase("baseline ingest done");
+  std::vector<std::unique_ptr<Client>> clients;
+  for (int k = 0; k < args.clients; ++k) {
+    clients.push_back(std::make_unique<Client>(server.http_port()));
+  }
+  for (int k = 0; k < 1000 && !std::all_of(clients.begin(), clients.end(),
+                                           [](const auto& c) { return c->subscribed; });
+       ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  phase("clients subscribed");
+  const double with_feed = Ingest(server, Walk(args, 2, span_ns).samples, false, "gw-2");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  phase("ingest with the feed done");
+  // The latency run: only its arrivals count.
+  for (auto& c : clients) c->arrivals.clear();
+  int64_t skipped_fast = 0;
+  for (auto& c : clients) skipped_fast += c->skipped;
+  const sim::Simulation live = Walk(args, 3, 2 * span_ns);
+  const double offered =
+      static_cast<double>(live.samples.size()) /
+      (static_cast<double>(*live.samples.back().time_ns - *live.samples.front().time_ns) * 1e-9);
+  const double paced = Ingest(server, live.samples, true, "gw-3");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  phase("paced ingest done");
+  int64_t skipped = -skipped_fast;
+  for (auto& c : clients) {
+    c->Stop();
+    skipped += c->skipped;
+  }
+  phase("clients closed");
+  // The baseline again, now that the clients are gone: the ratio uses the mean of both.
+  const double alone_after = Ingest(server, Walk(args, 4, 3 * span_ns).samples, false, "gw-4");
+  const double alone = (alone_before + alone_after) / 2;
+  phase("second baseline done");
+  stop_reference = true;
+  reference.join();
+
+  std::vector<double> latency_ms;
+  int64_t unmatched = 0;
+  for (auto& c : clients) {
+    for (const auto& [key, at] : c->arrivals) {
+      auto it = published.find(key);
+      if (it == published.end()) {
+        ++unmatched;
+        continue;
+      }
+      latency_ms.push_back(std::chrono::duration<double, std::milli>(at - it->second).count());
+    }
+  }
+  std::sort(latency_ms.begin(), latency_ms.end());
+  auto pct = [&](double p) {
+    return latency_ms.empty() ? 0.0 : latency_ms[static_cast<size_t>(p * (latency_ms.size() - 1))];
+  };
+  const live::TrackerStats t = server.tracker().stats();
+  std::printf("%-44s %10.0f samples/s (%.0f before, %.0f after)\n",
+              "ingest, no feed clients (baseline)", alone, alone_before, alone_after);
+  std::printf("%-44s %10.0f samples/s  ratio %.3f\n",
+              absl::StrCat("ingest, ", args.clients, " feed clients").c_str(), with_feed,
+              with_feed / alone);
+  std::printf("%-44s %10.0f samples/s (offered %.0f in real time)\n", "paced ingest", paced,
+              offered);
+  std::printf("unpaced run with the feed: clients skipped %lld fixes\n",
+              static_cast<long long>(skipped_fast));
+  std::printf(
+      "paced run: %zu fix deliveries, publish->client latency p50 %.2f ms, p99 %.2f ms, "
+      "max %.2f ms; skipped %lld, unmatched %lld\n",
+      latency_ms.size(), pct(0.5), pct(0.99), latency_ms.empty() ? 0.0 : latency_ms.back(),
+      static_cast<long long>(skipped), static_cast<long long>(unmatched));
+  std::printf("tracker: %lld fixes, %lld samples dropped; peak RSS %.0f MiB\n",
+              static_cast<long long>(t.fixes), static_cast<long long>(t.samples_dropped),
+              bench::PeakRssMiB());
+  phase("report printed");
+  server.Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));
+  started->reset();
+  phase("server stopped");
+  std::filesystem::remove_all(dir);
+  return 0;
+}
+
+}  // namespace
+}  // namespace uwb
+
+int main(int argc, char** argv) { return uwb::Main(argc, argv); }

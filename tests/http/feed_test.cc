@@ -158,11 +158,12 @@ class StalledClient {
 TEST(FeedTest, AStalledClientSkipsWhileIngestAndOtherClientsGoOn) {
   testing::TempDir dir("http-feed-slow");
   rpc::ServerConfig config = testing::WithHttp();
-  config.http.feed.client_queue = 256;
+  // Room for a fast reader descheduled for a second on a loaded machine, far less than the walk.
+  config.http.feed.client_queue = 1024;
   config.http.socket_send_buffer_bytes = 4096;  // the kernel holds little for the stalled one
   auto server = testing::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
-  const sim::Simulation walk = testing::SimulatedWalk(40, 4, 9);
+  const sim::Simulation walk = testing::SimulatedWalk(50, 4, 9);
   testing::RegisterDevices(*server, walk);
   StalledClient stalled(server->http_port(), "/api/v1/feed");
   FeedReader fast(*server, "/api/v1/feed", kViewerToken);
@@ -195,7 +196,7 @@ TEST(FeedTest, AStalledClientSkipsWhileIngestAndOtherClientsGoOn) {
     if (now == fixes && CountPositions(fast.events()) == fixes) break;
     fixes = now;
   }
-  ASSERT_GT(fixes, 40 * 30);  // ~41 epochs per tag in 4 s
+  ASSERT_GT(fixes, 50 * 30);  // ~41 epochs per tag in 4 s
   EXPECT_EQ(CountPositions(fast.events()), fixes);
   for (const FeedEvent& e : fast.events()) EXPECT_NE(e.name, "skipped") << e.data;
   std::printf("%lld fixes; the stalled client skipped %lld\n", static_cast<long long>(fixes),

@@ -11,6 +11,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libssl-dev openssl
   libmosquitto-dev mosquitto mosquitto-clients python3
+  libcpp-httplib-dev python3-prometheus-client
 )
 
 missing=()

@@ -1,8 +1,8 @@
 // The assembled uwb-server: opens the store, starts the calibration workers, registers the
-// services (Ingest, Fleet, Calibration, Positioning, Admin, health, reflection) and listens. Used
-// by main and, in-process, by the integration tests. The zone monitor is reachable for wiring
-// listeners (zone_monitor()). Start and Shutdown from one thread; the
-// services themselves are thread-safe.
+// services (Ingest, Fleet, Calibration, Positioning, Admin, health, reflection) and listens
+// (and serves HTTP when configured). Used by main and, in-process, by the integration tests. The
+// zone monitor is reachable for wiring listeners (zone_monitor()). Start and Shutdown from one
+// thread; the services themselves are thread-safe.
 #pragma once
 
 #include <atomic>
@@ -16,6 +16,7 @@
 
 #include "absl/status/statusor.h"
 #include "grpcpp/server.h"
+#include "server/http/http_server.h"
 #include "server/jobs/calibration_jobs.h"
 #include "server/live/position_tracker.h"
 #include "server/mqtt/publisher.h"
@@ -54,6 +55,9 @@ struct ServerConfig {
   // The MQTT feed; none: off (no --mqtt-url).
   std::optional<mqtt::MqttOptions> mqtt;
   int max_message_bytes = 4 << 20;
+  // The HTTP/JSON listener (--http-listen; off when empty), with the TLS files and
+  // allow_insecure_remote above.
+  http::HttpOptions http;
 };
 
 class UwbServer {
@@ -62,6 +66,7 @@ class UwbServer {
   ~UwbServer();
 
   int port() const { return port_; }
+  int http_port() const { return http_ ? http_->port() : 0; }  // 0: no HTTP listener
   storage::Store& store() { return *store_; }
   // Zone events: add listeners (e.g. a publisher) here, after Start.
   zones::ZoneMonitor& zone_monitor() { return *zones_; }
@@ -95,6 +100,7 @@ class UwbServer {
   std::unique_ptr<PositioningService> positioning_;
   std::unique_ptr<AdminService> admin_;
   std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<http::HttpServer> http_;
   // Calls running now (a server interceptor counts them), shared with the interceptors.
   std::shared_ptr<std::atomic<int>> running_calls_ = std::make_shared<std::atomic<int>>(0);
   std::atomic<bool> grpc_shut_down_{false};

@@ -15,7 +15,7 @@ target_link_libraries(calibration_e2e_bench PRIVATE uwb_jobs uwb_storage uwb_cal
 uwb_strict(calibration_e2e_bench)
 
 add_executable(distinct_ids_bench distinct_ids_bench.cc)
-target_link_libraries(distinct_ids_bench PRIVATE uwb_rpc uwb_grpc_client uwb_sim)
+target_link_libraries(distinct_ids_bench PRIVATE uwb_server uwb_grpc_client uwb_sim)
 uwb_strict(distinct_ids_bench)
 
 # 1000 tags at 10 Hz through the MQTT feed to a real mosquitto: latency and ingest with vs
@@ -28,5 +28,9 @@ target_link_libraries(fix_bench PRIVATE uwb_positioning benchmark::benchmark)
 uwb_strict(fix_bench)
 
 add_executable(live_bench live_bench.cc)
-target_link_libraries(live_bench PRIVATE uwb_rpc uwb_grpc_client)
+target_link_libraries(live_bench PRIVATE uwb_server uwb_grpc_client)
 uwb_strict(live_bench)
+
+add_executable(feed_bench feed_bench.cc)
+target_link_libraries(feed_bench PRIVATE uwb_server uwb_grpc_client uwb_sim)
+uwb_strict(feed_bench)

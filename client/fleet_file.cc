@@ -30,7 +30,7 @@ absl::StatusOr<std::vector<FleetEntry>> ReadFleetFile(const std::string& path) {
       if (!column.count("id") || !column.count("role")) {
         return error(
             "the header must name at least the columns id and role (and optionally "
-            "x_m, y_m, z_m)");
+            "x_m, y_m, z_m, delay_ticks)");
       }
       field_count = fields->size();
       continue;
@@ -42,7 +42,7 @@ absl::StatusOr<std::vector<FleetEntry>> ReadFleetFile(const std::string& path) {
       auto it = column.find(name);
       return it == column.end() ? "" : (*fields)[it->second];
     };
-    FleetEntry e{get("id"), get("role"), std::nullopt};
+    FleetEntry e{get("id"), get("role"), std::nullopt, std::nullopt};
     if (e.role != "anchor" && e.role != "tag") {
       return error(absl::StrCat("role = '", e.role, "' is not accepted; expected anchor or tag"));
     }
@@ -60,6 +60,16 @@ absl::StatusOr<std::vector<FleetEntry>> ReadFleetFile(const std::string& path) {
       }
       e.position_m = p;
     }
+    if (const std::string delay = get("delay_ticks"); !delay.empty()) {
+      double v = 0;
+      const bool decimal = delay.find_first_not_of("0123456789.") == std::string::npos;
+      if (!decimal || !absl::SimpleAtod(delay, &v) || v > 131070) {
+        return error(absl::StrCat("delay_ticks = '", delay,
+                                  "' is not accepted; expected the total antenna delay, 0 to "
+                                  "131070 ticks"));
+      }
+      e.delay_ticks = v;
+    }
     entries.push_back(std::move(e));
   }
   if (column.empty()) return absl::InvalidArgumentError(absl::StrCat(path, " is empty"));
@@ -69,13 +79,15 @@ absl::StatusOr<std::vector<FleetEntry>> ReadFleetFile(const std::string& path) {
 absl::Status WriteFleetFile(const std::string& path, const std::vector<FleetEntry>& entries) {
   std::ofstream out(path);
   if (!out) return absl::PermissionDeniedError(absl::StrCat("cannot write '", path, "'"));
-  out << "id,role,x_m,y_m,z_m\n";
+  out << "id,role,x_m,y_m,z_m,delay_ticks\n";
   for (const FleetEntry& e : entries) {
     out << QuoteCsvField(e.id) << ',' << e.role;
     for (int k = 0; k < 3; ++k) {
       out << ',';
       if (e.position_m) out << absl::StrCat((*e.position_m)[k]);
     }
+    out << ',';
+    if (e.delay_ticks) out << absl::StrCat(*e.delay_ticks);
     out << '\n';
   }
   out.close();

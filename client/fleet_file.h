@@ -1,7 +1,8 @@
-// The fleet list as a CSV file: one device per line, header `id,role,x_m,y_m,z_m` (columns in
-// any order; the position columns are optional and may be empty for tags). Written by uwb-sim
-// (`--fleet`) and by site surveys, read by `uwbctl devices import`. Bad lines are reported by
-// number. Pure functions; thread-safe.
+// The fleet list as a CSV file: one device per line, header `id,role,x_m,y_m,z_m,delay_ticks`
+// (columns in any order; the position and delay columns are optional and may be empty: an
+// empty or missing field means "not stated", never "clear it"). Written by uwb-sim (`--fleet`)
+// and by site surveys, read by `uwbctl devices import`. Bad lines are reported by number.
+// Pure functions; thread-safe.
 #pragma once
 
 #include <array>
@@ -17,6 +18,7 @@ struct FleetEntry {
   std::string id;
   std::string role;                                 // "anchor" or "tag"
   std::optional<std::array<double, 3>> position_m;  // site frame, metres
+  std::optional<double> delay_ticks;                // total antenna delay programmed, ticks
   friend bool operator==(const FleetEntry&, const FleetEntry&) = default;
 };
 

@@ -37,7 +37,7 @@ $ctl ingest "$out/jig.csv"
 jobs=()
 for method in none rough official paper best; do
   id=$($ctl calibrate --method "$method" --reference jig:2 --wait --json | \
-       sed -n 's/^ *"job_id": "\([0-9]*\)".*/\1/p')
+       tail -1 | sed -n 's/^{"job_id":"\([0-9]*\)".*/\1/p')
   jobs+=("$id")
 done
 echo
@@ -54,13 +54,13 @@ since=$(date +%s%N)  # the jig used A0..A2 too: calibrate the site on its own sa
 $sim gateway --server "127.0.0.1:$port" --anchors 20 --tags 0 --anchor-samples 30 \
   --anchor-samples-max 300 --nlos-fraction 0.1 --seed "$seed" --rate 20000 --gateway site-gw
 for method in paper best; do
-  $ctl calibrate --method "$method" --reference surveyed --from-ns "$since" --wait --json \
+  $ctl calibrate --method "$method" --reference surveyed --from "$since" --wait --json \
     >"$out/site-$method.json"
 done
 echo
 echo "== site: delays solved in situ vs the simulator's truth (ticks of 15.65 ps)"
 $sim check-delays --truth "$out/site-truth.json" "$out/site-paper.json" "$out/site-best.json"
-best=$(sed -n 's/^ *"job_id": "\([0-9]*\)".*/\1/p' "$out/site-best.json")
+best=$(tail -1 "$out/site-best.json" | sed -n 's/^{"job_id":"\([0-9]*\)".*/\1/p')
 $ctl calibration activate "$best"
 $ctl calibration config | head -8
 echo "..."
@@ -75,7 +75,7 @@ sleep 0.5  # the tracker solves each tag's last epoch after 200 ms without input
 # stored fixes stop growing.
 previous=-1
 for _ in $(seq 60); do
-  fixes=$($ctl positions track T2 --json | grep -c '"quality"' || true)
+  fixes=$($ctl positions track T2 --json | grep -o '"quality"' | wc -l || true)
   [ "$fixes" = "$previous" ] && break
   previous=$fixes
   sleep 0.5

@@ -150,7 +150,7 @@ $ctl devices import "$out/fleet.csv" >/dev/null
 UWB_TOKEN=$gateway_token $sim gateway --server "127.0.0.1:$port" --anchors 12 --tags 0 \
   --anchor-samples 60 --seed 3 --rate 0 --gateway site-gw >"$out/gateway.log" 2>&1
 job=$($ctl calibrate --method best --reference surveyed --wait --json |
-  sed -n 's/^ *"job_id": "\([0-9]*\)".*/\1/p')
+  tail -1 | sed -n 's/^{"job_id":"\([0-9]*\)".*/\1/p')
 [ -n "$job" ] || fail "calibration job did not succeed"
 $ctl calibration activate "$job" >/dev/null
 echo "    $(grep -m1 '^streamed' "$out/gateway.log"); job $job (best) active"

@@ -7,6 +7,7 @@
 #include <iostream>
 
 #include "absl/strings/str_cat.h"
+#include "grpc/support/log.h"
 #include "server/rpc/listen_address.h"
 #include "server/rpc/server.h"
 #include "server/util/flags.h"
@@ -57,8 +58,10 @@ std::vector<FlagSpec> Specs() {
        "largest size of the database file, MiB (0: no limit); past it ingest fails as on a full "
        "disk and health is NOT_SERVING"},
       {"shutdown-grace-s", "10", "on SIGTERM, how long running calls may finish"},
-      {"log-level", "info", "debug, info, warn or error"},
-      {"help", "", "show the flags", true},
+      {"log-level", "info",
+       "debug, info, warn or error (debug adds a line per ingest batch and gRPC's own info)"},
+      {"version", "", "print the version and git revision", true},
+      {"help", "", "show the flags (also -h)", true},
   };
 }
 
@@ -145,6 +148,15 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   return c;
 }
 
+// gRPC's own log lines (transport errors, TLS handshakes) in the same logfmt stream as ours.
+void LogFromGrpc(gpr_log_func_args* args) {
+  const LogLevel level = args->severity == GPR_LOG_SEVERITY_ERROR  ? LogLevel::kError
+                         : args->severity == GPR_LOG_SEVERITY_INFO ? LogLevel::kInfo
+                                                                   : LogLevel::kDebug;
+  Log(level, "grpc.log",
+      {{"message", args->message}, {"file", absl::StrCat(args->file, ":", args->line)}});
+}
+
 int Main(int argc, char** argv) {
   FlagSet f(Specs());
   std::vector<std::string> unknown_env;
@@ -165,11 +177,20 @@ int Main(int argc, char** argv) {
               << f.Usage(kEnvPrefix);
     return 0;
   }
-  const std::string level = f.String("log-level");
-  SetMinLogLevel(level == "debug"   ? LogLevel::kDebug
-                 : level == "warn"  ? LogLevel::kWarning
-                 : level == "error" ? LogLevel::kError
-                                    : LogLevel::kInfo);
+  if (f.Bool("version")) {
+    std::cout << VersionText("uwb-server") << "\n";
+    return 0;
+  }
+  absl::StatusOr<LogLevel> level = ParseLogLevel(f.String("log-level"));
+  if (!level.ok()) {
+    std::cerr << "uwb-server: " << f.Origin("log-level") << ": " << level.status().message()
+              << "\n";
+    return 2;
+  }
+  SetMinLogLevel(*level);
+  gpr_set_log_function(LogFromGrpc);
+  gpr_set_log_verbosity(*level == LogLevel::kDebug ? GPR_LOG_SEVERITY_INFO
+                                                   : GPR_LOG_SEVERITY_ERROR);
   for (const std::string& variable : unknown_env) {
     if (variable == "UWB_TOKEN") continue;  // uwbctl's and uwb-sim's, set beside the server
     Log(LogLevel::kWarning, "server.unknown_env",

@@ -12,13 +12,14 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "client/cli_json.h"
+#include "client/cli_time.h"
 #include "client/fleet_file.h"
 #include "client/sample_log.h"
 #include "client/sim/evaluate.h"
 #include "client/sim/live_gateway.h"
 #include "client/sim/scenario.h"
 #include "client/sim/truth_io.h"
-#include "google/protobuf/util/json_util.h"
 #include "server/util/flags.h"
 #include "uwb/v1/calibration.pb.h"
 #include "uwb/v1/positioning.pb.h"
@@ -34,7 +35,8 @@ commands:
   evaluate  per-pair range error of a sample log against the simulator's truth
   check-delays  a calibration's delays (uwbctl calibration show ID --json) against the truth
   check-positions  live fixes (uwbctl positions track TAG --json) against the tag paths
-run 'uwb-sim COMMAND --help' for the flags of a command)";
+run 'uwb-sim COMMAND --help' for the flags of a command; 'uwb-sim --version'
+exit codes: 0 ok, 1 failed, 2 usage (a bad command line; nothing was done))";
 
 std::vector<FlagSpec> CommonSpecs() {
   return {
@@ -108,7 +110,7 @@ absl::Status WriteOutputs(const FlagSet& f, const Simulation& sim) {
   if (!f.String("fleet").empty()) {
     std::vector<FleetEntry> fleet;
     for (const TruthDevice& d : sim.truth.devices) {
-      FleetEntry e{d.id, d.is_anchor ? "anchor" : "tag", std::nullopt};
+      FleetEntry e{d.id, d.is_anchor ? "anchor" : "tag", std::nullopt, std::nullopt};
       if (d.position_m) e.position_m = {d.position_m->x(), d.position_m->y(), d.position_m->z()};
       fleet.push_back(std::move(e));
     }
@@ -130,16 +132,35 @@ absl::Status StreamToServer(const FlagSet& f, const Simulation& sim) {
   client::Connection connection;
   connection.server = f.String("server");
   connection.token = f.String("token");
+  if (f.Given("token-file")) {
+    std::ifstream in(f.String("token-file"));
+    std::stringstream text;
+    text << in.rdbuf();
+    std::string token = text.str();
+    token.erase(0, token.find_first_not_of(" \t\r\n"));
+    token.erase(token.find_last_not_of(" \t\r\n") + 1);
+    if (!in || token.empty() || f.Given("token")) {
+      return absl::InvalidArgumentError(absl::StrCat("--token-file: cannot read a token from '",
+                                                     f.String("token-file"),
+                                                     "' (one token; not together with --token)"));
+    }
+    connection.token = token;
+  }
   if (connection.token.empty() && std::getenv("UWB_TOKEN") != nullptr) {
     connection.token = std::getenv("UWB_TOKEN");
   }
   connection.tls_ca_path = f.String("tls-ca");
+  connection.tls_server_name = f.String("tls-server-name");
   client::GatewayOptions options;
   options.gateway_id = f.String("gateway");
   options.batch_size = static_cast<int>(*batch);
+  // One line per failed attempt (a server that is down, refusing the token, full), so a
+  // gateway that cannot deliver is never silent.
   options.on_retry = [gateway = options.gateway_id](const client::RetryEvent& e) {
     std::cerr << "uwb-sim gateway: " << client::DescribeRetry(gateway, e) << "\n";
   };
+  std::cerr << "uwb-sim gateway: streaming " << sim.samples.size() << " samples to "
+            << connection.server << " as gateway " << options.gateway_id << "\n";
   LiveGatewayReport report;
   if (absl::Status s = StreamLive(sim.samples, connection, options, *rate, report); !s.ok()) {
     return s;
@@ -162,7 +183,9 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
       specs.insert(specs.end(),
                    {{"server", "127.0.0.1:50051", "uwb-server address, host:port"},
                     {"token", "", "bearer token with the gateway role (default: $UWB_TOKEN)"},
+                    {"token-file", "", "read the bearer token from this file"},
                     {"tls-ca", "", "PEM CA bundle: connect with TLS"},
+                    {"tls-server-name", "", "name expected in the server's certificate"},
                     {"rate", "1000", "samples per second to send (0: as fast as possible)"},
                     {"batch-size", "500", "samples per batch"}});
     }
@@ -282,6 +305,47 @@ absl::Status RunEvaluate(const std::vector<std::string>& args) {
   return absl::OkStatus();
 }
 
+// The last non-empty line of a file: `uwbctl ... --json` prints one object per line, and
+// `calibrate --wait --json` the job's progress before its result.
+absl::StatusOr<std::string> LastJsonObject(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return absl::NotFoundError(absl::StrCat("cannot read '", path, "'"));
+  std::string line, last;
+  while (std::getline(in, line)) {
+    if (line.find_first_not_of(" \t\r") != std::string::npos) last = line;
+  }
+  return last;
+}
+
+// Fixes compared with a truth of another run would report metres of "error" that are only the
+// wrong file: every fix must fall within its tag's simulated path (1 s of slack).
+absl::Status CheckTimesOverlap(const std::string& path, const v1::GetTrackResponse& track,
+                               const Truth& truth) {
+  constexpr int64_t kSlackNs = 1'000'000'000;
+  std::map<std::string, int> outside, total;
+  for (const v1::TagPosition& p : track.positions()) {
+    auto it = truth.trajectories.find(p.tag_id());
+    if (it == truth.trajectories.end() || it->second.empty()) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          path, ": tag ", p.tag_id(), " has no path in the truth file (another site's truth?)"));
+    }
+    ++total[p.tag_id()];
+    if (p.time_ns() < it->second.front().time_ns - kSlackNs ||
+        p.time_ns() > it->second.back().time_ns + kSlackNs) {
+      ++outside[p.tag_id()];
+    }
+  }
+  for (const auto& [tag, n] : outside) {
+    const auto& path_points = truth.trajectories.at(tag);
+    return absl::FailedPreconditionError(absl::StrCat(
+        path, ": ", n, " of ", total[tag], " fixes of ", tag,
+        " lie outside the truth's time span (", client::FormatTimeNs(path_points.front().time_ns),
+        " to ", client::FormatTimeNs(path_points.back().time_ns),
+        "): the truth is of another run; compare fixes with the truth of the log they came from"));
+  }
+  return absl::OkStatus();
+}
+
 // How far a calibration's delays are from the truth: `uwbctl calibration show ID --json` files.
 absl::Status RunCheckDelays(const std::vector<std::string>& args) {
   FlagSet f({{"truth", "", "ground-truth JSON written by uwb-sim (required)"},
@@ -298,13 +362,9 @@ absl::Status RunCheckDelays(const std::vector<std::string>& args) {
   std::cout << absl::StrFormat("%-8s %-9s %8s %12s %14s %14s\n", "job", "method", "devices",
                                "RMS (ticks)", "max |e| (ticks)", "mean stderr");
   for (const std::string& path : f.positional()) {
-    std::ifstream in(path);
-    std::stringstream text;
-    text << in.rdbuf();
+    absl::StatusOr<std::string> text = LastJsonObject(path);
     v1::CalibrationJob job;
-    google::protobuf::util::JsonParseOptions options;
-    options.ignore_unknown_fields = true;
-    if (!in || !google::protobuf::util::JsonStringToMessage(text.str(), &job, options).ok()) {
+    if (!text.ok() || !client::FromCliJson(*text, &job).ok()) {
       return absl::InvalidArgumentError(
           absl::StrCat(path, ": not a calibration job JSON (uwbctl calibration show ID --json)"));
     }
@@ -343,16 +403,13 @@ absl::Status RunCheckPositions(const std::vector<std::string>& args) {
   std::cout << absl::StrFormat("%-8s %6s %12s %12s %12s\n", "tag", "fixes", "median (m)", "p95 (m)",
                                "max (m)");
   for (const std::string& path : f.positional()) {
-    std::ifstream in(path);
-    std::stringstream text;
-    text << in.rdbuf();
+    absl::StatusOr<std::string> text = LastJsonObject(path);
     v1::GetTrackResponse track;
-    google::protobuf::util::JsonParseOptions options;
-    options.ignore_unknown_fields = true;
-    if (!in || !google::protobuf::util::JsonStringToMessage(text.str(), &track, options).ok()) {
+    if (!text.ok() || !client::FromCliJson(*text, &track).ok()) {
       return absl::InvalidArgumentError(
           absl::StrCat(path, ": not a track JSON (uwbctl positions track TAG --json)"));
     }
+    if (absl::Status s = CheckTimesOverlap(path, track, *truth); !s.ok()) return s;
     std::map<std::string, std::vector<double>> errors;
     for (const v1::TagPosition& p : track.positions()) {
       absl::StatusOr<Eigen::Vector3d> at = truth->PositionAt(p.tag_id(), p.time_ns());
@@ -370,8 +427,13 @@ absl::Status RunCheckPositions(const std::vector<std::string>& args) {
 }
 
 int Main(int argc, char** argv) {
-  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "help") {
-    std::cout << kUsage << "\n";
+  if (argc >= 2 && std::string(argv[1]) == "--version") {
+    std::cout << VersionText("uwb-sim") << "\n";
+    return 0;
+  }
+  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h" ||
+      std::string(argv[1]) == "help") {
+    (argc < 2 ? std::cerr : std::cout) << kUsage << "\n";
     return argc < 2 ? 2 : 0;
   }
   const std::string command = argv[1];
@@ -391,7 +453,7 @@ int Main(int argc, char** argv) {
   }
   if (!status.ok()) {
     std::cerr << "uwb-sim " << command << ": " << status.message() << "\n";
-    return 1;
+    return status.code() == absl::StatusCode::kInvalidArgument ? 2 : 1;  // as uwbctl's rule
   }
   return 0;
 }

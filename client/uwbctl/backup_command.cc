@@ -18,8 +18,8 @@ absl::Status Backup(const Context& c) {
   if (!s.ok()) return s.status();
   if (c.json) {
     std::cout << absl::StrFormat(
-        "{\"file\": %s, \"bytes\": %d, \"schema_version\": %d, \"samples\": %d, "
-        "\"calibration_jobs\": %d, \"devices\": %d, \"snapshot_ns\": %d, \"sha256\": %s}\n",
+        "{\"file\":%s,\"bytes\":%d,\"schema_version\":%d,\"samples\":%d,"
+        "\"calibration_jobs\":%d,\"devices\":%d,\"snapshot_ns\":\"%d\",\"sha256\":%s}\n",
         JsonQuote(s->path), s->bytes, s->schema_version, s->samples, s->calibration_jobs,
         s->devices, s->snapshot_ns, JsonQuote(s->sha256_hex));
   } else {

@@ -1,5 +1,8 @@
 // uwbctl calibrate and uwbctl calibration list|show|activate|compare|cancel|config.
+#include <unistd.h>
+
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <iostream>
 
@@ -8,10 +11,11 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "client/cli_time.h"
 #include "client/uwbctl/command.h"
 #include "server/core/calibration/reference.h"
 #include "server/core/calibration/report.h"
-#include "server/rpc/status.h"
+#include "server/rpc/reference_spec.h"
 #include "uwb/v1/calibration.grpc.pb.h"
 
 namespace uwb::uwbctl {
@@ -23,7 +27,7 @@ absl::Status Call(const Context& c, Method method, const Request& request, Respo
   if (!stub.ok()) return stub.status();
   grpc::ClientContext context;
   client::AttachToken(c.connection, context);
-  return rpc::FromGrpcStatus(((**stub).*method)(&context, request, response));
+  return ServerError(((**stub).*method)(&context, request, response));
 }
 
 std::vector<std::string> SplitList(const std::string& text) {
@@ -48,21 +52,8 @@ absl::StatusOr<std::vector<int64_t>> JobIds(const Context& c, size_t min, size_t
   return ids;
 }
 
-const char* StatusText(v1::JobStatus s) {
-  switch (s) {
-    case v1::JOB_STATUS_QUEUED:
-      return "queued";
-    case v1::JOB_STATUS_RUNNING:
-      return "running";
-    case v1::JOB_STATUS_SUCCEEDED:
-      return "succeeded";
-    case v1::JOB_STATUS_FAILED:
-      return "failed";
-    case v1::JOB_STATUS_CANCELLED:
-      return "cancelled";
-    default:
-      return "?";
-  }
+std::string StatusText(v1::JobStatus s) {
+  return client::CliEnumWord(*v1::JobStatus_descriptor()->FindValueByNumber(s));
 }
 
 // The report in the engine's own types, so that the tables and CSV come from one formatter.
@@ -93,20 +84,12 @@ absl::Status WriteCsv(const std::string& prefix,
   return absl::OkStatus();
 }
 
-// Prints one finished job: JSON, or the device and pair tables; the job's failure as a status.
 std::string VerdictText(v1::CalibrationVerdict verdict) {
-  switch (verdict) {
-    case v1::CALIBRATION_VERDICT_GOOD:
-      return "good";
-    case v1::CALIBRATION_VERDICT_SUSPECT:
-      return "suspect";
-    case v1::CALIBRATION_VERDICT_BAD:
-      return "bad";
-    default:
-      return "-";
-  }
+  if (verdict == v1::CALIBRATION_VERDICT_UNSPECIFIED) return "-";
+  return client::CliEnumWord(*v1::CalibrationVerdict_descriptor()->FindValueByNumber(verdict));
 }
 
+// Prints one finished job: JSON, or the device and pair tables; the job's failure as a status.
 absl::Status PrintJob(const Context& c, const v1::CalibrationJob& job) {
   if (c.json) {
     PrintJson(job);
@@ -120,23 +103,26 @@ absl::Status PrintJob(const Context& c, const v1::CalibrationJob& job) {
     for (const std::string& reason : job.verdict_reasons()) std::cout << "  - " << reason << "\n";
   } else {
     std::cout << absl::StrFormat("calibration job %d (%s): %s %.0f%%\n", job.job_id(), job.method(),
-                                 StatusText(job.status()), 100 * job.progress());
+                                 StatusText(job.status()), job.progress_percent());
   }
   if (!c.flags->String("csv").empty() && job.status() == v1::JOB_STATUS_SUCCEEDED) {
     if (auto s = WriteCsv(c.flags->String("csv"), {ToResult(job)}); !s.ok()) return s;
   }
   if (job.status() == v1::JOB_STATUS_FAILED) {
-    return absl::Status(static_cast<absl::StatusCode>(job.error_code()),
-                        absl::StrCat("job ", job.job_id(), " failed: ", job.error()));
+    return ServerError(absl::Status(static_cast<absl::StatusCode>(job.error_code()),
+                                    absl::StrCat("job ", job.job_id(), " failed: ", job.error())));
   }
   if (job.status() == v1::JOB_STATUS_CANCELLED) {
-    return absl::CancelledError(absl::StrCat("job ", job.job_id(), " was cancelled"));
+    return ServerError(absl::CancelledError(absl::StrCat("job ", job.job_id(), " was cancelled")));
   }
   return absl::OkStatus();
 }
 
 // Splits --reference into what the server resolves and pairs: files, read here.
 absl::Status FillReference(const std::string& spec, v1::StartCalibrationRequest& request) {
+  if (absl::Status s = rpc::CheckReferenceSpec(spec, true); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("--", s.message()));
+  }
   std::vector<std::string> server_parts;
   for (const std::string& part : SplitList(spec)) {
     if (part.rfind("pairs:", 0) != 0) {
@@ -156,6 +142,23 @@ absl::Status FillReference(const std::string& spec, v1::StartCalibrationRequest&
   return absl::OkStatus();
 }
 
+}  // namespace
+
+absl::StatusOr<int64_t> WindowStart(const Context& c) {
+  if (c.flags->Given("since") && c.flags->Given("from")) {
+    return absl::InvalidArgumentError("give --from or --since, not both");
+  }
+  if (c.flags->Given("since")) {
+    const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                            std::chrono::system_clock::now().time_since_epoch())
+                            .count();
+    return client::ParseAgoNs("--since", c.flags->String("since"), now);
+  }
+  return client::ParseTimeNs("--from", c.flags->String("from"));
+}
+
+namespace {
+
 absl::Status Calibrate(const Context& c) {
   v1::StartCalibrationRequest request;
   request.set_method(c.flags->String("method"));
@@ -172,8 +175,8 @@ absl::Status Calibrate(const Context& c) {
   }
   absl::StatusOr<int64_t> min_samples = c.flags->Int("min-samples", 1, 1000000000);
   absl::StatusOr<int64_t> seed = c.flags->Int("seed", 1, INT64_MAX);
-  absl::StatusOr<int64_t> from = c.flags->Int("from-ns", 0, INT64_MAX);
-  absl::StatusOr<int64_t> to = c.flags->Int("to-ns", 0, INT64_MAX);
+  absl::StatusOr<int64_t> from = WindowStart(c);
+  absl::StatusOr<int64_t> to = client::ParseTimeNs("--to", c.flags->String("to"));
   for (const absl::Status& s : {min_samples.status(), seed.status(), from.status(), to.status()}) {
     if (!s.ok()) return s;
   }
@@ -202,15 +205,37 @@ absl::Status Calibrate(const Context& c) {
   v1::WatchJobRequest watch;
   watch.set_job_id(job.job_id());
   auto reader = (*stub)->WatchJob(&context, watch);
+  // With --json every update is a line of NDJSON on stdout (the last one, with the report, is
+  // the result); otherwise progress goes to stderr: redrawn in place on a terminal, one line
+  // per change of status or whole percent elsewhere (logs, pipes).
+  const bool tty = isatty(STDERR_FILENO) == 1;
+  std::string last_line;
+  bool finished = false;
   for (v1::CalibrationJob update; reader->Read(&update);) {
     job = update;
-    if (!c.json) {
-      std::cerr << absl::StrFormat("\rjob %d: %-9s %3.0f%%", job.job_id(), StatusText(job.status()),
-                                   100 * job.progress());
+    finished = job.status() == v1::JOB_STATUS_SUCCEEDED || job.status() == v1::JOB_STATUS_FAILED ||
+               job.status() == v1::JOB_STATUS_CANCELLED;
+    if (c.json) {
+      if (!finished) {
+        PrintJson(job);
+        std::cout.flush();
+      }
+      continue;
     }
+    const std::string line = absl::StrFormat("job %d: %-9s %3.0f%%", job.job_id(),
+                                             StatusText(job.status()), job.progress_percent());
+    if (line == last_line) continue;
+    last_line = line;
+    std::cerr << (tty ? "\r" : "") << line << (tty ? "" : "\n");
   }
-  if (!c.json) std::cerr << "\n";
-  if (auto s = rpc::FromGrpcStatus(reader->Finish()); !s.ok()) return s;
+  if (!c.json && tty) std::cerr << "\n";
+  if (auto s = ServerError(reader->Finish()); !s.ok()) return s;
+  if (!finished) {
+    return ServerError(absl::UnavailableError(
+        absl::StrCat("the server ended the watch of job ", job.job_id(), " before it finished (",
+                     StatusText(job.status()), "); follow it with `uwbctl calibration show ",
+                     job.job_id(), "`")));
+  }
   return PrintJob(c, job);
 }
 
@@ -225,15 +250,17 @@ absl::Status List(const Context& c) {
     PrintJson(response);
     return absl::OkStatus();
   }
-  std::cout << absl::StrFormat("%6s %-9s %-10s %5s %-6s %-8s %s\n", "JOB", "METHOD", "STATUS",
-                               "DONE", "ACTIVE", "VERDICT", "ERROR / FIRST REASON");
+  std::cout << absl::StrFormat("%6s %-9s %-10s %5s %-6s %-8s %-24s %s\n", "JOB", "METHOD", "STATUS",
+                               "DONE", "ACTIVE", "VERDICT", "CREATED (UTC)",
+                               "ERROR / FIRST REASON");
   for (const v1::CalibrationJob& j : response.jobs()) {
     const std::string note = !j.error().empty()             ? j.error()
                              : j.verdict_reasons_size() > 0 ? j.verdict_reasons(0)
                                                             : "";
-    std::cout << absl::StrFormat("%6d %-9s %-10s %4.0f%% %-6s %-8s %s\n", j.job_id(), j.method(),
-                                 StatusText(j.status()), 100 * j.progress(),
-                                 j.active() ? "yes" : "", VerdictText(j.verdict()), note);
+    std::cout << absl::StrFormat("%6d %-9s %-10s %4.0f%% %-6s %-8s %-24s %s\n", j.job_id(),
+                                 j.method(), StatusText(j.status()), j.progress_percent(),
+                                 j.active() ? "yes" : "", VerdictText(j.verdict()),
+                                 client::FormatTimeNs(j.created_ns()), note);
   }
   return absl::OkStatus();
 }
@@ -323,11 +350,14 @@ absl::Status Config(const Context& c) {
     PrintJson(response);
     return absl::OkStatus();
   }
-  std::cout << absl::StrFormat("calibration %d\n%-16s %10s %10s %14s\n", response.job_id(), "ID",
-                               "TX_ANT_DLY", "RX_ANT_DLY", "T_d (ticks)");
-  for (const v1::DeviceConfig& d : response.devices()) {
-    std::cout << absl::StrFormat("%-16s %10d %10d %14.2f\n", d.id(), d.tx_antenna_delay(),
-                                 d.rx_antenna_delay(), d.total_delay_ticks());
+  std::cout << absl::StrFormat("calibration %d\n%-16s %14s %14s %14s\n", response.job_id(), "ID",
+                               "TX_ANT_DLY", "RX_ANT_DLY", "DELAY (ticks)");
+  std::vector<v1::DeviceConfig> devices(response.devices().begin(), response.devices().end());
+  std::sort(devices.begin(), devices.end(),
+            [](const auto& a, const auto& b) { return NaturalLess(a.id(), b.id()); });
+  for (const v1::DeviceConfig& d : devices) {
+    std::cout << absl::StrFormat("%-16s %14d %14d %14.2f\n", d.id(), d.tx_antenna_delay_ticks(),
+                                 d.rx_antenna_delay_ticks(), d.delay_ticks());
   }
   return absl::OkStatus();
 }
@@ -338,7 +368,7 @@ std::vector<Command> CalibrationCommands() {
   const FlagSpec csv = {"csv", "", "also write PREFIX-devices.csv and PREFIX-pairs.csv"};
   return {
       {"calibrate",
-       "--method M --reference R [--devices A,B,...] [--wait]",
+       "--method M --reference R [--devices A,B,...] [--from T|--since D] [--to T] [--wait]",
        "start a fleet calibration job (M: none|rough|official|paper|best; R: jig:<m>, surveyed, "
        "pairs:<file.csv>, comma-separated)",
        {{"method", "", "none, rough, official, paper or best"},
@@ -346,8 +376,10 @@ std::vector<Command> CalibrationCommands() {
         {"devices", "", "comma-separated devices to solve (default: all referenced)"},
         {"min-samples", "20", "pairs with fewer samples are excluded"},
         {"seed", "1", "particle swarm seed (paper)"},
-        {"from-ns", "0", "only samples at or after this Unix ns"},
-        {"to-ns", "0", "only samples before this Unix ns (0: no limit)"},
+        {"from", "0",
+         "only samples at or after this time: Unix ns or RFC 3339 (2026-12-13T08:00Z)"},
+        {"since", "", "only samples of this last duration (10m, 2h): --from now minus it"},
+        {"to", "0", "only samples before this time, Unix ns or RFC 3339 (0: no limit)"},
         {"wait", "", "follow the job and print its report", true},
         csv},
        Calibrate},

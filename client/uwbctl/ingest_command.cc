@@ -26,8 +26,9 @@ absl::Status Ingest(const Context& c) {
   std::ifstream in(path);
   if (!in) return absl::NotFoundError(absl::StrCat("cannot open '", path, "'"));
   absl::StatusOr<SampleLogReader> reader = SampleLogReader::Create(in);
-  if (!reader.ok())
+  if (!reader.ok()) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": ", reader.status().message()));
+  }
 
   // A log without a seq column is numbered by line: ingesting the same file again is then
   // recognised sample by sample (a resend), and the server's index stays append-only. Another
@@ -62,12 +63,14 @@ absl::Status Ingest(const Context& c) {
       };
       stream = std::make_unique<client::GatewayStream>(c.connection, options);
     }
-    if (absl::Status s = stream->Add(sample, reader->line_number()); !s.ok()) return s;
+    if (absl::Status s = stream->Add(sample, reader->line_number()); !s.ok()) {
+      return ServerError(s);
+    }
     ++read;
   }
   client::IngestTotals all;
   for (auto& [gateway, stream] : streams) {
-    if (absl::Status s = stream->Close(); !s.ok()) return s;
+    if (absl::Status s = stream->Close(); !s.ok()) return ServerError(s);
     const client::IngestTotals t = stream->totals();
     all.samples_acked += t.samples_acked;
     all.accepted += t.accepted;
@@ -79,15 +82,15 @@ absl::Status Ingest(const Context& c) {
   }
   if (c.json) {
     std::cout << absl::StrFormat(
-        "{\"file\": %s, \"samples_read\": %d, \"unreadable_lines\": %d, \"accepted\": %d, "
-        "\"duplicates\": %d, \"rejected\": %d, \"reused_seq\": %d, \"gateways\": %d, "
-        "\"reconnects\": %d}\n",
+        "{\"file\":%s,\"samples_read\":%d,\"unreadable_lines\":%d,\"accepted\":%d,"
+        "\"duplicates\":%d,\"rejected\":%d,\"reused_seq\":%d,\"gateways\":%d,"
+        "\"reconnects\":%d}\n",
         JsonQuote(path), read, unreadable_count, all.accepted, all.duplicates, all.rejected,
         all.reused_seq, streams.size(), all.reconnects);
   } else {
     std::cout << absl::StrFormat(
-        "%s: %d samples read, %d stored, %d duplicates (already stored), %d rejected, %d "
-        "unreadable lines\n",
+        "%s: %d samples read, %d accepted (newly stored), %d duplicates (already stored), %d "
+        "rejected, %d unreadable lines\n",
         path, read, all.accepted, all.duplicates, all.rejected, unreadable_count);
   }
   if (all.reused_seq > 0) {
@@ -102,6 +105,12 @@ absl::Status Ingest(const Context& c) {
     const client::Rejection& r = all.rejections[k];
     std::cerr << absl::StrFormat("rejected: line %d: %s: %s\n", r.tag, r.field, r.reason);
   }
+  if (all.rejected > 0 || unreadable_count > 0) {
+    return PartialError(absl::StrFormat(
+        "%d samples rejected by the server and %d unreadable lines (listed above); the rest "
+        "are stored",
+        all.rejected, unreadable_count));
+  }
   return absl::OkStatus();
 }
 
@@ -110,7 +119,8 @@ absl::Status Ingest(const Context& c) {
 std::vector<Command> IngestCommands() {
   return {{"ingest",
            "FILE.csv [--gateway NAME]",
-           "stream a CSV sample log to the server and print the counts",
+           "stream a CSV sample log to the server and print the counts (exit 3 when lines were "
+           "rejected or unreadable)",
            {{"gateway", "", "send every sample as this gateway (default: the gateway column)"},
             {"batch-size", "500", "samples per batch"}},
            Ingest}};

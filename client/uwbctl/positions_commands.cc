@@ -1,44 +1,36 @@
 // uwbctl positions [list|watch|track]: live tag positions for people and scripts.
+#include <algorithm>
 #include <iostream>
 
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "client/cli_time.h"
 #include "client/uwbctl/command.h"
-#include "server/rpc/status.h"
 #include "uwb/v1/positioning.grpc.pb.h"
 
 namespace uwb::uwbctl {
 namespace {
 
-constexpr char kHeader[] = "%-12s %20s %9s %9s %9s %7s %10s %6s %7s %7s %-12s %-12s %6s\n";
+constexpr char kHeader[] = "%-12s %-24s %9s %9s %9s %7s %10s %6s %7s %7s %-12s %-12s %6s\n";
 constexpr char kRow[] =
-    "%-12s %20d %9.3f %9.3f %9.3f %7d %10.3f %6.2f %7.3f %7.3f %-12s %-12s %6d\n";
+    "%-12s %-24s %9.3f %9.3f %9.3f %7d %10.3f %6.2f %7.3f %7.3f %-12s %-12s %6d\n";
 
 std::string QualityName(v1::FixQuality q) {
-  switch (q) {
-    case v1::FIX_QUALITY_GOOD:
-      return "good";
-    case v1::FIX_QUALITY_SUSPECT:
-      return "SUSPECT";
-    case v1::FIX_QUALITY_OUTSIDE_SITE:
-      return "OUTSIDE";
-    default:
-      return "-";
-  }
+  return client::CliEnumWord(*v1::FixQuality_descriptor()->FindValueByNumber(q));
 }
 
 void PrintHeader() {
-  std::cout << absl::StrFormat(kHeader, "TAG", "TIME (Unix ns)", "X (m)", "Y (m)", "Z (m)",
-                               "ANCHORS", "RESID (m)", "DOP", "SIG_H", "SIG_V", "QUALITY",
-                               "EXCLUDED", "CALIB");
+  std::cout << absl::StrFormat(kHeader, "TAG", "TIME (UTC)", "X (m)", "Y (m)", "Z (m)", "ANCHORS",
+                               "RESID (m)", "DOP", "SIG_H", "SIG_V", "QUALITY", "EXCLUDED",
+                               "CALIB");
 }
 
 void PrintRow(const v1::TagPosition& p) {
   std::cout << absl::StrFormat(
-      kRow, p.tag_id(), p.time_ns(), p.position().x_m(), p.position().y_m(), p.position().z_m(),
-      p.anchors_used(), p.residual_rms_m(), p.dop(), p.horizontal_sigma_m(), p.vertical_sigma_m(),
-      QualityName(p.quality()),
+      kRow, p.tag_id(), client::FormatTimeNs(p.time_ns()), p.position().x_m(), p.position().y_m(),
+      p.position().z_m(), p.anchors_used(), p.residual_rms_m(), p.dop(), p.horizontal_sigma_m(),
+      p.vertical_sigma_m(), QualityName(p.quality()),
       p.excluded_anchor_ids().empty() ? std::string("-")
                                       : absl::StrJoin(p.excluded_anchor_ids(), ","),
       p.calibration_job_id());
@@ -67,10 +59,12 @@ absl::Status Latest(const Context& c) {
     v1::GetLatestRequest request;
     request.set_tag_id(c.flags->String("tag"));
     auto s = (*stub)->GetLatest(&context, request, response.add_positions());
-    if (!s.ok()) return rpc::FromGrpcStatus(s);
+    if (!s.ok()) return ServerError(s);
   } else if (auto s = (*stub)->ListLatest(&context, {}, &response); !s.ok()) {
-    return rpc::FromGrpcStatus(s);
+    return ServerError(s);
   }
+  std::sort(response.mutable_positions()->begin(), response.mutable_positions()->end(),
+            [](const auto& a, const auto& b) { return NaturalLess(a.tag_id(), b.tag_id()); });
   return PrintPositions(c, response);
 }
 
@@ -103,13 +97,17 @@ absl::Status Watch(const Context& c) {
   }
   const grpc::Status s = reader->Finish();
   if (*count > 0 && seen >= *count) return absl::OkStatus();
-  return rpc::FromGrpcStatus(s);
+  if (!s.ok()) return ServerError(s);
+  // The server ends watches only when it stops: a watcher must not mistake that for success.
+  return ServerError(absl::UnavailableError(
+      absl::StrCat("the server ended the stream after ", seen,
+                   " fixes (it is shutting down or restarting); watch again when it is back")));
 }
 
 absl::Status Track(const Context& c) {
   if (c.words.size() != 1) return absl::InvalidArgumentError("expected one TAG id");
-  absl::StatusOr<int64_t> from = c.flags->Int("from-ns", 0, INT64_MAX);
-  absl::StatusOr<int64_t> to = c.flags->Int("to-ns", 0, INT64_MAX);
+  absl::StatusOr<int64_t> from = WindowStart(c);
+  absl::StatusOr<int64_t> to = client::ParseTimeNs("--to", c.flags->String("to"));
   absl::StatusOr<int64_t> limit = c.flags->Int("limit", 0, INT64_MAX);
   for (const absl::Status& s : {from.status(), to.status(), limit.status()}) {
     if (!s.ok()) return s;
@@ -125,7 +123,19 @@ absl::Status Track(const Context& c) {
   request.set_limit(*limit);
   v1::GetTrackResponse response;
   if (auto s = (*stub)->GetTrack(&context, request, &response); !s.ok()) {
-    return rpc::FromGrpcStatus(s);
+    return ServerError(s);
+  }
+  if (response.positions().empty()) {
+    // An empty window of a known tag is an answer; a tag never positioned is a typo to report,
+    // as `positions --tag` does.
+    grpc::ClientContext latest_context;
+    client::AttachToken(c.connection, latest_context);
+    v1::GetLatestRequest latest;
+    latest.set_tag_id(c.words[0]);
+    v1::TagPosition ignored;
+    if (auto s = (*stub)->GetLatest(&latest_context, latest, &ignored); !s.ok()) {
+      return ServerError(s);
+    }
   }
   return PrintPositions(c, response);
 }
@@ -141,15 +151,16 @@ std::vector<Command> PositionCommands() {
        Latest},
       {"positions watch",
        "[--tags A,B] [--count N]",
-       "stream new fixes as they are solved",
+       "stream new fixes as they are solved (--json: one object per line)",
        {{"tags", "", "comma-separated tags (default: all)"},
         {"count", "0", "stop after N fixes (0: until interrupted)"}},
        Watch},
       {"positions track",
-       "TAG [--from-ns T] [--to-ns T] [--limit N]",
-       "a tag's position history",
-       {{"from-ns", "0", "from this Unix ns"},
-        {"to-ns", "0", "until this Unix ns (0: now)"},
+       "TAG [--from T|--since D] [--to T] [--limit N]",
+       "a tag's position history (NOT_FOUND for a tag never positioned)",
+       {{"from", "0", "from this time: Unix ns or RFC 3339 (2026-12-13T08:00Z)"},
+        {"since", "", "the last duration (10m, 2h): --from now minus it"},
+        {"to", "0", "until this time, Unix ns or RFC 3339 (0: now)"},
         {"limit", "0", "at most N fixes (0: all)"}},
        Track},
   };

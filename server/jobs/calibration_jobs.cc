@@ -2,9 +2,11 @@
 
 #include <chrono>
 #include <cmath>
+#include <set>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "absl/time/time.h"
 #include "server/core/sample_validation.h"
 #include "server/util/log.h"
 
@@ -138,6 +140,20 @@ absl::StatusOr<storage::CalibrationJob> CalibrationJobs::Start(const Calibration
   if (request.selection.from_ns >= request.selection.to_ns) {
     return absl::InvalidArgumentError("the sample window is empty: from_ns must be below to_ns");
   }
+  if (!request.selection.devices.empty()) {
+    // Named at once: a typo in --devices would otherwise fail the job blaming another device.
+    absl::StatusOr<std::vector<std::string>> known = store_.samples().DeviceKeyTable();
+    if (!known.ok()) return known.status();
+    const std::set<std::string> ids(known->begin(), known->end());
+    for (const std::string& id : request.selection.devices) {
+      if (!ids.count(id)) {
+        return absl::NotFoundError(absl::StrCat(
+            "devices: '", id,
+            "' is not known to the server (no stored sample or registration names it); "
+            "check the id with `uwbctl devices list`"));
+      }
+    }
+  }
   absl::StatusOr<calibration::Reference> reference = BuildReference(request);
   if (!reference.ok()) return reference.status();
   absl::StatusOr<storage::CalibrationJob> job =
@@ -148,7 +164,11 @@ absl::StatusOr<storage::CalibrationJob> CalibrationJobs::Start(const Calibration
   queue_.push_back({job->id, request, std::move(*reference)});
   cv_.notify_one();
   Log(LogLevel::kInfo, "calibration.queued",
-      {{"job", job->id}, {"method", job->method}, {"reference", reference->Describe()}});
+      {{"job", job->id},
+       {"method", job->method},
+       {"reference", request.reference},  // as given ("surveyed", "jig:2")
+       {"explicit_pairs", static_cast<int64_t>(request.pairs.size())},
+       {"resolved", reference->Describe()}});
   return job;
 }
 
@@ -185,6 +205,56 @@ void CalibrationJobs::WorkLoop() {
   }
 }
 
+// What the engine would report vaguely (or about another device), said plainly before it runs:
+// no data at all, a --devices id without samples, a threshold no pair reaches.
+absl::Status CheckDataset(const calibration::CalibrationDataset& dataset,
+                          const CalibrationRequest& request) {
+  const SampleSelection& w = request.selection;
+  const auto when = [](int64_t ns) {
+    return absl::FormatTime("%Y-%m-%dT%H:%M:%E3SZ", absl::FromUnixNanos(ns), absl::UTCTimeZone());
+  };
+  std::string window;
+  if (w.from_ns > INT64_MIN) absl::StrAppend(&window, " from ", when(w.from_ns));
+  if (w.to_ns < INT64_MAX) absl::StrAppend(&window, " before ", when(w.to_ns));
+  if (dataset.samples() == 0) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("no usable samples stored", window,
+                     dataset.unreferenced_samples() > 0
+                         ? absl::StrCat(" for the reference (", dataset.unreferenced_samples(),
+                                        " samples are of pairs it gives no distance for)")
+                         : "",
+                     "; ingest first (uwbctl ingest FILE.csv, or a gateway), or widen the window"));
+  }
+  std::set<int> seen;
+  size_t most = 0;
+  std::string most_pair;
+  for (const calibration::PairData& p : dataset.pairs()) {
+    if (p.samples.empty()) continue;
+    seen.insert(p.initiator);
+    seen.insert(p.responder);
+    if (p.samples.size() > most) {
+      most = p.samples.size();
+      most_pair =
+          absl::StrCat(dataset.device_ids()[p.initiator], "->", dataset.device_ids()[p.responder]);
+    }
+  }
+  for (const std::string& id : w.devices) {
+    const int index = dataset.FindDevice(id);
+    if (index < 0 || !seen.count(index)) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("device '", id, "' (in devices) has no usable samples", window,
+                       "; check the id (uwbctl devices list) or ingest its exchanges first"));
+    }
+  }
+  if (static_cast<int64_t>(most) < request.min_samples_per_pair) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("no pair has min_samples_per_pair = ", request.min_samples_per_pair,
+                     " usable samples (the most is ", most, ", pair ", most_pair,
+                     "); lower --min-samples or ingest more"));
+  }
+  return absl::OkStatus();
+}
+
 void CalibrationJobs::Run(Pending& job) {
   std::shared_ptr<std::atomic<bool>> cancel;
   {
@@ -216,6 +286,7 @@ void CalibrationJobs::Run(Pending& job) {
       LoadDataset(store_, job.reference, job.request.selection, cancel.get(),
                   [&](int64_t read) { report(0.4 * (1.0 - 1.0 / (1.0 + read / 1e6))); });
   if (!dataset.ok()) return finish(dataset.status());
+  if (absl::Status s = CheckDataset(*dataset, job.request); !s.ok()) return finish(s);
   const auto loaded = std::chrono::steady_clock::now();
 
   calibration::CalibrationOptions options;

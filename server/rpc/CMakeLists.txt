@@ -1,6 +1,6 @@
 # The gRPC edge of the server: thin handlers that convert proto <-> domain and call the core and
 # the store. Nothing here does maths.
-add_library(uwb_rpc_convert sample_convert.cc status.cc)
+add_library(uwb_rpc_convert reference_spec.cc sample_convert.cc status.cc)
 target_include_directories(uwb_rpc_convert PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(uwb_rpc_convert PUBLIC uwb_core uwb_proto)
 uwb_strict(uwb_rpc_convert)

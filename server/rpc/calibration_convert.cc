@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "server/core/antenna_delay.h"
 #include "server/core/dw1000_time.h"
+#include "server/rpc/reference_spec.h"
 
 namespace uwb::rpc {
 namespace {
@@ -35,6 +36,11 @@ absl::StatusOr<jobs::CalibrationRequest> RequestFromProto(const v1::StartCalibra
         "method: '", p.method(), "' is not accepted; use none, rough, official, paper or best"));
   }
   r.method = *method;
+  // Checked here, before a job exists: 'jig:0x10' or 'jig:2,jig:3' must not run as something
+  // else. pairs:FILE passes, for BuildReference's reason (the client reads those files).
+  if (!p.reference().empty()) {
+    if (absl::Status s = CheckReferenceSpec(p.reference(), true); !s.ok()) return s;
+  }
   r.reference = p.reference();
   for (const v1::PairDistance& d : p.pairs()) r.pairs.push_back({d.a(), d.b(), d.distance_m()});
   r.selection.devices.assign(p.devices().begin(), p.devices().end());
@@ -50,7 +56,7 @@ void JobToProto(const storage::CalibrationJob& job, v1::CalibrationJob* out) {
   out->set_method(job.method);
   out->set_parameters(job.parameters);
   out->set_status(StatusToProto(job.status));
-  out->set_progress(job.progress);
+  out->set_progress_percent(100 * job.progress);
   if (!job.error.empty()) {
     const absl::Status error = jobs::ParseJobError(job.error);
     out->set_error_code(static_cast<int32_t>(error.code()));
@@ -72,7 +78,8 @@ void ReportToProto(const storage::CalibrationResult& result, v1::CalibrationRepo
     p->set_delay_ticks(d.delay_ticks);
     p->set_delay_ns(d.delay_ticks * kTickSeconds * 1e9);
     if (!std::isnan(d.std_error_ticks)) p->set_stderr_ticks(d.std_error_ticks);
-    p->set_register_value(AntennaDelayRegister(d.delay_ticks));
+    p->set_tx_antenna_delay_ticks(AntennaDelayRegister(d.delay_ticks));
+    p->set_rx_antenna_delay_ticks(AntennaDelayRegister(d.delay_ticks));
   }
   for (const storage::PairResidual& r : result.pairs) {
     v1::PairError* p = out->add_pairs();

@@ -185,9 +185,9 @@ grpc::Status CalibrationService::GetDeviceConfig(grpc::ServerContext* context,
     found.insert(d.device);
     v1::DeviceConfig* c = response->add_devices();
     c->set_id(d.device);
-    c->set_tx_antenna_delay(AntennaDelayRegister(d.delay_ticks));
-    c->set_rx_antenna_delay(AntennaDelayRegister(d.delay_ticks));
-    c->set_total_delay_ticks(d.delay_ticks);
+    c->set_tx_antenna_delay_ticks(AntennaDelayRegister(d.delay_ticks));
+    c->set_rx_antenna_delay_ticks(AntennaDelayRegister(d.delay_ticks));
+    c->set_delay_ticks(d.delay_ticks);
   }
   for (const std::string& id : wanted) {
     if (!found.count(id)) {

@@ -36,11 +36,11 @@ absl::StatusOr<storage::Device> DeviceFromProto(const v1::Device& p) {
     }
     d.position = storage::Position3{q.x_m(), q.y_m(), q.z_m()};
   }
-  if (p.has_antenna_delay_ticks()) {
-    const double delay = p.antenna_delay_ticks();
+  if (p.has_delay_ticks()) {
+    const double delay = p.delay_ticks();
     if (!std::isfinite(delay) || delay < 0 || delay > 2 * 65535.0) {
       return absl::InvalidArgumentError(
-          absl::StrCat("device.antenna_delay_ticks: ", delay,
+          absl::StrCat("device.delay_ticks: ", delay,
                        " is not accepted; the total delay is 0 to 131070 ticks (2 x 16-bit "
                        "register)"));
     }
@@ -59,7 +59,7 @@ void DeviceToProto(const storage::Device& d, v1::Device* p) {
     p->mutable_position()->set_y_m(d.position->y_m);
     p->mutable_position()->set_z_m(d.position->z_m);
   }
-  if (d.antenna_delay_ticks) p->set_antenna_delay_ticks(*d.antenna_delay_ticks);
+  if (d.antenna_delay_ticks) p->set_delay_ticks(*d.antenna_delay_ticks);
   for (const auto& [key, value] : d.metadata) (*p->mutable_metadata())[key] = value;
   p->set_created_ns(d.created_ns);
   p->set_updated_ns(d.updated_ns);

@@ -141,7 +141,16 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
       EndLocked(std::move(check), /*now=*/false);
       return std::nullopt;
     }
+    if (gateway_.empty()) {  // one line per stream, at its first batch (when its name is known)
+      Log(LogLevel::kInfo, "ingest.stream_start",
+          {{"gateway", batch.gateway_id()}, {"by", who_.name}, {"peer", context_->peer()}});
+    }
     gateway_ = batch.gateway_id();
+    Log(LogLevel::kDebug, "ingest.batch",
+        {{"gateway", batch.gateway_id()},
+         {"batch", static_cast<int64_t>(batch.batch_seq())},
+         {"samples", batch.samples_size()},
+         {"bytes", static_cast<int64_t>(bytes)}});
     std::vector<RangingSample> samples;
     samples.reserve(static_cast<size_t>(batch.samples_size()));
     for (const v1::Sample& s : batch.samples()) samples.push_back(SampleFromProto(s, gateway_));
@@ -310,9 +319,13 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
 
   void LogEnd() {
     std::lock_guard lock(mu_);
+    // A stream that stored nothing of what it sent (all rejected, or all resends) is worth a
+    // look too: a misconfigured gateway, or one replaying an old log.
+    const int64_t sent = accepted_ + duplicates_ + rejected_;
+    const bool nothing_new = sent > 0 && accepted_ == 0;
     const bool trouble = commit_failed_ ||
                          (!end_.ok() && !absl::IsCancelled(end_) && !absl::IsUnavailable(end_)) ||
-                         reused_seq_ > 0;
+                         reused_seq_ > 0 || nothing_new;
     Log(trouble ? LogLevel::kWarning : LogLevel::kInfo, "ingest.stream_end",
         {{"gateway", gateway_},
          {"by", who_.name},
@@ -322,7 +335,11 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
          {"duplicates", duplicates_},
          {"reused_seq", reused_seq_},
          {"rejected", rejected_},
-         {"error", std::string(end_.message())}});
+         {"error", std::string(end_.message())},
+         {"note", !nothing_new          ? ""
+                  : rejected_ == sent   ? "every sample was rejected"
+                  : duplicates_ == sent ? "every sample was a duplicate (a resent log?)"
+                                        : "no sample was new (rejected or duplicates)"}});
   }
 
   IngestService& service_;

@@ -23,7 +23,8 @@ const FlagSpec* FlagSet::Find(const std::string& name) const {
 
 absl::Status FlagSet::Parse(const std::vector<std::string>& args) {
   for (size_t k = 0; k < args.size(); ++k) {
-    const std::string& arg = args[k];
+    // -h is --help (every binary has it); other single-dash words stay positional.
+    const std::string& arg = args[k] == "-h" && Find("help") != nullptr ? "--help" : args[k];
     if (arg.rfind("--", 0) != 0 || arg == "--") {
       positional_.push_back(arg);
       continue;
@@ -155,6 +156,10 @@ std::string FlagSet::Usage(const std::string& env_prefix) const {
     absl::StrAppend(&out, "\n");
   }
   return out;
+}
+
+std::string VersionText(const std::string& binary) {
+  return absl::StrCat(binary, " ", UWB_VERSION, " (git ", UWB_GIT_REVISION, ")");
 }
 
 }  // namespace uwb

@@ -25,7 +25,8 @@ class FlagSet {
  public:
   explicit FlagSet(std::vector<FlagSpec> specs);
 
-  // Accepts "--name value", "--name=value", "--bool-flag" and positional arguments.
+  // Accepts "--name value", "--name=value", "--bool-flag", -h for --help (when declared)
+  // and positional arguments.
   absl::Status Parse(const std::vector<std::string>& args);
 
   // Then, for every flag not given on the command line, the environment variable EnvName(prefix,
@@ -61,5 +62,9 @@ class FlagSet {
   std::map<std::string, std::string> env_origin_;  // flag -> the variable that set it
   std::vector<std::string> positional_;
 };
+
+// "uwbctl 0.1.0 (git 1a2b3c4)": what --version prints; the revision is the checkout's at
+// CMake configure time ("unknown" outside git, "-dirty" with local changes).
+std::string VersionText(const std::string& binary);
 
 }  // namespace uwb

@@ -45,6 +45,15 @@ std::string Value(const std::string& raw) {
 
 void SetMinLogLevel(LogLevel level) { min_level = static_cast<int>(level); }
 
+absl::StatusOr<LogLevel> ParseLogLevel(const std::string& text) {
+  if (text == "debug") return LogLevel::kDebug;
+  if (text == "info") return LogLevel::kInfo;
+  if (text == "warn" || text == "warning") return LogLevel::kWarning;
+  if (text == "error") return LogLevel::kError;
+  return absl::InvalidArgumentError(
+      absl::StrCat("'", text, "' is not accepted; use debug, info, warn or error"));
+}
+
 void Log(LogLevel level, const char* event, std::initializer_list<LogField> fields) {
   if (static_cast<int>(level) < min_level) return;
   const auto now = std::chrono::system_clock::now();

@@ -6,6 +6,8 @@
 #include <string>
 #include <utility>
 
+#include "absl/status/statusor.h"
+
 namespace uwb {
 
 enum class LogLevel { kDebug, kInfo, kWarning, kError };
@@ -20,6 +22,8 @@ struct LogField {
 };
 
 void SetMinLogLevel(LogLevel level);
+// "debug", "info", "warn" (or "warning") or "error"; INVALID_ARGUMENT naming them otherwise.
+absl::StatusOr<LogLevel> ParseLogLevel(const std::string& text);
 void Log(LogLevel level, const char* event, std::initializer_list<LogField> fields = {});
 
 }  // namespace uwb

@@ -48,10 +48,11 @@ struct Counts {
   int64_t read = -1, stored = -1, duplicates = -1, rejected = -1;
 };
 
-// "FILE: N samples read, N stored, N duplicates (already stored), N rejected, ..."
+// "FILE: N samples read, N accepted (newly stored), N duplicates (already stored), N rejected"
 std::optional<Counts> ParseSummary(const std::string& out) {
   const std::regex summary(
-      R"(([0-9]+) samples read, ([0-9]+) stored, ([0-9]+) duplicates \(already stored\), )"
+      R"(([0-9]+) samples read, ([0-9]+) accepted \(newly stored\), ([0-9]+) duplicates )"
+      R"(\(already stored\), )"
       R"(([0-9]+) rejected)");
   std::smatch m;
   if (!std::regex_search(out, m, summary)) return std::nullopt;

@@ -15,15 +15,27 @@ std::string Temp(const std::string& name, const std::string& text) {
 }
 
 TEST(FleetFileTest, RoundTripWithAndWithoutPositions) {
-  const std::vector<FleetEntry> entries = {{"A0", "anchor", std::array<double, 3>{0, 0, 2.7}},
-                                           {"A,1", "anchor", std::array<double, 3>{20.25, -3, 0}},
-                                           {"T0", "tag", std::nullopt}};
+  const std::vector<FleetEntry> entries = {
+      {"A0", "anchor", std::array<double, 3>{0, 0, 2.7}, 32880.5},
+      {"A,1", "anchor", std::array<double, 3>{20.25, -3, 0}, std::nullopt},
+      {"T0", "tag", std::nullopt, std::nullopt}};
   const std::string path = ::testing::TempDir() + "/fleet_round_trip.csv";
   ASSERT_TRUE(WriteFleetFile(path, entries).ok());
   absl::StatusOr<std::vector<FleetEntry>> back = ReadFleetFile(path);
   ASSERT_TRUE(back.ok()) << back.status();
   EXPECT_EQ(*back, entries);
   std::filesystem::remove(path);
+}
+
+TEST(FleetFileTest, DelayColumnIsOptionalAndEmptyMeansNotStated) {
+  absl::StatusOr<std::vector<FleetEntry>> got = ReadFleetFile(
+      Temp("fleet_delay.csv",
+           "id,role,x_m,y_m,z_m,delay_ticks\nA0,anchor,1,2,3,32880\nA1,anchor,,,,\n"));
+  ASSERT_TRUE(got.ok()) << got.status();
+  ASSERT_EQ(got->size(), 2u);
+  EXPECT_EQ((*got)[0].delay_ticks, 32880);
+  EXPECT_FALSE((*got)[1].delay_ticks.has_value());
+  EXPECT_FALSE((*got)[1].position_m.has_value());
 }
 
 TEST(FleetFileTest, ColumnsInAnyOrderAndTwoDimensionalSites) {
@@ -44,6 +56,8 @@ TEST(FleetFileTest, BadLinesNameTheLine) {
       {"id,role,x_m,y_m\nA0,anchor,1,east\n", "line 2: y_m = 'east' is not accepted"},
       {"id,role\nA0\n", "line 2: 1 fields, but the header has 2"},
       {"name,kind\n", "line 1: the header must name at least the columns id and role"},
+      {"id,role,delay_ticks\nA0,anchor,0x10\n", "line 2: delay_ticks = '0x10' is not accepted"},
+      {"id,role,delay_ticks\nA0,anchor,-5\n", "line 2: delay_ticks = '-5' is not accepted"},
   };
   for (const auto& c : cases) {
     absl::StatusOr<std::vector<FleetEntry>> got = ReadFleetFile(Temp("fleet_bad.csv", c.text));

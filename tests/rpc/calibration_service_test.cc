@@ -102,7 +102,7 @@ TEST_F(CalibrationServiceTest, PaperJigTableOneThroughTheServer) {
     SCOPED_TRACE(method);
     const v1::CalibrationJob job = Run(method, "jig:2");
     ASSERT_EQ(job.status(), v1::JOB_STATUS_SUCCEEDED) << job.error();
-    EXPECT_EQ(job.progress(), 1.0);
+    EXPECT_EQ(job.progress_percent(), 100.0);
     ASSERT_EQ(job.report().pairs_size(), 6);
     ASSERT_EQ(job.report().devices_size(), 4);
     for (const v1::PairError& p : job.report().pairs()) {
@@ -117,7 +117,7 @@ TEST_F(CalibrationServiceTest, PaperJigTableOneThroughTheServer) {
     for (const v1::DeviceDelay& d : job.report().devices()) {
       const sim::TruthDevice* truth = sim.truth.Find(d.id());
       ASSERT_NE(truth, nullptr);
-      EXPECT_EQ(d.register_value(), AntennaDelayRegister(d.delay_ticks()));
+      EXPECT_EQ(d.tx_antenna_delay_ticks(), AntennaDelayRegister(d.delay_ticks()));
       if (std::string(method) == "best") {
         EXPECT_NEAR(d.delay_ticks(), truth->delay_ticks, 1.5) << d.id();
         EXPECT_TRUE(d.has_stderr_ticks());
@@ -281,9 +281,9 @@ TEST_F(CalibrationServiceTest, ActivateAndDeviceConfig) {
   EXPECT_EQ(response.job_id(), job.job_id());
   ASSERT_EQ(response.devices_size(), 4);
   for (const v1::DeviceConfig& d : response.devices()) {
-    EXPECT_EQ(d.tx_antenna_delay(), AntennaDelayRegister(d.total_delay_ticks()));
-    EXPECT_EQ(d.rx_antenna_delay(), d.tx_antenna_delay());
-    EXPECT_NEAR(d.tx_antenna_delay(), 16436, 200);
+    EXPECT_EQ(d.tx_antenna_delay_ticks(), AntennaDelayRegister(d.delay_ticks()));
+    EXPECT_EQ(d.rx_antenna_delay_ticks(), d.tx_antenna_delay_ticks());
+    EXPECT_NEAR(d.tx_antenna_delay_ticks(), 16436, 200);
   }
   EXPECT_TRUE(Watch(job.job_id()).active());
 }

@@ -232,7 +232,7 @@ TEST(RolesTest, OperatorManagesDevicesEndToEnd) {
   create.mutable_device()->set_id("A7");
   create.mutable_device()->set_role(v1::DEVICE_ROLE_ANCHOR);
   create.mutable_device()->mutable_position()->set_x_m(3.5);
-  create.mutable_device()->set_antenna_delay_ticks(32880);
+  create.mutable_device()->set_delay_ticks(32880);
   (*create.mutable_device()->mutable_metadata())["room"] = "lab-2";
   v1::Device created;
   ASSERT_TRUE(call(&v1::Fleet::Stub::CreateDevice, create, &created).ok());
@@ -245,7 +245,7 @@ TEST(RolesTest, OperatorManagesDevicesEndToEnd) {
   v1::Device got;
   ASSERT_TRUE(call(&v1::Fleet::Stub::GetDevice, get, &got).ok());
   EXPECT_EQ(got.metadata().at("room"), "lab-2");
-  EXPECT_EQ(got.antenna_delay_ticks(), 32880);
+  EXPECT_EQ(got.delay_ticks(), 32880);
   v1::CreateDeviceRequest bad = create;
   bad.mutable_device()->set_role(v1::DEVICE_ROLE_UNSPECIFIED);
   bad.mutable_device()->set_id("A8");

@@ -35,7 +35,8 @@ commands:
   evaluate  per-pair range error of a sample log against the simulator's truth
   check-delays  a calibration's delays (uwbctl calibration show ID --json) against the truth
   check-positions  live fixes (uwbctl positions track TAG --json) against the tag paths
-run 'uwb-sim COMMAND --help' for the flags of a command; 'uwb-sim --version'
+run 'uwb-sim COMMAND --help' (or -h) for the flags of a command
+  --version                  print the version and git revision
 exit codes: 0 ok, 1 failed, 2 usage (a bad command line; nothing was done))";
 
 std::vector<FlagSpec> CommonSpecs() {
@@ -352,8 +353,11 @@ absl::Status RunCheckDelays(const std::vector<std::string>& args) {
              {"help", "", "show the flags", true}});
   if (absl::Status s = f.Parse(args); !s.ok()) return s;
   if (f.Bool("help") || f.String("truth").empty() || f.positional().empty()) {
-    std::cout << "usage: uwb-sim check-delays --truth t.json JOB.json...\n"
-                 "  JOB.json: the output of `uwbctl calibration show ID --json`\n";
+    (f.Bool("help") ? std::cout : std::cerr)
+        << "usage: uwb-sim check-delays --truth t.json JOB.json...\n"
+           "  JOB.json: the output of `uwbctl calibration show ID --json` (or of calibrate "
+           "--wait --json: its last line)\n"
+        << f.Usage();
     return f.Bool("help") ? absl::OkStatus()
                           : absl::InvalidArgumentError("--truth and at least one JOB.json needed");
   }
@@ -392,24 +396,31 @@ absl::Status RunCheckPositions(const std::vector<std::string>& args) {
              {"help", "", "show the flags", true}});
   if (absl::Status s = f.Parse(args); !s.ok()) return s;
   if (f.Bool("help") || f.String("truth").empty() || f.positional().empty()) {
-    std::cout << "usage: uwb-sim check-positions --truth t.json TRACK.json...\n"
-                 "  TRACK.json: the output of `uwbctl positions track TAG --json`\n";
+    (f.Bool("help") ? std::cout : std::cerr)
+        << "usage: uwb-sim check-positions --truth t.json TRACK.json...\n"
+           "  TRACK.json: the output of `uwbctl positions track TAG --json`; its fixes must lie "
+           "within the truth's time span\n"
+        << f.Usage();
     return f.Bool("help")
                ? absl::OkStatus()
                : absl::InvalidArgumentError("--truth and at least one TRACK.json needed");
   }
   absl::StatusOr<Truth> truth = ReadTruthJson(f.String("truth"));
   if (!truth.ok()) return truth.status();
-  std::cout << absl::StrFormat("%-8s %6s %12s %12s %12s\n", "tag", "fixes", "median (m)", "p95 (m)",
-                               "max (m)");
+  // Every file is read and checked before the table starts: a refusal prints no half table.
+  std::vector<v1::GetTrackResponse> tracks;
   for (const std::string& path : f.positional()) {
     absl::StatusOr<std::string> text = LastJsonObject(path);
-    v1::GetTrackResponse track;
+    v1::GetTrackResponse& track = tracks.emplace_back();
     if (!text.ok() || !client::FromCliJson(*text, &track).ok()) {
       return absl::InvalidArgumentError(
           absl::StrCat(path, ": not a track JSON (uwbctl positions track TAG --json)"));
     }
     if (absl::Status s = CheckTimesOverlap(path, track, *truth); !s.ok()) return s;
+  }
+  std::cout << absl::StrFormat("%-8s %6s %12s %12s %12s\n", "tag", "fixes", "median (m)", "p95 (m)",
+                               "max (m)");
+  for (const v1::GetTrackResponse& track : tracks) {
     std::map<std::string, std::vector<double>> errors;
     for (const v1::TagPosition& p : track.positions()) {
       absl::StatusOr<Eigen::Vector3d> at = truth->PositionAt(p.tag_id(), p.time_ns());

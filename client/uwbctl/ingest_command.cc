@@ -93,17 +93,29 @@ absl::Status Ingest(const Context& c) {
         "rejected, %d unreadable lines\n",
         path, read, all.accepted, all.duplicates, all.rejected, unreadable_count);
   }
+  // Warnings and problems on stderr: text, or with --json one JSON object per line.
   if (all.reused_seq > 0) {
-    std::cerr << absl::StrFormat(
-        "warning: %d stored samples reuse seqs that their gateway already used for other "
-        "exchanges (a restarted gateway, or two logs under one gateway name); they are stored "
-        "as new samples\n",
+    const std::string warning = absl::StrFormat(
+        "%d stored samples reuse seqs that their gateway already used for other exchanges (a "
+        "restarted gateway, or two logs under one gateway name); they are stored as new samples",
         all.reused_seq);
+    std::cerr << (c.json ? absl::StrCat("{\"warning\":", JsonQuote(warning), "}")
+                         : absl::StrCat("warning: ", warning))
+              << "\n";
   }
-  for (const std::string& problem : unreadable) std::cerr << "unreadable: " << problem << "\n";
+  for (const std::string& problem : unreadable) {
+    std::cerr << (c.json ? absl::StrCat("{\"unreadable\":", JsonQuote(problem), "}")
+                         : absl::StrCat("unreadable: ", problem))
+              << "\n";
+  }
   for (size_t k = 0; k < all.rejections.size() && k < kShownProblems; ++k) {
     const client::Rejection& r = all.rejections[k];
-    std::cerr << absl::StrFormat("rejected: line %d: %s: %s\n", r.tag, r.field, r.reason);
+    if (c.json) {
+      std::cerr << absl::StrFormat("{\"rejected\":{\"line\":%d,\"field\":%s,\"reason\":%s}}\n",
+                                   r.tag, JsonQuote(r.field), JsonQuote(r.reason));
+    } else {
+      std::cerr << absl::StrFormat("rejected: line %d: %s: %s\n", r.tag, r.field, r.reason);
+    }
   }
   if (all.rejected > 0 || unreadable_count > 0) {
     return PartialError(absl::StrFormat(

@@ -48,6 +48,8 @@ class ServerChild {
   std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
   bool running();
   std::string Log() const;
+  // Sends `signal` and waits (bounded) for the exit; the exit code, or -1 if it had to be killed.
+  int Stop(int signal);
 
  private:
   std::string log_path_;

@@ -44,7 +44,7 @@ std::vector<FlagSpec> CommonSpecs() {
       {"seed", "1", "random seed; the same seed gives the same fleet and samples"},
       {"out", "", "CSV sample log to write (required, except for gateway)"},
       {"truth", "", "ground-truth JSON to write"},
-      {"fleet", "", "fleet CSV to write (id,role,x_m,y_m,z_m: the survey, for devices import)"},
+      {"fleet", "", "fleet CSV to write (id,role,x_m,y_m,z_m,delay_ticks: the survey, for devices import)"},
       {"delay-mean-ticks", "32872", "mean total antenna delay T_d = T_tx + T_rx, ticks"},
       {"delay-spread-ticks", "40", "sigma of the total delay across units, ticks"},
       {"max-ppm", "20", "crystal offsets uniform in +-max-ppm"},

@@ -480,6 +480,46 @@ TEST(UwbctlTlsTest, PlaintextAgainstTlsSaysToPassTlsCaAndGrpcLogsAreLogfmt) {
   EXPECT_THAT(log, HasSubstr("event=grpc.log"));
 }
 
+TEST(UwbctlWatchTest, WatchWithJsonIsOneTagPositionPerLine) {
+  TempFolder dir;
+  // A small surveyed site: 5 anchors, one tag walking 3 s.
+  RunResult sim =
+      RunBinary(UWB_SIM_BINARY,
+                {"site", "--anchors", "5", "--tags", "1", "--duration", "3", "--anchor-samples",
+                 "0", "--out", dir.File("tags.csv"), "--fleet", dir.File("fleet.csv")},
+                kTimeout, dir);
+  ASSERT_EQ(sim.exit_code, 0) << sim.err;
+  ServerChild server({"--insecure-no-auth", "--db", dir.File("db/uwb.db")}, dir, "server");
+  ASSERT_GT(server.port(), 0) << server.Log();
+  const auto ctl = [&](std::vector<std::string> args, seconds timeout) {
+    args.insert(args.begin(), {"--server", server.address()});
+    return RunBinary(UWBCTL_BINARY, args, timeout, dir);
+  };
+  ASSERT_EQ(ctl({"devices", "import", dir.File("fleet.csv")}, kTimeout).exit_code, 0);
+  RunResult watch;
+  std::thread watcher([&] {
+    watch = ctl({"--json", "positions", "watch", "--count", "5"}, kTimeout);
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the watch is open
+  RunResult ingest = ctl({"ingest", dir.File("tags.csv")}, kTimeout);
+  watcher.join();
+  ASSERT_EQ(ingest.exit_code, 0) << ingest.err;
+  ASSERT_EQ(watch.exit_code, 0) << watch.err;
+  const std::vector<std::string> lines = Lines(watch.out);
+  ASSERT_EQ(lines.size(), 5u) << watch.out;
+  for (const std::string& line : lines) {
+    v1::TagPosition p;
+    ASSERT_TRUE(client::FromCliJson(line, &p).ok()) << line;
+    EXPECT_EQ(p.tag_id(), "T0");
+    EXPECT_GT(p.time_ns(), 0);
+    EXPECT_THAT(Field(Object(line), "quality"),
+                ::testing::AnyOf("good", "suspect", "outside_site"));
+  }
+  // The table shows the fix's time as UTC, the JSON keeps ns.
+  RunResult table = ctl({"positions", "track", "T0", "--limit", "1"}, kTimeout);
+  EXPECT_THAT(table.out, AllOf(HasSubstr("TIME (UTC)"), HasSubstr("Z ")));
+}
+
 TEST(UwbctlWatchTest, WatchExitsNonZeroWithAMessageWhenTheServerGoesAway) {
   TempFolder dir;
   ServerChild server({"--insecure-no-auth", "--db", dir.File("db/uwb.db")}, dir, "server");

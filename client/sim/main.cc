@@ -37,14 +37,16 @@ commands:
   check-positions  live fixes (uwbctl positions track TAG --json) against the tag paths
 run 'uwb-sim COMMAND --help' (or -h) for the flags of a command
   --version                  print the version and git revision
-exit codes: 0 ok, 1 failed, 2 usage (a bad command line; nothing was done))";
+exit codes: 0 ok, 1 failed, 2 usage (a bad command line; nothing was done), 3 partial (gateway:
+some samples were rejected))";
 
 std::vector<FlagSpec> CommonSpecs() {
   return {
       {"seed", "1", "random seed; the same seed gives the same fleet and samples"},
       {"out", "", "CSV sample log to write (required, except for gateway)"},
       {"truth", "", "ground-truth JSON to write"},
-      {"fleet", "", "fleet CSV to write (id,role,x_m,y_m,z_m,delay_ticks: the survey, for devices import)"},
+      {"fleet", "",
+       "fleet CSV to write (id,role,x_m,y_m,z_m,delay_ticks: the survey, for devices import)"},
       {"delay-mean-ticks", "32872", "mean total antenna delay T_d = T_tx + T_rx, ticks"},
       {"delay-spread-ticks", "40", "sigma of the total delay across units, ticks"},
       {"max-ppm", "20", "crystal offsets uniform in +-max-ppm"},
@@ -167,9 +169,15 @@ absl::Status StreamToServer(const FlagSet& f, const Simulation& sim) {
     return s;
   }
   std::cerr << "streamed " << report.totals.samples_acked << " samples in " << report.seconds
-            << " s: " << report.totals.accepted << " stored, " << report.totals.duplicates
-            << " duplicates, " << report.totals.rejected << " rejected, "
-            << report.totals.reconnects << " reconnects\n";
+            << " s: " << report.totals.accepted << " accepted (newly stored), "
+            << report.totals.duplicates << " duplicates, " << report.totals.rejected
+            << " rejected, " << report.totals.reconnects << " reconnects\n";
+  if (report.totals.rejected > 0) {  // partial, as uwbctl ingest: exit 3
+    absl::Status partial = absl::DataLossError(absl::StrCat(
+        report.totals.rejected, " samples were rejected by the server; the rest are stored"));
+    partial.SetPayload("uwb-sim/partial", absl::Cord("1"));
+    return partial;
+  }
   return absl::OkStatus();
 }
 
@@ -464,7 +472,9 @@ int Main(int argc, char** argv) {
   }
   if (!status.ok()) {
     std::cerr << "uwb-sim " << command << ": " << status.message() << "\n";
-    return status.code() == absl::StatusCode::kInvalidArgument ? 2 : 1;  // as uwbctl's rule
+    // uwbctl's rule: 2 usage, 3 partial, 1 any other failure.
+    if (status.GetPayload("uwb-sim/partial").has_value()) return 3;
+    return status.code() == absl::StatusCode::kInvalidArgument ? 2 : 1;
   }
   return 0;
 }

@@ -86,6 +86,26 @@ TEST(ToolsCliTest, SimGatewayPrintsALinePerFailedAttemptAndTakesTlsServerName) {
   EXPECT_GE(retries, 3u) << r.err;
 }
 
+TEST(ToolsCliTest, SimGatewayWithEverySampleRejectedExitsThreeAndTheServerWarns) {
+  TempFolder dir;
+  // Unregistered devices rejected: a gateway whose fleet nobody registered stores nothing.
+  ServerChild server(
+      {"--insecure-no-auth", "--unknown-devices", "reject", "--db", dir.File("db/uwb.db")}, dir,
+      "server");
+  ASSERT_GT(server.port(), 0) << server.Log();
+  RunResult r = RunBinary(UWB_SIM_BINARY,
+                          {"gateway", "--server", server.address(), "--anchors", "4", "--tags", "0",
+                           "--anchor-samples", "5", "--rate", "0", "--gateway", "gw-r"},
+                          kTimeout, dir);
+  EXPECT_EQ(r.exit_code, 3) << r.err;
+  EXPECT_THAT(r.err, AllOf(HasSubstr("0 accepted (newly stored), 0 duplicates, 30 rejected"),
+                           HasSubstr("30 samples were rejected")));
+  EXPECT_TRUE(std::regex_search(server.Log(),
+                                std::regex(R"(level=warn event=ingest\.stream_end gateway=gw-r .*)"
+                                           R"(rejected=30 .*note="every sample was rejected")")))
+      << server.Log();
+}
+
 TEST(ToolsCliTest, CheckPositionsRefusesATruthOfAnotherRun) {
   TempFolder dir;
   RunResult sim =

@@ -21,9 +21,10 @@ target_compile_definitions(core_tests PRIVATE
   UWB_VECTORS_CSV="${CMAKE_CURRENT_SOURCE_DIR}/data/ds_twr_exchanges.csv")
 
 uwb_test(client_tests
-  SOURCES client/fleet_file_test.cc client/sample_log_test.cc client/simulator_test.cc
+  SOURCES client/cli_json_test.cc client/cli_time_test.cc client/fleet_file_test.cc
+          client/sample_log_test.cc client/simulator_test.cc
           util/flags_test.cc util/log_test.cc util/rate_limiter_test.cc
-  LIBS uwb_sim uwb_client uwb_util)
+  LIBS uwb_sim uwb_client uwb_grpc_client uwb_util)
 
 add_subdirectory(storage)
 add_subdirectory(ingest)

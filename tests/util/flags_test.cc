@@ -98,5 +98,22 @@ TEST(FlagsTest, UsageWithAPrefixNamesEachVariable) {
   EXPECT_EQ(MakeFlags().Usage().find("T_SAMPLES"), std::string::npos);
 }
 
+TEST(FlagsTest, DashHIsHelpWhenDeclaredAndPositionalOtherwise) {
+  FlagSet with_help({{"help", "", "show usage", true}});
+  ASSERT_TRUE(with_help.Parse({"-h"}).ok());
+  EXPECT_TRUE(with_help.Bool("help"));
+  EXPECT_TRUE(with_help.positional().empty());
+  FlagSet without = MakeFlags();
+  ASSERT_TRUE(without.Parse({"-h"}).ok());
+  EXPECT_EQ(without.positional(), (std::vector<std::string>{"-h"}));
+}
+
+TEST(FlagsTest, VersionTextNamesTheBinaryVersionAndRevision) {
+  const std::string v = VersionText("uwbctl");
+  EXPECT_EQ(v.rfind("uwbctl 0.", 0), 0u) << v;
+  EXPECT_NE(v.find(" (git "), std::string::npos) << v;
+  EXPECT_EQ(v.back(), ')') << v;
+}
+
 }  // namespace
 }  // namespace uwb

@@ -184,5 +184,16 @@ TEST_F(LogTest, LinesBelowTheMinimumLevelAreDropped) {
               HasSubstr("level=debug event=test.debug\n"));
 }
 
+TEST(LogLevelTest, ParsesTheFourLevelsAndNamesThemOtherwise) {
+  EXPECT_EQ(*ParseLogLevel("debug"), LogLevel::kDebug);
+  EXPECT_EQ(*ParseLogLevel("info"), LogLevel::kInfo);
+  EXPECT_EQ(*ParseLogLevel("warn"), LogLevel::kWarning);
+  EXPECT_EQ(*ParseLogLevel("warning"), LogLevel::kWarning);
+  EXPECT_EQ(*ParseLogLevel("error"), LogLevel::kError);
+  EXPECT_EQ(ParseLogLevel("chatty").status().message(),
+            "'chatty' is not accepted; use debug, info, warn or error");
+  EXPECT_FALSE(ParseLogLevel("INFO").ok());
+}
+
 }  // namespace
 }  // namespace uwb

@@ -142,23 +142,6 @@ absl::Status FillReference(const std::string& spec, v1::StartCalibrationRequest&
   return absl::OkStatus();
 }
 
-}  // namespace
-
-absl::StatusOr<int64_t> WindowStart(const Context& c) {
-  if (c.flags->Given("since") && c.flags->Given("from")) {
-    return absl::InvalidArgumentError("give --from or --since, not both");
-  }
-  if (c.flags->Given("since")) {
-    const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                            std::chrono::system_clock::now().time_since_epoch())
-                            .count();
-    return client::ParseAgoNs("--since", c.flags->String("since"), now);
-  }
-  return client::ParseTimeNs("--from", c.flags->String("from"));
-}
-
-namespace {
-
 absl::Status Calibrate(const Context& c) {
   v1::StartCalibrationRequest request;
   request.set_method(c.flags->String("method"));

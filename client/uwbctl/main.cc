@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <chrono>
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
@@ -13,6 +14,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "client/cli_time.h"
 #include "client/uwbctl/command.h"
 #include "server/rpc/status.h"
 
@@ -40,6 +42,19 @@ absl::Status PartialError(const std::string& message) {
   absl::Status s = absl::DataLossError(message);
   s.SetPayload(kPartialPayload, absl::Cord("1"));
   return s;
+}
+
+absl::StatusOr<int64_t> WindowStart(const Context& c) {
+  if (c.flags->Given("since") && c.flags->Given("from")) {
+    return absl::InvalidArgumentError("give --from or --since, not both");
+  }
+  if (c.flags->Given("since")) {
+    const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                            std::chrono::system_clock::now().time_since_epoch())
+                            .count();
+    return client::ParseAgoNs("--since", c.flags->String("since"), now);
+  }
+  return client::ParseTimeNs("--from", c.flags->String("from"));
 }
 
 bool NaturalLess(const std::string& a, const std::string& b) {

@@ -237,13 +237,16 @@ int Main(int argc, char** argv) {
       std::cout << Usage(commands);
       return 0;
     }
-    if (args.empty()) {
+    if (args.empty() && !json) {
       std::cerr << "uwbctl: no command given\n" << Usage(commands);
-    } else {
-      std::cerr << "uwbctl: unknown command '" << args[0]
-                << "'; run 'uwbctl --help' for the list of commands\n";
+      return 2;
     }
-    return 2;
+    return Fail("uwbctl",
+                absl::InvalidArgumentError(
+                    args.empty() ? "no command given; run 'uwbctl --help' for the list"
+                                 : absl::StrCat("unknown command '", args[0],
+                                                "'; run 'uwbctl --help' for the list of commands")),
+                json, nullptr);
   }
   const std::string where = "uwbctl " + command->name;
   std::vector<FlagSpec> specs = GlobalFlags();

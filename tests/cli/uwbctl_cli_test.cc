@@ -210,6 +210,12 @@ TEST_F(UwbctlCliTest, ErrorsWithJsonAreJsonOnStderr) {
   r = Ctl({"--json", "devices", "add", "X", "--role", "beacon"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_EQ(Field(Object(r.err), "code"), "INVALID_ARGUMENT");
+  r = Ctl({"--json", "frobnicate"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(Field(Object(r.err), "message"), HasSubstr("unknown command 'frobnicate'"));
+  r = Ctl({"--json", "health", "--bogus"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(Field(Object(r.err), "message"), HasSubstr("unknown flag --bogus"));
 }
 
 TEST_F(UwbctlCliTest, LocalUsageErrorsArePlainWordsAndServerErrorsNameTheCode) {

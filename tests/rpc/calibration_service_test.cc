@@ -118,6 +118,7 @@ TEST_F(CalibrationServiceTest, PaperJigTableOneThroughTheServer) {
       const sim::TruthDevice* truth = sim.truth.Find(d.id());
       ASSERT_NE(truth, nullptr);
       EXPECT_EQ(d.tx_antenna_delay_ticks(), AntennaDelayRegister(d.delay_ticks()));
+      EXPECT_EQ(d.rx_antenna_delay_ticks(), d.tx_antenna_delay_ticks());
       if (std::string(method) == "best") {
         EXPECT_NEAR(d.delay_ticks(), truth->delay_ticks, 1.5) << d.id();
         EXPECT_TRUE(d.has_stderr_ticks());

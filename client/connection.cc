@@ -1,8 +1,11 @@
 #include "client/connection.h"
 
+#include <sys/stat.h>
+
 #include <fstream>
 #include <sstream>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "grpcpp/create_channel.h"
 #include "grpcpp/security/credentials.h"
@@ -34,6 +37,26 @@ absl::StatusOr<std::shared_ptr<grpc::Channel>> MakeChannel(const Connection& c) 
   options.pem_root_certs = pem.str();
   if (!c.tls_server_name.empty()) args.SetSslTargetNameOverride(c.tls_server_name);
   return grpc::CreateCustomChannel(c.server, grpc::SslCredentials(options), args);
+}
+
+absl::StatusOr<std::string> ReadTokenFile(const std::string& path, std::string* warning) {
+  std::ifstream in(path);
+  if (!in) {
+    return absl::InvalidArgumentError(absl::StrCat("--token-file: cannot read '", path, "'"));
+  }
+  std::stringstream text;
+  text << in.rdbuf();
+  const std::string token(absl::StripAsciiWhitespace(text.str()));
+  if (token.empty() || token.find_first_of(" \t\r\n") != std::string::npos) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "--token-file: '", path, "' must hold one token (blanks around it are ignored)"));
+  }
+  struct stat st {};
+  if (warning != nullptr && stat(path.c_str(), &st) == 0 && (st.st_mode & 077) != 0) {
+    *warning =
+        absl::StrCat("the token file '", path, "' is readable by group or others (chmod 600 it)");
+  }
+  return token;
 }
 
 void AttachToken(const Connection& c, grpc::ClientContext& context) {

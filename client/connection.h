@@ -20,6 +20,11 @@ struct Connection {
 
 absl::StatusOr<std::shared_ptr<grpc::Channel>> MakeChannel(const Connection& connection);
 
+// A bearer token kept in a file (--token-file: out of shell history and `ps`): the file's one
+// word, blanks around it ignored. INVALID_ARGUMENT naming the file when it cannot be read or
+// does not hold exactly one word; `warning` says when group or others may read it.
+absl::StatusOr<std::string> ReadTokenFile(const std::string& path, std::string* warning);
+
 // Adds "authorization: Bearer <token>" to a call (nothing for an empty token).
 void AttachToken(const Connection& connection, grpc::ClientContext& context);
 

@@ -136,18 +136,13 @@ absl::Status StreamToServer(const FlagSet& f, const Simulation& sim) {
   connection.server = f.String("server");
   connection.token = f.String("token");
   if (f.Given("token-file")) {
-    std::ifstream in(f.String("token-file"));
-    std::stringstream text;
-    text << in.rdbuf();
-    std::string token = text.str();
-    token.erase(0, token.find_first_not_of(" \t\r\n"));
-    token.erase(token.find_last_not_of(" \t\r\n") + 1);
-    if (!in || token.empty() || f.Given("token")) {
-      return absl::InvalidArgumentError(absl::StrCat("--token-file: cannot read a token from '",
-                                                     f.String("token-file"),
-                                                     "' (one token; not together with --token)"));
-    }
-    connection.token = token;
+    if (f.Given("token"))
+      return absl::InvalidArgumentError("give --token or --token-file, not both");
+    std::string warning;
+    absl::StatusOr<std::string> token = client::ReadTokenFile(f.String("token-file"), &warning);
+    if (!token.ok()) return token.status();
+    if (!warning.empty()) std::cerr << "uwb-sim gateway: warning: " << warning << "\n";
+    connection.token = *token;
   }
   if (connection.token.empty() && std::getenv("UWB_TOKEN") != nullptr) {
     connection.token = std::getenv("UWB_TOKEN");

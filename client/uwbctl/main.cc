@@ -1,16 +1,11 @@
 // uwbctl: the operator's command line for a uwb-server.
-#include <sys/stat.h>
-
 #include <algorithm>
 #include <cctype>
 #include <chrono>
 #include <cstdlib>
-#include <fstream>
 #include <iostream>
 #include <set>
-#include <sstream>
 
-#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
@@ -156,26 +151,6 @@ int Fail(const std::string& where, const absl::Status& status, bool json,
   return code;
 }
 
-absl::StatusOr<std::string> ReadTokenFile(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) {
-    return absl::InvalidArgumentError(absl::StrCat("--token-file: cannot read '", path, "'"));
-  }
-  std::stringstream text;
-  text << in.rdbuf();
-  const std::string token(absl::StripAsciiWhitespace(text.str()));
-  if (token.empty() || token.find_first_of(" \t\r\n") != std::string::npos) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "--token-file: '", path, "' must hold one token (blanks around it are ignored)"));
-  }
-  struct stat st {};
-  if (stat(path.c_str(), &st) == 0 && (st.st_mode & 077) != 0) {
-    std::cerr << "uwbctl: warning: the token file '" << path
-              << "' is readable by group or others (chmod 600 it)\n";
-  }
-  return token;
-}
-
 int Main(int argc, char** argv) {
   std::vector<Command> commands = FleetCommands();
   for (Command& c : IngestCommands()) commands.push_back(std::move(c));
@@ -276,8 +251,10 @@ int Main(int argc, char** argv) {
       return Fail(where, absl::InvalidArgumentError("give --token or --token-file, not both"), json,
                   nullptr);
     }
-    absl::StatusOr<std::string> token = ReadTokenFile(flags.String("token-file"));
+    std::string warning;
+    absl::StatusOr<std::string> token = client::ReadTokenFile(flags.String("token-file"), &warning);
     if (!token.ok()) return Fail(where, token.status(), json, nullptr);
+    if (!warning.empty()) std::cerr << "uwbctl: warning: " << warning << "\n";
     context.connection.token = *token;
   }
   if (context.connection.token.empty() && std::getenv("UWB_TOKEN") != nullptr) {

@@ -10,6 +10,7 @@
 #include "server/mqtt/options.h"
 #include "server/mqtt/topics.h"
 #include "server/http/http_server.h"
+#include "grpc/support/log.h"
 #include "server/rpc/listen_address.h"
 #include "server/rpc/server.h"
 #include "server/util/flags.h"
@@ -89,8 +90,10 @@ std::vector<FlagSpec> Specs() {
       {"mqtt-queue", "10000",
        "messages waiting for the broker; beyond it the oldest location is dropped (counted)"},
       {"shutdown-grace-s", "10", "on SIGTERM, how long running calls may finish"},
-      {"log-level", "info", "debug, info, warn or error"},
-      {"help", "", "show the flags", true},
+      {"log-level", "info",
+       "debug, info, warn or error (debug adds a line per ingest batch and gRPC's own info)"},
+      {"version", "", "print the version and git revision", true},
+      {"help", "", "show the flags (also -h)", true},
   };
 }
 
@@ -244,6 +247,15 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   return c;
 }
 
+// gRPC's own log lines (transport errors, TLS handshakes) in the same logfmt stream as ours.
+void LogFromGrpc(gpr_log_func_args* args) {
+  const LogLevel level = args->severity == GPR_LOG_SEVERITY_ERROR  ? LogLevel::kError
+                         : args->severity == GPR_LOG_SEVERITY_INFO ? LogLevel::kInfo
+                                                                   : LogLevel::kDebug;
+  Log(level, "grpc.log",
+      {{"message", args->message}, {"file", absl::StrCat(args->file, ":", args->line)}});
+}
+
 int Main(int argc, char** argv) {
   FlagSet f(Specs());
   std::vector<std::string> unknown_env;
@@ -264,11 +276,20 @@ int Main(int argc, char** argv) {
               << f.Usage(kEnvPrefix);
     return 0;
   }
-  const std::string level = f.String("log-level");
-  SetMinLogLevel(level == "debug"   ? LogLevel::kDebug
-                 : level == "warn"  ? LogLevel::kWarning
-                 : level == "error" ? LogLevel::kError
-                                    : LogLevel::kInfo);
+  if (f.Bool("version")) {
+    std::cout << VersionText("uwb-server") << "\n";
+    return 0;
+  }
+  absl::StatusOr<LogLevel> level = ParseLogLevel(f.String("log-level"));
+  if (!level.ok()) {
+    std::cerr << "uwb-server: " << f.Origin("log-level") << ": " << level.status().message()
+              << "\n";
+    return 2;
+  }
+  SetMinLogLevel(*level);
+  gpr_set_log_function(LogFromGrpc);
+  gpr_set_log_verbosity(*level == LogLevel::kDebug ? GPR_LOG_SEVERITY_INFO
+                                                   : GPR_LOG_SEVERITY_ERROR);
   for (const std::string& variable : unknown_env) {
     if (variable == "UWB_TOKEN") continue;  // uwbctl's and uwb-sim's, set beside the server
     Log(LogLevel::kWarning, "server.unknown_env",

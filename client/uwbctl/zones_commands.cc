@@ -7,6 +7,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "client/cli_time.h"
 #include "client/uwbctl/command.h"
 #include "server/rpc/status.h"
 #include "uwb/v1/fleet.grpc.pb.h"
@@ -173,8 +174,8 @@ absl::Status WatchEvents(const Context& c, v1::Fleet::Stub& stub, int64_t count)
 }
 
 absl::Status ZonesEvents(const Context& c) {
-  absl::StatusOr<int64_t> from = c.flags->Int("from-ns", 0, INT64_MAX);
-  absl::StatusOr<int64_t> to = c.flags->Int("to-ns", 0, INT64_MAX);
+  absl::StatusOr<int64_t> from = WindowStart(c);
+  absl::StatusOr<int64_t> to = client::ParseTimeNs("--to", c.flags->String("to"));
   absl::StatusOr<int64_t> limit = c.flags->Int("limit", 0, INT64_MAX);
   absl::StatusOr<int64_t> count = c.flags->Int("count", 0, INT64_MAX);
   for (const absl::Status& s : {from.status(), to.status(), limit.status(), count.status()}) {
@@ -218,12 +219,13 @@ std::vector<Command> ZoneCommands() {
       {"zones list", "", "list zones with the tags inside them now", {}, ZonesList},
       {"zones rm", "NAME", "delete a zone (its events are kept)", {}, ZonesRemove},
       {"zones events",
-       "[--zone Z] [--tag T] [--from-ns A] [--to-ns B] [--limit N] [--watch [--count N]]",
+       "[--zone Z] [--tag T] [--from T | --since 10m] [--to T] [--limit N] [--watch [--count N]]",
        "stored enter/exit events (oldest first), or with --watch new ones as they happen",
        {{"zone", "", "only this zone"},
         {"tag", "", "only this tag"},
-        {"from-ns", "0", "events from this Unix ns (time_ns, inclusive)"},
-        {"to-ns", "0", "events before this Unix ns (0: no limit)"},
+        {"from", "0", "events from this time: Unix ns or RFC 3339 (2026-12-13T08:00Z), inclusive"},
+        {"since", "", "the last duration (10m, 2h): --from now minus it"},
+        {"to", "0", "events before this time (0: no limit)"},
         {"limit", "0", "at most N events (0: all)"},
         {"watch", "", "stream new events until interrupted", true},
         {"count", "0", "with --watch: stop after N events (0: never)"}},

@@ -6,14 +6,39 @@ namespace uwb::mqtt {
 
 Outbox::Outbox(size_t capacity) : capacity_(std::max<size_t>(capacity, 1)) {}
 
+void Outbox::Forget(int64_t seq, const std::string& key) {
+  if (key.empty()) {
+    --events_queued_now_;
+  } else if (auto newest = newest_by_key_.find(key);
+             newest != newest_by_key_.end() && newest->second == seq) {
+    newest_by_key_.erase(newest);
+  }
+}
+
+void Outbox::Erase(std::map<int64_t, OutboxMessage>::iterator it) {
+  Forget(it->first, it->second.key);
+  messages_.erase(it);
+}
+
 void Outbox::MakeRoom() {
   while (size() >= capacity_) {
-    if (!latest_.empty()) {
-      by_key_.erase(latest_.front().message.key);
-      latest_.pop_front();
+    bool dropped = false;
+    while (!superseded_.empty() && !dropped) {
+      const auto it = messages_.find(superseded_.front());
+      superseded_.pop_front();
+      if (it == messages_.end()) continue;  // sent meanwhile
+      Erase(it);
+      ++stats_.latest_overwritten;
+      dropped = true;
+    }
+    if (dropped) continue;
+    const auto oldest_location = std::find_if(messages_.begin(), messages_.end(),
+                                              [](const auto& m) { return !m.second.key.empty(); });
+    if (events_queued_now_ < messages_.size() && oldest_location != messages_.end()) {
+      Erase(oldest_location);
       ++stats_.latest_dropped;
     } else {
-      events_.pop_front();
+      Erase(messages_.begin());
       ++stats_.events_dropped;
     }
   }
@@ -21,28 +46,28 @@ void Outbox::MakeRoom() {
 
 void Outbox::PutLatest(OutboxMessage message) {
   ++stats_.latest_queued;
-  if (auto it = by_key_.find(message.key); it != by_key_.end()) {
-    it->second->message = std::move(message);  // keeps its place: a busy tag cannot starve others
-    ++stats_.latest_overwritten;
-    return;
-  }
   MakeRoom();
-  std::string key = message.key;
-  latest_.push_back({next_seq_++, std::move(message)});
-  by_key_[key] = std::prev(latest_.end());
+  const int64_t seq = next_seq_++;
+  auto [newest, first] = newest_by_key_.try_emplace(message.key, seq);
+  if (!first) {
+    superseded_.push_back(newest->second);
+    newest->second = seq;
+  }
+  messages_.emplace(seq, std::move(message));
 }
 
 bool Outbox::PutEvent(OutboxMessage message) {
   ++stats_.events_queued;
   const int64_t dropped_before = stats_.events_dropped;
   MakeRoom();
-  events_.push_back({next_seq_++, std::move(message)});
+  ++events_queued_now_;
+  messages_.emplace(next_seq_++, std::move(message));
   return stats_.events_dropped == dropped_before;
 }
 
 void Outbox::PutBack(OutboxMessage message) {
   const bool latest = !message.key.empty();
-  if (latest && by_key_.contains(message.key)) {
+  if (latest && newest_by_key_.contains(message.key)) {
     ++stats_.latest_overwritten;  // a newer one is queued: this one is superseded
     return;
   }
@@ -50,28 +75,21 @@ void Outbox::PutBack(OutboxMessage message) {
     ++(latest ? stats_.latest_dropped : stats_.events_dropped);
     return;
   }
+  const int64_t seq = front_seq_--;
   if (latest) {
-    std::string key = message.key;
-    latest_.push_front({front_seq_--, std::move(message)});
-    by_key_[key] = latest_.begin();
+    newest_by_key_.emplace(message.key, seq);
   } else {
-    events_.push_front({front_seq_--, std::move(message)});
+    ++events_queued_now_;
   }
+  messages_.emplace(seq, std::move(message));
 }
 
 std::optional<OutboxMessage> Outbox::Pop() {
   if (empty()) return std::nullopt;
-  const bool take_latest =
-      events_.empty() || (!latest_.empty() && latest_.front().seq < events_.front().seq);
-  OutboxMessage out;
-  if (take_latest) {
-    out = std::move(latest_.front().message);
-    by_key_.erase(out.key);
-    latest_.pop_front();
-  } else {
-    out = std::move(events_.front().message);
-    events_.pop_front();
-  }
+  auto it = messages_.begin();
+  Forget(it->first, it->second.key);
+  OutboxMessage out = std::move(it->second);
+  messages_.erase(it);
   return out;
 }
 

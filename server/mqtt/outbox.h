@@ -1,14 +1,14 @@
-// The publisher's bounded outbox between the tracker and the broker connection. Locations are
-// "latest wins": one message per key (a tag); a newer one replaces the queued one in place and
-// the replaced one is counted. Events (zone events) are never coalesced. When full, the oldest
-// location is dropped first, an event only when nothing but events is queued; every drop is
-// counted. Pop returns messages in the order their keys were first queued. Not thread-safe:
-// the publisher guards it with its mutex.
+// The publisher's bounded outbox between the tracker and the broker connection. While there is
+// room every message is kept, in the order queued, so a subscriber sees every fix of a tag.
+// When full, a location goes first that a newer location of the same tag (its key) already
+// supersedes — "latest wins" is how the queue sheds load, not what it does to every burst —
+// then the oldest location, and an event only when nothing but events is queued. Every drop is
+// counted. Not thread-safe: the publisher guards it with its mutex.
 #pragma once
 
 #include <cstdint>
 #include <deque>
-#include <list>
+#include <map>
 #include <optional>
 #include <string>
 
@@ -23,15 +23,15 @@ struct OutboxMessage {
   int qos = 0;
   bool retain = false;
   std::string key;  // latest-wins key ("" for events)
-  // A location whose payload is built only when it is sent: most fixes of a burst are
-  // replaced before that, and their JSON would be wasted work on the watcher's thread.
+  // A location whose payload is built only when it is sent: one dropped under load costs no
+  // JSON, and the watcher's thread does none.
   std::optional<storage::PositionFix> fix;
 };
 
 struct OutboxStats {
   int64_t latest_queued = 0;
-  int64_t latest_overwritten = 0;  // replaced by a newer message of the same key
-  int64_t latest_dropped = 0;      // dropped as the oldest when full
+  int64_t latest_overwritten = 0;  // dropped when full: a newer message of its key was queued
+  int64_t latest_dropped = 0;      // dropped when full as the oldest, none being superseded
   int64_t events_queued = 0;
   int64_t events_dropped = 0;  // dropped when full of events
 };
@@ -40,7 +40,7 @@ class Outbox {
  public:
   explicit Outbox(size_t capacity);  // at least 1
 
-  // Latest-wins message under `message.key` (non-empty).
+  // A location under `message.key` (non-empty): it supersedes the key's queued ones.
   void PutLatest(OutboxMessage message);
   // Queues an event; false when it pushed out the oldest event (counted).
   bool PutEvent(OutboxMessage message);
@@ -49,23 +49,25 @@ class Outbox {
   void PutBack(OutboxMessage message);
   std::optional<OutboxMessage> Pop();
 
-  size_t size() const { return latest_.size() + events_.size(); }
+  size_t size() const { return messages_.size(); }
   bool empty() const { return size() == 0; }
   const OutboxStats& stats() const { return stats_; }
 
  private:
-  struct Entry {
-    int64_t seq;
-    OutboxMessage message;
-  };
   void MakeRoom();
+  void Forget(int64_t seq, const std::string& key);  // the bookkeeping of a removed message
+  void Erase(std::map<int64_t, OutboxMessage>::iterator it);
 
   const size_t capacity_;
   int64_t next_seq_ = 1;
-  int64_t front_seq_ = 0;  // PutBack goes before every seq handed out: counts down
-  std::list<Entry> latest_;
-  absl::flat_hash_map<std::string, std::list<Entry>::iterator> by_key_;
-  std::deque<Entry> events_;
+  int64_t front_seq_ = 0;                      // PutBack goes before every seq handed out
+  std::map<int64_t, OutboxMessage> messages_;  // by seq: the sending order
+  // The newest queued seq of each key; its older queued seqs are superseded.
+  absl::flat_hash_map<std::string, int64_t> newest_by_key_;
+  // Seqs of superseded locations in the order they were superseded (some may be sent already:
+  // skipped when met), the first to go when full.
+  std::deque<int64_t> superseded_;
+  size_t events_queued_now_ = 0;
   OutboxStats stats_;
 };
 

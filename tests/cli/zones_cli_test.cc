@@ -84,8 +84,8 @@ TEST_F(ZonesCliTest, AddRefuseWatchListAndRemove) {
   // for text that is no polygon (exit 2), and a viewer may not define zones (exit 1).
   r = Uwbctl(kOperator, {"zones", "add", "bow", "--polygon", "0,0;10,10;10,0;0,10"});
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("uwbctl zones add: INVALID_ARGUMENT: zone 'bow': polygon edge 0 "
-                               "(vertex 0 -> 1) and edge 2 (vertex 2 -> 3) cross or overlap"));
+  EXPECT_THAT(r.err, HasSubstr("uwbctl zones add: zone 'bow': polygon edge 0 (vertex 0 -> 1) and "
+                               "edge 2 (vertex 2 -> 3) cross or overlap"));
   r = Uwbctl(kOperator, {"zones", "add", "x", "--polygon", "1,2;3"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr("--polygon: vertex 1 '3' is not accepted; expected X,Y in metres"));
@@ -94,7 +94,7 @@ TEST_F(ZonesCliTest, AddRefuseWatchListAndRemove) {
   EXPECT_THAT(r.err, HasSubstr("only z_min_m is set"));
   r = Uwbctl(kViewer, {"zones", "add", "v", "--polygon", "0,0;1,0;1,1"});
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_THAT(r.err, HasSubstr("PERMISSION_DENIED"));
+  EXPECT_THAT(r.err, HasSubstr("role 'viewer' may not call this; it needs operator"));
 
   // A viewer watches (the server logs when the watch is registered) while the walk streams in.
   RunResult watched;
@@ -110,10 +110,12 @@ TEST_F(ZonesCliTest, AddRefuseWatchListAndRemove) {
   EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
   watcher.join();
   ASSERT_EQ(watched.exit_code, 0) << watched.out << watched.err << server_->Log();
-  EXPECT_EQ(Count(watched.out, "\"ZONE_EVENT_KIND_ENTER\""), 1u) << watched.out;
-  EXPECT_EQ(Count(watched.out, "\"ZONE_EVENT_KIND_EXIT\""), 1u) << watched.out;
-  EXPECT_LT(watched.out.find("ZONE_EVENT_KIND_ENTER"), watched.out.find("ZONE_EVENT_KIND_EXIT"));
-  EXPECT_EQ(Count(watched.out, "\"zone_id\": \"dock\""), 2u) << watched.out;
+  // NDJSON, enums in the CLI's words (README "Scripting uwbctl").
+  EXPECT_EQ(Count(watched.out, "\"kind\":\"enter\""), 1u) << watched.out;
+  EXPECT_EQ(Count(watched.out, "\"kind\":\"exit\""), 1u) << watched.out;
+  EXPECT_LT(watched.out.find("\"enter\""), watched.out.find("\"exit\""));
+  EXPECT_EQ(Count(watched.out, "\"zone_id\":\"dock\""), 2u) << watched.out;
+  EXPECT_EQ(Count(watched.out, "\n"), 2u) << "one object per line:\n" << watched.out;
 
   // The stored events, as a table: enter, then exit, then nothing.
   r = Uwbctl(kViewer, {"zones", "events", "--tag", "T0"});
@@ -124,21 +126,21 @@ TEST_F(ZonesCliTest, AddRefuseWatchListAndRemove) {
   ASSERT_NE(exit, std::string::npos) << r.out;
   EXPECT_LT(enter, exit);
   EXPECT_EQ(Count(r.out, "\n"), 3u) << "a header and two events:\n" << r.out;
-  r = Uwbctl(kViewer, {"zones", "events", "--from-ns", "5", "--to-ns", "4"});
+  r = Uwbctl(kViewer, {"zones", "events", "--from", "5", "--to", "4"});
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr("expected from_ns < to_ns"));
 
   r = Uwbctl(kViewer, {"zones", "list", "--json"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_THAT(r.out, HasSubstr("\"id\": \"dock\""));
-  EXPECT_THAT(r.out, HasSubstr("\"occupant_tag_ids\": []")) << "the tag has left";
+  EXPECT_THAT(r.out, HasSubstr("\"id\":\"dock\""));
+  EXPECT_THAT(r.out, HasSubstr("\"occupant_tag_ids\":[]")) << "the tag has left";
 
   r = Uwbctl(kOperator, {"zones", "rm", "dock"});
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(r.out, "deleted zone dock\n");
   r = Uwbctl(kOperator, {"zones", "rm", "dock"});
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_THAT(r.err, HasSubstr("NOT_FOUND: zone 'dock' does not exist"));
+  EXPECT_THAT(r.err, HasSubstr("uwbctl zones rm: zone 'dock' does not exist"));
   EXPECT_TRUE(server_->running()) << server_->Log();
 }
 

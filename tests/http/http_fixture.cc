@@ -54,7 +54,7 @@ void RegisterDevices(const rpc::UwbServer& server, const sim::Simulation& walk) 
   for (const sim::TruthDevice& d : walk.truth.devices) {
     std::string body = absl::StrCat("{\"id\":\"", d.id, "\",\"role\":\"",
                                     d.is_anchor ? "DEVICE_ROLE_ANCHOR" : "DEVICE_ROLE_TAG",
-                                    "\",\"antenna_delay_ticks\":", d.delay_ticks);
+                                    "\",\"delay_ticks\":", d.delay_ticks);
     if (d.position_m) {
       absl::StrAppend(&body, ",\"position\":{\"x_m\":", d.position_m->x(),
                       ",\"y_m\":", d.position_m->y(), ",\"z_m\":", d.position_m->z(), "}");

@@ -33,7 +33,7 @@ TEST(HttpTlsTest, TheGrpcCertificateServesHttps) {
       "/api/v1/positions", {{"Authorization", absl::StrCat("Bearer ", testing::kViewerToken)}});
   ASSERT_TRUE(r) << httplib::to_string(r.error());
   EXPECT_EQ(r->status, 200);
-  EXPECT_EQ(r->body, R"({"positions":[]})");
+  EXPECT_EQ(r->body.rfind(R"({"positions":[],"stats":{)", 0), 0u) << r->body;
   r = https.Get("/api/v1/positions");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 401);

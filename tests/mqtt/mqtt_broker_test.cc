@@ -345,7 +345,9 @@ TEST(MqttFeedTest, BrokerOutageNeverStallsIngestAndTheLatestPositionsArriveAfter
   testing::TempDir dir("mqtt_outage");
   testing::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  auto server = testing::StartServer(dir, Publishing(broker, "hall"));
+  rpc::ServerConfig config = Publishing(broker, "hall");
+  config.mqtt->queue_capacity = 16;  // the outage fills it: latest-wins sheds the rest
+  auto server = testing::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   const sim::Simulation walk = sim::SimulateSite(Walk(2, 4), {}, {}, 8);
   RegisterAnchors(server->store(), walk);
@@ -362,7 +364,7 @@ TEST(MqttFeedTest, BrokerOutageNeverStallsIngestAndTheLatestPositionsArriveAfter
   const double ingest_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   const auto stored = SettledFixes(server->store(), {"T0", "T1"});
-  // Positions went on while the broker was away; the outbox kept each tag's latest.
+  // Positions went on while the broker was away; the full outbox shed superseded locations.
   const v1::MqttPublisherStats away = server->mqtt()->stats();
   std::printf(
       "second half ingested in %.3f s with the broker down; outbox %lld, overwritten %lld\n",

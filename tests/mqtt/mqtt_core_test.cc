@@ -204,17 +204,37 @@ OutboxMessage Event(const std::string& payload) {
   return {"e", payload, 1, false, "", std::nullopt};
 }
 
-TEST(OutboxTest, LatestWinsPerTagInPlaceAndCounts) {
-  Outbox box(10);
+// Every fix of a tag is sent while there is room (a subscriber sees each one, in order); only a
+// full outbox sheds load, and then a location that a newer one of its tag supersedes goes first.
+TEST(OutboxTest, EveryLocationWhileThereIsRoomLatestWinsWhenFull) {
+  Outbox box(3);
   box.PutLatest(Location("A", "a1"));
   box.PutLatest(Location("B", "b1"));
-  box.PutLatest(Location("A", "a2"));  // replaces a1, keeps A ahead of B
-  EXPECT_EQ(box.size(), 2u);
+  box.PutLatest(Location("A", "a2"));
+  EXPECT_EQ(box.size(), 3u);
+  EXPECT_EQ(box.stats().latest_overwritten, 0);
+  box.PutLatest(Location("C", "c1"));  // full: a1, superseded by a2, goes (not b1, the oldest)
   EXPECT_EQ(box.stats().latest_overwritten, 1);
-  EXPECT_EQ(box.Pop()->payload, "a2");
+  EXPECT_EQ(box.stats().latest_dropped, 0);
+  box.PutLatest(Location("D", "d1"));  // full, nothing superseded: the oldest location, b1
+  EXPECT_EQ(box.stats().latest_dropped, 1);
+  std::vector<std::string> order;
+  while (auto m = box.Pop()) order.push_back(m->payload);
+  EXPECT_EQ(order, (std::vector<std::string>{"a2", "c1", "d1"}));
+  EXPECT_EQ(box.stats().latest_queued, 5);
+}
+
+TEST(OutboxTest, ASupersededLocationAlreadySentIsNotCountedTwice) {
+  Outbox box(2);
+  box.PutLatest(Location("A", "a1"));
+  box.PutLatest(Location("A", "a2"));   // a1 superseded
+  EXPECT_EQ(box.Pop()->payload, "a1");  // ...but sent before the outbox filled
+  box.PutLatest(Location("B", "b1"));
+  box.PutLatest(Location("C", "c1"));  // full: a1 is gone, so the oldest, a2, is dropped
+  EXPECT_EQ(box.stats().latest_overwritten, 0);
+  EXPECT_EQ(box.stats().latest_dropped, 1);
   EXPECT_EQ(box.Pop()->payload, "b1");
-  EXPECT_FALSE(box.Pop().has_value());
-  EXPECT_EQ(box.stats().latest_queued, 3);
+  EXPECT_EQ(box.Pop()->payload, "c1");
 }
 
 TEST(OutboxTest, FullDropsOldestLocationBeforeAnyEvent) {

@@ -58,7 +58,7 @@ grpc::Status ListEvents(const client::Connection& c, const v1::ListZoneEventsReq
 void RegisterRoom(const client::Connection& op) {
   auto fleet = Fleet(op);
   auto add = [&](v1::Device d) {
-    d.set_antenna_delay_ticks(kDefaultTotalDelayTicks);
+    d.set_delay_ticks(kDefaultTotalDelayTicks);
     grpc::ClientContext context;
     client::AttachToken(op, context);
     v1::CreateDeviceRequest request;

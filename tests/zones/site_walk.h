@@ -47,14 +47,19 @@ inline absl::Status RegisterRoom(storage::Store& store, const std::vector<std::s
   return absl::OkStatus();
 }
 
-// One exchange tag -> anchor over `distance_m`, 300/500 us replies, clocks at offsets from `n`.
+// One exchange tag -> anchor over `distance_m`, 300/500 us replies; `n` varies the replies and
+// the anchor's clock.
 inline RangingSample Exchange(const std::string& tag, const std::string& anchor, double distance_m,
                               int64_t time_ns, uint64_t n) {
   const int64_t flight = std::llround(MetersToTicks(distance_m));
   const int64_t delay = std::llround(2 * kDefaultTotalDelayTicks);  // T_dAB of two default devices
   const int64_t reply1 = std::llround(SecondsToTicks(300e-6)) + static_cast<int64_t>(n % 97);
   const int64_t reply2 = std::llround(SecondsToTicks(500e-6)) + static_cast<int64_t>(n % 89);
-  const uint64_t a0 = (0x123456789ull + n * 7919ull * 1000003ull) & kTimestampMask;
+  // The tag's clock follows time_ns (the tracker groups a tag's rounds by its own clock); the
+  // anchor's is arbitrary per exchange. 63.8976 GHz = 638976 / 10000 ticks per ns; the product
+  // wraps modulo 2^64, a multiple of the 2^40 the stamp keeps.
+  const uint64_t ns = static_cast<uint64_t>(time_ns);
+  const uint64_t a0 = (ns / 10000 * 638976 + ns % 10000 * 638976 / 10000) & kTimestampMask;
   const uint64_t b0 = (0xABCDEF012ull + n * 104729ull * 999983ull) & kTimestampMask;
   RangingSample s;
   s.initiator = tag;

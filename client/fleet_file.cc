@@ -7,12 +7,14 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "client/csv.h"
+#include "server/core/printable.h"
 
 namespace uwb {
 
 absl::StatusOr<std::vector<FleetEntry>> ReadFleetFile(const std::string& path) {
   std::ifstream in(path);
-  if (!in) return absl::NotFoundError(absl::StrCat("cannot open fleet file '", path, "'"));
+  if (!in)
+    return absl::NotFoundError(absl::StrCat("cannot open fleet file '", Printable(path), "'"));
   std::vector<FleetEntry> entries;
   std::map<std::string, int> column;
   size_t field_count = 0;
@@ -21,7 +23,8 @@ absl::StatusOr<std::vector<FleetEntry>> ReadFleetFile(const std::string& path) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.find_first_not_of(" \t") == std::string::npos) continue;
     auto error = [&](const std::string& what) {
-      return absl::InvalidArgumentError(absl::StrCat(path, " line ", number, ": ", what));
+      return absl::InvalidArgumentError(
+          absl::StrCat(Printable(path), " line ", number, ": ", what));
     };
     absl::StatusOr<std::vector<std::string>> fields = SplitCsvLine(line);
     if (!fields.ok()) return error(std::string(fields.status().message()));
@@ -44,7 +47,8 @@ absl::StatusOr<std::vector<FleetEntry>> ReadFleetFile(const std::string& path) {
     };
     FleetEntry e{get("id"), get("role"), std::nullopt, std::nullopt};
     if (e.role != "anchor" && e.role != "tag") {
-      return error(absl::StrCat("role = '", e.role, "' is not accepted; expected anchor or tag"));
+      return error(
+          absl::StrCat("role = '", Printable(e.role), "' is not accepted; expected anchor or tag"));
     }
     const std::string x = get("x_m"), y = get("y_m"), z = get("z_m");
     if (!x.empty() || !y.empty()) {
@@ -54,7 +58,7 @@ absl::StatusOr<std::vector<FleetEntry>> ReadFleetFile(const std::string& path) {
       for (int k = 0; k < 3; ++k) {
         if (k == 2 && z.empty()) break;  // 2D sites
         if (!absl::SimpleAtod(*text[k], &p[k]) || !std::isfinite(p[k])) {
-          return error(absl::StrCat(names[k], " = '", *text[k],
+          return error(absl::StrCat(names[k], " = '", Printable(*text[k]),
                                     "' is not accepted; expected metres as a decimal number"));
         }
       }
@@ -64,7 +68,7 @@ absl::StatusOr<std::vector<FleetEntry>> ReadFleetFile(const std::string& path) {
       double v = 0;
       const bool decimal = delay.find_first_not_of("0123456789.") == std::string::npos;
       if (!decimal || !absl::SimpleAtod(delay, &v) || v > 131070) {
-        return error(absl::StrCat("delay_ticks = '", delay,
+        return error(absl::StrCat("delay_ticks = '", Printable(delay),
                                   "' is not accepted; expected the total antenna delay, 0 to "
                                   "131070 ticks"));
       }
@@ -72,7 +76,7 @@ absl::StatusOr<std::vector<FleetEntry>> ReadFleetFile(const std::string& path) {
     }
     entries.push_back(std::move(e));
   }
-  if (column.empty()) return absl::InvalidArgumentError(absl::StrCat(path, " is empty"));
+  if (column.empty()) return absl::InvalidArgumentError(absl::StrCat(Printable(path), " is empty"));
   return entries;
 }
 

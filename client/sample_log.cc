@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "client/csv.h"
+#include "server/core/printable.h"
 
 namespace uwb {
 namespace {
@@ -37,7 +38,7 @@ constexpr int kRequiredColumns = kTimeNs;  // the first eight
 
 absl::Status FieldError(const char* column, const std::string& value, const std::string& want) {
   return absl::InvalidArgumentError(
-      absl::StrCat(column, " = '", value, "' is not accepted; expected ", want));
+      absl::StrCat(column, " = '", Printable(value), "' is not accepted; expected ", want));
 }
 
 absl::StatusOr<uint64_t> ParseUnsigned(const char* column, const std::string& text, uint64_t max,
@@ -182,17 +183,19 @@ absl::StatusOr<std::optional<RangingSample>> SampleLogReader::Next() {
 
 absl::StatusOr<SampleLog> ReadSampleLogFile(const std::string& path) {
   std::ifstream in(path);
-  if (!in) return absl::NotFoundError(absl::StrCat("cannot open sample log '", path, "'"));
+  if (!in)
+    return absl::NotFoundError(absl::StrCat("cannot open sample log '", Printable(path), "'"));
   absl::StatusOr<SampleLogReader> reader = SampleLogReader::Create(in);
   if (!reader.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat(path, ": ", reader.status().message()));
+    return absl::InvalidArgumentError(
+        absl::StrCat(Printable(path), ": ", reader.status().message()));
   }
   SampleLog log;
   while (true) {
     absl::StatusOr<std::optional<RangingSample>> next = reader->Next();
     if (!next.ok()) {
       log.line_errors.push_back(
-          absl::InvalidArgumentError(absl::StrCat(path, ": ", next.status().message())));
+          absl::InvalidArgumentError(absl::StrCat(Printable(path), ": ", next.status().message())));
       continue;
     }
     if (!next->has_value()) break;

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "absl/strings/str_cat.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "server/core/printable.h"
@@ -64,6 +65,18 @@ TEST(ReferenceTest, PairsCsvErrorsNameTheLineAndTheValue) {
   EXPECT_FALSE(ref.DistanceM("A", "B").has_value()) << "a failed file must add nothing";
 }
 
+// Found by tests/fuzz/reference_fuzz: a pairs file with distance 0 was accepted.
+TEST(ReferenceTest, DistancesArePositiveDecimalMetresUpTo1000) {
+  for (const char* d : {"0", "0.0", "-1", "1001", "0x10", "1e1", "inf", "nan", " "}) {
+    Reference ref;
+    const absl::Status s = ref.AddPairsCsv(absl::StrCat("a,b,distance_m\nA,B,", d, "\n"), "r.csv");
+    EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << d;
+    EXPECT_FALSE(Reference::Parse(absl::StrCat("jig:", d)).ok()) << d;
+  }
+  Reference ref;
+  EXPECT_TRUE(ref.AddPairsCsv("a,b,distance_m\nA,B,1000\nA,C,0.05\n", "r.csv").ok());
+}
+
 TEST(ReferenceTest, SpecErrors) {
   EXPECT_EQ(Reference::Parse("jig:far").status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(Reference::Parse("laser").status().code(), absl::StatusCode::kInvalidArgument);
@@ -82,7 +95,10 @@ TEST(ReferenceTest, ErrorsEchoOnlyValidUtf8) {
   EXPECT_THAT(std::string(header.message()), HasSubstr("\\xFF"));
   const absl::Status ids = ref.AddPairsCsv("a,b,distance_m\nA\xc3,B,1\nA\xc3,B,2\n", "r.csv");
   EXPECT_TRUE(IsValidUtf8(std::string(ids.message()))) << ids.message();
-  for (const char* spec : {"jig:\xff", "las\xe2\x82" "er", "jig:1,\x80"}) {
+  for (const char* spec : {"jig:\xff",
+                           "las\xe2\x82"
+                           "er",
+                           "jig:1,\x80"}) {
     const absl::Status s = Reference::Parse(spec).status();
     EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << spec;
     EXPECT_TRUE(IsValidUtf8(std::string(s.message()))) << s.message();

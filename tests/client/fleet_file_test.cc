@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "gtest/gtest.h"
+#include "server/core/printable.h"
 
 namespace uwb {
 namespace {
@@ -45,6 +46,18 @@ TEST(FleetFileTest, ColumnsInAnyOrderAndTwoDimensionalSites) {
   ASSERT_EQ(got->size(), 2u);
   EXPECT_EQ((*got)[0].position_m, (std::array<double, 3>{3, 4, 0}));
   EXPECT_FALSE((*got)[1].position_m.has_value());
+}
+
+// Found by tests/fuzz/fleet_file_fuzz: a field with a byte that is not UTF-8 was echoed raw.
+TEST(FleetFileTest, ErrorsEchoFieldsAsValidUtf8) {
+  for (const char* text : {"id,role,x_m,y_m\nA0,anchor,\xff,0\n", "id,role\nA0,anc\xc3\n",
+                           "id,role,delay_ticks\nA0,anchor,1\xfe\n"}) {
+    absl::StatusOr<std::vector<FleetEntry>> read = ReadFleetFile(Temp("fleet_utf8.csv", text));
+    ASSERT_FALSE(read.ok()) << text;
+    const std::string message(read.status().message());
+    EXPECT_TRUE(IsValidUtf8(message)) << message;
+    EXPECT_NE(message.find("\\x"), std::string::npos) << message;
+  }
 }
 
 TEST(FleetFileTest, BadLinesNameTheLine) {

@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "gtest/gtest.h"
+#include "server/core/printable.h"
 
 namespace uwb {
 namespace {
@@ -130,6 +131,19 @@ TEST(SampleLogTest, BadOptionalFieldsAreErrors) {
   ASSERT_EQ(errors.size(), 2u);
   EXPECT_NE(errors[0].find("time_ns = '12.5'"), std::string::npos) << errors[0];
   EXPECT_NE(errors[1].find("rx_power_dbm = 'nan'"), std::string::npos) << errors[1];
+}
+
+// Found by tests/fuzz/sample_log_fuzz: a field with a byte that is not UTF-8 was echoed raw into
+// its error, which a terminal, a log line or uwbctl's JSON error cannot carry.
+TEST(SampleLogTest, ErrorsEchoFieldsAsValidUtf8) {
+  const std::string text =
+      "initiator,responder,poll_tx,poll_rx,resp_tx,resp_rx,final_tx,final_rx\n"
+      "A,B,1\xff,2,3,4,5,6\n";
+  std::vector<std::string> errors;
+  ReadAll(text, &errors);
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_TRUE(IsValidUtf8(errors[0])) << errors[0];
+  EXPECT_NE(errors[0].find("poll_tx = '1\\xFF'"), std::string::npos) << errors[0];
 }
 
 TEST(SampleLogTest, MissingFileIsNotFound) {

@@ -22,11 +22,17 @@ std::string Clean(absl::string_view field) {
   return std::string(field);
 }
 
+// A distance between two devices: a plain decimal number of metres in (0, 1000] (the ranging
+// limit of ds_twr.h). Zero would be two devices in one place, and SimpleAtod alone would also
+// take hex, exponents and "inf".
 absl::StatusOr<double> ParseDistance(const std::string& text) {
   double v = 0;
-  if (!absl::SimpleAtod(text, &v) || !std::isfinite(v) || v < 0) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "'", Printable(text), "' is not accepted; expected a non-negative distance in metres"));
+  const bool decimal = !text.empty() && text.find_first_not_of("0123456789.") == std::string::npos;
+  if (!decimal || !absl::SimpleAtod(text, &v) || !(v > 0 && v <= 1000)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("'", Printable(text),
+                     "' is not accepted; expected a distance in metres, a decimal number above 0 "
+                     "and at most 1000"));
   }
   return v;
 }

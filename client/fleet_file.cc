@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "client/csv.h"
 #include "server/core/printable.h"
+#include "server/core/sample_validation.h"
 
 namespace uwb {
 
@@ -46,6 +47,10 @@ absl::StatusOr<std::vector<FleetEntry>> ReadFleetFile(const std::string& path) {
       return it == column.end() ? "" : (*fields)[it->second];
     };
     FleetEntry e{get("id"), get("role"), std::nullopt, std::nullopt};
+    // The server's rule for device ids, checked here so a file fails on its own line.
+    if (std::optional<std::string> problem = DeviceIdProblem(e.id)) {
+      return error(absl::StrCat("id ", *problem));
+    }
     if (e.role != "anchor" && e.role != "tag") {
       return error(
           absl::StrCat("role = '", Printable(e.role), "' is not accepted; expected anchor or tag"));

@@ -7,10 +7,10 @@
 #include <iostream>
 
 #include "absl/strings/str_cat.h"
+#include "grpc/support/log.h"
+#include "server/http/http_server.h"
 #include "server/mqtt/options.h"
 #include "server/mqtt/topics.h"
-#include "server/http/http_server.h"
-#include "grpc/support/log.h"
 #include "server/rpc/listen_address.h"
 #include "server/rpc/server.h"
 #include "server/util/flags.h"

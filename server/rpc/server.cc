@@ -246,7 +246,7 @@ void UwbServer::Shutdown(std::chrono::system_clock::time_point deadline) {
   if (absl::Status s = store_->Flush(); !s.ok()) {
     Log(LogLevel::kError, "server.flush_failed", {{"error", std::string(s.message())}});
   }
-  zones_.reset();    // it watches the tracker
+  zones_.reset();            // it watches the tracker
   if (mqtt_) mqtt_->Stop();  // publishes the last fixes (briefly), then "offline"
   mqtt_.reset();
   tracker_.reset();  // after the flush: commit callbacks may still offer to it

@@ -18,7 +18,7 @@ std::string Temp(const std::string& name, const std::string& text) {
 TEST(FleetFileTest, RoundTripWithAndWithoutPositions) {
   const std::vector<FleetEntry> entries = {
       {"A0", "anchor", std::array<double, 3>{0, 0, 2.7}, 32880.5},
-      {"A,1", "anchor", std::array<double, 3>{20.25, -3, 0}, std::nullopt},
+      {"A1", "anchor", std::array<double, 3>{20.25, -3, 0}, std::nullopt},
       {"T0", "tag", std::nullopt, std::nullopt}};
   const std::string path = ::testing::TempDir() + "/fleet_round_trip.csv";
   ASSERT_TRUE(WriteFleetFile(path, entries).ok());
@@ -66,6 +66,8 @@ TEST(FleetFileTest, BadLinesNameTheLine) {
     const char* expected;
   } cases[] = {
       {"id,role\nA0,beacon\n", "line 2: role = 'beacon' is not accepted"},
+      {"id,role\n,tag\n", "line 2: id '' has 0 bytes"},  // found by tests/fuzz/fleet_file_fuzz
+      {"id,role\nT 1,tag\n", "line 2: id 'T 1' contains ' '"},
       {"id,role,x_m,y_m\nA0,anchor,1,east\n", "line 2: y_m = 'east' is not accepted"},
       {"id,role\nA0\n", "line 2: 1 fields, but the header has 2"},
       {"name,kind\n", "line 1: the header must name at least the columns id and role"},

@@ -43,7 +43,8 @@ TEST(ReportTest, CsvExportsQuoteIdsAndLeaveMissingStandardErrorsEmpty) {
   CalibrationResult r = Result(Method::kRough, 32872, -0.06);
   r.devices[0].stderr_ticks = std::numeric_limits<double>::quiet_NaN();
   const std::string devices = DeviceCsv({r});
-  EXPECT_THAT(devices, HasSubstr("method,id,delay_ticks,delay_ns,stderr_ticks,register\n"));
+  EXPECT_THAT(devices,
+              HasSubstr("method,id,delay_ticks,delay_ns,stderr_ticks,tx_antenna_delay_ticks\n"));
   EXPECT_THAT(devices, HasSubstr("rough,A0,32872.0000,514.446800,,16436\n"));
   EXPECT_THAT(devices, HasSubstr("rough,\"T,0\","));
   const std::string pairs = PairCsv({r});

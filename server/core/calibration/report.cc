@@ -44,7 +44,7 @@ std::string FormatDeviceTable(const std::vector<CalibrationResult>& results) {
   std::string out = absl::StrFormat("%-12s", "device");
   for (const CalibrationResult& r : results) {
     absl::StrAppend(&out, absl::StrFormat(" %26s", MethodName(r.method) + " T_d (ticks)"),
-                    absl::StrFormat(" %8s", "register"));
+                    absl::StrFormat(" %10s", "TX_ANT_DLY"));
   }
   out += "\n";
   for (const std::string& id : ids) {
@@ -52,12 +52,12 @@ std::string FormatDeviceTable(const std::vector<CalibrationResult>& results) {
     for (size_t r = 0; r < results.size(); ++r) {
       auto it = by_id[r].find(id);
       if (it == by_id[r].end()) {
-        absl::StrAppend(&out, absl::StrFormat(" %26s %8s", "-", "-"));
+        absl::StrAppend(&out, absl::StrFormat(" %26s %10s", "-", "-"));
         continue;
       }
       const DeviceDelay& d = *it->second;
       const std::string se = std::isnan(d.stderr_ticks) ? "" : " +- " + Number(d.stderr_ticks, 3);
-      absl::StrAppend(&out, absl::StrFormat(" %26s %8d", Number(d.delay_ticks, 3) + se,
+      absl::StrAppend(&out, absl::StrFormat(" %26s %10d", Number(d.delay_ticks, 3) + se,
                                             AntennaDelayRegister(d.delay_ticks)));
     }
     out += "\n";
@@ -105,7 +105,7 @@ std::string FormatPairTable(const std::vector<CalibrationResult>& results) {
 }
 
 std::string DeviceCsv(const std::vector<CalibrationResult>& results) {
-  std::string out = "method,id,delay_ticks,delay_ns,stderr_ticks,register\n";
+  std::string out = "method,id,delay_ticks,delay_ns,stderr_ticks,tx_antenna_delay_ticks\n";
   for (const CalibrationResult& r : results) {
     for (const DeviceDelay& d : r.devices) {
       absl::StrAppend(&out, MethodName(r.method), ",", Field(d.id), ",", Number(d.delay_ticks, 4),

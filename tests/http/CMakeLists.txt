@@ -1,7 +1,12 @@
 # The HTTP API over real HTTP on loopback against the in-process server (real SQLite, data fed
 # through real gRPC ingest); /metrics checked with Debian's python3-prometheus-client parser.
 # Debian's interpreter, where python3-prometheus-client is installed (not a venv's on PATH).
-find_program(UWB_TEST_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
+# Not required to configure: the container image builds only the binaries, without Python; the
+# metrics test fails naming the interpreter when it is missing (install-deps.sh installs it).
+find_program(UWB_TEST_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT UWB_TEST_PYTHON)
+  set(UWB_TEST_PYTHON /usr/bin/python3)
+endif()
 
 add_library(uwb_http_fixture http_fixture.cc)
 target_link_libraries(uwb_http_fixture PUBLIC uwb_test_server uwb_sim uwb_http)

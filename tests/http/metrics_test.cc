@@ -27,7 +27,9 @@ google::protobuf::Struct ParseWithPrometheus(const testing::TempDir& dir, const 
   std::ofstream(in) << text;
   const std::string command =
       absl::StrCat(UWB_PYTHON, " ", UWB_PARSE_METRICS, " < ", in, " > ", out);
-  EXPECT_EQ(std::system(command.c_str()), 0) << "the parser refused:\n" << text;
+  EXPECT_EQ(std::system(command.c_str()), 0)
+      << "the parser (" << UWB_PYTHON << " with python3-prometheus-client) refused:\n"
+      << text;
   std::ifstream json_file(out);
   const std::string json((std::istreambuf_iterator<char>(json_file)), {});
   google::protobuf::Struct families;

@@ -173,8 +173,24 @@ TEST(FeedTest, AStalledClientSkipsWhileIngestAndOtherClientsGoOn) {
   }
   ASSERT_EQ(MetricValue(*server, "uwb_http_feed_clients"), 2);
 
-  // Every batch is acknowledged although one client reads nothing.
-  testing::IngestOverGrpc(*server, "gw-walk", walk.samples);
+  // Every batch is acknowledged although one client reads nothing. The walk goes in ten parts,
+  // each well under the fast client's queue, and the next part waits until the fast client has
+  // read every fix so far: ingest runs far faster than a reader on a loaded machine, so one burst
+  // could overflow a reader that is merely descheduled, which is not what this test is about.
+  const size_t parts = 10;
+  const size_t per_part = (walk.samples.size() + parts - 1) / parts;
+  for (size_t p = 0; p < parts; ++p) {
+    const size_t begin = std::min(walk.samples.size(), p * per_part);
+    const size_t end = std::min(walk.samples.size(), begin + per_part);
+    testing::IngestOverGrpc(*server, absl::StrCat("gw-walk-", p),
+                            {walk.samples.begin() + static_cast<std::ptrdiff_t>(begin),
+                             walk.samples.begin() + static_cast<std::ptrdiff_t>(end)});
+    for (int k = 0; k < 200; ++k) {
+      const int64_t solved = MetricValue(*server, "uwb_tracker_fixes_total");
+      if (solved > 0 && CountPositions(fast.events()) >= solved) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  }
   int64_t skipped = 0;
   for (int k = 0; k < 100 && skipped == 0; ++k) {
     skipped = MetricValue(*server, "uwb_http_feed_items_skipped_total");

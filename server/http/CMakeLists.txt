@@ -9,6 +9,6 @@ target_link_libraries(uwb_http_text PUBLIC uwb_proto absl::time absl::strings)
 uwb_strict(uwb_http_text)
 
 add_library(uwb_http api_routes.cc feed.cc http_server.cc metrics.cc reply.cc)
-target_link_libraries(uwb_http PUBLIC uwb_http_text uwb_rpc uwb_live uwb_storage uwb_util
+target_link_libraries(uwb_http PUBLIC uwb_http_text uwb_rpc uwb_live uwb_zones uwb_storage uwb_util
   PkgConfig::CPPHTTPLIB)
 uwb_strict(uwb_http)

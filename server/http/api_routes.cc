@@ -12,6 +12,7 @@
 #include "uwb/v1/calibration.grpc.pb.h"
 #include "uwb/v1/fleet.grpc.pb.h"
 #include "uwb/v1/positioning.grpc.pb.h"
+#include "uwb/v1/zones.pb.h"
 
 namespace uwb::http {
 namespace {
@@ -85,6 +86,28 @@ absl::Status TakePathId(const Req& req, std::string* body_id) {
   return absl::OkStatus();
 }
 
+// `from` and `to` (RFC 3339 or Unix ns) and `limit` of a history query (a track, zone events).
+template <class Request>
+absl::Status TakeTimeWindow(const Req& req, Request* request) {
+  if (req.has_param("from")) {
+    absl::StatusOr<int64_t> from = ParseTimeParam("from", req.get_param_value("from"));
+    if (!from.ok()) return from.status();
+    request->set_from_ns(*from);
+  }
+  if (req.has_param("to")) {
+    absl::StatusOr<int64_t> to = ParseTimeParam("to", req.get_param_value("to"));
+    if (!to.ok()) return to.status();
+    request->set_to_ns(*to);
+  }
+  if (req.has_param("limit")) {
+    absl::StatusOr<int64_t> limit =
+        ParseIntParam("limit", req.get_param_value("limit"), 0, INT64_MAX);
+    if (!limit.ok()) return limit.status();
+    request->set_limit(*limit);
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> channel) {
@@ -93,7 +116,8 @@ void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> c
   const auto keep = Guard;
   const char* kId = "([^/]+)";
   const std::string devices = "/api/v1/devices", gateways = "/api/v1/gateways",
-                    jobs = "/api/v1/calibration/jobs", positions = "/api/v1/positions";
+                    jobs = "/api/v1/calibration/jobs", positions = "/api/v1/positions",
+                    zones = "/api/v1/zones";
 
   // Positioning (viewer, operator).
   server.Get(positions, keep([stubs](const Req& req, Res& res) {
@@ -117,22 +141,7 @@ void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> c
                if (auto s = CheckParams(req, {"from", "to", "limit"}); !s.ok()) return s;
                v1::GetTrackRequest request;
                request.set_tag_id(req.matches[1]);
-               if (req.has_param("from")) {
-                 absl::StatusOr<int64_t> from = ParseTimeParam("from", req.get_param_value("from"));
-                 if (!from.ok()) return from.status();
-                 request.set_from_ns(*from);
-               }
-               if (req.has_param("to")) {
-                 absl::StatusOr<int64_t> to = ParseTimeParam("to", req.get_param_value("to"));
-                 if (!to.ok()) return to.status();
-                 request.set_to_ns(*to);
-               }
-               if (req.has_param("limit")) {
-                 absl::StatusOr<int64_t> limit =
-                     ParseIntParam("limit", req.get_param_value("limit"), 0, INT64_MAX);
-                 if (!limit.ok()) return limit.status();
-                 request.set_limit(*limit);
-               }
+               if (auto s = TakeTimeWindow(req, &request); !s.ok()) return s;
                Reply(res,
                      Invoke<v1::GetTrackResponse>(req, request, [&](auto* c, auto& r, auto* p) {
                        return stubs->positioning->GetTrack(c, r, p);
@@ -233,6 +242,52 @@ void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> c
                      }));
                return absl::OkStatus();
              }));
+
+  // Zones: reads viewer or operator, writes operator (the Fleet service's zone methods).
+  server.Get(zones, keep([stubs](const Req& req, Res& res) {
+               if (auto s = CheckParams(req, {}); !s.ok()) return s;
+               Reply(res, Invoke<v1::ListZonesResponse>(req, v1::ListZonesRequest(),
+                                                        [&](auto* c, auto& r, auto* p) {
+                                                          return stubs->fleet->ListZones(c, r, p);
+                                                        }));
+               return absl::OkStatus();
+             }));
+  server.Post(zones, keep([stubs](const Req& req, Res& res) {
+                if (auto s = CheckParams(req, {}); !s.ok()) return s;
+                v1::CreateZoneRequest request;
+                if (auto s = ParseBody(req, request.mutable_zone()); !s.ok()) return s;
+                Reply(res,
+                      Invoke<v1::Zone>(req, request,
+                                       [&](auto* c, auto& r, auto* p) {
+                                         return stubs->fleet->CreateZone(c, r, p);
+                                       }),
+                      201);
+                return absl::OkStatus();
+              }));
+  server.Delete(
+      zones + "/" + kId, keep([stubs](const Req& req, Res& res) {
+        if (auto s = CheckParams(req, {}); !s.ok()) return s;
+        v1::DeleteZoneRequest request;
+        request.set_id(req.matches[1]);
+        Reply(res, Invoke<v1::DeleteZoneResponse>(req, request, [&](auto* c, auto& r, auto* p) {
+                return stubs->fleet->DeleteZone(c, r, p);
+              }));
+        return absl::OkStatus();
+      }));
+  server.Get(
+      "/api/v1/zone-events", keep([stubs](const Req& req, Res& res) {
+        if (auto s = CheckParams(req, {"zone_id", "tag_id", "from", "to", "limit"}); !s.ok()) {
+          return s;
+        }
+        v1::ListZoneEventsRequest request;
+        if (req.has_param("zone_id")) request.set_zone_id(req.get_param_value("zone_id"));
+        if (req.has_param("tag_id")) request.set_tag_id(req.get_param_value("tag_id"));
+        if (auto s = TakeTimeWindow(req, &request); !s.ok()) return s;
+        Reply(res, Invoke<v1::ListZoneEventsResponse>(req, request, [&](auto* c, auto& r, auto* p) {
+                return stubs->fleet->ListZoneEvents(c, r, p);
+              }));
+        return absl::OkStatus();
+      }));
 
   // Calibration: reads viewer or operator (device-config also gateway), the rest operator.
   server.Get(jobs, keep([stubs](const Req& req, Res& res) {

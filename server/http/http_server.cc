@@ -2,6 +2,7 @@
 
 #include <sys/socket.h>
 
+#include <algorithm>
 #include <chrono>
 #include <set>
 
@@ -40,6 +41,33 @@ std::string Event(const char* name, const std::string& data) {
 std::string Envelope(const char* event, const FeedHub::Subscription& s) {
   return absl::StrCat("{\"event\":\"", event, "\",\"topic\":", JsonString(s.topic()),
                       ",\"subscription_id\":", s.id());
+}
+
+// The values of a repeatable, comma-separated query parameter ("tag_id=T1,T2&tag_id=T3").
+std::set<std::string> ListParam(const httplib::Request& req, const char* name) {
+  std::set<std::string> values;
+  for (size_t k = 0; k < req.get_param_value_count(name); ++k) {
+    for (absl::string_view v :
+         absl::StrSplit(req.get_param_value(name, k), ',', absl::SkipEmpty())) {
+      values.insert(std::string(v));
+    }
+  }
+  return values;
+}
+
+// A feed filtered by a zone that does not exist would wait forever in silence: refuse it.
+absl::Status CheckZonesExist(storage::Store& store, const std::set<std::string>& wanted) {
+  if (wanted.empty()) return absl::OkStatus();
+  absl::StatusOr<std::vector<storage::StoredZone>> zones = store.zones().ListZones();
+  if (!zones.ok()) return zones.status();
+  for (const std::string& id : wanted) {
+    if (std::none_of(zones->begin(), zones->end(),
+                     [&](const storage::StoredZone& z) { return z.zone.id == id; })) {
+      return absl::NotFoundError(absl::StrCat("query parameter zone_id='", id,
+                                              "' names no zone; GET /api/v1/zones lists them"));
+    }
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -100,7 +128,7 @@ absl::StatusOr<std::unique_ptr<HttpServer>> HttpServer::Start(const HttpOptions&
           "plaintext on a non-loopback address (--allow-insecure-remote): bearer tokens "
           "cross the network unencrypted"}});
   }
-  h->feed_ = std::make_unique<FeedHub>(*h->sources_.tracker, options.feed);
+  h->feed_ = std::make_unique<FeedHub>(*h->sources_.tracker, h->sources_.zones, options.feed);
   // Each open feed holds a worker for its lifetime; the rest serve everything else.
   const size_t workers = static_cast<size_t>(options.feed.max_clients + options.api_threads);
   h->server_->new_task_queue = [workers] { return new httplib::ThreadPool(workers); };
@@ -169,8 +197,8 @@ void HttpServer::Routes() {
         !who.ok()) {
       return ReplyError(res, who.status());
     }
-    const MetricsSources m{sources_.store, sources_.tracker, sources_.ingest, sources_.limits,
-                           feed_.get()};
+    const MetricsSources m{sources_.store,  sources_.tracker, sources_.ingest,
+                           sources_.limits, feed_.get(),      sources_.zones};
     res.set_content(RenderMetrics(m, Ready()), "text/plain; version=0.0.4; charset=utf-8");
   });
 
@@ -182,20 +210,16 @@ void HttpServer::Routes() {
         !who.ok()) {
       return ReplyError(res, who.status());
     }
-    if (absl::Status s = CheckParams(req, {"topic", "tag_id"}); !s.ok()) {
+    if (absl::Status s = CheckParams(req, {"topic", "tag_id", "zone_id"}); !s.ok()) {
       return ReplyError(res, s);
     }
     const std::string topic =
         req.has_param("topic") ? req.get_param_value("topic") : kLocationUpdates;
-    std::set<std::string> tags;
-    for (size_t k = 0; k < req.get_param_value_count("tag_id"); ++k) {
-      for (absl::string_view t :
-           absl::StrSplit(req.get_param_value("tag_id", k), ',', absl::SkipEmpty())) {
-        tags.insert(std::string(t));
-      }
-    }
+    FeedFilter filter{ListParam(req, "tag_id"), ListParam(req, "zone_id")};
+    if (absl::Status s = CheckZonesExist(*sources_.store, filter.zones); !s.ok())
+      return ReplyError(res, s);
     absl::StatusOr<std::shared_ptr<FeedHub::Subscription>> sub =
-        feed_->Subscribe(topic, std::move(tags));
+        feed_->Subscribe(topic, std::move(filter));
     if (!sub.ok()) return ReplyError(res, sub.status());
     Log(LogLevel::kDebug, "http.feed_opened",
         {{"peer", PeerOf(req)}, {"subscription", (*sub)->id()}, {"topic", topic}});

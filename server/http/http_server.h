@@ -43,6 +43,7 @@ struct HttpSources {
   storage::Store* store = nullptr;
   const rpc::IngestCounters* ingest = nullptr;
   const rpc::StreamLimits* limits = nullptr;
+  zones::ZoneMonitor* zones = nullptr;  // fence_events and the feed's zone filter
 };
 
 // TLS and remote access settings shared with gRPC's --listen.

@@ -116,10 +116,34 @@ void FeedMetrics(MetricsText& m, const FeedHub& feed) {
          "Items dropped from the queues of slow push feed clients",
          static_cast<double>(f.items_skipped));
   Single(m, "uwb_http_feed_reader_skipped_total", "counter",
-         "Fixes the push feed's reader missed (it fell behind the tracker)",
+         "Fixes and zone events the push feed's readers missed (they fell behind)",
          static_cast<double>(f.reader_skipped));
   Single(m, "uwb_http_feed_queued_items", "gauge", "Items waiting in push feed client queues",
          static_cast<double>(f.queued_items));
+}
+
+void ZoneMetrics(MetricsText& m, const zones::ZoneMonitor& monitor, storage::Store& store) {
+  const zones::ZoneMonitorStats z = monitor.stats();
+  Single(m, "uwb_zone_fixes_total", "counter", "Fixes the zone monitor evaluated",
+         static_cast<double>(z.fixes));
+  Single(m, "uwb_zone_fixes_skipped_total", "counter",
+         "Fixes the zone monitor missed (it fell behind the tracker)",
+         static_cast<double>(z.fixes_skipped));
+  Single(m, "uwb_zone_events_total", "counter", "Zone enter and exit events published",
+         static_cast<double>(z.events));
+  Single(m, "uwb_zone_events_not_stored_total", "counter",
+         "Zone events published but refused by the database",
+         static_cast<double>(z.events_not_stored));
+  absl::StatusOr<std::vector<storage::StoredZone>> zones = store.zones().ListZones();
+  if (!zones.ok()) {
+    Log(LogLevel::kWarning, "http.metrics_zones_failed",
+        {{"error", std::string(zones.status().message())}});
+    return;
+  }
+  m.Family("uwb_zone_occupants", "gauge", "Tags inside each zone now");
+  for (const storage::StoredZone& zone : *zones) {
+    m.Sample({{"zone", zone.zone.id}}, static_cast<double>(zone.occupants.size()));
+  }
 }
 
 void JobMetrics(MetricsText& m, storage::Store& store) {
@@ -170,6 +194,7 @@ std::string RenderMetrics(const MetricsSources& sources, bool ready) {
     m.Sample({{"role", rpc::RoleName(role)}}, sources.limits->open(role));
   }
   FeedMetrics(m, *sources.feed);
+  if (sources.zones != nullptr) ZoneMetrics(m, *sources.zones, *sources.store);
   JobMetrics(m, *sources.store);
   return m.text();
 }

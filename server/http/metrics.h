@@ -19,6 +19,7 @@ struct MetricsSources {
   const rpc::IngestCounters* ingest = nullptr;
   const rpc::StreamLimits* limits = nullptr;
   const FeedHub* feed = nullptr;
+  const zones::ZoneMonitor* zones = nullptr;  // optional
 };
 
 // Upper bounds, seconds, of the calibration job duration histogram.

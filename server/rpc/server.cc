@@ -174,7 +174,7 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
     absl::StatusOr<std::unique_ptr<http::HttpServer>> h = http::HttpServer::Start(
         s->config_.http, http_security,
         {s->server_->InProcessChannel(args), &s->config_.auth, s->tracker_.get(), s->store_.get(),
-         &s->ingest_->counters(), s->limits_.get()});
+         &s->ingest_->counters(), s->limits_.get(), s->zones_.get()});
     if (!h.ok()) return h.status();
     s->http_ = std::move(*h);
   }

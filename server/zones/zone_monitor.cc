@@ -87,6 +87,18 @@ void ZoneMonitor::AddListener(Listener listener) {
   listeners_.push_back(std::move(listener));
 }
 
+int ZoneMonitor::AddFixListener(FixListener listener) {
+  std::lock_guard lock(listeners_mu_);
+  const int id = next_fix_listener_++;
+  fix_listeners_[id] = std::move(listener);
+  return id;
+}
+
+void ZoneMonitor::RemoveFixListener(int id) {
+  std::lock_guard lock(listeners_mu_);  // waits for a call in progress
+  fix_listeners_.erase(id);
+}
+
 ZoneMonitorStats ZoneMonitor::stats() const {
   std::lock_guard lock(mu_);
   return stats_;
@@ -149,10 +161,17 @@ void ZoneMonitor::Run() {
     if (zones) occupancy_.SetZones(std::move(*zones));
     std::vector<ZoneEvent> events;
     int64_t not_good = 0;
-    for (const storage::PositionFix& f : fixes) {
+    bool zoned_wanted = false;
+    {
+      std::lock_guard lock(listeners_mu_);
+      zoned_wanted = !fix_listeners_.empty();
+    }
+    std::vector<ZonedFix> zoned;
+    for (storage::PositionFix& f : fixes) {
       const Fix fix = FromPosition(f);
       if (!fix.good) ++not_good;
       for (ZoneEvent& e : occupancy_.Observe(fix)) events.push_back(std::move(e));
+      if (zoned_wanted) zoned.push_back({std::move(f), occupancy_.InsideOf(fix.tag)});
     }
     if (skipped > 0) {
       if (std::optional<int64_t> left_out = skip_log.Admit("skipped")) {
@@ -184,6 +203,10 @@ void ZoneMonitor::Run() {
       stats_.states = static_cast<int64_t>(occupancy_.states());
     }
     if (!events.empty()) Publish(std::move(events));
+    if (!zoned.empty()) {
+      std::lock_guard lock(listeners_mu_);
+      for (const auto& [id, listener] : fix_listeners_) listener(zoned);
+    }
   }
 }
 

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -30,6 +31,12 @@ struct ZoneMonitorOptions {
   std::chrono::milliseconds poll{200};  // the longest a WaitForFixes call waits
 };
 
+// A fix as the monitor evaluated it, with the zones its tag is inside after it.
+struct ZonedFix {
+  storage::PositionFix fix;
+  std::vector<std::string> zones;  // by id
+};
+
 struct ZoneMonitorStats {
   int64_t fixes = 0;              // fixes evaluated
   int64_t fixes_not_good = 0;     // of them ignored: flagged by the fix checks
@@ -44,6 +51,7 @@ struct ZoneMonitorStats {
 class ZoneMonitor {
  public:
   using Listener = std::function<void(const ZoneEvent&)>;
+  using FixListener = std::function<void(const std::vector<ZonedFix>&)>;
 
   // Reads the zones and occupancy from `store` and starts watching `tracker` from its next fix.
   // Both must outlive the monitor. Fails when the store cannot be read or the options are bad.
@@ -67,6 +75,12 @@ class ZoneMonitor {
   // storing failed) and published. Must be cheap and must not block (hand the event to a
   // queue); it may not call back into the monitor. Listeners added later see later events.
   void AddListener(Listener listener);
+
+  // Called on the monitor thread with every batch of fixes it evaluated, in order, after their
+  // events were published; the same rules as a Listener. Returns an id for RemoveFixListener,
+  // after which the listener is never called again (it may then be destroyed).
+  int AddFixListener(FixListener listener);
+  void RemoveFixListener(int id);
 
   // Wakes every WaitForEvents and stops the thread (server shutdown). Idempotent.
   void Stop();
@@ -97,6 +111,8 @@ class ZoneMonitor {
 
   std::mutex listeners_mu_;  // held while listeners run, so AddListener never races a call
   std::vector<Listener> listeners_;
+  std::map<int, FixListener> fix_listeners_;
+  int next_fix_listener_ = 1;
   std::thread thread_;
 };
 

@@ -14,6 +14,7 @@ uwb_strict(uwb_http_fixture)
 
 uwb_test(http_tests
   SOURCES http_api_test.cc feed_test.cc metrics_test.cc metrics_text_test.cc query_params_test.cc tls_test.cc
+    zones_http_test.cc
   LIBS uwb_http_fixture)
 target_compile_definitions(http_tests PRIVATE
   UWB_PYTHON="${UWB_TEST_PYTHON}"

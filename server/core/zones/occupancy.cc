@@ -144,6 +144,16 @@ std::vector<std::pair<std::string, std::string>> Occupancy::Inside() const {
   return inside;
 }
 
+std::vector<std::string> Occupancy::InsideOf(const std::string& tag) const {
+  std::vector<std::string> zones;
+  auto it = states_.find(tag);
+  if (it == states_.end()) return zones;
+  for (const auto& [zone, state] : it->second) {
+    if (state.inside) zones.push_back(zone);
+  }
+  return zones;  // by id: the map's order
+}
+
 size_t Occupancy::states() const {
   size_t n = 0;
   for (const auto& [tag, by_zone] : states_) n += by_zone.size();

@@ -73,6 +73,8 @@ class Occupancy {
 
   // (zone, tag) pairs IN now, by zone then tag.
   std::vector<std::pair<std::string, std::string>> Inside() const;
+  // The zones `tag` is IN now, by id.
+  std::vector<std::string> InsideOf(const std::string& tag) const;
   size_t zones() const { return zones_.size(); }
   // (tag, zone) states held: IN or a pending candidate. OUT without a candidate holds nothing,
   // so memory follows occupancy, not tags x zones.

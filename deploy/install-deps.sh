@@ -12,6 +12,7 @@ packages=(
   libssl-dev openssl
   libmosquitto-dev mosquitto mosquitto-clients python3
   libcpp-httplib-dev python3-prometheus-client
+  libnghttp2-dev
   clang libclang-rt-14-dev
 )
 

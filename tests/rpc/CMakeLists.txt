@@ -18,3 +18,20 @@ add_dependencies(rpc_tests uwb-server uwbctl)
 uwb_test(zone_rpc_tests
   SOURCES zone_service_test.cc
   LIBS uwb_test_server)
+
+# What broken and hostile clients do to the gRPC edge (tests/rpc/grpc_negative_test.cc): raw
+# HTTP/2 frames, lying gRPC prefixes, wrong content types, thousands of streams, deadlines. The
+# raw HTTP/2 requests need libnghttp2 (Debian libnghttp2-dev); without it those tests skip.
+uwb_test(grpc_negative_tests
+  SOURCES grpc_negative_test.cc raw_http2.cc integrity_support.cc
+  LIBS uwb_test_server uwb_sim)
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(NGHTTP2 QUIET IMPORTED_TARGET libnghttp2)
+endif()
+if(NGHTTP2_FOUND)
+  target_link_libraries(grpc_negative_tests PRIVATE PkgConfig::NGHTTP2)
+  target_compile_definitions(grpc_negative_tests PRIVATE UWB_HAVE_NGHTTP2)
+else()
+  message(STATUS "libnghttp2 not found: grpc_negative_tests skips its raw HTTP/2 request tests")
+endif()

@@ -1,0 +1,582 @@
+// What a broken or hostile client can do to the gRPC edge of a real server on loopback, and what
+// it answers: HTTP/2 frames cut short or garbled (the connection is closed, with GOAWAY where the
+// protocol says so); gRPC messages whose 5-byte prefix lies, is too large or claims compression
+// that was never negotiated; wrong or missing content types; bytes that are not the method's
+// protobuf; thousands of streams at once (refused beyond the per-role limit, threads back to
+// the baseline after); deadlines that expire in the middle of an ingest stream (nothing acked is
+// lost, nothing resent is stored twice) and of watch streams (their slots are freed). After
+// every case the server must still ingest and answer reads.
+#include <algorithm>
+#include <atomic>
+#include <fstream>
+#include <functional>
+#include <memory>
+#include <set>
+#include <string>
+#include <thread>
+#include <tuple>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "client/sim/scenario.h"
+#include "gtest/gtest.h"
+#include "tests/rpc/integrity_support.h"
+#include "tests/rpc/raw_http2.h"
+#include "tests/rpc/test_server.h"
+#include "uwb/v1/calibration.grpc.pb.h"
+#include "uwb/v1/fleet.grpc.pb.h"
+#include "uwb/v1/positioning.grpc.pb.h"
+
+namespace uwb {
+namespace {
+
+using std::chrono::milliseconds;
+using std::chrono::seconds;
+using Clock = std::chrono::steady_clock;
+using testing::BatchOf;
+using testing::GrpcMessage;
+using testing::GrpcRequestHeaders;
+using testing::H2Call;
+using testing::H2Reply;
+using testing::Http2Frame;
+using testing::JigSamples;
+using testing::kGatewayToken;
+using testing::kOperatorToken;
+using testing::kViewerToken;
+using testing::RawExchange;
+using testing::RawIngest;
+using testing::RawReply;
+using testing::StartServer;
+using testing::TempDir;
+
+constexpr char kListDevices[] = "/uwb.v1.Fleet/ListDevices";
+constexpr char kStreamSamples[] = "/uwb.v1.Ingest/StreamSamples";
+
+// The server's thread count (in-process: this test's own).
+int Threads() {
+  std::ifstream status("/proc/self/status");
+  for (std::string line; std::getline(status, line);) {
+    if (line.rfind("Threads:", 0) == 0) return std::stoi(line.substr(8));
+  }
+  return -1;
+}
+
+std::string Settings() { return Http2Frame(testing::kSettingsFrame, 0, 0, ""); }
+
+std::string Preface() { return std::string(testing::kHttp2Preface) + Settings(); }
+
+class GrpcNegativeTest : public ::testing::Test {
+ protected:
+  void SetUp() override { Start(testing::WithTestTokens()); }
+
+  void Start(rpc::ServerConfig config) {
+    server_.reset();
+    server_ = StartServer(dir_, std::move(config));
+    ASSERT_NE(server_, nullptr);
+  }
+
+  int port() const { return server_->port(); }
+  std::string address() const { return absl::StrCat("127.0.0.1:", port()); }
+
+  // A normal client still gets its samples stored and acknowledged, and a read answers what it
+  // stored: the gateway is known with its last batch's time.
+  void ExpectHealthy(const std::string& after) {
+    SCOPED_TRACE("healthy after: " + after);
+    const std::string gateway = absl::StrCat("healthy-", ++healthy_checks_);
+    const int64_t before = *server_->store().samples().CountSamples();
+    const client::IngestTotals totals =
+        testing::SendAll(address(), kGatewayToken, JigSamples(1, healthy_checks_), gateway);
+    EXPECT_EQ(totals.accepted, 6);
+    EXPECT_EQ(*server_->store().samples().CountSamples(), before + 6);
+    auto fleet = v1::Fleet::NewStub(testing::PlainChannel(port()));
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + seconds(10));
+    context.AddMetadata("authorization", absl::StrCat("Bearer ", kViewerToken));
+    v1::GetGatewayRequest request;
+    request.set_id(gateway);
+    v1::Gateway got;
+    const grpc::Status read = fleet->GetGateway(&context, request, &got);
+    EXPECT_TRUE(read.ok()) << read.error_code() << " " << read.error_message();
+    EXPECT_GT(got.last_seen_ns(), 0);
+  }
+
+  TempDir dir_{"grpc-negative"};
+  std::unique_ptr<rpc::UwbServer> server_;
+  int healthy_checks_ = 0;
+};
+
+// --- Frames cut short or garbled: the connection is closed, nothing else is hurt -------------
+
+TEST_F(GrpcNegativeTest, TruncatedAndGarbledFramesCloseTheConnection) {
+  const std::string headers =
+      testing::HpackBlock(GrpcRequestHeaders(port(), kStreamSamples, kGatewayToken));
+  // The client half-closes after its bytes (it has nothing more to send): the server must then
+  // close too, and end the stream it had opened with RST_STREAM. gRPC 1.51 answers a header
+  // block it cannot decode on the stream, not with the connection-wide GOAWAY of RFC 9113.
+  const struct {
+    const char* what;
+    std::string bytes;
+    bool stream_reset;  // a stream was opened: the server resets it
+  } cases[] = {
+      {"garbage instead of the preface", "GET / HTTP/1.1\r\n\r\n\xff\xfe garbage", false},
+      {"a HEADERS frame that announces 100 bytes and brings 10",
+       Preface() +
+           Http2Frame(testing::kHeadersFrame, testing::kEndHeaders, 1, headers.substr(0, 10), 100),
+       true},
+      {"a HEADERS frame whose block is not HPACK",
+       Preface() +
+           Http2Frame(testing::kHeadersFrame, testing::kEndHeaders, 1, std::string(12, '\xff')),
+       true},
+      {"a frame larger than SETTINGS_MAX_FRAME_SIZE",
+       Preface() + Http2Frame(testing::kHeadersFrame, testing::kEndHeaders, 1, headers, 1 << 20),
+       true},
+      {"DATA on a stream that was never opened",
+       Preface() + Http2Frame(testing::kDataFrame, 0, 3, GrpcMessage("x")), false},
+      {"an ingest stream whose DATA frame announces 50 bytes and brings 8",
+       Preface() + Http2Frame(testing::kHeadersFrame, testing::kEndHeaders, 1, headers) +
+           Http2Frame(testing::kDataFrame, 0, 1, GrpcMessage("abc"), 50),
+       true},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.what);
+    const RawReply reply = RawExchange(port(), c.bytes, /*half_close=*/true, seconds(5));
+    EXPECT_TRUE(reply.closed) << "the server kept a broken connection open for 5 s";
+    const bool reset = std::count(reply.frame_types.begin(), reply.frame_types.end(),
+                                  testing::kRstStreamFrame) > 0;
+    EXPECT_EQ(reset, c.stream_reset);
+    std::printf("%s: closed %d, RST_STREAM %d, GOAWAY %s\n", c.what, reply.closed, reset,
+                reply.goaway_code ? absl::StrCat(*reply.goaway_code).c_str() : "none");
+    ExpectHealthy(c.what);
+  }
+  EXPECT_EQ(*server_->store().samples().CountSamples(), 6 * healthy_checks_)
+      << "only the health checks stored samples";
+}
+
+// --- gRPC messages that lie about themselves ---------------------------------------------------
+
+class GrpcNegativeHttp2Test : public GrpcNegativeTest {
+ protected:
+  void SetUp() override {
+    if (!testing::HaveNghttp2()) {
+      GTEST_SKIP() << "built without libnghttp2 (Debian: libnghttp2-dev; deploy/install-deps.sh "
+                      "installs it): the raw HTTP/2 request tests are skipped";
+    }
+    GrpcNegativeTest::SetUp();
+  }
+
+  H2Reply Call(const std::vector<std::pair<std::string, std::string>>& headers,
+               const std::string& body) {
+    return H2Call(port(), headers, body, /*end_stream=*/true, seconds(10));
+  }
+};
+
+TEST_F(GrpcNegativeHttp2Test, AWellFormedRawRequestIsAnsweredOk) {
+  // The harness itself: a correct request by hand gets the real answer.
+  const H2Reply reply =
+      Call(GrpcRequestHeaders(port(), kListDevices, kViewerToken), GrpcMessage(""));
+  ASSERT_TRUE(reply.answered);
+  EXPECT_EQ(reply.headers.at(":status"), "200");
+  EXPECT_EQ(reply.GrpcStatus(), 0) << reply.GrpcMessageText();
+}
+
+TEST_F(GrpcNegativeHttp2Test, APrefixThatPromisesMoreThanTheStreamBringsIsNeverTaken) {
+  // The stream ends 90 bytes short of the message its prefix announced. gRPC hands the method
+  // no message: a unary call fails with INTERNAL; the ingest stream sees a stream without
+  // batches and ends without an ack, so a gateway resends; nothing is stored either way.
+  const H2Reply unary = Call(GrpcRequestHeaders(port(), kListDevices, kViewerToken),
+                             GrpcMessage("0123456789", false, 100));
+  ASSERT_TRUE(unary.answered) << "no answer within 10 s";
+  std::printf("ListDevices, 10 of 100 bytes: grpc-status %d '%s'\n", unary.GrpcStatus(),
+              unary.GrpcMessageText().c_str());
+  EXPECT_EQ(unary.GrpcStatus(), static_cast<int>(grpc::StatusCode::INTERNAL));
+  const H2Reply ingest =
+      Call(GrpcRequestHeaders(port(), kStreamSamples, kGatewayToken),
+           GrpcMessage(BatchOf("gw-cut", 1, JigSamples(1, 3)).SerializeAsString(), false, 4000));
+  ASSERT_TRUE(ingest.answered) << "no answer within 10 s";
+  std::printf("StreamSamples, a batch 4000 bytes short: grpc-status %d, %zu bytes of acks\n",
+              ingest.GrpcStatus(), ingest.body.size());
+  EXPECT_TRUE(ingest.body.empty()) << "a cut batch was acknowledged";
+  EXPECT_EQ(*server_->store().samples().CountSamples(), 0);
+  ExpectHealthy("a prefix that promises more");
+}
+
+TEST_F(GrpcNegativeHttp2Test, AMessageOverTheMaximumSizeIsResourceExhausted) {
+  for (const char* path : {kListDevices, kStreamSamples}) {
+    SCOPED_TRACE(path);
+    const std::string token = path == std::string(kListDevices) ? kViewerToken : kGatewayToken;
+    // 5 MiB sent in full (the server takes 4 MiB).
+    const H2Reply full =
+        Call(GrpcRequestHeaders(port(), path, token), GrpcMessage(std::string(5 << 20, 'x')));
+    ASSERT_TRUE(full.answered) << "no answer within 10 s";
+    std::printf("%s, 5 MiB: grpc-status %d '%s'\n", path, full.GrpcStatus(),
+                full.GrpcMessageText().c_str());
+    EXPECT_EQ(full.GrpcStatus(), static_cast<int>(grpc::StatusCode::RESOURCE_EXHAUSTED));
+    EXPECT_NE(full.GrpcMessageText().find("larger than max"), std::string::npos);
+    // 64 MiB announced and never sent, the stream left open: gRPC 1.51 sizes a message when it
+    // is complete, so the call waits for the rest until its deadline (never longer), holding
+    // only the bytes that came.
+    std::vector<std::pair<std::string, std::string>> headers =
+        GrpcRequestHeaders(port(), path, token);
+    for (auto& [name, value] : headers) {
+      if (name == "grpc-timeout") value = "500m";
+    }
+    const H2Reply announced = H2Call(port(), headers, GrpcMessage("0123456789", false, 64 << 20),
+                                     /*end_stream=*/false, seconds(10));
+    ASSERT_TRUE(announced.answered) << "no answer within 10 s of a 500 ms deadline";
+    EXPECT_EQ(announced.GrpcStatus(), static_cast<int>(grpc::StatusCode::DEADLINE_EXCEEDED));
+    ExpectHealthy(path);
+  }
+  // The same through a real client.
+  std::string response;
+  const grpc::Status status = testing::GenericUnary(port(), kListDevices, kViewerToken,
+                                                    std::string(5 << 20, '\0'), &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << status.error_message();
+  ExpectHealthy("a 5 MiB request");
+}
+
+TEST_F(GrpcNegativeHttp2Test, ACompressedFlagWithoutAnEncodingStillParsesTheBytes) {
+  // gRPC 1.51 reads a message flagged compressed on a call without grpc-encoding as identity
+  // (the gRPC spec asks for INTERNAL): the bytes still go through the method's parser, so an
+  // empty request is served and garbage is INVALID_ARGUMENT as without the flag.
+  const H2Reply empty =
+      Call(GrpcRequestHeaders(port(), kListDevices, kViewerToken), GrpcMessage("", true));
+  ASSERT_TRUE(empty.answered);
+  EXPECT_EQ(empty.GrpcStatus(), 0) << empty.GrpcMessageText();
+  for (const auto& [path, token, names] :
+       {std::tuple{kListDevices, kViewerToken, kListDevices},
+        std::tuple{kStreamSamples, kGatewayToken, "message 1 of the stream"}}) {
+    SCOPED_TRACE(path);
+    const H2Reply reply =
+        Call(GrpcRequestHeaders(port(), path, token), GrpcMessage("\xff\xff garbage", true));
+    ASSERT_TRUE(reply.answered) << "no answer within 10 s";
+    std::printf("%s, compressed flag, no grpc-encoding, garbage: grpc-status %d '%s'\n", path,
+                reply.GrpcStatus(), reply.GrpcMessageText().c_str());
+    EXPECT_EQ(reply.GrpcStatus(), static_cast<int>(grpc::StatusCode::INVALID_ARGUMENT));
+    EXPECT_NE(reply.GrpcMessageText().find(names), std::string::npos);
+    ExpectHealthy(path);
+  }
+}
+
+TEST_F(GrpcNegativeHttp2Test, AWrongOrMissingContentTypeIsServedOnlyAsGrpc) {
+  // gRPC 1.51 logs a content-type that is not application/grpc and serves the call as gRPC
+  // anyway (no HTTP 415): what is checked is the body, as gRPC framing. A valid gRPC body is
+  // answered. A JSON body's first bytes read as a bad frame, and gRPC hands the method an empty
+  // message: the ingest stream refuses its empty gateway_id (nothing stored); a unary read
+  // answers as for an empty request (the caller's token still decides what it may read).
+  for (const char* content_type : {"application/json", ""}) {
+    SCOPED_TRACE(content_type);
+    for (const char* path : {kListDevices, kStreamSamples}) {
+      SCOPED_TRACE(path);
+      const std::string token = path == std::string(kListDevices) ? kViewerToken : kGatewayToken;
+      std::vector<std::pair<std::string, std::string>> headers =
+          GrpcRequestHeaders(port(), path, token);
+      headers.erase(std::remove_if(headers.begin(), headers.end(),
+                                   [](const auto& h) { return h.first == "content-type"; }),
+                    headers.end());
+      if (*content_type != '\0') headers.emplace_back("content-type", content_type);
+      const H2Reply json = Call(headers, "{\"gateway_id\": \"gw-json\"}");
+      ASSERT_TRUE(json.answered) << "no answer within 10 s";
+      std::printf("content-type '%s', %s, a JSON body: grpc-status %d '%s'\n", content_type, path,
+                  json.GrpcStatus(), json.GrpcMessageText().c_str());
+      EXPECT_NE(json.GrpcStatus(), -1) << "no gRPC status";
+      if (path == std::string(kStreamSamples)) {
+        EXPECT_EQ(json.GrpcStatus(), static_cast<int>(grpc::StatusCode::INVALID_ARGUMENT));
+        EXPECT_NE(json.GrpcMessageText().find("gateway_id ''"), std::string::npos)
+            << "the JSON's gateway_id was read";
+      }
+    }
+    const H2Reply grpc_body = Call(
+        [&] {
+          auto h = GrpcRequestHeaders(port(), kListDevices, kViewerToken);
+          for (auto& [name, value] : h) {
+            if (name == "content-type") value = content_type;
+          }
+          return h;
+        }(),
+        GrpcMessage(""));
+    ASSERT_TRUE(grpc_body.answered);
+    EXPECT_EQ(grpc_body.headers.at(":status"), "200");
+    EXPECT_EQ(grpc_body.GrpcStatus(), 0) << grpc_body.GrpcMessageText();
+    ExpectHealthy(content_type);
+  }
+  EXPECT_EQ(*server_->store().samples().CountSamples(), 6 * healthy_checks_);
+}
+
+// --- Bytes that are not the method's protobuf -------------------------------------------------
+
+TEST_F(GrpcNegativeTest, GarbageForStreamingAndUnaryMethodsIsInvalidArgument) {
+  const std::string garbage = "\xff\xff\xff\xff not a protobuf";
+  for (const auto& [method, token] :
+       {std::pair{"/uwb.v1.Positioning/WatchPositions", kViewerToken},
+        std::pair{"/uwb.v1.Calibration/WatchJob", kViewerToken},
+        std::pair{"/uwb.v1.Calibration/StartCalibration", kOperatorToken},
+        std::pair{"/uwb.v1.Fleet/GetGateway", kViewerToken}}) {
+    SCOPED_TRACE(method);
+    testing::GenericCall call(port(), method, token);
+    ASSERT_TRUE(call.Write(garbage));
+    EXPECT_FALSE(call.Read().has_value());
+    const grpc::Status status = call.Finish();
+    std::printf("%s with garbage: %d '%s'\n", method, status.error_code(),
+                status.error_message().c_str());
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << status.error_message();
+    EXPECT_NE(status.error_message().find(method), std::string::npos) << status.error_message();
+  }
+  std::string response;
+  const grpc::Status unknown =
+      testing::GenericUnary(port(), "/uwb.v1.Fleet/NoSuchMethod", kViewerToken, "", &response);
+  EXPECT_EQ(unknown.error_code(), grpc::StatusCode::UNIMPLEMENTED) << unknown.error_message();
+  ExpectHealthy("garbage requests");
+}
+
+// --- Thousands of streams ---------------------------------------------------------------------
+
+TEST_F(GrpcNegativeTest, ThousandsOfStreamsAreRefusedBeyondTheLimitAndLeaveNoThreadsBehind) {
+  constexpr int kStreams = 5000, kChannels = 4;
+  const int limit = rpc::StreamLimitOptions().max_gateway_streams;  // the default, 256
+  ExpectHealthy("start");  // gRPC's own threads exist before the baseline is taken
+  const int baseline = Threads();
+
+  std::vector<std::shared_ptr<grpc::Channel>> channels;
+  for (int k = 0; k < kChannels; ++k) {
+    grpc::ChannelArguments args;
+    args.SetInt("uwb.test.channel", k);  // a connection of its own
+    channels.push_back(
+        grpc::CreateCustomChannel(address(), grpc::InsecureChannelCredentials(), args));
+  }
+  static int kStarted;  // the tag of every StartCall; a Finish's tag is its Stream
+  struct Stream {
+    grpc::ClientContext context;
+    std::unique_ptr<grpc::ClientAsyncReaderWriter<v1::SampleBatch, v1::BatchAck>> call;
+    grpc::Status status;
+    bool finished = false;
+  };
+  grpc::CompletionQueue cq;
+  std::vector<std::unique_ptr<v1::Ingest::Stub>> stubs;
+  for (auto& channel : channels) stubs.push_back(v1::Ingest::NewStub(channel));
+  std::vector<std::unique_ptr<Stream>> streams;
+  for (int k = 0; k < kStreams; ++k) {
+    auto s = std::make_unique<Stream>();
+    s->context.set_deadline(std::chrono::system_clock::now() + seconds(30));
+    s->context.AddMetadata("authorization", absl::StrCat("Bearer ", kGatewayToken));
+    s->call = stubs[k % kChannels]->PrepareAsyncStreamSamples(&s->context, &cq);
+    s->call->StartCall(&kStarted);
+    s->call->Finish(&s->status, s.get());
+    streams.push_back(std::move(s));
+  }
+  // Takes completions until `want` streams have finished or 15 s have passed.
+  int finished = 0;
+  const auto take_until = [&](int want) {
+    const auto end = std::chrono::system_clock::now() + seconds(15);
+    void* tag = nullptr;
+    bool ok = false;
+    while (finished < want && cq.AsyncNext(&tag, &ok, end) == grpc::CompletionQueue::GOT_EVENT) {
+      if (tag != &kStarted) {
+        static_cast<Stream*>(tag)->finished = true;
+        ++finished;
+      }
+    }
+  };
+  take_until(kStreams - limit);
+  const int peak = Threads();
+  int refused = 0, other = 0;
+  std::string first_other;
+  for (const auto& s : streams) {
+    if (!s->finished) continue;
+    if (s->status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED &&
+        s->status.error_message().find("--max-streams-gateway") != std::string::npos) {
+      ++refused;
+    } else if (other++ == 0) {
+      first_other = absl::StrCat(s->status.error_code(), " ", s->status.error_message());
+    }
+  }
+  std::printf(
+      "%d streams: %d refused with RESOURCE_EXHAUSTED, %d other (%s), %d open; threads "
+      "%d before, %d with them open\n",
+      kStreams, refused, other, first_other.c_str(), kStreams - finished, baseline, peak);
+  EXPECT_EQ(refused, kStreams - limit);
+  EXPECT_EQ(other, 0) << first_other;
+  // Another role's streams have their own limit: an operator still ingests meanwhile.
+  {
+    RawIngest by_operator(port(), kOperatorToken);
+    EXPECT_TRUE(by_operator.Write(BatchOf("op-during", 1, JigSamples(1, 77))));
+    EXPECT_TRUE(by_operator.Read().has_value());
+    EXPECT_TRUE(by_operator.Finish().ok());
+  }
+
+  for (const auto& s : streams) s->context.TryCancel();
+  take_until(kStreams);
+  EXPECT_EQ(finished, kStreams) << "streams still open after their cancel";
+  cq.Shutdown();
+  void* tag = nullptr;
+  bool ok = false;
+  while (cq.Next(&tag, &ok)) {
+  }
+  streams.clear();
+  channels.clear();
+  stubs.clear();
+
+  // The slots come back once the server is done with the cancelled calls.
+  bool accepted = false;
+  for (int k = 0; k < 100 && !accepted; ++k) {
+    RawIngest next(port(), kGatewayToken);
+    accepted = next.Write(BatchOf("gw-after", 1, JigSamples(1, 78))) && next.Read().has_value();
+    next.Finish();
+    if (!accepted) std::this_thread::sleep_for(milliseconds(50));
+  }
+  EXPECT_TRUE(accepted) << "gateway slots were not released";
+  ExpectHealthy("5000 streams");
+  int after = Threads();
+  for (int k = 0; k < 50 && after > baseline + 8; ++k) {
+    std::this_thread::sleep_for(milliseconds(100));
+    after = Threads();
+  }
+  std::printf("threads after they closed: %d\n", after);
+  EXPECT_LE(after, baseline + 8);
+}
+
+// --- Deadlines that expire mid-stream ---------------------------------------------------------
+
+TEST_F(GrpcNegativeTest, AnIngestDeadlineMidStreamLosesNothingAckedAndStoresResendsOnce) {
+  const std::vector<RangingSample> samples = JigSamples(10000, 5);  // 60000, seqs 1..60000
+  constexpr size_t kBatch = 200;
+  std::vector<v1::SampleBatch> batches;
+  for (size_t at = 0; at < samples.size(); at += kBatch) {
+    const std::vector<RangingSample> part(
+        samples.begin() + static_cast<long>(at),
+        samples.begin() + static_cast<long>(std::min(at + kBatch, samples.size())));
+    batches.push_back(BatchOf("gw-deadline", batches.size() + 1, part));
+  }
+
+  auto stub = v1::Ingest::NewStub(testing::PlainChannel(port()));
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + milliseconds(300));
+  context.AddMetadata("authorization", absl::StrCat("Bearer ", kGatewayToken));
+  auto stream = stub->StreamSamples(&context);
+  std::vector<v1::BatchAck> acks;
+  std::thread reader([&] {
+    for (v1::BatchAck ack; stream->Read(&ack);) acks.push_back(ack);
+  });
+  size_t written = 0;
+  while (written < batches.size() && stream->Write(batches[written])) ++written;
+  stream->WritesDone();
+  reader.join();
+  const grpc::Status status = stream->Finish();
+  ASSERT_TRUE(server_->store().Flush().ok());
+  const int64_t stored = *server_->store().samples().CountSamples();
+  int64_t acked_accepted = 0;
+  for (const v1::BatchAck& ack : acks) acked_accepted += ack.accepted();
+  std::printf(
+      "deadline after 300 ms: %s; %zu of %zu batches written, %zu acked (%lld samples), "
+      "%lld samples stored\n",
+      status.error_message().c_str(), written, batches.size(), acks.size(),
+      static_cast<long long>(acked_accepted), static_cast<long long>(stored));
+  ASSERT_EQ(status.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << status.error_message();
+  ASSERT_LT(acks.size(), batches.size()) << "the deadline came after the last ack: no batch was "
+                                            "in flight (make the stream longer)";
+  EXPECT_GE(stored, acked_accepted);
+  EXPECT_LE(stored, static_cast<int64_t>(written * kBatch));
+
+  // Every acked batch is stored: sent again, each of its samples is a duplicate.
+  {
+    RawIngest again(port(), kGatewayToken);
+    for (const v1::BatchAck& ack : acks) {
+      ASSERT_TRUE(again.Write(batches[ack.batch_seq() - 1]));
+      const std::optional<v1::BatchAck> second = again.Read();
+      ASSERT_TRUE(second.has_value());
+      EXPECT_EQ(second->accepted(), 0u) << "batch " << ack.batch_seq();
+      EXPECT_EQ(second->duplicates(), ack.accepted()) << "batch " << ack.batch_seq();
+    }
+    EXPECT_TRUE(again.Finish().ok());
+  }
+  // A gateway resends everything unacked (here: everything): what the deadline cut off is
+  // stored now, what was committed anyway is a duplicate, nothing is stored twice.
+  const client::IngestTotals resent =
+      testing::SendAll(address(), kGatewayToken, samples, "gw-deadline", kBatch);
+  EXPECT_EQ(resent.duplicates, stored);
+  EXPECT_EQ(resent.accepted, static_cast<int64_t>(samples.size()) - stored);
+  EXPECT_EQ(*server_->store().samples().CountSamples(), static_cast<int64_t>(samples.size()));
+  ExpectHealthy("an ingest deadline");
+}
+
+TEST_F(GrpcNegativeTest, WatchesWithADeadlineEndWithDeadlineExceededAndFreeTheirSlot) {
+  rpc::ServerConfig config = testing::WithTestTokens();
+  config.stream_limits.max_viewer_streams = 1;
+  Start(config);
+  // Polls until a watch gets the only viewer slot again; the time that took.
+  const auto slot_free_within = [&](const std::function<grpc::Status()>& probe) {
+    const auto start = Clock::now();
+    grpc::Status last;
+    do {
+      last = probe();
+      if (last.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED) {
+        return std::chrono::duration_cast<milliseconds>(Clock::now() - start);
+      }
+      std::this_thread::sleep_for(milliseconds(20));
+    } while (Clock::now() - start < seconds(3));
+    ADD_FAILURE() << "the slot was not freed within 3 s: " << last.error_message();
+    return milliseconds(-1);
+  };
+
+  // A position watch holds the slot (a second one is refused) until its deadline.
+  grpc::Status first;
+  std::thread holder([&] { first = testing::ProbeWatch(port(), kViewerToken, milliseconds(600)); });
+  std::this_thread::sleep_for(milliseconds(200));
+  const grpc::Status refused = testing::ProbeWatch(port(), kViewerToken, milliseconds(50));
+  holder.join();
+  EXPECT_EQ(first.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << first.error_message();
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
+  EXPECT_NE(refused.error_message().find("--max-streams-viewer"), std::string::npos);
+  const milliseconds position_free =
+      slot_free_within([&] { return testing::ProbeWatch(port(), kViewerToken, milliseconds(50)); });
+
+  // A job watch on a job queued behind others (one worker, each job ~0.1 s).
+  {
+    client::Connection c;
+    c.server = address();
+    c.token = kGatewayToken;
+    client::GatewayOptions options;
+    options.gateway_id = "gw-jobs";
+    client::GatewayStream stream(c, options);
+    for (const RangingSample& s :
+         sim::SimulateJig({.devices = 8, .distance_m = 2, .samples_per_pair = 300}, {}, {}, 3)
+             .samples) {
+      ASSERT_TRUE(stream.Add(s).ok());
+    }
+    ASSERT_TRUE(stream.Close().ok());
+  }
+  auto calibration = v1::Calibration::NewStub(testing::PlainChannel(port()));
+  v1::StartCalibrationRequest start;
+  start.set_method("paper");
+  start.set_reference("jig:2");
+  v1::CalibrationJob job;
+  for (int k = 0; k < 12; ++k) {
+    grpc::ClientContext context;
+    context.AddMetadata("authorization", absl::StrCat("Bearer ", kOperatorToken));
+    ASSERT_TRUE(calibration->StartCalibration(&context, start, &job).ok());
+  }
+  const auto watch_job = [&](milliseconds deadline, int* updates) {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + deadline);
+    context.AddMetadata("authorization", absl::StrCat("Bearer ", kViewerToken));
+    v1::WatchJobRequest request;
+    request.set_job_id(job.job_id());
+    auto reader = calibration->WatchJob(&context, request);
+    for (v1::CalibrationJob update; reader->Read(&update);) ++*updates;
+    return reader->Finish();
+  };
+  int updates = 0;
+  const grpc::Status watched = watch_job(milliseconds(300), &updates);
+  EXPECT_EQ(watched.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << watched.error_message();
+  EXPECT_GE(updates, 1) << "the job's state comes first";
+  int ignored = 0;
+  const milliseconds job_free =
+      slot_free_within([&] { return watch_job(milliseconds(50), &ignored); });
+  std::printf(
+      "viewer slot free again %lld ms after a position watch's deadline, %lld ms after a "
+      "job watch's\n",
+      static_cast<long long>(position_free.count()), static_cast<long long>(job_free.count()));
+  ExpectHealthy("watch deadlines");
+}
+
+}  // namespace
+}  // namespace uwb

@@ -5,7 +5,9 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 root=../..
-rm -rf corpus && mkdir -p corpus/{ds_twr,reference,sample_batch}
+# Only the corpora made here: the sample_log and fleet_file seeds are hand-written files.
+generated=(ds_twr reference sample_batch token_file flags)
+for d in "${generated[@]}"; do rm -rf "corpus/$d" && mkdir -p "corpus/$d"; done
 
 # ds_twr: six 5-byte little-endian stamps and a 4-byte pair delay, from the reference vectors.
 python3 - "$root/tests/data/ds_twr_exchanges.csv" <<'PY'
@@ -35,3 +37,19 @@ encode valid <<<"gateway_id: \"gw-1\" batch_seq: 1 samples { $sample time_ns: 17
 encode seqless <<<"gateway_id: \"gw-1\" batch_seq: 2 samples { $sample }"
 encode mixed <<<"gateway_id: \"gw-2\" batch_seq: 3 samples { $sample seq: 1 } samples { initiator: \"A0\" responder: \"A0\" seq: 2 } samples { $sample seq: 3 rx_power_dbm: -80.5 }"
 encode bad_gateway <<<"gateway_id: \"gw\\n2\" batch_seq: 4 samples { $sample }"
+
+# token_file: server token files (and the same bytes as a client's one-token file).
+printf '# site tokens\ngateway 0123456789abcdef0 gw-hall\n\n  # ops team\noperator fedcba98765432100\nviewer viewer-token-000000\n' > corpus/token_file/roles
+printf 'operator abc#defghijklmnop0123 ops\r\n\tviewer\tviewer-token-111111\t\n' > corpus/token_file/hash_tabs
+printf '  gateway-token-0123456789\n' > corpus/token_file/client_token
+printf 'admin 0123456789abcdef0\n' > corpus/token_file/bad_role
+
+# flags: NUL-separated words; "env:" words are environment entries.
+python3 - <<'PY'
+def write(name, words):
+    open(f"corpus/flags/{name}", "wb").write(b"\0".join(words))
+write("mixed", [b"--listen", b"127.0.0.1:0", b"--samples=10", b"--json", b"positional", b"--distance", b"3.5"])
+write("env", [b"-h", b"env:UWB_SAMPLES=12", b"env:UWB_JSON=false", b"env:UWB_TYPO=1"])
+write("bad_values", [b"--max-streams-gateway", b"-1", b"--insecure-no-auth=yes"])
+write("unknown", [b"--sample", b"3", b"--", b"--token-file"])
+PY

@@ -9,6 +9,7 @@ extern char** environ;
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "server/core/printable.h"
 
 namespace uwb {
 
@@ -40,7 +41,7 @@ absl::Status FlagSet::Parse(const std::vector<std::string>& args) {
     const FlagSpec* spec = Find(name);
     if (spec == nullptr) {
       return absl::InvalidArgumentError(
-          absl::StrCat("unknown flag --", name, "; accepted flags:\n", Usage()));
+          absl::StrCat("unknown flag --", Printable(name), "; accepted flags:\n", Usage()));
     }
     if (spec->is_bool) {
       if (!has_value) value = "true";
@@ -58,7 +59,7 @@ absl::Status FlagSet::Parse(const std::vector<std::string>& args) {
 absl::Status FlagSet::Set(const FlagSpec& spec, const std::string& origin, std::string value) {
   if (spec.is_bool && value != "true" && value != "false") {
     return absl::InvalidArgumentError(
-        absl::StrCat(origin, ": '", value, "' is not a boolean; use true or false"));
+        absl::StrCat(origin, ": '", Printable(value), "' is not a boolean; use true or false"));
   }
   values_[spec.name] = std::move(value);
   return absl::OkStatus();
@@ -124,8 +125,9 @@ absl::StatusOr<int64_t> FlagSet::Int(const std::string& name, int64_t min, int64
   char* end = nullptr;
   const long long value = std::strtoll(text.c_str(), &end, 10);
   if (text.empty() || *end != '\0' || errno == ERANGE || value < min || value > max) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "%s: '%s' is not accepted; expected an integer in [%d, %d]", Origin(name), text, min, max));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("%s: '%s' is not accepted; expected an integer in [%d, %d]", Origin(name),
+                        Printable(text), min, max));
   }
   return value;
 }
@@ -135,8 +137,9 @@ absl::StatusOr<double> FlagSet::Double(const std::string& name, double min, doub
   char* end = nullptr;
   const double value = std::strtod(text.c_str(), &end);
   if (text.empty() || *end != '\0' || !std::isfinite(value) || value < min || value > max) {
-    return absl::InvalidArgumentError(absl::StrFormat(
-        "%s: '%s' is not accepted; expected a number in [%g, %g]", Origin(name), text, min, max));
+    return absl::InvalidArgumentError(
+        absl::StrFormat("%s: '%s' is not accepted; expected a number in [%g, %g]", Origin(name),
+                        Printable(text), min, max));
   }
   return value;
 }

@@ -1,6 +1,7 @@
 #include "server/util/flags.h"
 
 #include "gtest/gtest.h"
+#include "server/core/printable.h"
 
 namespace uwb {
 namespace {
@@ -44,6 +45,27 @@ TEST(FlagsTest, BadValuesNameTheFlagTheValueAndTheRange) {
   EXPECT_FALSE(g.Parse({"--samples"}).ok());
   FlagSet h = MakeFlags();
   EXPECT_FALSE(h.Parse({"--json=maybe"}).ok());
+}
+
+// Fuzz finding (flags_fuzz): argv bytes are anything; errors quoted them raw, not UTF-8.
+TEST(FlagsTest, ErrorsQuoteNamesAndValuesAsValidUtf8) {
+  FlagSet unknown = MakeFlags();
+  const absl::Status s =
+      unknown.Parse({"--inse\xe2"
+                     "cure"});
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_TRUE(IsValidUtf8(std::string(s.message()))) << s;
+  EXPECT_NE(s.message().find("unknown flag --inse\\xE2cure"), std::string::npos) << s;
+
+  FlagSet values = MakeFlags();
+  ASSERT_TRUE(values.Parse({"--samples", "1\xff", "--distance", "2\xc3"}).ok());
+  const absl::Status i = values.Int("samples", 1, 10).status();
+  EXPECT_EQ(i.message(), "--samples: '1\\xFF' is not accepted; expected an integer in [1, 10]");
+  const absl::Status d = values.Double("distance", 0, 10).status();
+  EXPECT_TRUE(IsValidUtf8(std::string(d.message()))) << d;
+  FlagSet boolean = MakeFlags();
+  const absl::Status b = boolean.Parse({"--json=\x1b[2Jyes"});
+  EXPECT_EQ(b.message(), "--json: '\\u{1B}[2Jyes' is not a boolean; use true or false");
 }
 
 TEST(FlagsTest, EnvironmentNameRuleIsPrefixAndUpperCaseWithUnderscores) {

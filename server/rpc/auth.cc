@@ -10,6 +10,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "server/core/printable.h"
 #include "server/rpc/call_method.h"
 #include "server/util/log.h"
 
@@ -77,7 +78,8 @@ absl::StatusOr<Authorizer> Authorizer::FromFile(const std::string& path) {
     } else if (role_text == "viewer") {
       p.role = Role::kViewer;
     } else {
-      return error(absl::StrCat("role '", role_text, "' is unknown"));
+      // The file's bytes may be anything: quoted as valid UTF-8 (fuzz finding).
+      return error(absl::StrCat("role '", Printable(role_text), "' is unknown"));
     }
     if (token.size() < 16) return error("the token is missing or shorter than 16 characters");
     p.named = fields.size() == 3;

@@ -2,6 +2,7 @@
 
 #include "grpcpp/test/server_context_test_spouse.h"
 #include "gtest/gtest.h"
+#include "server/core/printable.h"
 #include "server/rpc/auth.h"
 #include "tests/rpc/test_server.h"
 
@@ -56,6 +57,19 @@ TEST(AuthFileTest, NamedTellsAGivenNameFromAMadeUpOne) {
   EXPECT_EQ(named->name, "gw-hall");
   EXPECT_FALSE(anonymous->named);
   EXPECT_EQ(anonymous->name, "gateway@line2");
+}
+
+// Fuzz finding (token_file_fuzz): an unknown role was quoted raw, so bytes that are not UTF-8
+// made an error a strict reader (a JSON log, a terminal) cannot take.
+TEST(AuthFileTest, AnUnknownRoleIsQuotedAsValidUtf8) {
+  testing::TempDir dir("auth-utf8");
+  const absl::StatusOr<rpc::Authorizer> a =
+      rpc::Authorizer::FromFile(Write(dir, "  gat\xbe\xbe\x1b[2J gateway-token-0123456789\n"));
+  ASSERT_FALSE(a.ok());
+  EXPECT_TRUE(IsValidUtf8(std::string(a.status().message()))) << a.status();
+  EXPECT_NE(a.status().message().find(":1: role 'gat\\xBE\\xBE\\u{1B}[2J' is unknown"),
+            std::string::npos)
+      << a.status();
 }
 
 TEST(AuthFileTest, BadLinesNameTheLineAndTheRule) {

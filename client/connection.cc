@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
@@ -47,7 +48,9 @@ absl::StatusOr<std::string> ReadTokenFile(const std::string& path, std::string* 
   std::stringstream text;
   text << in.rdbuf();
   const std::string token(absl::StripAsciiWhitespace(text.str()));
-  if (token.empty() || token.find_first_of(" \t\r\n") != std::string::npos) {
+  // Any blank inside, \v and \f too: the server splits its token file's lines at every one, so
+  // a token holding one could never be listed there (fuzz finding).
+  if (token.empty() || std::any_of(token.begin(), token.end(), absl::ascii_isspace)) {
     return absl::InvalidArgumentError(absl::StrCat(
         "--token-file: '", path, "' must hold one token (blanks around it are ignored)"));
   }

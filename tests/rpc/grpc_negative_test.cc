@@ -1,17 +1,15 @@
 // What a broken or hostile client can do to the gRPC edge of a real server on loopback, and what
-// it answers: HTTP/2 frames cut short or garbled (the connection is closed, with GOAWAY where the
-// protocol says so); gRPC messages whose 5-byte prefix lies, is too large or claims compression
+// it answers: HTTP/2 frames cut short or garbled (the stream is reset, the connection closed);
+// gRPC messages whose 5-byte prefix lies, is too large or claims compression
 // that was never negotiated; wrong or missing content types; bytes that are not the method's
 // protobuf; thousands of streams at once (refused beyond the per-role limit, threads back to
 // the baseline after); deadlines that expire in the middle of an ingest stream (nothing acked is
 // lost, nothing resent is stored twice) and of watch streams (their slots are freed). After
 // every case the server must still ingest and answer reads.
 #include <algorithm>
-#include <atomic>
 #include <fstream>
 #include <functional>
 #include <memory>
-#include <set>
 #include <string>
 #include <thread>
 #include <tuple>

@@ -73,6 +73,13 @@ class GrpcNegativeTest : public ::testing::Test {
     ASSERT_NE(server_, nullptr);
   }
 
+  // The default test configuration with one gateway stream slot: a leak shows at once.
+  static rpc::ServerConfig OneGatewayStream() {
+    rpc::ServerConfig config = testing::WithTestTokens();
+    config.stream_limits.max_gateway_streams = 1;
+    return config;
+  }
+
   int port() const { return server_->port(); }
   std::string address() const { return absl::StrCat("127.0.0.1:", port()); }
 
@@ -80,6 +87,16 @@ class GrpcNegativeTest : public ::testing::Test {
   // stored: the gateway is known with its last batch's time.
   void ExpectHealthy(const std::string& after) {
     SCOPED_TRACE("healthy after: " + after);
+    // The broken calls gave their stream slots back (with OneGatewayStream(), a slot kept by
+    // a broken call refuses every gateway from here on).
+    grpc::Status slot;
+    for (const auto end = Clock::now() + seconds(3); Clock::now() < end;) {
+      RawIngest probe(port(), kGatewayToken);
+      slot = probe.Finish();
+      if (slot.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED) break;
+      std::this_thread::sleep_for(milliseconds(20));
+    }
+    EXPECT_TRUE(slot.ok()) << slot.error_code() << " " << slot.error_message();
     const std::string gateway = absl::StrCat("healthy-", ++healthy_checks_);
     const int64_t before = *server_->store().samples().CountSamples();
     const client::IngestTotals totals =
@@ -106,6 +123,7 @@ class GrpcNegativeTest : public ::testing::Test {
 // --- Frames cut short or garbled: the connection is closed, nothing else is hurt -------------
 
 TEST_F(GrpcNegativeTest, TruncatedAndGarbledFramesCloseTheConnection) {
+  Start(OneGatewayStream());
   const std::string headers =
       testing::HpackBlock(GrpcRequestHeaders(port(), kStreamSamples, kGatewayToken));
   // The client half-closes after its bytes (it has nothing more to send): the server must then
@@ -259,7 +277,7 @@ TEST_F(GrpcNegativeHttp2Test, AWrongOrMissingContentTypeIsServedOnlyAsGrpc) {
   // gRPC 1.51 logs a content-type that is not application/grpc and serves the call as gRPC
   // anyway (no HTTP 415): what is checked is the body, as gRPC framing. A valid gRPC body is
   // answered. A JSON body's first bytes read as a bad frame, and gRPC hands the method an empty
-  // message: the ingest stream refuses its empty gateway_id (nothing stored); a unary read
+  // message or none: the ingest stream acks nothing and stores nothing; a unary read
   // answers as for an empty request (the caller's token still decides what it may read).
   for (const char* content_type : {"application/json", ""}) {
     SCOPED_TRACE(content_type);
@@ -278,9 +296,14 @@ TEST_F(GrpcNegativeHttp2Test, AWrongOrMissingContentTypeIsServedOnlyAsGrpc) {
                   json.GrpcStatus(), json.GrpcMessageText().c_str());
       EXPECT_NE(json.GrpcStatus(), -1) << "no gRPC status";
       if (path == std::string(kStreamSamples)) {
-        EXPECT_EQ(json.GrpcStatus(), static_cast<int>(grpc::StatusCode::INVALID_ARGUMENT));
-        EXPECT_NE(json.GrpcMessageText().find("gateway_id ''"), std::string::npos)
-            << "the JSON's gateway_id was read";
+        // The stream either has no message or an empty one (gRPC decides, by how the bytes
+        // arrived): ended without an ack, or refused for its empty gateway_id.
+        EXPECT_TRUE(json.body.empty()) << "a JSON body was acknowledged";
+        if (json.GrpcStatus() != 0) {
+          EXPECT_EQ(json.GrpcStatus(), static_cast<int>(grpc::StatusCode::INVALID_ARGUMENT));
+          EXPECT_NE(json.GrpcMessageText().find("gateway_id ''"), std::string::npos)
+              << "the JSON's gateway_id was read";
+        }
       }
     }
     const H2Reply grpc_body = Call(
@@ -562,8 +585,16 @@ TEST_F(GrpcNegativeTest, WatchesWithADeadlineEndWithDeadlineExceededAndFreeTheir
     for (v1::CalibrationJob update; reader->Read(&update);) ++*updates;
     return reader->Finish();
   };
+  // The last position probe may still hold the slot for a moment (a watch notices its end
+  // within the tracker's 200 ms wait), so the job watch waits for it like any client would.
   int updates = 0;
-  const grpc::Status watched = watch_job(milliseconds(300), &updates);
+  grpc::Status watched;
+  for (const auto end = Clock::now() + seconds(3); Clock::now() < end;) {
+    updates = 0;
+    watched = watch_job(milliseconds(300), &updates);
+    if (watched.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED) break;
+    std::this_thread::sleep_for(milliseconds(20));
+  }
   EXPECT_EQ(watched.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << watched.error_message();
   EXPECT_GE(updates, 1) << "the job's state comes first";
   int ignored = 0;

@@ -351,106 +351,180 @@ TEST_F(GrpcNegativeTest, GarbageForStreamingAndUnaryMethodsIsInvalidArgument) {
 
 // --- Thousands of streams ---------------------------------------------------------------------
 
-TEST_F(GrpcNegativeTest, ThousandsOfStreamsAreRefusedBeyondTheLimitAndLeaveNoThreadsBehind) {
-  constexpr int kStreams = 5000, kChannels = 4;
-  const int limit = rpc::StreamLimitOptions().max_gateway_streams;  // the default, 256
-  ExpectHealthy("start");  // gRPC's own threads exist before the baseline is taken
-  const int baseline = Threads();
+// `count` streams opened at once on a completion queue, spread over `channels` connections of
+// their own; each ends when the server finishes it or the test cancels it.
+class StreamFlood {
+ public:
+  // Starts call `k` with `context` on `cq`: StartCall with `start_tag`, Finish into `status`
+  // with `finish_tag`. Returns the call object, kept until the flood is destroyed.
+  using Open = std::function<std::shared_ptr<void>(
+      const std::shared_ptr<grpc::Channel>& channel, grpc::ClientContext* context,
+      grpc::CompletionQueue* cq, void* start_tag, grpc::Status* status, void* finish_tag)>;
 
-  std::vector<std::shared_ptr<grpc::Channel>> channels;
-  for (int k = 0; k < kChannels; ++k) {
-    grpc::ChannelArguments args;
-    args.SetInt("uwb.test.channel", k);  // a connection of its own
-    channels.push_back(
-        grpc::CreateCustomChannel(address(), grpc::InsecureChannelCredentials(), args));
+  StreamFlood(const std::string& address, const std::string& token, int count, int channels,
+              const Open& open) {
+    for (int k = 0; k < channels; ++k) {
+      grpc::ChannelArguments args;
+      args.SetInt("uwb.test.channel", k);  // a connection of its own
+      channels_.push_back(
+          grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args));
+    }
+    for (int k = 0; k < count; ++k) {
+      auto s = std::make_unique<Stream>();
+      s->context.set_deadline(std::chrono::system_clock::now() + seconds(30));
+      s->context.AddMetadata("authorization", absl::StrCat("Bearer ", token));
+      s->call = open(channels_[static_cast<size_t>(k % channels)], &s->context, &cq_, &started_,
+                     &s->status, s.get());
+      streams_.push_back(std::move(s));
+    }
   }
-  static int kStarted;  // the tag of every StartCall; a Finish's tag is its Stream
-  struct Stream {
-    grpc::ClientContext context;
-    std::unique_ptr<grpc::ClientAsyncReaderWriter<v1::SampleBatch, v1::BatchAck>> call;
-    grpc::Status status;
-    bool finished = false;
-  };
-  grpc::CompletionQueue cq;
-  std::vector<std::unique_ptr<v1::Ingest::Stub>> stubs;
-  for (auto& channel : channels) stubs.push_back(v1::Ingest::NewStub(channel));
-  std::vector<std::unique_ptr<Stream>> streams;
-  for (int k = 0; k < kStreams; ++k) {
-    auto s = std::make_unique<Stream>();
-    s->context.set_deadline(std::chrono::system_clock::now() + seconds(30));
-    s->context.AddMetadata("authorization", absl::StrCat("Bearer ", kGatewayToken));
-    s->call = stubs[k % kChannels]->PrepareAsyncStreamSamples(&s->context, &cq);
-    s->call->StartCall(&kStarted);
-    s->call->Finish(&s->status, s.get());
-    streams.push_back(std::move(s));
+
+  ~StreamFlood() {
+    CancelAll();
+    WaitFinished(static_cast<int>(streams_.size()));
+    cq_.Shutdown();
+    void* tag = nullptr;
+    bool ok = false;
+    while (cq_.Next(&tag, &ok)) {
+    }
   }
+
   // Takes completions until `want` streams have finished or 15 s have passed.
-  int finished = 0;
-  const auto take_until = [&](int want) {
+  void WaitFinished(int want) {
     const auto end = std::chrono::system_clock::now() + seconds(15);
     void* tag = nullptr;
     bool ok = false;
-    while (finished < want && cq.AsyncNext(&tag, &ok, end) == grpc::CompletionQueue::GOT_EVENT) {
-      if (tag != &kStarted) {
+    while (finished_ < want && cq_.AsyncNext(&tag, &ok, end) == grpc::CompletionQueue::GOT_EVENT) {
+      if (tag != &started_) {
         static_cast<Stream*>(tag)->finished = true;
-        ++finished;
+        ++finished_;
       }
     }
-  };
-  take_until(kStreams - limit);
-  const int peak = Threads();
-  int refused = 0, other = 0;
-  std::string first_other;
-  for (const auto& s : streams) {
-    if (!s->finished) continue;
-    if (s->status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED &&
-        s->status.error_message().find("--max-streams-gateway") != std::string::npos) {
-      ++refused;
-    } else if (other++ == 0) {
-      first_other = absl::StrCat(s->status.error_code(), " ", s->status.error_message());
-    }
   }
-  std::printf(
-      "%d streams: %d refused with RESOURCE_EXHAUSTED, %d other (%s), %d open; threads "
-      "%d before, %d with them open\n",
-      kStreams, refused, other, first_other.c_str(), kStreams - finished, baseline, peak);
-  EXPECT_EQ(refused, kStreams - limit);
-  EXPECT_EQ(other, 0) << first_other;
-  // Another role's streams have their own limit: an operator still ingests meanwhile.
+
+  void CancelAll() {
+    for (const auto& s : streams_) s->context.TryCancel();
+  }
+
+  int finished() const { return finished_; }
+
+  // The finished streams refused with RESOURCE_EXHAUSTED naming `flag`; the first other
+  // answer goes to `other`.
+  int Refused(const std::string& flag, std::string* other) const {
+    int refused = 0;
+    for (const auto& s : streams_) {
+      if (!s->finished) continue;
+      if (s->status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED &&
+          s->status.error_message().find(flag) != std::string::npos) {
+        ++refused;
+      } else if (other->empty()) {
+        *other = absl::StrCat(s->status.error_code(), " ", s->status.error_message());
+      }
+    }
+    return refused;
+  }
+
+ private:
+  struct Stream {
+    grpc::ClientContext context;
+    std::shared_ptr<void> call;
+    grpc::Status status;
+    bool finished = false;
+  };
+  std::vector<std::shared_ptr<grpc::Channel>> channels_;
+  grpc::CompletionQueue cq_;
+  int started_ = 0;  // the tag of every StartCall; a Finish's tag is its Stream
+  int finished_ = 0;
+  std::vector<std::unique_ptr<Stream>> streams_;
+};
+
+// Polls until the thread count is back within `slack` of `baseline` (at most 5 s).
+int ThreadsBackTo(int baseline, int slack) {
+  int now = Threads();
+  for (int k = 0; k < 50 && now > baseline + slack; ++k) {
+    std::this_thread::sleep_for(milliseconds(100));
+    now = Threads();
+  }
+  return now;
+}
+
+TEST_F(GrpcNegativeTest, FiveThousandIngestStreamsAreRefusedBeyondTheLimitAndAllEnd) {
+  constexpr int kStreams = 5000;
+  const int limit = rpc::StreamLimitOptions().max_gateway_streams;  // the default, 256
+  ExpectHealthy("start");  // gRPC's own threads exist before the baseline is taken
+  const int baseline = Threads();
   {
+    StreamFlood flood(
+        address(), kGatewayToken, kStreams, 4,
+        [](const std::shared_ptr<grpc::Channel>& channel, grpc::ClientContext* context,
+           grpc::CompletionQueue* cq, void* start, grpc::Status* status, void* finish) {
+          auto stub = v1::Ingest::NewStub(channel);
+          std::shared_ptr<grpc::ClientAsyncReaderWriter<v1::SampleBatch, v1::BatchAck>> call =
+              stub->PrepareAsyncStreamSamples(context, cq);
+          call->StartCall(start);
+          call->Finish(status, finish);
+          return std::shared_ptr<void>(call);
+        });
+    flood.WaitFinished(kStreams - limit);
+    const int peak = Threads();
+    std::string other;
+    const int refused = flood.Refused("--max-streams-gateway", &other);
+    std::printf(
+        "%d ingest streams: %d refused with RESOURCE_EXHAUSTED, %d open; threads %d before, %d "
+        "with them open\n",
+        kStreams, refused, kStreams - flood.finished(), baseline, peak);
+    EXPECT_EQ(refused, kStreams - limit);
+    EXPECT_EQ(flood.finished(), kStreams - limit) << other;
+    // Another role's streams have their own limit: an operator still ingests meanwhile.
     RawIngest by_operator(port(), kOperatorToken);
     EXPECT_TRUE(by_operator.Write(BatchOf("op-during", 1, JigSamples(1, 77))));
     EXPECT_TRUE(by_operator.Read().has_value());
     EXPECT_TRUE(by_operator.Finish().ok());
-  }
 
-  for (const auto& s : streams) s->context.TryCancel();
-  take_until(kStreams);
-  EXPECT_EQ(finished, kStreams) << "streams still open after their cancel";
-  cq.Shutdown();
-  void* tag = nullptr;
-  bool ok = false;
-  while (cq.Next(&tag, &ok)) {
+    flood.CancelAll();
+    flood.WaitFinished(kStreams);
+    EXPECT_EQ(flood.finished(), kStreams) << "streams still open after their cancel";
   }
-  streams.clear();
-  channels.clear();
-  stubs.clear();
+  ExpectHealthy("5000 ingest streams");  // waits for the gateway slots to come back
+  const int after = ThreadsBackTo(baseline, 8);
+  std::printf("threads after they closed: %d\n", after);
+  EXPECT_LE(after, baseline + 8);
+}
 
-  // The slots come back once the server is done with the cancelled calls.
-  bool accepted = false;
-  for (int k = 0; k < 100 && !accepted; ++k) {
-    RawIngest next(port(), kGatewayToken);
-    accepted = next.Write(BatchOf("gw-after", 1, JigSamples(1, 78))) && next.Read().has_value();
-    next.Finish();
-    if (!accepted) std::this_thread::sleep_for(milliseconds(50));
+// Every open position watch takes a server thread (the synchronous API): the limit is what keeps
+// the thread count bounded, and the threads end with the watches.
+TEST_F(GrpcNegativeTest, TwoThousandPositionWatchesAreRefusedBeyondTheLimitAndTheirThreadsEnd) {
+  constexpr int kWatches = 2000;
+  const int limit = rpc::StreamLimitOptions().max_viewer_streams;  // the default, 256
+  ExpectHealthy("start");
+  const int baseline = Threads();
+  {
+    StreamFlood flood(
+        address(), kViewerToken, kWatches, 2,
+        [](const std::shared_ptr<grpc::Channel>& channel, grpc::ClientContext* context,
+           grpc::CompletionQueue* cq, void* start, grpc::Status* status, void* finish) {
+          auto stub = v1::Positioning::NewStub(channel);
+          std::shared_ptr<grpc::ClientAsyncReader<v1::TagPosition>> call =
+              stub->PrepareAsyncWatchPositions(context, v1::WatchPositionsRequest(), cq);
+          call->StartCall(start);
+          call->Finish(status, finish);
+          return std::shared_ptr<void>(call);
+        });
+    flood.WaitFinished(kWatches - limit);
+    const int peak = Threads();
+    std::string other;
+    const int refused = flood.Refused("--max-streams-viewer", &other);
+    std::printf("%d position watches: %d refused, %d open; threads %d before, %d with them open\n",
+                kWatches, refused, kWatches - flood.finished(), baseline, peak);
+    EXPECT_EQ(refused, kWatches - limit);
+    EXPECT_EQ(flood.finished(), kWatches - limit) << other;
+    EXPECT_LE(peak, baseline + limit + 64) << "more threads than open watches";
+    flood.CancelAll();
+    flood.WaitFinished(kWatches);
+    EXPECT_EQ(flood.finished(), kWatches) << "watches still open after their cancel";
   }
-  EXPECT_TRUE(accepted) << "gateway slots were not released";
-  ExpectHealthy("5000 streams");
-  int after = Threads();
-  for (int k = 0; k < 50 && after > baseline + 8; ++k) {
-    std::this_thread::sleep_for(milliseconds(100));
-    after = Threads();
-  }
+  ExpectHealthy("2000 position watches");
+  const int after = ThreadsBackTo(baseline, 8);
   std::printf("threads after they closed: %d\n", after);
   EXPECT_LE(after, baseline + 8);
 }

@@ -634,7 +634,7 @@ TEST_F(GrpcNegativeTest, WatchesWithADeadlineEndWithDeadlineExceededAndFreeTheir
   EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
   EXPECT_NE(refused.error_message().find("--max-streams-viewer"), std::string::npos);
 
-  // A job watch on a job queued behind others (one worker, each job ~0.1 s).
+  // A job watch on a job queued behind others (one worker).
   {
     client::Connection c;
     c.server = address();
@@ -653,12 +653,25 @@ TEST_F(GrpcNegativeTest, WatchesWithADeadlineEndWithDeadlineExceededAndFreeTheir
   v1::StartCalibrationRequest start;
   start.set_method("paper");
   start.set_reference("jig:2");
+  // Jobs are started until twenty of them wait in the queue (one runs in ~20 ms, and a loaded
+  // machine starts them slower): the watched job, the last, waits behind those.
   v1::CalibrationJob job;
-  for (int k = 0; k < 12; ++k) {
+  std::vector<int64_t> started;
+  for (int k = 0; k < 200; ++k) {
     grpc::ClientContext context;
     context.AddMetadata("authorization", absl::StrCat("Bearer ", kOperatorToken));
     ASSERT_TRUE(calibration->StartCalibration(&context, start, &job).ok());
+    started.push_back(job.job_id());
+    if (started.size() < 21) continue;
+    grpc::ClientContext get_context;
+    get_context.AddMetadata("authorization", absl::StrCat("Bearer ", kViewerToken));
+    v1::GetJobRequest get;
+    get.set_job_id(started[started.size() - 21]);
+    v1::CalibrationJob earlier;
+    ASSERT_TRUE(calibration->GetJob(&get_context, get, &earlier).ok());
+    if (earlier.status() == v1::JOB_STATUS_QUEUED) break;
   }
+  v1::CalibrationJob last_state;
   const auto watch_job = [&](milliseconds deadline, int* updates) {
     grpc::ClientContext context;
     context.set_deadline(std::chrono::system_clock::now() + deadline);
@@ -666,7 +679,7 @@ TEST_F(GrpcNegativeTest, WatchesWithADeadlineEndWithDeadlineExceededAndFreeTheir
     v1::WatchJobRequest request;
     request.set_job_id(job.job_id());
     auto reader = calibration->WatchJob(&context, request);
-    for (v1::CalibrationJob update; reader->Read(&update);) ++*updates;
+    for (v1::CalibrationJob update; reader->Read(&update); ++*updates) last_state = update;
     return reader->Finish();
   };
   // The last position probe may still hold the slot for a moment (a watch notices its end
@@ -675,11 +688,12 @@ TEST_F(GrpcNegativeTest, WatchesWithADeadlineEndWithDeadlineExceededAndFreeTheir
   grpc::Status watched;
   for (const auto end = Clock::now() + seconds(3); Clock::now() < end;) {
     updates = 0;
-    watched = watch_job(milliseconds(300), &updates);
+    watched = watch_job(milliseconds(150), &updates);
     if (watched.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED) break;
     std::this_thread::sleep_for(milliseconds(20));
   }
-  EXPECT_EQ(watched.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << watched.error_message();
+  EXPECT_EQ(watched.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED)
+      << watched.error_message() << "; the job: " << last_state.ShortDebugString();
   EXPECT_GE(updates, 1) << "the job's state comes first";
   int ignored = 0;
   const milliseconds job_free =

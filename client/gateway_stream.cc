@@ -207,7 +207,9 @@ struct GatewayStream::State {
         options.on_retry(event);
         lock.lock();
       }
-      cv.wait_for(lock, backoff);
+      // The whole backoff: cv is notified for every new batch, which must not cut it short (under
+      // load that made it a reconnect storm against a down or full server).
+      cv.wait_for(lock, backoff, [] { return false; });
       backoff = std::min(options.max_backoff, backoff * 2);
     }
   }

@@ -3,7 +3,10 @@
 // once with UNAVAILABLE and the reason, the client reports every retry, health says
 // NOT_SERVING, and everything recovers by itself once there is room again.
 #include <chrono>
+#include <mutex>
 #include <thread>
+#include <utility>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "client/gateway_stream.h"
@@ -163,6 +166,39 @@ TEST(IngestFailureTest, HealthIsNotServingWhileWritesFailAndRecoversByItself) {
   EXPECT_EQ(WaitForHealth(*server, "SERVING"), "SERVING");
   EXPECT_TRUE(send(-1).ok());
   EXPECT_EQ(*server->store().samples().CountSamples(), static_cast<int64_t>(samples.size()));
+}
+
+// Found by the soak (tests/soak): every new batch woke the client from its backoff, so a
+// gateway under load retried a down or full server hundreds of times a second instead of
+// backing off. Each retry must wait at least the backoff it announced, samples arriving or not.
+TEST(IngestFailureTest, TheClientWaitsItsWholeBackoffWhileSamplesKeepArriving) {
+  client::Connection nobody;  // a free port where no server listens: every connection fails
+  nobody.server = absl::StrCat("127.0.0.1:", testing::FreeLoopbackPort());
+  std::mutex mu;
+  std::vector<std::pair<std::chrono::steady_clock::time_point, client::RetryEvent>> retries;
+  client::GatewayOptions options;
+  options.gateway_id = "gw-1";
+  options.batch_size = 1;  // every Add seals a batch and notifies the stream's thread
+  options.linger = std::chrono::milliseconds(0);
+  options.max_buffered_batches = 1 << 20;
+  options.initial_backoff = options.max_backoff = std::chrono::milliseconds(150);
+  options.max_reconnects = 4;
+  options.on_retry = [&](const client::RetryEvent& e) {
+    std::lock_guard lock(mu);
+    retries.emplace_back(std::chrono::steady_clock::now(), e);
+  };
+  client::GatewayStream stream(nobody, options);
+  for (const RangingSample& s : ManySamples(200, 3)) {  // one sample every 2 ms until it gives up
+    if (!stream.Add(s).ok()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  EXPECT_EQ(stream.Close().code(), absl::StatusCode::kUnavailable);
+  std::lock_guard lock(mu);
+  ASSERT_EQ(retries.size(), 4u);
+  for (size_t k = 1; k < retries.size(); ++k) {
+    EXPECT_GE(retries[k].first - retries[k - 1].first, retries[k - 1].second.backoff)
+        << "retry " << k + 1 << " came before the backoff retry " << k << " announced";
+  }
 }
 
 }  // namespace

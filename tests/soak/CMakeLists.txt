@@ -7,3 +7,9 @@ target_link_libraries(soak PRIVATE uwb_sim uwb_grpc_client uwb_proto SQLite::SQL
 target_compile_definitions(soak PRIVATE UWB_SERVER_BINARY="$<TARGET_FILE:uwb-server>")
 uwb_strict(soak)
 add_dependencies(soak uwb-server)
+
+# A short run (about 25 s: two kills and a full disk) so that the suite catches what breaks it;
+# CI runs the full one with tests/soak/run.sh.
+add_test(NAME soak.short
+  COMMAND soak --seconds 20 --seed 7 --kill-every 4:7 --disk-full-every 5:8)
+set_tests_properties(soak.short PROPERTIES TIMEOUT 180)

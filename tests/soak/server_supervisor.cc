@@ -116,7 +116,10 @@ bool ServerSupervisor::Start(std::chrono::seconds timeout) {
         break;
       }
       if (std::chrono::steady_clock::now() >= deadline) {
-        Kill();
+        std::lock_guard lock(mu_);  // given up on, not a chaos kill: not counted
+        if (pid_ > 0) kill(pid_, SIGKILL);
+        ReapLocked(true);
+        ++failed_starts_;
         return false;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(20));

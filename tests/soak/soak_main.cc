@@ -60,6 +60,7 @@ struct Options {
   int gateways = 8;
   double rate = 100;  // samples per second per gateway
   double kill_min_s = 10, kill_max_s = 30;
+  double disk_min_s = 15, disk_max_s = 40;
   int64_t tmpfs_mib = 0;  // 0: 64 MiB, more for long runs
 };
 
@@ -67,7 +68,8 @@ const char* Usage() {
   return "usage: soak [--seconds N (180)] [--seed N (1)] [--server-binary PATH]\n"
          "            [--work-dir DIR (new /tmp/uwb-soak.*)] [--gateways N (8)]\n"
          "            [--rate SAMPLES_PER_S_PER_GATEWAY (100)] [--kill-every MIN:MAX (10:30 s)]\n"
-         "            [--tmpfs-mib N (64, more for long runs)]\n";
+         "            [--disk-full-every MIN:MAX (15:40 s)] [--tmpfs-mib N (64, more for long "
+         "runs)]\n";
 }
 
 // Exit 2 naming the flag, the value and what is accepted.
@@ -108,12 +110,13 @@ Options ParseOptions(int argc, char** argv) {
       if (!absl::SimpleAtod(value, &o.rate) || !(o.rate >= 1 && o.rate <= 20000)) {
         BadFlag(flag, value, "samples per second per gateway, 1 to 20000");
       }
-    } else if (flag == "--kill-every") {
+    } else if (flag == "--kill-every" || flag == "--disk-full-every") {
+      double& min = flag == "--kill-every" ? o.kill_min_s : o.disk_min_s;
+      double& max = flag == "--kill-every" ? o.kill_max_s : o.disk_max_s;
       const std::vector<std::string> parts = absl::StrSplit(value, ':');
-      if (parts.size() != 2 || !absl::SimpleAtod(parts[0], &o.kill_min_s) ||
-          !absl::SimpleAtod(parts[1], &o.kill_max_s) || !(o.kill_min_s >= 1) ||
-          !(o.kill_max_s >= o.kill_min_s)) {
-        BadFlag(flag, value, "MIN:MAX seconds, 1 <= MIN <= MAX (0 kills: use MIN > --seconds)");
+      if (parts.size() != 2 || !absl::SimpleAtod(parts[0], &min) ||
+          !absl::SimpleAtod(parts[1], &max) || !(min >= 1) || !(max >= min)) {
+        BadFlag(flag, value, "MIN:MAX seconds, 1 <= MIN <= MAX (none: MIN beyond --seconds)");
       }
     } else if (flag == "--tmpfs-mib") {
       if (!absl::SimpleAtoi(value, &o.tmpfs_mib) || o.tmpfs_mib < 16) {
@@ -122,7 +125,7 @@ Options ParseOptions(int argc, char** argv) {
     } else {
       BadFlag("flag", flag,
               "one of --seconds --seed --server-binary --work-dir --gateways "
-              "--rate --kill-every --tmpfs-mib --help");
+              "--rate --kill-every --disk-full-every --tmpfs-mib --help");
     }
   }
   return o;
@@ -153,6 +156,7 @@ struct ChaosEvent {
   bool disk_full = false;  // else: SIGKILL
   double hold_s = 0;       // disk full: how long the full disk is kept after it is noticed
   double restart_after_s = 0;
+  bool kill_while_full = false;  // disk full: SIGKILL once noticed, restart on the full disk
 };
 
 std::vector<ChaosEvent> Schedule(const Options& o, bool disk, std::mt19937_64& rng) {
@@ -165,10 +169,14 @@ std::vector<ChaosEvent> Schedule(const Options& o, bool disk, std::mt19937_64& r
     events.push_back({.at_s = t, .restart_after_s = std::uniform_real_distribution<>(0, 2)(rng)});
   }
   if (disk) {
-    for (double t = std::uniform_real_distribution<>(15, 40)(rng); t < o.seconds - quiet_s - 10;
-         t += std::uniform_real_distribution<>(15, 40)(rng)) {
-      events.push_back(
-          {.at_s = t, .disk_full = true, .hold_s = std::uniform_real_distribution<>(2, 5)(rng)});
+    std::uniform_real_distribution<> gap(o.disk_min_s, o.disk_max_s);
+    // Ends earlier than the kills: an episode lasts until the server notices and recovers.
+    for (double t = gap(rng); t < o.seconds - 2 * quiet_s; t += gap(rng)) {
+      const double hold_s = std::uniform_real_distribution<>(2, 5)(rng);
+      events.push_back({.at_s = t,
+                        .disk_full = true,
+                        .hold_s = hold_s,
+                        .kill_while_full = std::bernoulli_distribution(0.3)(rng)});
     }
   }
   std::sort(events.begin(), events.end(),
@@ -201,10 +209,10 @@ std::optional<bool> Serving(grpc::health::v1::Health::Stub& health) {
 struct DiskEpisode {
   double at_s = 0;
   double ballast_mib = 0;
-  std::optional<double> noticed_after_s =
-      std::nullopt;  // health NOT_SERVING or a gateway told "full"
-  std::optional<double> recovered_after_s =
-      std::nullopt;  // SERVING again after the ballast was deleted
+  // Health NOT_SERVING or a gateway told "full"; SERVING again after the ballast was deleted.
+  std::optional<double> noticed_after_s = std::nullopt;
+  std::optional<double> recovered_after_s = std::nullopt;
+  std::string killed = "";  // when killed while full: whether it started again on the full disk
 };
 
 struct StoredCounts {
@@ -426,7 +434,9 @@ int Run(const Options& o) {
   const std::vector<ChaosEvent> events = Schedule(o, disk.mounted(), rng);
   std::vector<std::string> plan;
   for (const ChaosEvent& e : events) {
-    plan.push_back(absl::StrFormat("%s@%.1f", e.disk_full ? "disk-full" : "kill", e.at_s));
+    plan.push_back(absl::StrFormat(
+        "%s@%.1f", e.disk_full ? (e.kill_while_full ? "disk-full+kill" : "disk-full") : "kill",
+        e.at_s));
   }
   std::cout << "soak: chaos schedule: " << absl::StrJoin(plan, " ") << std::endl;
 
@@ -449,7 +459,7 @@ int Run(const Options& o) {
   auto watcher = std::make_unique<Watcher>(connection("viewer"), incarnation);
   auto calibration = std::make_unique<CalibrationDriver>(connection("operator"), rng());
 
-  // Resources, every 2 s.
+  // Resources.
   std::mutex resources_mu;
   std::vector<Resources> resources;
   std::atomic<bool> stop_sampler{false};
@@ -466,7 +476,10 @@ int Run(const Options& o) {
           resources.push_back({t, inc, t - first_seen[inc], *status});
         }
       }
-      for (int k = 0; k < 20 && !stop_sampler; ++k) std::this_thread::sleep_for(milliseconds(100));
+      // Every 2 s; every second in short runs, so that each quarter has a few samples.
+      const int steps = o.seconds < 120 ? 10 : 20;
+      for (int k = 0; k < steps && !stop_sampler; ++k)
+        std::this_thread::sleep_for(milliseconds(100));
     }
   });
 
@@ -525,8 +538,22 @@ int Run(const Options& o) {
       server.Watch();
       std::this_thread::sleep_for(milliseconds(200));
     }
-    std::this_thread::sleep_for(milliseconds(static_cast<int>(e.hold_s * 1000)));
+    if (e.kill_while_full) {
+      // A restart on a full disk: it may start (reads work) or exit and be started again.
+      server.Kill();
+      const int failed_before = server.failed_starts();
+      const bool started = server.Start(seconds(static_cast<int>(e.hold_s) + 1));
+      episode.killed = absl::StrCat(
+          ", SIGKILLed while full (kill ", server.kills(),
+          "): ", started ? "started again on the full disk" : "did not start on the full disk",
+          " after ", server.failed_starts() - failed_before, " failed starts");
+    } else {
+      std::this_thread::sleep_for(milliseconds(static_cast<int>(e.hold_s * 1000)));
+    }
     disk.Free();
+    if (server.pid() <= 0 && !server.Start(seconds(60))) {
+      fail("restart", "uwb-server did not start in 60 s after the disk was freed");
+    }
     const auto freed = Clock::now();
     while (since(freed) < 30) {
       if (Serving(*health) == true) {
@@ -538,12 +565,12 @@ int Run(const Options& o) {
     }
     std::cout << absl::StrFormat(
                      "soak: t=%.1f disk-full episode %d: ballast %.1f MiB, noticed %s, held %.1f "
-                     "s, serving again %s after freeing",
+                     "s%s, serving again %s after freeing",
                      episode.at_s, episodes.size() + 1, episode.ballast_mib,
                      episode.noticed_after_s
                          ? absl::StrFormat("after %.1f s", *episode.noticed_after_s)
                          : std::string("never (15 s)"),
-                     e.hold_s,
+                     e.hold_s, episode.killed,
                      episode.recovered_after_s
                          ? absl::StrFormat("%.1f s", *episode.recovered_after_s)
                          : std::string("never (30 s)"))
@@ -708,22 +735,23 @@ int Run(const Options& o) {
   std::vector<std::string> job_states;
   for (const auto& [status, n] : stored.jobs_by_status)
     job_states.push_back(absl::StrCat(status, "=", n));
+  // StrCat, not StrFormat: GCC does not check a format against its arguments.
   std::cout
-      << absl::StrFormat(
-             "soak: summary seconds=%d seed=%d kills=%d restarts=%d unexpected_exits=%d "
-             "failed_starts=%d disk_full_episodes=%d (noticed %d, gateway disk-full errors %d) "
-             "samples_sent=%d samples_acked=%d samples_stored=%d duplicates=%d gateway_retries=%d "
-             "jobs_started=%d jobs_cancel_requests=%d jobs_in_db={%s} "
-             "dashboards_ok=grpc:%d,%d/http:%d/watch:%d(streams %d) "
-             "rss_kib_median_first_q=%.0f last_q=%.0f threads_median_first_q=%.0f last_q=%.0f "
-             "result=%s",
-             o.seconds, o.seed, server.kills(), server.restarts(), server.unexpected_exits(),
-             server.failed_starts(), episodes.size(), noticed, full_errors, sent, acked,
-             stored.rows, stored.duplicates, retries, jobs.started.load(),
-             jobs.cancelled + jobs.cancel_refused, absl::StrJoin(job_states, ","),
-             grpc_pollers[0]->counters().ok.load(), grpc_pollers[1]->counters().ok.load(),
-             http_poller->counters().ok.load(), watcher->counters().ok.load(), watcher->streams(),
-             rss_a, rss_b, threads_a, threads_b,
+      << absl::StrCat(
+             "soak: summary seconds=", o.seconds, " seed=", o.seed, " kills=", server.kills(),
+             " restarts=", server.restarts(), " unexpected_exits=", server.unexpected_exits(),
+             " failed_starts=", server.failed_starts(), " disk_full_episodes=", episodes.size(),
+             " (noticed ", noticed, ", gateway disk-full errors ", full_errors,
+             ") samples_sent=", sent, " samples_acked=", acked, " samples_stored=", stored.rows,
+             " duplicates=", stored.duplicates, " gateway_retries=", retries,
+             " jobs_started=", jobs.started.load(), " jobs_start_failed=", jobs.start_failed.load(),
+             " jobs_cancel_requests=", jobs.cancelled + jobs.cancel_refused, " jobs_in_db={",
+             absl::StrJoin(job_states, ","),
+             "} dashboards_ok=grpc:", grpc_pollers[0]->counters().ok.load(), ",",
+             grpc_pollers[1]->counters().ok.load(), "/http:", http_poller->counters().ok.load(),
+             "/watch:", watcher->counters().ok.load(), "(streams ", watcher->streams(),
+             ") rss_kib_median_first_q=", rss_a, " last_q=", rss_b,
+             " threads_median_first_q=", threads_a, " last_q=", threads_b, " result=",
              failures.empty() ? "PASS" : absl::StrCat("FAIL(", absl::StrJoin(failures, ","), ")"))
       << std::endl;
   if (!failures.empty()) {

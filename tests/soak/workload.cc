@@ -34,6 +34,21 @@ std::unique_ptr<typename Service::Stub> NewStub(const client::Connection& connec
   return Service::NewStub(*client::MakeChannel(connection));
 }
 
+// A status as a histogram key: numbers (batch seqs, gateway numbers, ports) as N, at most 100
+// characters, so that one cause is one line.
+std::string Reason(const std::string& text) {
+  std::string key;
+  for (char c : text.substr(0, 160)) {
+    const bool digit = c >= '0' && c <= '9';
+    if (!digit) {
+      key += c;
+    } else if (key.empty() || key.back() != 'N') {
+      key += 'N';
+    }
+  }
+  return key.substr(0, 100);
+}
+
 }  // namespace
 
 Gateway::Gateway(client::Connection connection, std::string id, std::vector<RangingSample> samples,
@@ -51,7 +66,7 @@ Gateway::Gateway(client::Connection connection, std::string id, std::vector<Rang
     if (text.find("full") != std::string::npos) ++disk_full_errors_;
     std::lock_guard lock(mu_);
     last_error_ = text;
-    ++retry_reasons_[text.substr(0, 100)];
+    ++retry_reasons_[Reason(text)];
   };
   options.on_acked = [this](const std::vector<int64_t>& tags) {
     std::lock_guard lock(mu_);
@@ -209,8 +224,7 @@ Watcher::Watcher(client::Connection connection, Incarnation incarnation) {
       {
         std::lock_guard lock(mu_);
         context_ = nullptr;
-        ++end_reasons_[absl::StrCat(ended.error_code(), ": ",
-                                    ended.error_message().substr(0, 100))];
+        ++end_reasons_[Reason(absl::StrCat(ended.error_code(), ": ", ended.error_message()))];
       }
       ++counters_.failed;
     } while (SleepUnlessStopped(stop_, std::chrono::milliseconds(200)));
@@ -251,7 +265,7 @@ void CalibrationDriver::Run(client::Connection connection, uint64_t seed) {
   auto stub = NewStub<v1::Calibration>(connection);
   static const char* const kMethods[] = {"rough", "official", "best"};
   static const char* const kReferences[] = {"surveyed", "jig:5", "surveyed,jig:5"};
-  while (Sleep(std::chrono::milliseconds(std::uniform_int_distribution<int>(3000, 8000)(rng)))) {
+  while (Sleep(std::chrono::milliseconds(std::uniform_int_distribution<int>(2000, 6000)(rng)))) {
     v1::StartCalibrationRequest request;
     request.set_method(kMethods[std::uniform_int_distribution<int>(0, 2)(rng)]);
     request.set_reference(kReferences[std::uniform_int_distribution<int>(0, 2)(rng)]);

@@ -45,7 +45,7 @@ class Gateway {
   int64_t retries() const { return retries_; }
   int64_t disk_full_errors() const { return disk_full_errors_; }  // retries naming a full disk
   std::string last_error() const;
-  // Why streams ended, "CODE: message" (cut at 100 characters) -> how often.
+  // Why streams ended, "CODE: message" with numbers as N, cut at 100 characters -> how often.
   std::map<std::string, int64_t> retry_reasons() const;
   client::IngestTotals totals() const { return stream_->totals(); }
   // Seqs 1..sent(): whether each was acknowledged (index = seq).
@@ -133,7 +133,7 @@ struct CalibrationCounters {
       cancel_failed{0};
 };
 
-// Starts a job every 3–8 s (method and reference at random), and cancels about half of them
+// Starts a job every 2–6 s (method and reference at random), and cancels about half of them
 // 0–2 s later. The ids of the jobs the server acknowledged are kept.
 class CalibrationDriver {
  public:

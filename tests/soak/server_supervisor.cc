@@ -39,6 +39,9 @@ std::optional<ProcStatus> ReadProcStatus(pid_t pid) {
     fields >> key;
     if (key == "VmRSS:") rss = static_cast<bool>(fields >> status.rss_kib);
     if (key == "Threads:") threads = static_cast<bool>(fields >> status.threads);
+    if (key == "RssAnon:") fields >> status.anon_kib;
+    if (key == "RssFile:") fields >> status.file_kib;
+    if (key == "RssShmem:") fields >> status.shmem_kib;
   }
   if (!rss || !threads) return std::nullopt;  // a zombie has no VmRSS
   return status;

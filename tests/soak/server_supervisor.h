@@ -19,6 +19,9 @@ namespace uwb::soak {
 // What /proc/<pid>/status says about a process.
 struct ProcStatus {
   int64_t rss_kib = 0;
+  // Of rss: the heap and stacks; file pages (the readers' mmap of the database); shared memory
+  // (the same, when the database is on tmpfs).
+  int64_t anon_kib = 0, file_kib = 0, shmem_kib = 0;
   int threads = 0;
 };
 std::optional<ProcStatus> ReadProcStatus(pid_t pid);

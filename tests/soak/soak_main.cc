@@ -373,12 +373,12 @@ int Run(const Options& o) {
   const int64_t span_ns =
       *simulation.samples.back().time_ns - *simulation.samples.front().time_ns + 1'000'000'000;
 
-  // Disk: a tmpfs of its own when allowed; sized for the run's samples (~200 B each stored).
+  // Disk: a tmpfs of its own when allowed; sized for the run's samples (~150 B each stored).
   DiskChaos disk(db_dir);
   const int64_t expected_samples = static_cast<int64_t>(o.rate * o.gateways * o.seconds);
   const int64_t tmpfs_mib = o.tmpfs_mib > 0
                                 ? o.tmpfs_mib
-                                : std::max<int64_t>(64, 32 + expected_samples * 400 / (1 << 20));
+                                : std::max<int64_t>(64, 16 + expected_samples * 300 / (1 << 20));
   if (absl::Status mounted = disk.Mount(tmpfs_mib); !mounted.ok()) {
     std::cout << "disk-full chaos skipped: " << mounted.message() << std::endl;
     std::filesystem::create_directories(db_dir);
@@ -660,13 +660,15 @@ int Run(const Options& o) {
   int noticed = 0;
   for (const DiskEpisode& e : episodes) {
     noticed += e.noticed_after_s.has_value();
+    if (!e.noticed_after_s) {
+      fail("disk-full", absl::StrFormat("episode at t=%.1f: in 15 s neither health nor a gateway "
+                                        "reported the full disk",
+                                        e.at_s));
+    }
     if (!e.recovered_after_s) {
       fail("disk-recovery",
            absl::StrFormat("episode at t=%.1f: not serving 30 s after the disk was freed", e.at_s));
     }
-  }
-  if (!episodes.empty() && noticed == 0) {
-    fail("disk-full", "no disk-full episode was reported by the server (health or gateway errors)");
   }
   // Dashboards: each answered by the last server process.
   auto check_dashboard = [&](const std::string& name, const DashboardCounters& c) {
@@ -688,8 +690,11 @@ int Run(const Options& o) {
   std::cout << "soak: server resources (t s, process, rss KiB, threads):" << std::endl;
   std::vector<const Resources*> warm;
   for (const Resources& r : resources) {
-    std::cout << absl::StrFormat("t=%.1f incarnation=%d rss_kib=%d threads=%d", r.t_s,
-                                 r.incarnation, r.status.rss_kib, r.status.threads)
+    std::cout << absl::StrFormat(
+                     "t=%.1f incarnation=%d rss_kib=%d anon_kib=%d file_kib=%d shmem_kib=%d "
+                     "threads=%d",
+                     r.t_s, r.incarnation, r.status.rss_kib, r.status.anon_kib, r.status.file_kib,
+                     r.status.shmem_kib, r.status.threads)
               << "\n";
     if (r.age_s >= 3) warm.push_back(&r);
   }

@@ -399,7 +399,9 @@ int Run(const Options& o) {
   }
   std::filesystem::permissions(
       tokens, std::filesystem::perms::owner_read | std::filesystem::perms::owner_write);
-  const int port = FreeLoopbackPort(), http_port = FreeLoopbackPort();
+  const int port = FreeLoopbackPort();
+  int http_port = FreeLoopbackPort();
+  while (http_port == port) http_port = FreeLoopbackPort();
   const std::string address = absl::StrCat("127.0.0.1:", port);
   ServerSupervisor server(
       o.server_binary,

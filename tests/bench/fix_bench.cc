@@ -49,7 +49,8 @@ std::vector<std::vector<AnchorRange>> Cases(double nlos_m) {
 const Site& TheSite() {
   static const Site site = [] {
     std::vector<Eigen::Vector3d> a;
-    for (const AnchorRange& r : Cases(0)[0]) a.push_back(r.anchor_m);
+    const auto cases = Cases(0);  // kept: a range-for over Cases(0)[0] would dangle
+    for (const AnchorRange& r : cases[0]) a.push_back(r.anchor_m);
     return MakeSite(a);
   }();
   return site;

@@ -33,6 +33,12 @@ std::vector<FlagSpec> Specs() {
        "TLS (--tls-cert/--tls-key, shared with gRPC) or --allow-insecure-remote"},
       {"http-max-feed-clients", "100",
        "push feed (SSE) clients at once; each holds one HTTP worker thread"},
+      {"http-floor-plan", "",
+       "PNG, JPEG or SVG image the live map draws under the site (read at start, <= 16 MiB)"},
+      {"http-floor-plan-origin", "0,0",
+       "X,Y: site coordinates, metres, of the floor plan image's top-left corner"},
+      {"http-floor-plan-scale", "",
+       "metres per floor plan pixel (required with --http-floor-plan)"},
       {"db", "./data/uwb.db", "SQLite database file (created with its folder if missing)"},
       {"durability", "full",
        "full: an acked batch survives power loss; normal: survives a process crash"},
@@ -140,6 +146,38 @@ absl::Status MqttFromFlags(const FlagSet& f, rpc::ServerConfig& c) {
   return mqtt::ValidateOptions(m);
 }
 
+// The live map's floor plan, read now so a bad file is refused before the server starts.
+absl::Status SiteFromFlags(const FlagSet& f, http::HttpOptions& h) {
+  const std::string path = f.String("http-floor-plan");
+  if (path.empty()) {
+    for (const char* placement : {"http-floor-plan-origin", "http-floor-plan-scale"}) {
+      if (f.Given(placement)) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(f.Origin(placement), " places a floor plan: give --http-floor-plan"));
+      }
+    }
+    return absl::OkStatus();
+  }
+  if (h.listen.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        f.Origin("http-floor-plan"), " is drawn by the live map: it needs --http-listen"));
+  }
+  if (!f.Given("http-floor-plan-scale")) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        f.Origin("http-floor-plan"), " needs --http-floor-plan-scale: the metres per image pixel"));
+  }
+  absl::StatusOr<double> scale = f.Double("http-floor-plan-scale", 1e-9, 1e6);
+  if (!scale.ok()) return scale.status();
+  absl::StatusOr<std::pair<double, double>> origin =
+      http::ParseFloorPlanOrigin(f.String("http-floor-plan-origin"));
+  if (!origin.ok()) return origin.status();
+  absl::StatusOr<http::FloorPlan> plan =
+      http::LoadFloorPlan(path, origin->first, origin->second, *scale);
+  if (!plan.ok()) return plan.status();
+  h.site.floor_plan = *std::move(plan);
+  return absl::OkStatus();
+}
+
 absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   rpc::ServerConfig c;
   c.listen = f.String("listen");
@@ -153,6 +191,7 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   absl::StatusOr<int64_t> feed_clients = f.Int("http-max-feed-clients", 1, 10000);
   if (!feed_clients.ok()) return feed_clients.status();
   c.http.feed.max_clients = static_cast<int>(*feed_clients);
+  if (absl::Status s = SiteFromFlags(f, c.http); !s.ok()) return s;
   c.store.path = f.String("db");
   const std::string durability = f.String("durability");
   if (durability != "full" && durability != "normal") {

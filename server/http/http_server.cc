@@ -14,6 +14,7 @@
 #include "server/http/json.h"
 #include "server/http/metrics.h"
 #include "server/http/reply.h"
+#include "server/http/static_routes.h"
 #include "server/rpc/listen_address.h"
 #include "server/rpc/tls_files.h"
 #include "server/util/log.h"
@@ -151,6 +152,7 @@ bool HttpServer::Ready() {
 void HttpServer::Routes() {
   httplib::Server& s = *server_;
   RegisterApiRoutes(s, sources_.channel);
+  RegisterStaticRoutes(s, options_.site, *sources_.auth);  // the live map page
 
   // Liveness: the process answers HTTP. Readiness: it also takes writes (gRPC health).
   s.Get("/healthz", [](const httplib::Request&, httplib::Response& res) {

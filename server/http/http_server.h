@@ -12,6 +12,7 @@
 #include "absl/status/statusor.h"
 #include "grpcpp/channel.h"
 #include "server/http/feed.h"
+#include "server/http/site.h"
 #include "server/rpc/auth.h"
 #include "server/rpc/ingest_counters.h"
 #include "server/rpc/stream_limits.h"
@@ -33,6 +34,7 @@ struct HttpOptions {
   // SO_SNDBUF of every connection, bytes; 0 leaves the kernel's autotuning, which lets one
   // stalled feed client pin megabytes before its queue starts skipping. Tests make it small.
   int socket_send_buffer_bytes = 0;
+  SiteOptions site;  // the live map's floor plan (--http-floor-plan*)
 };
 
 // What the listener serves from; owned by the UwbServer, alive until Stop returns.

@@ -518,8 +518,9 @@
     layer.replaceChildren();
     const metres = niceStep(100 / state.fit.k);
     const len = metres * state.fit.k;
-    const x = 16;
-    const y = state.fit.height - 24;
+    // Bottom right, above the grid's x labels (the legend is top right).
+    const x = state.fit.width - len - 24;
+    const y = state.fit.height - 22;
     layer.append(svg('rect', { x: x - 6, y: y - 18, width: len + 12, height: 26, class: 'scale-bg' }));
     layer.append(svg('path', { d: `M${x},${y - 5}V${y}H${x + len}V${y - 5}`, class: 'scale-bar' }));
     layer.append(svg('text', { x: x + len / 2, y: y - 7, class: 'scale-label' }, `${metres} m`));

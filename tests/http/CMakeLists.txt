@@ -14,7 +14,12 @@ uwb_strict(uwb_http_fixture)
 
 uwb_test(http_tests
   SOURCES http_api_test.cc feed_test.cc metrics_test.cc metrics_text_test.cc query_params_test.cc tls_test.cc
+          static_routes_test.cc ${PROJECT_SOURCE_DIR}/tests/rpc/server_process.cc
   LIBS uwb_http_fixture)
 target_compile_definitions(http_tests PRIVATE
   UWB_PYTHON="${UWB_TEST_PYTHON}"
-  UWB_PARSE_METRICS="${CMAKE_CURRENT_SOURCE_DIR}/parse_metrics.py")
+  UWB_PARSE_METRICS="${CMAKE_CURRENT_SOURCE_DIR}/parse_metrics.py"
+  # The map page's sources, which the embedded files must equal; the binary for flag refusals.
+  UWB_STATIC_DIR="${PROJECT_SOURCE_DIR}/server/http/static"
+  UWB_SERVER_BINARY="$<TARGET_FILE:uwb-server>")
+add_dependencies(http_tests uwb-server)

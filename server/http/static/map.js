@@ -345,7 +345,7 @@
   async function loadCalibration() {
     const { jobs = [] } = await apiJson('/api/v1/calibration/jobs?limit=20');
     let active = jobs.find((j) => j.active);
-    if (!active) {
+    if (!active && jobs.length === 20) {
       // The active job may be older than the 20 newest: the device config names it.
       try {
         const config = await apiJson('/api/v1/calibration/device-config');

@@ -13,7 +13,11 @@ packages=(
   libmosquitto-dev mosquitto mosquitto-clients python3
   libcpp-httplib-dev python3-prometheus-client
   clang libclang-rt-14-dev
+  chromium
 )
+# The browser test (tests/browser) drives chromium with playwright-core from npm; a machine
+# with Node.js from elsewhere already has npm, so Debian's is added only when there is none.
+command -v npm >/dev/null || packages+=(npm)
 
 missing=()
 for p in "${packages[@]}"; do

@@ -2,6 +2,7 @@
 // running uwb-server that run.sh set up, and checks what a user would see: no console or page
 // errors, the anchors and the tags drawn, tags moving between two moments, a zone's occupancy
 // counter changing, the calibration and gateway panels filled. Screenshots in UWB_ARTIFACTS.
+import { spawn } from 'node:child_process';
 import { chromium } from 'playwright-core';
 
 const env = (name) => {
@@ -39,6 +40,7 @@ const tagPositions = (page) => page.$$eval('#layer-tags g.tag', (gs) =>
   Object.fromEntries(gs.map((g) => [g.dataset.tagId, [Number(g.dataset.x), Number(g.dataset.y)]])));
 
 const browser = await chromium.launch({ executablePath: env('UWB_CHROMIUM'), headless: true });
+let stream = null;
 try {
   const page = await browser.newPage({ viewport: { width: 1440, height: 900 } });
   page.on('console', (m) => { if (m.type() === 'error') problems.push(`console error: ${m.text()}`); });
@@ -51,10 +53,17 @@ try {
   await waitFor(page, `the ${anchors} anchors drawn`, 10000,
     (n) => document.querySelectorAll('#layer-anchors g.anchor').length === n, anchors);
   await waitFor(page, 'the floor plan drawn', 10000, () => !!document.querySelector('#layer-plan image'));
-  await waitFor(page, `the ${tags} tags drawn`, 15000,
-    (n) => document.querySelectorAll('#layer-tags g.tag').length === n, tags);
   await waitFor(page, 'the position feed live', 10000,
     () => document.getElementById('feed-status').dataset.state === 'live');
+
+  // Now the tags start walking (run.sh's stream.sh: uwb-sim's live gateway, about 20 s).
+  stream = spawn('bash', [env('UWB_STREAM')], { stdio: 'inherit' });
+  stream.on('exit', (code) => {
+    if (code) failures.push(`the simulated gateway failed (exit ${code}); see sim.log`);
+  });
+  log('the simulated gateway streams');
+  await waitFor(page, `the ${tags} tags drawn`, 15000,
+    (n) => document.querySelectorAll('#layer-tags g.tag').length === n, tags);
   await page.screenshot({ path: `${artifacts}/map-first.png` });
 
   // Two moments 1.5 s apart: the simulated tags walk at 2 m/s of wall time.
@@ -93,7 +102,19 @@ try {
   const banner = await page.$$eval('#errors .error', (es) => es.map((e) => e.textContent));
   for (const b of banner) failures.push(`the page shows an error: ${b}`);
   await page.screenshot({ path: `${artifacts}/map.png` });
+
+  // A wrong token: the refusal is on the page (not only in the console) with the token field.
+  // The browser logs each 401 as a console error here, as it should: not counted as problems.
+  const refused = await browser.newPage({ viewport: { width: 1200, height: 700 } });
+  refused.on('pageerror', (e) => problems.push(`page error (wrong token): ${e.message}`));
+  await refused.goto(`${base}/map/#token=not-a-token-of-this-server`);
+  await waitFor(refused, 'a wrong token shown as a 401 error with the token field', 10000, () =>
+    [...document.querySelectorAll('#errors .error')].some((e) => e.textContent.includes('401')) &&
+    !document.getElementById('login').hidden &&
+    document.getElementById('feed-status').dataset.state === 'error');
+  await refused.screenshot({ path: `${artifacts}/map-wrong-token.png` });
 } finally {
+  if (stream && stream.exitCode === null) stream.kill('SIGTERM');
   await browser.close();
 }
 

@@ -20,7 +20,7 @@ const dist = (p, c) => Math.max(Math.abs(p.x - c.x), Math.abs(p.y - c.y));
 
 const HALF = 1.5;      // the zone's half-size, metres
 const CLEAR = 0.6;     // beyond the server's hysteresis (0.3 m) and fix noise
-for (let T = 20; T <= 32; T += 0.5) {
+for (let T = 8; T <= 30; T += 0.5) {
   for (const [k, track] of tracks.entries()) {
     const c = during(track, T, T)[0] || track.find((p) => p.t >= T);
     if (!c || c.x - HALF < 0.5 || c.y - HALF < 0.5) continue;
@@ -36,5 +36,5 @@ for (let T = 20; T <= 32; T += 0.5) {
     }
   }
 }
-console.error('pick_zone: no tag of this walk enters a clear 3 x 3 m square between 20 and 32 s; change the seed');
+console.error('pick_zone: no tag of this walk enters a clear 3 x 3 m square between 8 and 30 s; change the seed');
 process.exit(1);

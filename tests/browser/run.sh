@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The live map page in a real browser: starts the real uwb-server (temporary database, free
 # ports, bearer tokens) with a floor plan, calibrates a simulated site, adds a zone one simulated
-# tag walks into, streams the tags in real time with uwb-sim's live gateway, and drives the page
-# in Debian's headless Chromium with playwright-core (map_test.mjs). Screenshots go to
+# tag walks into, and drives the page in Debian's headless Chromium with playwright-core
+# (map_test.mjs), which starts uwb-sim's live gateway streaming the tags once the page is open. Screenshots go to
 # BUILD_DIR/artifacts/browser/. Fails naming the check that did not hold.
 #   bash tests/browser/run.sh BUILD_DIR
 set -euo pipefail
@@ -82,18 +82,30 @@ ctl() { "$ctl_bin" --server "127.0.0.1:$grpc_port" --token "$operator" "$@"; }
 # The site: surveyed anchors, a calibration from their pairs (active), and two zones.
 ctl devices import "$work/fleet.csv" >/dev/null
 ctl ingest "$work/cal.csv" --gateway site-gw >/dev/null
-job=$(ctl calibrate --method paper --reference surveyed --wait --json | tail -1 |
-      sed -n 's/^{"job_id":"\([0-9]*\)".*/\1/p')
-[ -n "$job" ] || { echo "browser test: the calibration did not succeed" >&2; exit 1; }
-ctl calibration activate "$job" >/dev/null
+job=$(ctl calibrate --method paper --reference surveyed --json | sed -n 's/^{"job_id":"\([0-9]*\)".*/\1/p')
+[ -n "$job" ] || { echo "browser test: the calibration job was not started" >&2; exit 1; }
+# Polled rather than watched (--wait): a short call is all a loaded CI machine has to get through.
+for _ in $(seq 100); do
+  ctl calibration show "$job" --json 2>/dev/null | grep -q '"status":"succeeded"' && break
+  sleep 0.2
+done
+ctl calibration activate "$job" >/dev/null || {
+  echo "browser test: calibration job $job did not succeed within 20 s:" >&2
+  ctl calibration show "$job" >&2
+  exit 1
+}
 ctl zones add walk-in --polygon "$zone" >/dev/null
 ctl zones add dock --polygon '15,1;19,1;19,4;15,4' >/dev/null
 
-# The tags walk in real time, twice as fast (their 240 samples/s sent at 480/s): 20 s.
-"$sim" gateway "${walk[@]}" --server "127.0.0.1:$grpc_port" --token "$gateway" --gateway site-gw \
-  --rate 480 --batch-size 24 2>"$work/sim.log" &
-pids+=($!)
+# The tags walk in real time, twice as fast (their 240 samples/s sent at 480/s): 20 s. The
+# browser test starts this once the page is open, so the zone is entered while it watches.
+{
+  printf 'exec'
+  printf ' %q' "$sim" gateway "${walk[@]}" --server "127.0.0.1:$grpc_port" --token "$gateway" \
+    --gateway site-gw --rate 480 --batch-size 24
+  printf ' 2>%q\n' "$work/sim.log"
+} >"$work/stream.sh"
 
 UWB_MAP_URL="http://127.0.0.1:$http_port" UWB_VIEWER_TOKEN="$viewer" UWB_CHROMIUM="$chromium" \
   UWB_ARTIFACTS="$artifacts" UWB_ANCHORS=8 UWB_TAGS=3 UWB_ZONE=walk-in UWB_GATEWAY=site-gw \
-  node "$here/map_test.mjs"
+  UWB_STREAM="$work/stream.sh" node "$here/map_test.mjs"

@@ -141,14 +141,16 @@
     return true;
   }
 
-  // Runs `load` now and every `ms`, its failure shown under `key` until it succeeds again.
+  // Runs `load` now and every `ms`, its failure shown under `key` until it succeeds again. A
+  // refused token stops it: asking again cannot succeed (a new token reloads the page).
   function poll(key, ms, load) {
     const run = async () => {
       try {
         await load();
         setError(key, null);
       } catch (err) {
-        if (!checkAuth(err)) setError(key, err.message);
+        if (checkAuth(err)) return;
+        setError(key, err.message);
       }
       setTimeout(run, ms);
     };

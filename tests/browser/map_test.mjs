@@ -113,6 +113,16 @@ try {
     !document.getElementById('login').hidden &&
     document.getElementById('feed-status').dataset.state === 'error');
   await refused.screenshot({ path: `${artifacts}/map-wrong-token.png` });
+  await refused.close();
+
+  // The server stops: the dropped feed is shown on the page, with the reconnect it tries.
+  const stopping = problems.length;
+  process.kill(Number(env('UWB_SERVER_PID')), 'SIGTERM');
+  await waitFor(page, 'a dropped feed shown on the page, reconnecting', 15000, () =>
+    document.getElementById('feed-status').dataset.state !== 'live' &&
+    [...document.querySelectorAll('#errors .error')].some((e) => /live feed \(location_updates\) dropped.*Reconnecting in/.test(e.textContent)));
+  await page.screenshot({ path: `${artifacts}/map-feed-dropped.png` });
+  problems.length = stopping; // the failed reconnects are console errors, as they should be
 } finally {
   if (stream && stream.exitCode === null) stream.kill('SIGTERM');
   await browser.close();

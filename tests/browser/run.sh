@@ -77,7 +77,24 @@ if [ -z "$grpc_port" ] || [ -z "$http_port" ]; then
   cat "$work/server.log" >&2
   exit 1
 fi
-ctl() { "$ctl_bin" --server "127.0.0.1:$grpc_port" --token "$operator" "$@"; }
+# A setup call that could not connect (a loaded machine's gRPC handshake timing out) is tried
+# again, up to 3 times; a call the server answered is not. Its output (and errors) on stdout.
+ctl() {
+  local out attempt
+  for attempt in 1 2 3; do
+    if out=$("$ctl_bin" --server "127.0.0.1:$grpc_port" --token "$operator" "$@" 2>&1); then
+      printf '%s\n' "$out"
+      return 0
+    fi
+    case $out in
+      *"failed to connect"*) echo "browser test: uwbctl $1 could not connect (attempt $attempt)" >&2
+                             sleep 0.5 ;;
+      *) break ;;
+    esac
+  done
+  printf 'browser test: uwbctl %s failed: %s\n' "$*" "$out" >&2
+  return 1
+}
 
 # The site: surveyed anchors, a calibration from their pairs (active), and two zones.
 ctl devices import "$work/fleet.csv" >/dev/null
@@ -86,12 +103,12 @@ job=$(ctl calibrate --method paper --reference surveyed --json | sed -n 's/^{"jo
 [ -n "$job" ] || { echo "browser test: the calibration job was not started" >&2; exit 1; }
 # Polled rather than watched (--wait): a short call is all a loaded CI machine has to get through.
 for _ in $(seq 100); do
-  ctl calibration show "$job" --json 2>/dev/null | grep -q '"status":"succeeded"' && break
+  "$ctl_bin" --server "127.0.0.1:$grpc_port" --token "$operator" calibration show "$job" --json \
+    2>/dev/null | grep -q '"status":"succeeded"' && break
   sleep 0.2
 done
 ctl calibration activate "$job" >/dev/null || {
   echo "browser test: calibration job $job did not succeed within 20 s:" >&2
-  ctl calibration show "$job" >&2
   exit 1
 }
 ctl zones add walk-in --polygon "$zone" >/dev/null
@@ -108,4 +125,4 @@ ctl zones add dock --polygon '15,1;19,1;19,4;15,4' >/dev/null
 
 UWB_MAP_URL="http://127.0.0.1:$http_port" UWB_VIEWER_TOKEN="$viewer" UWB_CHROMIUM="$chromium" \
   UWB_ARTIFACTS="$artifacts" UWB_ANCHORS=8 UWB_TAGS=3 UWB_ZONE=walk-in UWB_GATEWAY=site-gw \
-  UWB_STREAM="$work/stream.sh" node "$here/map_test.mjs"
+  UWB_STREAM="$work/stream.sh" UWB_SERVER_PID="${pids[0]}" node "$here/map_test.mjs"

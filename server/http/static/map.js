@@ -265,6 +265,10 @@
 
   const pointOf = (p) => ({ x: (p && p.x_m) || 0, y: (p && p.y_m) || 0, z: (p && p.z_m) || 0 });
 
+  // Only fixes that passed the checks (or were not checked) widen the map: one wild fix far
+  // outside the site must not shrink everything else to a dot.
+  const trusted = (fix) => !fix.quality || fix.quality === 'FIX_QUALITY_GOOD' || fix.quality === 'FIX_QUALITY_UNSPECIFIED';
+
   function takeFixes(fixes) {
     const now = Date.now();
     for (const fix of fixes) {
@@ -279,7 +283,7 @@
       tag.seenMs = now;
       tag.trail.push(p);
       if (tag.trail.length > TRAIL_FIXES) tag.trail.shift();
-      includeInView([p]);
+      if (trusted(fix)) includeInView([p]);
     }
     scheduleRender();
   }
@@ -420,7 +424,7 @@
     state.view = null;
     includeInView([...state.anchors.values()]);
     for (const z of state.zones.values()) includeInView((z.zone.polygon || []).map((v) => ({ x: v.x_m || 0, y: v.y_m || 0 })));
-    for (const t of state.tags.values()) includeInView(t.trail);
+    for (const t of state.tags.values()) if (trusted(t.fix)) includeInView(t.trail.slice(-1));
     if (state.plan) {
       const p = state.plan;
       includeInView([{ x: p.origin_x_m, y: p.origin_y_m },

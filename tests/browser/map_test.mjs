@@ -56,17 +56,18 @@ try {
   await waitFor(page, 'the position feed live', 10000,
     () => document.getElementById('feed-status').dataset.state === 'live');
 
-  // Now the tags start walking (run.sh's stream.sh: uwb-sim's live gateway, about 20 s).
+  // Now the tags start walking (run.sh's stream.sh: uwb-sim's live gateway, 40 s at most).
   stream = spawn('bash', [env('UWB_STREAM')], { stdio: 'inherit' });
-  stream.on('exit', (code) => {
+  stream.on('exit', (code, signal) => {
     if (code) failures.push(`the simulated gateway failed (exit ${code}); see sim.log`);
+    else if (!signal) log('the simulated gateway finished');
   });
   log('the simulated gateway streams');
   await waitFor(page, `the ${tags} tags drawn`, 15000,
     (n) => document.querySelectorAll('#layer-tags g.tag').length === n, tags);
   await page.screenshot({ path: `${artifacts}/map-first.png` });
 
-  // Two moments 1.5 s apart: the simulated tags walk at 2 m/s of wall time.
+  // Two moments 1.5 s apart: the simulated tags walk at 1 m/s.
   const before = await tagPositions(page);
   await page.waitForTimeout(1500);
   const after = await tagPositions(page);

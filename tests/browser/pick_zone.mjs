@@ -1,6 +1,6 @@
 // Picks a square zone that one simulated tag walks into while the page watches: from the
-// simulator's truth (uwb-sim --truth), a 3 x 3 m square the tag is deep inside for 2 s around
-// some time T and clear of before T - 3 s, and that no other tag crosses meanwhile (so the
+// simulator's truth (uwb-sim --truth), a 5 x 5 m square the tag is deep inside for 3 s around
+// some time T and clear of before T - 4.5 s, and that no other tag crosses meanwhile (so the
 // zone's counter goes up by one while the page watches).
 // Prints the polygon as uwbctl zones add --polygon takes it, and T on stderr.
 //   node pick_zone.mjs TRUTH.json
@@ -18,14 +18,14 @@ const during = (track, from, to) => track.filter((p) => p.t >= from && p.t <= to
 // Chebyshev distance from the square's centre: inside a square of half-size h when <= h.
 const dist = (p, c) => Math.max(Math.abs(p.x - c.x), Math.abs(p.y - c.y));
 
-const HALF = 1.5;      // the zone's half-size, metres
+const HALF = 2.5;      // the zone's half-size, metres
 const CLEAR = 0.6;     // beyond the server's hysteresis (0.3 m) and fix noise
-for (let T = 8; T <= 30; T += 0.5) {
+for (let T = 6; T <= 30; T += 0.5) {
   for (const [k, track] of tracks.entries()) {
     const c = during(track, T, T)[0] || track.find((p) => p.t >= T);
     if (!c || c.x - HALF < 0.5 || c.y - HALF < 0.5) continue;
-    const deep = during(track, T - 1, T + 1).every((p) => dist(p, c) <= HALF - CLEAR);
-    const clearBefore = during(track, 0, T - 3).every((p) => dist(p, c) > HALF + CLEAR);
+    const deep = during(track, T - 1.5, T + 1.5).every((p) => dist(p, c) <= HALF - CLEAR);
+    const clearBefore = during(track, 0, T - 4.5).every((p) => dist(p, c) > HALF + CLEAR);
     const othersAway = tracks.every((o, j) => j === k ||
       during(o, T - 5, T + 2).every((p) => dist(p, c) > HALF + CLEAR));
     if (deep && clearBefore && othersAway) {
@@ -36,5 +36,5 @@ for (let T = 8; T <= 30; T += 0.5) {
     }
   }
 }
-console.error('pick_zone: no tag of this walk enters a clear 3 x 3 m square between 8 and 30 s; change the seed');
+console.error('pick_zone: no tag of this walk enters a clear 5 x 5 m square between 6 and 30 s; change the seed');
 process.exit(1);

@@ -114,12 +114,12 @@ ctl calibration activate "$job" >/dev/null || {
 ctl zones add walk-in --polygon "$zone" >/dev/null
 ctl zones add dock --polygon '15,1;19,1;19,4;15,4' >/dev/null
 
-# The tags walk in real time, twice as fast (their 240 samples/s sent at 480/s): 20 s. The
-# browser test starts this once the page is open, so the zone is entered while it watches.
+# The tags walk in real time (their 240 samples/s), 40 s at most: the browser test starts this
+# once the page is open, so the zone is entered while it watches, and stops it when done.
 {
   printf 'exec'
   printf ' %q' "$sim" gateway "${walk[@]}" --server "127.0.0.1:$grpc_port" --token "$gateway" \
-    --gateway site-gw --rate 480 --batch-size 24
+    --gateway site-gw --rate 240 --batch-size 12
   printf ' 2>%q\n' "$work/sim.log"
 } >"$work/stream.sh"
 

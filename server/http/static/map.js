@@ -10,6 +10,7 @@
   const TRAIL_FIXES = 30;        // fixes kept per tag for its trail
   const STALE_MS = 10000;        // a tag without a fix this long is drawn faded
   const POLL_MS = 5000;          // zones, calibration, gateways, /metrics
+  const ZONES_ONLY_POLLED_MS = 1000; // zones without the fence_events feed: a short visit shows
   const FEED_SILENCE_MS = 30000; // the server sends a keep-alive every 10 s: longer is a dead feed
   const TABLE_EVERY_MS = 250;    // the side tables are redrawn at most this often
   const TABLE_ROWS = 200;        // tags listed at most (the map shows them all)
@@ -34,6 +35,7 @@
     fit: null,          // {k, x0, y0}: SVG pixels per metre and the offsets
     tagEls: new Map(),  // id -> the SVG elements of one tag
     events: [],         // recent zone events, newest first
+    fenceFeed: true,    // false once the server said it has no fence_events topic
     scrape: null,       // {ms, totals: Map gateway -> samples stored}
     rates: new Map(),   // gateway -> samples/s between the last two scrapes
     renderQueued: false,
@@ -141,8 +143,9 @@
     return true;
   }
 
-  // Runs `load` now and every `ms`, its failure shown under `key` until it succeeds again. A
-  // refused token stops it: asking again cannot succeed (a new token reloads the page).
+  // Runs `load` now and every `ms` (a number, or a function giving it), its failure shown under
+  // `key` until it succeeds again. A refused token stops it: asking again cannot succeed (a new
+  // token reloads the page).
   function poll(key, ms, load) {
     const run = async () => {
       try {
@@ -152,7 +155,7 @@
         if (checkAuth(err)) return;
         setError(key, err.message);
       }
-      setTimeout(run, ms);
+      setTimeout(run, typeof ms === 'function' ? ms() : ms);
     };
     run();
   }
@@ -249,7 +252,7 @@
         }
         if (err instanceof ApiError && err.status === 400 && topic !== 'location_updates') {
           setBadge(badge, 'off', `${label}: polled`);
-          return;
+          return 'unsupported';
         }
         why = err.message;
       }
@@ -755,9 +758,12 @@
       if (!checkAuth(err)) setError('positions', err.message);
     }
     follow('location_updates', 'feed-status', 'positions', takeFixes);
-    // Zones are polled too: occupancy from the server corrects anything a dropped feed missed.
-    poll('zones', POLL_MS, loadZones);
-    follow('fence_events', 'fence-status', 'zones', takeZoneEvents);
+    // Zones are polled too: occupancy from the server corrects anything a dropped feed missed,
+    // and more often from a server without zone events.
+    poll('zones', () => (state.fenceFeed ? POLL_MS : ZONES_ONLY_POLLED_MS), loadZones);
+    follow('fence_events', 'fence-status', 'zones', takeZoneEvents).then((end) => {
+      if (end === 'unsupported') state.fenceFeed = false;
+    });
     poll('calibration', POLL_MS, loadCalibration);
     poll('gateways', POLL_MS, loadGateways);
   }

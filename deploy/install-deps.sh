@@ -14,7 +14,11 @@ packages=(
   libcpp-httplib-dev python3-prometheus-client
   libnghttp2-dev
   clang libclang-rt-14-dev
+  chromium
 )
+# The browser test (tests/browser) drives chromium with playwright-core from npm; a machine
+# with Node.js from elsewhere already has npm, so Debian's is added only when there is none.
+command -v npm >/dev/null || packages+=(npm)
 
 missing=()
 for p in "${packages[@]}"; do

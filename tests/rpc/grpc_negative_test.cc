@@ -552,7 +552,12 @@ TEST_F(GrpcNegativeTest, AnIngestDeadlineMidStreamLosesNothingAckedAndStoresRese
     for (v1::BatchAck ack; stream->Read(&ack);) acks.push_back(ack);
   });
   size_t written = 0;
-  while (written < batches.size() && stream->Write(batches[written])) ++written;
+  // Paced so the 300 batches take over 600 ms: on a fast, quiet machine an unpaced stream is
+  // all acked before the deadline, and nothing would be in flight when it expires.
+  while (written < batches.size() && stream->Write(batches[written])) {
+    ++written;
+    std::this_thread::sleep_for(milliseconds(2));
+  }
   stream->WritesDone();
   reader.join();
   const grpc::Status status = stream->Finish();

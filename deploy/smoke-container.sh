@@ -6,7 +6,8 @@
 # container (timed), starts it again on the same volume and checks that samples, jobs and the
 # active calibration survived. Everything it keeps is under build/container (the base image's
 # rootfs, podman's storage). Skips, saying why, only where podman cannot run at all.
-# Needs the host binaries in build/ (deploy/build.sh). UWB_SMOKE_REUSE_IMAGE=1 skips the image
+# Needs the host binaries uwbctl and uwb-sim in build/ (deploy/build.sh), or in the build tree
+# UWB_HOST_BUILD names (the test command's build-san). UWB_SMOKE_REUSE_IMAGE=1 skips the image
 # build when localhost/uwb-server:smoke exists (for working on the later stages only).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,8 +15,9 @@ root=$PWD
 work=$root/build/container
 project=uwbsmoke
 port=${UWB_SMOKE_PORT:-50061}
-ctl="$root/build/client/uwbctl --server 127.0.0.1:$port"
-sim=$root/build/client/uwb-sim
+host_build=$root/${UWB_HOST_BUILD:-build}
+ctl="$host_build/client/uwbctl --server 127.0.0.1:$port"
+sim=$host_build/client/uwb-sim
 total_start=$SECONDS
 
 stage() {

@@ -2,8 +2,8 @@
 // uwb-server and published to a real Mosquitto broker on loopback, received by a subscriber in
 // this process (libmosquitto).
 //  1. Paced: the samples replayed in real time, cut into 10 ms chunks, each sent and flushed
-//     (acknowledged = committed). Per fix, the latency from the moment the sample that closed
-//     its epoch was sent to its arrival at the subscriber: an upper bound of commit ->
+//     (acknowledged = committed). Per fix, the latency from the moment the last sample of its
+//     epoch was sent to its arrival at the subscriber: an upper bound of commit ->
 //     subscriber (it includes the gRPC send and the commit; the chunk ack times are printed
 //     too). Also the achieved ingest rate against the target.
 //  2. Unpaced: the same samples ingested as fast as they go, once without and once with MQTT
@@ -243,26 +243,20 @@ int Main(int argc, char** argv) {
               p.tags, p.anchors, p.qos, span_s, samples.size(),
               static_cast<double>(samples.size()) / span_s, bench::SecondsSince(sim_start));
 
-  // Which chunk's sample closes each epoch (the tracker's rule: a tag's next sample at least
-  // kEpochNs after the epoch's first); the fix is published under the epoch's first time.
+  // Which chunk each sample is sent in, and each tag's samples by time: a fix (published under
+  // its epoch's first time t) is made of its tag's samples in [t, t + kEpochNs) before the
+  // tag's next fix; the latency counts from the send of the chunk holding the last of them, the
+  // earliest moment the server could have had the whole epoch, whatever rule closed it.
   std::vector<size_t> chunk_of(samples.size());
   const int64_t t0 = *samples.front().time_ns;
+  std::unordered_map<std::string, std::vector<std::pair<int64_t, size_t>>> by_tag;
   for (size_t i = 0; i < samples.size(); ++i) {
     chunk_of[i] = static_cast<size_t>((*samples[i].time_ns - t0) / kChunkNs);
+    const RangingSample& r = samples[i];
+    const std::string& tag = r.initiator[0] == 'T' ? r.initiator : r.responder;
+    by_tag[tag].emplace_back(*r.time_ns, chunk_of[i]);
   }
-  std::unordered_map<std::string, size_t> trigger;  // fix key -> chunk
-  {
-    std::unordered_map<std::string, int64_t> epoch_start;
-    for (size_t i = 0; i < samples.size(); ++i) {
-      const RangingSample& r = samples[i];
-      const std::string& tag = r.initiator[0] == 'T' ? r.initiator : r.responder;
-      auto [it, added] = epoch_start.try_emplace(tag, *r.time_ns);
-      if (!added && *r.time_ns - it->second >= kEpochNs) {
-        trigger[Key(tag, it->second)] = chunk_of[i];
-        it->second = *r.time_ns;
-      }
-    }
-  }
+  for (auto& [tag, v] : by_tag) std::sort(v.begin(), v.end());
 
   testing::TempDir dir("mqtt_bench");
   testing::Broker broker(dir.path(), "broker", "max_queued_messages 100000\n");
@@ -285,12 +279,30 @@ int Main(int argc, char** argv) {
   const v1::MqttPublisherStats& paced_stats = on.stats;
   const int64_t fixes = paced_stats.locations_queued();
   std::vector<double> latency_ms;
+  size_t fixes_arrived = 0;
   {
     std::lock_guard lock(receiver.mu);
-    for (const auto& [key, chunk] : trigger) {
-      auto it = receiver.arrived.find(key);
-      if (it == receiver.arrived.end() || chunk >= sent.size()) continue;
-      latency_ms.push_back(bench::Seconds(it->second - sent[chunk]) * 1e3);
+    // tag -> (epoch start, arrival), by epoch start.
+    std::unordered_map<std::string, std::vector<std::pair<int64_t, Clock::time_point>>> arrivals;
+    for (const auto& [key, at] : receiver.arrived) {
+      const size_t sep = key.rfind('@');
+      arrivals[key.substr(0, sep)].emplace_back(std::stoll(key.substr(sep + 1)), at);
+    }
+    for (auto& [tag, fixes_of_tag] : arrivals) {
+      std::sort(fixes_of_tag.begin(), fixes_of_tag.end());
+      const auto& tag_samples = by_tag[tag];
+      for (size_t k = 0; k < fixes_of_tag.size(); ++k) {
+        ++fixes_arrived;
+        const int64_t start = fixes_of_tag[k].first;
+        int64_t end = start + kEpochNs;
+        if (k + 1 < fixes_of_tag.size()) end = std::min(end, fixes_of_tag[k + 1].first);
+        auto last = std::lower_bound(tag_samples.begin(), tag_samples.end(),
+                                     std::pair<int64_t, size_t>(end, 0));
+        if (last == tag_samples.begin()) continue;
+        --last;
+        if (last->first < start || last->second >= sent.size()) continue;
+        latency_ms.push_back(bench::Seconds(fixes_of_tag[k].second - sent[last->second]) * 1e3);
+      }
     }
   }
   const double target_rate = static_cast<double>(samples.size()) / span_s;
@@ -306,14 +318,14 @@ int Main(int argc, char** argv) {
   std::printf("paced: ingest rate with / without MQTT %.3fx\n", on.rate / off.rate);
   std::printf(
       "paced: %lld fixes queued for MQTT, %lld messages published, %lld overwritten (latest "
-      "wins), %lld dropped, %lld missed; %zu of %zu epoch-closing fixes matched at the "
-      "subscriber\n",
+      "wins), %lld dropped, %lld missed; %zu of the %zu fixes that arrived at the "
+      "subscriber matched to their epoch's last sample\n",
       static_cast<long long>(fixes), static_cast<long long>(paced_stats.messages_published()),
       static_cast<long long>(paced_stats.locations_overwritten()),
       static_cast<long long>(paced_stats.locations_dropped()),
-      static_cast<long long>(paced_stats.locations_missed()), latency_ms.size(), trigger.size());
+      static_cast<long long>(paced_stats.locations_missed()), latency_ms.size(), fixes_arrived);
   std::printf(
-      "paced: send of the epoch-closing sample -> subscriber: p50 %.1f ms, p99 %.1f ms, "
+      "paced: send of the epoch's last sample -> subscriber: p50 %.1f ms, p99 %.1f ms, "
       "max %.1f ms\n",
       Percentile(latency_ms, 0.5), Percentile(latency_ms, 0.99), Percentile(latency_ms, 1.0));
 

@@ -124,6 +124,43 @@ TEST(ZoneMonitorTest, WalkThroughGivesEnterThenExitToWatchersListenersAndTheStor
   EXPECT_EQ(stats.states, 0);
 }
 
+TEST(ZoneMonitorTest, FixListenersGetEveryFixWithTheZonesItsTagIsInsideAfterIt) {
+  Site site;
+  ASSERT_TRUE(site.store->zones().CreateZone(Square("dock", 8, 3, 4)).ok());
+  auto monitor = ZoneMonitor::Start(*site.store, *site.tracker, Options());
+  ASSERT_TRUE(monitor.ok()) << monitor.status();
+  std::mutex mu;
+  std::vector<ZonedFix> got;
+  const int id = (*monitor)->AddFixListener([&](const std::vector<ZonedFix>& fixes) {
+    std::lock_guard lock(mu);
+    got.insert(got.end(), fixes.begin(), fixes.end());
+  });
+  uint64_t cursor = UINT64_MAX;
+  (void)(*monitor)->WaitForEvents(&cursor, std::chrono::milliseconds(0));
+  site.tracker->Offer(testing::Walk("T0", 2, 18, 5, kStart, &site.n));  // 161 fixes
+  const std::vector<ZoneEvent> events = Collect(**monitor, &cursor, 2);
+  ASSERT_EQ(events.size(), 2u);
+  Settle(site, **monitor, 161);
+  {
+    std::lock_guard lock(mu);
+    ASSERT_EQ(got.size(), 161u);
+    // Inside exactly from the fix that confirmed the enter up to the one before the fix that
+    // confirmed the exit.
+    for (const ZonedFix& z : got) {
+      const bool inside =
+          z.fix.time_ns >= events[0].confirmed_ns && z.fix.time_ns < events[1].confirmed_ns;
+      EXPECT_EQ(z.zones, inside ? std::vector<std::string>{"dock"} : std::vector<std::string>{})
+          << z.fix.time_ns;
+    }
+  }
+  // Removed, it is never called again.
+  (*monitor)->RemoveFixListener(id);
+  site.tracker->Offer(testing::Walk("T0", 18, 2, 5, kStart + 20'000'000'000, &site.n));
+  Settle(site, **monitor, 322);
+  std::lock_guard lock(mu);
+  EXPECT_EQ(got.size(), 161u);
+}
+
 TEST(ZoneMonitorTest, ReloadPicksUpCreatedAndDeletedZones) {
   Site site;
   auto monitor = ZoneMonitor::Start(*site.store, *site.tracker, Options());

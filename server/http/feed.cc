@@ -82,7 +82,7 @@ absl::StatusOr<std::shared_ptr<FeedHub::Subscription>> FeedHub::Subscribe(const 
   const Source source = topic == kFenceEvents   ? Source::kZoneEvents
                         : !filter.zones.empty() ? Source::kZonedFixes
                                                 : Source::kTrackerFixes;
-  if (zones_ == nullptr && (source != Source::kTrackerFixes || !filter.zones.empty())) {
+  if (zones_ == nullptr && source != Source::kTrackerFixes) {  // a zone filter picks a zone source
     return absl::InvalidArgumentError(absl::StrCat(
         "topic '", topic, "' with zones needs the zone monitor, which this hub has not"));
   }

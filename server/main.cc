@@ -85,7 +85,9 @@ std::vector<FlagSpec> Specs() {
        "(TLS); empty: off"},
       {"mqtt-prefix", "uwb", "topic prefix, one or more levels: <prefix>/<site>/..."},
       {"mqtt-site", "site", "this server's site name, one topic level"},
-      {"mqtt-qos", "1", "QoS of the published messages: 0, 1 or 2"},
+      {"mqtt-qos", "1", "QoS of zone events, calibration and stats messages: 0, 1 or 2"},
+      {"mqtt-location-qos", "0",
+       "QoS of tag location messages: 0, 1 or 2 (each is replaced by the tag's next fix)"},
       {"mqtt-retain", "true", "retain each tag's location message (true or false)"},
       {"mqtt-client-id", "", "MQTT client id (default uwb-server-<site>)"},
       {"mqtt-username", "", "broker user name"},
@@ -115,11 +117,13 @@ absl::Status MqttFromFlags(const FlagSet& f, rpc::ServerConfig& c) {
   m.site = f.String("mqtt-site");
   if (auto s = mqtt::ValidateTopicLevel(f.Origin("mqtt-site"), m.site); !s.ok()) return s;
   absl::StatusOr<int64_t> qos = f.Int("mqtt-qos", 0, 2);
+  absl::StatusOr<int64_t> location_qos = f.Int("mqtt-location-qos", 0, 2);
   absl::StatusOr<int64_t> queue = f.Int("mqtt-queue", 1, 10'000'000);
-  for (const absl::Status& s : {qos.status(), queue.status()}) {
+  for (const absl::Status& s : {qos.status(), location_qos.status(), queue.status()}) {
     if (!s.ok()) return s;
   }
   m.qos = static_cast<int>(*qos);
+  m.location_qos = static_cast<int>(*location_qos);
   m.queue_capacity = static_cast<size_t>(*queue);
   const std::string retain = f.String("mqtt-retain");
   if (retain != "true" && retain != "false") {

@@ -95,9 +95,12 @@ absl::StatusOr<std::string> ReadPasswordFile(const std::string& field, const std
 absl::Status ValidateOptions(const MqttOptions& o) {
   if (absl::Status s = ValidateTopicPrefix("--mqtt-prefix", o.prefix); !s.ok()) return s;
   if (absl::Status s = ValidateTopicLevel("--mqtt-site", o.site); !s.ok()) return s;
-  if (o.qos < 0 || o.qos > 2) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("--mqtt-qos: '", o.qos, "' is not accepted; use 0, 1 or 2"));
+  for (const auto& [field, qos] :
+       {std::pair{"--mqtt-qos", o.qos}, std::pair{"--mqtt-location-qos", o.location_qos}}) {
+    if (qos < 0 || qos > 2) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(field, ": '", qos, "' is not accepted; use 0, 1 or 2"));
+    }
   }
   if (o.queue_capacity < 1) {
     return absl::InvalidArgumentError("--mqtt-queue: '0' is not accepted; use at least 1");

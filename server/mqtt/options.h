@@ -32,7 +32,12 @@ struct MqttOptions {
   BrokerAddress broker;
   std::string prefix = "uwb";
   std::string site = "site";
-  int qos = 1;            // of every message (the will and status use 1)
+  // Tag locations are latest-wins and retained, so QoS 0 by default: a lost one is replaced
+  // by the next fix within 0.1 s, and QoS 1's acknowledgements let a busy broker stall the
+  // stream for hundreds of milliseconds (measured by tests/bench/mqtt_bench). Zone events,
+  // calibration and stats are each one of a kind: `qos` (1), the will and status use 1.
+  int location_qos = 0;
+  int qos = 1;
   bool retain = true;     // retain tag locations (calibration and status always are)
   std::string client_id;  // "" -> uwb-server-<site>
   std::string username;   // "" -> anonymous

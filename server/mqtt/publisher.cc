@@ -54,6 +54,9 @@ absl::StatusOr<std::unique_ptr<MqttPublisher>> MqttPublisher::Start(MqttOptions 
   if (p->client_ == nullptr) return absl::ResourceExhaustedError("mosquitto_new failed");
   mosquitto_threaded_set(p->client_, true);  // we publish from the sender thread
   mosquitto_max_inflight_messages_set(p->client_, static_cast<unsigned>(o.max_in_flight));
+  // Nagle's algorithm would hold each small location message up to 40 ms for the broker's ack
+  // of the previous one.
+  mosquitto_int_option(p->client_, MOSQ_OPT_TCP_NODELAY, 1);
   mosquitto_connect_callback_set(p->client_, &MqttPublisher::OnConnect);
   mosquitto_disconnect_callback_set(p->client_, &MqttPublisher::OnDisconnect);
   mosquitto_publish_callback_set(p->client_, &MqttPublisher::OnPublish);
@@ -84,6 +87,7 @@ absl::StatusOr<std::unique_ptr<MqttPublisher>> MqttPublisher::Start(MqttOptions 
        {"topics", absl::StrCat(o.prefix, "/", o.site, "/#")},
        {"client_id", id},
        {"qos", o.qos},
+       {"location_qos", o.location_qos},
        {"retain", o.retain ? "true" : "false"},
        {"queue", static_cast<int64_t>(o.queue_capacity)}});
   return p;
@@ -162,8 +166,8 @@ void MqttPublisher::WatchTracker() {
     for (storage::PositionFix& f : fixes) {
       std::string topic = topics_.Location(f.tag);
       std::string key = f.tag;
-      messages.push_back(
-          {std::move(topic), "", options_.qos, options_.retain, std::move(key), std::move(f)});
+      messages.push_back({std::move(topic), "", options_.location_qos, options_.retain,
+                          std::move(key), std::move(f)});
     }
     {
       std::lock_guard lock(mu_);

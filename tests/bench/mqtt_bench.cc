@@ -8,7 +8,8 @@
 //     too). Also the achieved ingest rate against the target.
 //  2. Unpaced: the same samples ingested as fast as they go, once without and once with MQTT
 //     (fresh databases), and the ratio of the two rates.
-//   usage: mqtt_bench [--tags 1000] [--seconds 10] [--anchors 5] [--qos 1]
+//   usage: mqtt_bench [--tags 1000] [--seconds 10] [--anchors 5] [--qos 0]
+//   (--qos: of the location messages, --mqtt-location-qos)
 #include <mosquitto.h>
 #include <unistd.h>
 
@@ -28,6 +29,7 @@
 #include "client/sim/scenario.h"
 #include "server/mqtt/payloads.h"
 #include "tests/bench/bench_util.h"
+#include "tests/bench/epoch_latency.h"
 #include "tests/mqtt/broker.h"
 #include "tests/mqtt/site_support.h"
 #include "tests/rpc/test_server.h"
@@ -43,9 +45,9 @@ struct Params {
   int tags = 1000;
   double seconds = 10;
   int anchors = 5;
-  int qos = 1;
+  int qos = 0;
 };
-int g_qos = 1;
+int g_qos = 0;
 
 std::string Key(const std::string& tag, int64_t time_ns) {
   return tag + "@" + std::to_string(time_ns);
@@ -103,12 +105,6 @@ struct Receiver {
   }
 };
 
-double Percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())))];
-}
-
 rpc::ServerConfig Config(const testing::Broker* broker) {
   rpc::ServerConfig c;
   c.store.durability = storage::Durability::kNormal;
@@ -116,7 +112,7 @@ rpc::ServerConfig Config(const testing::Broker* broker) {
     mqtt::MqttOptions& m = c.mqtt.emplace();
     m.broker = {"127.0.0.1", broker->port(), false};
     m.site = "bench";
-    m.qos = g_qos;
+    m.location_qos = g_qos;
   }
   return c;
 }
@@ -243,20 +239,13 @@ int Main(int argc, char** argv) {
               p.tags, p.anchors, p.qos, span_s, samples.size(),
               static_cast<double>(samples.size()) / span_s, bench::SecondsSince(sim_start));
 
-  // Which chunk each sample is sent in, and each tag's samples by time: a fix (published under
-  // its epoch's first time t) is made of its tag's samples in [t, t + kEpochNs) before the
-  // tag's next fix; the latency counts from the send of the chunk holding the last of them, the
-  // earliest moment the server could have had the whole epoch, whatever rule closed it.
+  // Which chunk each sample is sent in; latency counts from that chunk's send (epoch_latency.h).
   std::vector<size_t> chunk_of(samples.size());
   const int64_t t0 = *samples.front().time_ns;
-  std::unordered_map<std::string, std::vector<std::pair<int64_t, size_t>>> by_tag;
   for (size_t i = 0; i < samples.size(); ++i) {
     chunk_of[i] = static_cast<size_t>((*samples[i].time_ns - t0) / kChunkNs);
-    const RangingSample& r = samples[i];
-    const std::string& tag = r.initiator[0] == 'T' ? r.initiator : r.responder;
-    by_tag[tag].emplace_back(*r.time_ns, chunk_of[i]);
   }
-  for (auto& [tag, v] : by_tag) std::sort(v.begin(), v.end());
+  const bench::EpochSamples epochs(samples, kEpochNs);
 
   testing::TempDir dir("mqtt_bench");
   testing::Broker broker(dir.path(), "broker", "max_queued_messages 100000\n");
@@ -278,32 +267,24 @@ int Main(int argc, char** argv) {
   const std::vector<Clock::time_point>& sent = on.sent;
   const v1::MqttPublisherStats& paced_stats = on.stats;
   const int64_t fixes = paced_stats.locations_queued();
-  std::vector<double> latency_ms;
   size_t fixes_arrived = 0;
+  std::vector<double> latency_ms;
   {
     std::lock_guard lock(receiver.mu);
-    // tag -> (epoch start, arrival), by epoch start.
-    std::unordered_map<std::string, std::vector<std::pair<int64_t, Clock::time_point>>> arrivals;
+    bench::Arrivals arrivals;
     for (const auto& [key, at] : receiver.arrived) {
       const size_t sep = key.rfind('@');
       arrivals[key.substr(0, sep)].emplace_back(std::stoll(key.substr(sep + 1)), at);
+      ++fixes_arrived;
     }
-    for (auto& [tag, fixes_of_tag] : arrivals) {
-      std::sort(fixes_of_tag.begin(), fixes_of_tag.end());
-      const auto& tag_samples = by_tag[tag];
-      for (size_t k = 0; k < fixes_of_tag.size(); ++k) {
-        ++fixes_arrived;
-        const int64_t start = fixes_of_tag[k].first;
-        int64_t end = start + kEpochNs;
-        if (k + 1 < fixes_of_tag.size()) end = std::min(end, fixes_of_tag[k + 1].first);
-        auto last = std::lower_bound(tag_samples.begin(), tag_samples.end(),
-                                     std::pair<int64_t, size_t>(end, 0));
-        if (last == tag_samples.begin()) continue;
-        --last;
-        if (last->first < start || last->second >= sent.size()) continue;
-        latency_ms.push_back(bench::Seconds(fixes_of_tag[k].second - sent[last->second]) * 1e3);
-      }
-    }
+    size_t matched = 0;
+    latency_ms = epochs.LatenciesMs(
+        std::move(arrivals),
+        [&](size_t i) -> std::optional<Clock::time_point> {
+          if (chunk_of[i] >= sent.size()) return std::nullopt;
+          return sent[chunk_of[i]];
+        },
+        &matched);
   }
   const double target_rate = static_cast<double>(samples.size()) / span_s;
   for (const Paced* run : {&off, &on}) {
@@ -312,7 +293,7 @@ int Main(int argc, char** argv) {
         "%.1f ms; %lld fixes stored; CPU: this process (server + client + subscriber) %.1f s, "
         "broker %.1f s\n",
         run == &off ? "off" : "on", run->rate, target_rate, run->rate / target_rate,
-        Percentile(run->ack_ms, 0.5), Percentile(run->ack_ms, 0.99),
+        bench::Percentile(run->ack_ms, 0.5), bench::Percentile(run->ack_ms, 0.99),
         static_cast<long long>(run->fixes), run->process_cpu_s, run->broker_cpu_s);
   }
   std::printf("paced: ingest rate with / without MQTT %.3fx\n", on.rate / off.rate);
@@ -327,7 +308,8 @@ int Main(int argc, char** argv) {
   std::printf(
       "paced: send of the epoch's last sample -> subscriber: p50 %.1f ms, p99 %.1f ms, "
       "max %.1f ms\n",
-      Percentile(latency_ms, 0.5), Percentile(latency_ms, 0.99), Percentile(latency_ms, 1.0));
+      bench::Percentile(latency_ms, 0.5), bench::Percentile(latency_ms, 0.99),
+      bench::Percentile(latency_ms, 1.0));
 
   // 2. Unpaced, without and with MQTT, best of two interleaved runs each.
   double without = 0, with = 0;

@@ -107,6 +107,7 @@ bool Broker::Start() {
     std::ofstream out(config);
     out << "listener " << port_ << " 127.0.0.1\n"
         << "persistence false\n"
+        << "set_tcp_nodelay true\n"  // as deploy/mqtt's: small messages are not held back
         << "log_dest stderr\n"
         << "log_type error\nlog_type warning\nlog_type notice\nlog_type information\n"
         << (extra_.find("allow_anonymous") == std::string::npos ? "allow_anonymous true\n" : "")
@@ -136,8 +137,8 @@ Subscriber::Subscriber(const std::filesystem::path& dir, const std::string& name
   std::ofstream(file_, std::ios::trunc);
   process_ = std::make_unique<Child>(
       MosquittoClientBinary("mosquitto_sub"),
-      std::vector<std::string>{"-h", "127.0.0.1", "-p", std::to_string(port), "-q", "1", "-v", "-t",
-                               topic, "-i", name + "-sub"},
+      std::vector<std::string>{"-h", "127.0.0.1", "-p", std::to_string(port), "-q", "2", "-F",
+                               "%q %t %p", "-t", topic, "-i", name + "-sub"},
       file_);
 }
 
@@ -147,9 +148,10 @@ std::vector<Message> Subscriber::Messages() const {
   std::string line;
   while (std::getline(lines, line)) {
     if (lines.eof()) break;  // a line still being written
-    const size_t space = line.find(' ');
+    if (line.size() < 3 || line[1] != ' ') continue;
+    const size_t space = line.find(' ', 2);
     if (space == std::string::npos) continue;
-    out.push_back({line.substr(0, space), line.substr(space + 1)});
+    out.push_back({line.substr(2, space - 2), line.substr(space + 1), line[0] - '0'});
   }
   return out;
 }

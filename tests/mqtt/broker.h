@@ -54,9 +54,11 @@ class Broker {
 
 struct Message {
   std::string topic, payload;
+  int qos = 0;  // as the publisher sent it (the subscription asks for 2)
 };
 
-// mosquitto_sub -v on `topic` (wildcards allowed) from now on, retained messages included.
+// mosquitto_sub on `topic` (wildcards allowed) from now on, retained messages included; its file
+// holds a line "<qos> <topic> <payload>" per message.
 class Subscriber {
  public:
   Subscriber(const std::filesystem::path& dir, const std::string& name, int port,

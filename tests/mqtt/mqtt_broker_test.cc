@@ -163,11 +163,15 @@ TEST(MqttFeedTest, EveryFixOfAWalkArrivesInOrderPerTagAndAThirdPartyParsesIt) {
     EXPECT_GT(times.size(), 30u) << tag;  // ~40 epochs at 10 Hz in 4 s
     EXPECT_TRUE(std::is_sorted(times.begin(), times.end())) << tag;
   }
+  bool printed = false;
   for (const testing::Message& m : sub.Messages()) {
-    if (m.topic == "uwb/hall/tags/T1/location") {
+    if (m.topic == "uwb/hall/tags/T1/location" && !printed) {
       std::printf("as published: %s %s\n", m.topic.c_str(), m.payload.c_str());
-      break;
+      printed = true;
     }
+    // Locations at --mqtt-location-qos (0), the rest at --mqtt-qos (1); presence always 1.
+    const bool location = m.topic.ends_with("/location");
+    EXPECT_EQ(m.qos, location ? 0 : 1) << m.topic;
   }
   const v1::MqttPublisherStats stats = server->mqtt()->stats();
   EXPECT_EQ(stats.locations_overwritten() + stats.locations_dropped() + stats.locations_missed(),
@@ -181,7 +185,7 @@ TEST(MqttFeedTest, EveryFixOfAWalkArrivesInOrderPerTagAndAThirdPartyParsesIt) {
         "import json, sys\n"
         "n = 0\n"
         "for line in open(sys.argv[1]):\n"
-        "    topic, payload = line.rstrip('\\n').split(' ', 1)\n"
+        "    qos, topic, payload = line.rstrip('\\n').split(' ', 2)\n"
         "    if not topic.endswith('/location'): continue\n"
         "    d = json.loads(payload)\n"
         "    assert topic == 'uwb/hall/tags/%s/location' % d['tag_id'], topic\n"
@@ -213,7 +217,10 @@ TEST(MqttFeedTest, LateSubscriberGetsEachTagsLatestRetainedLocation) {
   testing::TempDir dir("mqtt_retained");
   testing::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  auto server = testing::StartServer(dir, Publishing(broker, "hall"));
+  rpc::ServerConfig config = Publishing(broker, "hall");
+  config.mqtt->location_qos = 1;  // the other way round from the defaults: each flag is its own
+  config.mqtt->qos = 0;
+  auto server = testing::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   const sim::Simulation walk = sim::SimulateSite(Walk(2, 2), {}, {}, 6);
   RegisterAnchors(server->store(), walk);
@@ -232,6 +239,7 @@ TEST(MqttFeedTest, LateSubscriberGetsEachTagsLatestRetainedLocation) {
     ASSERT_EQ(times.size(), 1u) << tag;
     EXPECT_EQ(times[0], stored.at(tag).back()) << tag << ": the latest fix is retained";
   }
+  for (const testing::Message& m : late.Messages()) EXPECT_EQ(m.qos, 1) << m.topic;
   // The retained presence and calibration too.
   testing::Subscriber presence(dir.path(), "presence", broker.port(), "uwb/hall/+/+");
   ASSERT_TRUE(presence.WaitFor(
@@ -241,6 +249,9 @@ TEST(MqttFeedTest, LateSubscriberGetsEachTagsLatestRetainedLocation) {
                            [](auto& x) { return x.topic == "uwb/hall/calibration/active"; });
       },
       seconds(5)));
+  for (const testing::Message& m : presence.Messages()) {
+    EXPECT_EQ(m.qos, m.topic == "uwb/hall/server/status" ? 1 : 0) << m.topic;
+  }
 }
 
 TEST(MqttFeedTest, CalibrationActivationIsPublishedRetained) {
@@ -536,6 +547,8 @@ TEST(MqttStartTest, BadMqttFlagsAreUsageErrorsNamingFlagValueAndWhatIsAccepted) 
       {{"--mqtt-url", "mqtt://h", "--mqtt-site", "a/b"}, "--mqtt-site: 'a/b' is not accepted"},
       {{"--mqtt-url", "mqtt://h", "--mqtt-prefix", "uwb/#"}, "--mqtt-prefix: 'uwb/#'"},
       {{"--mqtt-url", "mqtt://h", "--mqtt-qos", "3"}, "--mqtt-qos: '3' is not accepted"},
+      {{"--mqtt-url", "mqtt://h", "--mqtt-location-qos", "-1"},
+       "--mqtt-location-qos: '-1' is not accepted"},
       {{"--mqtt-url", "mqtt://h", "--mqtt-retain", "yes"}, "use true or false"},
       {{"--mqtt-url", "mqtt://h", "--mqtt-queue", "0"}, "--mqtt-queue: '0'"},
       {{"--mqtt-url", "mqtt://h", "--mqtt-username", "u", "--mqtt-password-file",

@@ -97,6 +97,9 @@ TEST_F(OptionsTest, ChecksQosQueueTlsAndCredentials) {
   MqttOptions q = o;
   q.qos = 3;
   refused(q, "--mqtt-qos: '3'");
+  MqttOptions lq = o;
+  lq.location_qos = 3;
+  refused(lq, "--mqtt-location-qos: '3'");
   MqttOptions tls = o;
   tls.tls_ca = Write("ca.pem", "x");
   refused(tls, "need an mqtts://");

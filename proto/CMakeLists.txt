@@ -18,3 +18,5 @@ protobuf_generate(TARGET uwb_proto LANGUAGE grpc
   GENERATE_EXTENSIONS .grpc.pb.h .grpc.pb.cc
   PLUGIN "protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin>"
   IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR})
+# Generated files define file-local tables under the same names: never one unity file.
+set_target_properties(uwb_proto PROPERTIES UNITY_BUILD OFF)

@@ -23,7 +23,7 @@
 namespace uwb::http {
 namespace {
 
-constexpr std::initializer_list<rpc::Role> kReaders = {rpc::Role::kOperator, rpc::Role::kViewer};
+using rpc::kReaders;
 
 // ParseListenAddress names --listen; this listener's flag is --http-listen.
 absl::StatusOr<rpc::ListenAddress> ParseHttpListen(const std::string& text) {

@@ -19,7 +19,7 @@ namespace {
 using Req = httplib::Request;
 using Res = httplib::Response;
 
-constexpr std::initializer_list<rpc::Role> kReaders = {rpc::Role::kOperator, rpc::Role::kViewer};
+using rpc::kReaders;
 
 // The page loads only its own files and talks only to this server: a script injected through
 // data could not load code or send it elsewhere.

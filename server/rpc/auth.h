@@ -19,6 +19,10 @@ enum class Role { kGateway, kOperator, kViewer };
 
 const char* RoleName(Role role);
 
+// Who may call what: changes (fleet, zones, calibration jobs) and reads.
+inline constexpr std::initializer_list<Role> kWriters = {Role::kOperator};
+inline constexpr std::initializer_list<Role> kReaders = {Role::kOperator, Role::kViewer};
+
 struct Principal {
   Role role = Role::kViewer;
   std::string name;  // for logs; never the token

@@ -17,7 +17,6 @@ namespace uwb::rpc {
 namespace {
 
 constexpr std::initializer_list<Role> kOperators = {Role::kOperator};
-constexpr std::initializer_list<Role> kReaders = {Role::kOperator, Role::kViewer};
 
 }  // namespace
 

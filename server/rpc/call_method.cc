@@ -44,7 +44,7 @@ class Recorder : public grpc::experimental::Interceptor {
   const std::string method_;
 };
 
-class Factory : public grpc::experimental::ServerInterceptorFactoryInterface {
+class RecorderFactory : public grpc::experimental::ServerInterceptorFactoryInterface {
  public:
   grpc::experimental::Interceptor* CreateServerInterceptor(
       grpc::experimental::ServerRpcInfo* info) override {
@@ -55,7 +55,7 @@ class Factory : public grpc::experimental::ServerInterceptorFactoryInterface {
 }  // namespace
 
 std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface> MethodRecorder() {
-  return std::make_unique<Factory>();
+  return std::make_unique<RecorderFactory>();
 }
 
 std::string MethodOf(const grpc::ServerContextBase& context) {

@@ -9,9 +9,6 @@
 namespace uwb::rpc {
 namespace {
 
-constexpr std::initializer_list<Role> kWriters = {Role::kOperator};
-constexpr std::initializer_list<Role> kReaders = {Role::kOperator, Role::kViewer};
-
 absl::Status CheckId(const char* field, const std::string& id) {
   if (auto problem = DeviceIdProblem(id)) {
     return absl::InvalidArgumentError(absl::StrCat(field, ": ", *problem));

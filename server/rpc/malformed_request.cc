@@ -31,7 +31,7 @@ class Rewriter : public grpc::experimental::Interceptor {
   const std::string method_;
 };
 
-class Factory : public grpc::experimental::ServerInterceptorFactoryInterface {
+class RewriterFactory : public grpc::experimental::ServerInterceptorFactoryInterface {
  public:
   grpc::experimental::Interceptor* CreateServerInterceptor(
       grpc::experimental::ServerRpcInfo* info) override {
@@ -43,7 +43,7 @@ class Factory : public grpc::experimental::ServerInterceptorFactoryInterface {
 
 std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>
 MalformedRequestInterceptor() {
-  return std::make_unique<Factory>();
+  return std::make_unique<RewriterFactory>();
 }
 
 }  // namespace uwb::rpc

@@ -7,12 +7,6 @@
 #include "server/rpc/status.h"
 
 namespace uwb::rpc {
-namespace {
-
-constexpr std::initializer_list<Role> kReaders = {Role::kOperator, Role::kViewer};
-
-}  // namespace
-
 grpc::Status PositioningService::GetLatest(grpc::ServerContext* context,
                                            const v1::GetLatestRequest* request,
                                            v1::TagPosition* response) {

@@ -12,11 +12,8 @@
 namespace uwb::rpc {
 namespace {
 
-constexpr std::initializer_list<Role> kWriters = {Role::kOperator};
-constexpr std::initializer_list<Role> kReaders = {Role::kOperator, Role::kViewer};
-
 // An optional filter id (empty: all) or a required one.
-absl::Status CheckId(const char* field, const std::string& id, bool optional) {
+absl::Status CheckZoneOrTagId(const char* field, const std::string& id, bool optional) {
   if (optional && id.empty()) return absl::OkStatus();
   if (auto problem = DeviceIdProblem(id)) {
     return absl::InvalidArgumentError(absl::StrCat(field, ": ", *problem));
@@ -59,7 +56,7 @@ grpc::Status FleetService::DeleteZone(grpc::ServerContext* context,
                                       v1::DeleteZoneResponse*) {
   absl::StatusOr<Principal> who = auth_.Authorize(*context, kWriters);
   if (!who.ok()) return ToGrpcStatus(who.status());
-  if (auto s = CheckId("id", request->id(), false); !s.ok()) return ToGrpcStatus(s);
+  if (auto s = CheckZoneOrTagId("id", request->id(), false); !s.ok()) return ToGrpcStatus(s);
   if (auto s = store_.zones().DeleteZone(request->id()); !s.ok()) return ToGrpcStatus(s);
   if (zones_ != nullptr) {
     if (absl::Status s = zones_->Reload(); !s.ok()) return ToGrpcStatus(s);
@@ -72,8 +69,9 @@ grpc::Status FleetService::ListZoneEvents(grpc::ServerContext* context,
                                           const v1::ListZoneEventsRequest* request,
                                           v1::ListZoneEventsResponse* response) {
   if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
-  if (auto s = CheckId("zone_id", request->zone_id(), true); !s.ok()) return ToGrpcStatus(s);
-  if (auto s = CheckId("tag_id", request->tag_id(), true); !s.ok()) return ToGrpcStatus(s);
+  if (auto s = CheckZoneOrTagId("zone_id", request->zone_id(), true); !s.ok())
+    return ToGrpcStatus(s);
+  if (auto s = CheckZoneOrTagId("tag_id", request->tag_id(), true); !s.ok()) return ToGrpcStatus(s);
   if (request->from_ns() != 0 && request->to_ns() != 0 && request->from_ns() >= request->to_ns()) {
     return ToGrpcStatus(absl::InvalidArgumentError(
         absl::StrCat("from_ns = ", request->from_ns(), ", to_ns = ", request->to_ns(),
@@ -101,10 +99,10 @@ grpc::Status FleetService::WatchZoneEvents(grpc::ServerContext* context,
   absl::StatusOr<Principal> who = auth_.Authorize(*context, kReaders);
   if (!who.ok()) return ToGrpcStatus(who.status());
   for (const std::string& id : request->zone_ids()) {
-    if (auto s = CheckId("zone_ids", id, false); !s.ok()) return ToGrpcStatus(s);
+    if (auto s = CheckZoneOrTagId("zone_ids", id, false); !s.ok()) return ToGrpcStatus(s);
   }
   for (const std::string& id : request->tag_ids()) {
-    if (auto s = CheckId("tag_ids", id, false); !s.ok()) return ToGrpcStatus(s);
+    if (auto s = CheckZoneOrTagId("tag_ids", id, false); !s.ok()) return ToGrpcStatus(s);
   }
   if (zones_ == nullptr) {
     return ToGrpcStatus(absl::UnavailableError("zone events are not monitored on this server"));

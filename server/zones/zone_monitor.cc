@@ -120,21 +120,14 @@ std::vector<ZoneEvent> ZoneMonitor::WaitForEvents(uint64_t* cursor,
   return out;
 }
 
-void ZoneMonitor::Publish(std::vector<ZoneEvent> events) {
-  {
-    std::lock_guard lock(mu_);
-    for (const ZoneEvent& e : events) {
-      published_.push_back(e);
-      ++published_count_;
-      if (published_.size() > options_.published_history) published_.pop_front();
-    }
-    stats_.events += static_cast<int64_t>(events.size());
-    output_cv_.notify_all();
-  }
-  std::lock_guard lock(listeners_mu_);
+void ZoneMonitor::PublishLocked(const std::vector<ZoneEvent>& events) {
   for (const ZoneEvent& e : events) {
-    for (const Listener& listener : listeners_) listener(e);
+    published_.push_back(e);
+    ++published_count_;
+    if (published_.size() > options_.published_history) published_.pop_front();
   }
+  stats_.events += static_cast<int64_t>(events.size());
+  if (!events.empty()) output_cv_.notify_all();
 }
 
 void ZoneMonitor::Run() {
@@ -201,8 +194,15 @@ void ZoneMonitor::Run() {
       if (!stored) stats_.events_not_stored += static_cast<int64_t>(events.size());
       stats_.zones = static_cast<int64_t>(occupancy_.zones());
       stats_.states = static_cast<int64_t>(occupancy_.states());
+      // Under the same lock as the fix counts: stats() never shows a fix without its events.
+      PublishLocked(events);
     }
-    if (!events.empty()) Publish(std::move(events));
+    if (!events.empty()) {
+      std::lock_guard lock(listeners_mu_);
+      for (const ZoneEvent& e : events) {
+        for (const Listener& listener : listeners_) listener(e);
+      }
+    }
     if (!zoned.empty()) {
       std::lock_guard lock(listeners_mu_);
       for (const auto& [id, listener] : fix_listeners_) listener(zoned);

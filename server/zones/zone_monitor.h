@@ -92,7 +92,8 @@ class ZoneMonitor {
  private:
   ZoneMonitor(storage::Store& store, live::PositionTracker& tracker, ZoneMonitorOptions options);
   void Run();
-  void Publish(std::vector<ZoneEvent> events);
+  // Appends to the published history and counts them; needs mu_.
+  void PublishLocked(const std::vector<ZoneEvent>& events);
 
   storage::Store& store_;
   live::PositionTracker& tracker_;

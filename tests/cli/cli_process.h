@@ -14,6 +14,9 @@
 
 namespace uwb::testing {
 
+// How long a CLI run may take before the test fails it.
+inline constexpr std::chrono::seconds kTimeout{60};
+
 // A temporary folder, removed with everything in it.
 class TempFolder {
  public:

@@ -22,8 +22,6 @@ using ::testing::AllOf;
 using ::testing::HasSubstr;
 using ::testing::Not;
 
-constexpr seconds kTimeout{60};
-
 const char* const kBinaries[] = {UWB_SERVER_BINARY, UWBCTL_BINARY, UWB_SIM_BINARY};
 
 TEST(ToolsCliTest, EveryBinaryHasDashHAndVersionWithTheGitRevision) {

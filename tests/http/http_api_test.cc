@@ -22,14 +22,7 @@ using testing::HttpSend;
 using testing::kGatewayToken;
 using testing::kOperatorToken;
 using testing::kViewerToken;
-
-template <class Message>
-Message Parse(const std::string& json) {
-  Message m;
-  const auto status = google::protobuf::util::JsonStringToMessage(json, &m);
-  EXPECT_TRUE(status.ok()) << status.message() << " in " << json;
-  return m;
-}
+using testing::Parse;
 
 // The error body: exactly {"code", "message"}.
 struct Error {

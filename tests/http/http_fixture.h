@@ -14,6 +14,8 @@
 
 #include "client/connection.h"
 #include "client/sim/scenario.h"
+#include "google/protobuf/util/json_util.h"
+#include "gtest/gtest.h"
 #include "httplib.h"
 #include "tests/rpc/test_server.h"
 #include "uwb/v1/positioning.pb.h"
@@ -74,5 +76,14 @@ class FeedReader {
 // The positions of a `message` event's payload, each parsed as a uwb.v1.TagPosition (a parse
 // failure fails the test).
 std::vector<v1::TagPosition> PayloadPositions(const std::string& data);
+
+// `json` read as a `Message` (protobuf's JSON mapping); a parse error fails the test.
+template <class Message>
+Message Parse(const std::string& json) {
+  Message m;
+  const auto status = google::protobuf::util::JsonStringToMessage(json, &m);
+  EXPECT_TRUE(status.ok()) << status.message() << " in " << json;
+  return m;
+}
 
 }  // namespace uwb::testing

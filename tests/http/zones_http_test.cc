@@ -23,18 +23,11 @@ using testing::HttpGet;
 using testing::HttpSend;
 using testing::kOperatorToken;
 using testing::kViewerToken;
+using testing::Parse;
 
 constexpr int64_t kStart = 1'700'000'000'000'000'000;
 constexpr char kDock[] = R"({"id":"dock","polygon":[{"x_m":8,"y_m":3},{"x_m":12,"y_m":3},)"
                          R"({"x_m":12,"y_m":7},{"x_m":8,"y_m":7}]})";
-
-template <class Message>
-Message Parse(const std::string& json) {
-  Message m;
-  const auto status = google::protobuf::util::JsonStringToMessage(json, &m);
-  EXPECT_TRUE(status.ok()) << status.message() << " in " << json;
-  return m;
-}
 
 // The room's anchors (surveyed, default delays: fixes are good without a calibration) and the
 // tag, registered by the operator over HTTP.

@@ -15,8 +15,9 @@ namespace {
 
 constexpr double kSigma = 0.023;
 
-std::vector<AnchorRange> Ranges(const std::vector<Eigen::Vector3d>& anchors,
-                                const Eigen::Vector3d& tag, double sigma, std::mt19937_64* rng) {
+std::vector<AnchorRange> NoisyRanges(const std::vector<Eigen::Vector3d>& anchors,
+                                     const Eigen::Vector3d& tag, double sigma,
+                                     std::mt19937_64* rng) {
   std::normal_distribution<double> noise(0, sigma);
   std::vector<AnchorRange> out;
   for (size_t k = 0; k < anchors.size(); ++k) {
@@ -38,7 +39,7 @@ FixOptions TwoD() {
 TEST(CheckedFixTest, AnNlosRangeIsExcludedAndNamed) {
   std::mt19937_64 rng(1);
   const Eigen::Vector3d tag(7, 6, 0);
-  std::vector<AnchorRange> ranges = Ranges(Room(0), tag, kSigma, &rng);
+  std::vector<AnchorRange> ranges = NoisyRanges(Room(0), tag, kSigma, &rng);
   ranges[3].range_m += 0.6;  // excess path
   const Site site = MakeSite(Room(0));
   absl::StatusOr<Fix> plain = SolveFix(ranges, TwoD());
@@ -58,7 +59,7 @@ TEST(CheckedFixTest, AnNlosRangeIsExcludedAndNamed) {
 TEST(CheckedFixTest, FailingWithoutSpareAnchorsIsSuspect) {
   std::mt19937_64 rng(2);
   const std::vector<Eigen::Vector3d> anchors = {{0, 0, 0}, {20, 0, 0}, {20, 15, 0}, {0, 15, 0}};
-  std::vector<AnchorRange> ranges = Ranges(anchors, {8, 5, 0}, kSigma, &rng);
+  std::vector<AnchorRange> ranges = NoisyRanges(anchors, {8, 5, 0}, kSigma, &rng);
   ranges[0].range_m += 0.8;
   absl::StatusOr<CheckedFix> fix = SolveCheckedFix(ranges, MakeSite(anchors), TwoD());
   ASSERT_TRUE(fix.ok());
@@ -70,7 +71,7 @@ TEST(CheckedFixTest, FailingWithoutSpareAnchorsIsSuspect) {
 TEST(CheckedFixTest, AFixOutsideTheSiteIsFlagged) {
   std::mt19937_64 rng(3);
   const Eigen::Vector3d tag(26, 7, 0);  // 6 m beyond the anchors
-  const std::vector<AnchorRange> ranges = Ranges(Room(0), tag, kSigma, &rng);
+  const std::vector<AnchorRange> ranges = NoisyRanges(Room(0), tag, kSigma, &rng);
   absl::StatusOr<CheckedFix> fix = SolveCheckedFix(ranges, MakeSite(Room(0)), TwoD());
   ASSERT_TRUE(fix.ok());
   EXPECT_EQ(fix->quality, FixQuality::kOutsideSite) << FixQualityName(fix->quality);
@@ -103,7 +104,7 @@ TEST(CheckedFixTest, CoplanarAnchorsWithAHeightPriorReachTheBound) {
   for (int t = 0; t < trials; ++t) {
     const Eigen::Vector3d tag(x(rng), y(rng), 1.0);
     absl::StatusOr<CheckedFix> fix =
-        SolveCheckedFix(Ranges(anchors, tag, kSigma, &rng), site, o, check);
+        SolveCheckedFix(NoisyRanges(anchors, tag, kSigma, &rng), site, o, check);
     ASSERT_TRUE(fix.ok()) << fix.status();
     sq += (fix->fix.position_m - tag).head(2).squaredNorm();
     z_sq += std::pow(fix->fix.position_m.z() - tag.z(), 2);

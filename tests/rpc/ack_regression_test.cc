@@ -10,20 +10,17 @@
 namespace uwb {
 namespace {
 
+using testing::ConnectionTo;
 using testing::JigSamples;
 using testing::SendAll;
 using testing::StartServer;
 using testing::TempDir;
 
-std::string Address(const rpc::UwbServer& server) {
-  return absl::StrCat("127.0.0.1:", server.port());
-}
-
 TEST(AckRegressionTest, TwoBatchesOfAGatewayWithALongIdAreAcked) {
   TempDir dir("bugs-long-id");
   auto server = StartServer(dir);
-  const client::IngestTotals totals =
-      SendAll(Address(*server), "", JigSamples(10, 1), "gateway-hall-7-north-001", 30);
+  const client::IngestTotals totals = SendAll(ConnectionTo(*server, "").server, "",
+                                              JigSamples(10, 1), "gateway-hall-7-north-001", 30);
   EXPECT_EQ(totals.batches_acked, 2);
   EXPECT_EQ(totals.accepted, 60);
 }
@@ -35,7 +32,8 @@ TEST(AckRegressionTest, RejectedSamplesNeverMakeTheClientResend) {
   std::vector<RangingSample> samples = JigSamples(10, 7);  // 60
   for (size_t k = 0; k < samples.size(); k += 6) samples[k].seq = ~uint64_t{0} - k;
   for (size_t k = 1; k < samples.size(); k += 6) samples[k].time_ns = 1;
-  const client::IngestTotals totals = SendAll(Address(*server), "", samples, "gw-1", 20);
+  const client::IngestTotals totals =
+      SendAll(ConnectionTo(*server, "").server, "", samples, "gw-1", 20);
   EXPECT_EQ(totals.accepted, 40);
   EXPECT_EQ(totals.rejected, 20);
   EXPECT_EQ(totals.batches_acked, 3);

@@ -20,15 +20,12 @@ namespace {
 
 using std::chrono::seconds;
 using testing::BatchOf;
+using testing::ConnectionTo;
 using testing::JigSamples;
 using testing::RawIngest;
 using testing::SendAll;
 using testing::StartServer;
 using testing::TempDir;
-
-std::string Address(const rpc::UwbServer& server) {
-  return absl::StrCat("127.0.0.1:", server.port());
-}
 
 int64_t StoredCount(rpc::UwbServer& server) {
   absl::StatusOr<int64_t> count = server.store().samples().CountSamples();
@@ -56,24 +53,26 @@ TEST(IngestIntegrityTest, RestartedGatewayNumberingIsStoredAndCountedAsReusedSeq
   const std::vector<RangingSample> after = JigSamples(20, 2);   // other exchanges, seqs 1..120
   ASSERT_EQ(after.back().seq, 120u);
 
-  const client::IngestTotals first = SendAll(Address(*server), "", before);
+  const client::IngestTotals first = SendAll(ConnectionTo(*server, "").server, "", before);
   EXPECT_EQ(first.accepted, 300);
   EXPECT_EQ(first.reused_seq, 0);
 
-  const client::IngestTotals rebooted = SendAll(Address(*server), "", after, "gw-1", 50);
+  const client::IngestTotals rebooted =
+      SendAll(ConnectionTo(*server, "").server, "", after, "gw-1", 50);
   EXPECT_EQ(rebooted.accepted, 120) << "a reused seq with other content is a new exchange";
   EXPECT_EQ(rebooted.duplicates, 0);
   EXPECT_EQ(rebooted.reused_seq, 120);
   EXPECT_EQ(StoredCount(*server), 420);
 
-  const client::IngestTotals resent = SendAll(Address(*server), "", after, "gw-1", 50);
+  const client::IngestTotals resent =
+      SendAll(ConnectionTo(*server, "").server, "", after, "gw-1", 50);
   EXPECT_EQ(resent.accepted, 0);
   EXPECT_EQ(resent.duplicates, 120) << "the rebooted set, resent, is stored once";
   EXPECT_EQ(resent.reused_seq, 0) << "duplicates are not new uses of a seq";
   EXPECT_EQ(StoredCount(*server), 420);
 
   // The same numbering under another gateway name is not a reuse.
-  const client::IngestTotals other = SendAll(Address(*server), "", after, "gw-2");
+  const client::IngestTotals other = SendAll(ConnectionTo(*server, "").server, "", after, "gw-2");
   EXPECT_EQ(other.accepted, 120);
   EXPECT_EQ(other.reused_seq, 0);
 }
@@ -84,14 +83,14 @@ TEST(IngestIntegrityTest, SeqlessLogsUnderOneGatewayAreAllStoredAndResendsAreDup
   const std::vector<RangingSample> log_a = WithoutSeqs(JigSamples(30, 3));
   const std::vector<RangingSample> log_b = WithoutSeqs(JigSamples(30, 4));
 
-  const client::IngestTotals a = SendAll(Address(*server), "", log_a);
-  const client::IngestTotals b = SendAll(Address(*server), "", log_b);
+  const client::IngestTotals a = SendAll(ConnectionTo(*server, "").server, "", log_a);
+  const client::IngestTotals b = SendAll(ConnectionTo(*server, "").server, "", log_b);
   EXPECT_EQ(a.accepted, 180);
   EXPECT_EQ(b.accepted, 180) << "other exchanges: their derived seqs differ";
   EXPECT_EQ(a.reused_seq + b.reused_seq, 0) << "a derived seq says nothing of the numbering";
   EXPECT_EQ(StoredCount(*server), 360);
 
-  const client::IngestTotals again = SendAll(Address(*server), "", log_a);
+  const client::IngestTotals again = SendAll(ConnectionTo(*server, "").server, "", log_a);
   EXPECT_EQ(again.accepted, 0);
   EXPECT_EQ(again.duplicates, 180);
   EXPECT_EQ(again.reused_seq, 0);
@@ -199,7 +198,8 @@ TEST(IngestIntegrityTest, ANamedGatewayTokenSendsOnlyAsItsOwnGateway) {
   auto server = StartServer(dir, config);
   const std::vector<RangingSample> samples = JigSamples(2, 8);  // 12
 
-  EXPECT_EQ(SendAll(Address(*server), kNamedGatewayToken, samples, "gw-A").accepted, 12);
+  EXPECT_EQ(SendAll(ConnectionTo(*server, "").server, kNamedGatewayToken, samples, "gw-A").accepted,
+            12);
 
   RawIngest stream(server->port(), kNamedGatewayToken);
   ASSERT_TRUE(stream.Write(BatchOf("gw-B", 1, JigSamples(2, 9))));
@@ -216,8 +216,12 @@ TEST(IngestIntegrityTest, ANamedGatewayTokenSendsOnlyAsItsOwnGateway) {
   EXPECT_TRUE(stream.Finish().ok());
 
   // Operators and unnamed gateway tokens may send as any gateway.
-  EXPECT_EQ(SendAll(Address(*server), testing::kOperatorToken, samples, "gw-B").accepted, 12);
-  EXPECT_EQ(SendAll(Address(*server), testing::kGatewayToken, samples, "gw-C").accepted, 12);
+  EXPECT_EQ(
+      SendAll(ConnectionTo(*server, "").server, testing::kOperatorToken, samples, "gw-B").accepted,
+      12);
+  EXPECT_EQ(
+      SendAll(ConnectionTo(*server, "").server, testing::kGatewayToken, samples, "gw-C").accepted,
+      12);
   EXPECT_EQ(StoredCount(*server), 36) << "nothing of gw-B's batch sent with gw-A's token";
 }
 

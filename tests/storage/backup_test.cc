@@ -16,14 +16,9 @@ namespace {
 
 using ::testing::HasSubstr;
 using testing::MakeSamples;
+using testing::OpenAt;
 using testing::RawDb;
 using testing::TempDir;
-
-absl::StatusOr<std::unique_ptr<Store>> OpenAt(const std::string& path) {
-  StoreOptions options;
-  options.path = path;
-  return Store::Open(options);
-}
 
 int64_t CountOf(const std::string& path, const std::string& table) {
   RawDb raw(path, SQLITE_OPEN_READONLY);

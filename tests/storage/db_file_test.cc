@@ -16,13 +16,8 @@ namespace {
 
 using ::testing::HasSubstr;
 using testing::MakeSamples;
+using testing::OpenAt;
 using testing::TempDir;
-
-absl::StatusOr<std::unique_ptr<Store>> OpenAt(const std::string& path) {
-  StoreOptions options;
-  options.path = path;
-  return Store::Open(options);
-}
 
 unsigned ModeOf(const std::string& path) {
   struct stat st;

@@ -14,16 +14,11 @@ namespace {
 using ::testing::AnyOf;
 using ::testing::HasSubstr;
 using testing::MakeSamples;
+using testing::OpenAt;
 using testing::RawDb;
 using testing::ReadBytes;
 using testing::TempDir;
 using testing::WriteBytes;
-
-absl::StatusOr<std::unique_ptr<Store>> OpenAt(const std::string& path) {
-  StoreOptions options;
-  options.path = path;
-  return Store::Open(options);
-}
 
 // Opens must fail with `code` and leave the file exactly as it was.
 void ExpectRefusedUnchanged(const std::string& path, absl::StatusCode code,

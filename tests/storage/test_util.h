@@ -16,8 +16,16 @@
 #include "gtest/gtest.h"
 #include "server/core/dw1000_time.h"
 #include "server/core/ranging_sample.h"
+#include "storage/store.h"
 
 namespace uwb::storage::testing {
+
+// A store on the file `path` with the default options.
+inline absl::StatusOr<std::unique_ptr<Store>> OpenAt(const std::string& path) {
+  StoreOptions options;
+  options.path = path;
+  return Store::Open(options);
+}
 
 class TempDir {
  public:

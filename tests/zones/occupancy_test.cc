@@ -13,7 +13,7 @@ namespace {
 constexpr int64_t kSecond = 1'000'000'000;
 constexpr int64_t kStep = kSecond / 10;  // fixes at 10 Hz
 
-Zone Square(const std::string& id, double x0, double y0, double size) {
+Zone SquareAt(const std::string& id, double x0, double y0, double size) {
   return Zone{id, {{x0, y0}, {x0 + size, y0}, {x0 + size, y0 + size}, {x0, y0 + size}}, {}, {}};
 }
 
@@ -49,7 +49,7 @@ std::vector<Fix> Walk(double x0, double x1, double y) {
 
 TEST(OccupancyTest, WalkThroughGivesOneEnterAndOneExitAtTheMarginsAfterTheDwell) {
   Occupancy occupancy(Options(0.25, kSecond));
-  occupancy.SetZones({Square("dock", 4, 0, 2)});  // x 4..6, y 0..2
+  occupancy.SetZones({SquareAt("dock", 4, 0, 2)});  // x 4..6, y 0..2
   const std::vector<ZoneEvent> events = Feed(occupancy, Walk(0, 10, 1));
   ASSERT_EQ(events.size(), 2u);
   // Inside by >= 0.25 m from x = 4.3 (t = 4.3 s), confirmed 1 s later at x = 5.3 (still inside
@@ -79,11 +79,11 @@ TEST(OccupancyTest, TagWalkingAlongTheBoundaryWithNoiseDoesNotFlicker) {
     fixes.push_back(At(k * kStep, 1 + 0.013 * k + noise(rng), 10 + noise(rng)));  // edge y = 10
   }
   Occupancy damped(HysteresisOptions{});
-  damped.SetZones({Square("hall", 0, 0, 10)});
+  damped.SetZones({SquareAt("hall", 0, 0, 10)});
   EXPECT_EQ(Feed(damped, fixes).size(), 0u);
 
   Occupancy raw(Options(0, 0));
-  raw.SetZones({Square("hall", 0, 0, 10)});
+  raw.SetZones({SquareAt("hall", 0, 0, 10)});
   const size_t flickers = Feed(raw, fixes).size();
   std::printf("boundary walk, 600 fixes: %zu events without hysteresis, 0 with\n", flickers);
   EXPECT_GT(flickers, 100u);
@@ -91,7 +91,7 @@ TEST(OccupancyTest, TagWalkingAlongTheBoundaryWithNoiseDoesNotFlicker) {
   // The same walk 0.6 m inside the edge (the margin + 6 sigma): one enter, never an exit.
   for (Fix& f : fixes) f.y_m -= 0.6;
   Occupancy inside(HysteresisOptions{});
-  inside.SetZones({Square("hall", 0, 0, 10)});
+  inside.SetZones({SquareAt("hall", 0, 0, 10)});
   const std::vector<ZoneEvent> events = Feed(inside, fixes);
   ASSERT_EQ(events.size(), 1u);
   EXPECT_EQ(events[0].kind, EventKind::kEnter);
@@ -101,7 +101,7 @@ TEST(OccupancyTest, TagWalkingAlongTheBoundaryWithNoiseDoesNotFlicker) {
 
 TEST(OccupancyTest, AnExcursionShorterThanTheDwellFiresNothingAndABandFixRestartsTheTiming) {
   Occupancy occupancy(Options(0.3, 2 * kSecond));
-  occupancy.SetZones({Square("z", 0, 0, 10)});
+  occupancy.SetZones({SquareAt("z", 0, 0, 10)});
   std::vector<Fix> fixes;
   int64_t t = 0;
   for (int k = 0; k < 15; ++k) fixes.push_back(At(t += kStep, 5, 5));  // 1.4 s inside
@@ -122,7 +122,7 @@ TEST(OccupancyTest, AnExcursionShorterThanTheDwellFiresNothingAndABandFixRestart
 
 TEST(OccupancyTest, FlaggedFixesNeitherStartConfirmNorCancel) {
   Occupancy occupancy(Options(0.3, kSecond));
-  occupancy.SetZones({Square("z", 0, 0, 10)});
+  occupancy.SetZones({SquareAt("z", 0, 0, 10)});
   std::vector<Fix> suspect;
   for (int k = 0; k < 30; ++k) suspect.push_back(At(k * kStep, 5, 5, /*good=*/false));
   EXPECT_EQ(Feed(occupancy, suspect).size(), 0u) << "3 s of suspect fixes inside";
@@ -138,7 +138,7 @@ TEST(OccupancyTest, FlaggedFixesNeitherStartConfirmNorCancel) {
 
 TEST(OccupancyTest, AdjacentZonesGiveTheExitBeforeTheEnterOfOneFix) {
   Occupancy occupancy(Options(0.3, 0));  // dwell 0: fires on the first fix beyond the margin
-  occupancy.SetZones({Square("b", 10, 0, 10), Square("a", 0, 0, 10)});
+  occupancy.SetZones({SquareAt("b", 10, 0, 10), SquareAt("a", 0, 0, 10)});
   EXPECT_EQ(occupancy.zones(), 2u);
   ASSERT_EQ(Feed(occupancy, {At(0, 5, 5)}).size(), 1u);
   const std::vector<ZoneEvent> events = Feed(occupancy, {At(kStep, 15, 5)});
@@ -152,7 +152,7 @@ TEST(OccupancyTest, AdjacentZonesGiveTheExitBeforeTheEnterOfOneFix) {
 
 TEST(OccupancyTest, HeightBandCountsOnlyTagsWithinIt) {
   Occupancy occupancy(Options(0.3, 0));
-  Zone mezzanine = Square("mezz", 0, 0, 10);
+  Zone mezzanine = SquareAt("mezz", 0, 0, 10);
   mezzanine.z_min_m = 3;
   mezzanine.z_max_m = 6;
   occupancy.SetZones({mezzanine});
@@ -174,11 +174,11 @@ TEST(OccupancyTest, HeightBandCountsOnlyTagsWithinIt) {
 
 TEST(OccupancyTest, ZoneChangesKeepUnchangedZonesAndDropRemovedOrRedefinedOnes) {
   Occupancy occupancy(Options(0.3, 0));
-  occupancy.SetZones({Square("a", 0, 0, 10), Square("b", 20, 0, 10)});
+  occupancy.SetZones({SquareAt("a", 0, 0, 10), SquareAt("b", 20, 0, 10)});
   Feed(occupancy, {At(0, 5, 5, true, "T0"), At(0, 25, 5, true, "T1")});
   ASSERT_EQ(occupancy.Inside().size(), 2u);
   // "a" unchanged, "b" redefined, "c" new: only T0 in "a" remains, silently.
-  occupancy.SetZones({Square("a", 0, 0, 10), Square("b", 20, 0, 5), Square("c", 40, 0, 10)});
+  occupancy.SetZones({SquareAt("a", 0, 0, 10), SquareAt("b", 20, 0, 5), SquareAt("c", 40, 0, 10)});
   EXPECT_EQ(occupancy.Inside(), (std::vector<std::pair<std::string, std::string>>{{"a", "T0"}}));
   occupancy.SetZones({});
   EXPECT_TRUE(occupancy.Inside().empty());
@@ -187,7 +187,7 @@ TEST(OccupancyTest, ZoneChangesKeepUnchangedZonesAndDropRemovedOrRedefinedOnes) 
 
 TEST(OccupancyTest, RestoredOccupancyExitsWithoutASecondEnter) {
   Occupancy occupancy(Options(0.3, kSecond));
-  occupancy.SetZones({Square("a", 0, 0, 10)});
+  occupancy.SetZones({SquareAt("a", 0, 0, 10)});
   occupancy.RestoreInside("a", "T0");
   occupancy.RestoreInside("gone", "T0");  // a zone deleted meanwhile: ignored
   EXPECT_EQ(occupancy.Inside(), (std::vector<std::pair<std::string, std::string>>{{"a", "T0"}}));
@@ -200,7 +200,7 @@ TEST(OccupancyTest, RestoredOccupancyExitsWithoutASecondEnter) {
 
 TEST(OccupancyTest, TagsAreIndependent) {
   Occupancy occupancy(Options(0.3, 0));
-  occupancy.SetZones({Square("a", 0, 0, 10)});
+  occupancy.SetZones({SquareAt("a", 0, 0, 10)});
   const std::vector<ZoneEvent> events = Feed(
       occupancy, {At(0, 5, 5, true, "T0"), At(0, 50, 5, true, "T1"), At(kStep, 5, 5, true, "T1")});
   ASSERT_EQ(events.size(), 2u);

@@ -75,13 +75,14 @@ inline RangingSample Exchange(const std::string& tag, const std::string& anchor,
 }
 
 // A walk of `tag` from (x0, y) to (x1, y) at 1 m/s: one epoch (an exchange with every anchor,
-// 1 ms apart) every 100 ms from start_ns. `*n` numbers the exchanges (distinct clocks).
+// 1 ms apart) every 100 ms from start_ns; x0 == x1 is one epoch there. `*n` numbers the
+// exchanges (distinct clocks).
 inline std::vector<RangingSample> Walk(const std::string& tag, double x0, double x1, double y,
                                        int64_t start_ns, uint64_t* n) {
   std::vector<RangingSample> samples;
   const int steps = static_cast<int>(std::lround(std::abs(x1 - x0) * 10));
   for (int k = 0; k <= steps; ++k) {
-    const double x = x0 + (x1 - x0) * k / steps;
+    const double x = steps == 0 ? x0 : x0 + (x1 - x0) * k / steps;  // 0 / 0 would be NaN
     const int64_t t = start_ns + int64_t{k} * 100'000'000;
     int a = 0;
     for (const SiteAnchor& anchor : RoomAnchors()) {

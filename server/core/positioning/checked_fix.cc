@@ -50,9 +50,6 @@ double OutsideM(const Site& site, const Eigen::Vector3d& p, const FixOptions& o,
   return d.norm();
 }
 
-int Unknowns(const FixOptions& o) {
-  return (o.dimensions == Dimensions::k2D ? 2 : 3) + (o.estimate_range_bias ? 1 : 0);
-}
 int PriorRows(const FixOptions& o) {
   return o.dimensions == Dimensions::k3D && o.height_prior && o.range_sigma_m > 0 ? 1 : 0;
 }
@@ -199,7 +196,7 @@ absl::StatusOr<CheckedFix> SolveCheckedFix(const std::vector<AnchorRange>& range
             c.fix.chi2 / c.fix.dof < fallback.fix.chi2 / fallback.fix.dof);
   };
   std::vector<int> previous_best;  // the greedy search extends this
-  const int spare = n + PriorRows(o) - Unknowns(o) - check.min_dof;
+  const int spare = n + PriorRows(o) - UnknownsOf(o) - check.min_dof;
   for (int m = 1; m <= std::min(check.max_excluded, spare); ++m) {
     std::optional<Candidate> level_best, level_any;
     std::vector<Candidate> acceptable;

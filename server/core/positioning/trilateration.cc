@@ -12,7 +12,6 @@ namespace {
 
 // Solved coordinates (the range bias, when estimated, is one more unknown after them).
 int Coordinates(const FixOptions& o) { return o.dimensions == Dimensions::k2D ? 2 : 3; }
-int Unknowns(const FixOptions& o) { return Coordinates(o) + (o.estimate_range_bias ? 1 : 0); }
 
 std::string AnchorList(const std::vector<AnchorRange>& ranges) {
   std::vector<std::string> ids;
@@ -20,8 +19,14 @@ std::string AnchorList(const std::vector<AnchorRange>& ranges) {
   return absl::StrJoin(ids, ",");
 }
 
+}  // namespace
+
+int UnknownsOf(const FixOptions& o) { return Coordinates(o) + (o.estimate_range_bias ? 1 : 0); }
+
+namespace {
+
 absl::Status CheckInput(const std::vector<AnchorRange>& ranges, const FixOptions& o) {
-  const int needed = Unknowns(o) + 1;
+  const int needed = UnknownsOf(o) + 1;
   if (static_cast<int>(ranges.size()) < needed) {
     return absl::FailedPreconditionError(absl::StrCat(
         "a ", Coordinates(o), "D fix", o.estimate_range_bias ? " with a range bias" : "",
@@ -53,7 +58,7 @@ double Accumulate(const std::vector<AnchorRange>& ranges, const Eigen::Vector3d&
                   const FixOptions& o, Normal& jtj, Gradient& jtr,
                   std::vector<double>* residuals = nullptr) {
   const int k = Coordinates(o);
-  const int u = Unknowns(o);
+  const int u = UnknownsOf(o);
   jtj.setZero(u, u);
   jtr.setZero(u);
   double cost = 0;
@@ -149,7 +154,7 @@ absl::StatusOr<Fix> SolveFix(const std::vector<AnchorRange>& ranges, const FixOp
   }
   if (!initial.ok()) return initial.status();
   const int k = Coordinates(o);
-  const int unknowns = Unknowns(o);
+  const int unknowns = UnknownsOf(o);
   Fix fix;
   fix.position_m = *initial;
   fix.anchors_used = static_cast<int>(ranges.size());

@@ -44,6 +44,9 @@ struct FixOptions {
   double tolerance_m = 1e-7;  // stop when a step moves the fix less than this
 };
 
+// What a fix with `o` solves: its coordinates (2 or 3) and the range bias when estimated.
+int UnknownsOf(const FixOptions& o);
+
 struct Fix {
   Eigen::Vector3d position_m = Eigen::Vector3d::Zero();
   int anchors_used = 0;

@@ -28,6 +28,9 @@ if(UWB_SANITIZE)
   add_compile_options(-fsanitize=${UWB_SANITIZE} -fno-sanitize-recover=all
                       -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=${UWB_SANITIZE})
+  if(UWB_SANITIZE STREQUAL "thread")
+    add_compile_options(-fsanitize-ignorelist=${PROJECT_SOURCE_DIR}/deploy/tsan-ignorelist.txt)
+  endif()
 endif()
 
 # Every dependency is a Debian 12 package found the ordinary way; nothing is downloaded.

@@ -1,33 +1,68 @@
 #!/usr/bin/env bash
-# The test command: installs what is missing, builds, runs every test with CTest, the fuzz
-# targets for a bounded time under ASan+UBSan (UWB_FUZZ_SECONDS each, default 20; see
-# tests/fuzz/), the soak and chaos program (UWB_SOAK_SECONDS, default 180: kills, restarts and
-# a full disk under load; see tests/soak/), the live map in headless Chromium (tests/browser/),
-# then the container smoke test (podman: image, compose stack, restart on the volume; see
-# README "Docker"). Each stage prints when it starts and how long it took.
+# The test command: installs what is missing, builds, runs every test with CTest, then the same
+# suite again built by clang under ASan+UBSan (build-fuzz, which also holds the fuzz targets),
+# the fuzz targets for a bounded time (UWB_FUZZ_SECONDS each, default 20; see tests/fuzz/), the
+# concurrency tests under TSan (build-tsan; deploy/sanitize.sh), the soak and chaos program
+# (UWB_SOAK_SECONDS, default 180: kills, restarts and a full disk under load; see tests/soak/),
+# the live map in headless Chromium (tests/browser/), then the container smoke test (podman:
+# image, compose stack, restart on the volume; see README "Docker"). Each stage prints when it
+# starts, how long it took and its budget; a stage over its budget says so (the whole run must
+# stay well inside CI's 90 minutes on 2 cores).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+jobs=$(nproc)
+
+stage_name=""
+stage_start=0
+stage_budget=0
+begin() {
+  stage_name=$1
+  stage_budget=$2
+  stage_start=$SECONDS
+  printf '\n=== %s (%s, budget %ds)\n' "$stage_name" "$(date +%T)" "$stage_budget"
+}
+end() {
+  local took=$((SECONDS - stage_start))
+  if [ "$took" -gt "$stage_budget" ]; then
+    printf '    took %ds: OVER BUDGET (%ds) for %s\n' "$took" "$stage_budget" "$stage_name"
+  else
+    printf '    took %ds\n' "$took"
+  fi
+}
+
 bash deploy/build.sh
-printf '\n=== tests (%s)\n' "$(date +%T)"
-start=$SECONDS
-ctest --test-dir build --output-on-failure -j"$(nproc)"
-printf '    took %ds\n' $((SECONDS - start))
-printf '\n=== fuzz targets, clang ASan+UBSan (%s)\n' "$(date +%T)"
-start=$SECONDS
-CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DUWB_FUZZ=ON >/dev/null
-cmake --build build-fuzz -j"$(nproc)" --target fuzz_all >/dev/null
-printf '    built in %ds\n' $((SECONDS - start))
+
+begin "tests" 300
+ctest --test-dir build --output-on-failure -j"$jobs"
+end
+
+begin "ASan+UBSan build, clang (every target and the fuzz targets)" 900
+bash deploy/sanitize.sh configure address build-fuzz
+cmake --build build-fuzz -j"$jobs" >/dev/null
+end
+
+begin "tests under ASan+UBSan" 420
+bash deploy/sanitize.sh test build-fuzz
+end
+
+begin "fuzz targets under ASan+UBSan" 300
 bash tests/fuzz/run.sh build-fuzz "${UWB_FUZZ_SECONDS:-20}"
-printf '    took %ds\n' $((SECONDS - start))
-printf '\n=== soak and chaos (%s)\n' "$(date +%T)"
-start=$SECONDS
+end
+
+begin "TSan build and concurrency tests, clang" 600
+bash deploy/sanitize.sh configure thread build-tsan
+cmake --build build-tsan -j"$jobs" --target tsan_tests >/dev/null
+bash deploy/sanitize.sh test build-tsan
+end
+
+begin "soak and chaos" 300
 bash tests/soak/run.sh build "${UWB_SOAK_SECONDS:-180}"
-printf '    took %ds\n' $((SECONDS - start))
-printf '\n=== live map in headless Chromium (%s)\n' "$(date +%T)"
-start=$SECONDS
+end
+
+begin "live map in headless Chromium" 180
 bash tests/browser/run.sh build
-printf '    took %ds\n' $((SECONDS - start))
-printf '\n=== container smoke test (%s)\n' "$(date +%T)"
-start=$SECONDS
+end
+
+begin "container smoke test" 900
 bash deploy/smoke-container.sh
-printf '    took %ds\n' $((SECONDS - start))
+end

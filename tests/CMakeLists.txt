@@ -38,3 +38,7 @@ add_subdirectory(calibration)
 add_subdirectory(positioning)
 add_subdirectory(bench)
 add_subdirectory(soak)
+
+# The concurrency tests the TSan build runs (deploy/sanitize.sh says which and why): the store's
+# writer and reader pool, the tracker and its watchers, the zone monitor.
+add_custom_target(tsan_tests DEPENDS storage_tests live_tests zone_monitor_tests)

@@ -2,9 +2,15 @@
 // anchors, against an in-process uwb-server (real SQLite in a temp folder, gRPC ingest).
 //   1. ingest rate, as fast as one gateway stream goes, without feed clients (baseline), then
 //      the same amount again with N clients connected: the ratio says whether feeds slow ingest;
-//   2. ingest paced in real time (T tags at 10 Hz) with N clients: latency from the tracker
-//      publishing a fix to each client parsing it (p50/p99/max), and what clients skipped.
-// Usage: feed_bench [--clients N] [--tags T] [--seconds S]. Not a CTest test.
+//   2. ingest paced in real time (T tags at 10 Hz) with N clients: latency to a client's
+//      receipt from the send of the fix's epoch's last sample (an upper bound of commit ->
+//      client, tests/bench/epoch_latency.h) and from the tracker publishing it (p50/p99/max),
+//      and what clients skipped.
+// All N clients read the whole feed; K of them (--timed-clients, 10) also parse and time every
+// fix. Parsing a million items a second in 100 threads here would take the cores the server
+// needs (a browser parses on its own machine); every client is served by the same fan-out, so K
+// of them show its latency.
+// Usage: feed_bench [--clients N] [--tags T] [--seconds S] [--timed-clients K]. Not a CTest test.
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
@@ -23,16 +29,21 @@
 #include "httplib.h"
 #include "server/rpc/server.h"
 #include "tests/bench/bench_util.h"
+#include "tests/bench/epoch_latency.h"
+#include "tests/bench/live_site.h"
 
 namespace uwb {
 namespace {
 
 using bench::Clock;
 
+constexpr int64_t kEpochNs = 50'000'000;  // the tracker's epoch window (TrackerOptions)
+
 struct Args {
   int clients = 100;
   int tags = 200;
   double seconds = 5;
+  int timed_clients = 10;
 };
 
 Args Parse(int argc, char** argv) {
@@ -41,6 +52,7 @@ Args Parse(int argc, char** argv) {
     if (!std::strcmp(argv[k], "--clients")) a.clients = std::atoi(argv[k + 1]);
     if (!std::strcmp(argv[k], "--tags")) a.tags = std::atoi(argv[k + 1]);
     if (!std::strcmp(argv[k], "--seconds")) a.seconds = std::atof(argv[k + 1]);
+    if (!std::strcmp(argv[k], "--timed-clients")) a.timed_clients = std::atoi(argv[k + 1]);
   }
   return a;
 }
@@ -52,7 +64,7 @@ sim::Simulation Walk(const Args& a, uint64_t seed, int64_t shift_ns) {
   site.three_d = true;
   site.anchor_samples_min = site.anchor_samples_max = 0;
   site.duration_s = a.seconds;
-  sim::Simulation s = sim::SimulateSite(site, {}, {}, seed);
+  sim::Simulation s = bench::TenHzSite(site, seed);
   for (RangingSample& r : s.samples) r.time_ns = *r.time_ns + shift_ns;  // later than the last
   return s;
 }
@@ -63,9 +75,10 @@ client::Connection To(const rpc::UwbServer& server) {
   return c;
 }
 
-// Streams every sample; `paced`: each at its simulated time from now. Returns samples/s.
+// Streams every sample; `paced`: each at its simulated time from now. Returns samples/s;
+// `sent` (when given) gets the time each sample was handed to the stream.
 double Ingest(const rpc::UwbServer& server, const std::vector<RangingSample>& samples, bool paced,
-              const std::string& gateway) {
+              const std::string& gateway, std::vector<Clock::time_point>* sent = nullptr) {
   client::GatewayOptions options;
   options.gateway_id = gateway;        // one per run: each run's seqs start again
   if (paced) options.batch_size = 50;  // a batch every few ms, as a live gateway sends
@@ -78,6 +91,7 @@ double Ingest(const rpc::UwbServer& server, const std::vector<RangingSample>& sa
     const auto due = start + std::chrono::nanoseconds(*s.time_ns - t0);
     if (paced && due > Clock::now() + std::chrono::milliseconds(1))
       std::this_thread::sleep_until(due);
+    if (sent != nullptr) sent->push_back(Clock::now());
     if (!stream.Add(s).ok()) break;
   }
   if (absl::Status st = stream.Close(); !st.ok()) {
@@ -86,10 +100,11 @@ double Ingest(const rpc::UwbServer& server, const std::vector<RangingSample>& sa
   return static_cast<double>(samples.size()) / bench::SecondsSince(start);
 }
 
-// One SSE client: notes when each fix ("tag@time_ns") arrived.
+// One SSE client. Timed: notes when each fix (tag, time_ns) arrived; otherwise it only reads
+// the events and counts what the server said it skipped.
 class Client {
  public:
-  Client(int port) : http_("127.0.0.1", port) {
+  Client(int port, bool timed) : timed_(timed), http_("127.0.0.1", port) {
     http_.set_read_timeout(std::chrono::seconds(60));
     thread_ = std::thread([this] {
       http_.Get("/api/v1/feed", [this](const char* data, size_t size) {
@@ -103,34 +118,40 @@ class Client {
     http_.stop();
     thread_.join();
   }
-  std::vector<std::pair<std::string, Clock::time_point>> arrivals;
-  int64_t skipped = 0;
-  bool subscribed = false;
+  struct Arrival {
+    std::string tag;
+    int64_t time_ns;
+    Clock::time_point at;
+  };
+  std::vector<Arrival> arrivals;  // read once Stop() returned
+  std::atomic<int64_t> skipped{0};
+  std::atomic<bool> subscribed{false};
+  std::atomic<bool> recording{false};  // arrivals are kept only while set
 
  private:
   void Feed(const char* data, size_t size, Clock::time_point now) {
     partial_.append(data, size);
-    size_t end;
-    while ((end = partial_.find("\n\n")) != std::string::npos) {
-      const std::string event = partial_.substr(0, end);
-      partial_.erase(0, end + 2);
-      if (event.rfind("event: subscribed", 0) == 0) subscribed = true;
-      if (event.rfind("event: skipped", 0) == 0) {
-        skipped += std::atoll(event.c_str() + event.rfind("\"skipped\":") + 10);
+    size_t begin = 0, end;
+    while ((end = partial_.find("\n\n", begin)) != std::string::npos) {
+      const std::string_view event(partial_.data() + begin, end - begin);
+      begin = end + 2;
+      if (event.starts_with("event: subscribed")) subscribed = true;
+      if (event.starts_with("event: skipped")) {
+        skipped += std::atoll(event.data() + event.rfind("\"skipped\":") + 10);
       }
-      if (event.rfind("event: message", 0) != 0) continue;
+      if (!timed_ || !recording || !event.starts_with("event: message")) continue;
       // Items print tag_id then time_ns (protobuf's JSON follows field numbers).
       for (size_t at = 0; (at = event.find("{\"tag_id\":\"", at)) != std::string::npos;) {
         const size_t tag_end = event.find('"', at + 11);
         const size_t time_at = event.find("\"time_ns\":\"", tag_end) + 11;
-        const size_t time_end = event.find('"', time_at);
-        arrivals.emplace_back(absl::StrCat(event.substr(at + 11, tag_end - at - 11), "@",
-                                           event.substr(time_at, time_end - time_at)),
-                              now);
-        at = time_end;
+        arrivals.push_back({std::string(event.substr(at + 11, tag_end - at - 11)),
+                            std::atoll(event.data() + time_at), now});
+        at = time_at;
       }
     }
+    partial_.erase(0, begin);
   }
+  const bool timed_;
   httplib::Client http_;
   std::string partial_;
   std::atomic<bool> stop_{false};
@@ -154,7 +175,7 @@ int Main(int argc, char** argv) {
   }
   rpc::UwbServer& server = **started;
   const int64_t span_ns = static_cast<int64_t>(args.seconds * 1e9) + 1'000'000'000;
-  const sim::Simulation base = Walk(args, 1, 0);
+  const sim::Simulation base = Walk(args, 1, 2 * span_ns);
   for (const sim::TruthDevice& d : base.truth.devices) {
     storage::Device device;
     device.id = d.id;
@@ -190,50 +211,59 @@ int Main(int argc, char** argv) {
   auto phase = [&](const char* what) {
     std::fprintf(stderr, "[%6.1f s] %s\n", bench::SecondsSince(began), what);
   };
-  const double alone_before = Ingest(server, base.samples, false, "gw-1");
-  phase("baseline ingest done");
+  // The latency run comes first: each tag's clock is anchored by its first exchange, so only
+  // in the server's first run are the fixes' times those of their epochs' samples.
   std::vector<std::unique_ptr<Client>> clients;
   for (int k = 0; k < args.clients; ++k) {
-    clients.push_back(std::make_unique<Client>(server.http_port()));
+    clients.push_back(std::make_unique<Client>(server.http_port(), k < args.timed_clients));
   }
   for (int k = 0; k < 1000 && !std::all_of(clients.begin(), clients.end(),
-                                           [](const auto& c) { return c->subscribed; });
+                                           [](const auto& c) { return c->subscribed.load(); });
        ++k) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   phase("clients subscribed");
-  const double with_feed = Ingest(server, Walk(args, 2, span_ns).samples, false, "gw-2");
-  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
-  phase("ingest with the feed done");
-  // The latency run: only its arrivals count.
-  for (auto& c : clients) c->arrivals.clear();
-  int64_t skipped_fast = 0;
-  for (auto& c : clients) skipped_fast += c->skipped;
-  const sim::Simulation live = Walk(args, 3, 2 * span_ns);
+  for (auto& c : clients) c->recording = true;
+  const sim::Simulation live = Walk(args, 3, 0);
   const double offered =
       static_cast<double>(live.samples.size()) /
       (static_cast<double>(*live.samples.back().time_ns - *live.samples.front().time_ns) * 1e-9);
-  const double paced = Ingest(server, live.samples, true, "gw-3");
+  std::vector<Clock::time_point> live_sent;
+  live_sent.reserve(live.samples.size());
+  const live::TrackerStats before_paced = server.tracker().stats();
+  const double paced = Ingest(server, live.samples, true, "gw-3", &live_sent);
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  const live::TrackerStats after_paced = server.tracker().stats();
+  for (auto& c : clients) c->recording = false;
   phase("paced ingest done");
-  int64_t skipped = -skipped_fast;
+  int64_t skipped = 0;
+  for (auto& c : clients) skipped += c->skipped;
+  const double with_feed = Ingest(server, Walk(args, 2, span_ns).samples, false, "gw-2");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  phase("ingest with the feed done");
+  int64_t skipped_fast = -skipped;
   for (auto& c : clients) {
     c->Stop();
-    skipped += c->skipped;
+    skipped_fast += c->skipped;
   }
   phase("clients closed");
-  // The baseline again, now that the clients are gone: the ratio uses the mean of both.
-  const double alone_after = Ingest(server, Walk(args, 4, 3 * span_ns).samples, false, "gw-4");
+  // Without clients: unpaced before and after a paced run (the ratio uses the mean of both).
+  const double alone_before = Ingest(server, base.samples, false, "gw-1");
+  const double paced_alone = Ingest(server, Walk(args, 5, 3 * span_ns).samples, true, "gw-5");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  const double alone_after = Ingest(server, Walk(args, 4, 4 * span_ns).samples, false, "gw-4");
   const double alone = (alone_before + alone_after) / 2;
-  phase("second baseline done");
+  phase("runs without clients done");
   stop_reference = true;
   reference.join();
 
-  std::vector<double> latency_ms;
+  std::vector<double> latency_ms;  // tracker publish -> client
   int64_t unmatched = 0;
+  bench::Arrivals arrivals;
   for (auto& c : clients) {
-    for (const auto& [key, at] : c->arrivals) {
-      auto it = published.find(key);
+    for (const auto& [tag, time_ns, at] : c->arrivals) {
+      arrivals[tag].emplace_back(time_ns, at);
+      auto it = published.find(absl::StrCat(tag, "@", time_ns));
       if (it == published.end()) {
         ++unmatched;
         continue;
@@ -241,28 +271,45 @@ int Main(int argc, char** argv) {
       latency_ms.push_back(std::chrono::duration<double, std::milli>(at - it->second).count());
     }
   }
-  std::sort(latency_ms.begin(), latency_ms.end());
-  auto pct = [&](double p) {
-    return latency_ms.empty() ? 0.0 : latency_ms[static_cast<size_t>(p * (latency_ms.size() - 1))];
-  };
+  size_t matched = 0;
+  const std::vector<double> from_send_ms =
+      bench::EpochSamples(live.samples, kEpochNs)
+          .LatenciesMs(
+              std::move(arrivals),
+              [&](size_t i) -> std::optional<Clock::time_point> {
+                if (i >= live_sent.size()) return std::nullopt;
+                return live_sent[i];
+              },
+              &matched);
+  using bench::Percentile;
   const live::TrackerStats t = server.tracker().stats();
   std::printf("%-44s %10.0f samples/s (%.0f before, %.0f after)\n",
               "ingest, no feed clients (baseline)", alone, alone_before, alone_after);
   std::printf("%-44s %10.0f samples/s  ratio %.3f\n",
               absl::StrCat("ingest, ", args.clients, " feed clients").c_str(), with_feed,
               with_feed / alone);
-  std::printf("%-44s %10.0f samples/s (offered %.0f in real time)\n", "paced ingest", paced,
-              offered);
+  std::printf(
+      "%-44s %10.0f samples/s (offered %.0f in real time); without clients %.0f: "
+      "ratio %.3f\n",
+      absl::StrCat("paced ingest, ", args.clients, " feed clients").c_str(), paced, offered,
+      paced_alone, paced / paced_alone);
   std::printf("unpaced run with the feed: clients skipped %lld fixes\n",
               static_cast<long long>(skipped_fast));
   std::printf(
-      "paced run: %zu fix deliveries, publish->client latency p50 %.2f ms, p99 %.2f ms, "
-      "max %.2f ms; skipped %lld, unmatched %lld\n",
-      latency_ms.size(), pct(0.5), pct(0.99), latency_ms.empty() ? 0.0 : latency_ms.back(),
-      static_cast<long long>(skipped), static_cast<long long>(unmatched));
-  std::printf("tracker: %lld fixes, %lld samples dropped; peak RSS %.0f MiB\n",
-              static_cast<long long>(t.fixes), static_cast<long long>(t.samples_dropped),
-              bench::PeakRssMiB());
+      "paced run, %d timed clients: %zu fix deliveries; send of the epoch's last sample -> "
+      "client p50 %.2f ms, p99 %.2f ms, max %.2f ms (%zu matched); tracker publish -> client "
+      "p50 %.2f ms, p99 %.2f ms, max %.2f ms; all %d clients skipped %lld, unmatched %lld\n",
+      std::min(args.timed_clients, args.clients), latency_ms.size() + unmatched,
+      Percentile(from_send_ms, 0.5), Percentile(from_send_ms, 0.99), Percentile(from_send_ms, 1),
+      matched, Percentile(latency_ms, 0.5), Percentile(latency_ms, 0.99), Percentile(latency_ms, 1),
+      args.clients, static_cast<long long>(skipped), static_cast<long long>(unmatched));
+  std::printf(
+      "tracker in the paced run with clients: %lld fixes, %lld samples dropped; all runs: %lld "
+      "fixes, %lld samples dropped (the unpaced runs outrun it); peak RSS %.0f MiB\n",
+      static_cast<long long>(after_paced.fixes - before_paced.fixes),
+      static_cast<long long>(after_paced.samples_dropped - before_paced.samples_dropped),
+      static_cast<long long>(t.fixes), static_cast<long long>(t.samples_dropped),
+      bench::PeakRssMiB());
   phase("report printed");
   server.Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));
   started->reset();

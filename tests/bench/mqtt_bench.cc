@@ -30,6 +30,7 @@
 #include "server/mqtt/payloads.h"
 #include "tests/bench/bench_util.h"
 #include "tests/bench/epoch_latency.h"
+#include "tests/bench/live_site.h"
 #include "tests/mqtt/broker.h"
 #include "tests/mqtt/site_support.h"
 #include "tests/rpc/test_server.h"
@@ -53,33 +54,13 @@ std::string Key(const std::string& tag, int64_t time_ns) {
   return tag + "@" + std::to_string(time_ns);
 }
 
-// Every tag at 10 Hz from the first epoch on: the simulator runs a round's exchanges one after
-// another (1000 tags take seconds of simulated time), so each tag's times are shifted to start
-// within the first 100 ms. The chip timestamps are untouched (the tracker uses time_ns).
 sim::Simulation Simulate(const Params& p) {
   sim::SiteParams site;
   site.anchors = p.anchors;
   site.tags = p.tags;
   site.anchor_samples_min = site.anchor_samples_max = 0;
   site.duration_s = p.seconds;
-  sim::Simulation s = sim::SimulateSite(site, {}, {}, 3);
-  std::map<std::string, int64_t> first;
-  for (const RangingSample& r : s.samples) {
-    const std::string& tag = r.initiator[0] == 'T' ? r.initiator : r.responder;
-    first.try_emplace(tag, *r.time_ns);
-  }
-  const int64_t t0 = s.samples.front().time_ns.value_or(0);
-  int k = 0;
-  std::map<std::string, int64_t> shift;
-  for (const auto& [tag, t] : first) shift[tag] = t - t0 - (k++ % 100) * 1'000'000;
-  for (RangingSample& r : s.samples) {
-    const std::string& tag = r.initiator[0] == 'T' ? r.initiator : r.responder;
-    *r.time_ns -= shift[tag];
-  }
-  std::stable_sort(
-      s.samples.begin(), s.samples.end(),
-      [](const RangingSample& a, const RangingSample& b) { return *a.time_ns < *b.time_ns; });
-  return s;
+  return bench::TenHzSite(site, 3);
 }
 
 struct Receiver {

@@ -617,6 +617,19 @@ int Run(const Options& o) {
     fail("jobs", "jobs still queued or running 120 s after the last one was started");
   }
   const int final_incarnation = server.incarnation();
+  {
+    // A dashboard in its backoff after the last restart gets up to 15 s to reach the last
+    // process; one that never does is what the dashboards check reports.
+    auto reached = [&] {
+      bool all = http_poller->counters().last_ok_incarnation == final_incarnation &&
+                 watcher->counters().last_ok_incarnation == final_incarnation;
+      for (auto& p : grpc_pollers)
+        all = all && p->counters().last_ok_incarnation == final_incarnation;
+      return all;
+    };
+    const auto deadline = Clock::now() + seconds(15);
+    while (!reached() && Clock::now() < deadline) std::this_thread::sleep_for(milliseconds(100));
+  }
   for (auto& p : grpc_pollers) p->Stop();
   http_poller->Stop();
   watcher->Stop();
@@ -655,7 +668,11 @@ int Run(const Options& o) {
                                     absl::StrJoin(stored.jobs_not_final, ","), "), ",
                                     stored.jobs_missing, " started jobs missing"));
   }
-  if (calibration->counters().started == 0) fail("jobs", "no calibration job was started");
+  if (calibration->counters().started == 0) {
+    fail("jobs", absl::StrCat("no calibration job was started (",
+                              calibration->counters().start_failed.load(),
+                              " starts failed: see 'calibration starts failed' below)"));
+  }
   if (server.unexpected_exits()) {
     fail("crash", absl::StrCat(server.unexpected_exits(), " exits nobody asked for"));
   }
@@ -737,6 +754,9 @@ int Run(const Options& o) {
     std::cout << "soak: gateway retries: " << n << " x " << reason << "\n";
   for (const auto& [reason, n] : watcher->end_reasons()) {
     std::cout << "soak: watch streams ended: " << n << " x " << reason << "\n";
+  }
+  for (const auto& [reason, n] : calibration->start_failures()) {
+    std::cout << "soak: calibration starts failed: " << n << " x " << reason << "\n";
   }
   const CalibrationCounters& jobs = calibration->counters();
   std::vector<std::string> job_states;

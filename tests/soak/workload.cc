@@ -256,6 +256,10 @@ std::vector<int64_t> CalibrationDriver::job_ids() const {
   std::lock_guard lock(mu_);
   return job_ids_;
 }
+std::map<std::string, int64_t> CalibrationDriver::start_failures() const {
+  std::lock_guard lock(mu_);
+  return start_failures_;
+}
 bool CalibrationDriver::Sleep(std::chrono::milliseconds duration) {
   return SleepUnlessStopped(stop_, duration);
 }
@@ -265,7 +269,9 @@ void CalibrationDriver::Run(client::Connection connection, uint64_t seed) {
   auto stub = NewStub<v1::Calibration>(connection);
   static const char* const kMethods[] = {"rough", "official", "best"};
   static const char* const kReferences[] = {"surveyed", "jig:5", "surveyed,jig:5"};
-  while (Sleep(std::chrono::milliseconds(std::uniform_int_distribution<int>(2000, 6000)(rng)))) {
+  std::chrono::milliseconds pause(std::uniform_int_distribution<int>(2000, 6000)(rng));
+  while (Sleep(pause)) {
+    pause = std::chrono::milliseconds(std::uniform_int_distribution<int>(2000, 6000)(rng));
     v1::StartCalibrationRequest request;
     request.set_method(kMethods[std::uniform_int_distribution<int>(0, 2)(rng)]);
     request.set_reference(kReferences[std::uniform_int_distribution<int>(0, 2)(rng)]);
@@ -276,8 +282,16 @@ void CalibrationDriver::Run(client::Connection connection, uint64_t seed) {
     client::AttachToken(connection, context);
     SetDeadline(context, std::chrono::seconds(3));
     v1::CalibrationJob job;
-    if (!stub->StartCalibration(&context, request, &job).ok()) {
+    if (const grpc::Status started = stub->StartCalibration(&context, request, &job);
+        !started.ok()) {
       ++counters_.start_failed;
+      {
+        std::lock_guard lock(mu_);
+        ++start_failures_[Reason(
+            absl::StrCat(started.error_code(), ": ", started.error_message()))];
+      }
+      // The server is restarting or its disk is full: try again soon, not in seconds.
+      pause = std::chrono::milliseconds(std::uniform_int_distribution<int>(250, 750)(rng));
       continue;
     }
     ++counters_.started;

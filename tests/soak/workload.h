@@ -134,7 +134,8 @@ struct CalibrationCounters {
 };
 
 // Starts a job every 2–6 s (method and reference at random), and cancels about half of them
-// 0–2 s later. The ids of the jobs the server acknowledged are kept.
+// 0–2 s later; a start the server refused (restarting, disk full) is tried again 0.25–0.75 s
+// later, its reason counted. The ids of the jobs the server acknowledged are kept.
 class CalibrationDriver {
  public:
   CalibrationDriver(client::Connection connection, uint64_t seed);
@@ -142,6 +143,8 @@ class CalibrationDriver {
   void Stop();
   const CalibrationCounters& counters() const { return counters_; }
   std::vector<int64_t> job_ids() const;
+  // Why starts failed: the status with its numbers folded, and how often.
+  std::map<std::string, int64_t> start_failures() const;
 
  private:
   void Run(client::Connection connection, uint64_t seed);
@@ -151,6 +154,7 @@ class CalibrationDriver {
   std::atomic<bool> stop_{false};
   mutable std::mutex mu_;
   std::vector<int64_t> job_ids_;
+  std::map<std::string, int64_t> start_failures_;
   std::thread thread_;
 };
 

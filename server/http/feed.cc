@@ -15,6 +15,9 @@ namespace uwb::http {
 FeedHub::Subscription::Batch FeedHub::Subscription::Wait(std::chrono::milliseconds timeout) {
   std::unique_lock lock(mu_);
   cv_.wait_for(lock, timeout, [this] { return stopped_ || !queue_.empty(); });
+  // Gather what comes within min_interval of the previous message into this one.
+  cv_.wait_until(lock, last_batch_ + options_.min_interval,
+                 [this] { return stopped_ || queue_.size() >= options_.max_batch; });
   Batch batch;
   batch.stopped = stopped_;
   const size_t n = std::min(queue_.size(), options_.max_batch);
@@ -22,13 +25,16 @@ FeedHub::Subscription::Batch FeedHub::Subscription::Wait(std::chrono::millisecon
   queue_.erase(queue_.begin(), queue_.begin() + static_cast<std::ptrdiff_t>(n));
   batch.skipped = skipped_;
   skipped_ = 0;
+  if (n > 0) last_batch_ = std::chrono::steady_clock::now();
   return batch;
 }
 
 int64_t FeedHub::Subscription::Push(const std::vector<FeedItem>& items, int64_t* accepted) {
   int64_t dropped = 0;
+  bool wake = false;
   {
     std::lock_guard lock(mu_);
+    const bool was_empty = queue_.empty();
     for (const FeedItem& item : items) {
       if (!filter_.Wants(item)) continue;
       if (queue_.size() >= options_.client_queue) {
@@ -39,8 +45,11 @@ int64_t FeedHub::Subscription::Push(const std::vector<FeedItem>& items, int64_t*
       ++*accepted;
     }
     skipped_ += dropped;
+    // Wait() sleeps on an empty queue, then gathers until min_interval or a full batch: only
+    // those two need a wake-up (one per push would cost a context switch per client).
+    wake = (was_empty && !queue_.empty()) || queue_.size() >= options_.max_batch;
   }
-  cv_.notify_one();
+  if (wake) cv_.notify_one();
   return dropped;
 }
 

@@ -37,6 +37,10 @@ struct FeedOptions {
   int max_clients = 100;       // --http-max-feed-clients; each holds one HTTP worker thread
   size_t client_queue = 4096;  // items waiting per client before its oldest are skipped
   size_t max_batch = 256;      // items per message at most
+  // A client's messages at most this often (unless max_batch is reached): at 10 k fixes/s the
+  // tracker publishes a thousand times a second, and waking every client's thread for each
+  // would cost more CPU than ingest. Adds at most this much to a fix's latency.
+  std::chrono::milliseconds min_interval{20};
   std::chrono::milliseconds heartbeat{10'000};  // a comment line this often on an idle feed
 };
 
@@ -106,6 +110,7 @@ class FeedHub {
     std::condition_variable cv_;
     std::deque<std::shared_ptr<const std::string>> queue_;
     int64_t skipped_ = 0;
+    std::chrono::steady_clock::time_point last_batch_{};  // when Wait last returned items
     bool stopped_ = false;
   };
 

@@ -2,6 +2,8 @@
 // subscriber, filtered by tag, equal to the stored positions; a client that stops reading
 // skips (counted, and told) while ingest and the other clients go on; the client limit; feeds
 // end at once on shutdown.
+#include "server/http/feed.h"
+
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -14,7 +16,9 @@
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/util/message_differencer.h"
 #include "gtest/gtest.h"
+#include "storage/store.h"
 #include "tests/http/http_fixture.h"
+#include "tests/storage/test_util.h"
 
 namespace uwb {
 namespace {
@@ -217,6 +221,50 @@ TEST(FeedTest, AStalledClientSkipsWhileIngestAndOtherClientsGoOn) {
   for (const FeedEvent& e : fast.events()) EXPECT_NE(e.name, "skipped") << e.data;
   std::printf("%lld fixes; the stalled client skipped %lld\n", static_cast<long long>(fixes),
               static_cast<long long>(MetricValue(*server, "uwb_http_feed_items_skipped_total")));
+}
+
+// The hub alone: a client is woken once per min_interval however often the tracker publishes,
+// and what came meanwhile is one message, never more than max_batch items.
+TEST(FeedTest, ItemsPublishedWithinMinIntervalAreOneMessage) {
+  storage::testing::TempDir dir;
+  storage::StoreOptions store_options;
+  store_options.path = dir.File("uwb.db");
+  auto store = storage::Store::Open(store_options);
+  ASSERT_TRUE(store.ok()) << store.status();
+  live::PositionTracker tracker(**store);
+  http::FeedOptions options;
+  options.min_interval = std::chrono::milliseconds(300);
+  options.max_batch = 5;
+  http::FeedHub hub(tracker, nullptr, options);
+  auto sub = hub.Subscribe(http::kLocationUpdates, {});
+  ASSERT_TRUE(sub.ok()) << sub.status();
+  auto item = [](int k) {
+    return http::FeedItem{"T0", {}, std::make_shared<const std::string>(std::to_string(k))};
+  };
+  using Clock = std::chrono::steady_clock;
+  hub.Publish(http::FeedHub::Subscription::Source::kTrackerFixes, {item(0)});
+  EXPECT_EQ((*sub)->Wait(std::chrono::seconds(5)).items.size(), 1u) << "the first at once";
+  const auto first = Clock::now();
+  std::thread publisher([&] {
+    for (int k = 1; k <= 3; ++k) {
+      hub.Publish(http::FeedHub::Subscription::Source::kTrackerFixes, {item(k)});
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  });
+  const http::FeedHub::Subscription::Batch gathered = (*sub)->Wait(std::chrono::seconds(5));
+  publisher.join();
+  EXPECT_GE(Clock::now() - first, std::chrono::milliseconds(250));
+  ASSERT_EQ(gathered.items.size(), 3u) << "published 20 ms apart, sent as one message";
+  EXPECT_EQ(*gathered.items[2], "3");
+  // A full batch goes at once, without waiting out the interval.
+  std::vector<http::FeedItem> many;
+  for (int k = 0; k < 7; ++k) many.push_back(item(10 + k));
+  const auto full = Clock::now();
+  hub.Publish(http::FeedHub::Subscription::Source::kTrackerFixes, many);
+  EXPECT_EQ((*sub)->Wait(std::chrono::seconds(5)).items.size(), 5u);
+  EXPECT_LT(Clock::now() - full, std::chrono::milliseconds(250));
+  EXPECT_EQ((*sub)->Wait(std::chrono::seconds(5)).items.size(), 2u);
+  hub.Stop();
 }
 
 TEST(FeedTest, ClientsBeyondTheLimitAreRefused) {

@@ -21,6 +21,7 @@
 #include "server/core/calibration/calibration.h"
 #include "server/core/positioning/checked_fix.h"
 #include "tests/calibration/sim_fixture.h"
+#include "tests/positioning/sim_epochs.h"
 
 namespace uwb::positioning {
 namespace {
@@ -123,56 +124,35 @@ void RunCase(const Case& c, uint64_t seed, bool after, Stats& st) {
   check.enabled = after;
   check.range_sigma_m = kRangeSigmaM;
   const bool three_d = c.site.three_d;
-  struct Open {
-    std::vector<AnchorRange> ranges;
-    int64_t start_ns = 0, sum_ns = 0;
-  };
-  std::map<std::string, Open> open;
-  auto solve = [&](const std::string& tag, Open& e) {
-    if (e.ranges.empty()) return;
-    const int64_t mean_ns = e.start_ns + e.sum_ns / static_cast<int64_t>(e.ranges.size());
-    const Eigen::Vector3d at = *truth.PositionAt(tag, mean_ns);
-    TagHeight height = after ? c.after_height : TagHeight{};
-    if (after && c.per_tag_truth) height.height_m = at.z();
-    const FixOptions o = ModeFor(site, height, check);
-    absl::StatusOr<CheckedFix> fix = SolveCheckedFix(e.ranges, site, o, check);
-    if (!fix.ok()) return e.ranges.clear();
-    ++st.fixes;
-    const Eigen::Vector3d d = fix->fix.position_m - at;
-    const double err = three_d ? d.norm() : d.head(2).norm();
-    st.worst_any = std::max(st.worst_any, err);
-    if (fix->quality != FixQuality::kGood) {
-      ++st.flagged;
-      return e.ranges.clear();
-    }
-    if (!fix->excluded_anchors.empty()) ++st.excluded;
-    if (after && std::getenv("EVAL_DEBUG") && err > 0.2) {
-      std::printf("  bad fix err %.3f chi2 %.2f dof %d excl", err, fix->fix.chi2, fix->fix.dof);
-      for (const std::string& a : fix->excluded_anchors) std::printf(" %s", a.c_str());
-      std::printf(" | range errors:");
-      for (const AnchorRange& r : e.ranges) {
-        std::printf(" %s %+.3f", r.anchor_id.c_str(), r.range_m - (at - r.anchor_m).norm());
-      }
-      std::printf("\n");
-    }
-    st.errors.push_back(err);
-    st.vertical.push_back(std::abs(d.z()));
-    e.ranges.clear();
-  };
-  for (const RangingSample& s : sim.samples) {
-    const sim::TruthDevice* tag = truth.Find(s.initiator);
-    const sim::TruthDevice* anchor = truth.Find(s.responder);
-    if (tag->is_anchor || !anchor->is_anchor) continue;
-    Open& e = open[tag->id];
-    if (!e.ranges.empty() && *s.time_ns - e.start_ns >= 50'000'000) solve(tag->id, e);
-    if (e.ranges.empty()) e.start_ns = *s.time_ns, e.sum_ns = 0;
-    const double tof = DelayCorrectedAdsTofTicks(ComputeIntervals(s.timestamps),
-                                                 tag->delay_ticks + anchor->delay_ticks);
-    e.ranges.push_back(
-        {anchor->id, *anchor->position_m, TicksToMeters(tof, truth.speed_of_light_mps)});
-    e.sum_ns += *s.time_ns - e.start_ns;  // offsets: Unix ns sums overflow
-  }
-  for (auto& [tag, e] : open) solve(tag, e);
+  ForEachEpoch(
+      sim, [&](const std::string& tag, const std::vector<AnchorRange>& ranges, int64_t mean_ns) {
+        const Eigen::Vector3d at = *truth.PositionAt(tag, mean_ns);
+        TagHeight height = after ? c.after_height : TagHeight{};
+        if (after && c.per_tag_truth) height.height_m = at.z();
+        const FixOptions o = ModeFor(site, height, check);
+        absl::StatusOr<CheckedFix> fix = SolveCheckedFix(ranges, site, o, check);
+        if (!fix.ok()) return;
+        ++st.fixes;
+        const Eigen::Vector3d d = fix->fix.position_m - at;
+        const double err = three_d ? d.norm() : d.head(2).norm();
+        st.worst_any = std::max(st.worst_any, err);
+        if (fix->quality != FixQuality::kGood) {
+          ++st.flagged;
+          return;
+        }
+        if (!fix->excluded_anchors.empty()) ++st.excluded;
+        if (after && std::getenv("EVAL_DEBUG") && err > 0.2) {
+          std::printf("  bad fix err %.3f chi2 %.2f dof %d excl", err, fix->fix.chi2, fix->fix.dof);
+          for (const std::string& a : fix->excluded_anchors) std::printf(" %s", a.c_str());
+          std::printf(" | range errors:");
+          for (const AnchorRange& r : ranges) {
+            std::printf(" %s %+.3f", r.anchor_id.c_str(), r.range_m - (at - r.anchor_m).norm());
+          }
+          std::printf("\n");
+        }
+        st.errors.push_back(err);
+        st.vertical.push_back(std::abs(d.z()));
+      });
 }
 
 // The CRLB of a case: the LOS bound at the true positions with every anchor (the same paths).

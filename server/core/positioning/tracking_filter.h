@@ -1,0 +1,80 @@
+// A per-tag tracking filter: an extended Kalman filter on the ranges of each epoch with a
+// constant-velocity model (position and velocity, white acceleration noise). Between epochs it
+// predicts; at an epoch it updates with the ranges that pass their innovation gate — a range
+// longer than the prediction allows is a blocked direct path (NLOS) and is left out, as are the
+// anchors the epoch's checked fix excluded — and with the tag's height as a pseudo-measurement
+// where the site cannot see z. A checked fix too far from the prediction for its covariance
+// means the tag manoeuvred (turned, stopped): the prediction's covariance is widened to match
+// before the update, so a turn is followed within an epoch instead of being gated away. An
+// epoch that would move the tag faster than `max_speed_mps`, or whose ranges mostly fail the
+// gate, is not used; after a gap, or several refused epochs, the track restarts from the
+// epoch's own fix. Its output is the filtered position with its covariance, beside the raw fix.
+// Pure; one instance per tag; not thread-safe.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "Eigen/Core"
+#include "server/core/positioning/checked_fix.h"
+
+namespace uwb::positioning {
+
+struct TrackingOptions {
+  // Spectral density of the white acceleration, as its 1-sigma over a second (m/s^2): a
+  // walking person or a forklift changes speed by about this much per second.
+  double accel_sigma_mps2 = 0.5;
+  double range_sigma_m = 0.023;   // the ranging noise (1 sigma)
+  double gate_sigma = 3.0;        // a range whose innovation exceeds this many sigmas is refused
+  double max_speed_mps = 10;      // an epoch implying a faster move is refused
+  double restart_after_s = 2.0;   // a gap this long restarts the track from the next fix
+  int restart_after_refused = 3;  // consecutive refused epochs before a restart
+  // When most ranges fail the gate, a checked fix whose squared Mahalanobis distance from the
+  // prediction exceeds this chi-square quantile (2 or 3 coordinates) is a manoeuvre.
+  double manoeuvre_confidence = 0.999;
+};
+
+struct TrackedFix {
+  Eigen::Vector3d position_m = Eigen::Vector3d::Zero();
+  Eigen::Vector3d velocity_mps = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d covariance_m2 = Eigen::Matrix3d::Zero();  // of the position
+  double horizontal_sigma_m = 0;                            // sqrt(var x + var y)
+  double vertical_sigma_m = 0;                              // sqrt(var z)
+  int ranges_used = 0;
+  std::vector<std::string> gated_anchors;  // ranges refused by the innovation gate
+  bool restarted = false;                  // the track (re)started at this epoch
+  bool refused = false;                    // the epoch was not used: a prediction only
+  bool manoeuvre = false;                  // the prediction was widened to the checked fix
+};
+
+class TrackingFilter {
+ public:
+  explicit TrackingFilter(TrackingOptions options = {}) : options_(options) {}
+
+  // One epoch at `time_ns`: its ranges, the mode its raw fix was solved in (2D: z held at the
+  // tag height; a height prior is used as a pseudo-measurement), and its checked fix when that
+  // was good (nullptr otherwise: the epoch's ranges are then judged by the gate alone, and it
+  // cannot start a track). Returns nothing before the track has started.
+  std::optional<TrackedFix> Update(int64_t time_ns, const std::vector<AnchorRange>& ranges,
+                                   const FixOptions& mode, const CheckedFix* raw);
+
+  bool started() const { return started_; }
+
+ private:
+  using Vector6 = Eigen::Matrix<double, 6, 1>;
+  using Matrix6 = Eigen::Matrix<double, 6, 6>;
+  void Start(int64_t time_ns, const Fix& raw, const FixOptions& mode);
+  void Predict(double dt_s);
+  TrackedFix Output() const;
+
+  const TrackingOptions options_;
+  bool started_ = false;
+  int64_t time_ns_ = 0;
+  int refused_in_a_row_ = 0;
+  Vector6 x_ = Vector6::Zero();  // x, y, z, vx, vy, vz
+  Matrix6 p_ = Matrix6::Zero();
+};
+
+}  // namespace uwb::positioning

@@ -1,0 +1,184 @@
+#include "server/core/positioning/tracking_filter.h"
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "gtest/gtest.h"
+
+namespace uwb::positioning {
+namespace {
+
+constexpr double kSigmaM = 0.023;
+constexpr int64_t kEpochNs = 100'000'000;  // 10 Hz
+
+const std::vector<Eigen::Vector3d>& Anchors() {
+  static const std::vector<Eigen::Vector3d> a = {{0, 0, 0},  {20, 0, 0},  {20, 15, 0},
+                                                 {0, 15, 0}, {10, -1, 0}, {10, 16, 0}};
+  return a;
+}
+
+FixOptions Plane() {
+  FixOptions o;
+  o.dimensions = Dimensions::k2D;
+  o.range_sigma_m = kSigmaM;
+  return o;
+}
+
+std::vector<AnchorRange> RangesAt(const Eigen::Vector3d& p, std::mt19937& rng,
+                                  double nlos_excess_on_first = 0) {
+  std::normal_distribution<double> noise(0, kSigmaM);
+  std::vector<AnchorRange> out;
+  for (size_t k = 0; k < Anchors().size(); ++k) {
+    out.push_back({"A" + std::to_string(k), Anchors()[k],
+                   (p - Anchors()[k]).norm() + noise(rng) + (k == 0 ? nlos_excess_on_first : 0)});
+  }
+  return out;
+}
+
+// The epoch's checked fix, as the tracker makes it.
+CheckedFix RawFix(const std::vector<AnchorRange>& ranges, const FixOptions& mode = Plane()) {
+  CheckOptions check;
+  check.range_sigma_m = kSigmaM;
+  Site site;
+  site.min_m = {-1, -2, 0};
+  site.max_m = {21, 17, 0};
+  absl::StatusOr<CheckedFix> fix = SolveCheckedFix(ranges, site, mode, check);
+  EXPECT_TRUE(fix.ok()) << fix.status();
+  return *fix;
+}
+
+TEST(TrackingFilterTest, NothingBeforeAFixStartsTheTrack) {
+  TrackingFilter filter;
+  std::mt19937 rng(1);
+  EXPECT_FALSE(filter.Update(0, RangesAt({5, 5, 0}, rng), Plane(), nullptr));
+  EXPECT_FALSE(filter.started());
+  const std::vector<AnchorRange> ranges = RangesAt({5, 5, 0}, rng);
+  const CheckedFix raw = RawFix(ranges);
+  std::optional<TrackedFix> first = filter.Update(kEpochNs, ranges, Plane(), &raw);
+  ASSERT_TRUE(first);
+  EXPECT_TRUE(first->restarted);
+  EXPECT_NEAR((first->position_m - raw.fix.position_m).norm(), 0, 1e-9) << "starts at the fix";
+}
+
+// A tag walking a straight line at 1 m/s: the filtered track is closer to the truth than the
+// raw fixes, its velocity is the walk's, and its reported sigma matches its actual error.
+TEST(TrackingFilterTest, ConstantVelocityWalkIsSmootherThanTheRawFixes) {
+  TrackingOptions options;
+  options.range_sigma_m = kSigmaM;
+  TrackingFilter filter(options);
+  std::mt19937 rng(7);
+  const Eigen::Vector3d v(0.8, 0.6, 0);
+  double raw2 = 0, filtered2 = 0, sigma2 = 0;
+  int n = 0;
+  for (int k = 0; k < 300; ++k) {
+    const Eigen::Vector3d truth = Eigen::Vector3d(3, 3, 0) + v * (0.1 * k);
+    const std::vector<AnchorRange> ranges = RangesAt(truth, rng);
+    const CheckedFix raw = RawFix(ranges);
+    std::optional<TrackedFix> t = filter.Update(k * kEpochNs, ranges, Plane(), &raw);
+    ASSERT_TRUE(t);
+    if (k < 30) continue;  // converged
+    raw2 += (raw.fix.position_m - truth).head<2>().squaredNorm();
+    filtered2 += (t->position_m - truth).head<2>().squaredNorm();
+    sigma2 += t->horizontal_sigma_m * t->horizontal_sigma_m;
+    ++n;
+    EXPECT_FALSE(t->refused) << k;
+  }
+  const double raw_rmse = std::sqrt(raw2 / n), filtered_rmse = std::sqrt(filtered2 / n);
+  EXPECT_LT(filtered_rmse, 0.9 * raw_rmse) << raw_rmse;
+  EXPECT_NEAR(std::sqrt(sigma2 / n) / filtered_rmse, 1.0, 0.35) << "honest covariance";
+}
+
+TEST(TrackingFilterTest, AnNlosRangeFailsTheGateAndDoesNotMoveTheTrack) {
+  TrackingOptions options;
+  options.range_sigma_m = kSigmaM;
+  TrackingFilter filter(options);
+  std::mt19937 rng(3);
+  const Eigen::Vector3d at(8, 6, 0);
+  for (int k = 0; k < 30; ++k) {
+    const std::vector<AnchorRange> ranges = RangesAt(at, rng);
+    const CheckedFix raw = RawFix(ranges);
+    ASSERT_TRUE(filter.Update(k * kEpochNs, ranges, Plane(), &raw));
+  }
+  // An epoch without a checked fix (none was good): the gate alone finds the blocked range.
+  const std::vector<AnchorRange> blocked = RangesAt(at, rng, /*nlos_excess_on_first=*/0.5);
+  std::optional<TrackedFix> t = filter.Update(30 * kEpochNs, blocked, Plane(), nullptr);
+  ASSERT_TRUE(t);
+  ASSERT_EQ(t->gated_anchors, std::vector<std::string>{"A0"});
+  EXPECT_EQ(t->ranges_used, 5);
+  EXPECT_FALSE(t->refused);
+  EXPECT_FALSE(t->manoeuvre);
+  EXPECT_LT((t->position_m - at).head<2>().norm(), 0.03);
+  absl::StatusOr<Fix> plain = SolveFix(blocked, Plane());
+  ASSERT_TRUE(plain.ok());
+  EXPECT_GT((plain->position_m - at).head<2>().norm(), 0.05) << "a plain fix is dragged";
+  // With the checked fix, which excluded it too.
+  const std::vector<AnchorRange> again = RangesAt(at, rng, 0.5);
+  const CheckedFix checked = RawFix(again);
+  ASSERT_EQ(checked.excluded_anchors, std::vector<std::string>{"A0"});
+  t = filter.Update(31 * kEpochNs, again, Plane(), &checked);
+  ASSERT_TRUE(t);
+  EXPECT_EQ(t->gated_anchors, std::vector<std::string>{"A0"});
+  EXPECT_LT((t->position_m - at).head<2>().norm(), 0.03);
+}
+
+// A tag that truly moved (a jump the model cannot explain, e.g. carried through a wall): with
+// a good checked fix there the track restarts at once; epochs without one are refused (the
+// prediction is served) until a fix comes; a long gap restarts too.
+TEST(TrackingFilterTest, ATrackRestartsWhereTheCheckedFixIsAfterAJumpOrAGap) {
+  TrackingOptions options;
+  options.range_sigma_m = kSigmaM;
+  TrackingFilter filter(options);
+  std::mt19937 rng(5);
+  int64_t t = 0;
+  auto epoch = [&](const Eigen::Vector3d& at, bool checked) {
+    const std::vector<AnchorRange> ranges = RangesAt(at, rng);
+    const CheckedFix raw = RawFix(ranges);
+    t += kEpochNs;
+    return filter.Update(t, ranges, Plane(), checked ? &raw : nullptr);
+  };
+  for (int k = 0; k < 20; ++k) ASSERT_TRUE(epoch({4, 4, 0}, true));
+  std::optional<TrackedFix> last = epoch({14, 10, 0}, true);
+  ASSERT_TRUE(last);
+  EXPECT_TRUE(last->restarted);
+  EXPECT_TRUE(last->manoeuvre);
+  EXPECT_LT((last->position_m - Eigen::Vector3d(14, 10, 0)).head<2>().norm(), 0.1);
+  // Away again, the epochs without a checked fix: refused, the track stays where it was.
+  for (int k = 0; k < options.restart_after_refused; ++k) {
+    last = epoch({4, 12, 0}, false);
+    ASSERT_TRUE(last);
+    EXPECT_TRUE(last->refused);
+    EXPECT_FALSE(last->restarted);
+    EXPECT_LT((last->position_m - Eigen::Vector3d(14, 10, 0)).head<2>().norm(), 0.2);
+  }
+  last = epoch({4, 12, 0}, true);
+  ASSERT_TRUE(last);
+  EXPECT_TRUE(last->restarted);
+  EXPECT_LT((last->position_m - Eigen::Vector3d(4, 12, 0)).head<2>().norm(), 0.1);
+  // Two and a half seconds without an epoch, then somewhere else: restarted there.
+  t += 25 * kEpochNs;
+  last = epoch({6, 12, 0}, true);
+  ASSERT_TRUE(last);
+  EXPECT_TRUE(last->restarted);
+  EXPECT_LT((last->position_m - Eigen::Vector3d(6, 12, 0)).head<2>().norm(), 0.1);
+}
+
+TEST(TrackingFilterTest, TwoDimensionalTrackStaysAtTheTagHeight) {
+  TrackingFilter filter;
+  std::mt19937 rng(11);
+  FixOptions plane = Plane();
+  plane.tag_height_m = 1.2;
+  plane.tag_height_sigma_m = 0.05;
+  std::optional<TrackedFix> t;
+  for (int k = 0; k < 20; ++k) {
+    std::vector<AnchorRange> ranges = RangesAt({5, 7, 1.2}, rng);
+    const CheckedFix raw = RawFix(ranges, plane);
+    t = filter.Update(k * kEpochNs, ranges, plane, &raw);
+    ASSERT_TRUE(t);
+  }
+  EXPECT_NEAR(t->position_m.z(), 1.2, 0.02);
+  EXPECT_DOUBLE_EQ(t->vertical_sigma_m, 0.05) << "the height's own uncertainty, as raw fixes";
+}
+
+}  // namespace
+}  // namespace uwb::positioning

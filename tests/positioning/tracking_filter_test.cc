@@ -122,45 +122,67 @@ TEST(TrackingFilterTest, AnNlosRangeFailsTheGateAndDoesNotMoveTheTrack) {
   EXPECT_LT((t->position_m - at).head<2>().norm(), 0.03);
 }
 
-// A tag that truly moved (a jump the model cannot explain, e.g. carried through a wall): with
-// a good checked fix there the track restarts at once; epochs without one are refused (the
-// prediction is served) until a fix comes; a long gap restarts too.
-TEST(TrackingFilterTest, ATrackRestartsWhereTheCheckedFixIsAfterAJumpOrAGap) {
+// A tag that truly moved (a jump no turn explains, e.g. carried through a wall, or a fix with
+// NLOS the checks missed): its epochs are refused (the prediction is served) for
+// restart_after_refused epochs, then the track restarts at the checked fix; a long gap
+// restarts at once.
+TEST(TrackingFilterTest, AJumpIsRefusedThenTheTrackRestartsThereAndAfterAGap) {
   TrackingOptions options;
   options.range_sigma_m = kSigmaM;
   TrackingFilter filter(options);
   std::mt19937 rng(5);
   int64_t t = 0;
-  auto epoch = [&](const Eigen::Vector3d& at, bool checked) {
+  auto epoch = [&](const Eigen::Vector3d& at) {
     const std::vector<AnchorRange> ranges = RangesAt(at, rng);
     const CheckedFix raw = RawFix(ranges);
     t += kEpochNs;
-    return filter.Update(t, ranges, Plane(), checked ? &raw : nullptr);
+    return filter.Update(t, ranges, Plane(), &raw);
   };
-  for (int k = 0; k < 20; ++k) ASSERT_TRUE(epoch({4, 4, 0}, true));
-  std::optional<TrackedFix> last = epoch({14, 10, 0}, true);
-  ASSERT_TRUE(last);
-  EXPECT_TRUE(last->restarted);
-  EXPECT_TRUE(last->manoeuvre);
-  EXPECT_LT((last->position_m - Eigen::Vector3d(14, 10, 0)).head<2>().norm(), 0.1);
-  // Away again, the epochs without a checked fix: refused, the track stays where it was.
+  for (int k = 0; k < 20; ++k) ASSERT_TRUE(epoch({4, 4, 0}));
+  const Eigen::Vector3d moved(14, 10, 0);
+  std::optional<TrackedFix> last;
   for (int k = 0; k < options.restart_after_refused; ++k) {
-    last = epoch({4, 12, 0}, false);
+    last = epoch(moved);
     ASSERT_TRUE(last);
-    EXPECT_TRUE(last->refused);
-    EXPECT_FALSE(last->restarted);
-    EXPECT_LT((last->position_m - Eigen::Vector3d(14, 10, 0)).head<2>().norm(), 0.2);
+    EXPECT_TRUE(last->refused) << k;
+    EXPECT_FALSE(last->manoeuvre) << "no turn reaches it";
+    EXPECT_LT((last->position_m - Eigen::Vector3d(4, 4, 0)).head<2>().norm(), 0.2);
   }
-  last = epoch({4, 12, 0}, true);
+  last = epoch(moved);
   ASSERT_TRUE(last);
   EXPECT_TRUE(last->restarted);
-  EXPECT_LT((last->position_m - Eigen::Vector3d(4, 12, 0)).head<2>().norm(), 0.1);
+  EXPECT_LT((last->position_m - moved).head<2>().norm(), 0.1);
   // Two and a half seconds without an epoch, then somewhere else: restarted there.
   t += 25 * kEpochNs;
-  last = epoch({6, 12, 0}, true);
+  last = epoch({6, 12, 0});
   ASSERT_TRUE(last);
   EXPECT_TRUE(last->restarted);
   EXPECT_LT((last->position_m - Eigen::Vector3d(6, 12, 0)).head<2>().norm(), 0.1);
+}
+
+// A tag walking at 1 m/s that turns back: the turn is a manoeuvre, followed within an epoch or
+// two instead of being gated away.
+TEST(TrackingFilterTest, ATurnIsFollowed) {
+  TrackingOptions options;
+  options.range_sigma_m = kSigmaM;
+  TrackingFilter filter(options);
+  std::mt19937 rng(9);
+  Eigen::Vector3d at(5, 7, 0);
+  const Eigen::Vector3d v(1, 0, 0);
+  int manoeuvres = 0;
+  for (int k = 0; k < 80; ++k) {
+    at += (k < 40 ? v : -v) * 0.1;  // back the way it came after 4 s
+    const std::vector<AnchorRange> ranges = RangesAt(at, rng);
+    const CheckedFix raw = RawFix(ranges);
+    std::optional<TrackedFix> t = filter.Update(k * kEpochNs, ranges, Plane(), &raw);
+    ASSERT_TRUE(t);
+    manoeuvres += t->manoeuvre ? 1 : 0;
+    EXPECT_FALSE(t->restarted && k > 0) << k;
+    if (k >= 43) {
+      EXPECT_LT((t->position_m - at).head<2>().norm(), 0.06) << k;
+    }
+  }
+  EXPECT_GE(manoeuvres, 1);
 }
 
 TEST(TrackingFilterTest, TwoDimensionalTrackStaysAtTheTagHeight) {

@@ -15,7 +15,7 @@ constexpr double kPlaneHeightSigmaM = 0.01;
 
 void TrackingFilter::Start(int64_t time_ns, const Fix& raw, const FixOptions& mode) {
   started_ = true;
-  time_ns_ = time_ns;
+  time_ns_ = updated_ns_ = time_ns;
   refused_in_a_row_ = 0;
   x_.setZero();
   x_.head<3>() = raw.position_m;
@@ -122,7 +122,15 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
     }
     const Eigen::VectorXd d = (raw->position_m - x_.head<3>()).head(k);
     const double d2 = d.dot(c.topLeftCorner(k, k).ldlt().solve(d));
-    if (std::isfinite(d2) && d2 > ChiSquareQuantile(k, options_.manoeuvre_confidence)) {
+    // A turn can at most reverse the velocity within the epoch (plus max_accel); a fix farther
+    // off than that is not a manoeuvre but a wrong fix (NLOS the checks missed) or a tag carried
+    // off: refused, and after restart_after_refused such epochs the track restarts.
+    const double speed = x_.tail<3>().head(k).norm();
+    const double since_s = static_cast<double>(time_ns - updated_ns_) * 1e-9;  // refused ones too
+    const double reachable_m =
+        (2 * speed + options_.max_accel_mps2 * since_s) * since_s + 3 * std::sqrt(c.trace());
+    if (std::isfinite(d2) && d2 > ChiSquareQuantile(k, options_.manoeuvre_confidence) &&
+        d.norm() <= reachable_m) {
       p_ *= d2 / k;
       out.manoeuvre = true;
       gate();
@@ -184,6 +192,7 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
     return refused;
   }
   refused_in_a_row_ = 0;
+  updated_ns_ = time_ns;
   TrackedFix done = Output();
   done.ranges_used = static_cast<int>(passed.size());
   done.manoeuvre = out.manoeuvre;

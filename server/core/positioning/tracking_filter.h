@@ -23,12 +23,14 @@
 namespace uwb::positioning {
 
 struct TrackingOptions {
-  // Spectral density of the white acceleration, as its 1-sigma over a second (m/s^2): a
-  // walking person or a forklift changes speed by about this much per second.
-  double accel_sigma_mps2 = 0.5;
+  // Spectral density of the white acceleration, as its 1-sigma over a second (m/s^2): how much
+  // steady motion wanders. Low, so that a walk is smoothed; turns and stops are larger and are
+  // caught by the manoeuvre test instead (tracking_eval: 0.2 beats 0.3-1 at every speed).
+  double accel_sigma_mps2 = 0.2;
   double range_sigma_m = 0.023;   // the ranging noise (1 sigma)
   double gate_sigma = 3.0;        // a range whose innovation exceeds this many sigmas is refused
   double max_speed_mps = 10;      // an epoch implying a faster move is refused
+  double max_accel_mps2 = 10;     // beyond a velocity reversal, what a manoeuvre may add
   double restart_after_s = 2.0;   // a gap this long restarts the track from the next fix
   int restart_after_refused = 3;  // consecutive refused epochs before a restart
   // When most ranges fail the gate, a checked fix whose squared Mahalanobis distance from the
@@ -71,7 +73,8 @@ class TrackingFilter {
 
   const TrackingOptions options_;
   bool started_ = false;
-  int64_t time_ns_ = 0;
+  int64_t time_ns_ = 0;     // of the state
+  int64_t updated_ns_ = 0;  // of the last epoch used
   int refused_in_a_row_ = 0;
   Vector6 x_ = Vector6::Zero();  // x, y, z, vx, vy, vz
   Matrix6 p_ = Matrix6::Zero();

@@ -13,52 +13,51 @@
 namespace uwb::http {
 
 FeedHub::Subscription::Batch FeedHub::Subscription::Wait(std::chrono::milliseconds timeout) {
-  std::unique_lock lock(mu_);
-  cv_.wait_for(lock, timeout, [this] { return stopped_ || !queue_.empty(); });
-  // Gather what comes within min_interval of the previous message into this one.
-  cv_.wait_until(lock, last_batch_ + options_.min_interval,
-                 [this] { return stopped_ || queue_.size() >= options_.max_batch; });
+  std::unique_lock lock(hub_.mu_);
+  // Sleep out the rest of min_interval since the last message (only Stop cuts it short): what
+  // comes meanwhile goes in one batch.
+  hub_.stop_cv_.wait_until(lock, last_batch_ + hub_.options_.min_interval,
+                           [this] { return hub_.stopping_; });
+  History& history = hub_.HistoryOf(source_);
+  history.published.wait_for(lock, timeout,
+                             [&] { return hub_.stopping_ || history.end > cursor_; });
   Batch batch;
-  batch.stopped = stopped_;
-  const size_t n = std::min(queue_.size(), options_.max_batch);
-  batch.items.assign(queue_.begin(), queue_.begin() + static_cast<std::ptrdiff_t>(n));
-  queue_.erase(queue_.begin(), queue_.begin() + static_cast<std::ptrdiff_t>(n));
-  batch.skipped = skipped_;
-  skipped_ = 0;
-  if (n > 0) last_batch_ = std::chrono::steady_clock::now();
+  batch.stopped = hub_.stopping_;
+  batch.skipped = std::exchange(skipped_, 0);
+  // Trim moved every cursor it overtook, so the history holds all this one has not read.
+  auto block = std::lower_bound(
+      history.blocks.begin(), history.blocks.end(), cursor_,
+      [](const std::shared_ptr<const Block>& b, uint64_t seq) { return b->end() <= seq; });
+  for (; block != history.blocks.end(); ++block) {
+    const Block& b = **block;
+    bool any = false;
+    for (size_t k = cursor_ > b.first ? cursor_ - b.first : 0; k < b.items.size(); ++k) {
+      if (!filter_.Wants(b.items[k])) continue;
+      batch.items.push_back(&b.items[k].json);
+      any = true;
+    }
+    if (any) batch.blocks.push_back(*block);
+  }
+  cursor_ = history.end;
+  hub_.stats_.items_sent += static_cast<int64_t>(batch.items.size());
+  if (!batch.items.empty()) last_batch_ = std::chrono::steady_clock::now();
   return batch;
 }
 
-int64_t FeedHub::Subscription::Push(const std::vector<FeedItem>& items, int64_t* accepted) {
-  int64_t dropped = 0;
-  bool wake = false;
-  {
-    std::lock_guard lock(mu_);
-    const bool was_empty = queue_.empty();
-    for (const FeedItem& item : items) {
-      if (!filter_.Wants(item)) continue;
-      if (queue_.size() >= options_.client_queue) {
-        queue_.pop_front();  // the oldest goes: a live view wants the newest positions
-        ++dropped;
-      }
-      queue_.push_back(item.json);
-      ++*accepted;
+void AppendSseMessages(const std::string& envelope, const std::vector<const std::string*>& items,
+                       size_t max_batch, std::string& out) {
+  size_t bytes = 0;
+  for (const std::string* item : items) bytes += item->size() + 1;
+  const size_t messages = (items.size() + max_batch - 1) / max_batch;
+  out.reserve(out.size() + bytes + messages * (envelope.size() + 40));
+  for (size_t begin = 0; begin < items.size(); begin += max_batch) {
+    absl::StrAppend(&out, "event: message\ndata: ", envelope, ",\"payload\":[");
+    for (size_t k = begin; k < std::min(items.size(), begin + max_batch); ++k) {
+      if (k > begin) out += ',';
+      out += *items[k];
     }
-    skipped_ += dropped;
-    // Wait() sleeps on an empty queue, then gathers until min_interval or a full batch: only
-    // those two need a wake-up (one per push would cost a context switch per client).
-    wake = (was_empty && !queue_.empty()) || queue_.size() >= options_.max_batch;
+    out += "]}\n\n";
   }
-  if (wake) cv_.notify_one();
-  return dropped;
-}
-
-void FeedHub::Subscription::Stop() {
-  {
-    std::lock_guard lock(mu_);
-    stopped_ = true;
-  }
-  cv_.notify_all();
 }
 
 bool FeedFilter::Wants(const FeedItem& item) const {
@@ -105,7 +104,7 @@ absl::StatusOr<std::shared_ptr<FeedHub::Subscription>> FeedHub::Subscribe(const 
   }
   const int64_t id = next_id_++;
   auto subscription = std::shared_ptr<Subscription>(
-      new Subscription(id, topic, source, std::move(filter), options_));
+      new Subscription(*this, id, topic, source, std::move(filter), HistoryOf(source).end));
   subscriptions_[id] = subscription;
   ++stats_.subscriptions_total;
   return subscription;
@@ -116,14 +115,41 @@ void FeedHub::Unsubscribe(const Subscription& subscription) {
   subscriptions_.erase(subscription.id());
 }
 
-void FeedHub::Publish(Subscription::Source source, const std::vector<FeedItem>& items) {
+void FeedHub::Publish(Subscription::Source source, std::vector<FeedItem> items) {
+  if (items.empty()) return;
   std::lock_guard lock(mu_);
   stats_.items_published += static_cast<int64_t>(items.size());
-  for (auto& [id, subscription] : subscriptions_) {
-    if (subscription->source() != source) continue;
-    int64_t accepted = 0;
-    stats_.items_skipped += subscription->Push(items, &accepted);
-    stats_.items_sent += accepted;
+  History& history = HistoryOf(source);
+  auto block = std::make_shared<Block>();
+  block->first = history.end;
+  block->items = std::move(items);
+  history.end = block->end();
+  history.items += block->items.size();
+  history.blocks.push_back(std::move(block));
+  Trim(source);
+  history.published.notify_all();  // only clients that have read everything wait on it
+}
+
+void FeedHub::Trim(Subscription::Source source) {
+  History& history = HistoryOf(source);
+  while (!history.blocks.empty() &&
+         history.items - history.blocks.front()->items.size() >= options_.client_queue) {
+    const Block& oldest = *history.blocks.front();
+    for (auto& [id, subscription] : subscriptions_) {
+      Subscription& s = *subscription;
+      if (s.source_ != source || s.cursor_ >= oldest.end()) continue;
+      // The oldest unread go: a live view wants the newest positions.
+      int64_t lost = 0;
+      for (size_t k = s.cursor_ > oldest.first ? s.cursor_ - oldest.first : 0;
+           k < oldest.items.size(); ++k) {
+        lost += s.filter_.Wants(oldest.items[k]) ? 1 : 0;
+      }
+      s.skipped_ += lost;
+      stats_.items_skipped += lost;
+      s.cursor_ = oldest.end();
+    }
+    history.items -= oldest.items.size();
+    history.blocks.pop_front();
   }
 }
 
@@ -136,9 +162,9 @@ void FeedHub::Stop() {
     std::lock_guard lock(mu_);
     if (stopping_ && !reader_.joinable()) return;
     stopping_ = true;
-    for (auto& [id, subscription] : subscriptions_) subscription->Stop();
   }
   stop_cv_.notify_all();
+  for (History& history : histories_) history.published.notify_all();
   if (reader_.joinable()) reader_.join();
   if (zone_reader_.joinable()) zone_reader_.join();
 }
@@ -158,9 +184,9 @@ void FeedHub::OnZonedFixes(const std::vector<zones::ZonedFix>& fixes) {
     if (z.zones.empty()) continue;  // no zone filter wants a tag outside every zone
     v1::TagPosition p;
     rpc::PositionToProto(z.fix, &p);
-    items.push_back({z.fix.tag, z.zones, std::make_shared<const std::string>(MessageJson(p))});
+    items.push_back({z.fix.tag, z.zones, MessageJson(p)});
   }
-  if (!items.empty()) Publish(Subscription::Source::kZonedFixes, items);
+  Publish(Subscription::Source::kZonedFixes, std::move(items));
 }
 
 FeedStats FeedHub::stats() const {
@@ -168,8 +194,8 @@ FeedStats FeedHub::stats() const {
   FeedStats s = stats_;
   s.clients = static_cast<int64_t>(subscriptions_.size());
   for (const auto& [id, subscription] : subscriptions_) {
-    std::lock_guard sub_lock(subscription->mu_);
-    s.queued_items += static_cast<int64_t>(subscription->queue_.size());
+    const History& history = histories_[static_cast<int>(subscription->source_)];
+    s.queued_items += static_cast<int64_t>(history.end - subscription->cursor_);
   }
   return s;
 }
@@ -202,14 +228,14 @@ void FeedHub::ReadFixes() {
       for (const storage::PositionFix& f : fixes) {
         v1::TagPosition p;
         rpc::PositionToProto(f, &p);
-        items.push_back({f.tag, {}, std::make_shared<const std::string>(MessageJson(p))});
+        items.push_back({f.tag, {}, MessageJson(p)});
       }
     }
     if (missed > 0) {
       Log(LogLevel::kWarning, "http.feed_reader_skipped",
           {{"fixes", missed}, {"why", "the feed reader fell behind the tracker's history"}});
     }
-    if (!items.empty()) Publish(Subscription::Source::kTrackerFixes, items);
+    Publish(Subscription::Source::kTrackerFixes, std::move(items));
     lock.lock();
   }
 }
@@ -233,13 +259,13 @@ void FeedHub::ReadZoneEvents() {
     for (const zones::ZoneEvent& e : events) {
       v1::ZoneEvent proto;
       rpc::ZoneEventToProto(e, &proto);
-      items.push_back({e.tag, {e.zone}, std::make_shared<const std::string>(MessageJson(proto))});
+      items.push_back({e.tag, {e.zone}, MessageJson(proto)});
     }
     if (missed > 0) {
       Log(LogLevel::kWarning, "http.feed_reader_skipped",
           {{"zone_events", missed}, {"why", "the feed reader fell behind the zone monitor"}});
     }
-    if (!items.empty()) Publish(Subscription::Source::kZoneEvents, items);
+    Publish(Subscription::Source::kZoneEvents, std::move(items));
     lock.lock();
     stats_.reader_skipped += missed;
   }

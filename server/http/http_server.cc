@@ -228,10 +228,11 @@ void HttpServer::Routes() {
     res.set_header("Cache-Control", "no-store");
     res.set_header("Connection", "close");  // a feed's connection ends with it
     const std::chrono::milliseconds heartbeat = options_.feed.heartbeat;
+    const size_t max_batch = std::max<size_t>(options_.feed.max_batch, 1);
     auto first = std::make_shared<bool>(true);
     res.set_chunked_content_provider(
         "text/event-stream",
-        [sub = *sub, first, heartbeat](size_t, httplib::DataSink& sink) {
+        [sub = *sub, first, heartbeat, max_batch](size_t, httplib::DataSink& sink) {
           std::string out;
           if (*first) {
             *first = false;
@@ -243,14 +244,7 @@ void HttpServer::Routes() {
             out += Event("skipped", absl::StrCat(Envelope("skipped", *sub),
                                                  ",\"skipped\":", batch.skipped, "}"));
           }
-          if (!batch.items.empty()) {
-            std::string payload = Envelope("message", *sub) + ",\"payload\":[";
-            for (size_t k = 0; k < batch.items.size(); ++k) {
-              if (k > 0) payload += ',';
-              payload += *batch.items[k];
-            }
-            out += Event("message", payload + "]}");
-          }
+          AppendSseMessages(Envelope("message", *sub), batch.items, max_batch, out);
           if (out.empty() && !batch.stopped) out = ": keepalive\n\n";
           if (!out.empty() && !sink.write(out.data(), out.size())) return false;
           if (batch.stopped) sink.done();

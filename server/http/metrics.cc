@@ -118,7 +118,8 @@ void FeedMetrics(MetricsText& m, const FeedHub& feed) {
   Single(m, "uwb_http_feed_reader_skipped_total", "counter",
          "Fixes and zone events the push feed's readers missed (they fell behind)",
          static_cast<double>(f.reader_skipped));
-  Single(m, "uwb_http_feed_queued_items", "gauge", "Items waiting in push feed client queues",
+  Single(m, "uwb_http_feed_queued_items", "gauge",
+         "Items published and not yet read by push feed clients",
          static_cast<double>(f.queued_items));
 }
 

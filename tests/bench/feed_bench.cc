@@ -10,7 +10,16 @@
 // fix. Parsing a million items a second in 100 threads here would take the cores the server
 // needs (a browser parses on its own machine); every client is served by the same fan-out, so K
 // of them show its latency.
-// Usage: feed_bench [--clients N] [--tags T] [--seconds S] [--timed-clients K]. Not a CTest test.
+// The untimed clients' threads run at nice --client-nice (19): they stand in for browsers on
+// other machines, and at nice 0 their reading (900 k items a second) would take the CPU that the
+// server being measured needs; the timed ones run at nice 0 (their arrival times are the
+// measurement); `--client-nice 0` makes all compete equally.
+// Usage: feed_bench [--clients N] [--tags T] [--seconds S] [--timed-clients K] [--client-nice P].
+// Not a CTest test.
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
@@ -44,6 +53,7 @@ struct Args {
   int tags = 200;
   double seconds = 5;
   int timed_clients = 10;
+  int client_nice = 19;
 };
 
 Args Parse(int argc, char** argv) {
@@ -53,6 +63,7 @@ Args Parse(int argc, char** argv) {
     if (!std::strcmp(argv[k], "--tags")) a.tags = std::atoi(argv[k + 1]);
     if (!std::strcmp(argv[k], "--seconds")) a.seconds = std::atof(argv[k + 1]);
     if (!std::strcmp(argv[k], "--timed-clients")) a.timed_clients = std::atoi(argv[k + 1]);
+    if (!std::strcmp(argv[k], "--client-nice")) a.client_nice = std::atoi(argv[k + 1]);
   }
   return a;
 }
@@ -104,9 +115,11 @@ double Ingest(const rpc::UwbServer& server, const std::vector<RangingSample>& sa
 // the events and counts what the server said it skipped.
 class Client {
  public:
-  Client(int port, bool timed) : timed_(timed), http_("127.0.0.1", port) {
+  Client(int port, bool timed, int nice) : timed_(timed), http_("127.0.0.1", port) {
     http_.set_read_timeout(std::chrono::seconds(60));
-    thread_ = std::thread([this] {
+    thread_ = std::thread([this, nice] {
+      // Linux schedules threads one by one: this thread's priority alone.
+      if (nice != 0) setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), nice);
       http_.Get("/api/v1/feed", [this](const char* data, size_t size) {
         Feed(data, size, Clock::now());
         return !stop_;
@@ -204,9 +217,10 @@ int Main(int argc, char** argv) {
   });
 
   std::printf(
-      "feed_bench: %d feed clients, %d tags x 8 anchors, %.0f s of 10 Hz ranging "
+      "feed_bench: %d feed clients (untimed at nice %d), %d tags x 8 anchors, %.0f s of 10 Hz "
+      "ranging "
       "(%zu samples a run)\n",
-      args.clients, args.tags, args.seconds, base.samples.size());
+      args.clients, args.client_nice, args.tags, args.seconds, base.samples.size());
   const auto began = Clock::now();
   auto phase = [&](const char* what) {
     std::fprintf(stderr, "[%6.1f s] %s\n", bench::SecondsSince(began), what);
@@ -215,7 +229,8 @@ int Main(int argc, char** argv) {
   // in the server's first run are the fixes' times those of their epochs' samples.
   std::vector<std::unique_ptr<Client>> clients;
   for (int k = 0; k < args.clients; ++k) {
-    clients.push_back(std::make_unique<Client>(server.http_port(), k < args.timed_clients));
+    clients.push_back(std::make_unique<Client>(server.http_port(), k < args.timed_clients,
+                                               k < args.timed_clients ? 0 : args.client_nice));
   }
   for (int k = 0; k < 1000 && !std::all_of(clients.begin(), clients.end(),
                                            [](const auto& c) { return c->subscribed.load(); });

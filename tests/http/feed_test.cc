@@ -28,6 +28,22 @@ using testing::FeedReader;
 using testing::kOperatorToken;
 using testing::kViewerToken;
 
+// A position tracker on a store of its own, for a hub tested without a server.
+struct HubTracker {
+  storage::testing::TempDir dir;
+  absl::StatusOr<std::unique_ptr<storage::Store>> store;
+  std::unique_ptr<live::PositionTracker> tracker;
+  HubTracker() {
+    storage::StoreOptions options;
+    options.path = dir.File("uwb.db");
+    store = storage::Store::Open(options);
+    if (store.ok()) tracker = std::make_unique<live::PositionTracker>(**store);
+  }
+};
+
+// An item of tag `tag` whose JSON is the number k.
+http::FeedItem Item(const std::string& tag, int k) { return {tag, {}, std::to_string(k)}; }
+
 int CountPositions(const std::vector<FeedEvent>& events) {
   int n = 0;
   for (const FeedEvent& e : events) {
@@ -224,47 +240,91 @@ TEST(FeedTest, AStalledClientSkipsWhileIngestAndOtherClientsGoOn) {
 }
 
 // The hub alone: a client is woken once per min_interval however often the tracker publishes,
-// and what came meanwhile is one message, never more than max_batch items.
-TEST(FeedTest, ItemsPublishedWithinMinIntervalAreOneMessage) {
-  storage::testing::TempDir dir;
-  storage::StoreOptions store_options;
-  store_options.path = dir.File("uwb.db");
-  auto store = storage::Store::Open(store_options);
-  ASSERT_TRUE(store.ok()) << store.status();
-  live::PositionTracker tracker(**store);
+// and what came meanwhile is one batch.
+TEST(FeedTest, ItemsPublishedWithinMinIntervalAreOneBatch) {
+  HubTracker source;
+  ASSERT_TRUE(source.tracker) << source.store.status();
+  live::PositionTracker& tracker = *source.tracker;
   http::FeedOptions options;
   options.min_interval = std::chrono::milliseconds(300);
-  options.max_batch = 5;
   http::FeedHub hub(tracker, nullptr, options);
   auto sub = hub.Subscribe(http::kLocationUpdates, {});
   ASSERT_TRUE(sub.ok()) << sub.status();
-  auto item = [](int k) {
-    return http::FeedItem{"T0", {}, std::make_shared<const std::string>(std::to_string(k))};
-  };
-  using Clock = std::chrono::steady_clock;
-  hub.Publish(http::FeedHub::Subscription::Source::kTrackerFixes, {item(0)});
+  using Source = http::FeedHub::Subscription::Source;
+  hub.Publish(Source::kTrackerFixes, {Item("T0", 0)});
   EXPECT_EQ((*sub)->Wait(std::chrono::seconds(5)).items.size(), 1u) << "the first at once";
-  const auto first = Clock::now();
+  const auto first = std::chrono::steady_clock::now();
   std::thread publisher([&] {
     for (int k = 1; k <= 3; ++k) {
-      hub.Publish(http::FeedHub::Subscription::Source::kTrackerFixes, {item(k)});
+      hub.Publish(Source::kTrackerFixes, {Item("T0", k)});
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
   });
   const http::FeedHub::Subscription::Batch gathered = (*sub)->Wait(std::chrono::seconds(5));
   publisher.join();
-  EXPECT_GE(Clock::now() - first, std::chrono::milliseconds(250));
-  ASSERT_EQ(gathered.items.size(), 3u) << "published 20 ms apart, sent as one message";
+  EXPECT_GE(std::chrono::steady_clock::now() - first, std::chrono::milliseconds(250));
+  ASSERT_EQ(gathered.items.size(), 3u) << "published 20 ms apart, sent as one batch";
+  EXPECT_EQ(*gathered.items[0], "1");
   EXPECT_EQ(*gathered.items[2], "3");
-  // A full batch goes at once, without waiting out the interval.
-  std::vector<http::FeedItem> many;
-  for (int k = 0; k < 7; ++k) many.push_back(item(10 + k));
-  const auto full = Clock::now();
-  hub.Publish(http::FeedHub::Subscription::Source::kTrackerFixes, many);
-  EXPECT_EQ((*sub)->Wait(std::chrono::seconds(5)).items.size(), 5u);
-  EXPECT_LT(Clock::now() - full, std::chrono::milliseconds(250));
-  EXPECT_EQ((*sub)->Wait(std::chrono::seconds(5)).items.size(), 2u);
   hub.Stop();
+  EXPECT_TRUE((*sub)->Wait(std::chrono::seconds(5)).stopped);
+}
+
+// Every subscription reads the one shared history; one that falls more than client_queue
+// items behind loses its oldest unread, and is told how many of those its filter wanted.
+TEST(FeedTest, ASubscriptionBehindTheHistoryCountsOnlyTheItemsItWanted) {
+  HubTracker source;
+  ASSERT_TRUE(source.tracker) << source.store.status();
+  live::PositionTracker& tracker = *source.tracker;
+  http::FeedOptions options;
+  options.client_queue = 10;
+  options.min_interval = std::chrono::milliseconds(0);
+  http::FeedHub hub(tracker, nullptr, options);
+  auto all = hub.Subscribe(http::kLocationUpdates, {});
+  auto only_t1 = hub.Subscribe(http::kLocationUpdates, {{"T1"}, {}});
+  ASSERT_TRUE(all.ok() && only_t1.ok());
+  using Source = http::FeedHub::Subscription::Source;
+  // 3 blocks of 6 items (T0 T1 T2 T0 T1 T2): the history keeps >= 10, so the first goes.
+  for (int b = 0; b < 3; ++b) {
+    std::vector<http::FeedItem> block;
+    for (int k = 0; k < 6; ++k) block.push_back(Item(absl::StrCat("T", k % 3), 6 * b + k));
+    hub.Publish(Source::kTrackerFixes, std::move(block));
+  }
+  http::FeedHub::Subscription::Batch a = (*all)->Wait(std::chrono::seconds(1));
+  EXPECT_EQ(a.skipped, 6);
+  ASSERT_EQ(a.items.size(), 12u);
+  EXPECT_EQ(*a.items.front(), "6");
+  EXPECT_EQ(*a.items.back(), "17");
+  http::FeedHub::Subscription::Batch t1 = (*only_t1)->Wait(std::chrono::seconds(1));
+  EXPECT_EQ(t1.skipped, 2) << "T1 twice in the lost block";
+  ASSERT_EQ(t1.items.size(), 4u);
+  EXPECT_EQ(*t1.items.front(), "7");
+  EXPECT_EQ(hub.stats().items_skipped, 8);
+  EXPECT_EQ(hub.stats().items_sent, 16);
+  // Read up: nothing more is lost, and a new item is there at once.
+  hub.Publish(Source::kTrackerFixes, {Item("T1", 18)});
+  EXPECT_EQ((*all)->Wait(std::chrono::seconds(1)).skipped, 0);
+  http::FeedHub::Subscription::Batch next = (*only_t1)->Wait(std::chrono::seconds(1));
+  EXPECT_EQ(next.skipped, 0);
+  ASSERT_EQ(next.items.size(), 1u);
+  EXPECT_EQ(*next.items[0], "18");
+  EXPECT_EQ(hub.stats().queued_items, 0);
+  hub.Stop();
+}
+
+TEST(FeedTest, SseMessagesHoldAtMostMaxBatchItems) {
+  const std::vector<std::string> json = {"1", "2", "3", "4", "5", "6", "7"};
+  std::vector<const std::string*> items;
+  for (const std::string& j : json) items.push_back(&j);
+  std::string out = "event: skipped\n\n";
+  http::AppendSseMessages(R"({"event":"message")", items, 5, out);
+  EXPECT_EQ(out,
+            "event: skipped\n\n"
+            "event: message\ndata: {\"event\":\"message\",\"payload\":[1,2,3,4,5]}\n\n"
+            "event: message\ndata: {\"event\":\"message\",\"payload\":[6,7]}\n\n");
+  std::string none;
+  http::AppendSseMessages("{}", {}, 5, none);
+  EXPECT_EQ(none, "");
 }
 
 TEST(FeedTest, ClientsBeyondTheLimitAreRefused) {

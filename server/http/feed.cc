@@ -9,6 +9,7 @@
 #include "server/rpc/position_convert.h"
 #include "server/rpc/zone_convert.h"
 #include "server/util/log.h"
+#include "server/util/thread_name.h"
 
 namespace uwb::http {
 
@@ -68,9 +69,15 @@ bool FeedFilter::Wants(const FeedItem& item) const {
 }
 
 FeedHub::FeedHub(live::PositionTracker& tracker, zones::ZoneMonitor* zones, FeedOptions options)
-    : tracker_(tracker), zones_(zones), options_(options), reader_([this] { ReadFixes(); }) {
+    : tracker_(tracker), zones_(zones), options_(options), reader_([this] {
+        NameThisThread("uwb-feed-fixes");
+        ReadFixes();
+      }) {
   if (zones_ != nullptr) {
-    zone_reader_ = std::thread([this] { ReadZoneEvents(); });
+    zone_reader_ = std::thread([this] {
+      NameThisThread("uwb-feed-zones");
+      ReadZoneEvents();
+    });
     fix_listener_ = zones_->AddFixListener(
         [this](const std::vector<zones::ZonedFix>& fixes) { OnZonedFixes(fixes); });
   }

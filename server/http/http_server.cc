@@ -1,6 +1,9 @@
 #include "server/http/http_server.h"
 
+#include <sys/resource.h>
 #include <sys/socket.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -19,6 +22,7 @@
 #include "server/rpc/listen_address.h"
 #include "server/rpc/tls_files.h"
 #include "server/util/log.h"
+#include "server/util/thread_name.h"
 
 namespace uwb::http {
 namespace {
@@ -236,6 +240,7 @@ void HttpServer::Routes() {
           std::string out;
           if (*first) {
             *first = false;
+            NameThisThread("uwb-http-feed");  // a pool worker, this feed's for its lifetime
             out = Event("subscribed", Envelope("subscribed", *sub) + "}");
             return sink.write(out.data(), out.size());
           }

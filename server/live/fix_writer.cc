@@ -5,12 +5,16 @@
 
 #include "server/util/log.h"
 #include "server/util/rate_limiter.h"
+#include "server/util/thread_name.h"
 
 namespace uwb::live {
 
 FixWriter::FixWriter(storage::Store& store, size_t capacity, size_t max_batch)
     : store_(store), capacity_(capacity), max_batch_(max_batch) {
-  worker_ = std::thread([this] { Run(); });
+  worker_ = std::thread([this] {
+    NameThisThread("uwb-fix-writer");
+    Run();
+  });
 }
 
 FixWriter::~FixWriter() {

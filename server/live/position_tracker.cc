@@ -12,6 +12,7 @@
 #include "server/core/dw1000_time.h"
 #include "server/core/positioning/checked_fix.h"
 #include "server/util/log.h"
+#include "server/util/thread_name.h"
 
 namespace uwb::live {
 
@@ -39,7 +40,10 @@ PositionTracker::PositionTracker(storage::Store& store, TrackerOptions options)
           static_cast<int64_t>(SecondsToTicks(static_cast<double>(options.epoch_ns) * 1e-9))),
       writer_(store, options.store_queue_capacity, options.store_batch),
       context_(std::make_unique<Context>()) {
-  worker_ = std::thread([this] { Run(); });
+  worker_ = std::thread([this] {
+    NameThisThread("uwb-tracker");
+    Run();
+  });
 }
 
 PositionTracker::~PositionTracker() {

@@ -11,6 +11,7 @@
 #include "google/protobuf/util/time_util.h"
 #include "server/mqtt/payloads.h"
 #include "server/util/log.h"
+#include "server/util/thread_name.h"
 
 namespace uwb::mqtt {
 namespace {
@@ -78,9 +79,18 @@ absl::StatusOr<std::unique_ptr<MqttPublisher>> MqttPublisher::Start(MqttOptions 
         absl::StrCat("MQTT client setup failed: ", mosquitto_strerror(rc)));
   }
   p->PollCalibration();  // so that the first session publishes it
-  p->watcher_ = std::thread([raw = p.get()] { raw->WatchTracker(); });
-  p->sender_ = std::thread([raw = p.get()] { raw->Send(); });
-  p->network_ = std::thread([raw = p.get()] { raw->RunNetwork(); });
+  p->watcher_ = std::thread([raw = p.get()] {
+    NameThisThread("uwb-mqtt-watch");
+    raw->WatchTracker();
+  });
+  p->sender_ = std::thread([raw = p.get()] {
+    NameThisThread("uwb-mqtt-send");
+    raw->Send();
+  });
+  p->network_ = std::thread([raw = p.get()] {
+    NameThisThread("uwb-mqtt-net");
+    raw->RunNetwork();
+  });
   Log(LogLevel::kInfo, "mqtt.started",
       {{"broker",
         absl::StrCat(o.broker.tls ? "mqtts://" : "mqtt://", o.broker.host, ":", o.broker.port)},

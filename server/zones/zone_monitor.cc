@@ -5,6 +5,7 @@
 
 #include "server/util/log.h"
 #include "server/util/rate_limiter.h"
+#include "server/util/thread_name.h"
 
 namespace uwb::zones {
 namespace {
@@ -48,7 +49,10 @@ absl::StatusOr<std::unique_ptr<ZoneMonitor>> ZoneMonitor::Start(storage::Store& 
        {"occupants_restored", occupants->size()},
        {"margin_m", options.hysteresis.margin_m},
        {"min_dwell_ms", options.hysteresis.min_dwell_ns / 1'000'000}});
-  m->thread_ = std::thread([raw = m.get()] { raw->Run(); });
+  m->thread_ = std::thread([raw = m.get()] {
+    NameThisThread("uwb-zones");
+    raw->Run();
+  });
   return m;
 }
 

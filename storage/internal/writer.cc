@@ -1,5 +1,7 @@
 #include "storage/internal/writer.h"
 
+#include <pthread.h>
+
 #include <algorithm>
 #include <future>
 #include <utility>
@@ -44,7 +46,10 @@ Writer::Writer(std::unique_ptr<Connection> db, const StoreOptions& options,
       keys_(*db_, static_cast<size_t>(options.key_cache_ids)),
       options_(options),
       now_ns_(std::move(now_ns)) {
-  thread_ = std::thread([this] { Loop(); });
+  thread_ = std::thread([this] {
+    pthread_setname_np(pthread_self(), "uwb-store");  // for top -H and perf
+    Loop();
+  });
 }
 
 Writer::~Writer() { Close(); }

@@ -16,6 +16,7 @@
 // measurement); `--client-nice 0` makes all compete equally.
 // Usage: feed_bench [--clients N] [--tags T] [--seconds S] [--timed-clients K] [--client-nice P].
 // Not a CTest test.
+#include <pthread.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
 #include <unistd.h>
@@ -80,6 +81,23 @@ sim::Simulation Walk(const Args& a, uint64_t seed, int64_t shift_ns) {
   return s;
 }
 
+// Registers a run's devices (each seed lays out its own anchors and draws its own delays) and
+// has the tracker read them before the run's first sample.
+bool Register(rpc::UwbServer& server, const sim::Simulation& run) {
+  for (const sim::TruthDevice& d : run.truth.devices) {
+    storage::Device device;
+    device.id = d.id;
+    device.role = d.is_anchor ? storage::DeviceRole::kAnchor : storage::DeviceRole::kTag;
+    device.antenna_delay_ticks = d.delay_ticks;
+    if (d.position_m) {
+      device.position = storage::Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
+    }
+    if (!server.store().fleet().UpsertDevice(device).ok()) return false;
+  }
+  server.tracker().Invalidate();
+  return true;
+}
+
 client::Connection To(const rpc::UwbServer& server) {
   client::Connection c;
   c.server = absl::StrCat("127.0.0.1:", server.port());
@@ -120,6 +138,7 @@ class Client {
     thread_ = std::thread([this, nice] {
       // Linux schedules threads one by one: this thread's priority alone.
       if (nice != 0) setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), nice);
+      pthread_setname_np(pthread_self(), timed_ ? "bench-timed" : "bench-client");
       http_.Get("/api/v1/feed", [this](const char* data, size_t size) {
         Feed(data, size, Clock::now());
         return !stop_;
@@ -189,18 +208,6 @@ int Main(int argc, char** argv) {
   rpc::UwbServer& server = **started;
   const int64_t span_ns = static_cast<int64_t>(args.seconds * 1e9) + 1'000'000'000;
   const sim::Simulation base = Walk(args, 1, 2 * span_ns);
-  for (const sim::TruthDevice& d : base.truth.devices) {
-    storage::Device device;
-    device.id = d.id;
-    device.role = d.is_anchor ? storage::DeviceRole::kAnchor : storage::DeviceRole::kTag;
-    device.antenna_delay_ticks = d.delay_ticks;
-    if (d.position_m) {
-      device.position = storage::Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
-    }
-    if (!server.store().fleet().UpsertDevice(device).ok()) return 1;
-  }
-  server.tracker().Invalidate();
-
   // Fix publish times, seen directly on the tracker.
   std::mutex published_mu;
   std::unordered_map<std::string, Clock::time_point> published;
@@ -240,6 +247,7 @@ int Main(int argc, char** argv) {
   phase("clients subscribed");
   for (auto& c : clients) c->recording = true;
   const sim::Simulation live = Walk(args, 3, 0);
+  if (!Register(server, live)) return 1;
   const double offered =
       static_cast<double>(live.samples.size()) /
       (static_cast<double>(*live.samples.back().time_ns - *live.samples.front().time_ns) * 1e-9);
@@ -253,7 +261,9 @@ int Main(int argc, char** argv) {
   phase("paced ingest done");
   int64_t skipped = 0;
   for (auto& c : clients) skipped += c->skipped;
-  const double with_feed = Ingest(server, Walk(args, 2, span_ns).samples, false, "gw-2");
+  const sim::Simulation fast = Walk(args, 2, span_ns);
+  if (!Register(server, fast)) return 1;
+  const double with_feed = Ingest(server, fast.samples, false, "gw-2");
   std::this_thread::sleep_for(std::chrono::milliseconds(1000));
   phase("ingest with the feed done");
   int64_t skipped_fast = -skipped;
@@ -263,10 +273,15 @@ int Main(int argc, char** argv) {
   }
   phase("clients closed");
   // Without clients: unpaced before and after a paced run (the ratio uses the mean of both).
+  if (!Register(server, base)) return 1;
   const double alone_before = Ingest(server, base.samples, false, "gw-1");
-  const double paced_alone = Ingest(server, Walk(args, 5, 3 * span_ns).samples, true, "gw-5");
+  const sim::Simulation paced_run = Walk(args, 5, 3 * span_ns);
+  if (!Register(server, paced_run)) return 1;
+  const double paced_alone = Ingest(server, paced_run.samples, true, "gw-5");
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
-  const double alone_after = Ingest(server, Walk(args, 4, 4 * span_ns).samples, false, "gw-4");
+  const sim::Simulation after = Walk(args, 4, 4 * span_ns);
+  if (!Register(server, after)) return 1;
+  const double alone_after = Ingest(server, after.samples, false, "gw-4");
   const double alone = (alone_before + alone_after) / 2;
   phase("runs without clients done");
   stop_reference = true;
@@ -320,10 +335,12 @@ int Main(int argc, char** argv) {
       args.clients, static_cast<long long>(skipped), static_cast<long long>(unmatched));
   std::printf(
       "tracker in the paced run with clients: %lld fixes, %lld samples dropped; all runs: %lld "
-      "fixes, %lld samples dropped (the unpaced runs outrun it); peak RSS %.0f MiB\n",
+      "fixes, %lld samples dropped (the unpaced runs outrun it), %lld fixes flagged, %lld anchors "
+      "excluded; peak RSS %.0f MiB\n",
       static_cast<long long>(after_paced.fixes - before_paced.fixes),
       static_cast<long long>(after_paced.samples_dropped - before_paced.samples_dropped),
       static_cast<long long>(t.fixes), static_cast<long long>(t.samples_dropped),
+      static_cast<long long>(t.fixes_flagged), static_cast<long long>(t.anchors_excluded),
       bench::PeakRssMiB());
   phase("report printed");
   server.Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));

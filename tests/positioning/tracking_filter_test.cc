@@ -12,7 +12,7 @@ namespace {
 constexpr double kSigmaM = 0.023;
 constexpr int64_t kEpochNs = 100'000'000;  // 10 Hz
 
-const std::vector<Eigen::Vector3d>& Anchors() {
+const std::vector<Eigen::Vector3d>& TrackAnchors() {
   static const std::vector<Eigen::Vector3d> a = {{0, 0, 0},  {20, 0, 0},  {20, 15, 0},
                                                  {0, 15, 0}, {10, -1, 0}, {10, 16, 0}};
   return a;
@@ -29,9 +29,10 @@ std::vector<AnchorRange> RangesAt(const Eigen::Vector3d& p, std::mt19937& rng,
                                   double nlos_excess_on_first = 0) {
   std::normal_distribution<double> noise(0, kSigmaM);
   std::vector<AnchorRange> out;
-  for (size_t k = 0; k < Anchors().size(); ++k) {
-    out.push_back({"A" + std::to_string(k), Anchors()[k],
-                   (p - Anchors()[k]).norm() + noise(rng) + (k == 0 ? nlos_excess_on_first : 0)});
+  for (size_t k = 0; k < TrackAnchors().size(); ++k) {
+    out.push_back(
+        {"A" + std::to_string(k), TrackAnchors()[k],
+         (p - TrackAnchors()[k]).norm() + noise(rng) + (k == 0 ? nlos_excess_on_first : 0)});
   }
   return out;
 }

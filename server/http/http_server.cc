@@ -203,8 +203,8 @@ void HttpServer::Routes() {
         !who.ok()) {
       return ReplyError(res, who.status());
     }
-    const MetricsSources m{sources_.store,  sources_.tracker, sources_.ingest,
-                           sources_.limits, feed_.get(),      sources_.zones};
+    const MetricsSources m{sources_.store, sources_.tracker, sources_.ingest,    sources_.limits,
+                           feed_.get(),    sources_.zones,   sources_.mqtt_stats};
     res.set_content(RenderMetrics(m, Ready()), "text/plain; version=0.0.4; charset=utf-8");
   });
 

@@ -5,6 +5,7 @@
 // run on the listener's worker pool (one worker per open feed, plus api_threads).
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <thread>
@@ -17,6 +18,7 @@
 #include "server/rpc/ingest_counters.h"
 #include "server/rpc/stream_limits.h"
 #include "storage/store.h"
+#include "uwb/v1/mqtt.pb.h"
 
 namespace httplib {
 class Server;
@@ -45,7 +47,8 @@ struct HttpSources {
   storage::Store* store = nullptr;
   const rpc::IngestCounters* ingest = nullptr;
   const rpc::StreamLimits* limits = nullptr;
-  zones::ZoneMonitor* zones = nullptr;  // fence_events and the feed's zone filter
+  zones::ZoneMonitor* zones = nullptr;                 // fence_events and the feed's zone filter
+  std::function<v1::MqttPublisherStats()> mqtt_stats;  // /metrics; empty when MQTT is off
 };
 
 // TLS and remote access settings shared with gRPC's --listen.

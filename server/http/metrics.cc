@@ -110,10 +110,10 @@ void FeedMetrics(MetricsText& m, const FeedHub& feed) {
          static_cast<double>(f.subscriptions_total));
   Single(m, "uwb_http_feed_refused_total", "counter",
          "Push feed subscriptions refused (client limit)", static_cast<double>(f.refused_total));
-  Single(m, "uwb_http_feed_items_sent_total", "counter", "Items queued to push feed clients",
+  Single(m, "uwb_http_feed_items_sent_total", "counter", "Items handed to push feed clients",
          static_cast<double>(f.items_sent));
   Single(m, "uwb_http_feed_items_skipped_total", "counter",
-         "Items dropped from the queues of slow push feed clients",
+         "Items slow push feed clients lost (they fell off the shared history)",
          static_cast<double>(f.items_skipped));
   Single(m, "uwb_http_feed_reader_skipped_total", "counter",
          "Fixes and zone events the push feed's readers missed (they fell behind)",
@@ -121,6 +121,41 @@ void FeedMetrics(MetricsText& m, const FeedHub& feed) {
   Single(m, "uwb_http_feed_queued_items", "gauge",
          "Items published and not yet read by push feed clients",
          static_cast<double>(f.queued_items));
+}
+
+void MqttMetrics(MetricsText& m, const v1::MqttPublisherStats& s) {
+  Single(m, "uwb_mqtt_connected", "gauge", "1 while connected to the MQTT broker, else 0",
+         s.connected() ? 1 : 0);
+  const struct {
+    const char* name;
+    const char* help;
+    int64_t value;
+  } counters[] = {
+      {"uwb_mqtt_connects_total", "MQTT sessions established", s.connects()},
+      {"uwb_mqtt_connect_failures_total", "MQTT connection attempts refused or unreachable",
+       s.connect_failures()},
+      {"uwb_mqtt_disconnects_total", "MQTT sessions lost", s.disconnects()},
+      {"uwb_mqtt_locations_queued_total", "Tag locations queued for the broker",
+       s.locations_queued()},
+      {"uwb_mqtt_locations_overwritten_total",
+       "Queued tag locations replaced by a newer fix of the same tag (latest wins)",
+       s.locations_overwritten()},
+      {"uwb_mqtt_locations_dropped_total", "Queued tag locations dropped (the queue was full)",
+       s.locations_dropped()},
+      {"uwb_mqtt_locations_missed_total",
+       "Fixes the MQTT publisher read too late from the tracker (it fell behind)",
+       s.locations_missed()},
+      {"uwb_mqtt_events_queued_total", "Zone events queued for the broker", s.events_queued()},
+      {"uwb_mqtt_events_dropped_total", "Zone events dropped (the queue was full of events)",
+       s.events_dropped()},
+      {"uwb_mqtt_messages_published_total", "Messages handed to the MQTT client library",
+       s.messages_published()},
+      {"uwb_mqtt_publish_errors_total", "Messages the MQTT client library refused",
+       s.publish_errors()},
+  };
+  for (const auto& c : counters) Single(m, c.name, "counter", c.help, static_cast<double>(c.value));
+  Single(m, "uwb_mqtt_queue_depth", "gauge", "Messages waiting for the MQTT broker",
+         static_cast<double>(s.queue_depth()));
 }
 
 void ZoneMetrics(MetricsText& m, const zones::ZoneMonitor& monitor, storage::Store& store) {
@@ -196,6 +231,7 @@ std::string RenderMetrics(const MetricsSources& sources, bool ready) {
   }
   FeedMetrics(m, *sources.feed);
   if (sources.zones != nullptr) ZoneMetrics(m, *sources.zones, *sources.store);
+  if (sources.mqtt_stats) MqttMetrics(m, sources.mqtt_stats());
   JobMetrics(m, *sources.store);
   return m.text();
 }

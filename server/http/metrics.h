@@ -3,6 +3,7 @@
 // the calibration jobs in the database, the database files). Thread-safe.
 #pragma once
 
+#include <functional>
 #include <string>
 
 #include "server/http/feed.h"
@@ -10,6 +11,7 @@
 #include "server/rpc/ingest_counters.h"
 #include "server/rpc/stream_limits.h"
 #include "storage/store.h"
+#include "uwb/v1/mqtt.pb.h"
 
 namespace uwb::http {
 
@@ -20,6 +22,8 @@ struct MetricsSources {
   const rpc::StreamLimits* limits = nullptr;
   const FeedHub* feed = nullptr;
   const zones::ZoneMonitor* zones = nullptr;  // optional
+  // The MQTT publisher's counts; empty when MQTT is off.
+  std::function<v1::MqttPublisherStats()> mqtt_stats;
 };
 
 // Upper bounds, seconds, of the calibration job duration histogram.

@@ -18,6 +18,12 @@
 namespace uwb::rpc {
 namespace {
 
+// What /metrics reads of the MQTT publisher (none when MQTT is off); it outlives the HTTP server.
+std::function<v1::MqttPublisherStats()> MqttStatsOf(const mqtt::MqttPublisher* publisher) {
+  if (publisher == nullptr) return nullptr;
+  return [publisher] { return publisher->stats(); };
+}
+
 absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> Credentials(const ServerConfig& c) {
   if (c.tls_cert_path.empty() && c.tls_key_path.empty()) {
     return grpc::InsecureServerCredentials();
@@ -174,7 +180,7 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
     absl::StatusOr<std::unique_ptr<http::HttpServer>> h = http::HttpServer::Start(
         s->config_.http, http_security,
         {s->server_->InProcessChannel(args), &s->config_.auth, s->tracker_.get(), s->store_.get(),
-         &s->ingest_->counters(), s->limits_.get(), s->zones_.get()});
+         &s->ingest_->counters(), s->limits_.get(), s->zones_.get(), MqttStatsOf(s->mqtt_.get())});
     if (!h.ok()) return h.status();
     s->http_ = std::move(*h);
   }

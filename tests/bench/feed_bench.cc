@@ -3,9 +3,9 @@
 //   1. ingest rate, as fast as one gateway stream goes, without feed clients (baseline), then
 //      the same amount again with N clients connected: the ratio says whether feeds slow ingest;
 //   2. ingest paced in real time (T tags at 10 Hz) with N clients: latency to a client's
-//      receipt from the send of the fix's epoch's last sample (an upper bound of commit ->
-//      client, tests/bench/epoch_latency.h) and from the tracker publishing it (p50/p99/max),
-//      and what clients skipped.
+//      receipt from the commit (the ack of its batch) of the fix's epoch's last sample, from
+//      that sample's send (an upper bound, tests/bench/epoch_latency.h) and from the tracker
+//      publishing the fix (p50/p99/max), and what clients skipped.
 // All N clients read the whole feed; K of them (--timed-clients, 10) also parse and time every
 // fix. Parsing a million items a second in 100 threads here would take the cores the server
 // needs (a browser parses on its own machine); every client is served by the same fan-out, so K
@@ -104,13 +104,26 @@ client::Connection To(const rpc::UwbServer& server) {
   return c;
 }
 
+// When each sample was handed to the stream and when its batch's commit was acknowledged.
+struct Timeline {
+  std::vector<Clock::time_point> sent, acked;
+};
+
 // Streams every sample; `paced`: each at its simulated time from now. Returns samples/s;
-// `sent` (when given) gets the time each sample was handed to the stream.
+// `timeline` (when given) gets each sample's send and ack times.
 double Ingest(const rpc::UwbServer& server, const std::vector<RangingSample>& samples, bool paced,
-              const std::string& gateway, std::vector<Clock::time_point>* sent = nullptr) {
+              const std::string& gateway, Timeline* timeline = nullptr) {
   client::GatewayOptions options;
   options.gateway_id = gateway;        // one per run: each run's seqs start again
   if (paced) options.batch_size = 50;  // a batch every few ms, as a live gateway sends
+  if (timeline != nullptr) {
+    timeline->sent.reserve(samples.size());
+    timeline->acked.assign(samples.size(), Clock::time_point{});
+    options.on_acked = [acked = &timeline->acked](const std::vector<int64_t>& indexes) {
+      const auto now = Clock::now();
+      for (int64_t i : indexes) (*acked)[static_cast<size_t>(i)] = now;
+    };
+  }
   client::GatewayStream stream(To(server), options);
   const auto start = Clock::now();
   const int64_t t0 = *samples.front().time_ns;
@@ -120,8 +133,8 @@ double Ingest(const rpc::UwbServer& server, const std::vector<RangingSample>& sa
     const auto due = start + std::chrono::nanoseconds(*s.time_ns - t0);
     if (paced && due > Clock::now() + std::chrono::milliseconds(1))
       std::this_thread::sleep_until(due);
-    if (sent != nullptr) sent->push_back(Clock::now());
-    if (!stream.Add(s).ok()) break;
+    if (timeline != nullptr) timeline->sent.push_back(Clock::now());
+    if (!stream.Add(s, static_cast<int64_t>(&s - samples.data())).ok()) break;
   }
   if (absl::Status st = stream.Close(); !st.ok()) {
     std::fprintf(stderr, "ingest failed: %s\n", std::string(st.message()).c_str());
@@ -251,10 +264,9 @@ int Main(int argc, char** argv) {
   const double offered =
       static_cast<double>(live.samples.size()) /
       (static_cast<double>(*live.samples.back().time_ns - *live.samples.front().time_ns) * 1e-9);
-  std::vector<Clock::time_point> live_sent;
-  live_sent.reserve(live.samples.size());
+  Timeline live_times;
   const live::TrackerStats before_paced = server.tracker().stats();
-  const double paced = Ingest(server, live.samples, true, "gw-3", &live_sent);
+  const double paced = Ingest(server, live.samples, true, "gw-3", &live_times);
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   const live::TrackerStats after_paced = server.tracker().stats();
   for (auto& c : clients) c->recording = false;
@@ -301,16 +313,21 @@ int Main(int argc, char** argv) {
       latency_ms.push_back(std::chrono::duration<double, std::milli>(at - it->second).count());
     }
   }
-  size_t matched = 0;
-  const std::vector<double> from_send_ms =
-      bench::EpochSamples(live.samples, kEpochNs)
-          .LatenciesMs(
-              std::move(arrivals),
-              [&](size_t i) -> std::optional<Clock::time_point> {
-                if (i >= live_sent.size()) return std::nullopt;
-                return live_sent[i];
-              },
-              &matched);
+  // The same arrivals from two moments of each fix's epoch's last sample: its send (an upper
+  // bound of commit -> client) and the ack of its batch's commit (what the issue measures).
+  auto from = [&](const std::vector<Clock::time_point>& at, size_t* matched) {
+    return bench::EpochSamples(live.samples, kEpochNs)
+        .LatenciesMs(
+            arrivals,
+            [&](size_t i) -> std::optional<Clock::time_point> {
+              if (i >= at.size() || at[i] == Clock::time_point{}) return std::nullopt;
+              return at[i];
+            },
+            matched);
+  };
+  size_t matched = 0, matched_ack = 0;
+  const std::vector<double> from_send_ms = from(live_times.sent, &matched);
+  const std::vector<double> from_commit_ms = from(live_times.acked, &matched_ack);
   using bench::Percentile;
   const live::TrackerStats t = server.tracker().stats();
   std::printf("%-44s %10.0f samples/s (%.0f before, %.0f after)\n",
@@ -326,12 +343,15 @@ int Main(int argc, char** argv) {
   std::printf("unpaced run with the feed: clients skipped %lld fixes\n",
               static_cast<long long>(skipped_fast));
   std::printf(
-      "paced run, %d timed clients: %zu fix deliveries; send of the epoch's last sample -> "
-      "client p50 %.2f ms, p99 %.2f ms, max %.2f ms (%zu matched); tracker publish -> client "
+      "paced run, %d timed clients: %zu fix deliveries; commit (ack) of the epoch's last sample "
+      "-> client p50 %.2f ms, p99 %.2f ms, max %.2f ms (%zu matched); send -> client p50 %.2f "
+      "ms, p99 %.2f ms, max %.2f ms (%zu matched); tracker publish -> client "
       "p50 %.2f ms, p99 %.2f ms, max %.2f ms; all %d clients skipped %lld, unmatched %lld\n",
       std::min(args.timed_clients, args.clients), latency_ms.size() + unmatched,
-      Percentile(from_send_ms, 0.5), Percentile(from_send_ms, 0.99), Percentile(from_send_ms, 1),
-      matched, Percentile(latency_ms, 0.5), Percentile(latency_ms, 0.99), Percentile(latency_ms, 1),
+      Percentile(from_commit_ms, 0.5), Percentile(from_commit_ms, 0.99),
+      Percentile(from_commit_ms, 1), matched_ack, Percentile(from_send_ms, 0.5),
+      Percentile(from_send_ms, 0.99), Percentile(from_send_ms, 1), matched,
+      Percentile(latency_ms, 0.5), Percentile(latency_ms, 0.99), Percentile(latency_ms, 1),
       args.clients, static_cast<long long>(skipped), static_cast<long long>(unmatched));
   std::printf(
       "tracker in the paced run with clients: %lld fixes, %lld samples dropped; all runs: %lld "

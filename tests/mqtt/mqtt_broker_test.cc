@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <map>
+#include <regex>
 #include <thread>
 
 #include "client/gateway_stream.h"
@@ -14,6 +15,7 @@
 #include "google/protobuf/struct.pb.h"
 #include "google/protobuf/util/json_util.h"
 #include "gtest/gtest.h"
+#include "httplib.h"
 #include "tests/mqtt/broker.h"
 #include "tests/mqtt/site_support.h"
 #include "tests/rpc/server_process.h"
@@ -252,6 +254,51 @@ TEST(MqttFeedTest, LateSubscriberGetsEachTagsLatestRetainedLocation) {
   for (const testing::Message& m : presence.Messages()) {
     EXPECT_EQ(m.qos, m.topic == "uwb/hall/server/status" ? 1 : 0) << m.topic;
   }
+}
+
+// /metrics shows the publisher's counts next to everything else, for Prometheus.
+TEST(MqttFeedTest, MetricsShowThePublishersCounts) {
+  SKIP_WITHOUT_MOSQUITTO();
+  testing::TempDir dir("mqtt_metrics");
+  testing::Broker broker(dir.path(), "broker");
+  ASSERT_TRUE(broker.Start()) << broker.Log();
+  rpc::ServerConfig config = Publishing(broker, "hall");
+  config.http.listen = "127.0.0.1:0";
+  auto server = testing::StartServer(dir, config);
+  ASSERT_NE(server, nullptr);
+  const sim::Simulation walk = sim::SimulateSite(Walk(2, 2), {}, {}, 6);
+  RegisterAnchors(server->store(), walk);
+  server->tracker().Invalidate();  // reads the anchors before the first sample
+  Ingest(testing::ConnectionTo(*server, testing::kGatewayToken), "gw", walk.samples);
+  const auto stored = SettledFixes(server->store(), {"T0", "T1"});
+  int64_t fixes = 0;
+  for (const auto& [tag, times] : stored) fixes += static_cast<int64_t>(times.size());
+  ASSERT_GT(fixes, 20);
+  auto metric = [&](const std::string& name) -> double {
+    httplib::Client http("127.0.0.1", server->http_port());
+    http.set_bearer_token_auth(testing::kViewerToken);
+    httplib::Result r = http.Get("/metrics");
+    if (!r || r->status != 200) return -1;
+    std::smatch m;
+    if (!std::regex_search(r->body, m, std::regex("\n" + name + " ([0-9.e+]+)\n"))) return -2;
+    return std::stod(m[1]);
+  };
+  for (int k = 0; k < 100 && metric("uwb_mqtt_messages_published_total") < fixes; ++k) {
+    std::this_thread::sleep_for(milliseconds(50));
+  }
+  EXPECT_EQ(metric("uwb_mqtt_connected"), 1);
+  EXPECT_GE(metric("uwb_mqtt_connects_total"), 1);
+  EXPECT_EQ(metric("uwb_mqtt_locations_queued_total"), fixes);
+  EXPECT_GE(metric("uwb_mqtt_messages_published_total"), fixes);
+  EXPECT_EQ(metric("uwb_mqtt_locations_dropped_total"), 0);
+  EXPECT_EQ(metric("uwb_mqtt_publish_errors_total"), 0);
+  EXPECT_GE(metric("uwb_mqtt_queue_depth"), 0);
+  broker.Stop();
+  for (int k = 0; k < 100 && metric("uwb_mqtt_connected") != 0; ++k) {
+    std::this_thread::sleep_for(milliseconds(50));
+  }
+  EXPECT_EQ(metric("uwb_mqtt_connected"), 0) << "a lost broker shows at once";
+  EXPECT_GE(metric("uwb_mqtt_disconnects_total"), 1);
 }
 
 TEST(MqttFeedTest, CalibrationActivationIsPublishedRetained) {

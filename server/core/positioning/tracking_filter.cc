@@ -108,12 +108,12 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
     }
   };
   gate();
-  // Most ranges refused while the checked fix is far from the prediction: the tag manoeuvred
-  // (one NLOS range drags a fix too, but fails the gate alone). Widen the whole state — the
-  // velocity learns the turn through the cross terms — until the fix is about one sigma per
-  // coordinate away, and judge the ranges again.
+  // Ranges refused while the checked fix (which left its NLOS anchors out) is far from the
+  // prediction: the tag manoeuvred, and the ranges that still pass would drag the track along
+  // the old velocity. Widen the whole state — the velocity learns the turn through the cross
+  // terms — until the fix is about one sigma per coordinate away, and judge the ranges again.
   const int k = mode.dimensions == Dimensions::k2D ? 2 : 3;
-  if (2 * passed.size() < candidates.size() && raw != nullptr && raw->position_m.allFinite()) {
+  if (!gated.empty() && raw != nullptr && raw->position_m.allFinite()) {
     Eigen::Matrix3d c = p_.topLeftCorner<3, 3>();
     if (raw->covariance_m2.allFinite()) {
       c += raw->covariance_m2;

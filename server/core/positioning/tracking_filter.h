@@ -33,7 +33,7 @@ struct TrackingOptions {
   double max_accel_mps2 = 10;     // beyond a velocity reversal, what a manoeuvre may add
   double restart_after_s = 2.0;   // a gap this long restarts the track from the next fix
   int restart_after_refused = 3;  // consecutive refused epochs before a restart
-  // When most ranges fail the gate, a checked fix whose squared Mahalanobis distance from the
+  // When ranges fail the gate, a checked fix whose squared Mahalanobis distance from the
   // prediction exceeds this chi-square quantile (2 or 3 coordinates) is a manoeuvre.
   double manoeuvre_confidence = 0.999;
 };

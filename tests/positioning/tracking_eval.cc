@@ -78,7 +78,8 @@ Result Run(bool three_d, double speed, double nlos, double seconds, uint64_t see
         std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - begin).count();
     ++out.updates;
     if (tracked) {
-      if (std::getenv("EVAL_DEBUG") && error(tracked->position_m) > std::atof(std::getenv("EVAL_DEBUG"))) {
+      if (std::getenv("EVAL_DEBUG") &&
+          error(tracked->position_m) > std::atof(std::getenv("EVAL_DEBUG"))) {
         std::printf(
             "  %s t %.1f filt %.3f raw %s %.3f gated %zu manoeuvre %d refused %d restart %d\n",
             tag.c_str(), (mean_ns % 100'000'000'000) * 1e-9, error(tracked->position_m),

@@ -13,7 +13,9 @@ cd "$(dirname "$0")/.."
 
 # Tests that time a deadline or a rate are given more room by the tests themselves; these are
 # what the runtime needs: a report fails the process, with a stack.
-export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:detect_stack_use_after_return=0}
+# A 16 MiB quarantine (default 256): with the default, an ASan server's RSS grows ~12 MiB/s for
+# its first 20 s and the soak's flat-RSS check fails on the quarantine, not on a leak.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:detect_stack_use_after_return=0:quarantine_size_mb=16}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1:ignore_noninstrumented_modules=1:suppressions=$PWD/deploy/tsan.supp}
 # Not the tests whose threads meet through gRPC's callback API (ingest streams, watch RPCs, the

@@ -190,6 +190,18 @@ void ZoneMonitor::Run() {
             {{"zone", e.zone}, {"tag", e.tag}, {"kind", EventKindName(e.kind)}, {"id", e.id}});
       }
     }
+    // Listeners before the counts: once stats() shows a fix, every listener has had it and its
+    // events.
+    if (!events.empty()) {
+      std::lock_guard lock(listeners_mu_);
+      for (const ZoneEvent& e : events) {
+        for (const Listener& listener : listeners_) listener(e);
+      }
+    }
+    if (!zoned.empty()) {
+      std::lock_guard lock(listeners_mu_);
+      for (const auto& [id, listener] : fix_listeners_) listener(zoned);
+    }
     {
       std::lock_guard lock(mu_);
       stats_.fixes += static_cast<int64_t>(fixes.size());
@@ -200,16 +212,6 @@ void ZoneMonitor::Run() {
       stats_.states = static_cast<int64_t>(occupancy_.states());
       // Under the same lock as the fix counts: stats() never shows a fix without its events.
       PublishLocked(events);
-    }
-    if (!events.empty()) {
-      std::lock_guard lock(listeners_mu_);
-      for (const ZoneEvent& e : events) {
-        for (const Listener& listener : listeners_) listener(e);
-      }
-    }
-    if (!zoned.empty()) {
-      std::lock_guard lock(listeners_mu_);
-      for (const auto& [id, listener] : fix_listeners_) listener(zoned);
     }
   }
 }

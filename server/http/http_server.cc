@@ -1,9 +1,6 @@
 #include "server/http/http_server.h"
 
-#include <sys/resource.h>
 #include <sys/socket.h>
-#include <sys/syscall.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>

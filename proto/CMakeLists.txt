@@ -20,3 +20,9 @@ protobuf_generate(TARGET uwb_proto LANGUAGE grpc
   IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR})
 # Generated files define file-local tables under the same names: never one unity file.
 set_target_properties(uwb_proto PROPERTIES UNITY_BUILD OFF)
+
+# One JSON printer for the HTTP API, the push feed and MQTT payloads (json.h).
+add_library(uwb_proto_json json.cc)
+target_include_directories(uwb_proto_json PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(uwb_proto_json PUBLIC uwb_proto absl::statusor absl::strings)
+uwb_strict(uwb_proto_json)

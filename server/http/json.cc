@@ -4,17 +4,13 @@
 
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/util/json_util.h"
+#include "proto/json.h"
 
 namespace uwb::http {
 
 std::string MessageJson(const google::protobuf::Message& message) {
-  google::protobuf::util::JsonPrintOptions options;
-  options.preserve_proto_field_names = true;
-  options.always_print_primitive_fields = true;
-  std::string out;
   // Only fails for messages that cannot be represented (Any without its type); ours can.
-  (void)google::protobuf::util::MessageToJsonString(message, &out, options);
-  return out;
+  return proto_json::Print(message).value_or("{}");
 }
 
 absl::Status ParseMessageJson(const std::string& body, google::protobuf::Message* message) {

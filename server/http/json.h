@@ -1,7 +1,7 @@
-// JSON at the HTTP edge: protobuf messages printed with one option set (proto field names, enums
-// by name, zero values included), so every route and the push feed show the gRPC messages in the
-// same shape; errors as {"code": "NOT_FOUND", "message": ...} with the gRPC code's name and
-// the HTTP status that matches it. Pure functions; thread-safe.
+// JSON at the HTTP edge: protobuf messages printed by proto/json.h (proto field names, enums by
+// name, zero values included, lengths to 0.1 mm), so every route, the push feed and MQTT show the
+// gRPC messages in the same shape; errors as {"code": "NOT_FOUND", "message": ...} with the gRPC
+// code's name and the HTTP status that matches it. Pure functions; thread-safe.
 #pragma once
 
 #include <string>
@@ -11,7 +11,7 @@
 
 namespace uwb::http {
 
-// The message as JSON (protobuf's JSON mapping, proto field names, defaults printed).
+// The message as JSON (proto_json::Print).
 std::string MessageJson(const google::protobuf::Message& message);
 
 // Parses a request body into `message`; INVALID_ARGUMENT with protobuf's reason (it names the

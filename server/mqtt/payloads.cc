@@ -5,7 +5,6 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
-#include "google/protobuf/util/json_util.h"
 #include "google/protobuf/util/time_util.h"
 
 namespace uwb::mqtt {
@@ -80,19 +79,6 @@ v1::MqttActiveCalibration CalibrationMessage(
   }
   m.set_devices(devices);
   return m;
-}
-
-absl::StatusOr<std::string> ToJson(const google::protobuf::Message& message) {
-  google::protobuf::util::JsonPrintOptions options;
-  options.preserve_proto_field_names = true;
-  options.always_print_primitive_fields = true;
-  std::string out;
-  const auto status = google::protobuf::util::MessageToJsonString(message, &out, options);
-  if (!status.ok()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("cannot print ", message.GetTypeName(), " as JSON: ", status.ToString()));
-  }
-  return out;
 }
 
 }  // namespace uwb::mqtt

@@ -26,8 +26,4 @@ v1::MqttActiveCalibration CalibrationMessage(
     const std::string& site, const std::optional<storage::ActiveCalibration>& active,
     const storage::CalibrationJob* job, int devices);
 
-// One line of JSON. The builders above write 0 for unknown values, so NaN never occurs in
-// their output. Fails only for messages the mapping cannot print (an Any of an unknown type).
-absl::StatusOr<std::string> ToJson(const google::protobuf::Message& message);
-
 }  // namespace uwb::mqtt

@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/util/time_util.h"
+#include "proto/json.h"
 #include "server/mqtt/payloads.h"
 #include "server/util/log.h"
 #include "server/util/thread_name.h"
@@ -130,7 +131,7 @@ void MqttPublisher::PutControl(Control slot, OutboxMessage message) {
 absl::Status MqttPublisher::PublishZoneEvent(const std::string& zone_id,
                                              const google::protobuf::Message& event) {
   if (absl::Status s = ValidateTopicLevel("zone_id", zone_id); !s.ok()) return s;
-  absl::StatusOr<std::string> json = ToJson(event);
+  absl::StatusOr<std::string> json = proto_json::Print(event);
   bool dropped = false;
   {
     std::lock_guard lock(mu_);
@@ -223,7 +224,7 @@ void MqttPublisher::PollCalibration() {
     }
   }
   absl::StatusOr<std::string> json =
-      ToJson(CalibrationMessage(options_.site, *active, job ? &*job : nullptr, devices));
+      proto_json::Print(CalibrationMessage(options_.site, *active, job ? &*job : nullptr, devices));
   if (!json.ok()) return;
   {
     std::lock_guard lock(mu_);
@@ -249,7 +250,7 @@ v1::MqttPublisherStats MqttPublisher::stats() const {
 }
 
 void MqttPublisher::QueueStats() {
-  absl::StatusOr<std::string> json = ToJson(stats());
+  absl::StatusOr<std::string> json = proto_json::Print(stats());
   if (!json.ok()) return;
   PutControl(kStats,
              {topics_.Stats(), *std::move(json), options_.qos, /*retain=*/false, "", std::nullopt});
@@ -317,7 +318,8 @@ void MqttPublisher::Send() {
     for (; sent < batch.size(); ++sent) {
       OutboxMessage& m = batch[sent].message;
       if (m.fix) {  // built now: only the fixes that are sent cost their JSON
-        absl::StatusOr<std::string> json = ToJson(LocationMessage(options_.site, *m.fix));
+        absl::StatusOr<std::string> json =
+            proto_json::Print(LocationMessage(options_.site, *m.fix));
         if (!json.ok()) {  // cannot happen for our own message (no Any); counted if it does
           ++errors;
           continue;

@@ -38,10 +38,14 @@ class EpochSamples {
 
   // Per arrived fix, milliseconds from the send of its epoch's last sample (`sent_at(index)`,
   // nullopt when that sample was not sent) to its arrival. `*matched` counts the fixes that had
-  // such a sample.
+  // such a sample. A fix several clients received counts once, at its latest arrival. With
+  // `first_rounds`, each tag's first fix goes there instead: the tracker does not yet know which
+  // anchors a new tag ranges with, so its first round waits for its epoch deadline (100 ms) by
+  // design, and with 1000 tags those are 2 % of a 5 s run's fixes — the p99 of a steady stream
+  // would be that deadline.
   std::vector<double> LatenciesMs(
       Arrivals arrivals, const std::function<std::optional<Clock::time_point>(size_t)>& sent_at,
-      size_t* matched) const {
+      size_t* matched, std::vector<double>* first_rounds = nullptr) const {
     std::vector<double> out;
     *matched = 0;
     for (auto& [tag, fixes] : arrivals) {
@@ -61,7 +65,9 @@ class EpochSamples {
         const std::optional<Clock::time_point> sent = sent_at(last->second);
         if (!sent) continue;
         ++*matched;
-        out.push_back(Seconds(fixes[k].second - *sent) * 1e3);
+        const double ms = Seconds(fixes[k].second - *sent) * 1e3;
+        (start == fixes.front().first && first_rounds != nullptr ? *first_rounds : out)
+            .push_back(ms);
       }
     }
     return out;

@@ -170,11 +170,13 @@ class Client {
   };
   std::vector<Arrival> arrivals;  // read once Stop() returned
   std::atomic<int64_t> skipped{0};
+  std::atomic<int64_t> bytes{0};  // of the SSE stream, headers excluded
   std::atomic<bool> subscribed{false};
   std::atomic<bool> recording{false};  // arrivals are kept only while set
 
  private:
   void Feed(const char* data, size_t size, Clock::time_point now) {
+    bytes += static_cast<int64_t>(size);
     partial_.append(data, size);
     size_t begin = 0, end;
     while ((end = partial_.find("\n\n", begin)) != std::string::npos) {
@@ -258,6 +260,7 @@ int Main(int argc, char** argv) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   phase("clients subscribed");
+  const int64_t bytes_before = clients.front()->bytes;
   for (auto& c : clients) c->recording = true;
   const sim::Simulation live = Walk(args, 3, 0);
   if (!Register(server, live)) return 1;
@@ -270,6 +273,7 @@ int Main(int argc, char** argv) {
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   const live::TrackerStats after_paced = server.tracker().stats();
   for (auto& c : clients) c->recording = false;
+  const int64_t paced_bytes = clients.front()->bytes - bytes_before;
   phase("paced ingest done");
   int64_t skipped = 0;
   for (auto& c : clients) skipped += c->skipped;
@@ -315,7 +319,8 @@ int Main(int argc, char** argv) {
   }
   // The same arrivals from two moments of each fix's epoch's last sample: its send (an upper
   // bound of commit -> client) and the ack of its batch's commit (what the issue measures).
-  auto from = [&](const std::vector<Clock::time_point>& at, size_t* matched) {
+  auto from = [&](const std::vector<Clock::time_point>& at, size_t* matched,
+                  std::vector<double>* first_rounds) {
     return bench::EpochSamples(live.samples, kEpochNs)
         .LatenciesMs(
             arrivals,
@@ -323,11 +328,13 @@ int Main(int argc, char** argv) {
               if (i >= at.size() || at[i] == Clock::time_point{}) return std::nullopt;
               return at[i];
             },
-            matched);
+            matched, first_rounds);
   };
   size_t matched = 0, matched_ack = 0;
-  const std::vector<double> from_send_ms = from(live_times.sent, &matched);
-  const std::vector<double> from_commit_ms = from(live_times.acked, &matched_ack);
+  std::vector<double> first_from_send_ms, first_from_commit_ms;
+  const std::vector<double> from_send_ms = from(live_times.sent, &matched, &first_from_send_ms);
+  const std::vector<double> from_commit_ms =
+      from(live_times.acked, &matched_ack, &first_from_commit_ms);
   using bench::Percentile;
   const live::TrackerStats t = server.tracker().stats();
   std::printf("%-44s %10.0f samples/s (%.0f before, %.0f after)\n",
@@ -343,21 +350,29 @@ int Main(int argc, char** argv) {
   std::printf("unpaced run with the feed: clients skipped %lld fixes\n",
               static_cast<long long>(skipped_fast));
   std::printf(
-      "paced run, %d timed clients: %zu fix deliveries; commit (ack) of the epoch's last sample "
-      "-> client p50 %.2f ms, p99 %.2f ms, max %.2f ms (%zu matched); send -> client p50 %.2f "
-      "ms, p99 %.2f ms, max %.2f ms (%zu matched); tracker publish -> client "
-      "p50 %.2f ms, p99 %.2f ms, max %.2f ms; all %d clients skipped %lld, unmatched %lld\n",
+      "paced run, %d timed clients: %zu fix deliveries, each fix at its latest client; commit "
+      "(ack) of the epoch's last sample -> client p50 %.2f ms, p99 %.2f ms, max %.2f ms (%zu "
+      "fixes); send -> client p50 %.2f ms, p99 %.2f ms, max %.2f ms (%zu fixes); each tag's "
+      "first round, which waits for its epoch deadline: commit -> client p50 %.2f ms, max %.2f "
+      "ms (%zu fixes); tracker publish -> client p50 %.2f ms, p99 %.2f ms, max %.2f ms; all %d "
+      "clients skipped %lld, unmatched %lld\n",
       std::min(args.timed_clients, args.clients), latency_ms.size() + unmatched,
       Percentile(from_commit_ms, 0.5), Percentile(from_commit_ms, 0.99),
-      Percentile(from_commit_ms, 1), matched_ack, Percentile(from_send_ms, 0.5),
-      Percentile(from_send_ms, 0.99), Percentile(from_send_ms, 1), matched,
-      Percentile(latency_ms, 0.5), Percentile(latency_ms, 0.99), Percentile(latency_ms, 1),
-      args.clients, static_cast<long long>(skipped), static_cast<long long>(unmatched));
+      Percentile(from_commit_ms, 1), from_commit_ms.size(), Percentile(from_send_ms, 0.5),
+      Percentile(from_send_ms, 0.99), Percentile(from_send_ms, 1), from_send_ms.size(),
+      Percentile(first_from_commit_ms, 0.5), Percentile(first_from_commit_ms, 1),
+      first_from_commit_ms.size(), Percentile(latency_ms, 0.5), Percentile(latency_ms, 0.99),
+      Percentile(latency_ms, 1), args.clients, static_cast<long long>(skipped),
+      static_cast<long long>(unmatched));
   std::printf(
-      "tracker in the paced run with clients: %lld fixes, %lld samples dropped; all runs: %lld "
+      "tracker in the paced run with clients: %lld fixes (%.0f feed bytes a fix, %.1f MB/s a "
+      "client), %lld samples dropped; all runs: %lld "
       "fixes, %lld samples dropped (the unpaced runs outrun it), %lld fixes flagged, %lld anchors "
       "excluded; peak RSS %.0f MiB\n",
       static_cast<long long>(after_paced.fixes - before_paced.fixes),
+      static_cast<double>(paced_bytes) /
+          static_cast<double>(std::max<int64_t>(1, after_paced.fixes - before_paced.fixes)),
+      static_cast<double>(paced_bytes) / 1e6 / args.seconds,
       static_cast<long long>(after_paced.samples_dropped - before_paced.samples_dropped),
       static_cast<long long>(t.fixes), static_cast<long long>(t.samples_dropped),
       static_cast<long long>(t.fixes_flagged), static_cast<long long>(t.anchors_excluded),

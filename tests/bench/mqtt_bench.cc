@@ -27,6 +27,7 @@
 #include "absl/strings/numbers.h"
 #include "client/gateway_stream.h"
 #include "client/sim/scenario.h"
+#include "proto/json.h"
 #include "server/mqtt/payloads.h"
 #include "tests/bench/bench_util.h"
 #include "tests/bench/epoch_latency.h"
@@ -206,7 +207,7 @@ int Main(int argc, char** argv) {
     size_t bytes = 0;
     const auto json_start = Clock::now();
     for (int k = 0; k < kJson; ++k) {
-      bytes += mqtt::ToJson(mqtt::LocationMessage("bench", fix))->size();
+      bytes += proto_json::Print(mqtt::LocationMessage("bench", fix))->size();
     }
     std::printf("location payload: %.1f us per message (protobuf JSON mapping), %zu bytes\n",
                 bench::SecondsSince(json_start) * 1e6 / kJson, bytes / kJson);

@@ -10,6 +10,7 @@
 #include "google/protobuf/util/json_util.h"
 #include "google/protobuf/util/message_differencer.h"
 #include "gtest/gtest.h"
+#include "proto/json.h"
 #include "tests/http/http_fixture.h"
 #include "uwb/v1/fleet.grpc.pb.h"
 #include "uwb/v1/positioning.grpc.pb.h"
@@ -250,6 +251,10 @@ TEST(HttpApiTest, PositionsAndTracksWithTimeFiltersMatchGrpc) {
     if (grpc_track.positions_size() >= 25) break;
   }
   ASSERT_GE(grpc_track.positions_size(), 25);  // ~31 epochs at 10 Hz in 3 s
+  // JSON shows lengths to 0.1 mm (proto/json.h); every other field is gRPC's as it is.
+  v1::GetTrackResponse shown = grpc_track;
+  proto_json::RoundForDisplay(shown);
+  ASSERT_FALSE(google::protobuf::util::MessageDifferencer::Equals(shown, grpc_track));
 
   httplib::Result latest = HttpGet(*server, "/api/v1/positions", kViewerToken);
   ASSERT_TRUE(latest);
@@ -262,7 +267,7 @@ TEST(HttpApiTest, PositionsAndTracksWithTimeFiltersMatchGrpc) {
   ASSERT_TRUE(one);
   ASSERT_EQ(one->status, 200);
   EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(
-      Parse<v1::TagPosition>(one->body), grpc_track.positions(grpc_track.positions_size() - 1)));
+      Parse<v1::TagPosition>(one->body), shown.positions(shown.positions_size() - 1)));
   httplib::Result none = HttpGet(*server, "/api/v1/positions/T9", kViewerToken);
   ASSERT_TRUE(none);
   EXPECT_EQ(none->status, 404);
@@ -272,7 +277,7 @@ TEST(HttpApiTest, PositionsAndTracksWithTimeFiltersMatchGrpc) {
   ASSERT_TRUE(track);
   ASSERT_EQ(track->status, 200);
   EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(
-      Parse<v1::GetTrackResponse>(track->body), grpc_track));
+      Parse<v1::GetTrackResponse>(track->body), shown));
   const int n = grpc_track.positions_size();
   const int64_t from_ns = grpc_track.positions(n / 4).time_ns();
   const int64_t to_ns = grpc_track.positions(3 * n / 4).time_ns();

@@ -8,6 +8,7 @@
 #include "google/protobuf/struct.pb.h"
 #include "google/protobuf/util/json_util.h"
 #include "gtest/gtest.h"
+#include "proto/json.h"
 #include "server/mqtt/options.h"
 #include "server/mqtt/outbox.h"
 #include "server/mqtt/payloads.h"
@@ -152,7 +153,7 @@ storage::PositionFix Fix() {
 }
 
 TEST(PayloadTest, LocationJsonHasUnitsInNamesAndParsesBack) {
-  const auto json = ToJson(LocationMessage("hall-a", Fix()));
+  const auto json = proto_json::Print(LocationMessage("hall-a", Fix()));
   ASSERT_TRUE(json.ok()) << json.status();
   // Field names with units, RFC 3339 time, 64-bit integers as strings, one line.
   for (const char* part :
@@ -175,14 +176,14 @@ TEST(PayloadTest, LocationJsonHasUnitsInNamesAndParsesBack) {
 }
 
 TEST(PayloadTest, NoCalibrationIsJobZero) {
-  const auto none = ToJson(CalibrationMessage("s", std::nullopt, nullptr, 0));
+  const auto none = proto_json::Print(CalibrationMessage("s", std::nullopt, nullptr, 0));
   ASSERT_TRUE(none.ok());
   EXPECT_NE(none->find("\"job_id\":\"0\""), std::string::npos) << *none;
   storage::CalibrationJob job;
   job.method = "best";
   job.verdict = "good";
-  const auto active =
-      ToJson(CalibrationMessage("s", storage::ActiveCalibration{7, 1767225600000000000}, &job, 20));
+  const auto active = proto_json::Print(
+      CalibrationMessage("s", storage::ActiveCalibration{7, 1767225600000000000}, &job, 20));
   ASSERT_TRUE(active.ok());
   for (const char* part : {"\"job_id\":\"7\"", "\"activated_time\":\"2026-01-01T00:00:00Z\"",
                            "\"method\":\"best\"", "\"verdict\":\"good\"", "\"devices\":20"}) {

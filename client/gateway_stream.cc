@@ -118,8 +118,9 @@ struct GatewayStream::State {
   }
 
   // One connection: resend what is unacknowledged, then stream new batches until it breaks or
-  // the client closes. Returns the stream's final status.
-  grpc::Status RunStream() {
+  // the client closes. Returns the stream's final status; `*closed_idle`: the server ended it as
+  // idle (rpc::kStreamEndKey), so what it did not acknowledge it never read.
+  grpc::Status RunStream(bool* closed_idle) {
     grpc::ClientContext context;
     AttachToken(connection, context);
     std::unique_ptr<grpc::ClientReaderWriter<v1::SampleBatch, v1::BatchAck>> stream =
@@ -163,7 +164,11 @@ struct GatewayStream::State {
     }
     stream->WritesDone();
     reader.join();
-    return stream->Finish();
+    const grpc::Status status = stream->Finish();
+    const auto& trailers = context.GetServerTrailingMetadata();
+    const auto end = trailers.find(rpc::kStreamEndKey);
+    *closed_idle = end != trailers.end() && end->second == rpc::kStreamEndIdle;
+    return status;
   }
 
   void Run() {
@@ -176,12 +181,16 @@ struct GatewayStream::State {
         if (closing && unacked.empty()) return;
       }
       const int64_t acked_before = totals_acked();
-      const grpc::Status status = RunStream();
+      bool closed_idle = false;
+      const grpc::Status status = RunStream(&closed_idle);
       std::unique_lock lock(mu);
       if (closing && unacked.empty()) return;
       // The server closed a stream with nothing to resend (idle, or shutting down between
       // batches): not a failure; reconnect when there is data.
       if (unacked.empty() && status.error_code() == grpc::StatusCode::UNAVAILABLE) continue;
+      // Closed as idle just as a batch was written: the server never read it. Resent at once
+      // on a new stream; nothing failed. (The next idle close needs another idle timeout.)
+      if (closed_idle && status.error_code() == grpc::StatusCode::UNAVAILABLE) continue;
       if (totals.batches_acked > acked_before) {
         failures = 0;  // progress was made: start the backoff afresh
         backoff = options.initial_backoff;

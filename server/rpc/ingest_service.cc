@@ -98,6 +98,7 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
     {
       std::lock_guard lock(mu_);
       if (!pending_.empty() || now - last_read_ < idle) return;
+      if (end_.ok()) idle_end_ = true;
       EndLocked(absl::UnavailableError(
                     absl::StrCat("no batch for ", static_cast<double>(idle.count()) / 1000,
                                  " s: the server closes idle streams "
@@ -276,6 +277,7 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
             (end_now_ || (!end_.ok() && pending_.empty()) || (read_closed_ && pending_.empty()))) {
           finished_ = true;
           finish_status = ToGrpcStatus(end_);
+          if (idle_end_) context_->AddTrailingMetadata(kStreamEndKey, kStreamEndIdle);
           action = Action::kFinish;
         }
         if (action == Action::kNone && end_.ok() && !read_closed_ && !reading_ && !parked_ &&
@@ -362,7 +364,8 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
   bool finished_ = false;
   bool commit_failed_ = false;
   bool end_now_ = false;
-  absl::Status end_;  // once set, nothing more is read; the call ends with it
+  bool idle_end_ = false;  // end_ is the idle close: the trailing metadata says so
+  absl::Status end_;       // once set, nothing more is read; the call ends with it
   Clock::time_point last_read_ = Clock::now();
   std::string gateway_;
   int64_t messages_read_ = 0, batches_acked_ = 0, accepted_ = 0, duplicates_ = 0, rejected_ = 0,

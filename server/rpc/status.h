@@ -7,6 +7,12 @@
 
 namespace uwb::rpc {
 
+// Trailing metadata of an ingest stream the server closed because no batch came for its idle
+// timeout: a batch the gateway wrote meanwhile was never read, and is resent at once, not as a
+// failure (ingest.proto).
+inline constexpr char kStreamEndKey[] = "uwb-stream-end";
+inline constexpr char kStreamEndIdle[] = "idle";
+
 grpc::Status ToGrpcStatus(const absl::Status& status);
 absl::Status FromGrpcStatus(const grpc::Status& status);
 

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <chrono>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -42,6 +43,10 @@ class RawIngest {
   // Half-closes, reads what is left and returns the status.
   grpc::Status Finish();
   void Cancel() { context_.TryCancel(); }
+  // The server's trailing metadata, once Finish returned.
+  const std::multimap<grpc::string_ref, grpc::string_ref>& Trailers() const {
+    return context_.GetServerTrailingMetadata();
+  }
 
  private:
   std::shared_ptr<grpc::Channel> channel_;

@@ -15,6 +15,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "gtest/gtest.h"
+#include "server/rpc/status.h"
 #include "tests/rpc/integrity_support.h"
 #include "tests/rpc/server_process.h"
 #include "tests/rpc/test_server.h"
@@ -133,7 +134,66 @@ TEST(StreamLifecycleTest, AnIdleIngestStreamEndsWithUnavailable) {
     EXPECT_NE(status.error_message().find("idle"), std::string::npos) << status.error_message();
     EXPECT_NE(status.error_message().find("--stream-idle-timeout-s"), std::string::npos)
         << status.error_message();
+    // The trailer tells a gateway that what it wrote meanwhile was never read (resend, no error).
+    const auto end = stream.Trailers().find(rpc::kStreamEndKey);
+    ASSERT_NE(end, stream.Trailers().end());
+    EXPECT_EQ(end->second, rpc::kStreamEndIdle);
   }
+}
+
+// An ingest service scripted to close its first stream as idle just as the second batch
+// arrives, as a real server does when the gateway writes a batch the moment the idle timer
+// fires: the batch is read but never acknowledged. Later streams acknowledge every batch.
+class ClosesIdleOnTheSecondBatch final : public v1::Ingest::Service {
+ public:
+  grpc::Status StreamSamples(
+      grpc::ServerContext* context,
+      grpc::ServerReaderWriter<v1::BatchAck, v1::SampleBatch>* stream) override {
+    const int call = ++streams;
+    v1::SampleBatch batch;
+    for (int read = 1; stream->Read(&batch); ++read) {
+      if (call == 1 && read == 2) {
+        context->AddTrailingMetadata(rpc::kStreamEndKey, rpc::kStreamEndIdle);
+        return grpc::Status(grpc::StatusCode::UNAVAILABLE, "no batch for 1 s: idle");
+      }
+      v1::BatchAck ack;
+      ack.set_batch_seq(batch.batch_seq());
+      ack.set_accepted(static_cast<uint32_t>(batch.samples_size()));
+      stream->Write(ack);
+    }
+    return grpc::Status::OK;
+  }
+  std::atomic<int> streams{0};
+};
+
+TEST(StreamLifecycleTest, ABatchWrittenAsTheServerClosesIdleIsResentWithoutAFailure) {
+  ClosesIdleOnTheSecondBatch service;
+  int port = 0;
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
+  builder.RegisterService(&service);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  ASSERT_NE(port, 0);
+  client::Connection connection;
+  connection.server = absl::StrCat("127.0.0.1:", port);
+  client::GatewayOptions options;
+  options.gateway_id = "gw-1";
+  options.batch_size = 20;
+  std::atomic<int> retries{0};
+  options.on_retry = [&](const client::RetryEvent&) { ++retries; };
+  client::GatewayStream stream(connection, options);
+  const std::vector<RangingSample> samples = JigSamples(20, 1);
+  for (size_t k = 0; k < 20; ++k) ASSERT_TRUE(stream.Add(samples[k]).ok());
+  ASSERT_TRUE(stream.Flush().ok());  // batch 1 acknowledged
+  for (size_t k = 20; k < 40; ++k) ASSERT_TRUE(stream.Add(samples[k]).ok());
+  const absl::Status closed = stream.Close();
+  EXPECT_TRUE(closed.ok()) << closed;
+  EXPECT_EQ(stream.totals().batches_acked, 2);
+  EXPECT_EQ(stream.totals().accepted, 40);
+  EXPECT_EQ(service.streams.load(), 2);  // batch 2 went again, on a new stream
+  EXPECT_EQ(stream.totals().reconnects, 0);
+  EXPECT_EQ(retries.load(), 0) << "an idle close is not a failure to report";
+  server->Shutdown();
 }
 
 // The binary, for its log: it shows that the stream really was closed between the bursts.

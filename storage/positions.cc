@@ -19,8 +19,35 @@ using internal::WriteContext;
 
 constexpr char kColumns[] =
     "SELECT time_ns, x_m, y_m, z_m, anchors_used, residual_rms_m, dop, calibration_id, quality, "
-    "excluded_anchors, quality_reasons, horizontal_sigma_m, vertical_sigma_m "
+    "excluded_anchors, quality_reasons, horizontal_sigma_m, vertical_sigma_m, tracked_state, "
+    "tracked_x_m, tracked_y_m, tracked_z_m, tracked_vx_mps, tracked_vy_mps, tracked_vz_mps, "
+    "tracked_horizontal_sigma_m, tracked_vertical_sigma_m, tracked_ranges_used, "
+    "tracked_gated_anchors "
     "FROM positions ";
+
+// The schema's names of TrackedPosition::State (tracked_state's CHECK).
+const char* StateName(TrackedPosition::State state) {
+  switch (state) {
+    case TrackedPosition::State::kUpdated:
+      return "updated";
+    case TrackedPosition::State::kRestarted:
+      return "restarted";
+    case TrackedPosition::State::kPredicted:
+      return "predicted";
+  }
+  return "updated";
+}
+
+TrackedPosition::State StateOf(const std::string& name) {
+  if (name == "restarted") return TrackedPosition::State::kRestarted;
+  if (name == "predicted") return TrackedPosition::State::kPredicted;
+  return TrackedPosition::State::kUpdated;
+}
+
+std::vector<std::string> IdList(const Statement& row, int column) {
+  if (row.IsNull(column) || row.Text(column).empty()) return {};
+  return absl::StrSplit(row.Text(column), ',');
+}
 
 PositionFix ReadFix(const Statement& row, const std::string& tag) {
   PositionFix fix;
@@ -35,12 +62,24 @@ PositionFix ReadFix(const Statement& row, const std::string& tag) {
   fix.dop = row.IsNull(6) ? kUnknown : row.Double(6);
   fix.calibration_id = row.OptionalInt(7);
   if (!row.IsNull(8)) fix.quality = row.Text(8);
-  if (!row.IsNull(9) && !row.Text(9).empty()) {
-    fix.excluded_anchors = absl::StrSplit(row.Text(9), ',');
-  }
+  fix.excluded_anchors = IdList(row, 9);
   if (!row.IsNull(10)) fix.quality_reasons = row.Text(10);
   fix.horizontal_sigma_m = row.IsNull(11) ? kUnknown : row.Double(11);
   fix.vertical_sigma_m = row.IsNull(12) ? kUnknown : row.Double(12);
+  if (!row.IsNull(13)) {
+    TrackedPosition& t = fix.tracked.emplace();
+    t.state = StateOf(row.Text(13));
+    t.x_m = row.Double(14);
+    t.y_m = row.Double(15);
+    t.z_m = row.Double(16);
+    t.vx_mps = row.Double(17);
+    t.vy_mps = row.Double(18);
+    t.vz_mps = row.Double(19);
+    t.horizontal_sigma_m = row.Double(20);
+    t.vertical_sigma_m = row.Double(21);
+    t.ranges_used = static_cast<int32_t>(row.Int(22));
+    t.gated_anchors = IdList(row, 23);
+  }
   return fix;
 }
 
@@ -66,14 +105,34 @@ absl::Status ValidateFix(size_t index, const PositionFix& f) {
   for (double sigma : {f.horizontal_sigma_m, f.vertical_sigma_m}) {
     if (std::isinf(sigma) || sigma < 0) return bad("sigma_m", sigma, ">= 0 or NaN");
   }
-  for (const std::string& a : f.excluded_anchors) {
-    if (a.empty() || a.find(',') != std::string::npos) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("position ", index, " (tag '", f.tag, "'): excluded anchor '", a,
-                       "' is not accepted; expected an id without ','"));
+  auto check_ids = [&](const std::vector<std::string>& ids, const char* what) {
+    for (const std::string& a : ids) {
+      if (a.empty() || a.find(',') != std::string::npos) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("position ", index, " (tag '", f.tag, "'): ", what, " '", a,
+                         "' is not accepted; expected an id without ','"));
+      }
     }
+    return absl::OkStatus();
+  };
+  STORAGE_RETURN_IF_ERROR(check_ids(f.excluded_anchors, "excluded anchor"));
+  if (!f.tracked) return absl::OkStatus();
+  const TrackedPosition& t = *f.tracked;
+  // Every value of a tracked position is known: the filter always has its state.
+  for (const auto& [field, value] : {std::pair{"tracked.x_m", t.x_m},
+                                     {"tracked.y_m", t.y_m},
+                                     {"tracked.z_m", t.z_m},
+                                     {"tracked.vx_mps", t.vx_mps},
+                                     {"tracked.vy_mps", t.vy_mps},
+                                     {"tracked.vz_mps", t.vz_mps}}) {
+    if (!std::isfinite(value)) return bad(field, value, "a finite number");
   }
-  return absl::OkStatus();
+  for (const auto& [field, value] : {std::pair{"tracked.horizontal_sigma_m", t.horizontal_sigma_m},
+                                     {"tracked.vertical_sigma_m", t.vertical_sigma_m}}) {
+    if (!(std::isfinite(value) && value >= 0)) return bad(field, value, "finite metres >= 0");
+  }
+  if (t.ranges_used < 0) return bad("tracked.ranges_used", t.ranges_used, ">= 0");
+  return check_ids(t.gated_anchors, "gated anchor");
 }
 
 // The tag's key, or nullopt when it never had a fix (or never ranged).
@@ -111,8 +170,12 @@ absl::Status PositionStore::Append(const std::vector<PositionFix>& fixes) {
         Statement * stmt,
         w.db.Prepare("INSERT INTO positions (tag, time_ns, x_m, y_m, z_m, anchors_used, "
                      "residual_rms_m, dop, calibration_id, quality, excluded_anchors, "
-                     "quality_reasons, horizontal_sigma_m, vertical_sigma_m) "
-                     "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14)"));
+                     "quality_reasons, horizontal_sigma_m, vertical_sigma_m, tracked_state, "
+                     "tracked_x_m, tracked_y_m, tracked_z_m, tracked_vx_mps, tracked_vy_mps, "
+                     "tracked_vz_mps, tracked_horizontal_sigma_m, tracked_vertical_sigma_m, "
+                     "tracked_ranges_used, tracked_gated_anchors) "
+                     "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, "
+                     "?16, ?17, ?18, ?19, ?20, ?21, ?22, ?23, ?24, ?25)"));
     for (const PositionFix& f : fixes) {
       STORAGE_ASSIGN_OR_RETURN(const int32_t tag, w.keys.Device(f.tag));
       stmt->Bind(1, int64_t{tag});
@@ -130,6 +193,19 @@ absl::Status PositionStore::Append(const std::vector<PositionFix>& fixes) {
       stmt->Bind(12, f.quality_reasons);
       stmt->Bind(13, f.horizontal_sigma_m);
       stmt->Bind(14, f.vertical_sigma_m);
+      if (f.tracked) {
+        const TrackedPosition& t = *f.tracked;
+        stmt->Bind(15, std::string(StateName(t.state)));
+        int column = 16;
+        for (double v : {t.x_m, t.y_m, t.z_m, t.vx_mps, t.vy_mps, t.vz_mps, t.horizontal_sigma_m,
+                         t.vertical_sigma_m}) {
+          stmt->Bind(column++, v);
+        }
+        stmt->Bind(24, int64_t{t.ranges_used});
+        stmt->Bind(25, absl::StrJoin(t.gated_anchors, ","));
+      } else {
+        for (int column = 15; column <= 25; ++column) stmt->BindNull(column);
+      }
       STORAGE_RETURN_IF_ERROR(stmt->Run("append position of '" + f.tag + "'"));
     }
     return absl::OkStatus();

@@ -220,9 +220,27 @@ CREATE TABLE zone_occupancy (
 ) WITHOUT ROWID;
 )sql";
 
+// Version 8: the tracking filter's estimate beside a fix (storage::TrackedPosition); NULL for
+// fixes without one (filter off, track not started, or stored before). tracked_state is
+// 'updated', 'restarted' or 'predicted'.
+constexpr char kSchemaV8[] = R"sql(
+ALTER TABLE positions ADD COLUMN tracked_state TEXT
+  CHECK (tracked_state IN ('updated', 'restarted', 'predicted'));
+ALTER TABLE positions ADD COLUMN tracked_x_m REAL;
+ALTER TABLE positions ADD COLUMN tracked_y_m REAL;
+ALTER TABLE positions ADD COLUMN tracked_z_m REAL;
+ALTER TABLE positions ADD COLUMN tracked_vx_mps REAL;
+ALTER TABLE positions ADD COLUMN tracked_vy_mps REAL;
+ALTER TABLE positions ADD COLUMN tracked_vz_mps REAL;
+ALTER TABLE positions ADD COLUMN tracked_horizontal_sigma_m REAL;
+ALTER TABLE positions ADD COLUMN tracked_vertical_sigma_m REAL;
+ALTER TABLE positions ADD COLUMN tracked_ranges_used INTEGER;
+ALTER TABLE positions ADD COLUMN tracked_gated_anchors TEXT;
+)sql";
+
 const std::vector<const char*>& Migrations() {
   static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3, kSchemaV4,
-                                                      kSchemaV5, kSchemaV6, kSchemaV7};
+                                                      kSchemaV5, kSchemaV6, kSchemaV7, kSchemaV8};
   return migrations;
 }
 

@@ -16,7 +16,7 @@
 
 namespace uwb::storage::internal {
 
-inline constexpr int kSchemaVersion = 7;
+inline constexpr int kSchemaVersion = 8;
 // PRAGMA application_id of our files, "UWB1": tells our databases from other applications'.
 inline constexpr int32_t kApplicationId = 0x55574231;
 

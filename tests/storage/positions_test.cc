@@ -14,8 +14,9 @@ namespace {
 using testing::TempDir;
 
 PositionFix Fix(const std::string& tag, int64_t t, double x) {
-  return {tag,           t,    x,   2 * x, 1.0, 5, 0.03, 1.2, std::nullopt, "good", {"A1", "A7"},
-          "A1 excluded", 0.02, 0.05};
+  return {
+      tag,           t,    x,    2 * x,       1.0, 5, 0.03, 1.2, std::nullopt, "good", {"A1", "A7"},
+      "A1 excluded", 0.02, 0.05, std::nullopt};
 }
 
 TEST(StoragePositionsTest, TrackLatestAndLatestAll) {
@@ -71,6 +72,45 @@ TEST(StoragePositionsTest, UnknownQualityRoundTripsAsNanAndBadFixesAreRefused) {
   EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(status.message(), ::testing::HasSubstr("position 1 (tag 'T0'): x_m"));
   EXPECT_EQ((*store)->positions().Track("T0")->size(), 1u) << "a refused append stores nothing";
+}
+
+TEST(StoragePositionsTest, TheTrackingFiltersEstimateRoundTripsBesideItsFix) {
+  TempDir dir;
+  StoreOptions options;
+  options.path = dir.File("uwb.db");
+  auto store = Store::Open(options);
+  ASSERT_TRUE(store.ok()) << store.status();
+  std::vector<PositionFix> fixes = {Fix("T0", 100, 1), Fix("T0", 200, 2), Fix("T0", 300, 3)};
+  fixes[1].tracked = TrackedPosition{1.9,
+                                     3.8,
+                                     1.0,
+                                     0.5,
+                                     -0.25,
+                                     0,
+                                     0.012,
+                                     0.04,
+                                     6,
+                                     {"A2", "A5"},
+                                     TrackedPosition::State::kRestarted};
+  fixes[2].tracked = TrackedPosition{
+      2.95, 5.9, 1.0, 0.5, -0.2, 0.01, 0.011, 0.04, 0, {}, TrackedPosition::State::kPredicted};
+  ASSERT_TRUE((*store)->positions().Append(fixes).ok());
+  auto track = (*store)->positions().Track("T0");
+  ASSERT_TRUE(track.ok()) << track.status();
+  EXPECT_EQ(*track, fixes);  // the first without one reads back without one
+  EXPECT_EQ(*(*store)->positions().Latest("T0"), fixes[2]);
+
+  PositionFix bad = Fix("T0", 400, 4);
+  bad.tracked = TrackedPosition{};
+  bad.tracked->vertical_sigma_m = -1;
+  absl::Status status = (*store)->positions().Append({bad});
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(status.message(), ::testing::HasSubstr("tracked.vertical_sigma_m = -1"));
+  bad.tracked->vertical_sigma_m = 0;
+  bad.tracked->vx_mps = NAN;
+  EXPECT_THAT((*store)->positions().Append({bad}).message(),
+              ::testing::HasSubstr("tracked.vx_mps = nan is not accepted; expected a finite"));
+  EXPECT_EQ((*store)->positions().Track("T0")->size(), 3u);
 }
 
 }  // namespace

@@ -190,7 +190,8 @@ TEST(StorageSchemaTest, UpgradesARealVersion1File) {
 
 // Version 7 adds the zone tables to a version-6 file: its positions stay readable and zones,
 // events and occupancy work on it at once.
-TEST(StorageSchemaTest, UpgradeToVersion7AddsZonesAndKeepsPositions) {
+// Version 7 added zones, 8 the tracking filter's columns: a fix stored before has none.
+TEST(StorageSchemaTest, UpgradeFromVersion6AddsZonesAndTrackedColumnsAndKeepsPositions) {
   TempDir dir;
   const std::string path = dir.File("v6.db");
   {
@@ -208,10 +209,14 @@ TEST(StorageSchemaTest, UpgradeToVersion7AddsZonesAndKeepsPositions) {
   }
   auto store = OpenAt(path);
   ASSERT_TRUE(store.ok()) << store.status();
-  EXPECT_EQ((*store)->migration_backup_path(), path + ".pre-v7.bak");
+  EXPECT_EQ((*store)->migration_backup_path(),
+            absl::StrCat(path, ".pre-v", internal::kSchemaVersion, ".bak"));
   {
     RawDb raw(path, SQLITE_OPEN_READONLY);
-    EXPECT_EQ(raw.Query("PRAGMA user_version"), "7");
+    EXPECT_EQ(raw.Query("PRAGMA user_version"), std::to_string(internal::kSchemaVersion));
+    EXPECT_EQ(raw.Query("SELECT count(*) FROM pragma_table_info('positions') "
+                        "WHERE name LIKE 'tracked_%'"),
+              "11");
     EXPECT_EQ(raw.Query("SELECT group_concat(name, ',') FROM (SELECT name FROM sqlite_schema "
                         "WHERE type = 'table' AND name LIKE 'zone%' ORDER BY name)"),
               "zone_events,zone_occupancy,zone_vertices,zones");
@@ -221,6 +226,7 @@ TEST(StorageSchemaTest, UpgradeToVersion7AddsZonesAndKeepsPositions) {
   ASSERT_TRUE(fix.ok()) << fix.status();
   EXPECT_EQ(fix->time_ns, 42);
   EXPECT_EQ(fix->quality, "good");
+  EXPECT_FALSE(fix->tracked.has_value());
   zones::Zone zone{"dock", {{0, 0}, {4, 0}, {4, 3}}, {}, {}};
   ASSERT_TRUE((*store)->zones().CreateZone(zone).ok());
   std::vector<zones::ZoneEvent> events(1);

@@ -68,6 +68,9 @@ std::vector<FlagSpec> Specs() {
       {"range-sigma-m", "0.023", "line-of-sight ranging noise the fix checks test against, m"},
       {"site-margin-m", "1", "fixes farther outside the anchors' box are marked OUTSIDE_SITE"},
       {"no-fix-checks", "", "publish the plain least-squares fix without the checks", true},
+      {"tracking-filter", "",
+       "serve a per-tag tracking filter's estimate (position, velocity, sigma) beside each fix",
+       true},
       {"zone-hysteresis-m", "0.3",
        "zone events: enter when this far inside a zone, exit when this far outside, metres"},
       {"zone-min-dwell-ms", "1000",
@@ -243,6 +246,7 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
   c.positioning.range_sigma_m = *range_sigma;
   c.positioning.site_margin_m = *site_margin;
   c.positioning.check_fixes = !f.Bool("no-fix-checks");
+  c.positioning.tracking_filter = f.Bool("tracking-filter");
   absl::StatusOr<double> zone_margin = f.Double("zone-hysteresis-m", 0, 1000);
   absl::StatusOr<int64_t> zone_dwell = f.Int("zone-min-dwell-ms", 0, 86'400'000);
   for (const absl::Status& s : {zone_margin.status(), zone_dwell.status()}) {

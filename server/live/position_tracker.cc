@@ -11,10 +11,49 @@
 #include "server/core/ds_twr.h"
 #include "server/core/dw1000_time.h"
 #include "server/core/positioning/checked_fix.h"
+#include "server/core/positioning/tracking_filter.h"
 #include "server/util/log.h"
 #include "server/util/thread_name.h"
 
 namespace uwb::live {
+namespace {
+
+// The tracking filter's estimate at the epoch whose ranges gave `checked`. An uncalibrated
+// tag's fix solves a common range offset: the filter, which has no such state, gets the ranges
+// less the offset of the tag's last good fix. Nothing before the tag's track started.
+std::optional<storage::TrackedPosition> TrackedAt(positioning::TrackingFilter& filter,
+                                                  double& range_bias_m, int64_t time_ns,
+                                                  std::vector<positioning::AnchorRange> ranges,
+                                                  const positioning::FixOptions& mode,
+                                                  const positioning::CheckedFix& checked) {
+  const bool good = checked.quality == positioning::FixQuality::kGood;
+  if (good) range_bias_m = mode.estimate_range_bias ? checked.fix.range_bias_m : 0;
+  for (positioning::AnchorRange& r : ranges) r.range_m -= range_bias_m;
+  std::optional<positioning::TrackedFix> t =
+      filter.Update(time_ns, ranges, mode, good ? &checked : nullptr);
+  if (!t) return std::nullopt;
+  storage::TrackedPosition out;
+  out.x_m = t->position_m.x();
+  out.y_m = t->position_m.y();
+  out.z_m = t->position_m.z();
+  out.vx_mps = t->velocity_mps.x();
+  out.vy_mps = t->velocity_mps.y();
+  out.vz_mps = t->velocity_mps.z();
+  out.horizontal_sigma_m = t->horizontal_sigma_m;
+  out.vertical_sigma_m = t->vertical_sigma_m;
+  out.ranges_used = t->ranges_used;
+  out.gated_anchors = std::move(t->gated_anchors);
+  out.state = t->restarted ? storage::TrackedPosition::State::kRestarted
+              : t->refused ? storage::TrackedPosition::State::kPredicted
+                           : storage::TrackedPosition::State::kUpdated;
+  return out;
+}
+
+}  // namespace
+
+PositionTracker::TagState::TagState(int64_t window_ticks) : epochs(window_ticks) {}
+PositionTracker::TagState::~TagState() = default;
+PositionTracker::TagState::TagState(TagState&&) noexcept = default;
 
 // What a fix needs to know about the fleet, re-read every `refresh`.
 struct PositionTracker::Context {
@@ -205,6 +244,18 @@ void PositionTracker::Solve(const std::string& tag, const ClosedEpoch& epoch,
   out.vertical_sigma_m = finite_or_nan(fix.vertical_sigma_m);
   if (checked->quality != positioning::FixQuality::kGood) ++local_.fixes_flagged;
   local_.anchors_excluded += static_cast<int64_t>(checked->excluded_anchors.size());
+  if (options_.tracking_filter) {
+    if (auto it = tags_.find(tag); it != tags_.end()) {
+      TagState& state = it->second;
+      if (!state.filter) {
+        positioning::TrackingOptions tracking;
+        tracking.range_sigma_m = options_.range_sigma_m;
+        state.filter = std::make_unique<positioning::TrackingFilter>(tracking);
+      }
+      out.tracked =
+          TrackedAt(*state.filter, state.range_bias_m, epoch.unix_ns, ranges, options, *checked);
+    }
+  }
   fixes.push_back(std::move(out));
 }
 

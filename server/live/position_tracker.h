@@ -30,6 +30,10 @@
 #include "server/live/tag_epochs.h"
 #include "storage/store.h"
 
+namespace uwb::positioning {
+class TrackingFilter;  // server/core/positioning/tracking_filter.h (Eigen stays out of here)
+}
+
 namespace uwb::live {
 
 struct TrackerOptions {
@@ -57,6 +61,9 @@ struct TrackerOptions {
   double range_sigma_m = 0.023;
   // Residual tests, NLOS anchor exclusion and the site-box check; false: the plain LM fix.
   bool check_fixes = true;
+  // A per-tag tracking filter (--tracking-filter): every fix also carries the filtered estimate
+  // (storage::PositionFix::tracked), computed with the fix, so it adds no wait.
+  bool tracking_filter = false;
   double site_margin_m = 1.0;  // a fix farther outside the anchors' box is OUTSIDE_SITE
   double speed_of_light_mps = kSpeedOfLightAirMps;
   size_t published_history = 65536;  // fixes kept in memory for watchers (6 s at 10 k/s)
@@ -119,9 +126,13 @@ class PositionTracker {
  private:
   struct Context;
   struct TagState {
-    explicit TagState(int64_t window_ticks) : epochs(window_ticks) {}
+    explicit TagState(int64_t window_ticks);
+    ~TagState();
+    TagState(TagState&&) noexcept;
     TagClock clock;
     TagEpochs epochs;
+    std::unique_ptr<positioning::TrackingFilter> filter;  // with tracking_filter, once solved
+    double range_bias_m = 0;   // an uncalibrated tag's solved range offset, at its last good fix
     uint64_t last_update = 0;  // update counter: orders tags for max_tags
     std::chrono::steady_clock::time_point last_seen;
     const uint64_t* gateway_batches = nullptr;  // of the gateway of its last range

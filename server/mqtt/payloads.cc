@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "google/protobuf/util/time_util.h"
+#include "server/rpc/position_convert.h"
 
 namespace uwb::mqtt {
 namespace {
@@ -61,6 +62,7 @@ v1::MqttTagLocation LocationMessage(const std::string& site, const storage::Posi
   m.set_dop(KnownOrZero(fix.dop));
   m.set_calibration_job_id(fix.calibration_id.value_or(0));
   m.set_filtered(false);
+  if (fix.tracked) rpc::TrackedToProto(*fix.tracked, m.mutable_tracked());
   return m;
 }
 

@@ -1,8 +1,8 @@
 # The gRPC edge of the server: thin handlers that convert proto <-> domain and call the core and
 # the store. Nothing here does maths.
-add_library(uwb_rpc_convert reference_spec.cc sample_convert.cc status.cc)
+add_library(uwb_rpc_convert position_convert.cc reference_spec.cc sample_convert.cc status.cc)
 target_include_directories(uwb_rpc_convert PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(uwb_rpc_convert PUBLIC uwb_core uwb_proto)
+target_link_libraries(uwb_rpc_convert PUBLIC uwb_core uwb_storage uwb_proto)
 uwb_strict(uwb_rpc_convert)
 
 add_library(uwb_rpc
@@ -17,7 +17,6 @@ add_library(uwb_rpc
   ingest_service.cc
   listen_address.cc
   malformed_request.cc
-  position_convert.cc
   positioning_service.cc
   stream_limits.cc
   tls_files.cc

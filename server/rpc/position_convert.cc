@@ -29,6 +29,31 @@ void PositionToProto(const storage::PositionFix& f, v1::TagPosition* p) {
   }
   p->set_horizontal_sigma_m(std::isfinite(f.horizontal_sigma_m) ? f.horizontal_sigma_m : 0);
   p->set_vertical_sigma_m(std::isfinite(f.vertical_sigma_m) ? f.vertical_sigma_m : 0);
+  if (f.tracked) TrackedToProto(*f.tracked, p->mutable_tracked());
+}
+
+void TrackedToProto(const storage::TrackedPosition& t, v1::TrackedPosition* p) {
+  p->mutable_position()->set_x_m(t.x_m);
+  p->mutable_position()->set_y_m(t.y_m);
+  p->mutable_position()->set_z_m(t.z_m);
+  p->set_vx_mps(t.vx_mps);
+  p->set_vy_mps(t.vy_mps);
+  p->set_vz_mps(t.vz_mps);
+  p->set_horizontal_sigma_m(t.horizontal_sigma_m);
+  p->set_vertical_sigma_m(t.vertical_sigma_m);
+  p->set_ranges_used(t.ranges_used);
+  for (const std::string& a : t.gated_anchors) p->add_gated_anchor_ids(a);
+  switch (t.state) {
+    case storage::TrackedPosition::State::kUpdated:
+      p->set_state(v1::TRACK_STATE_UPDATED);
+      break;
+    case storage::TrackedPosition::State::kRestarted:
+      p->set_state(v1::TRACK_STATE_RESTARTED);
+      break;
+    case storage::TrackedPosition::State::kPredicted:
+      p->set_state(v1::TRACK_STATE_PREDICTED);
+      break;
+  }
 }
 
 }  // namespace uwb::rpc

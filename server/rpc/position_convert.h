@@ -1,5 +1,6 @@
 // A stored or live position fix as the API shows it (uwb.v1.TagPosition): one conversion shared
-// by the Positioning service and the HTTP push feed, so the two cannot differ. Pure; thread-safe.
+// by the Positioning service, the HTTP push feed and MQTT, so they cannot differ. Pure;
+// thread-safe.
 #pragma once
 
 #include "storage/positions.h"
@@ -8,5 +9,6 @@
 namespace uwb::rpc {
 
 void PositionToProto(const storage::PositionFix& f, v1::TagPosition* p);
+void TrackedToProto(const storage::TrackedPosition& t, v1::TrackedPosition* p);
 
 }  // namespace uwb::rpc

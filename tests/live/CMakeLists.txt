@@ -2,5 +2,5 @@
 # and history writer as units; a replayed log end to end through an in-process server.
 uwb_test(live_tests
   SOURCES position_tracker_test.cc tag_clock_test.cc tag_epochs_test.cc fix_writer_test.cc
-          live_replay_test.cc gateway_linger_test.cc
+          live_replay_test.cc gateway_linger_test.cc tracking_live_test.cc
   LIBS uwb_live uwb_test_server uwb_sim)

@@ -337,7 +337,12 @@ TEST(MqttFeedTest, ZoneEventsAreQueuedInOrderNeverCoalescedAndSurviveAnOutage) {
   testing::TempDir dir("mqtt_zones");
   testing::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  auto server = testing::StartServer(dir, Publishing(broker, "hall"));
+  rpc::ServerConfig config = Publishing(broker, "hall");
+  // Zone events are not retained: only a subscriber connected when they are delivered sees
+  // them, so after the outage the subscriber must be back before the publisher. A fixed 3 s
+  // backoff gives it that long (with 500 ms a loaded CI machine started mosquitto_sub too late).
+  config.mqtt->reconnect_min = config.mqtt->reconnect_max = milliseconds(3000);
+  auto server = testing::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   mqtt::MqttPublisher* mqtt = server->mqtt();
   ASSERT_NE(mqtt, nullptr);
@@ -363,9 +368,8 @@ TEST(MqttFeedTest, ZoneEventsAreQueuedInOrderNeverCoalescedAndSurviveAnOutage) {
   }
   ASSERT_TRUE(broker.Start());
   testing::Subscriber after(dir.path(), "zones2", broker.port(), "uwb/hall/zones/+/events");
-  // Not retained: only a subscriber connected when they are delivered sees them, so the broker
-  // must be back and subscribed before the publisher reconnects (backoff <= 500 ms).
-  ASSERT_TRUE(after.WaitFor([](auto m) { return m.size() == 3; }, seconds(8)))
+  // The publisher reconnects 3 s after it lost the broker, to this subscriber.
+  ASSERT_TRUE(after.WaitFor([](auto m) { return m.size() == 3; }, seconds(10)))
       << after.Messages().size() << " events after the outage";
   const auto m = after.Messages();
   EXPECT_NE(m[0].payload.find("exit"), std::string::npos);

@@ -173,6 +173,31 @@ TEST(PayloadTest, LocationJsonHasUnitsInNamesAndParsesBack) {
   EXPECT_EQ(back.time_unix_ns(), Fix().time_ns);
   EXPECT_EQ(back.time().nanos(), 123456789);
   EXPECT_EQ(back.quality_reasons(0), "A3 range 0.41 m long, excluded");
+  EXPECT_FALSE(back.has_tracked()) << "no tracking filter, no estimate";
+}
+
+TEST(PayloadTest, ATrackedFixCarriesTheFiltersEstimate) {
+  storage::PositionFix f = Fix();
+  f.tracked = storage::TrackedPosition{1.2345678,
+                                       -2.5,
+                                       1.1,
+                                       0.8,
+                                       -0.6,
+                                       0,
+                                       0.011,
+                                       0.05,
+                                       6,
+                                       {"A3"},
+                                       storage::TrackedPosition::State::kUpdated};
+  const auto json = proto_json::Print(LocationMessage("hall-a", f));
+  ASSERT_TRUE(json.ok()) << json.status();
+  EXPECT_NE(json->find("\"tracked\":{\"position\":{\"x_m\":1.2346,\"y_m\":-2.5,\"z_m\":1.1},"
+                       "\"vx_mps\":0.8,\"vy_mps\":-0.6,\"vz_mps\":0,\"horizontal_sigma_m\":0.011,"
+                       "\"vertical_sigma_m\":0.05,\"ranges_used\":6,\"gated_anchor_ids\":[\"A3\"],"
+                       "\"state\":\"TRACK_STATE_UPDATED\"}"),
+            std::string::npos)
+      << *json;
+  EXPECT_NE(json->find("\"filtered\":false"), std::string::npos) << "position stays the raw fix";
 }
 
 TEST(PayloadTest, NoCalibrationIsJobZero) {

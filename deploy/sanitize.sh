@@ -5,7 +5,8 @@
 # address: every target under ASan+UBSan, with the fuzz targets (UWB_FUZZ=ON); the whole
 # suite runs. thread: every target under TSan; build the target tsan_tests and only those
 # concurrency tests run: the store's writer thread and reader pool, the tracker with its queue,
-# fix history writer and watchers, the zone monitor with its listeners (tsan_tests below). The
+# fix history writer and watchers, the zone monitor with its listeners, calibration jobs on their
+# workers while ingest commits (tsan_tests below). The
 # Debian libraries (gRPC, Abseil, SQLite) are not instrumented: a report is in our code or at
 # its boundary. Any report fails the test that produced it (halt_on_error; ASan also reports leaks).
 set -euo pipefail
@@ -23,7 +24,7 @@ export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1:igno
 # reactor's callbacks is invisible to TSan, and every such test reports races in gRPC's own
 # hand-over (measured: 45 of 184 tests, all inside grpc:: or std::function code gRPC's headers
 # instantiate). Those run under ASan+UBSan with the whole suite.
-tsan_tests='^(storage_tests|zone_monitor_tests)\.|^live_tests\.(PositionTrackerTest|TagClockTest|TagEpochsTest|FixWriterTest)\.'
+tsan_tests='^(storage_tests|zone_monitor_tests|jobs_tests)\.|^live_tests\.(PositionTrackerTest|TagClockTest|TagEpochsTest|FixWriterTest)\.'
 
 case "${1:-}" in
   configure)

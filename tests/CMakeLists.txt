@@ -29,6 +29,7 @@ uwb_test(client_tests
 add_subdirectory(storage)
 add_subdirectory(ingest)
 add_subdirectory(cli)
+add_subdirectory(jobs)
 add_subdirectory(live)
 add_subdirectory(zones)
 add_subdirectory(rpc)
@@ -40,5 +41,5 @@ add_subdirectory(bench)
 add_subdirectory(soak)
 
 # The concurrency tests the TSan build runs (deploy/sanitize.sh says which and why): the store's
-# writer and reader pool, the tracker and its watchers, the zone monitor.
-add_custom_target(tsan_tests DEPENDS storage_tests live_tests zone_monitor_tests)
+# writer and reader pool, the tracker and its watchers, the zone monitor, calibration jobs.
+add_custom_target(tsan_tests DEPENDS storage_tests live_tests zone_monitor_tests jobs_tests)

@@ -8,7 +8,9 @@
 #include <random>
 
 #include "Eigen/Dense"
+#include "client/sim/scenario.h"
 #include "gtest/gtest.h"
+#include "tests/positioning/sim_epochs.h"
 
 namespace uwb::positioning {
 namespace {
@@ -54,6 +56,41 @@ TEST(CheckedFixTest, AnNlosRangeIsExcludedAndNamed) {
   EXPECT_EQ(fix->fix.anchors_used, 5);
   EXPECT_LT(after, 0.06) << "expected < 0.06 m, got " << after;
   EXPECT_GT(before, after);
+}
+
+// Seed 2 of positioning_eval's 3d-nlos10 (8 anchors, 10 % of tag exchanges 0.1-1 m long) has an
+// epoch with four long ranges: excluding three anchors fitted the other five 1.49 m from the tag,
+// published as good. Excluding one anchor more also fits, elsewhere: that ambiguity is flagged.
+TEST(CheckedFixTest, NoGoodFixIsFarOffWhenHalfTheRangesAreLong) {
+  sim::SiteParams params;
+  params.anchors = 8;
+  params.three_d = true;
+  params.anchor_samples_min = params.anchor_samples_max = 0;
+  sim::RadioParams radio;
+  radio.tag_nlos_fraction = 0.1;
+  const sim::Simulation sim = sim::SimulateSite(params, {}, radio, 2);
+  std::vector<Eigen::Vector3d> anchors;
+  for (const sim::TruthDevice& d : sim.truth.devices) {
+    if (d.position_m) anchors.push_back(*d.position_m);
+  }
+  const Site site = MakeSite(anchors);
+  CheckOptions check;
+  check.range_sigma_m = kSigma;
+  int fixes = 0, good = 0;
+  double worst = 0;
+  ForEachEpoch(
+      sim, [&](const std::string& tag, const std::vector<AnchorRange>& ranges, int64_t mean_ns) {
+        absl::StatusOr<CheckedFix> fix =
+            SolveCheckedFix(ranges, site, ModeFor(site, TagHeight{}, check), check);
+        if (!fix.ok()) return;
+        ++fixes;
+        if (fix->quality != FixQuality::kGood) return;
+        ++good;
+        worst = std::max(worst, (fix->fix.position_m - *sim.truth.PositionAt(tag, mean_ns)).norm());
+      });
+  ASSERT_GT(fixes, 500);
+  EXPECT_LT(worst, 1.0) << "before: 1.49 m";
+  EXPECT_GT(good, 0.8 * fixes) << "flagging is for the ambiguous few";
 }
 
 TEST(CheckedFixTest, FailingWithoutSpareAnchorsIsSuspect) {

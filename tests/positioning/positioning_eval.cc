@@ -187,9 +187,9 @@ void PrintCases(int seeds, const std::string& only) {
       "range sigma %.3f m; errors horizontal for 2d cases, 3D for 3d cases; "
       "'after' counts only published (good) fixes\n",
       kRangeSigmaM);
-  std::printf("%-20s %4s | %8s %8s %8s | %8s %8s %8s %6s %6s %8s %8s | %8s %6s\n", "case", "seed",
-              "bef RMSE", "bef p95", "bef max", "aft RMSE", "aft p95", "aft max", "flag", "excl",
-              "any max", "med |dz|", "CRLB", "ratio");
+  std::printf("%-20s %4s | %8s %8s %8s | %8s %8s %8s %6s %6s %6s %8s %8s | %8s %6s\n", "case",
+              "seed", "bef RMSE", "bef p95", "bef max", "aft RMSE", "aft p95", "aft max", "fixes",
+              "flag", "excl", "any max", "med |dz|", "CRLB", "ratio");
   for (const Case& c : Cases()) {
     if (!only.empty() && c.name != only) continue;
     for (int seed = 1; seed <= seeds; ++seed) {
@@ -198,10 +198,11 @@ void PrintCases(int seeds, const std::string& only) {
       RunCase(c, seed, true, after);
       const double crlb = CaseCrlb(c, seed);
       std::printf(
-          "%-20s %4d | %8.4f %8.4f %8.4f | %8.4f %8.4f %8.4f %6d %6d %8.4f %8.4f | %8.4f %6.2f\n",
+          "%-20s %4d | %8.4f %8.4f %8.4f | %8.4f %8.4f %8.4f %6d %6d %6d %8.4f %8.4f | %8.4f "
+          "%6.2f\n",
           c.name.c_str(), seed, before.Rmse(), before.Quantile(0.95), before.Quantile(1.0),
-          after.Rmse(), after.Quantile(0.95), after.Quantile(1.0), after.flagged, after.excluded,
-          after.worst_any, after.Median(after.vertical), crlb, after.Rmse() / crlb);
+          after.Rmse(), after.Quantile(0.95), after.Quantile(1.0), after.fixes, after.flagged,
+          after.excluded, after.worst_any, after.Median(after.vertical), crlb, after.Rmse() / crlb);
     }
   }
 }

@@ -235,6 +235,30 @@ absl::StatusOr<CheckedFix> SolveCheckedFix(const std::vector<AnchorRange>& range
                                          apart)});
         }
       }
+      // One anchor more excluded (still redundant): a subset that fits there far from this fix
+      // means the NLOS ranges may be the ones kept, e.g. four of eight long ranges that a
+      // three-anchor exclusion fits by moving the tag.
+      const int deeper = m + 1;
+      if (n + PriorRows(o) - UnknownsOf(o) - deeper >= 1 &&
+          Binomial(n, deeper) <= check.max_subsets) {
+        std::optional<double> far;
+        Combinations(n, deeper, [&](const std::vector<int>& excluded) {
+          if (far) return;
+          absl::StatusOr<Candidate> c = Evaluate(ranges, excluded, site, o, check, z_short);
+          if (!c.ok() || !Acceptable(*c, check)) return;
+          const double apart = (c->fix.position_m - level_best->fix.position_m).norm();
+          if (apart > check.ambiguity_sigmas * level_best->fix.horizontal_sigma_m +
+                          check.ambiguity_floor_m) {
+            far = apart;
+          }
+        });
+        if (far) {
+          return Finish(ranges, *level_best, FixQuality::kSuspect,
+                        {absl::StrFormat("ambiguous: excluding one anchor more fits as well %.2f m "
+                                         "away",
+                                         *far)});
+        }
+      }
       return Finish(ranges, *level_best, FixQuality::kGood, {});
     }
     if (!level_any) break;

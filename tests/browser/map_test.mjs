@@ -75,6 +75,11 @@ try {
     Math.hypot(after[id][0] - before[id][0], after[id][1] - before[id][1]) > 0.3);
   if (moved.length === 0) failures.push(`no tag moved more than 0.3 m in 1.5 s: ${JSON.stringify({ before, after })}`);
   else log(`ok: tags moved: ${moved.join(', ')}`);
+  // run.sh starts the server with --tracking-filter: each tag is drawn at its filtered estimate.
+  const filtered = await page.evaluate(() => [...document.querySelectorAll('#layer-tags g.tag title')]
+    .filter((t) => t.textContent.includes('filtered (')).length);
+  if (filtered !== tags) failures.push(`${filtered} of ${tags} tags show their filtered estimate`);
+  else log(`ok: every tag drawn at its tracking filter's estimate`);
 
   const counter = `td.zone-count[data-zone-id="${zone}"]`;
   const first = await waitFor(page, `zone ${zone} listed with a counter`, 10000,

@@ -60,7 +60,7 @@ walk=("${site[@]}" --tags 3 --anchor-samples 0 --duration 40)
 zone=$(node "$here/pick_zone.mjs" "$work/walk-truth.json")
 
 "$server" --listen 127.0.0.1:0 --http-listen 127.0.0.1:0 --db "$work/uwb.db" \
-  --auth-tokens "$work/tokens.txt" --zone-min-dwell-ms 300 \
+  --auth-tokens "$work/tokens.txt" --zone-min-dwell-ms 300 --tracking-filter \
   --http-floor-plan "$work/plan.svg" --http-floor-plan-origin -1,16 --http-floor-plan-scale 0.05 \
   2>"$work/server.log" &
 pids+=($!)

@@ -281,7 +281,8 @@
         tag = { trail: [] };
         state.tags.set(fix.tag_id, tag);
       }
-      const p = pointOf(fix.position);
+      // With the server's tracking filter on, the tag is drawn at its filtered estimate.
+      const p = pointOf(fix.tracked ? fix.tracked.position : fix.position);
       tag.fix = fix;
       tag.seenMs = now;
       tag.trail.push(p);
@@ -595,6 +596,13 @@
       `residual RMS ${fmt(fix.residual_rms_m, 3)} m, DOP ${fmt(fix.dop, 2)}, ${fix.anchors_used} anchors`,
       `fix time ${clock(nsToMs(fix.time_ns))}, calibration ${fix.calibration_job_id === '0' ? 'none' : `job ${fix.calibration_job_id}`}`,
     ];
+    if (fix.tracked) {
+      const t = fix.tracked;
+      const q = pointOf(t.position);
+      const speed = Math.hypot(t.vx_mps || 0, t.vy_mps || 0, t.vz_mps || 0);
+      lines.push(`filtered (${fmt(q.x, 2)}, ${fmt(q.y, 2)}, ${fmt(q.z, 2)}) m, ±${fmt(t.horizontal_sigma_m, 3)} m, ` +
+        `${fmt(speed, 2)} m/s (drawn)`);
+    }
     if ((fix.excluded_anchor_ids || []).length) lines.push(`excluded: ${fix.excluded_anchor_ids.join(', ')}`);
     for (const r of fix.quality_reasons || []) lines.push(r);
     return lines.join('\n');
@@ -617,7 +625,8 @@
       e.dot.setAttribute('cy', y);
       e.ring.setAttribute('cx', x);
       e.ring.setAttribute('cy', y);
-      e.ring.setAttribute('r', Math.max(0, (tag.fix.horizontal_sigma_m || 0) * k));
+      const sigma = tag.fix.tracked ? tag.fix.tracked.horizontal_sigma_m : tag.fix.horizontal_sigma_m;
+      e.ring.setAttribute('r', Math.max(0, (sigma || 0) * k));
       e.label.setAttribute('x', x + 9);
       e.label.setAttribute('y', y - 8);
       e.title.textContent = describeFix(id, tag.fix);

@@ -50,6 +50,11 @@ function(uwb_strict target)
   # -Wno-restrict: GCC 12 reports false positives inside std::string at -O2 (GCC PR 105329).
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror
                          $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+  # A unity build includes each .cc into one file, so GCC takes a class of a .cc that holds an
+  # anonymous-namespace type for one declared in a header (-Wsubobject-linkage); it is not.
+  if(CMAKE_UNITY_BUILD AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(${target} PRIVATE -Wno-subobject-linkage)
+  endif()
 endfunction()
 
 enable_testing()

@@ -5,6 +5,7 @@
 #include "server/jobs/calibration_jobs.h"
 
 #include <chrono>
+#include <cstdio>
 #include <thread>
 
 #include "client/sim/scenario.h"
@@ -23,13 +24,13 @@ storage::IngestBatch BatchOf(const std::string& gateway, std::vector<RangingSamp
 }
 
 std::unique_ptr<storage::Store> OpenWithJig(const storage::testing::TempDir& dir,
-                                            sim::Simulation* jig) {
+                                            sim::Simulation* jig, int samples_per_pair = 60) {
   storage::StoreOptions options;
   options.path = dir.File("uwb.db");
   auto store = storage::Store::Open(options);
   EXPECT_TRUE(store.ok()) << store.status();
   sim::JigParams params;
-  params.samples_per_pair = 60;
+  params.samples_per_pair = samples_per_pair;
   *jig = sim::SimulateJig(params, {}, {}, 3);
   auto written = (*store)->Write(BatchOf("gw-jig", jig->samples));
   EXPECT_TRUE(written.ok()) << written.status();
@@ -98,10 +99,11 @@ TEST(CalibrationJobsTest, JobsStartedFromTwoThreadsWhileIngestGoesOnAllSucceed) 
   }
 }
 
+// Enough samples that a paper-method job (a swarm search per pair) runs for a while.
 TEST(CalibrationJobsTest, CancelledQueuedAndRunningJobsEndCancelled) {
   storage::testing::TempDir dir;
   sim::Simulation jig;
-  auto store = OpenWithJig(dir, &jig);
+  auto store = OpenWithJig(dir, &jig, 8000);  // one job: ~100 ms
   std::vector<int64_t> started;
   {
     CalibrationJobs jobs(*store, JobsOptions{1, 1});  // one worker: the later ones queue
@@ -110,21 +112,30 @@ TEST(CalibrationJobsTest, CancelledQueuedAndRunningJobsEndCancelled) {
       ASSERT_TRUE(job.ok()) << job.status();
       started.push_back(job->id);
     }
-    // The last is queued behind three paper-method jobs: cancelled before it ran.
+    // The last waits behind three: cancelled before it ran.
     auto cancelled = jobs.Cancel(started.back());
     ASSERT_TRUE(cancelled.ok()) << cancelled.status();
     EXPECT_EQ(cancelled->status, JobStatus::kCancelled);
     EXPECT_EQ(jobs.Cancel(started.back()).status().code(), absl::StatusCode::kFailedPrecondition)
         << "a finished job cannot be cancelled again";
-    // The first, queued or already running: cancelled either way.
+    // The first, once running: its worker stops at the next pair and records it cancelled.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while (store->calibrations().GetJob(started.front())->status == JobStatus::kQueued &&
+           std::chrono::steady_clock::now() < deadline) {
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
+    ASSERT_EQ(store->calibrations().GetJob(started.front())->status, JobStatus::kRunning);
     ASSERT_TRUE(jobs.Cancel(started.front()).ok());
     EXPECT_EQ(WaitFinal(*store, started.front()).status, JobStatus::kCancelled);
-  }  // the runner goes with jobs 2 and 3 queued or running
+  }  // the runner goes with job 2 running or queued and job 3 queued
   for (int64_t id : started) {
     const storage::CalibrationJob job = WaitFinal(*store, id);
     EXPECT_TRUE(storage::IsTerminal(job.status))
         << "job " << id << " left " << storage::JobStatusName(job.status);
   }
+  const storage::CalibrationJob second = WaitFinal(*store, started[1]);
+  std::printf("second job: %s after %.0f ms\n", storage::JobStatusName(second.status).c_str(),
+              second.started_ns ? (*second.finished_ns - *second.started_ns) * 1e-6 : 0.0);
 }
 
 }  // namespace

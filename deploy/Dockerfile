@@ -12,8 +12,9 @@ RUN apt-get update -qq \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY . .
-# Only the three binaries: the tests run in CI on the host, not in the image build.
-RUN cmake -S . -B /build -DCMAKE_BUILD_TYPE=Release >/dev/null \
+# Only the three binaries: the tests run in CI on the host, not in the image build. One
+# translation unit per folder of sources (unity): about half the compile time.
+RUN cmake -S . -B /build -DCMAKE_BUILD_TYPE=Release -DCMAKE_UNITY_BUILD=ON >/dev/null \
  && cmake --build /build -j"$(nproc)" --target uwb-server uwbctl uwb-sim \
  && strip /build/server/uwb-server /build/client/uwbctl /build/client/uwb-sim
 

@@ -32,6 +32,12 @@ std::optional<storage::TrackedPosition> TrackedAt(positioning::TrackingFilter& f
   std::optional<positioning::TrackedFix> t =
       filter.Update(time_ns, ranges, mode, good ? &checked : nullptr);
   if (!t) return std::nullopt;
+  // Never expected; but the store refuses a batch holding a non-finite estimate, and the fix
+  // must not be lost with it: such an estimate is left out.
+  if (!t->position_m.allFinite() || !t->velocity_mps.allFinite() ||
+      !std::isfinite(t->horizontal_sigma_m) || !std::isfinite(t->vertical_sigma_m)) {
+    return std::nullopt;
+  }
   storage::TrackedPosition out;
   out.x_m = t->position_m.x();
   out.y_m = t->position_m.y();

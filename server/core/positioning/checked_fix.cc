@@ -225,10 +225,11 @@ absl::StatusOr<CheckedFix> SolveCheckedFix(const std::vector<AnchorRange>& range
     if (level_best) {
       // Another subset that fits as well but puts the tag elsewhere: which ranges are NLOS is
       // not identifiable from these ranges, so neither fix is good.
+      const double ambiguous_beyond_m =
+          check.ambiguity_sigmas * level_best->fix.horizontal_sigma_m + check.ambiguity_floor_m;
       for (const Candidate& c : acceptable) {
         const double apart = (c.fix.position_m - level_best->fix.position_m).norm();
-        if (apart >
-            check.ambiguity_sigmas * level_best->fix.horizontal_sigma_m + check.ambiguity_floor_m) {
+        if (apart > ambiguous_beyond_m) {
           return Finish(ranges, *level_best, FixQuality::kSuspect,
                         {absl::StrFormat("ambiguous: another anchor subset fits as well %.2f m "
                                          "away",
@@ -237,7 +238,8 @@ absl::StatusOr<CheckedFix> SolveCheckedFix(const std::vector<AnchorRange>& range
       }
       // One anchor more excluded (still redundant): a subset that fits there far from this fix
       // means the NLOS ranges may be the ones kept, e.g. four of eight long ranges that a
-      // three-anchor exclusion fits by moving the tag.
+      // three-anchor exclusion fits by moving the tag. (Beyond max_subsets, as with many
+      // anchors, the test is not made: there a wrong subset has far more ranges to fit.)
       const int deeper = m + 1;
       if (n + PriorRows(o) - UnknownsOf(o) - deeper >= 1 &&
           Binomial(n, deeper) <= check.max_subsets) {
@@ -247,10 +249,7 @@ absl::StatusOr<CheckedFix> SolveCheckedFix(const std::vector<AnchorRange>& range
           absl::StatusOr<Candidate> c = Evaluate(ranges, excluded, site, o, check, z_short);
           if (!c.ok() || !Acceptable(*c, check)) return;
           const double apart = (c->fix.position_m - level_best->fix.position_m).norm();
-          if (apart > check.ambiguity_sigmas * level_best->fix.horizontal_sigma_m +
-                          check.ambiguity_floor_m) {
-            far = apart;
-          }
+          if (apart > ambiguous_beyond_m) far = apart;
         });
         if (far) {
           return Finish(ranges, *level_best, FixQuality::kSuspect,

@@ -2,9 +2,11 @@
 // .tracking_filter) every fix of a simulated walk, streamed over gRPC, carries the filter's
 // estimate beside the raw fix — on WatchPositions, in the stored track (GetTrack) — and the
 // estimate is nearer the truth than the raw fixes; without the flag no fix carries one.
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <thread>
 
 #include "client/gateway_stream.h"
 #include "client/sim/scenario.h"
@@ -50,6 +52,8 @@ std::map<std::string, std::vector<v1::TagPosition>> StreamAndRead(
   auto positioning = v1::Positioning::NewStub(*client::MakeChannel(viewer));
   grpc::ClientContext watch_context;
   client::AttachToken(viewer, watch_context);
+  // Bounds the watch below if it saw fewer fixes than expected (the test then fails, not hangs).
+  watch_context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
   auto watch = positioning->WatchPositions(&watch_context, {});
   {
     client::GatewayOptions options;
@@ -64,6 +68,12 @@ std::map<std::string, std::vector<v1::TagPosition>> StreamAndRead(
     watched->push_back(p);
   }
   watch_context.TryCancel();
+  // The stream is acknowledged before the tracker has solved every round: wait for all of them
+  // (the last by its deadline), then for their storage, before the track is read.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (server->tracker().stats().fixes < rounds && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
   server->tracker().FlushStore();
   std::map<std::string, std::vector<v1::TagPosition>> tracks;
   for (const auto& [tag, path] : walk.truth.trajectories) {

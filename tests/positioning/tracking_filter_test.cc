@@ -1,10 +1,12 @@
 #include "server/core/positioning/tracking_filter.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <vector>
 
 #include "gtest/gtest.h"
+#include "tests/positioning/tracking_run.h"
 
 namespace uwb::positioning {
 namespace {
@@ -47,6 +49,15 @@ CheckedFix RawFix(const std::vector<AnchorRange>& ranges, const FixOptions& mode
   absl::StatusOr<CheckedFix> fix = SolveCheckedFix(ranges, site, mode, check);
   EXPECT_TRUE(fix.ok()) << fix.status();
   return *fix;
+}
+
+// `epochs` epochs of a tag standing at `at`, from time 0: the track converges there.
+void StandStill(TrackingFilter& filter, const Eigen::Vector3d& at, std::mt19937& rng, int epochs) {
+  for (int k = 0; k < epochs; ++k) {
+    const std::vector<AnchorRange> ranges = RangesAt(at, rng);
+    const CheckedFix raw = RawFix(ranges);
+    ASSERT_TRUE(filter.Update(k * kEpochNs, ranges, Plane(), &raw));
+  }
 }
 
 TEST(TrackingFilterTest, NothingBeforeAFixStartsTheTrack) {
@@ -96,11 +107,7 @@ TEST(TrackingFilterTest, AnNlosRangeFailsTheGateAndDoesNotMoveTheTrack) {
   TrackingFilter filter(options);
   std::mt19937 rng(3);
   const Eigen::Vector3d at(8, 6, 0);
-  for (int k = 0; k < 30; ++k) {
-    const std::vector<AnchorRange> ranges = RangesAt(at, rng);
-    const CheckedFix raw = RawFix(ranges);
-    ASSERT_TRUE(filter.Update(k * kEpochNs, ranges, Plane(), &raw));
-  }
+  StandStill(filter, at, rng, 30);
   // An epoch without a checked fix (none was good): the gate alone finds the blocked range.
   const std::vector<AnchorRange> blocked = RangesAt(at, rng, /*nlos_excess_on_first=*/0.5);
   std::optional<TrackedFix> t = filter.Update(30 * kEpochNs, blocked, Plane(), nullptr);
@@ -184,6 +191,47 @@ TEST(TrackingFilterTest, ATurnIsFollowed) {
     }
   }
   EXPECT_GE(manoeuvres, 1);
+}
+
+// On the simulator, tags walking random waypoints (a turn at each, at any moment between
+// epochs): at 2 m/s with 10 % NLOS the track is nearer the truth than the raw fixes on every
+// seed, and running at 5 m/s in line of sight it is on average. Each turn is a change of
+// velocity the track takes on (its ranges are short of the old prediction, which a blocked path
+// never makes), not epochs refused until it restarts. tracking_eval prints the whole table.
+TEST(TrackingFilterTest, TurnsAtRandomWaypointsAreFollowed) {
+  TrackingOptions options;
+  options.range_sigma_m = kTrackingRangeSigmaM;
+  for (uint64_t seed = 1; seed <= 5; ++seed) {
+    const TrackingRun walk = RunTracking(false, 2.0, 0.1, 30, seed, options);
+    EXPECT_LT(walk.filtered.Rmse(), walk.raw.Rmse()) << "seed " << seed;
+  }
+  double ratio_sum = 0;
+  for (uint64_t seed = 1; seed <= 5; ++seed) {
+    const TrackingRun run = RunTracking(false, 5.0, 0.0, 30, seed, options);
+    ratio_sum += run.filtered.Rmse() / run.raw.Rmse();
+  }
+  EXPECT_LT(ratio_sum / 5, 1.0);
+}
+
+// With several ranges blocked the checked fix can leave out a good range and keep a blocked
+// one. A track that knows the position better than one range does tells them apart: the
+// blocked range is refused, the good one used.
+TEST(TrackingFilterTest, ATightTrackOverrulesAFixThatExcludedAGoodRange) {
+  TrackingOptions options;
+  options.range_sigma_m = kSigmaM;
+  TrackingFilter filter(options);
+  std::mt19937 rng(17);
+  const Eigen::Vector3d at(9, 5, 0);
+  StandStill(filter, at, rng, 30);
+  const std::vector<AnchorRange> blocked = RangesAt(at, rng, /*nlos_excess_on_first=*/0.4);
+  CheckedFix wrong = RawFix(RangesAt(at, rng));
+  wrong.excluded_anchors = {"A1"};  // a good range; A0, blocked, kept
+  std::optional<TrackedFix> t = filter.Update(30 * kEpochNs, blocked, Plane(), &wrong);
+  ASSERT_TRUE(t);
+  EXPECT_EQ(t->gated_anchors, std::vector<std::string>{"A0"});
+  EXPECT_EQ(t->ranges_used, 5);
+  EXPECT_FALSE(t->refused);
+  EXPECT_LT((t->position_m - at).head<2>().norm(), 0.03);
 }
 
 TEST(TrackingFilterTest, TwoDimensionalTrackStaysAtTheTagHeight) {

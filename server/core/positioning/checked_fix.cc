@@ -25,16 +25,24 @@ struct Candidate {
 // Standard normal upper quantile by bisection on erfc. 80 erfc calls cost microseconds, more
 // than a fix: the last confidence asked for is remembered per thread.
 double NormalQuantile(double confidence) {
-  thread_local double cached_confidence = -1, cached = 0;
-  if (confidence == cached_confidence) return cached;
+  // A few confidences are in use at once (the fix checks', the tracking filter's): remember
+  // each, so a bisection of 80 erfc runs once per confidence, not per call.
+  struct Cached {
+    double confidence = -1, quantile = 0;
+  };
+  thread_local Cached cache[4];
+  thread_local int next = 0;
+  for (const Cached& c : cache) {
+    if (c.confidence == confidence) return c.quantile;
+  }
   double lo = 0, hi = 10;
   for (int k = 0; k < 80; ++k) {
     const double mid = (lo + hi) / 2;
     (0.5 * std::erfc(mid / std::sqrt(2.0)) > 1 - confidence ? lo : hi) = mid;
   }
-  cached_confidence = confidence;
-  cached = (lo + hi) / 2;
-  return cached;
+  cache[next] = {confidence, (lo + hi) / 2};
+  next = (next + 1) % 4;
+  return (lo + hi) / 2;
 }
 
 // How far beyond the anchors' box. Anchors spanning little height say nothing of the tag's z

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "Eigen/Dense"
 
@@ -24,24 +25,62 @@ void TrackingFilter::Start(int64_t time_ns, const Fix& raw, const FixOptions& mo
   p_.topLeftCorner<3, 3>() =
       known ? raw.covariance_m2 : Eigen::Matrix3d::Identity() * std::pow(0.1, 2);
   if (mode.dimensions == Dimensions::k2D) p_(2, 2) = std::pow(kPlaneHeightSigmaM, 2);
-  // Nothing is known of the velocity yet but that it is below the speed gate.
+  // Nothing is known of the velocity yet but that it is below the speed gate, nor whether the
+  // tag is walking steadily or turning.
   p_.bottomRightCorner<3, 3>() =
       Eigen::Matrix3d::Identity() * std::pow(options_.max_speed_mps / 3, 2);
+  for (Model& m : models_) m = {x_, p_, 0.5};
 }
 
-void TrackingFilter::Predict(double dt_s) {
+void TrackingFilter::MixAndPredict(double dt_s) {
   if (dt_s <= 0) return;
-  Matrix6 f = Matrix6::Identity();
-  f.topRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * dt_s;
-  const double q = options_.accel_sigma_mps2 * options_.accel_sigma_mps2;
-  Matrix6 noise = Matrix6::Zero();
-  const Eigen::Matrix3d i3 = Eigen::Matrix3d::Identity();
-  noise.topLeftCorner<3, 3>() = i3 * (q * dt_s * dt_s * dt_s / 3);
-  noise.topRightCorner<3, 3>() = i3 * (q * dt_s * dt_s / 2);
-  noise.bottomLeftCorner<3, 3>() = i3 * (q * dt_s * dt_s / 2);
-  noise.bottomRightCorner<3, 3>() = i3 * (q * dt_s);
-  x_ = f * x_;
-  p_ = f * p_ * f.transpose() + noise;
+  // The chance of leaving each model within dt, from its mean sojourn.
+  const double leave[2] = {-std::expm1(-dt_s / options_.steady_sojourn_s),
+                           -std::expm1(-dt_s / options_.manoeuvre_sojourn_s)};
+  auto transition = [&](int from, int to) { return from == to ? 1 - leave[from] : leave[from]; };
+  const double accel[2] = {options_.accel_sigma_mps2, options_.manoeuvre_accel_sigma_mps2};
+  Model next[2];
+  for (int to = 0; to < 2; ++to) {
+    Model& m = next[to];
+    for (int from = 0; from < 2; ++from)
+      m.probability += transition(from, to) * models_[from].probability;
+    if (m.probability <= 0) m.probability = 1e-12;  // keep both models alive
+    m.x.setZero();
+    double w[2];
+    for (int from = 0; from < 2; ++from) {
+      w[from] = transition(from, to) * models_[from].probability / m.probability;
+      m.x += w[from] * models_[from].x;
+    }
+    m.p.setZero();
+    for (int from = 0; from < 2; ++from) {
+      const Vector6 spread = models_[from].x - m.x;
+      m.p += w[from] * (models_[from].p + spread * spread.transpose());
+    }
+    // Constant velocity over dt with white acceleration of this model's density.
+    Matrix6 f = Matrix6::Identity();
+    f.topRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * dt_s;
+    const double q = accel[to] * accel[to];
+    const Eigen::Matrix3d i3 = Eigen::Matrix3d::Identity();
+    Matrix6 noise;
+    noise << i3 * (q * dt_s * dt_s * dt_s / 3), i3 * (q * dt_s * dt_s / 2),
+        i3 * (q * dt_s * dt_s / 2), i3 * (q * dt_s);
+    m.x = f * m.x;
+    m.p = f * m.p * f.transpose() + noise;
+  }
+  models_[0] = next[0];
+  models_[1] = next[1];
+  Combine();
+}
+
+void TrackingFilter::Combine() {
+  const double total = models_[0].probability + models_[1].probability;
+  x_.setZero();
+  for (const Model& m : models_) x_ += (m.probability / total) * m.x;
+  p_.setZero();
+  for (const Model& m : models_) {
+    const Vector6 spread = m.x - x_;
+    p_ += (m.probability / total) * (m.p + spread * spread.transpose());
+  }
 }
 
 TrackedFix TrackingFilter::Output() const {
@@ -75,45 +114,80 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
       return out;
     }
   }
-  Predict(dt_s);
+  MixAndPredict(dt_s);
   if (dt_s > 0) time_ns_ = time_ns;
   const Vector6 predicted_x = x_;
   const Matrix6 predicted_p = p_;
+  const Model predicted[2] = {models_[0], models_[1]};
   TrackedFix out;
-  // Ranges the checked fix found inconsistent are left out; the others face the gate.
-  std::vector<const AnchorRange*> candidates;
+  // Ranges the checked fix found inconsistent are left out unless the prediction, when it
+  // knows the position better than one range does, accounts for them: with several NLOS
+  // ranges the fix can exclude a good one and keep a blocked one, and the track then tells them
+  // apart. The others face the gate.
+  std::vector<const AnchorRange*> candidates, excluded;
   for (const AnchorRange& r : ranges) {
-    if (checked != nullptr && std::binary_search(checked->excluded_anchors.begin(),
-                                                 checked->excluded_anchors.end(), r.anchor_id)) {
-      out.gated_anchors.push_back(r.anchor_id);
-    } else {
-      candidates.push_back(&r);
-    }
+    const bool out_of_fix =
+        checked != nullptr && std::binary_search(checked->excluded_anchors.begin(),
+                                                 checked->excluded_anchors.end(), r.anchor_id);
+    (out_of_fix ? excluded : candidates).push_back(&r);
   }
   // Every range against the prediction first, so one NLOS range cannot drag the state before
   // the others are judged.
   const double r2 = options_.range_sigma_m * options_.range_sigma_m;
-  std::vector<const AnchorRange*> passed, gated;
+  std::vector<const AnchorRange*> passed, gated, left_out;
+  int short_of_prediction = 0;  // gated ranges shorter than predicted
   auto gate = [&] {
     passed.clear();
     gated.clear();
-    for (const AnchorRange* r : candidates) {
+    left_out.clear();
+    short_of_prediction = 0;
+    auto judge = [&](const AnchorRange* r, bool out_of_fix) {
       const Eigen::Vector3d d = x_.head<3>() - r->anchor_m;
       const double predicted = d.norm();
-      if (predicted < 1e-6) continue;
+      if (predicted < 1e-6) return;
       const Eigen::Vector3d u = d / predicted;
-      const double s = u.dot(p_.topLeftCorner<3, 3>() * u) + r2;
-      const bool inside = std::abs(r->range_m - predicted) <= options_.gate_sigma * std::sqrt(s);
-      (inside ? passed : gated).push_back(r);
-    }
+      const double along = u.dot(p_.topLeftCorner<3, 3>() * u);
+      const bool inside =
+          std::abs(r->range_m - predicted) <= options_.gate_sigma * std::sqrt(along + r2);
+      if (!out_of_fix) {
+        (inside ? passed : gated).push_back(r);
+        if (!inside && r->range_m < predicted) ++short_of_prediction;
+      } else {
+        (inside && along <= r2 ? passed : left_out).push_back(r);
+      }
+    };
+    for (const AnchorRange* r : candidates) judge(r, false);
+    for (const AnchorRange* r : excluded) judge(r, true);
   };
   gate();
-  // Ranges refused while the checked fix (which left its NLOS anchors out) is far from the
-  // prediction: the tag manoeuvred, and the ranges that still pass would drag the track along
-  // the old velocity. Widen the whole state — the velocity learns the turn through the cross
-  // terms — until the fix is about one sigma per coordinate away, and judge the ranges again.
   const int k = mode.dimensions == Dimensions::k2D ? 2 : 3;
-  if (!gated.empty() && raw != nullptr && raw->position_m.allFinite()) {
+  // Ranges jointly against the prediction: the normalised innovation squared, with the
+  // prediction's covariance shared between them. Each range within its gate, together they
+  // may still say the prediction is off (a turn shows as every range a little off) or that one
+  // of them is blocked (a wide gate lets NLOS through).
+  auto nis = [&](const std::vector<const AnchorRange*>& set) {
+    const int n = static_cast<int>(set.size());
+    Eigen::MatrixXd h(n, 3);
+    Eigen::VectorXd innovation(n);
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector3d d = x_.head<3>() - set[i]->anchor_m;
+      h.row(i) = d.normalized().transpose();
+      innovation(i) = set[i]->range_m - d.norm();
+    }
+    const Eigen::MatrixXd s =
+        h * p_.topLeftCorner<3, 3>() * h.transpose() + Eigen::MatrixXd::Identity(n, n) * r2;
+    return innovation.dot(s.ldlt().solve(innovation));
+  };
+  auto inconsistent = [&](const std::vector<const AnchorRange*>& set) {
+    return !set.empty() && nis(set) > ChiSquareQuantile(static_cast<int>(set.size()),
+                                                        options_.manoeuvre_confidence);
+  };
+  // Ranges refused, or disagreeing together, beside a good checked fix (which left its NLOS
+  // anchors out) far from the prediction: the tag manoeuvred, and the ranges that still pass
+  // would drag the track along the old velocity. Add the turn to the prediction's covariance
+  // and judge the ranges again.
+  const bool passed_disagree = inconsistent(passed);
+  if ((!gated.empty() || passed_disagree) && raw != nullptr && raw->position_m.allFinite()) {
     Eigen::Matrix3d c = p_.topLeftCorner<3, 3>();
     if (raw->covariance_m2.allFinite()) {
       c += raw->covariance_m2;
@@ -127,44 +201,109 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
     // off: refused, and after restart_after_refused such epochs the track restarts.
     const double speed = x_.tail<3>().head(k).norm();
     const double since_s = static_cast<double>(time_ns - updated_ns_) * 1e-9;  // refused ones too
+    const double speed_sigma = std::sqrt(p_.bottomRightCorner<3, 3>().topLeftCorner(k, k).trace());
     const double reachable_m =
-        (2 * speed + options_.max_accel_mps2 * since_s) * since_s + 3 * std::sqrt(c.trace());
-    if (std::isfinite(d2) && d2 > ChiSquareQuantile(k, options_.manoeuvre_confidence) &&
+        (2 * speed + 3 * speed_sigma + options_.max_accel_mps2 * since_s) * since_s +
+        3 * std::sqrt(c.trace());
+    // Most ranges refused beside a good fix is the same evidence as a far fix; so is a range
+    // refused for being short: a blocked path only ever lengthens a range, so a short one says
+    // the prediction is off, not the range.
+    const bool ranges_say_moved =
+        2 * gated.size() > candidates.size() || short_of_prediction > 0 || passed_disagree;
+    if (std::isfinite(d2) &&
+        (d2 > ChiSquareQuantile(k, options_.manoeuvre_confidence) || ranges_say_moved) &&
         d.norm() <= reachable_m) {
-      p_ *= d2 / k;
+      // A turn is a change of velocity at some moment since the last epoch used: add one that
+      // explains the offset. The position is widened to the offset; with the moment uniform
+      // over the interval the position moves by the change times since/2 on average (variance
+      // since^2/3, correlation sqrt(3)/2 with the change), so the update that brings the
+      // position to the fix turns the velocity with it and leaves it uncertain by half the
+      // change, which the next epochs settle. The change is held to what a reversal of the
+      // current speed allows: a noisy fix is not a fast turn.
+      const double kick_s = std::max(since_s, 1e-3);
+      const double position_var = d.squaredNorm() / k;
+      const double reversal = 2 * (speed + speed_sigma) + options_.max_accel_mps2 * kick_s;
+      const double velocity_var =
+          std::min(3 * position_var / (kick_s * kick_s), reversal * reversal / k);
+      const double covariance = std::sqrt(0.75 * position_var * velocity_var);
+      Matrix6 kick = Matrix6::Zero();
+      for (int c = 0; c < k; ++c) {
+        kick(c, c) = position_var;
+        kick(c, 3 + c) = kick(3 + c, c) = covariance;
+        kick(3 + c, 3 + c) = velocity_var;
+      }
+      p_ += kick;
+      for (Model& m : models_) m.p += kick;
       out.manoeuvre = true;
       gate();
     }
   }
-  for (const AnchorRange* r : gated) out.gated_anchors.push_back(r->anchor_id);
-  const bool enough = passed.size() >= 2 && 2 * passed.size() >= candidates.size();
-  if (enough) {
-    // Sequential scalar updates, each linearised at the state the previous one left.
-    auto update = [&](const Eigen::Matrix<double, 1, 6>& h, double innovation, double variance) {
-      const double s = (h * p_ * h.transpose())(0, 0) + variance;
-      const Vector6 gain = p_ * h.transpose() / s;
-      x_ += gain * innovation;
-      // Joseph form: stays symmetric positive definite in floating point.
-      const Matrix6 a = Matrix6::Identity() - gain * h;
-      p_ = a * p_ * a.transpose() + gain * variance * gain.transpose();
-    };
-    for (const AnchorRange* r : passed) {
-      const Eigen::Vector3d d = x_.head<3>() - r->anchor_m;
-      const double predicted = d.norm();
-      if (predicted < 1e-6) continue;
-      Eigen::Matrix<double, 1, 6> h = Eigen::Matrix<double, 1, 6>::Zero();
-      h.head<3>() = (d / predicted).transpose();
-      update(h, r->range_m - predicted, r2);
+  // Passed ranges that do not agree with each other and the prediction: leave out the one whose
+  // removal agrees best, while the rest keep a spare range; if they still disagree the epoch is
+  // not used.
+  bool agree = true;
+  while (inconsistent(passed)) {
+    if (static_cast<int>(passed.size()) <= k + 1) {
+      agree = false;
+      break;
     }
+    size_t worst = 0;
+    double best_nis = std::numeric_limits<double>::infinity();
+    for (size_t i = 0; i < passed.size(); ++i) {
+      std::vector<const AnchorRange*> rest = passed;
+      rest.erase(rest.begin() + static_cast<std::ptrdiff_t>(i));
+      const double v = nis(rest);
+      if (v < best_nis) best_nis = v, worst = i;
+    }
+    gated.push_back(passed[worst]);
+    passed.erase(passed.begin() + static_cast<std::ptrdiff_t>(worst));
+  }
+  for (const AnchorRange* r : left_out) out.gated_anchors.push_back(r->anchor_id);
+  for (const AnchorRange* r : gated) out.gated_anchors.push_back(r->anchor_id);
+  const bool enough = agree && passed.size() >= 2 && 2 * passed.size() >= candidates.size();
+  if (enough) {
     std::optional<HeightPrior> height = mode.height_prior;
     if (mode.dimensions == Dimensions::k2D) {
       height = HeightPrior{mode.tag_height_m, kPlaneHeightSigmaM};
     }
-    if (height) {
-      Eigen::Matrix<double, 1, 6> h = Eigen::Matrix<double, 1, 6>::Zero();
-      h(2) = 1;
-      update(h, height->height_m - x_(2), height->sigma_m * height->sigma_m);
+    // Each model takes the same ranges; how well its prediction explained them (the log of the
+    // innovations' likelihood) reweighs it.
+    double log_likelihood[2] = {0, 0};
+    for (int j = 0; j < 2; ++j) {
+      Model& m = models_[j];
+      // Sequential scalar updates, each linearised at the state the previous one left.
+      auto update = [&](const Eigen::Matrix<double, 1, 6>& h, double innovation, double variance) {
+        const Vector6 ph = m.p * h.transpose();
+        const double s = h.dot(ph) + variance;
+        log_likelihood[j] -= 0.5 * (innovation * innovation / s + std::log(s));
+        m.x += ph * (innovation / s);
+        // The short form, kept symmetric: a scalar update with a positive variance keeps the
+        // covariance positive definite, and it is six times cheaper than Joseph's.
+        m.p -= ph * ph.transpose() / s;
+        m.p = 0.5 * (m.p + m.p.transpose()).eval();
+      };
+      for (const AnchorRange* r : passed) {
+        const Eigen::Vector3d d = m.x.head<3>() - r->anchor_m;
+        const double predicted_m = d.norm();
+        if (predicted_m < 1e-6) continue;
+        Eigen::Matrix<double, 1, 6> h = Eigen::Matrix<double, 1, 6>::Zero();
+        h.head<3>() = (d / predicted_m).transpose();
+        update(h, r->range_m - predicted_m, r2);
+      }
+      if (height) {
+        Eigen::Matrix<double, 1, 6> h = Eigen::Matrix<double, 1, 6>::Zero();
+        h(2) = 1;
+        update(h, height->height_m - m.x(2), height->sigma_m * height->sigma_m);
+      }
     }
+    const double best = std::max(log_likelihood[0], log_likelihood[1]);
+    for (int j = 0; j < 2; ++j) {
+      models_[j].probability *= std::exp(log_likelihood[j] - best);
+      models_[j].probability = std::max(models_[j].probability, 1e-12);
+    }
+    const double total = models_[0].probability + models_[1].probability;
+    for (Model& m : models_) m.probability /= total;
+    Combine();
   }
   const bool too_fast = x_.tail<3>().norm() > options_.max_speed_mps;
   if ((too_fast || !enough) && out.manoeuvre) {
@@ -183,6 +322,8 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
   if (!enough || too_fast || !x_.allFinite()) {
     x_ = predicted_x;
     p_ = predicted_p;
+    models_[0] = predicted[0];
+    models_[1] = predicted[1];
     ++refused_in_a_row_;
     TrackedFix refused = Output();
     refused.refused = true;

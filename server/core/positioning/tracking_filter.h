@@ -1,15 +1,25 @@
-// A per-tag tracking filter: an extended Kalman filter on the ranges of each epoch with a
-// constant-velocity model (position and velocity, white acceleration noise). Between epochs it
-// predicts; at an epoch it updates with the ranges that pass their innovation gate — a range
-// longer than the prediction allows is a blocked direct path (NLOS) and is left out, as are the
-// anchors the epoch's checked fix excluded — and with the tag's height as a pseudo-measurement
-// where the site cannot see z. A checked fix too far from the prediction for its covariance
-// means the tag manoeuvred (turned, stopped): the prediction's covariance is widened to match
-// before the update, so a turn is followed within an epoch instead of being gated away. An
-// epoch that would move the tag faster than `max_speed_mps`, or whose ranges mostly fail the
-// gate, is not used; after a gap, or several refused epochs, the track restarts from the
-// epoch's own fix. Its output is the filtered position with its covariance, beside the raw fix.
-// Pure; one instance per tag; not thread-safe.
+// A per-tag tracking filter: an extended Kalman filter on the ranges of each epoch with
+// constant-velocity models (position and velocity, white acceleration noise) mixed as an
+// interacting multiple model: a steady one with little acceleration, which smooths a walk, and a
+// manoeuvring one with much; each epoch's ranges say how likely each is, and the estimate is
+// their mixture. Between epochs it predicts; at an epoch it updates with the ranges that pass
+// their innovation gate, and with the tag's height as a pseudo-measurement where the site cannot
+// see z.
+//  - A range longer than the prediction allows is a blocked direct path (NLOS) and is left out,
+//    as are the anchors the epoch's checked fix excluded, unless a tight prediction accounts for
+//    them (with several blocked ranges the fix can exclude a good one). Ranges that each pass
+//    but together disagree with the prediction lose the one that disagrees most while a spare
+//    range remains.
+//  - A manoeuvre (turn, stop) shows as a checked fix far from the prediction, most ranges
+//    refused, or a range refused for being short (a blocked path only lengthens a range): a
+//    change of velocity of the size that explains the fix is added to the prediction's
+//    covariance before the ranges are judged again, so the turn is followed within an epoch and
+//    the velocity turns with it.
+//  - An epoch that would move the tag faster than `max_speed_mps`, or whose ranges mostly fail,
+//    is not used (the prediction is served); after a gap, or several refused epochs, the track
+//    restarts from the epoch's own fix.
+// Its output is the filtered position with its covariance, beside the raw fix. Pure; one
+// instance per tag; not thread-safe.
 #pragma once
 
 #include <cstdint>
@@ -23,10 +33,14 @@
 namespace uwb::positioning {
 
 struct TrackingOptions {
-  // Spectral density of the white acceleration, as its 1-sigma over a second (m/s^2): how much
-  // steady motion wanders. Low, so that a walk is smoothed; turns and stops are larger and are
-  // caught by the manoeuvre test instead (tracking_eval: 0.2 beats 0.3-1 at every speed).
+  // Spectral density of the white acceleration, as its 1-sigma over a second (m/s^2), of the
+  // steady model: how much a walk wanders. Low, so that a walk is smoothed.
   double accel_sigma_mps2 = 0.2;
+  // The same for the manoeuvring model: a turn or a stop, up to a reversal within a second.
+  double manoeuvre_accel_sigma_mps2 = 3;
+  // Mean time spent in each model before switching (the models' Markov chain).
+  double steady_sojourn_s = 5;
+  double manoeuvre_sojourn_s = 0.5;
   double range_sigma_m = 0.023;   // the ranging noise (1 sigma)
   double gate_sigma = 3.0;        // a range whose innovation exceeds this many sigmas is refused
   double max_speed_mps = 10;      // an epoch implying a faster move is refused
@@ -67,8 +81,14 @@ class TrackingFilter {
  private:
   using Vector6 = Eigen::Matrix<double, 6, 1>;
   using Matrix6 = Eigen::Matrix<double, 6, 6>;
+  struct Model {
+    Vector6 x = Vector6::Zero();
+    Matrix6 p = Matrix6::Zero();
+    double probability = 0;
+  };
   void Start(int64_t time_ns, const Fix& raw, const FixOptions& mode);
-  void Predict(double dt_s);
+  void MixAndPredict(double dt_s);
+  void Combine();  // x_, p_ from the models
   TrackedFix Output() const;
 
   const TrackingOptions options_;
@@ -76,7 +96,8 @@ class TrackingFilter {
   int64_t time_ns_ = 0;     // of the state
   int64_t updated_ns_ = 0;  // of the last epoch used
   int refused_in_a_row_ = 0;
-  Vector6 x_ = Vector6::Zero();  // x, y, z, vx, vy, vz
+  Model models_[2];              // steady, manoeuvring
+  Vector6 x_ = Vector6::Zero();  // their mixture: x, y, z, vx, vy, vz
   Matrix6 p_ = Matrix6::Zero();
 };
 

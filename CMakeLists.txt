@@ -67,3 +67,8 @@ add_subdirectory(tests)
 if(UWB_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
+
+# Every program the test command runs — the tests, the binaries they start, the soak, the fuzz
+# targets — and none of the benchmarks or evaluation programs: what the sanitizer builds need.
+get_property(uwb_test_programs GLOBAL PROPERTY UWB_TEST_PROGRAMS)
+add_custom_target(test_programs DEPENDS ${uwb_test_programs} uwb-server uwbctl uwb-sim)

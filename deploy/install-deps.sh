@@ -14,6 +14,7 @@ packages=(
   libcpp-httplib-dev python3-prometheus-client
   libnghttp2-dev
   clang libclang-rt-14-dev
+  dpkg-dev
   chromium
 )
 # The browser test (tests/browser) drives chromium with playwright-core from npm; a machine

@@ -2,13 +2,19 @@
 # Sanitizer builds of the test suite, as the test command (deploy/test.sh) runs them.
 #   deploy/sanitize.sh configure address|thread DIR   configure DIR with clang
 #   deploy/sanitize.sh test DIR                       run DIR's tests under its sanitizer
-# address: every target under ASan+UBSan, with the fuzz targets (UWB_FUZZ=ON); the whole
-# suite runs. thread: every target under TSan; build the target tsan_tests and only those
-# concurrency tests run: the store's writer thread and reader pool, the tracker with its queue,
-# fix history writer and watchers, the zone monitor with its listeners, calibration jobs on their
-# workers while ingest commits (tsan_tests below). The
-# Debian libraries (gRPC, Abseil, SQLite) are not instrumented: a report is in our code or at
-# its boundary. Any report fails the test that produced it (halt_on_error; ASan also reports leaks).
+# address: every test program under ASan+UBSan, with the fuzz targets (UWB_FUZZ=ON); build the
+# target test_programs (not the benchmarks) and the whole suite runs. thread: every target under
+# TSan; build the target tsan_tests and those run: every test whose threads meet — the store's
+# writer thread and reader pool, the tracker with its queue, fix history writer and watchers, the
+# zone monitor with its listeners, calibration jobs on their workers and the PSO's threads, and
+# all that meets through gRPC, HTTP and MQTT: ingest streams, position and job watches,
+# reconnecting gateway clients, the real uwb-server stopped and restarted, the push feed, the
+# MQTT publisher against a real broker. The Debian libraries (gRPC, Abseil, SQLite) are not
+# instrumented, so a report is in our code or at its boundary, with one exception made good:
+# gRPC hands a call's state between threads under absl::Mutex, which TSan cannot see in
+# Debian's build, so configure builds Abseil's synchronization library under TSan from Debian's
+# own source (deploy/tsan-abseil.sh) and the tests load it in place of Debian's. Any report
+# fails the test that produced it (halt_on_error; ASan also reports leaks).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -19,12 +25,6 @@ cd "$(dirname "$0")/.."
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:detect_stack_use_after_return=0:quarantine_size_mb=16}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1:ignore_noninstrumented_modules=1:suppressions=$PWD/deploy/tsan.supp}
-# Not the tests whose threads meet through gRPC's callback API (ingest streams, watch RPCs, the
-# gateway client): Debian's gRPC is not instrumented, so the ordering its core gives a
-# reactor's callbacks is invisible to TSan, and every such test reports races in gRPC's own
-# hand-over (measured: 45 of 184 tests, all inside grpc:: or std::function code gRPC's headers
-# instantiate). Those run under ASan+UBSan with the whole suite.
-tsan_tests='^(storage_tests|zone_monitor_tests|jobs_tests)\.|^live_tests\.(PositionTrackerTest|TagClockTest|TagEpochsTest|FixWriterTest)\.'
 
 case "${1:-}" in
   configure)
@@ -32,7 +32,10 @@ case "${1:-}" in
     dir=${3:?build folder}
     case "$mode" in
       address) flags=(-DUWB_FUZZ=ON) ;;
-      thread) flags=(-DUWB_SANITIZE=thread) ;;
+      thread)
+        flags=(-DUWB_SANITIZE=thread)
+        bash deploy/tsan-abseil.sh "$dir"
+        ;;
       *) echo "sanitize.sh: mode '$mode' is not accepted; use address or thread" >&2; exit 2 ;;
     esac
     # One translation unit per folder of sources (unity): a third of the compile time.
@@ -42,8 +45,11 @@ case "${1:-}" in
   test)
     dir=${2:?build folder}
     if grep -q 'UWB_SANITIZE:STRING=thread' "$dir/CMakeCache.txt"; then
-      ctest --test-dir "$dir" --output-on-failure -j"$(nproc)" -R "$tsan_tests" \
-        --timeout 300
+      # The tests of tsan_tests (tests/CMakeLists.txt), with the instrumented absl::Mutex; the
+      # processes they start inherit it.
+      tests='^(storage|live|zone_monitor|jobs|calibration|rpc|zone_rpc|grpc_negative|http|mqtt_broker)_tests\.'
+      LD_LIBRARY_PATH="$(realpath "$dir")/tsan-lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" \
+        ctest --test-dir "$dir" --output-on-failure -j"$(nproc)" -R "$tests" --timeout 300
     else
       ctest --test-dir "$dir" --output-on-failure -j"$(nproc)" --timeout 300
     fi

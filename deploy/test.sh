@@ -36,9 +36,9 @@ begin "tests" 300
 ctest --test-dir build --output-on-failure -j"$jobs"
 end
 
-begin "ASan+UBSan build, clang (every target and the fuzz targets)" 900
+begin "ASan+UBSan build, clang (every test program and the fuzz targets)" 900
 bash deploy/sanitize.sh configure address build-fuzz
-cmake --build build-fuzz -j"$jobs" >/dev/null
+cmake --build build-fuzz -j"$jobs" --target test_programs >/dev/null
 end
 
 begin "tests under ASan+UBSan" 420
@@ -49,7 +49,7 @@ begin "fuzz targets under ASan+UBSan" 300
 bash tests/fuzz/run.sh build-fuzz "${UWB_FUZZ_SECONDS:-20}"
 end
 
-begin "TSan build and concurrency tests, clang" 600
+begin "TSan build and concurrency tests, clang (with Abseil's mutex instrumented)" 720
 bash deploy/sanitize.sh configure thread build-tsan
 cmake --build build-tsan -j"$jobs" --target tsan_tests >/dev/null
 bash deploy/sanitize.sh test build-tsan

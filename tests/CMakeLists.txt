@@ -11,6 +11,7 @@ function(uwb_test name)
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gmock GTest::gtest_main)
   uwb_strict(${name})
   gtest_discover_tests(${name} TEST_PREFIX "${name}." DISCOVERY_TIMEOUT 60)
+  set_property(GLOBAL APPEND PROPERTY UWB_TEST_PROGRAMS ${name})
 endfunction()
 
 uwb_test(core_tests
@@ -40,6 +41,9 @@ add_subdirectory(positioning)
 add_subdirectory(bench)
 add_subdirectory(soak)
 
-# The concurrency tests the TSan build runs (deploy/sanitize.sh says which and why): the store's
-# writer and reader pool, the tracker and its watchers, the zone monitor, calibration jobs.
-add_custom_target(tsan_tests DEPENDS storage_tests live_tests zone_monitor_tests jobs_tests)
+# The tests the TSan build runs (deploy/sanitize.sh says why these): every one whose threads
+# meet — the store's writer and reader pool, the tracker and its watchers, the zone monitor,
+# calibration jobs and the PSO's workers, and everything through gRPC, HTTP and MQTT (ingest
+# streams, watches, reconnecting gateway clients, the real binary stopped and restarted).
+add_custom_target(tsan_tests DEPENDS storage_tests live_tests zone_monitor_tests jobs_tests
+  calibration_tests rpc_tests zone_rpc_tests grpc_negative_tests http_tests mqtt_broker_tests)

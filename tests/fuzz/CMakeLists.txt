@@ -9,6 +9,7 @@ function(uwb_fuzz name)
   uwb_strict(${name})
   list(APPEND UWB_FUZZ_TARGETS ${name})
   set(UWB_FUZZ_TARGETS ${UWB_FUZZ_TARGETS} PARENT_SCOPE)
+  set_property(GLOBAL APPEND PROPERTY UWB_TEST_PROGRAMS ${name})
 endfunction()
 
 uwb_fuzz(ds_twr_fuzz SOURCES ds_twr_fuzz.cc LIBS uwb_core)

@@ -7,6 +7,7 @@ target_link_libraries(soak PRIVATE uwb_sim uwb_grpc_client uwb_proto SQLite::SQL
 target_compile_definitions(soak PRIVATE UWB_SERVER_BINARY="$<TARGET_FILE:uwb-server>")
 uwb_strict(soak)
 add_dependencies(soak uwb-server)
+set_property(GLOBAL APPEND PROPERTY UWB_TEST_PROGRAMS soak)
 
 # A short run (about 25 s: two kills and a full disk) so that the suite catches what breaks it;
 # CI runs the full one with tests/soak/run.sh.

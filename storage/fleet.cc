@@ -113,9 +113,33 @@ absl::StatusOr<DeviceRole> ParseDeviceRole(const std::string& name) {
 }
 
 absl::StatusOr<Device> FleetRegistry::UpsertDevice(const Device& device) {
+  return WriteDevice(device, Presence::kAny);
+}
+
+absl::StatusOr<Device> FleetRegistry::CreateDevice(const Device& device) {
+  return WriteDevice(device, Presence::kAbsent);
+}
+
+absl::StatusOr<Device> FleetRegistry::UpdateDevice(const Device& device) {
+  return WriteDevice(device, Presence::kPresent);
+}
+
+absl::StatusOr<Device> FleetRegistry::WriteDevice(const Device& device, Presence required) {
   STORAGE_RETURN_IF_ERROR(ValidateDevice(device));
   Device stored;
   STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
+    if (required != Presence::kAny) {
+      // In the writer's transaction: nothing else writes between this check and the write.
+      STORAGE_ASSIGN_OR_RETURN(std::vector<Device> existing,
+                               QueryDevices(w.db, "WHERE k.id = ?1", device.id));
+      if (required == Presence::kAbsent && !existing.empty()) {
+        return absl::AlreadyExistsError(
+            absl::StrCat("device '", device.id, "' already exists; use UpdateDevice to change it"));
+      }
+      if (required == Presence::kPresent && existing.empty()) {
+        return absl::NotFoundError(absl::StrCat("device '", device.id, "' is not registered"));
+      }
+    }
     STORAGE_ASSIGN_OR_RETURN(const int32_t key, w.keys.Device(device.id));
     STORAGE_ASSIGN_OR_RETURN(
         Statement * upsert,

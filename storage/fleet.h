@@ -54,6 +54,11 @@ class FleetRegistry {
   // Inserts or replaces everything but created_ns (metadata is replaced as a whole).
   // INVALID_ARGUMENT for an empty id or a non-finite position / delay.
   absl::StatusOr<Device> UpsertDevice(const Device& device);
+  // The same, but only a new device (ALREADY_EXISTS otherwise) or only an existing one
+  // (NOT_FOUND otherwise): checked and written in one transaction, so of two concurrent
+  // creates of one id exactly one succeeds.
+  absl::StatusOr<Device> CreateDevice(const Device& device);
+  absl::StatusOr<Device> UpdateDevice(const Device& device);
   absl::StatusOr<Device> GetDevice(const std::string& id);  // NOT_FOUND
   absl::StatusOr<std::vector<Device>> ListDevices(std::optional<DeviceRole> role = std::nullopt);
   // NOT_FOUND when absent. Its samples and positions stay (they are history).
@@ -65,6 +70,9 @@ class FleetRegistry {
   absl::StatusOr<std::vector<Gateway>> ListGateways();
 
  private:
+  enum class Presence { kAny, kAbsent, kPresent };  // what the write requires of the device
+  absl::StatusOr<Device> WriteDevice(const Device& device, Presence required);
+
   internal::StoreContext* context_;
 };
 

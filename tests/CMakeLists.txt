@@ -10,7 +10,10 @@ function(uwb_test name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gmock GTest::gtest_main)
   uwb_strict(${name})
-  gtest_discover_tests(${name} TEST_PREFIX "${name}." DISCOVERY_TIMEOUT 60)
+  # A test that hangs fails after 5 minutes instead of holding the run (the longest takes ~25 s,
+  # under TSan).
+  gtest_discover_tests(${name} TEST_PREFIX "${name}." DISCOVERY_TIMEOUT 60
+                       PROPERTIES TIMEOUT 300)
   set_property(GLOBAL APPEND PROPERTY UWB_TEST_PROGRAMS ${name})
 endfunction()
 

@@ -24,13 +24,8 @@ absl::Status FleetService::WriteDevice(const grpc::ServerContext& context, const
   if (!who.ok()) return who.status();
   absl::StatusOr<storage::Device> d = DeviceFromProto(device);
   if (!d.ok()) return d.status();
-  absl::StatusOr<storage::Device> existing = store_.fleet().GetDevice(d->id);
-  if (existing.ok() && !must_exist) {
-    return absl::AlreadyExistsError(
-        absl::StrCat("device '", d->id, "' already exists; use UpdateDevice to change it"));
-  }
-  if (!existing.ok() && must_exist) return existing.status();
-  absl::StatusOr<storage::Device> stored = store_.fleet().UpsertDevice(*d);
+  absl::StatusOr<storage::Device> stored =
+      must_exist ? store_.fleet().UpdateDevice(*d) : store_.fleet().CreateDevice(*d);
   if (!stored.ok()) return stored.status();
   FleetChanged();
   Log(LogLevel::kInfo, must_exist ? "fleet.device_updated" : "fleet.device_created",

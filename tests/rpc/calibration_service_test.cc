@@ -261,10 +261,13 @@ TEST_F(CalibrationServiceTest, ActivateAndDeviceConfig) {
   Ingest(sim::SimulateJig({}, {}, {}, 7).samples);
   const v1::CalibrationJob job = Run("best", "jig:2");
   ASSERT_EQ(job.status(), v1::JOB_STATUS_SUCCEEDED);
-  auto config = [&](const std::string& token, v1::GetDeviceConfigResponse* out) {
+  auto config = [&](const std::string& token, v1::GetDeviceConfigResponse* out,
+                    std::vector<std::string> devices = {}) {
     grpc::ClientContext context;
     client::AttachToken(testing::ConnectionTo(*server_, token), context);
-    return stub_->GetDeviceConfig(&context, {}, out);
+    v1::GetDeviceConfigRequest request;
+    for (const std::string& d : devices) request.add_devices(d);
+    return stub_->GetDeviceConfig(&context, request, out);
   };
   v1::GetDeviceConfigResponse response;
   EXPECT_EQ(config(testing::kGatewayToken, &response).error_code(),
@@ -286,6 +289,16 @@ TEST_F(CalibrationServiceTest, ActivateAndDeviceConfig) {
     EXPECT_EQ(d.rx_antenna_delay_ticks(), d.tx_antenna_delay_ticks());
     EXPECT_NEAR(d.tx_antenna_delay_ticks(), 16436, 200);
   }
+  // A gateway asks for its own devices only.
+  v1::GetDeviceConfigResponse some;
+  ASSERT_TRUE(config(testing::kGatewayToken, &some, {"T0", "A1"}).ok());
+  ASSERT_EQ(some.devices_size(), 2);
+  std::set<std::string> ids;
+  for (const v1::DeviceConfig& d : some.devices()) ids.insert(d.id());
+  EXPECT_EQ(ids, (std::set<std::string>{"A1", "T0"}));
+  const grpc::Status unknown = config(testing::kGatewayToken, &some, {"A1", "NOPE"});
+  EXPECT_EQ(unknown.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_NE(unknown.error_message().find("'NOPE'"), std::string::npos) << unknown.error_message();
   EXPECT_TRUE(Watch(job.job_id()).active());
 }
 

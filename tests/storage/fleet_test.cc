@@ -1,6 +1,11 @@
 // The device and gateway registry.
 #include "storage/fleet.h"
 
+#include <atomic>
+#include <string>
+#include <thread>
+#include <vector>
+
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "storage/store.h"
@@ -73,6 +78,49 @@ TEST_F(StorageFleetTest, UpsertGetListDelete) {
   ASSERT_TRUE(store_->fleet().DeleteDevice("A0").ok());
   EXPECT_EQ(store_->fleet().GetDevice("A0").status().code(), absl::StatusCode::kNotFound);
   EXPECT_EQ(store_->fleet().DeleteDevice("A0").code(), absl::StatusCode::kNotFound);
+}
+
+// Create and update check the device's presence in the writer's transaction: of several
+// threads creating one id at once exactly one succeeds (a check before the write would let
+// them all), and an update of a missing device creates nothing.
+TEST_F(StorageFleetTest, CreateIsAtomicAndUpdateNeedsTheDevice) {
+  constexpr int kThreads = 4, kIds = 20;
+  std::atomic<int> created{0}, refused{0};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t) {
+    threads.emplace_back([&, t] {
+      for (int k = 0; k < kIds; ++k) {
+        Device d;
+        d.id = "D" + std::to_string(k);
+        d.metadata = {{"by", std::to_string(t)}};
+        absl::StatusOr<Device> result = store_->fleet().CreateDevice(d);
+        if (result.ok()) {
+          ++created;
+        } else {
+          EXPECT_EQ(result.status().code(), absl::StatusCode::kAlreadyExists) << result.status();
+          EXPECT_THAT(result.status().message(), HasSubstr("use UpdateDevice"));
+          ++refused;
+        }
+      }
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  EXPECT_EQ(created.load(), kIds);
+  EXPECT_EQ(refused.load(), (kThreads - 1) * kIds);
+
+  Device missing;
+  missing.id = "GHOST";
+  absl::StatusOr<Device> updated = store_->fleet().UpdateDevice(missing);
+  ASSERT_FALSE(updated.ok());
+  EXPECT_EQ(updated.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(store_->fleet().GetDevice("GHOST").status().code(), absl::StatusCode::kNotFound);
+  Device present;
+  present.id = "D3";
+  present.role = DeviceRole::kTag;
+  updated = store_->fleet().UpdateDevice(present);
+  ASSERT_TRUE(updated.ok()) << updated.status();
+  EXPECT_EQ(updated->role, DeviceRole::kTag);
+  EXPECT_TRUE(updated->metadata.empty()) << "replaced whole";
 }
 
 TEST_F(StorageFleetTest, DeletingADeviceKeepsItsSamples) {

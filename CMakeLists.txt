@@ -38,10 +38,11 @@ find_package(Threads REQUIRED)
 find_package(absl CONFIG REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
-find_package(OpenSSL REQUIRED)  # checks the TLS key against its certificate before gRPC loads them
+# libssl-dev: checks the TLS key against its certificate before gRPC loads them, and the SHA-256
+# of streamed backups.
+find_package(OpenSSL REQUIRED)
 find_package(Eigen3 3.4 CONFIG REQUIRED)
 find_package(SQLite3 REQUIRED)
-find_package(OpenSSL REQUIRED)  # SHA-256 of streamed backups (libssl-dev, also gRPC's TLS)
 find_package(GTest CONFIG REQUIRED)
 find_package(benchmark CONFIG REQUIRED)
 

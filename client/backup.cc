@@ -126,7 +126,12 @@ absl::StatusOr<BackupSummary> DownloadBackup(const Connection& connection, const
   }
   if (!local.ok()) {
     context.TryCancel();
-    (void)reader->Finish();
+    // Cancelled by us, so CANCELLED is expected; anything else the server said is added.
+    if (grpc::Status s = reader->Finish();
+        !s.ok() && s.error_code() != grpc::StatusCode::CANCELLED) {
+      return absl::Status(local.code(),
+                          absl::StrCat(local.message(), "; the server said: ", s.error_message()));
+    }
     return local;
   }
   if (grpc::Status s = reader->Finish(); !s.ok()) return rpc::FromGrpcStatus(s);

@@ -146,9 +146,12 @@ void ValueToProtobufJson(const FieldDescriptor& f, google::protobuf::Value& v) {
       v.set_string_value(e->name());
     }
   } else if (IsJsonObjectString(f) && v.has_struct_value()) {
+    // A Struct read from JSON prints back; were it not to, the field stays an object and the
+    // parse into the message names it.
     std::string text;
-    (void)google::protobuf::util::MessageToJsonString(v.struct_value(), &text);
-    v.set_string_value(text);
+    if (google::protobuf::util::MessageToJsonString(v.struct_value(), &text).ok()) {
+      v.set_string_value(text);
+    }
   } else if (f.cpp_type() == FieldDescriptor::CPPTYPE_MESSAGE && v.has_struct_value()) {
     ToProtobufJson(*f.message_type(), *v.mutable_struct_value());
   }
@@ -207,7 +210,10 @@ absl::Status FromCliJson(const std::string& text, Message* message) {
   }
   ToProtobufJson(*message->GetDescriptor(), object);
   std::string rewritten;
-  (void)google::protobuf::util::MessageToJsonString(object, &rewritten);
+  if (auto s = google::protobuf::util::MessageToJsonString(object, &rewritten); !s.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("not printable as JSON: ", s.message().ToString()));
+  }
   google::protobuf::util::JsonParseOptions options;
   options.ignore_unknown_fields = true;
   if (auto s = google::protobuf::util::JsonStringToMessage(rewritten, message, options); !s.ok()) {

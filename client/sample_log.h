@@ -1,4 +1,4 @@
-// The CSV sample log of DESIGN.md, read by `uwbctl ingest` and written by `uwb-sim`.
+// The CSV sample log (README "File formats"), read by `uwbctl ingest` and written by `uwb-sim`.
 // Header-driven: required columns initiator,responder,poll_tx,poll_rx,resp_tx,resp_rx,final_tx,
 // final_rx; optional time_ns, gateway, seq, rx_power_dbm; any order; unknown columns are
 // ignored (forward compatibility). Fields may be double-quoted. A malformed line is reported

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The test command: installs what is missing, builds, runs every test with CTest, then the same
+# The test command: installs what is missing, builds, checks every C++ file is clang-formatted
+# (deploy/check-format.sh), runs every test with CTest, then the same
 # suite again built by clang under ASan+UBSan (build-fuzz, which also holds the fuzz targets),
 # the fuzz targets for a bounded time (UWB_FUZZ_SECONDS each, default 20; see tests/fuzz/), the
 # concurrency tests under TSan (build-tsan; deploy/sanitize.sh), the soak and chaos program
@@ -31,6 +32,10 @@ end() {
 }
 
 bash deploy/build.sh
+
+begin "format: clang-format on every C++ file" 60
+bash deploy/check-format.sh
+end
 
 begin "tests" 300
 ctest --test-dir build --output-on-failure -j"$jobs"

@@ -1,6 +1,6 @@
-// The product's antenna-delay convention (DESIGN.md): a device's delay is its TOTAL delay
-// T_d = T_tx + T_rx in ticks; the DW1000 registers hold TX_ANT_DLY = RX_ANT_DLY = T_d / 2.
-// A pair's exchange carries T_dAB = T_dA + T_dB. Pure functions; thread-safe.
+// The product's antenna-delay convention (README "Physics and conventions"): a device's delay
+// is its TOTAL delay T_d = T_tx + T_rx in ticks; the DW1000 registers hold TX_ANT_DLY = RX_ANT_DLY
+// = T_d / 2. A pair's exchange carries T_dAB = T_dA + T_dB. Pure functions; thread-safe.
 #pragma once
 
 #include <cstdint>

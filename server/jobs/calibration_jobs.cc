@@ -13,6 +13,18 @@
 namespace uwb::jobs {
 namespace {
 
+// A job's status or progress that could not be stored (a full disk, the store closing) is
+// logged; the job goes on or ends as it would.
+void LogIfNotStored(const absl::Status& status, int64_t job_id, const char* what) {
+  if (status.ok()) return;
+  Log(LogLevel::kWarning, "calibration.not_stored",
+      {{"job", job_id}, {"what", what}, {"error", std::string(status.message())}});
+}
+template <typename T>
+void LogIfNotStored(const absl::StatusOr<T>& result, int64_t job_id, const char* what) {
+  LogIfNotStored(result.status(), job_id, what);
+}
+
 int64_t NowNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
              std::chrono::system_clock::now().time_since_epoch())
@@ -60,10 +72,11 @@ CalibrationJobs::CalibrationJobs(storage::Store& store, JobsOptions options)
   if (auto jobs = store_.calibrations().ListJobs(); jobs.ok()) {
     for (const storage::CalibrationJob& job : *jobs) {
       if (storage::IsTerminal(job.status)) continue;
-      (void)store_.calibrations().SetStatus(
-          job.id, storage::JobStatus::kFailed,
-          JobError(absl::AbortedError("the server stopped before the job finished; start it "
-                                      "again")));
+      LogIfNotStored(store_.calibrations().SetStatus(
+                         job.id, storage::JobStatus::kFailed,
+                         JobError(absl::AbortedError(
+                             "the server stopped before the job finished; start it again"))),
+                     job.id, "failed after a restart");
     }
   }
   for (int k = 0; k < std::max(1, options_.workers); ++k) {
@@ -80,7 +93,8 @@ CalibrationJobs::~CalibrationJobs() {
   }
   for (std::thread& t : workers_) t.join();
   for (const Pending& p : queue_) {
-    (void)store_.calibrations().SetStatus(p.job_id, storage::JobStatus::kCancelled);
+    LogIfNotStored(store_.calibrations().SetStatus(p.job_id, storage::JobStatus::kCancelled),
+                   p.job_id, "cancelled at shutdown");
   }
 }
 
@@ -265,9 +279,11 @@ void CalibrationJobs::Run(Pending& job) {
   if (!store_.calibrations().SetStatus(job.job_id, storage::JobStatus::kRunning).ok()) return;
   auto finish = [&](const absl::Status& status) {
     const bool cancelled = status.code() == absl::StatusCode::kCancelled;
-    (void)store_.calibrations().SetStatus(
-        job.job_id, cancelled ? storage::JobStatus::kCancelled : storage::JobStatus::kFailed,
-        cancelled ? "" : JobError(status));
+    LogIfNotStored(
+        store_.calibrations().SetStatus(
+            job.job_id, cancelled ? storage::JobStatus::kCancelled : storage::JobStatus::kFailed,
+            cancelled ? "" : JobError(status)),
+        job.job_id, cancelled ? "cancelled" : "failed");
     Log(cancelled ? LogLevel::kInfo : LogLevel::kWarning, "calibration.ended",
         {{"job", job.job_id},
          {"status", cancelled ? "cancelled" : "failed"},
@@ -280,7 +296,7 @@ void CalibrationJobs::Run(Pending& job) {
     const int64_t now = NowNs();
     if (now - last_report_ns < 200'000'000) return;  // at most 5 writes per second
     last_report_ns = now;
-    (void)store_.calibrations().SetProgress(job.job_id, progress);
+    LogIfNotStored(store_.calibrations().SetProgress(job.job_id, progress), job.job_id, "progress");
   };
   absl::StatusOr<calibration::CalibrationDataset> dataset =
       LoadDataset(store_, job.reference, job.request.selection, cancel.get(),

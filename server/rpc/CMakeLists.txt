@@ -18,6 +18,7 @@ add_library(uwb_rpc
   listen_address.cc
   malformed_request.cc
   positioning_service.cc
+  roles.cc
   stream_limits.cc
   tls_files.cc
   zone_convert.cc

@@ -12,6 +12,7 @@
 #include "absl/strings/str_join.h"
 #include "server/core/printable.h"
 #include "server/rpc/call_method.h"
+#include "server/rpc/roles.h"
 #include "server/util/log.h"
 
 namespace uwb::rpc {
@@ -104,20 +105,26 @@ Authorizer Authorizer::AllowAll() {
   return a;
 }
 
-absl::StatusOr<Principal> Authorizer::Authorize(const grpc::ServerContextBase& context,
-                                                std::initializer_list<Role> allowed) const {
+absl::StatusOr<Principal> Authorizer::Authorize(const grpc::ServerContextBase& context) const {
   if (!enabled_) return Principal{Role::kOperator, "anonymous"};
+  const std::string method = MethodOf(context);
+  const std::vector<Role>* allowed = RolesFor(method);
+  if (allowed == nullptr) {
+    return Fail(context.peer(), method, "no_role_row",
+                absl::PermissionDeniedError(absl::StrCat("no role may call ", method,
+                                                         ": it has no row in the role table")));
+  }
   const auto& metadata = context.client_metadata();
   auto it = metadata.find("authorization");
   std::optional<std::string> value;
   if (it != metadata.end()) value.emplace(it->second.data(), it->second.size());
-  return AuthorizeHeader(value ? &*value : nullptr, context.peer(), MethodOf(context), allowed);
+  return AuthorizeHeader(value ? &*value : nullptr, context.peer(), method, *allowed);
 }
 
 absl::StatusOr<Principal> Authorizer::AuthorizeHeader(const std::string* authorization,
                                                       const std::string& peer,
                                                       const std::string& method,
-                                                      std::initializer_list<Role> allowed) const {
+                                                      absl::Span<const Role> allowed) const {
   if (!enabled_) return Principal{Role::kOperator, "anonymous"};
   constexpr std::string_view kBearer = "Bearer ";
   if (authorization == nullptr) {

@@ -1,7 +1,8 @@
-// Bearer-token authorization for every RPC: a token grants one role; each RPC accepts a set of
-// roles. No token -> UNAUTHENTICATED, wrong role -> PERMISSION_DENIED. Tokens are loaded once
-// at start-up from a file of "role token [name]" lines. The tokens are immutable after
-// construction and the failure log is rate-limited behind a mutex, so thread-safe.
+// Bearer-token authorization for every RPC: a token grants one role; each RPC accepts the set of
+// roles its row of the role table names (server/rpc/roles.cc). No token -> UNAUTHENTICATED, wrong
+// role -> PERMISSION_DENIED. Tokens are loaded once at start-up from a file of "role token [name]"
+// lines. The tokens are immutable after construction and the failure log is rate-limited behind a
+// mutex, so thread-safe.
 #pragma once
 
 #include <initializer_list>
@@ -10,6 +11,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "absl/types/span.h"
 #include "grpcpp/server_context.h"
 #include "server/util/rate_limiter.h"
 
@@ -19,8 +21,8 @@ enum class Role { kGateway, kOperator, kViewer };
 
 const char* RoleName(Role role);
 
-// Who may call what: changes (fleet, zones, calibration jobs) and reads.
-inline constexpr std::initializer_list<Role> kWriters = {Role::kOperator};
+// Who may read, on the HTTP edge's own routes (metrics, the push feed, the map's files); the
+// RPCs' roles are in the role table.
 inline constexpr std::initializer_list<Role> kReaders = {Role::kOperator, Role::kViewer};
 
 struct Principal {
@@ -43,16 +45,16 @@ class Authorizer {
   // Every call is allowed, as an operator named "anonymous" (the demo's --insecure-no-auth).
   static Authorizer AllowAll();
 
-  // Checks the "authorization: Bearer <token>" metadata of a call against the allowed roles.
+  // Checks the "authorization: Bearer <token>" metadata of a call against the roles the role
+  // table allows for its method (PERMISSION_DENIED to everyone for a method without a row).
   // Failures are logged (peer, method, reason; never the token), at most one line per reason
   // per second, each with the number left out before it.
-  absl::StatusOr<Principal> Authorize(const grpc::ServerContextBase& context,
-                                      std::initializer_list<Role> allowed) const;
+  absl::StatusOr<Principal> Authorize(const grpc::ServerContextBase& context) const;
   // The same check for a call from another edge (the HTTP API): `authorization` is the value of
   // its Authorization header (null when absent); `peer` and `method` name the call in logs.
   absl::StatusOr<Principal> AuthorizeHeader(const std::string* authorization,
                                             const std::string& peer, const std::string& method,
-                                            std::initializer_list<Role> allowed) const;
+                                            absl::Span<const Role> allowed) const;
 
   bool enabled() const { return enabled_; }
 

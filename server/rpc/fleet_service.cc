@@ -20,7 +20,7 @@ absl::Status CheckId(const char* field, const std::string& id) {
 
 absl::Status FleetService::WriteDevice(const grpc::ServerContext& context, const v1::Device& device,
                                        bool must_exist, v1::Device* response) {
-  absl::StatusOr<Principal> who = auth_.Authorize(context, kWriters);
+  absl::StatusOr<Principal> who = auth_.Authorize(context);
   if (!who.ok()) return who.status();
   absl::StatusOr<storage::Device> d = DeviceFromProto(device);
   if (!d.ok()) return d.status();
@@ -48,7 +48,7 @@ grpc::Status FleetService::UpdateDevice(grpc::ServerContext* context,
 
 grpc::Status FleetService::GetDevice(grpc::ServerContext* context,
                                      const v1::GetDeviceRequest* request, v1::Device* response) {
-  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
   if (auto s = CheckId("id", request->id()); !s.ok()) return ToGrpcStatus(s);
   absl::StatusOr<storage::Device> d = store_.fleet().GetDevice(request->id());
   if (!d.ok()) return ToGrpcStatus(d.status());
@@ -59,7 +59,7 @@ grpc::Status FleetService::GetDevice(grpc::ServerContext* context,
 grpc::Status FleetService::ListDevices(grpc::ServerContext* context,
                                        const v1::ListDevicesRequest* request,
                                        v1::ListDevicesResponse* response) {
-  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
   std::optional<storage::DeviceRole> role;
   if (request->role() == v1::DEVICE_ROLE_ANCHOR) role = storage::DeviceRole::kAnchor;
   if (request->role() == v1::DEVICE_ROLE_TAG) role = storage::DeviceRole::kTag;
@@ -72,7 +72,7 @@ grpc::Status FleetService::ListDevices(grpc::ServerContext* context,
 grpc::Status FleetService::DeleteDevice(grpc::ServerContext* context,
                                         const v1::DeleteDeviceRequest* request,
                                         v1::DeleteDeviceResponse*) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context, kWriters);
+  absl::StatusOr<Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return ToGrpcStatus(who.status());
   if (auto s = CheckId("id", request->id()); !s.ok()) return ToGrpcStatus(s);
   if (auto s = store_.fleet().DeleteDevice(request->id()); !s.ok()) return ToGrpcStatus(s);
@@ -84,7 +84,7 @@ grpc::Status FleetService::DeleteDevice(grpc::ServerContext* context,
 grpc::Status FleetService::UpsertGateway(grpc::ServerContext* context,
                                          const v1::UpsertGatewayRequest* request,
                                          v1::Gateway* response) {
-  if (auto who = auth_.Authorize(*context, kWriters); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
   const v1::Gateway& g = request->gateway();
   if (auto s = CheckId("gateway.id", g.id()); !s.ok()) return ToGrpcStatus(s);
   absl::StatusOr<storage::Gateway> stored = store_.fleet().UpsertGateway(g.id(), g.description());
@@ -95,7 +95,7 @@ grpc::Status FleetService::UpsertGateway(grpc::ServerContext* context,
 
 grpc::Status FleetService::GetGateway(grpc::ServerContext* context,
                                       const v1::GetGatewayRequest* request, v1::Gateway* response) {
-  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
   if (auto s = CheckId("id", request->id()); !s.ok()) return ToGrpcStatus(s);
   absl::StatusOr<storage::Gateway> g = store_.fleet().GetGateway(request->id());
   if (!g.ok()) return ToGrpcStatus(g.status());
@@ -106,7 +106,7 @@ grpc::Status FleetService::GetGateway(grpc::ServerContext* context,
 grpc::Status FleetService::ListGateways(grpc::ServerContext* context,
                                         const v1::ListGatewaysRequest*,
                                         v1::ListGatewaysResponse* response) {
-  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
   absl::StatusOr<std::vector<storage::Gateway>> gateways = store_.fleet().ListGateways();
   if (!gateways.ok()) return ToGrpcStatus(gateways.status());
   for (const storage::Gateway& g : *gateways) GatewayToProto(g, response->add_gateways());

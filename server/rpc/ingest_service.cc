@@ -410,7 +410,7 @@ grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* IngestService::Stre
     explicit Refusal(const absl::Status& status) { Finish(ToGrpcStatus(status)); }
     void OnDone() override { delete this; }
   };
-  absl::StatusOr<Principal> who = auth_.Authorize(*context, {Role::kGateway, Role::kOperator});
+  absl::StatusOr<Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return new Refusal(who.status());
   absl::StatusOr<StreamLimits::Slot> slot = limits_.Acquire(who->role, "this ingest stream");
   if (!slot.ok()) return new Refusal(slot.status());

@@ -10,7 +10,7 @@ namespace uwb::rpc {
 grpc::Status PositioningService::GetLatest(grpc::ServerContext* context,
                                            const v1::GetLatestRequest* request,
                                            v1::TagPosition* response) {
-  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
   absl::StatusOr<storage::PositionFix> fix = store_.positions().Latest(request->tag_id());
   if (!fix.ok()) return ToGrpcStatus(fix.status());
   PositionToProto(*fix, response);
@@ -20,7 +20,7 @@ grpc::Status PositioningService::GetLatest(grpc::ServerContext* context,
 grpc::Status PositioningService::ListLatest(grpc::ServerContext* context,
                                             const v1::ListLatestRequest*,
                                             v1::ListLatestResponse* response) {
-  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
   absl::StatusOr<std::vector<storage::PositionFix>> fixes = store_.positions().LatestAll();
   if (!fixes.ok()) return ToGrpcStatus(fixes.status());
   for (const storage::PositionFix& f : *fixes) PositionToProto(f, response->add_positions());
@@ -42,7 +42,7 @@ grpc::Status PositioningService::ListLatest(grpc::ServerContext* context,
 grpc::Status PositioningService::WatchPositions(grpc::ServerContext* context,
                                                 const v1::WatchPositionsRequest* request,
                                                 grpc::ServerWriter<v1::TagPosition>* writer) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context, kReaders);
+  absl::StatusOr<Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return ToGrpcStatus(who.status());
   absl::StatusOr<StreamLimits::Slot> slot = limits_.Acquire(who->role, "this position watch");
   if (!slot.ok()) return ToGrpcStatus(slot.status());
@@ -65,7 +65,7 @@ grpc::Status PositioningService::WatchPositions(grpc::ServerContext* context,
 grpc::Status PositioningService::GetTrack(grpc::ServerContext* context,
                                           const v1::GetTrackRequest* request,
                                           v1::GetTrackResponse* response) {
-  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
   const int64_t from =
       request->from_ns() != 0 ? request->from_ns() : std::numeric_limits<int64_t>::min();
   const int64_t to = request->to_ns() != 0 ? request->to_ns() : std::numeric_limits<int64_t>::max();

@@ -25,7 +25,7 @@ absl::Status CheckZoneOrTagId(const char* field, const std::string& id, bool opt
 
 grpc::Status FleetService::CreateZone(grpc::ServerContext* context,
                                       const v1::CreateZoneRequest* request, v1::Zone* response) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context, kWriters);
+  absl::StatusOr<Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return ToGrpcStatus(who.status());
   absl::StatusOr<zones::Zone> zone = ZoneFromProto(request->zone());
   if (!zone.ok()) return ToGrpcStatus(zone.status());
@@ -44,7 +44,7 @@ grpc::Status FleetService::CreateZone(grpc::ServerContext* context,
 
 grpc::Status FleetService::ListZones(grpc::ServerContext* context, const v1::ListZonesRequest*,
                                      v1::ListZonesResponse* response) {
-  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
   absl::StatusOr<std::vector<storage::StoredZone>> zones = store_.zones().ListZones();
   if (!zones.ok()) return ToGrpcStatus(zones.status());
   for (const storage::StoredZone& z : *zones) ZoneToProto(z, response->add_zones());
@@ -54,7 +54,7 @@ grpc::Status FleetService::ListZones(grpc::ServerContext* context, const v1::Lis
 grpc::Status FleetService::DeleteZone(grpc::ServerContext* context,
                                       const v1::DeleteZoneRequest* request,
                                       v1::DeleteZoneResponse*) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context, kWriters);
+  absl::StatusOr<Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return ToGrpcStatus(who.status());
   if (auto s = CheckZoneOrTagId("id", request->id(), false); !s.ok()) return ToGrpcStatus(s);
   if (auto s = store_.zones().DeleteZone(request->id()); !s.ok()) return ToGrpcStatus(s);
@@ -68,7 +68,7 @@ grpc::Status FleetService::DeleteZone(grpc::ServerContext* context,
 grpc::Status FleetService::ListZoneEvents(grpc::ServerContext* context,
                                           const v1::ListZoneEventsRequest* request,
                                           v1::ListZoneEventsResponse* response) {
-  if (auto who = auth_.Authorize(*context, kReaders); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
   if (auto s = CheckZoneOrTagId("zone_id", request->zone_id(), true); !s.ok())
     return ToGrpcStatus(s);
   if (auto s = CheckZoneOrTagId("tag_id", request->tag_id(), true); !s.ok()) return ToGrpcStatus(s);
@@ -96,7 +96,7 @@ grpc::Status FleetService::ListZoneEvents(grpc::ServerContext* context,
 grpc::Status FleetService::WatchZoneEvents(grpc::ServerContext* context,
                                            const v1::WatchZoneEventsRequest* request,
                                            grpc::ServerWriter<v1::ZoneEvent>* writer) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context, kReaders);
+  absl::StatusOr<Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return ToGrpcStatus(who.status());
   for (const std::string& id : request->zone_ids()) {
     if (auto s = CheckZoneOrTagId("zone_ids", id, false); !s.ok()) return ToGrpcStatus(s);

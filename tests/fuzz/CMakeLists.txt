@@ -22,7 +22,8 @@ uwb_fuzz(flags_fuzz SOURCES flags_fuzz.cc LIBS uwb_util)
 # and the generated protos into this instrumented tree for two small functions.
 uwb_fuzz(token_file_fuzz
   SOURCES token_file_fuzz.cc ${PROJECT_SOURCE_DIR}/server/rpc/auth.cc
-          ${PROJECT_SOURCE_DIR}/server/rpc/call_method.cc ${PROJECT_SOURCE_DIR}/client/connection.cc
+          ${PROJECT_SOURCE_DIR}/server/rpc/call_method.cc ${PROJECT_SOURCE_DIR}/server/rpc/roles.cc
+          ${PROJECT_SOURCE_DIR}/client/connection.cc
   LIBS uwb_util gRPC::grpc++)
 
 add_custom_target(fuzz_all DEPENDS ${UWB_FUZZ_TARGETS})

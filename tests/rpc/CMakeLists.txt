@@ -10,7 +10,8 @@ uwb_test(rpc_tests
           ack_regression_test.cc shutdown_test.cc fleet_service_test.cc
   LIBS uwb_test_server uwb_sim)
 target_compile_definitions(rpc_tests PRIVATE UWB_SERVER_BINARY="$<TARGET_FILE:uwb-server>"
-                                            UWBCTL_BINARY="$<TARGET_FILE:uwbctl>")
+                                            UWBCTL_BINARY="$<TARGET_FILE:uwbctl>"
+                                            UWB_PROTO_V1_DIR="${PROJECT_SOURCE_DIR}/proto/uwb/v1")
 add_dependencies(rpc_tests uwb-server uwbctl)
 
 # Zones end to end: gRPC zone management, a tag walking in and out through the real ingest,

@@ -1,6 +1,5 @@
 #include <fstream>
 
-#include "grpcpp/test/server_context_test_spouse.h"
 #include "gtest/gtest.h"
 #include "server/core/printable.h"
 #include "server/rpc/auth.h"
@@ -15,12 +14,11 @@ std::string Write(const testing::TempDir& dir, const std::string& text) {
   return path;
 }
 
-// The principal a token file grants to `token`, through the same check every RPC makes.
+// The principal a token file grants to `token`, through the check every RPC makes (here with
+// every role allowed).
 absl::StatusOr<rpc::Principal> Lookup(const rpc::Authorizer& a, const std::string& token) {
-  grpc::ServerContext context;
-  grpc::testing::ServerContextTestSpouse spouse(&context);
-  spouse.AddClientMetadata("authorization", token);
-  return a.Authorize(context, {rpc::Role::kGateway, rpc::Role::kOperator, rpc::Role::kViewer});
+  return a.AuthorizeHeader(&token, "test", "test",
+                           {rpc::Role::kGateway, rpc::Role::kOperator, rpc::Role::kViewer});
 }
 
 TEST(AuthFileTest, ReadsRolesTokensAndComments) {

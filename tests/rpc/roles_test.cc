@@ -1,10 +1,21 @@
 // Every RPC against every role: no token -> UNAUTHENTICATED, wrong role -> PERMISSION_DENIED,
-// allowed role -> anything but those two.
+// allowed role -> anything but those two; and that the role table and this test's calls cover
+// every RPC the API's descriptors name.
+#include "server/rpc/roles.h"
+
+#include <algorithm>
 #include <chrono>
+#include <filesystem>
+#include <fstream>
 #include <functional>
+#include <set>
+#include <string>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_replace.h"
 #include "client/connection.h"
+#include "google/protobuf/descriptor.h"
 #include "gtest/gtest.h"
 #include "tests/rpc/test_server.h"
 #include "uwb/v1/admin.grpc.pb.h"
@@ -248,6 +259,62 @@ TEST(RolesTest, EveryRpcAgainstEveryRole) {
         EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED) << s.error_message();
       }
     }
+  }
+}
+
+// Every RPC of every service in the public API (each .proto of proto/uwb/v1, read from the
+// tree, so a new file counts too), from the services' descriptors: it has a row in the role
+// table the server authorizes by, and a call in AllRpcs() above, so EveryRpcAgainstEveryRole
+// checks it; and the table names no RPC that does not exist.
+TEST(RolesTest, TheRoleTableAndThisTestCoverEveryRpcOfTheApi) {
+  const google::protobuf::DescriptorPool& pool =
+      *google::protobuf::DescriptorPool::generated_pool();
+  std::set<std::string> api;
+  for (const auto& entry : std::filesystem::directory_iterator(UWB_PROTO_V1_DIR)) {
+    if (entry.path().extension() != ".proto") continue;
+    const std::string name = "uwb/v1/" + entry.path().filename().string();
+    const google::protobuf::FileDescriptor* file = pool.FindFileByName(name);
+    if (file == nullptr) {
+      // Not linked into the server (uwb-sim's truth format): then it must define no service.
+      std::ifstream text(entry.path());
+      for (std::string line; std::getline(text, line);) {
+        EXPECT_NE(line.rfind("service ", 0), 0u) << name << " has a service the server lacks";
+      }
+      continue;
+    }
+    for (int s = 0; s < file->service_count(); ++s) {
+      const google::protobuf::ServiceDescriptor* service = file->service(s);
+      for (int m = 0; m < service->method_count(); ++m) {
+        api.insert(absl::StrCat("/", service->full_name(), "/", service->method(m)->name()));
+      }
+    }
+  }
+  ASSERT_GE(api.size(), 26u);
+  // "Fleet.CreateDevice" -> "/uwb.v1.Fleet/CreateDevice"
+  auto full = [](const std::string& name) {
+    return absl::StrCat("/uwb.v1.", absl::StrReplaceAll(name, {{".", "/"}}));
+  };
+  std::set<std::string> tested;
+  for (const Rpc& rpc : AllRpcs()) tested.insert(full(rpc.name));
+  std::set<std::string> in_table;
+  for (const rpc::RpcRoles& row : rpc::RoleTable()) in_table.insert(std::string(row.method));
+  for (const std::string& method : api) {
+    EXPECT_TRUE(in_table.count(method)) << method << " has no row in server/rpc/roles.cc";
+    EXPECT_TRUE(tested.count(method)) << method << " has no call in AllRpcs()";
+  }
+  for (const std::string& method : in_table) {
+    EXPECT_TRUE(api.count(method)) << "the role table names " << method << ", not in the API";
+  }
+  // And the test's expectations are the table's.
+  for (const Rpc& r : AllRpcs()) {
+    const std::vector<rpc::Role>* roles = rpc::RolesFor(full(r.name));
+    if (roles == nullptr) continue;  // reported above
+    auto has = [&](rpc::Role role) {
+      return std::find(roles->begin(), roles->end(), role) != roles->end();
+    };
+    EXPECT_EQ(has(rpc::Role::kGateway), r.gateway) << r.name;
+    EXPECT_EQ(has(rpc::Role::kOperator), r.op) << r.name;
+    EXPECT_EQ(has(rpc::Role::kViewer), r.viewer) << r.name;
   }
 }
 

@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
 # The test command: installs what is missing, builds, checks every C++ file is clang-formatted
-# (deploy/check-format.sh), runs every test with CTest, then the same
-# suite again built by clang under ASan+UBSan (build-fuzz, which also holds the fuzz targets),
-# the fuzz targets for a bounded time (UWB_FUZZ_SECONDS each, default 20; see tests/fuzz/), the
-# concurrency tests under TSan (build-tsan; deploy/sanitize.sh), the soak and chaos program
-# (UWB_SOAK_SECONDS, default 180: kills, restarts and a full disk under load; see tests/soak/),
-# the live map in headless Chromium (tests/browser/), then the container smoke test (podman:
-# image, compose stack, restart on the volume; see README "Docker"). Each stage prints when it
-# starts, how long it took and its budget; a stage over its budget says so (the whole run must
-# stay well inside CI's 90 minutes on 2 cores).
+# (deploy/check-format.sh) and every include goes down the layers (deploy/check-layers.py),
+# runs every test with CTest, then the same suite again built by clang under ASan+UBSan
+# (build-fuzz, which also holds the fuzz targets), the fuzz targets for a bounded time
+# (UWB_FUZZ_SECONDS each, default 20; see tests/fuzz/), the concurrency tests under TSan
+# (build-tsan; deploy/sanitize.sh), the soak and chaos program (UWB_SOAK_SECONDS, default 180:
+# kills, restarts and a full disk under load; see tests/soak/), the live map in headless
+# Chromium (tests/browser/), then the container smoke test (podman: image, compose stack,
+# restart on the volume; see README "Docker"). Each stage prints when it starts, how long it
+# took and its budget; a stage over its budget says so (the whole run must stay well inside
+# CI's 90 minutes on 2 cores).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=$(nproc)
@@ -33,8 +34,9 @@ end() {
 
 bash deploy/build.sh
 
-begin "format: clang-format on every C++ file" 60
+begin "format and layers: clang-format on every C++ file, includes down the layers" 60
 bash deploy/check-format.sh
+python3 deploy/check-layers.py
 end
 
 begin "tests" 300

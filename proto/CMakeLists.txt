@@ -1,4 +1,5 @@
-# The contract, package uwb.v1. Generated code lands in the build tree under proto/uwb/v1/.
+# The contract, package uwb.v1 (and the simulator's truth file, uwb.simulation.v1). Generated
+# code lands in the build tree under proto/uwb/.
 add_library(uwb_proto
   grpc/health/v1/health.proto
   uwb/v1/admin.proto
@@ -8,8 +9,8 @@ add_library(uwb_proto
   uwb/v1/ingest.proto
   uwb/v1/mqtt.proto
   uwb/v1/positioning.proto
-  uwb/v1/simulation.proto
   uwb/v1/zones.proto
+  uwb/simulation/v1/simulation.proto
 )
 target_link_libraries(uwb_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 target_include_directories(uwb_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR})

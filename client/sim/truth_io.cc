@@ -5,7 +5,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/util/json_util.h"
-#include "uwb/v1/simulation.pb.h"
+#include "uwb/simulation/v1/simulation.pb.h"
 
 namespace uwb::sim {
 namespace {
@@ -21,13 +21,13 @@ Eigen::Vector3d FromProto(const v1::Point& p) { return {p.x_m(), p.y_m(), p.z_m(
 }  // namespace
 
 absl::Status WriteTruthJson(const std::string& path, const Truth& truth) {
-  v1::SimulationTruth proto;
+  simulation::v1::SimulationTruth proto;
   proto.set_scenario(truth.scenario);
   proto.set_seed(truth.seed);
   proto.set_speed_of_light_mps(truth.speed_of_light_mps);
   proto.set_jig_distance_m(truth.jig_distance_m);
   for (const TruthDevice& d : truth.devices) {
-    v1::SimulatedDevice* out = proto.add_devices();
+    simulation::v1::SimulatedDevice* out = proto.add_devices();
     out->set_id(d.id);
     out->set_role(d.is_anchor ? "anchor" : "tag");
     out->set_delay_ticks(d.delay_ticks);
@@ -36,10 +36,10 @@ absl::Status WriteTruthJson(const std::string& path, const Truth& truth) {
     if (d.position_m) ToProto(*d.position_m, out->mutable_position());
   }
   for (const auto& [tag, path] : truth.trajectories) {
-    v1::TagTrajectory* out = proto.add_trajectories();
+    simulation::v1::TagTrajectory* out = proto.add_trajectories();
     out->set_tag_id(tag);
     for (const TrajectoryPoint& p : path) {
-      v1::TrajectoryPoint* point = out->add_points();
+      simulation::v1::TrajectoryPoint* point = out->add_points();
       point->set_time_ns(p.time_ns);
       ToProto(p.position_m, point->mutable_position());
     }
@@ -64,7 +64,7 @@ absl::StatusOr<Truth> ReadTruthJson(const std::string& path) {
   if (!in) return absl::NotFoundError(absl::StrCat("cannot open truth file '", path, "'"));
   std::stringstream text;
   text << in.rdbuf();
-  v1::SimulationTruth proto;
+  simulation::v1::SimulationTruth proto;
   if (auto s = google::protobuf::util::JsonStringToMessage(text.str(), &proto); !s.ok()) {
     return absl::InvalidArgumentError(
         absl::StrCat(path, ": not a simulation truth JSON file: ", s.ToString()));
@@ -74,7 +74,7 @@ absl::StatusOr<Truth> ReadTruthJson(const std::string& path) {
   truth.seed = proto.seed();
   truth.speed_of_light_mps = proto.speed_of_light_mps();
   truth.jig_distance_m = proto.jig_distance_m();
-  for (const v1::SimulatedDevice& d : proto.devices()) {
+  for (const simulation::v1::SimulatedDevice& d : proto.devices()) {
     if (d.role() != "anchor" && d.role() != "tag") {
       return absl::InvalidArgumentError(absl::StrCat(path, ": device '", d.id(), "' has role '",
                                                      d.role(), "'; expected anchor or tag"));
@@ -84,9 +84,9 @@ absl::StatusOr<Truth> ReadTruthJson(const std::string& path) {
     if (d.has_position()) device.position_m = FromProto(d.position());
     truth.devices.push_back(std::move(device));
   }
-  for (const v1::TagTrajectory& t : proto.trajectories()) {
+  for (const simulation::v1::TagTrajectory& t : proto.trajectories()) {
     auto& path = truth.trajectories[t.tag_id()];
-    for (const v1::TrajectoryPoint& p : t.points()) {
+    for (const simulation::v1::TrajectoryPoint& p : t.points()) {
       path.push_back({p.time_ns(), FromProto(p.position())});
     }
   }

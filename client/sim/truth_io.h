@@ -1,6 +1,7 @@
 // Reads and writes the simulator's ground truth as JSON (the protobuf JSON mapping of
-// uwb.v1.SimulationTruth, field names as in proto/uwb/v1/simulation.proto). The one place
-// where the truth crosses between its domain type and protobuf. Thread-safe.
+// uwb.simulation.v1.SimulationTruth, field names as in
+// proto/uwb/simulation/v1/simulation.proto). The one place where the truth crosses between its
+// domain type and protobuf. Thread-safe.
 #pragma once
 
 #include <string>

@@ -15,7 +15,7 @@ for it ("generated" is the protobuf and gRPC code of proto/):
   server/http, server/mqtt    the other edges: all of the above but rpc and ingest/jobs
   client         uwbctl and the gateway library: core, util, generated
   client/sim     the simulator: client, core, util, generated
-  server/*.cc    main: anything; tests/: anything.
+  server/*.cc    main: anything but tests/; tests/: anything.
 KNOWN lists today's exceptions, to go with issue 8's wire layer (proto <-> domain conversion
 and status mapping used by every edge and the client) and the server's assembly moving to
 main. An include in KNOWN that is gone fails too, so the list only shrinks.
@@ -102,7 +102,7 @@ def main():
                 if not m:
                     continue
                 target = layer(m.group(1))
-                if target not in ALLOWED and target != "generated":
+                if target not in ALLOWED and target not in ("generated", "tests"):
                     continue  # a third-party header ("absl/...", "gtest/...")
                 if target == own or target in ALLOWED[own]:
                     continue

@@ -48,6 +48,10 @@ case "${1:-}" in
       # The tests of tsan_tests (tests/CMakeLists.txt), with the instrumented absl::Mutex; the
       # processes they start inherit it.
       tests='^(storage|live|zone_monitor|jobs|calibration|rpc|zone_rpc|grpc_negative|http|mqtt_broker)_tests\.'
+      [ -f "$dir/tsan-lib/libabsl_synchronization.so.20220623" ] || {
+        echo "sanitize.sh: $dir/tsan-lib has no instrumented Abseil; run configure thread first" >&2
+        exit 1
+      }
       LD_LIBRARY_PATH="$(realpath "$dir")/tsan-lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" \
         ctest --test-dir "$dir" --output-on-failure -j"$(nproc)" -R "$tests" --timeout 300
     else

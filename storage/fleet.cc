@@ -127,17 +127,22 @@ absl::StatusOr<Device> FleetRegistry::UpdateDevice(const Device& device) {
 absl::StatusOr<Device> FleetRegistry::WriteDevice(const Device& device, Presence required) {
   STORAGE_RETURN_IF_ERROR(ValidateDevice(device));
   Device stored;
+  // A refusal is not a failed write: the task succeeds (writing nothing), so the writer does not
+  // roll back and drop its cache of keys; the refusal is returned after.
+  absl::Status refused;
   STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
     if (required != Presence::kAny) {
       // In the writer's transaction: nothing else writes between this check and the write.
       STORAGE_ASSIGN_OR_RETURN(std::vector<Device> existing,
                                QueryDevices(w.db, "WHERE k.id = ?1", device.id));
       if (required == Presence::kAbsent && !existing.empty()) {
-        return absl::AlreadyExistsError(
+        refused = absl::AlreadyExistsError(
             absl::StrCat("device '", device.id, "' already exists; use UpdateDevice to change it"));
+        return absl::OkStatus();
       }
       if (required == Presence::kPresent && existing.empty()) {
-        return absl::NotFoundError(absl::StrCat("device '", device.id, "' is not registered"));
+        refused = absl::NotFoundError(absl::StrCat("device '", device.id, "' is not registered"));
+        return absl::OkStatus();
       }
     }
     STORAGE_ASSIGN_OR_RETURN(const int32_t key, w.keys.Device(device.id));
@@ -178,6 +183,7 @@ absl::StatusOr<Device> FleetRegistry::WriteDevice(const Device& device, Presence
     stored = std::move(devices[0]);
     return absl::OkStatus();
   }));
+  if (!refused.ok()) return refused;
   return stored;
 }
 

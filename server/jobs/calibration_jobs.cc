@@ -276,7 +276,12 @@ void CalibrationJobs::Run(Pending& job) {
     cancel = cancel_flags_[job.job_id];
   }
   const auto started = std::chrono::steady_clock::now();
-  if (!store_.calibrations().SetStatus(job.job_id, storage::JobStatus::kRunning).ok()) return;
+  if (auto running = store_.calibrations().SetStatus(job.job_id, storage::JobStatus::kRunning);
+      !running.ok()) {
+    // Cancelled while queued (the job is final already), or the store failed: not run.
+    LogIfNotStored(running, job.job_id, "running, so the job was not run");
+    return;
+  }
   auto finish = [&](const absl::Status& status) {
     const bool cancelled = status.code() == absl::StatusCode::kCancelled;
     LogIfNotStored(

@@ -46,7 +46,8 @@ class Authorizer {
   static Authorizer AllowAll();
 
   // Checks the "authorization: Bearer <token>" metadata of a call against the roles the role
-  // table allows for its method (PERMISSION_DENIED to everyone for a method without a row).
+  // table allows for its method (PERMISSION_DENIED to everyone for a method without a row). An
+  // AllowAll authorizer (--insecure-no-auth) allows every call without looking.
   // Failures are logged (peer, method, reason; never the token), at most one line per reason
   // per second, each with the number left out before it.
   absl::StatusOr<Principal> Authorize(const grpc::ServerContextBase& context) const;

@@ -23,10 +23,9 @@ struct Candidate {
 };
 
 // Standard normal upper quantile by bisection on erfc. 80 erfc calls cost microseconds, more
-// than a fix: the last confidence asked for is remembered per thread.
+// than a fix: the last four confidences asked for are remembered per thread (a few are in use
+// at once: the fix checks', the tracking filter's).
 double NormalQuantile(double confidence) {
-  // A few confidences are in use at once (the fix checks', the tracking filter's): remember
-  // each, so a bisection of 80 erfc runs once per confidence, not per call.
   struct Cached {
     double confidence = -1, quantile = 0;
   };

@@ -187,6 +187,7 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
   // would drag the track along the old velocity. Add the turn to the prediction's covariance
   // and judge the ranges again.
   const bool passed_disagree = inconsistent(passed);
+  bool fix_far = false;  // the good checked fix is beyond the prediction's covariance
   if ((!gated.empty() || passed_disagree) && raw != nullptr && raw->position_m.allFinite()) {
     Eigen::Matrix3d c = p_.topLeftCorner<3, 3>();
     if (raw->covariance_m2.allFinite()) {
@@ -210,9 +211,8 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
     // the prediction is off, not the range.
     const bool ranges_say_moved =
         2 * gated.size() > candidates.size() || short_of_prediction > 0 || passed_disagree;
-    if (std::isfinite(d2) &&
-        (d2 > ChiSquareQuantile(k, options_.manoeuvre_confidence) || ranges_say_moved) &&
-        d.norm() <= reachable_m) {
+    fix_far = std::isfinite(d2) && d2 > ChiSquareQuantile(k, options_.manoeuvre_confidence);
+    if (std::isfinite(d2) && (fix_far || ranges_say_moved) && d.norm() <= reachable_m) {
       // A turn is a change of velocity at some moment since the last epoch used: add one that
       // explains the offset. The position is widened to the offset; with the moment uniform
       // over the interval the position moves by the change times since/2 on average (variance
@@ -276,11 +276,12 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
         const Vector6 ph = m.p * h.transpose();
         const double s = h.dot(ph) + variance;
         log_likelihood[j] -= 0.5 * (innovation * innovation / s + std::log(s));
-        m.x += ph * (innovation / s);
-        // The short form, kept symmetric: a scalar update with a positive variance keeps the
-        // covariance positive definite, and it is six times cheaper than Joseph's.
-        m.p -= ph * ph.transpose() / s;
-        m.p = 0.5 * (m.p + m.p.transpose()).eval();
+        const Vector6 gain = ph / s;
+        m.x += gain * innovation;
+        // Joseph form: stays symmetric positive definite in floating point, also after a turn
+        // made the velocity's variance many orders above a range's.
+        const Matrix6 a = Matrix6::Identity() - gain * h;
+        m.p = a * m.p * a.transpose() + gain * variance * gain.transpose();
       };
       for (const AnchorRange* r : passed) {
         const Eigen::Vector3d d = m.x.head<3>() - r->anchor_m;
@@ -306,7 +307,7 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
     Combine();
   }
   const bool too_fast = x_.tail<3>().norm() > options_.max_speed_mps;
-  if ((too_fast || !enough) && out.manoeuvre) {
+  if ((too_fast || !enough) && out.manoeuvre && fix_far) {
     // The checked fix is far from the track and cannot be joined to it: the track went wrong
     // (it followed a fix with undetected NLOS, or the tag was carried off). Start again there;
     // waiting would keep a wrong velocity.

@@ -48,7 +48,8 @@ struct TrackingOptions {
   double restart_after_s = 2.0;   // a gap this long restarts the track from the next fix
   int restart_after_refused = 3;  // consecutive refused epochs before a restart
   // When ranges fail the gate, a checked fix whose squared Mahalanobis distance from the
-  // prediction exceeds this chi-square quantile (2 or 3 coordinates) is a manoeuvre.
+  // prediction exceeds this chi-square quantile (2 or 3 coordinates) is a manoeuvre; and ranges
+  // whose joint normalised innovation exceeds it (their count's degrees of freedom) disagree.
   double manoeuvre_confidence = 0.999;
 };
 
@@ -62,7 +63,7 @@ struct TrackedFix {
   std::vector<std::string> gated_anchors;  // ranges refused by the innovation gate
   bool restarted = false;                  // the track (re)started at this epoch
   bool refused = false;                    // the epoch was not used: a prediction only
-  bool manoeuvre = false;                  // the prediction was widened to the checked fix
+  bool manoeuvre = false;                  // a turn was added to the prediction's covariance
 };
 
 class TrackingFilter {

@@ -278,8 +278,13 @@ void CalibrationJobs::Run(Pending& job) {
   const auto started = std::chrono::steady_clock::now();
   if (auto running = store_.calibrations().SetStatus(job.job_id, storage::JobStatus::kRunning);
       !running.ok()) {
-    // Cancelled while queued (the job is final already), or the store failed: not run.
-    LogIfNotStored(running, job.job_id, "running, so the job was not run");
+    // Cancelled while queued (the job is final already: expected), or the store failed.
+    if (running.status().code() == absl::StatusCode::kFailedPrecondition) {
+      Log(LogLevel::kInfo, "calibration.not_run",
+          {{"job", job.job_id}, {"reason", std::string(running.status().message())}});
+    } else {
+      LogIfNotStored(running, job.job_id, "running, so the job was not run");
+    }
     return;
   }
   auto finish = [&](const absl::Status& status) {

@@ -11,33 +11,13 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "server/core/calibration_job.h"
 
 namespace uwb::storage {
 
 namespace internal {
 struct StoreContext;
 }
-
-enum class JobStatus { kQueued, kRunning, kSucceeded, kFailed, kCancelled };
-std::string JobStatusName(JobStatus status);  // "queued", "running", ...
-absl::StatusOr<JobStatus> ParseJobStatus(const std::string& name);
-bool IsTerminal(JobStatus status);  // succeeded, failed or cancelled
-
-struct CalibrationJob {
-  int64_t id = 0;
-  std::string method;      // e.g. "ads_jig", "ads_site"
-  std::string parameters;  // opaque to the store (JSON text by convention)
-  JobStatus status = JobStatus::kQueued;
-  double progress = 0;  // [0, 1]
-  std::string error;    // why it failed, empty otherwise
-  int64_t created_ns = 0;
-  std::optional<int64_t> started_ns;   // when it became running
-  std::optional<int64_t> finished_ns;  // when it reached a terminal status
-  // Quality verdict of a succeeded job: "good", "suspect", "bad"; "" when not assessed (jobs
-  // stored before schema version 5, or not succeeded). One reason per line.
-  std::string verdict;
-  std::vector<std::string> verdict_reasons;
-};
 
 struct DeviceDelayEstimate {
   std::string device;

@@ -101,17 +101,6 @@ absl::StatusOr<Gateway> ReadGateway(Connection& db, const std::string& id) {
 
 }  // namespace
 
-std::string DeviceRoleName(DeviceRole role) {
-  return role == DeviceRole::kAnchor ? "anchor" : "tag";
-}
-
-absl::StatusOr<DeviceRole> ParseDeviceRole(const std::string& name) {
-  if (name == "anchor") return DeviceRole::kAnchor;
-  if (name == "tag") return DeviceRole::kTag;
-  return absl::InvalidArgumentError(
-      absl::StrCat("device role = '", name, "' is not accepted; expected 'anchor' or 'tag'"));
-}
-
 absl::StatusOr<Device> FleetRegistry::UpsertDevice(const Device& device) {
   return WriteDevice(device, Presence::kAny);
 }

@@ -218,8 +218,7 @@ void FeedHub::ReadFixes() {
     }
     lock.unlock();
     const uint64_t before = cursor;
-    std::vector<storage::PositionFix> fixes =
-        tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(100));
+    std::vector<PositionFix> fixes = tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(100));
     const int64_t missed =
         static_cast<int64_t>(cursor - before) - static_cast<int64_t>(fixes.size());
     // Printed once for every client, and only when someone listens.
@@ -232,7 +231,7 @@ void FeedHub::ReadFixes() {
     std::vector<FeedItem> items;
     if (anyone) {
       items.reserve(fixes.size());
-      for (const storage::PositionFix& f : fixes) {
+      for (const PositionFix& f : fixes) {
         v1::TagPosition p;
         rpc::PositionToProto(f, &p);
         items.push_back({f.tag, {}, MessageJson(p)});

@@ -70,10 +70,10 @@ CalibrationJobs::CalibrationJobs(storage::Store& store, JobsOptions options)
     : store_(store), options_(options) {
   // A job that was queued or running when the last process stopped will never finish.
   if (auto jobs = store_.calibrations().ListJobs(); jobs.ok()) {
-    for (const storage::CalibrationJob& job : *jobs) {
-      if (storage::IsTerminal(job.status)) continue;
+    for (const CalibrationJob& job : *jobs) {
+      if (IsTerminal(job.status)) continue;
       LogIfNotStored(store_.calibrations().SetStatus(
-                         job.id, storage::JobStatus::kFailed,
+                         job.id, JobStatus::kFailed,
                          JobError(absl::AbortedError(
                              "the server stopped before the job finished; start it again"))),
                      job.id, "failed after a restart");
@@ -93,8 +93,8 @@ CalibrationJobs::~CalibrationJobs() {
   }
   for (std::thread& t : workers_) t.join();
   for (const Pending& p : queue_) {
-    LogIfNotStored(store_.calibrations().SetStatus(p.job_id, storage::JobStatus::kCancelled),
-                   p.job_id, "cancelled at shutdown");
+    LogIfNotStored(store_.calibrations().SetStatus(p.job_id, JobStatus::kCancelled), p.job_id,
+                   "cancelled at shutdown");
   }
 }
 
@@ -144,8 +144,8 @@ absl::StatusOr<calibration::Reference> CalibrationJobs::BuildReference(
   return reference;
 }
 
-absl::StatusOr<storage::CalibrationJob> CalibrationJobs::Start(const CalibrationRequest& request,
-                                                               const std::string& parameters) {
+absl::StatusOr<CalibrationJob> CalibrationJobs::Start(const CalibrationRequest& request,
+                                                      const std::string& parameters) {
   if (request.min_samples_per_pair < 1) {
     return absl::InvalidArgumentError(
         absl::StrCat("min_samples_per_pair = ", request.min_samples_per_pair,
@@ -170,7 +170,7 @@ absl::StatusOr<storage::CalibrationJob> CalibrationJobs::Start(const Calibration
   }
   absl::StatusOr<calibration::Reference> reference = BuildReference(request);
   if (!reference.ok()) return reference.status();
-  absl::StatusOr<storage::CalibrationJob> job =
+  absl::StatusOr<CalibrationJob> job =
       store_.calibrations().CreateJob(calibration::MethodName(request.method), parameters);
   if (!job.ok()) return job.status();
   std::lock_guard lock(mu_);
@@ -186,7 +186,7 @@ absl::StatusOr<storage::CalibrationJob> CalibrationJobs::Start(const Calibration
   return job;
 }
 
-absl::StatusOr<storage::CalibrationJob> CalibrationJobs::Cancel(int64_t job_id) {
+absl::StatusOr<CalibrationJob> CalibrationJobs::Cancel(int64_t job_id) {
   {
     std::lock_guard lock(mu_);
     auto it = cancel_flags_.find(job_id);
@@ -195,14 +195,14 @@ absl::StatusOr<storage::CalibrationJob> CalibrationJobs::Cancel(int64_t job_id) 
       if (p->job_id != job_id) continue;
       queue_.erase(p);
       cancel_flags_.erase(job_id);
-      return store_.calibrations().SetStatus(job_id, storage::JobStatus::kCancelled);
+      return store_.calibrations().SetStatus(job_id, JobStatus::kCancelled);
     }
     if (it != cancel_flags_.end()) return store_.calibrations().GetJob(job_id);  // running
   }
-  absl::StatusOr<storage::CalibrationJob> job = store_.calibrations().GetJob(job_id);
+  absl::StatusOr<CalibrationJob> job = store_.calibrations().GetJob(job_id);
   if (!job.ok()) return job.status();
-  return absl::FailedPreconditionError(absl::StrCat(
-      "job ", job_id, " already ", storage::JobStatusName(job->status), "; nothing to cancel"));
+  return absl::FailedPreconditionError(
+      absl::StrCat("job ", job_id, " already ", JobStatusName(job->status), "; nothing to cancel"));
 }
 
 void CalibrationJobs::WorkLoop() {
@@ -276,7 +276,7 @@ void CalibrationJobs::Run(Pending& job) {
     cancel = cancel_flags_[job.job_id];
   }
   const auto started = std::chrono::steady_clock::now();
-  if (auto running = store_.calibrations().SetStatus(job.job_id, storage::JobStatus::kRunning);
+  if (auto running = store_.calibrations().SetStatus(job.job_id, JobStatus::kRunning);
       !running.ok()) {
     // Cancelled while queued (the job is final already: expected), or the store failed.
     if (running.status().code() == absl::StatusCode::kFailedPrecondition) {
@@ -289,11 +289,10 @@ void CalibrationJobs::Run(Pending& job) {
   }
   auto finish = [&](const absl::Status& status) {
     const bool cancelled = status.code() == absl::StatusCode::kCancelled;
-    LogIfNotStored(
-        store_.calibrations().SetStatus(
-            job.job_id, cancelled ? storage::JobStatus::kCancelled : storage::JobStatus::kFailed,
-            cancelled ? "" : JobError(status)),
-        job.job_id, cancelled ? "cancelled" : "failed");
+    LogIfNotStored(store_.calibrations().SetStatus(
+                       job.job_id, cancelled ? JobStatus::kCancelled : JobStatus::kFailed,
+                       cancelled ? "" : JobError(status)),
+                   job.job_id, cancelled ? "cancelled" : "failed");
     Log(cancelled ? LogLevel::kInfo : LogLevel::kWarning, "calibration.ended",
         {{"job", job.job_id},
          {"status", cancelled ? "cancelled" : "failed"},
@@ -327,7 +326,7 @@ void CalibrationJobs::Run(Pending& job) {
   absl::StatusOr<calibration::CalibrationResult> result =
       calibration::Calibrate(*dataset, job.request.method, options);
   if (!result.ok()) return finish(result.status());
-  absl::StatusOr<storage::CalibrationJob> done =
+  absl::StatusOr<CalibrationJob> done =
       store_.calibrations().Complete(ToStored(job.job_id, *result));
   if (!done.ok()) return finish(done.status());
   const auto seconds = [](auto d) { return std::chrono::duration<double>(d).count(); };

@@ -49,10 +49,10 @@ class CalibrationJobs {
 
   // Checks the request (INVALID_ARGUMENT / FAILED_PRECONDITION for what can be known without
   // reading samples) and queues it. `parameters` is stored with the job as given.
-  absl::StatusOr<storage::CalibrationJob> Start(const CalibrationRequest& request,
-                                                const std::string& parameters);
+  absl::StatusOr<CalibrationJob> Start(const CalibrationRequest& request,
+                                       const std::string& parameters);
   // Queued or running -> cancelled. FAILED_PRECONDITION once finished.
-  absl::StatusOr<storage::CalibrationJob> Cancel(int64_t job_id);
+  absl::StatusOr<CalibrationJob> Cancel(int64_t job_id);
 
  private:
   struct Pending {

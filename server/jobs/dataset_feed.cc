@@ -56,10 +56,10 @@ absl::StatusOr<calibration::CalibrationDataset> LoadDataset(storage::Store& stor
 }
 
 absl::StatusOr<calibration::DevicePositions> RegisteredPositions(storage::Store& store) {
-  absl::StatusOr<std::vector<storage::Device>> devices = store.fleet().ListDevices();
+  absl::StatusOr<std::vector<Device>> devices = store.fleet().ListDevices();
   if (!devices.ok()) return devices.status();
   calibration::DevicePositions positions;
-  for (const storage::Device& d : *devices) {
+  for (const Device& d : *devices) {
     if (d.position) positions[d.id] = {d.position->x_m, d.position->y_m, d.position->z_m};
   }
   return positions;

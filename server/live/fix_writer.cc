@@ -26,10 +26,10 @@ FixWriter::~FixWriter() {
   worker_.join();
 }
 
-void FixWriter::Write(std::vector<storage::PositionFix> fixes) {
+void FixWriter::Write(std::vector<PositionFix> fixes) {
   if (fixes.empty()) return;
   std::lock_guard lock(mu_);
-  for (storage::PositionFix& f : fixes) {
+  for (PositionFix& f : fixes) {
     if (queue_.size() >= capacity_) {
       ++stats_.dropped;
       continue;
@@ -55,7 +55,7 @@ FixWriterStats FixWriter::stats() const {
 
 void FixWriter::Run() {
   while (true) {
-    std::vector<storage::PositionFix> batch;
+    std::vector<PositionFix> batch;
     {
       std::unique_lock lock(mu_);
       cv_.wait(lock, [&] { return stopping_ || !queue_.empty(); });

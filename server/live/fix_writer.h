@@ -30,7 +30,7 @@ class FixWriter {
   ~FixWriter();  // stores what is queued, then stops
 
   // Queues fixes for storage; never blocks.
-  void Write(std::vector<storage::PositionFix> fixes);
+  void Write(std::vector<PositionFix> fixes);
   // Waits until everything queued before the call is stored (or failed).
   void Flush();
   FixWriterStats stats() const;
@@ -42,7 +42,7 @@ class FixWriter {
   const size_t capacity_, max_batch_;
   mutable std::mutex mu_;
   std::condition_variable cv_, done_cv_;
-  std::deque<storage::PositionFix> queue_;
+  std::deque<PositionFix> queue_;
   uint64_t written_ = 0, accepted_ = 0;  // fixes handed to the store / ever queued
   FixWriterStats stats_;
   bool stopping_ = false;

@@ -21,11 +21,11 @@ namespace {
 // The tracking filter's estimate at the epoch whose ranges gave `checked`. An uncalibrated
 // tag's fix solves a common range offset: the filter, which has no such state, gets the ranges
 // less the offset of the tag's last good fix. Nothing before the tag's track started.
-std::optional<storage::TrackedPosition> TrackedAt(positioning::TrackingFilter& filter,
-                                                  double& range_bias_m, int64_t time_ns,
-                                                  std::vector<positioning::AnchorRange> ranges,
-                                                  const positioning::FixOptions& mode,
-                                                  const positioning::CheckedFix& checked) {
+std::optional<TrackedPosition> TrackedAt(positioning::TrackingFilter& filter, double& range_bias_m,
+                                         int64_t time_ns,
+                                         std::vector<positioning::AnchorRange> ranges,
+                                         const positioning::FixOptions& mode,
+                                         const positioning::CheckedFix& checked) {
   const bool good = checked.quality == positioning::FixQuality::kGood;
   if (good) range_bias_m = mode.estimate_range_bias ? checked.fix.range_bias_m : 0;
   for (positioning::AnchorRange& r : ranges) r.range_m -= range_bias_m;
@@ -38,7 +38,7 @@ std::optional<storage::TrackedPosition> TrackedAt(positioning::TrackingFilter& f
       !std::isfinite(t->horizontal_sigma_m) || !std::isfinite(t->vertical_sigma_m)) {
     return std::nullopt;
   }
-  storage::TrackedPosition out;
+  TrackedPosition out;
   out.x_m = t->position_m.x();
   out.y_m = t->position_m.y();
   out.z_m = t->position_m.z();
@@ -49,9 +49,9 @@ std::optional<storage::TrackedPosition> TrackedAt(positioning::TrackingFilter& f
   out.vertical_sigma_m = t->vertical_sigma_m;
   out.ranges_used = t->ranges_used;
   out.gated_anchors = std::move(t->gated_anchors);
-  out.state = t->restarted ? storage::TrackedPosition::State::kRestarted
-              : t->refused ? storage::TrackedPosition::State::kPredicted
-                           : storage::TrackedPosition::State::kUpdated;
+  out.state = t->restarted ? TrackedPosition::State::kRestarted
+              : t->refused ? TrackedPosition::State::kPredicted
+                           : TrackedPosition::State::kUpdated;
   return out;
 }
 
@@ -140,14 +140,14 @@ TrackerStats PositionTracker::stats() const {
 
 void PositionTracker::FlushStore() { writer_.Flush(); }
 
-std::vector<storage::PositionFix> PositionTracker::WaitForFixes(uint64_t* cursor,
-                                                                std::chrono::milliseconds timeout) {
+std::vector<PositionFix> PositionTracker::WaitForFixes(uint64_t* cursor,
+                                                       std::chrono::milliseconds timeout) {
   return WaitForFixes(cursor, timeout, nullptr);
 }
 
-std::vector<storage::PositionFix> PositionTracker::WaitForFixes(uint64_t* cursor,
-                                                                std::chrono::milliseconds timeout,
-                                                                uint64_t* skipped) {
+std::vector<PositionFix> PositionTracker::WaitForFixes(uint64_t* cursor,
+                                                       std::chrono::milliseconds timeout,
+                                                       uint64_t* skipped) {
   std::unique_lock lock(mu_);
   output_cv_.wait_for(lock, timeout, [&] { return stopping_ || published_count_ > *cursor; });
   const uint64_t oldest = published_count_ - published_.size();
@@ -155,7 +155,7 @@ std::vector<storage::PositionFix> PositionTracker::WaitForFixes(uint64_t* cursor
   const uint64_t missed = *cursor != 0 && *cursor < oldest ? oldest - *cursor : 0;
   stats_.watcher_fixes_skipped += static_cast<int64_t>(missed);
   if (skipped != nullptr) *skipped = missed;
-  std::vector<storage::PositionFix> out;
+  std::vector<PositionFix> out;
   const uint64_t from = std::max(*cursor, oldest);
   if (from < published_count_) out.reserve(published_count_ - from);
   for (uint64_t k = from; k < published_count_; ++k) out.push_back(published_[k - oldest]);
@@ -167,9 +167,9 @@ void PositionTracker::Refresh() {
   auto next = std::make_unique<Context>();
   next->loaded = Now();
   if (auto devices = store_.fleet().ListDevices(); devices.ok()) {
-    for (const storage::Device& d : *devices) {
+    for (const Device& d : *devices) {
       if (d.antenna_delay_ticks) next->calibrated_delay_ticks[d.id] = *d.antenna_delay_ticks;
-      if (d.role == storage::DeviceRole::kAnchor && d.position) {
+      if (d.role == DeviceRole::kAnchor && d.position) {
         next->anchors[d.id] = {d.position->x_m, d.position->y_m, d.position->z_m};
       }
       auto height = d.metadata.find("tag_height_m");
@@ -199,7 +199,7 @@ void PositionTracker::Refresh() {
 }
 
 void PositionTracker::Solve(const std::string& tag, const ClosedEpoch& epoch,
-                            std::vector<storage::PositionFix>& fixes) {
+                            std::vector<PositionFix>& fixes) {
   if (epoch.why == ClosedEpoch::Why::kComplete) ++local_.epochs_complete;
   if (epoch.why == ClosedEpoch::Why::kDeadline) ++local_.epochs_deadline;
   std::vector<positioning::AnchorRange> ranges;
@@ -229,7 +229,7 @@ void PositionTracker::Solve(const std::string& tag, const ClosedEpoch& epoch,
     return;
   }
   const positioning::Fix& fix = checked->fix;
-  storage::PositionFix out;
+  PositionFix out;
   out.tag = tag;
   out.time_ns = epoch.unix_ns;
   out.x_m = fix.position_m.x();
@@ -265,15 +265,13 @@ void PositionTracker::Solve(const std::string& tag, const ClosedEpoch& epoch,
   fixes.push_back(std::move(out));
 }
 
-void PositionTracker::SolveClosed(const std::string& tag,
-                                  std::vector<storage::PositionFix>& fixes) {
+void PositionTracker::SolveClosed(const std::string& tag, std::vector<PositionFix>& fixes) {
   for (const ClosedEpoch& epoch : closed_) Solve(tag, epoch, fixes);
   closed_.clear();
 }
 
 void PositionTracker::Take(const RangingSample& s, std::chrono::steady_clock::time_point now,
-                           const uint64_t* gateway_batches,
-                           std::vector<storage::PositionFix>& fixes) {
+                           const uint64_t* gateway_batches, std::vector<PositionFix>& fixes) {
   const bool initiator_anchor = context_->anchors.count(s.initiator) > 0;
   const bool responder_anchor = context_->anchors.count(s.responder) > 0;
   if (initiator_anchor == responder_anchor) return;  // anchor pairs calibrate, tag pairs nothing
@@ -308,7 +306,7 @@ void PositionTracker::Take(const RangingSample& s, std::chrono::steady_clock::ti
 }
 
 void PositionTracker::ExpireDeadlines(std::chrono::steady_clock::time_point now,
-                                      std::vector<storage::PositionFix>& fixes) {
+                                      std::vector<PositionFix>& fixes) {
   while (!deadlines_.empty() && deadlines_.front().at <= now) {
     Deadline d = std::move(deadlines_.front());
     deadlines_.pop_front();
@@ -329,7 +327,7 @@ void PositionTracker::ExpireDeadlines(std::chrono::steady_clock::time_point now,
   }
 }
 
-void PositionTracker::Evict(bool over_cap, std::vector<storage::PositionFix>& fixes) {
+void PositionTracker::Evict(bool over_cap, std::vector<PositionFix>& fixes) {
   std::vector<const std::string*> victims;
   if (over_cap) {
     // A tenth at once, so a stream of new ids costs one O(tags) pass per tenth, not per id.
@@ -356,7 +354,7 @@ void PositionTracker::Evict(bool over_cap, std::vector<storage::PositionFix>& fi
   local_.tags_evicted += static_cast<int64_t>(victims.size());
 }
 
-void PositionTracker::Publish(std::vector<storage::PositionFix> fixes) {
+void PositionTracker::Publish(std::vector<PositionFix> fixes) {
   {
     std::lock_guard lock(mu_);
     // Counters of this pass; `tags`, `fixes_stored` and `fixes_not_stored` are not summed.
@@ -372,7 +370,7 @@ void PositionTracker::Publish(std::vector<storage::PositionFix> fixes) {
     t.tags_evicted += d.tags_evicted;
     t.tags = static_cast<int64_t>(tags_.size());
     t.fixes += static_cast<int64_t>(fixes.size());
-    for (const storage::PositionFix& f : fixes) {
+    for (const PositionFix& f : fixes) {
       published_.push_back(f);
       ++published_count_;
       if (published_.size() > options_.published_history) published_.pop_front();
@@ -433,7 +431,7 @@ void PositionTracker::Run() {
       batches.swap(queue_);
       queued_samples_ = 0;
     }
-    std::vector<storage::PositionFix> fixes;
+    std::vector<PositionFix> fixes;
     const auto now = Now();
     if (invalidated || now - context_->loaded > options_.refresh) {
       Refresh();

@@ -62,7 +62,7 @@ struct TrackerOptions {
   // Residual tests, NLOS anchor exclusion and the site-box check; false: the plain LM fix.
   bool check_fixes = true;
   // A per-tag tracking filter (--tracking-filter): every fix also carries the filtered estimate
-  // (storage::PositionFix::tracked), computed with the fix, so it adds no wait.
+  // (PositionFix::tracked), computed with the fix, so it adds no wait.
   bool tracking_filter = false;
   double site_margin_m = 1.0;  // a fix farther outside the anchors' box is OUTSIDE_SITE
   double speed_of_light_mps = kSpeedOfLightAirMps;
@@ -105,12 +105,10 @@ class PositionTracker {
 
   // Fixes published after `*cursor` (0: from the oldest kept), waiting up to `timeout` for one;
   // advances the cursor. A watcher slower than `published_history` fixes skips the oldest.
-  std::vector<storage::PositionFix> WaitForFixes(uint64_t* cursor,
-                                                 std::chrono::milliseconds timeout);
+  std::vector<PositionFix> WaitForFixes(uint64_t* cursor, std::chrono::milliseconds timeout);
   // The same; `*skipped` (if given) is set to the fixes this watcher missed by falling behind.
-  std::vector<storage::PositionFix> WaitForFixes(uint64_t* cursor,
-                                                 std::chrono::milliseconds timeout,
-                                                 uint64_t* skipped);
+  std::vector<PositionFix> WaitForFixes(uint64_t* cursor, std::chrono::milliseconds timeout,
+                                        uint64_t* skipped);
   // Wakes every WaitForFixes and refuses new samples (server shutdown); the worker solves what
   // is queued, then exits.
   void Stop();
@@ -146,17 +144,15 @@ class PositionTracker {
   void Run();
   void Refresh();
   void Take(const RangingSample& sample, std::chrono::steady_clock::time_point now,
-            const uint64_t* gateway_batches, std::vector<storage::PositionFix>& fixes);
-  void Solve(const std::string& tag, const ClosedEpoch& epoch,
-             std::vector<storage::PositionFix>& fixes);
-  void SolveClosed(const std::string& tag, std::vector<storage::PositionFix>& fixes);
-  void ExpireDeadlines(std::chrono::steady_clock::time_point now,
-                       std::vector<storage::PositionFix>& fixes);
-  void Publish(std::vector<storage::PositionFix> fixes);
+            const uint64_t* gateway_batches, std::vector<PositionFix>& fixes);
+  void Solve(const std::string& tag, const ClosedEpoch& epoch, std::vector<PositionFix>& fixes);
+  void SolveClosed(const std::string& tag, std::vector<PositionFix>& fixes);
+  void ExpireDeadlines(std::chrono::steady_clock::time_point now, std::vector<PositionFix>& fixes);
+  void Publish(std::vector<PositionFix> fixes);
   void MaybeLogStats(std::chrono::steady_clock::time_point now);
   std::chrono::steady_clock::time_point Now() const;
   // Forgets tags idle longer than tag_idle, or (`over_cap`) the least recently updated tenth.
-  void Evict(bool over_cap, std::vector<storage::PositionFix>& fixes);
+  void Evict(bool over_cap, std::vector<PositionFix>& fixes);
 
   storage::Store& store_;
   const TrackerOptions options_;
@@ -178,7 +174,7 @@ class PositionTracker {
   std::condition_variable input_cv_, output_cv_;
   std::deque<std::vector<RangingSample>> queue_;
   size_t queued_samples_ = 0;
-  std::deque<storage::PositionFix> published_;
+  std::deque<PositionFix> published_;
   uint64_t published_count_ = 0;  // fixes ever published; the cursor space
   TrackerStats stats_;
   bool stopping_ = false;

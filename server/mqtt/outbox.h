@@ -25,7 +25,7 @@ struct OutboxMessage {
   std::string key;  // latest-wins key ("" for events)
   // A location whose payload is built only when it is sent: one dropped under load costs no
   // JSON, and the watcher's thread does none.
-  std::optional<storage::PositionFix> fix;
+  std::optional<PositionFix> fix;
 };
 
 struct OutboxStats {

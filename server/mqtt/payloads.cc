@@ -36,7 +36,7 @@ int QualityPercent(v1::FixQuality quality, double accuracy_radius_m) {
   return quality == v1::FIX_QUALITY_SUSPECT ? std::min(score, 50) : score;
 }
 
-v1::MqttTagLocation LocationMessage(const std::string& site, const storage::PositionFix& fix) {
+v1::MqttTagLocation LocationMessage(const std::string& site, const PositionFix& fix) {
   v1::MqttTagLocation m;
   m.set_site(site);
   m.set_tag_id(fix.tag);
@@ -67,7 +67,7 @@ v1::MqttTagLocation LocationMessage(const std::string& site, const storage::Posi
 
 v1::MqttActiveCalibration CalibrationMessage(
     const std::string& site, const std::optional<storage::ActiveCalibration>& active,
-    const storage::CalibrationJob* job, int devices) {
+    const CalibrationJob* job, int devices) {
   v1::MqttActiveCalibration m;
   m.set_site(site);
   if (!active.has_value()) return m;

@@ -18,12 +18,12 @@ namespace uwb::mqtt {
 // the radius is unknown); suspect at most 50.
 int QualityPercent(v1::FixQuality quality, double accuracy_radius_m);
 
-v1::MqttTagLocation LocationMessage(const std::string& site, const storage::PositionFix& fix);
+v1::MqttTagLocation LocationMessage(const std::string& site, const PositionFix& fix);
 
 // `active` nullopt: none active (job_id 0). `job` adds the method, verdict and devices when
 // known.
 v1::MqttActiveCalibration CalibrationMessage(
     const std::string& site, const std::optional<storage::ActiveCalibration>& active,
-    const storage::CalibrationJob* job, int devices);
+    const CalibrationJob* job, int devices);
 
 }  // namespace uwb::mqtt

@@ -167,14 +167,14 @@ void MqttPublisher::WatchTracker() {
       if (stopping_) return;
     }
     const uint64_t before = cursor;
-    std::vector<storage::PositionFix> fixes = tracker_.WaitForFixes(
+    std::vector<PositionFix> fixes = tracker_.WaitForFixes(
         &cursor, std::min<milliseconds>(options_.calibration_poll, milliseconds(100)));
     const int64_t missed =
         static_cast<int64_t>(cursor - before) - static_cast<int64_t>(fixes.size());
     if (fixes.empty() && tracker_.stopped() && WaitStop(milliseconds(100))) return;
     std::vector<OutboxMessage> messages;
     messages.reserve(fixes.size());
-    for (storage::PositionFix& f : fixes) {
+    for (PositionFix& f : fixes) {
       std::string topic = topics_.Location(f.tag);
       std::string key = f.tag;
       messages.push_back({std::move(topic), "", options_.location_qos, options_.retain,
@@ -215,7 +215,7 @@ void MqttPublisher::PollCalibration() {
   if (job_id == last_job_id_ && activated_ns == last_activated_ns_) return;
   last_job_id_ = job_id;
   last_activated_ns_ = activated_ns;
-  std::optional<storage::CalibrationJob> job;
+  std::optional<CalibrationJob> job;
   int devices = 0;
   if (job_id != 0) {
     if (auto j = store_.calibrations().GetJob(job_id); j.ok()) job = *j;

@@ -10,17 +10,17 @@
 namespace uwb::rpc {
 namespace {
 
-v1::JobStatus StatusToProto(storage::JobStatus s) {
+v1::JobStatus StatusToProto(JobStatus s) {
   switch (s) {
-    case storage::JobStatus::kQueued:
+    case JobStatus::kQueued:
       return v1::JOB_STATUS_QUEUED;
-    case storage::JobStatus::kRunning:
+    case JobStatus::kRunning:
       return v1::JOB_STATUS_RUNNING;
-    case storage::JobStatus::kSucceeded:
+    case JobStatus::kSucceeded:
       return v1::JOB_STATUS_SUCCEEDED;
-    case storage::JobStatus::kFailed:
+    case JobStatus::kFailed:
       return v1::JOB_STATUS_FAILED;
-    case storage::JobStatus::kCancelled:
+    case JobStatus::kCancelled:
       return v1::JOB_STATUS_CANCELLED;
   }
   return v1::JOB_STATUS_UNSPECIFIED;
@@ -51,7 +51,7 @@ absl::StatusOr<jobs::CalibrationRequest> RequestFromProto(const v1::StartCalibra
   return r;
 }
 
-void JobToProto(const storage::CalibrationJob& job, v1::CalibrationJob* out) {
+void JobToProto(const CalibrationJob& job, v1::CalibrationJob* out) {
   out->set_job_id(job.id);
   out->set_method(job.method);
   out->set_parameters(job.parameters);

@@ -12,7 +12,7 @@ namespace uwb::rpc {
 // INVALID_ARGUMENT naming the field for an unknown method or a bad window.
 absl::StatusOr<jobs::CalibrationRequest> RequestFromProto(const v1::StartCalibrationRequest& p);
 
-void JobToProto(const storage::CalibrationJob& job, v1::CalibrationJob* out);
+void JobToProto(const CalibrationJob& job, v1::CalibrationJob* out);
 void ReportToProto(const storage::CalibrationResult& result, v1::CalibrationReport* out);
 
 }  // namespace uwb::rpc

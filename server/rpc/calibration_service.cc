@@ -18,7 +18,7 @@ namespace {}  // namespace
 
 absl::Status CalibrationService::DescribeJob(int64_t job_id, bool with_report,
                                              v1::CalibrationJob* out) {
-  absl::StatusOr<storage::CalibrationJob> job = store_.calibrations().GetJob(job_id);
+  absl::StatusOr<CalibrationJob> job = store_.calibrations().GetJob(job_id);
   if (!job.ok()) return job.status();
   out->Clear();
   JobToProto(*job, out);
@@ -26,7 +26,7 @@ absl::Status CalibrationService::DescribeJob(int64_t job_id, bool with_report,
       store_.calibrations().GetActive();
   if (!active.ok()) return active.status();
   out->set_active(active->has_value() && (*active)->job_id == job_id);
-  if (with_report && job->status == storage::JobStatus::kSucceeded) {
+  if (with_report && job->status == JobStatus::kSucceeded) {
     absl::StatusOr<storage::CalibrationResult> result = store_.calibrations().GetResult(job_id);
     if (!result.ok()) return result.status();
     ReportToProto(*result, out->mutable_report());
@@ -50,7 +50,7 @@ grpc::Status CalibrationService::StartCalibration(grpc::ServerContext* context,
     Log(LogLevel::kWarning, "calibration.parameters_unprintable",
         {{"by", who->name}, {"error", std::string(printed.message())}});
   }
-  absl::StatusOr<storage::CalibrationJob> job = jobs_.Start(*parsed, parameters);
+  absl::StatusOr<CalibrationJob> job = jobs_.Start(*parsed, parameters);
   if (!job.ok()) return ToGrpcStatus(job.status());
   Log(LogLevel::kInfo, "calibration.started", {{"job", job->id}, {"by", who->name}});
   JobToProto(*job, response);
@@ -68,13 +68,13 @@ grpc::Status CalibrationService::ListJobs(grpc::ServerContext* context,
                                           const v1::ListJobsRequest* request,
                                           v1::ListJobsResponse* response) {
   if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
-  absl::StatusOr<std::vector<storage::CalibrationJob>> jobs =
+  absl::StatusOr<std::vector<CalibrationJob>> jobs =
       store_.calibrations().ListJobs(request->limit());
   if (!jobs.ok()) return ToGrpcStatus(jobs.status());
   absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
       store_.calibrations().GetActive();
   if (!active.ok()) return ToGrpcStatus(active.status());
-  for (const storage::CalibrationJob& job : *jobs) {
+  for (const CalibrationJob& job : *jobs) {
     v1::CalibrationJob* out = response->add_jobs();
     JobToProto(job, out);
     out->set_active(active->has_value() && (*active)->job_id == job.id);
@@ -119,7 +119,7 @@ grpc::Status CalibrationService::CancelJob(grpc::ServerContext* context,
                                            v1::CalibrationJob* response) {
   absl::StatusOr<Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return ToGrpcStatus(who.status());
-  absl::StatusOr<storage::CalibrationJob> job = jobs_.Cancel(request->job_id());
+  absl::StatusOr<CalibrationJob> job = jobs_.Cancel(request->job_id());
   if (!job.ok()) return ToGrpcStatus(job.status());
   Log(LogLevel::kInfo, "calibration.cancel", {{"job", job->id}, {"by", who->name}});
   JobToProto(*job, response);
@@ -131,7 +131,7 @@ grpc::Status CalibrationService::ActivateCalibration(grpc::ServerContext* contex
                                                      v1::ActivateCalibrationResponse* response) {
   absl::StatusOr<Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return ToGrpcStatus(who.status());
-  absl::StatusOr<storage::CalibrationJob> job = store_.calibrations().GetJob(request->job_id());
+  absl::StatusOr<CalibrationJob> job = store_.calibrations().GetJob(request->job_id());
   if (!job.ok()) return ToGrpcStatus(job.status());
   if (job->verdict == "bad") {
     if (!request->force()) {

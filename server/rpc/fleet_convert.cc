@@ -7,18 +7,18 @@
 
 namespace uwb::rpc {
 
-absl::StatusOr<storage::Device> DeviceFromProto(const v1::Device& p) {
+absl::StatusOr<Device> DeviceFromProto(const v1::Device& p) {
   if (auto problem = DeviceIdProblem(p.id())) {
     return absl::InvalidArgumentError(absl::StrCat("device.id: ", *problem));
   }
-  storage::Device d;
+  Device d;
   d.id = p.id();
   switch (p.role()) {
     case v1::DEVICE_ROLE_ANCHOR:
-      d.role = storage::DeviceRole::kAnchor;
+      d.role = DeviceRole::kAnchor;
       break;
     case v1::DEVICE_ROLE_TAG:
-      d.role = storage::DeviceRole::kTag;
+      d.role = DeviceRole::kTag;
       break;
     default:
       return absl::InvalidArgumentError(
@@ -34,7 +34,7 @@ absl::StatusOr<storage::Device> DeviceFromProto(const v1::Device& p) {
                          ") is not accepted; coordinates must be finite metres within +-1000 km"));
       }
     }
-    d.position = storage::Position3{q.x_m(), q.y_m(), q.z_m()};
+    d.position = Position3{q.x_m(), q.y_m(), q.z_m()};
   }
   if (p.has_delay_ticks()) {
     const double delay = p.delay_ticks();
@@ -50,10 +50,9 @@ absl::StatusOr<storage::Device> DeviceFromProto(const v1::Device& p) {
   return d;
 }
 
-void DeviceToProto(const storage::Device& d, v1::Device* p) {
+void DeviceToProto(const Device& d, v1::Device* p) {
   p->set_id(d.id);
-  p->set_role(d.role == storage::DeviceRole::kAnchor ? v1::DEVICE_ROLE_ANCHOR
-                                                     : v1::DEVICE_ROLE_TAG);
+  p->set_role(d.role == DeviceRole::kAnchor ? v1::DEVICE_ROLE_ANCHOR : v1::DEVICE_ROLE_TAG);
   if (d.position) {
     p->mutable_position()->set_x_m(d.position->x_m);
     p->mutable_position()->set_y_m(d.position->y_m);
@@ -65,7 +64,7 @@ void DeviceToProto(const storage::Device& d, v1::Device* p) {
   p->set_updated_ns(d.updated_ns);
 }
 
-void GatewayToProto(const storage::Gateway& g, v1::Gateway* p) {
+void GatewayToProto(const Gateway& g, v1::Gateway* p) {
   p->set_id(g.id);
   p->set_description(g.description);
   p->set_last_seen_ns(g.last_seen_ns.value_or(0));

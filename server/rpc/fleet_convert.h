@@ -11,8 +11,8 @@ namespace uwb::rpc {
 
 // INVALID_ARGUMENT naming the field for a bad id, an unspecified role, or a non-finite position
 // or delay. (Anchors may lack a position: a jig calibration needs none; positioning skips them.)
-absl::StatusOr<storage::Device> DeviceFromProto(const v1::Device& proto);
-void DeviceToProto(const storage::Device& device, v1::Device* proto);
-void GatewayToProto(const storage::Gateway& gateway, v1::Gateway* proto);
+absl::StatusOr<Device> DeviceFromProto(const v1::Device& proto);
+void DeviceToProto(const Device& device, v1::Device* proto);
+void GatewayToProto(const Gateway& gateway, v1::Gateway* proto);
 
 }  // namespace uwb::rpc

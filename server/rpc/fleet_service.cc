@@ -22,14 +22,14 @@ absl::Status FleetService::WriteDevice(const grpc::ServerContext& context, const
                                        bool must_exist, v1::Device* response) {
   absl::StatusOr<Principal> who = auth_.Authorize(context);
   if (!who.ok()) return who.status();
-  absl::StatusOr<storage::Device> d = DeviceFromProto(device);
+  absl::StatusOr<Device> d = DeviceFromProto(device);
   if (!d.ok()) return d.status();
-  absl::StatusOr<storage::Device> stored =
+  absl::StatusOr<Device> stored =
       must_exist ? store_.fleet().UpdateDevice(*d) : store_.fleet().CreateDevice(*d);
   if (!stored.ok()) return stored.status();
   FleetChanged();
   Log(LogLevel::kInfo, must_exist ? "fleet.device_updated" : "fleet.device_created",
-      {{"device", d->id}, {"role", storage::DeviceRoleName(d->role)}, {"by", who->name}});
+      {{"device", d->id}, {"role", DeviceRoleName(d->role)}, {"by", who->name}});
   DeviceToProto(*stored, response);
   return absl::OkStatus();
 }
@@ -50,7 +50,7 @@ grpc::Status FleetService::GetDevice(grpc::ServerContext* context,
                                      const v1::GetDeviceRequest* request, v1::Device* response) {
   if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
   if (auto s = CheckId("id", request->id()); !s.ok()) return ToGrpcStatus(s);
-  absl::StatusOr<storage::Device> d = store_.fleet().GetDevice(request->id());
+  absl::StatusOr<Device> d = store_.fleet().GetDevice(request->id());
   if (!d.ok()) return ToGrpcStatus(d.status());
   DeviceToProto(*d, response);
   return grpc::Status::OK;
@@ -60,12 +60,12 @@ grpc::Status FleetService::ListDevices(grpc::ServerContext* context,
                                        const v1::ListDevicesRequest* request,
                                        v1::ListDevicesResponse* response) {
   if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
-  std::optional<storage::DeviceRole> role;
-  if (request->role() == v1::DEVICE_ROLE_ANCHOR) role = storage::DeviceRole::kAnchor;
-  if (request->role() == v1::DEVICE_ROLE_TAG) role = storage::DeviceRole::kTag;
-  absl::StatusOr<std::vector<storage::Device>> devices = store_.fleet().ListDevices(role);
+  std::optional<DeviceRole> role;
+  if (request->role() == v1::DEVICE_ROLE_ANCHOR) role = DeviceRole::kAnchor;
+  if (request->role() == v1::DEVICE_ROLE_TAG) role = DeviceRole::kTag;
+  absl::StatusOr<std::vector<Device>> devices = store_.fleet().ListDevices(role);
   if (!devices.ok()) return ToGrpcStatus(devices.status());
-  for (const storage::Device& d : *devices) DeviceToProto(d, response->add_devices());
+  for (const Device& d : *devices) DeviceToProto(d, response->add_devices());
   return grpc::Status::OK;
 }
 
@@ -87,7 +87,7 @@ grpc::Status FleetService::UpsertGateway(grpc::ServerContext* context,
   if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
   const v1::Gateway& g = request->gateway();
   if (auto s = CheckId("gateway.id", g.id()); !s.ok()) return ToGrpcStatus(s);
-  absl::StatusOr<storage::Gateway> stored = store_.fleet().UpsertGateway(g.id(), g.description());
+  absl::StatusOr<Gateway> stored = store_.fleet().UpsertGateway(g.id(), g.description());
   if (!stored.ok()) return ToGrpcStatus(stored.status());
   GatewayToProto(*stored, response);
   return grpc::Status::OK;
@@ -97,7 +97,7 @@ grpc::Status FleetService::GetGateway(grpc::ServerContext* context,
                                       const v1::GetGatewayRequest* request, v1::Gateway* response) {
   if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
   if (auto s = CheckId("id", request->id()); !s.ok()) return ToGrpcStatus(s);
-  absl::StatusOr<storage::Gateway> g = store_.fleet().GetGateway(request->id());
+  absl::StatusOr<Gateway> g = store_.fleet().GetGateway(request->id());
   if (!g.ok()) return ToGrpcStatus(g.status());
   GatewayToProto(*g, response);
   return grpc::Status::OK;
@@ -107,9 +107,9 @@ grpc::Status FleetService::ListGateways(grpc::ServerContext* context,
                                         const v1::ListGatewaysRequest*,
                                         v1::ListGatewaysResponse* response) {
   if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
-  absl::StatusOr<std::vector<storage::Gateway>> gateways = store_.fleet().ListGateways();
+  absl::StatusOr<std::vector<Gateway>> gateways = store_.fleet().ListGateways();
   if (!gateways.ok()) return ToGrpcStatus(gateways.status());
-  for (const storage::Gateway& g : *gateways) GatewayToProto(g, response->add_gateways());
+  for (const Gateway& g : *gateways) GatewayToProto(g, response->add_gateways());
   return grpc::Status::OK;
 }
 

@@ -6,7 +6,7 @@
 
 namespace uwb::rpc {
 
-void PositionToProto(const storage::PositionFix& f, v1::TagPosition* p) {
+void PositionToProto(const PositionFix& f, v1::TagPosition* p) {
   p->set_tag_id(f.tag);
   p->set_time_ns(f.time_ns);
   p->mutable_position()->set_x_m(f.x_m);
@@ -32,7 +32,7 @@ void PositionToProto(const storage::PositionFix& f, v1::TagPosition* p) {
   if (f.tracked) TrackedToProto(*f.tracked, p->mutable_tracked());
 }
 
-void TrackedToProto(const storage::TrackedPosition& t, v1::TrackedPosition* p) {
+void TrackedToProto(const TrackedPosition& t, v1::TrackedPosition* p) {
   p->mutable_position()->set_x_m(t.x_m);
   p->mutable_position()->set_y_m(t.y_m);
   p->mutable_position()->set_z_m(t.z_m);
@@ -44,13 +44,13 @@ void TrackedToProto(const storage::TrackedPosition& t, v1::TrackedPosition* p) {
   p->set_ranges_used(t.ranges_used);
   for (const std::string& a : t.gated_anchors) p->add_gated_anchor_ids(a);
   switch (t.state) {
-    case storage::TrackedPosition::State::kUpdated:
+    case TrackedPosition::State::kUpdated:
       p->set_state(v1::TRACK_STATE_UPDATED);
       break;
-    case storage::TrackedPosition::State::kRestarted:
+    case TrackedPosition::State::kRestarted:
       p->set_state(v1::TRACK_STATE_RESTARTED);
       break;
-    case storage::TrackedPosition::State::kPredicted:
+    case TrackedPosition::State::kPredicted:
       p->set_state(v1::TRACK_STATE_PREDICTED);
       break;
   }

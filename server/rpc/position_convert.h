@@ -8,7 +8,7 @@
 
 namespace uwb::rpc {
 
-void PositionToProto(const storage::PositionFix& f, v1::TagPosition* p);
-void TrackedToProto(const storage::TrackedPosition& t, v1::TrackedPosition* p);
+void PositionToProto(const PositionFix& f, v1::TagPosition* p);
+void TrackedToProto(const TrackedPosition& t, v1::TrackedPosition* p);
 
 }  // namespace uwb::rpc

@@ -11,7 +11,7 @@ grpc::Status PositioningService::GetLatest(grpc::ServerContext* context,
                                            const v1::GetLatestRequest* request,
                                            v1::TagPosition* response) {
   if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
-  absl::StatusOr<storage::PositionFix> fix = store_.positions().Latest(request->tag_id());
+  absl::StatusOr<PositionFix> fix = store_.positions().Latest(request->tag_id());
   if (!fix.ok()) return ToGrpcStatus(fix.status());
   PositionToProto(*fix, response);
   return grpc::Status::OK;
@@ -21,9 +21,9 @@ grpc::Status PositioningService::ListLatest(grpc::ServerContext* context,
                                             const v1::ListLatestRequest*,
                                             v1::ListLatestResponse* response) {
   if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
-  absl::StatusOr<std::vector<storage::PositionFix>> fixes = store_.positions().LatestAll();
+  absl::StatusOr<std::vector<PositionFix>> fixes = store_.positions().LatestAll();
   if (!fixes.ok()) return ToGrpcStatus(fixes.status());
-  for (const storage::PositionFix& f : *fixes) PositionToProto(f, response->add_positions());
+  for (const PositionFix& f : *fixes) PositionToProto(f, response->add_positions());
   const live::TrackerStats s = tracker_.stats();
   v1::PositioningStats* out = response->mutable_stats();
   out->set_samples_offered(s.samples_offered);
@@ -51,8 +51,7 @@ grpc::Status PositioningService::WatchPositions(grpc::ServerContext* context,
   tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(0));
   while (!context->IsCancelled()) {
     if (tracker_.stopped()) return grpc::Status::OK;  // server shutting down
-    for (const storage::PositionFix& f :
-         tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(200))) {
+    for (const PositionFix& f : tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(200))) {
       if (!tags.empty() && !tags.count(f.tag)) continue;
       v1::TagPosition p;
       PositionToProto(f, &p);
@@ -69,10 +68,10 @@ grpc::Status PositioningService::GetTrack(grpc::ServerContext* context,
   const int64_t from =
       request->from_ns() != 0 ? request->from_ns() : std::numeric_limits<int64_t>::min();
   const int64_t to = request->to_ns() != 0 ? request->to_ns() : std::numeric_limits<int64_t>::max();
-  absl::StatusOr<std::vector<storage::PositionFix>> fixes =
+  absl::StatusOr<std::vector<PositionFix>> fixes =
       store_.positions().Track(request->tag_id(), from, to, request->limit());
   if (!fixes.ok()) return ToGrpcStatus(fixes.status());
-  for (const storage::PositionFix& f : *fixes) PositionToProto(f, response->add_positions());
+  for (const PositionFix& f : *fixes) PositionToProto(f, response->add_positions());
   return grpc::Status::OK;
 }
 

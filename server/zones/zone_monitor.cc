@@ -18,7 +18,7 @@ absl::StatusOr<std::vector<Zone>> ReadZones(storage::Store& store) {
   return zones;
 }
 
-Fix FromPosition(const storage::PositionFix& f) {
+Fix FromPosition(const PositionFix& f) {
   return Fix{f.tag, f.time_ns, f.x_m, f.y_m, f.z_m, f.quality == "good"};
 }
 
@@ -142,7 +142,7 @@ void ZoneMonitor::Run() {
       if (stopping_) return;
     }
     const uint64_t before = fix_cursor_;
-    std::vector<storage::PositionFix> fixes = tracker_.WaitForFixes(&fix_cursor_, options_.poll);
+    std::vector<PositionFix> fixes = tracker_.WaitForFixes(&fix_cursor_, options_.poll);
     const int64_t skipped = static_cast<int64_t>(fix_cursor_ - before - fixes.size());
     if (fixes.empty() && skipped == 0 && tracker_.stopped()) {
       // The tracker returns at once now; wait for our own stop instead of spinning.
@@ -164,7 +164,7 @@ void ZoneMonitor::Run() {
       zoned_wanted = !fix_listeners_.empty();
     }
     std::vector<ZonedFix> zoned;
-    for (storage::PositionFix& f : fixes) {
+    for (PositionFix& f : fixes) {
       const Fix fix = FromPosition(f);
       if (!fix.good) ++not_good;
       for (ZoneEvent& e : occupancy_.Observe(fix)) events.push_back(std::move(e));

@@ -33,7 +33,7 @@ struct ZoneMonitorOptions {
 
 // A fix as the monitor evaluated it, with the zones its tag is inside after it.
 struct ZonedFix {
-  storage::PositionFix fix;
+  PositionFix fix;
   std::vector<std::string> zones;  // by id
 };
 

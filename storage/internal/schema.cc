@@ -220,7 +220,7 @@ CREATE TABLE zone_occupancy (
 ) WITHOUT ROWID;
 )sql";
 
-// Version 8: the tracking filter's estimate beside a fix (storage::TrackedPosition); NULL for
+// Version 8: the tracking filter's estimate beside a fix (TrackedPosition); NULL for
 // fixes without one (filter off, track not started, or stored before). tracked_state is
 // 'updated', 'restarted' or 'predicted'.
 constexpr char kSchemaV8[] = R"sql(

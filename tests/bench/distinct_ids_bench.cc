@@ -70,10 +70,10 @@ std::string AnchorId(int k) { return absl::StrCat("A", k); }
     _exit(1);
   }
   for (int k = 0; k < kAnchors; ++k) {
-    storage::Device anchor;
+    Device anchor;
     anchor.id = AnchorId(k);
-    anchor.role = storage::DeviceRole::kAnchor;
-    anchor.position = storage::Position3{10.0 * (k % 2), 10.0 * (k / 2), 2.0 + k};
+    anchor.role = DeviceRole::kAnchor;
+    anchor.position = Position3{10.0 * (k % 2), 10.0 * (k / 2), 2.0 + k};
     if (!(*server)->store().fleet().UpsertDevice(anchor).ok()) _exit(1);
   }
   const int port = (*server)->port();

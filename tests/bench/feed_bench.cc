@@ -85,12 +85,12 @@ sim::Simulation Walk(const Args& a, uint64_t seed, int64_t shift_ns) {
 // has the tracker read them before the run's first sample.
 bool Register(rpc::UwbServer& server, const sim::Simulation& run) {
   for (const sim::TruthDevice& d : run.truth.devices) {
-    storage::Device device;
+    Device device;
     device.id = d.id;
-    device.role = d.is_anchor ? storage::DeviceRole::kAnchor : storage::DeviceRole::kTag;
+    device.role = d.is_anchor ? DeviceRole::kAnchor : DeviceRole::kTag;
     device.antenna_delay_ticks = d.delay_ticks;
     if (d.position_m) {
-      device.position = storage::Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
+      device.position = Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
     }
     if (!server.store().fleet().UpsertDevice(device).ok()) return false;
   }

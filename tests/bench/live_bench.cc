@@ -107,10 +107,10 @@ Server StartServer(const std::string& name) {
   s.server = *std::move(server);
   const std::vector<Eigen::Vector3d> anchors = Anchors();
   for (int k = 0; k < kAnchors; ++k) {
-    storage::Device d;
+    Device d;
     d.id = absl::StrCat("A", k);
-    d.role = storage::DeviceRole::kAnchor;
-    d.position = storage::Position3{anchors[k].x(), anchors[k].y(), anchors[k].z()};
+    d.role = DeviceRole::kAnchor;
+    d.position = Position3{anchors[k].x(), anchors[k].y(), anchors[k].z()};
     (void)s.server->store().fleet().UpsertDevice(d);
   }
   s.server->tracker().Invalidate();

@@ -196,7 +196,7 @@ int Main(int argc, char** argv) {
   }
   {
     // The payload's cost alone: protobuf's JSON mapping of one location.
-    storage::PositionFix fix;
+    PositionFix fix;
     fix.tag = "T123";
     fix.time_ns = 1767225600123456789;
     fix.x_m = 12.345678;

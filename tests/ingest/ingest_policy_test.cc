@@ -53,7 +53,7 @@ class IngestPolicyTest : public ::testing::Test {
   }
 
   void Register(const std::string& id) {
-    storage::Device device;
+    Device device;
     device.id = id;
     ASSERT_TRUE(store_->fleet().UpsertDevice(device).ok()) << id;
   }

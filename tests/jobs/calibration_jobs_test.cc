@@ -15,8 +15,6 @@
 namespace uwb::jobs {
 namespace {
 
-using storage::JobStatus;
-
 // The samples as one batch of `gateway` (the simulator names its own gateway in each sample).
 storage::IngestBatch BatchOf(const std::string& gateway, std::vector<RangingSample> samples) {
   for (RangingSample& s : samples) s.gateway.clear();
@@ -45,14 +43,13 @@ CalibrationRequest JigRequest(calibration::Method method, const sim::Simulation&
 }
 
 // Polls the stored job until it is final (the deadline only ends a hang).
-storage::CalibrationJob WaitFinal(storage::Store& store, int64_t id) {
+CalibrationJob WaitFinal(storage::Store& store, int64_t id) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
   for (;;) {
-    absl::StatusOr<storage::CalibrationJob> job = store.calibrations().GetJob(id);
+    absl::StatusOr<CalibrationJob> job = store.calibrations().GetJob(id);
     EXPECT_TRUE(job.ok()) << job.status();
-    if (!job.ok() || storage::IsTerminal(job->status) ||
-        std::chrono::steady_clock::now() > deadline) {
-      return job.value_or(storage::CalibrationJob{});
+    if (!job.ok() || IsTerminal(job->status) || std::chrono::steady_clock::now() > deadline) {
+      return job.value_or(CalibrationJob{});
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
@@ -67,7 +64,7 @@ TEST(CalibrationJobsTest, JobsStartedFromTwoThreadsWhileIngestGoesOnAllSucceed) 
   auto start = [&](int k) {
     for (calibration::Method method :
          {calibration::Method::kBest, calibration::Method::kOfficial}) {
-      absl::StatusOr<storage::CalibrationJob> job = jobs.Start(JigRequest(method, jig), "{}");
+      absl::StatusOr<CalibrationJob> job = jobs.Start(JigRequest(method, jig), "{}");
       ASSERT_TRUE(job.ok()) << job.status();
       ids[k].push_back(job->id);
     }
@@ -89,7 +86,7 @@ TEST(CalibrationJobsTest, JobsStartedFromTwoThreadsWhileIngestGoesOnAllSucceed) 
   ingest.join();
   for (const auto& list : ids) {
     for (int64_t id : list) {
-      const storage::CalibrationJob job = WaitFinal(*store, id);
+      const CalibrationJob job = WaitFinal(*store, id);
       EXPECT_EQ(job.status, JobStatus::kSucceeded) << "job " << id << ": " << job.error;
       EXPECT_EQ(job.progress, 1) << "job " << id;
       auto result = store->calibrations().GetResult(id);
@@ -129,12 +126,11 @@ TEST(CalibrationJobsTest, CancelledQueuedAndRunningJobsEndCancelled) {
     EXPECT_EQ(WaitFinal(*store, started.front()).status, JobStatus::kCancelled);
   }  // the runner goes with job 2 running or queued and job 3 queued
   for (int64_t id : started) {
-    const storage::CalibrationJob job = WaitFinal(*store, id);
-    EXPECT_TRUE(storage::IsTerminal(job.status))
-        << "job " << id << " left " << storage::JobStatusName(job.status);
+    const CalibrationJob job = WaitFinal(*store, id);
+    EXPECT_TRUE(IsTerminal(job.status)) << "job " << id << " left " << JobStatusName(job.status);
   }
-  const storage::CalibrationJob second = WaitFinal(*store, started[1]);
-  std::printf("second job: %s after %.0f ms\n", storage::JobStatusName(second.status).c_str(),
+  const CalibrationJob second = WaitFinal(*store, started[1]);
+  std::printf("second job: %s after %.0f ms\n", JobStatusName(second.status).c_str(),
               second.started_ns ? (*second.finished_ns - *second.started_ns) * 1e-6 : 0.0);
 }
 

@@ -16,8 +16,8 @@ std::unique_ptr<storage::Store> Open(const storage::testing::TempDir& dir) {
   return std::move(*store);
 }
 
-std::vector<storage::PositionFix> Fixes(const std::string& tag, int n) {
-  std::vector<storage::PositionFix> fixes(static_cast<size_t>(n));
+std::vector<PositionFix> Fixes(const std::string& tag, int n) {
+  std::vector<PositionFix> fixes(static_cast<size_t>(n));
   for (int k = 0; k < n; ++k) {
     fixes[static_cast<size_t>(k)].tag = tag;
     fixes[static_cast<size_t>(k)].time_ns = 1'000'000'000 + k;

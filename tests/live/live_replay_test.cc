@@ -25,10 +25,10 @@ TEST(LiveReplayTest, ALogWithoutTimesGivesOneFixPerRound) {
   const sim::Simulation walk = sim::SimulateSite(site, {}, {}, 4);
   for (const sim::TruthDevice& d : walk.truth.devices) {
     if (!d.is_anchor) continue;
-    storage::Device device;
+    Device device;
     device.id = d.id;
-    device.role = storage::DeviceRole::kAnchor;
-    device.position = storage::Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
+    device.role = DeviceRole::kAnchor;
+    device.position = Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
     ASSERT_TRUE(server->store().fleet().UpsertDevice(device).ok());
   }
   server->tracker().Invalidate();  // as the Fleet service does after a change

@@ -27,10 +27,10 @@ std::unique_ptr<storage::Store> OpenSite(const storage::testing::TempDir& dir) {
   EXPECT_TRUE(store.ok()) << store.status();
   const double xy[4][2] = {{2, 0}, {0, 2}, {-2, 0}, {0, -2}};
   for (int k = 0; k < 4; ++k) {
-    storage::Device anchor;
+    Device anchor;
     anchor.id = absl::StrCat("A", k);
-    anchor.role = storage::DeviceRole::kAnchor;
-    anchor.position = storage::Position3{xy[k][0], xy[k][1], 0};
+    anchor.role = DeviceRole::kAnchor;
+    anchor.position = Position3{xy[k][0], xy[k][1], 0};
     EXPECT_TRUE((*store)->fleet().UpsertDevice(anchor).ok());
   }
   return std::move(*store);
@@ -78,7 +78,7 @@ TEST(PositionTrackerTest, HoldsAtMostMaxTagsAndAnEvictedTagGetsFixesAgain) {
   uint64_t cursor = 0;
   (void)tracker.WaitForFixes(&cursor, std::chrono::milliseconds(0));
   tracker.Offer(Epoch("T0", 2'000'000'000));  // T0 was among the first forgotten
-  std::vector<storage::PositionFix> fixes;
+  std::vector<PositionFix> fixes;
   for (int k = 0; k < 100 && fixes.empty(); ++k) {
     fixes = tracker.WaitForFixes(&cursor, std::chrono::milliseconds(100));
   }
@@ -151,15 +151,13 @@ TEST(PositionTrackerTest, ALogReplayedWithoutTimesGivesOneFixPerRoundOnTheTagsCl
   tracker.Offer(all);
   std::map<std::string, std::vector<int64_t>> times;
   for (int k = 0; k < 300 && tracker.stats().fixes < 90; ++k) {
-    for (const storage::PositionFix& f :
-         tracker.WaitForFixes(&cursor, std::chrono::milliseconds(100))) {
+    for (const PositionFix& f : tracker.WaitForFixes(&cursor, std::chrono::milliseconds(100))) {
       times[f.tag].push_back(f.time_ns);
       EXPECT_NEAR(f.x_m, 0, 0.01) << f.tag;
       EXPECT_EQ(f.anchors_used, 4) << f.tag;
     }
   }
-  for (const storage::PositionFix& f :
-       tracker.WaitForFixes(&cursor, std::chrono::milliseconds(0))) {
+  for (const PositionFix& f : tracker.WaitForFixes(&cursor, std::chrono::milliseconds(0))) {
     times[f.tag].push_back(f.time_ns);
   }
   for (const char* tag : {"T0", "T1", "T2"}) {
@@ -241,7 +239,7 @@ TEST(PositionTrackerTest, AWatcherFallingBehindTheHistoryIsToldWhatItMissed) {
   tracker.Offer(Replay("T0", 12, {}, 5'000'000'000));
   ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.fixes == 13; }));
   uint64_t skipped = 0;
-  std::vector<storage::PositionFix> got =
+  std::vector<PositionFix> got =
       tracker.WaitForFixes(&cursor, std::chrono::milliseconds(0), &skipped);
   EXPECT_EQ(got.size(), 5u);
   EXPECT_EQ(skipped, 7u);
@@ -264,7 +262,7 @@ TEST(PositionTrackerTest, ARoundSplitAcrossAStalledGatewaysBatchesWaitsForItsRes
   tracker.Offer({round[2], round[3]});
   ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.fixes == 1; }));
   uint64_t cursor = 0;
-  std::vector<storage::PositionFix> fixes = tracker.WaitForFixes(&cursor, std::chrono::seconds(1));
+  std::vector<PositionFix> fixes = tracker.WaitForFixes(&cursor, std::chrono::seconds(1));
   ASSERT_EQ(fixes.size(), 1u);
   EXPECT_EQ(fixes[0].anchors_used, 4);
   EXPECT_EQ(tracker.stats().samples_late, 0);

@@ -38,12 +38,12 @@ std::map<std::string, std::vector<v1::TagPosition>> StreamAndRead(
   auto server = testing::StartServer(dir, config);
   EXPECT_NE(server, nullptr);
   for (const sim::TruthDevice& d : walk.truth.devices) {
-    storage::Device device;
+    Device device;
     device.id = d.id;
-    device.role = d.is_anchor ? storage::DeviceRole::kAnchor : storage::DeviceRole::kTag;
+    device.role = d.is_anchor ? DeviceRole::kAnchor : DeviceRole::kTag;
     device.antenna_delay_ticks = d.delay_ticks;  // as if calibrated
     if (d.position_m) {
-      device.position = storage::Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
+      device.position = Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
     }
     EXPECT_TRUE(server->store().fleet().UpsertDevice(device).ok());
   }

@@ -104,7 +104,7 @@ std::map<std::string, std::vector<int64_t>> StoredFixTimes(storage::Store& store
   for (const std::string& tag : tags) {
     auto track = store.positions().Track(tag);
     if (!track.ok()) continue;
-    for (const storage::PositionFix& f : *track) out[tag].push_back(f.time_ns);
+    for (const PositionFix& f : *track) out[tag].push_back(f.time_ns);
   }
   return out;
 }
@@ -315,7 +315,7 @@ TEST(MqttFeedTest, CalibrationActivationIsPublishedRetained) {
   storage::CalibrationStore& cal = server->store().calibrations();
   auto job = cal.CreateJob("best", "{}");
   ASSERT_TRUE(job.ok());
-  ASSERT_TRUE(cal.SetStatus(job->id, storage::JobStatus::kRunning).ok());
+  ASSERT_TRUE(cal.SetStatus(job->id, JobStatus::kRunning).ok());
   storage::CalibrationResult result;
   result.job_id = job->id;
   result.delays = {{"A0", 32870, 0.2, true}, {"A1", 32880, 0.2, true}};

@@ -133,8 +133,8 @@ TEST_F(OptionsTest, ReadsThePasswordFileFirstLine) {
   EXPECT_NE(missing.status().message().find("cannot be read"), absl::string_view::npos);
 }
 
-storage::PositionFix Fix() {
-  storage::PositionFix f;
+PositionFix Fix() {
+  PositionFix f;
   f.tag = "T7";
   f.time_ns = 1767225600123456789;  // 2026-01-01T00:00:00.123456789Z
   f.x_m = 1.25;
@@ -177,18 +177,9 @@ TEST(PayloadTest, LocationJsonHasUnitsInNamesAndParsesBack) {
 }
 
 TEST(PayloadTest, ATrackedFixCarriesTheFiltersEstimate) {
-  storage::PositionFix f = Fix();
-  f.tracked = storage::TrackedPosition{1.2345678,
-                                       -2.5,
-                                       1.1,
-                                       0.8,
-                                       -0.6,
-                                       0,
-                                       0.011,
-                                       0.05,
-                                       6,
-                                       {"A3"},
-                                       storage::TrackedPosition::State::kUpdated};
+  PositionFix f = Fix();
+  f.tracked = TrackedPosition{
+      1.2345678, -2.5, 1.1, 0.8, -0.6, 0, 0.011, 0.05, 6, {"A3"}, TrackedPosition::State::kUpdated};
   const auto json = proto_json::Print(LocationMessage("hall-a", f));
   ASSERT_TRUE(json.ok()) << json.status();
   EXPECT_NE(json->find("\"tracked\":{\"position\":{\"x_m\":1.2346,\"y_m\":-2.5,\"z_m\":1.1},"
@@ -204,7 +195,7 @@ TEST(PayloadTest, NoCalibrationIsJobZero) {
   const auto none = proto_json::Print(CalibrationMessage("s", std::nullopt, nullptr, 0));
   ASSERT_TRUE(none.ok());
   EXPECT_NE(none->find("\"job_id\":\"0\""), std::string::npos) << *none;
-  storage::CalibrationJob job;
+  CalibrationJob job;
   job.method = "best";
   job.verdict = "good";
   const auto active = proto_json::Print(

@@ -11,10 +11,10 @@ namespace uwb::testing {
 inline absl::Status RegisterAnchors(storage::Store& store, const sim::Simulation& sim) {
   for (const sim::TruthDevice& d : sim.truth.devices) {
     if (!d.is_anchor) continue;
-    storage::Device device;
+    Device device;
     device.id = d.id;
-    device.role = storage::DeviceRole::kAnchor;
-    device.position = storage::Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
+    device.role = DeviceRole::kAnchor;
+    device.position = Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
     if (auto s = store.fleet().UpsertDevice(device); !s.ok()) return s.status();
   }
   return absl::OkStatus();

@@ -310,12 +310,12 @@ TEST(CalibrationJobsTest, JobsLeftRunningByAStoppedServerAreMarkedFailed) {
     auto store = storage::Store::Open(options);
     ASSERT_TRUE(store.ok());
     auto job = (*store)->calibrations().CreateJob("best", "{}");
-    ASSERT_TRUE((*store)->calibrations().SetStatus(job->id, storage::JobStatus::kRunning).ok());
+    ASSERT_TRUE((*store)->calibrations().SetStatus(job->id, JobStatus::kRunning).ok());
   }
   auto server = testing::StartServer(dir);
   auto job = server->store().calibrations().GetJob(1);
   ASSERT_TRUE(job.ok());
-  EXPECT_EQ(job->status, storage::JobStatus::kFailed);
+  EXPECT_EQ(job->status, JobStatus::kFailed);
   EXPECT_NE(job->error.find("server stopped"), std::string::npos) << job->error;
 }
 

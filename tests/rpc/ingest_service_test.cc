@@ -115,7 +115,7 @@ TEST(IngestServiceTest, UnknownDevicesRejectedWhenThePolicySaysSo) {
   config.ingest.policy.unknown_devices = ingest::UnknownDevicePolicy::kReject;
   auto server = StartServer(dir, config);
   for (const char* id : {"A0", "A1"}) {
-    storage::Device device;
+    Device device;
     device.id = id;
     ASSERT_TRUE(server->store().fleet().UpsertDevice(device).ok());
   }

@@ -46,10 +46,10 @@ TEST(PositioningServiceTest, CalibratedSiteGivesCentimetreFixesThroughEveryRead)
   const sim::Simulation survey = sim::SimulateSite(Site(100), {}, {}, 21);
   for (const sim::TruthDevice& d : survey.truth.devices) {
     if (!d.is_anchor) continue;
-    storage::Device device;
+    Device device;
     device.id = d.id;
-    device.role = storage::DeviceRole::kAnchor;
-    device.position = storage::Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
+    device.role = DeviceRole::kAnchor;
+    device.position = Position3{d.position_m->x(), d.position_m->y(), d.position_m->z()};
     ASSERT_TRUE(server->store().fleet().UpsertDevice(device).ok());
   }
   std::vector<RangingSample> anchor_samples;

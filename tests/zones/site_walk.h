@@ -30,17 +30,17 @@ inline std::vector<SiteAnchor> RoomAnchors() {
 // Registers the anchors (surveyed) and `tags` (with the default programmed delay).
 inline absl::Status RegisterRoom(storage::Store& store, const std::vector<std::string>& tags) {
   for (const SiteAnchor& a : RoomAnchors()) {
-    storage::Device d;
+    Device d;
     d.id = a.id;
-    d.role = storage::DeviceRole::kAnchor;
-    d.position = storage::Position3{a.x_m, a.y_m, 0};
+    d.role = DeviceRole::kAnchor;
+    d.position = Position3{a.x_m, a.y_m, 0};
     d.antenna_delay_ticks = kDefaultTotalDelayTicks;
     if (auto s = store.fleet().UpsertDevice(d); !s.ok()) return s.status();
   }
   for (const std::string& t : tags) {
-    storage::Device d;
+    Device d;
     d.id = t;
-    d.role = storage::DeviceRole::kTag;
+    d.role = DeviceRole::kTag;
     d.antenna_delay_ticks = kDefaultTotalDelayTicks;
     if (auto s = store.fleet().UpsertDevice(d); !s.ok()) return s.status();
   }

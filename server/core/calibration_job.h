@@ -1,0 +1,36 @@
+// A calibration job's record (queued -> running -> succeeded | failed | cancelled), as the job
+// runner (server/jobs) drives it, the store persists it and the API shows it. Plain values;
+// thread-compatible.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+
+namespace uwb {
+
+enum class JobStatus { kQueued, kRunning, kSucceeded, kFailed, kCancelled };
+std::string JobStatusName(JobStatus status);  // "queued", "running", ...
+absl::StatusOr<JobStatus> ParseJobStatus(const std::string& name);
+bool IsTerminal(JobStatus status);  // succeeded, failed or cancelled
+
+struct CalibrationJob {
+  int64_t id = 0;
+  std::string method;      // calibration::MethodName: "paper", "best", ...
+  std::string parameters;  // opaque to the store (JSON text by convention)
+  JobStatus status = JobStatus::kQueued;
+  double progress = 0;  // [0, 1]
+  std::string error;    // why it failed, empty otherwise
+  int64_t created_ns = 0;
+  std::optional<int64_t> started_ns;   // when it became running
+  std::optional<int64_t> finished_ns;  // when it reached a terminal status
+  // Quality verdict of a succeeded job: "good", "suspect", "bad"; "" when not assessed (jobs
+  // stored before schema version 5, or not succeeded). One reason per line.
+  std::string verdict;
+  std::vector<std::string> verdict_reasons;
+};
+
+}  // namespace uwb

@@ -5,6 +5,7 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "server/core/dw1000_time.h"
 #include "storage/internal/context.h"
 #include "storage/internal/status_macros.h"
 
@@ -59,35 +60,31 @@ bool TransitionAllowed(JobStatus from, JobStatus to) {
   return false;
 }
 
-absl::Status ValidateResult(const CalibrationResult& r) {
+absl::Status ValidateResult(int64_t job_id, const calibration::CalibrationResult& r) {
   auto bad = [&](const std::string& what) {
     return absl::InvalidArgumentError(
-        absl::StrCat("calibration result of job ", r.job_id, ": ", what));
+        absl::StrCat("calibration result of job ", job_id, ": ", what));
   };
-  for (const DeviceDelayEstimate& d : r.delays) {
-    if (d.device.empty()) return bad("delay device = '' is not accepted; expected a device id");
-    if (!std::isfinite(d.delay_ticks) || std::isinf(d.std_error_ticks) || d.std_error_ticks < 0) {
-      return bad(absl::StrCat("device '", d.device, "' delay_ticks = ", d.delay_ticks,
-                              ", std_error_ticks = ", d.std_error_ticks,
+  for (const calibration::DeviceDelay& d : r.devices) {
+    if (d.id.empty()) return bad("delay device = '' is not accepted; expected a device id");
+    if (!std::isfinite(d.delay_ticks) || std::isinf(d.stderr_ticks) || d.stderr_ticks < 0) {
+      return bad(absl::StrCat("device '", d.id, "' delay_ticks = ", d.delay_ticks,
+                              ", stderr_ticks = ", d.stderr_ticks,
                               " are not accepted; expected a finite delay and a std error >= 0 "
                               "(NaN: the method has none)"));
     }
   }
-  if (!r.verdict.empty() && r.verdict != "good" && r.verdict != "suspect" && r.verdict != "bad") {
-    return bad(absl::StrCat("verdict = '", r.verdict,
-                            "' is not accepted; expected good, suspect, bad or empty"));
-  }
-  for (const std::string& reason : r.verdict_reasons) {
+  for (const std::string& reason : r.verdict.reasons) {
     if (reason.empty() || reason.find('\n') != std::string::npos) {
       return bad("a verdict reason must be one non-empty line");
     }
   }
-  for (const PairResidual& p : r.pairs) {
+  for (const calibration::PairReport& p : r.pairs) {
     if (p.initiator.empty() || p.responder.empty()) {
       return bad("pair with an empty device id is not accepted");
     }
-    for (double v :
-         {p.reference_distance_m, p.mean_error_before_m, p.mean_error_after_m, p.std_m}) {
+    // The robust statistics may be NaN (not computed); the rest is always known.
+    for (double v : {p.reference_m, p.mean_error_before_m, p.mean_error_after_m, p.std_after_m}) {
       if (!std::isfinite(v)) {
         return bad(absl::StrCat("pair ", p.initiator, "->", p.responder, " has a value ", v,
                                 "; expected finite distances and errors"));
@@ -98,24 +95,40 @@ absl::Status ValidateResult(const CalibrationResult& r) {
                               " is not accepted; expected >= 0"));
     }
   }
+  for (const calibration::ExcludedPair& p : r.excluded_pairs) {
+    if (p.initiator.empty() || p.responder.empty() || p.reason.empty()) {
+      return bad("an excluded pair needs both device ids and a reason");
+    }
+  }
+  for (int64_t count :
+       {r.samples_used, r.invalid_samples, r.unreferenced_samples, int64_t{r.iterations}}) {
+    if (count < 0) {
+      return bad(absl::StrCat("a sample or iteration count of ", count,
+                              " is not accepted; expected >= 0"));
+    }
+  }
+  if (!std::isfinite(r.speed_of_light_mps) || r.speed_of_light_mps < 0) {
+    return bad(absl::StrCat("speed_of_light_mps = ", r.speed_of_light_mps,
+                            " is not accepted; expected a finite speed >= 0 (0: unknown)"));
+  }
   return absl::OkStatus();
+}
+
+double OptionalNumber(const Statement& row, int column) {
+  return row.IsNull(column) ? std::numeric_limits<double>::quiet_NaN() : row.Double(column);
 }
 
 }  // namespace
 
-absl::StatusOr<CalibrationJob> CalibrationStore::CreateJob(const std::string& method,
+absl::StatusOr<CalibrationJob> CalibrationStore::CreateJob(calibration::Method method,
                                                            const std::string& parameters) {
-  if (method.empty()) {
-    return absl::InvalidArgumentError(
-        "calibration method = '' is not accepted; expected a method name");
-  }
   CalibrationJob job;
   STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
     STORAGE_ASSIGN_OR_RETURN(
         Statement * stmt,
         w.db.Prepare("INSERT INTO calibration_jobs (method, parameters, status, created_ns) "
                      "VALUES (?1, ?2, 'queued', ?3)"));
-    stmt->Bind(1, method);
+    stmt->Bind(1, calibration::MethodName(method));
     stmt->Bind(2, parameters);
     stmt->Bind(3, w.now_ns);
     STORAGE_RETURN_IF_ERROR(stmt->Run("create calibration job"));
@@ -177,59 +190,83 @@ absl::Status CalibrationStore::SetProgress(int64_t job_id, double progress) {
   });
 }
 
-absl::StatusOr<CalibrationJob> CalibrationStore::Complete(const CalibrationResult& result) {
-  STORAGE_RETURN_IF_ERROR(ValidateResult(result));
+absl::StatusOr<CalibrationJob> CalibrationStore::Complete(
+    int64_t job_id, const calibration::CalibrationResult& result) {
+  STORAGE_RETURN_IF_ERROR(ValidateResult(job_id, result));
   CalibrationJob job;
   STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(CalibrationJob current, ReadJob(w.db, result.job_id));
+    STORAGE_ASSIGN_OR_RETURN(CalibrationJob current, ReadJob(w.db, job_id));
     if (current.status != JobStatus::kRunning) {
-      return absl::FailedPreconditionError(absl::StrCat("calibration job ", result.job_id, " is ",
+      return absl::FailedPreconditionError(absl::StrCat("calibration job ", job_id, " is ",
                                                         JobStatusName(current.status),
                                                         "; only a running job can complete"));
     }
     STORAGE_ASSIGN_OR_RETURN(
         Statement * delay,
         w.db.Prepare("INSERT INTO calibration_delays (job_id, device, delay_ticks, "
-                     "std_error_ticks, resolved) VALUES (?1, ?2, ?3, ?4, ?5)"));
-    for (const DeviceDelayEstimate& d : result.delays) {
-      delay->Bind(1, result.job_id);
-      delay->Bind(2, d.device);
+                     "std_error_ticks) VALUES (?1, ?2, ?3, ?4)"));
+    for (const calibration::DeviceDelay& d : result.devices) {
+      delay->Bind(1, job_id);
+      delay->Bind(2, d.id);
       delay->Bind(3, d.delay_ticks);
-      delay->Bind(4, d.std_error_ticks);  // NaN binds as NULL
-      delay->Bind(5, int64_t{d.resolved ? 1 : 0});
-      STORAGE_RETURN_IF_ERROR(delay->Run("store delay of '" + d.device + "'"));
+      delay->Bind(4, d.stderr_ticks);  // NaN binds as NULL
+      STORAGE_RETURN_IF_ERROR(delay->Run("store delay of '" + d.id + "'"));
     }
     STORAGE_ASSIGN_OR_RETURN(
         Statement * pair,
         w.db.Prepare("INSERT INTO calibration_pairs (job_id, initiator, responder, "
                      "reference_distance_m, samples, mean_error_before_m, mean_error_after_m, "
-                     "std_m) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"));
-    for (const PairResidual& p : result.pairs) {
-      pair->Bind(1, result.job_id);
+                     "std_m, median_error_after_m, robust_std_after_m) "
+                     "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)"));
+    for (const calibration::PairReport& p : result.pairs) {
+      pair->Bind(1, job_id);
       pair->Bind(2, p.initiator);
       pair->Bind(3, p.responder);
-      pair->Bind(4, p.reference_distance_m);
+      pair->Bind(4, p.reference_m);
       pair->Bind(5, p.samples);
       pair->Bind(6, p.mean_error_before_m);
       pair->Bind(7, p.mean_error_after_m);
-      pair->Bind(8, p.std_m);
+      pair->Bind(8, p.std_after_m);
+      pair->Bind(9, p.median_error_after_m);
+      pair->Bind(10, p.robust_std_after_m);
       STORAGE_RETURN_IF_ERROR(pair->Run("store residual of " + p.initiator + "->" + p.responder));
+    }
+    STORAGE_ASSIGN_OR_RETURN(
+        Statement * excluded,
+        w.db.Prepare("INSERT INTO calibration_excluded_pairs (job_id, initiator, responder, "
+                     "samples, reason) VALUES (?1, ?2, ?3, ?4, ?5)"));
+    for (const calibration::ExcludedPair& p : result.excluded_pairs) {
+      excluded->Bind(1, job_id);
+      excluded->Bind(2, p.initiator);
+      excluded->Bind(3, p.responder);
+      excluded->Bind(4, p.samples);
+      excluded->Bind(5, p.reason);
+      STORAGE_RETURN_IF_ERROR(
+          excluded->Run("store excluded pair " + p.initiator + "->" + p.responder));
     }
     STORAGE_ASSIGN_OR_RETURN(
         Statement * done,
         w.db.Prepare("UPDATE calibration_jobs SET status = 'succeeded', progress = 1, "
-                     "error = '', finished_ns = ?2, verdict = ?3, verdict_reasons = ?4 "
-                     "WHERE id = ?1"));
+                     "error = '', finished_ns = ?2, verdict = ?3, verdict_reasons = ?4, "
+                     "samples_used = ?5, invalid_samples = ?6, unreferenced_samples = ?7, "
+                     "iterations = ?8, speed_of_light_mps = ?9 WHERE id = ?1"));
     std::string reasons;
-    for (const std::string& r : result.verdict_reasons) {
+    for (const std::string& r : result.verdict.reasons) {
       absl::StrAppend(&reasons, reasons.empty() ? "" : "\n", r);
     }
-    done->Bind(1, result.job_id);
+    done->Bind(1, job_id);
     done->Bind(2, w.now_ns);
-    done->Bind(3, result.verdict);
+    done->Bind(3, result.verdict.level == calibration::VerdictLevel::kNotAssessed
+                      ? std::string()
+                      : calibration::VerdictName(result.verdict.level));
     done->Bind(4, reasons);
+    done->Bind(5, result.samples_used);
+    done->Bind(6, result.invalid_samples);
+    done->Bind(7, result.unreferenced_samples);
+    done->Bind(8, int64_t{result.iterations});
+    done->Bind(9, result.speed_of_light_mps);
     STORAGE_RETURN_IF_ERROR(done->Run("complete calibration job"));
-    STORAGE_ASSIGN_OR_RETURN(job, ReadJob(w.db, result.job_id));
+    STORAGE_ASSIGN_OR_RETURN(job, ReadJob(w.db, job_id));
     return absl::OkStatus();
   }));
   return job;
@@ -262,42 +299,74 @@ absl::StatusOr<std::vector<CalibrationJob>> CalibrationStore::ListJobs(int limit
       });
 }
 
-absl::StatusOr<CalibrationResult> CalibrationStore::GetResult(int64_t job_id) {
+absl::StatusOr<calibration::CalibrationResult> CalibrationStore::GetResult(int64_t job_id) {
   return internal::WithReadSnapshot(
-      *context_->readers, [&](Connection& db) -> absl::StatusOr<CalibrationResult> {
+      *context_->readers, [&](Connection& db) -> absl::StatusOr<calibration::CalibrationResult> {
         STORAGE_ASSIGN_OR_RETURN(CalibrationJob job, ReadJob(db, job_id));
         if (job.status != JobStatus::kSucceeded) {
           return absl::NotFoundError(absl::StrCat("calibration job ", job_id, " has no result (",
                                                   JobStatusName(job.status), ")"));
         }
-        CalibrationResult result;
-        result.job_id = job_id;
-        result.verdict = job.verdict;
-        result.verdict_reasons = job.verdict_reasons;
+        calibration::CalibrationResult result;
+        STORAGE_ASSIGN_OR_RETURN(result.method, calibration::ParseMethod(job.method));
+        if (job.verdict.empty()) {
+          result.verdict.level = calibration::VerdictLevel::kNotAssessed;
+        } else {
+          STORAGE_ASSIGN_OR_RETURN(result.verdict.level,
+                                   calibration::ParseVerdictLevel(job.verdict));
+        }
+        result.verdict.reasons = job.verdict_reasons;
+        STORAGE_ASSIGN_OR_RETURN(
+            Statement * counts,
+            db.Prepare("SELECT samples_used, invalid_samples, unreferenced_samples, iterations, "
+                       "speed_of_light_mps FROM calibration_jobs WHERE id = ?1"));
+        counts->Bind(1, job_id);
+        STORAGE_ASSIGN_OR_RETURN(bool found, counts->Step("read calibration counts"));
+        if (found) {
+          result.samples_used = counts->Int(0);
+          result.invalid_samples = counts->Int(1);
+          result.unreferenced_samples = counts->Int(2);
+          result.iterations = static_cast<int>(counts->Int(3));
+          result.speed_of_light_mps = counts->Double(4);
+        }
+        counts->Reset();
         STORAGE_ASSIGN_OR_RETURN(
             Statement * delays,
-            db.Prepare("SELECT device, delay_ticks, std_error_ticks, resolved FROM "
-                       "calibration_delays WHERE job_id = ?1 ORDER BY device"));
+            db.Prepare("SELECT device, delay_ticks, std_error_ticks FROM calibration_delays "
+                       "WHERE job_id = ?1 ORDER BY device"));
         delays->Bind(1, job_id);
         for (;;) {
           STORAGE_ASSIGN_OR_RETURN(bool row, delays->Step("read calibration delays"));
           if (!row) break;
-          const double std_error =
-              delays->IsNull(2) ? std::numeric_limits<double>::quiet_NaN() : delays->Double(2);
-          result.delays.push_back(
-              {delays->Text(0), delays->Double(1), std_error, delays->Int(3) != 0});
+          const double ticks = delays->Double(1);
+          result.devices.push_back(
+              {delays->Text(0), ticks, TicksToSeconds(ticks) * 1e9, OptionalNumber(*delays, 2)});
         }
         STORAGE_ASSIGN_OR_RETURN(
             Statement * pairs,
             db.Prepare("SELECT initiator, responder, reference_distance_m, samples, "
-                       "mean_error_before_m, mean_error_after_m, std_m FROM calibration_pairs "
-                       "WHERE job_id = ?1 ORDER BY initiator, responder"));
+                       "mean_error_before_m, mean_error_after_m, std_m, median_error_after_m, "
+                       "robust_std_after_m FROM calibration_pairs WHERE job_id = ?1 "
+                       "ORDER BY initiator, responder"));
         pairs->Bind(1, job_id);
         for (;;) {
           STORAGE_ASSIGN_OR_RETURN(bool row, pairs->Step("read calibration residuals"));
           if (!row) break;
           result.pairs.push_back({pairs->Text(0), pairs->Text(1), pairs->Double(2), pairs->Int(3),
-                                  pairs->Double(4), pairs->Double(5), pairs->Double(6)});
+                                  pairs->Double(4), pairs->Double(5), pairs->Double(6),
+                                  OptionalNumber(*pairs, 7), OptionalNumber(*pairs, 8)});
+        }
+        STORAGE_ASSIGN_OR_RETURN(
+            Statement * excluded,
+            db.Prepare("SELECT initiator, responder, samples, reason FROM "
+                       "calibration_excluded_pairs WHERE job_id = ?1 ORDER BY initiator, "
+                       "responder"));
+        excluded->Bind(1, job_id);
+        for (;;) {
+          STORAGE_ASSIGN_OR_RETURN(bool row, excluded->Step("read excluded pairs"));
+          if (!row) break;
+          result.excluded_pairs.push_back(
+              {excluded->Text(0), excluded->Text(1), excluded->Int(2), excluded->Text(3)});
         }
         return result;
       });

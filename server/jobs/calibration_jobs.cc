@@ -31,21 +31,6 @@ int64_t NowNs() {
       .count();
 }
 
-storage::CalibrationResult ToStored(int64_t job_id, const calibration::CalibrationResult& r) {
-  storage::CalibrationResult out;
-  out.job_id = job_id;
-  for (const calibration::DeviceDelay& d : r.devices) {
-    out.delays.push_back({d.id, d.delay_ticks, d.stderr_ticks, true});
-  }
-  for (const calibration::PairReport& p : r.pairs) {
-    out.pairs.push_back({p.initiator, p.responder, p.reference_m, p.samples, p.mean_error_before_m,
-                         p.mean_error_after_m, p.std_after_m});
-  }
-  out.verdict = calibration::VerdictName(r.verdict.level);
-  out.verdict_reasons = r.verdict.reasons;
-  return out;
-}
-
 }  // namespace
 
 std::string JobError(const absl::Status& status) {
@@ -170,8 +155,7 @@ absl::StatusOr<CalibrationJob> CalibrationJobs::Start(const CalibrationRequest& 
   }
   absl::StatusOr<calibration::Reference> reference = BuildReference(request);
   if (!reference.ok()) return reference.status();
-  absl::StatusOr<CalibrationJob> job =
-      store_.calibrations().CreateJob(calibration::MethodName(request.method), parameters);
+  absl::StatusOr<CalibrationJob> job = store_.calibrations().CreateJob(request.method, parameters);
   if (!job.ok()) return job.status();
   std::lock_guard lock(mu_);
   cancel_flags_[job->id] = std::make_shared<std::atomic<bool>>(false);
@@ -326,8 +310,7 @@ void CalibrationJobs::Run(Pending& job) {
   absl::StatusOr<calibration::CalibrationResult> result =
       calibration::Calibrate(*dataset, job.request.method, options);
   if (!result.ok()) return finish(result.status());
-  absl::StatusOr<CalibrationJob> done =
-      store_.calibrations().Complete(ToStored(job.job_id, *result));
+  absl::StatusOr<CalibrationJob> done = store_.calibrations().Complete(job.job_id, *result);
   if (!done.ok()) return finish(done.status());
   const auto seconds = [](auto d) { return std::chrono::duration<double>(d).count(); };
   Log(LogLevel::kInfo, "calibration.succeeded",

@@ -186,8 +186,8 @@ void PositionTracker::Refresh() {
   if (auto active = store_.calibrations().GetActive(); active.ok() && active->has_value()) {
     if (auto result = store_.calibrations().GetResult((*active)->job_id); result.ok()) {
       next->calibration_id = (*active)->job_id;
-      for (const storage::DeviceDelayEstimate& d : result->delays) {
-        next->calibrated_delay_ticks[d.device] = d.delay_ticks;  // overrides the registry
+      for (const calibration::DeviceDelay& d : result->devices) {
+        next->calibrated_delay_ticks[d.id] = d.delay_ticks;  // overrides the registry
       }
     }
   }

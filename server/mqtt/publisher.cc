@@ -220,7 +220,7 @@ void MqttPublisher::PollCalibration() {
   if (job_id != 0) {
     if (auto j = store_.calibrations().GetJob(job_id); j.ok()) job = *j;
     if (auto r = store_.calibrations().GetResult(job_id); r.ok()) {
-      devices = static_cast<int>(r->delays.size());
+      devices = static_cast<int>(r->devices.size());
     }
   }
   absl::StatusOr<std::string> json =

@@ -4,7 +4,6 @@
 
 #include "absl/strings/str_cat.h"
 #include "server/core/antenna_delay.h"
-#include "server/core/dw1000_time.h"
 #include "server/rpc/reference_spec.h"
 
 namespace uwb::rpc {
@@ -71,26 +70,40 @@ void JobToProto(const CalibrationJob& job, v1::CalibrationJob* out) {
   for (const std::string& r : job.verdict_reasons) out->add_verdict_reasons(r);
 }
 
-void ReportToProto(const storage::CalibrationResult& result, v1::CalibrationReport* out) {
-  for (const storage::DeviceDelayEstimate& d : result.delays) {
+void ReportToProto(const calibration::CalibrationResult& result, v1::CalibrationReport* out) {
+  for (const calibration::DeviceDelay& d : result.devices) {
     v1::DeviceDelay* p = out->add_devices();
-    p->set_id(d.device);
+    p->set_id(d.id);
     p->set_delay_ticks(d.delay_ticks);
-    p->set_delay_ns(d.delay_ticks * kTickSeconds * 1e9);
-    if (!std::isnan(d.std_error_ticks)) p->set_stderr_ticks(d.std_error_ticks);
+    p->set_delay_ns(d.delay_ns);
+    if (!std::isnan(d.stderr_ticks)) p->set_stderr_ticks(d.stderr_ticks);
     p->set_tx_antenna_delay_ticks(AntennaDelayRegister(d.delay_ticks));
     p->set_rx_antenna_delay_ticks(AntennaDelayRegister(d.delay_ticks));
   }
-  for (const storage::PairResidual& r : result.pairs) {
+  for (const calibration::PairReport& r : result.pairs) {
     v1::PairError* p = out->add_pairs();
     p->set_initiator(r.initiator);
     p->set_responder(r.responder);
-    p->set_reference_m(r.reference_distance_m);
+    p->set_reference_m(r.reference_m);
     p->set_samples(r.samples);
     p->set_mean_error_before_m(r.mean_error_before_m);
     p->set_mean_error_after_m(r.mean_error_after_m);
-    p->set_std_after_m(r.std_m);
+    p->set_std_after_m(r.std_after_m);
+    if (!std::isnan(r.median_error_after_m)) p->set_median_error_after_m(r.median_error_after_m);
+    if (!std::isnan(r.robust_std_after_m)) p->set_robust_std_after_m(r.robust_std_after_m);
   }
+  for (const calibration::ExcludedPair& e : result.excluded_pairs) {
+    v1::ExcludedPair* p = out->add_excluded_pairs();
+    p->set_initiator(e.initiator);
+    p->set_responder(e.responder);
+    p->set_samples(e.samples);
+    p->set_reason(e.reason);
+  }
+  out->set_samples_used(result.samples_used);
+  out->set_invalid_samples(result.invalid_samples);
+  out->set_unreferenced_samples(result.unreferenced_samples);
+  out->set_iterations(result.iterations);
+  out->set_speed_of_light_mps(result.speed_of_light_mps);
 }
 
 }  // namespace uwb::rpc

@@ -13,6 +13,6 @@ namespace uwb::rpc {
 absl::StatusOr<jobs::CalibrationRequest> RequestFromProto(const v1::StartCalibrationRequest& p);
 
 void JobToProto(const CalibrationJob& job, v1::CalibrationJob* out);
-void ReportToProto(const storage::CalibrationResult& result, v1::CalibrationReport* out);
+void ReportToProto(const calibration::CalibrationResult& result, v1::CalibrationReport* out);
 
 }  // namespace uwb::rpc

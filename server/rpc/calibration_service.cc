@@ -27,7 +27,7 @@ absl::Status CalibrationService::DescribeJob(int64_t job_id, bool with_report,
   if (!active.ok()) return active.status();
   out->set_active(active->has_value() && (*active)->job_id == job_id);
   if (with_report && job->status == JobStatus::kSucceeded) {
-    absl::StatusOr<storage::CalibrationResult> result = store_.calibrations().GetResult(job_id);
+    absl::StatusOr<calibration::CalibrationResult> result = store_.calibrations().GetResult(job_id);
     if (!result.ok()) return result.status();
     ReportToProto(*result, out->mutable_report());
   }
@@ -175,16 +175,16 @@ grpc::Status CalibrationService::GetDeviceConfig(grpc::ServerContext* context,
     }
     job_id = (*active)->job_id;
   }
-  absl::StatusOr<storage::CalibrationResult> result = store_.calibrations().GetResult(job_id);
+  absl::StatusOr<calibration::CalibrationResult> result = store_.calibrations().GetResult(job_id);
   if (!result.ok()) return ToGrpcStatus(result.status());
   const std::set<std::string> wanted(request->devices().begin(), request->devices().end());
   std::set<std::string> found;
   response->set_job_id(job_id);
-  for (const storage::DeviceDelayEstimate& d : result->delays) {
-    if (!wanted.empty() && !wanted.count(d.device)) continue;
-    found.insert(d.device);
+  for (const calibration::DeviceDelay& d : result->devices) {
+    if (!wanted.empty() && !wanted.count(d.id)) continue;
+    found.insert(d.id);
     v1::DeviceConfig* c = response->add_devices();
-    c->set_id(d.device);
+    c->set_id(d.id);
     c->set_tx_antenna_delay_ticks(AntennaDelayRegister(d.delay_ticks));
     c->set_rx_antenna_delay_ticks(AntennaDelayRegister(d.delay_ticks));
     c->set_delay_ticks(d.delay_ticks);

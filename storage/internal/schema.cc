@@ -238,9 +238,33 @@ ALTER TABLE positions ADD COLUMN tracked_ranges_used INTEGER;
 ALTER TABLE positions ADD COLUMN tracked_gated_anchors TEXT;
 )sql";
 
+// Version 9: the whole calibration result (calibration::CalibrationResult): sample counts,
+// iterations and the speed of light with the job, each pair's robust statistics (median error
+// and 1.4826 MAD, NULL for jobs stored before), and the pairs left out with their reason.
+// calibration_delays.resolved is no longer written (it was always 1: a job whose pair graph
+// leaves a device unresolved fails).
+constexpr char kSchemaV9[] = R"sql(
+ALTER TABLE calibration_jobs ADD COLUMN samples_used INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE calibration_jobs ADD COLUMN invalid_samples INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE calibration_jobs ADD COLUMN unreferenced_samples INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE calibration_jobs ADD COLUMN iterations INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE calibration_jobs ADD COLUMN speed_of_light_mps REAL NOT NULL DEFAULT 0;
+ALTER TABLE calibration_pairs ADD COLUMN median_error_after_m REAL;
+ALTER TABLE calibration_pairs ADD COLUMN robust_std_after_m REAL;
+CREATE TABLE calibration_excluded_pairs (
+  job_id INTEGER NOT NULL REFERENCES calibration_jobs(id) ON DELETE CASCADE,
+  initiator TEXT NOT NULL,
+  responder TEXT NOT NULL,
+  samples INTEGER NOT NULL,
+  reason TEXT NOT NULL,
+  PRIMARY KEY (job_id, initiator, responder)
+) WITHOUT ROWID;
+)sql";
+
 const std::vector<const char*>& Migrations() {
-  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3, kSchemaV4,
-                                                      kSchemaV5, kSchemaV6, kSchemaV7, kSchemaV8};
+  static const std::vector<const char*> migrations = {kSchemaV1, kSchemaV2, kSchemaV3,
+                                                      kSchemaV4, kSchemaV5, kSchemaV6,
+                                                      kSchemaV7, kSchemaV8, kSchemaV9};
   return migrations;
 }
 

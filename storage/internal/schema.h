@@ -3,7 +3,8 @@
 // stores the raw ADS-TWR ToF per sample (back-filled) and the per-device "resolved" flag; 3 lets
 // standard errors be NULL; 4 dedupes on (gateway, seq, content hash) (schema.cc says why); 5 stores
 // each calibration job's verdict; 6 each position's quality, excluded anchors and 1-sigma
-// uncertainty; 7 zones (polygons), zone events and current zone occupancy.
+// uncertainty; 7 zones (polygons), zone events and current zone occupancy; 8 the tracking
+// filter's estimate beside a fix; 9 the whole calibration result (excluded pairs, counts).
 // Functions take a Connection owned by the calling thread.
 #pragma once
 
@@ -16,7 +17,7 @@
 
 namespace uwb::storage::internal {
 
-inline constexpr int kSchemaVersion = 8;
+inline constexpr int kSchemaVersion = 9;
 // PRAGMA application_id of our files, "UWB1": tells our databases from other applications'.
 inline constexpr int32_t kApplicationId = 0x55574231;
 

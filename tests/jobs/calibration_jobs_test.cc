@@ -91,7 +91,7 @@ TEST(CalibrationJobsTest, JobsStartedFromTwoThreadsWhileIngestGoesOnAllSucceed) 
       EXPECT_EQ(job.progress, 1) << "job " << id;
       auto result = store->calibrations().GetResult(id);
       ASSERT_TRUE(result.ok()) << result.status();
-      EXPECT_EQ(result->delays.size(), jig.truth.devices.size()) << "job " << id;
+      EXPECT_EQ(result->devices.size(), jig.truth.devices.size()) << "job " << id;
     }
   }
 }

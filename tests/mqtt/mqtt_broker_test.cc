@@ -16,6 +16,7 @@
 #include "google/protobuf/util/json_util.h"
 #include "gtest/gtest.h"
 #include "httplib.h"
+#include "server/core/dw1000_time.h"
 #include "tests/mqtt/broker.h"
 #include "tests/mqtt/site_support.h"
 #include "tests/rpc/server_process.h"
@@ -313,14 +314,13 @@ TEST(MqttFeedTest, CalibrationActivationIsPublishedRetained) {
   EXPECT_NE(sub.Messages()[0].payload.find("\"job_id\":\"0\""), std::string::npos);
   // A succeeded job, activated the way ActivateCalibration does it (the store's active row).
   storage::CalibrationStore& cal = server->store().calibrations();
-  auto job = cal.CreateJob("best", "{}");
+  auto job = cal.CreateJob(calibration::Method::kBest, "{}");
   ASSERT_TRUE(job.ok());
   ASSERT_TRUE(cal.SetStatus(job->id, JobStatus::kRunning).ok());
-  storage::CalibrationResult result;
-  result.job_id = job->id;
-  result.delays = {{"A0", 32870, 0.2, true}, {"A1", 32880, 0.2, true}};
-  result.verdict = "good";
-  ASSERT_TRUE(cal.Complete(result).ok());
+  calibration::CalibrationResult result;
+  result.devices = {{"A0", 32870, TicksToSeconds(32870) * 1e9, 0.2},
+                    {"A1", 32880, TicksToSeconds(32880) * 1e9, 0.2}};
+  ASSERT_TRUE(cal.Complete(job->id, result).ok());
   ASSERT_TRUE(cal.SetActive(job->id).ok());
   const std::string id = "\"job_id\":\"" + std::to_string(job->id) + "\"";
   ASSERT_TRUE(sub.WaitFor([&](auto m) { return m.back().payload.find(id) != std::string::npos; },

@@ -53,7 +53,7 @@ TEST(AdminServiceTest, BackupWhileIngestingIsACompleteValidStore) {
   auto server = testing::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   storage::Store& store = server->store();
-  ASSERT_TRUE(store.calibrations().CreateJob("best", "{}").ok());
+  ASSERT_TRUE(store.calibrations().CreateJob(calibration::Method::kBest, "{}").ok());
   // Enough samples for a copy of several 1 MiB chunks.
   sim::JigParams jig{.devices = 4, .distance_m = 2, .samples_per_pair = 2500};
   std::vector<RangingSample> samples = sim::SimulateJig(jig, {}, {}, 3).samples;

@@ -131,6 +131,50 @@ TEST_F(CalibrationServiceTest, PaperJigTableOneThroughTheServer) {
   EXPECT_GT(official_worst, 0.03) << "official (SDS-TWR) should be measurably worse";
 }
 
+// A pair with too few samples is left out and listed with its count, and the request's
+// min_samples_per_pair decides what "too few" is; the report's sample counts are the solver's.
+TEST_F(CalibrationServiceTest, ThinPairsAreExcludedAndListedByTheRequestsMinimum) {
+  const sim::Simulation sim = sim::SimulateJig({}, {}, {}, 3);
+  std::vector<RangingSample> kept;
+  std::string thin_a, thin_b;
+  int thin = 0;
+  for (const RangingSample& s : sim.samples) {
+    if (thin_a.empty()) thin_a = s.initiator, thin_b = s.responder;
+    const bool in_thin = s.initiator == thin_a && s.responder == thin_b;
+    if (in_thin && ++thin > 12) continue;
+    kept.push_back(s);
+  }
+  Ingest(kept);
+  v1::StartCalibrationRequest request;
+  request.set_method("best");
+  request.set_reference("jig:2");
+  v1::CalibrationJob job;
+  ASSERT_TRUE(Start(request, &job).ok());
+  job = Watch(job.job_id());
+  ASSERT_EQ(job.status(), v1::JOB_STATUS_SUCCEEDED) << job.error();
+  ASSERT_EQ(job.report().excluded_pairs_size(), 1);
+  const v1::ExcludedPair& excluded = job.report().excluded_pairs(0);
+  EXPECT_EQ(excluded.initiator(), thin_a);
+  EXPECT_EQ(excluded.responder(), thin_b);
+  EXPECT_EQ(excluded.samples(), 12);
+  EXPECT_NE(excluded.reason().find("20"), std::string::npos) << excluded.reason();
+  EXPECT_EQ(job.report().pairs_size(), 5);
+  EXPECT_EQ(job.report().samples_used(), static_cast<int64_t>(kept.size()) - 12);
+  EXPECT_GT(job.report().iterations(), 0);
+  EXPECT_GT(job.report().speed_of_light_mps(), 2.99e8);
+  for (const v1::PairError& p : job.report().pairs()) {
+    EXPECT_TRUE(p.has_median_error_after_m() && p.has_robust_std_after_m());
+  }
+
+  request.set_min_samples_per_pair(10);  // now the thin pair is enough
+  ASSERT_TRUE(Start(request, &job).ok());
+  job = Watch(job.job_id());
+  ASSERT_EQ(job.status(), v1::JOB_STATUS_SUCCEEDED) << job.error();
+  EXPECT_EQ(job.report().excluded_pairs_size(), 0);
+  EXPECT_EQ(job.report().pairs_size(), 6);
+  EXPECT_EQ(job.report().samples_used(), static_cast<int64_t>(kept.size()));
+}
+
 TEST_F(CalibrationServiceTest, SurveyedSiteUsesRegisteredPositions) {
   sim::SiteParams site;
   site.anchors = 8;
@@ -309,7 +353,7 @@ TEST(CalibrationJobsTest, JobsLeftRunningByAStoppedServerAreMarkedFailed) {
     options.path = (dir.path() / "uwb.db").string();
     auto store = storage::Store::Open(options);
     ASSERT_TRUE(store.ok());
-    auto job = (*store)->calibrations().CreateJob("best", "{}");
+    auto job = (*store)->calibrations().CreateJob(calibration::Method::kBest, "{}");
     ASSERT_TRUE((*store)->calibrations().SetStatus(job->id, JobStatus::kRunning).ok());
   }
   auto server = testing::StartServer(dir);

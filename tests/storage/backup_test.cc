@@ -29,7 +29,7 @@ TEST(StorageBackupTest, CopyWhileIngestingIsAValidStoreWithEveryCommittedSample)
   TempDir dir;
   auto store = OpenAt(dir.File("uwb.db"));
   ASSERT_TRUE(store.ok()) << store.status();
-  ASSERT_TRUE((*store)->calibrations().CreateJob("best", "{}").ok());
+  ASSERT_TRUE((*store)->calibrations().CreateJob(calibration::Method::kBest, "{}").ok());
   ASSERT_TRUE((*store)->Write({"gw-a", MakeSamples({"A", "B", "C"}, 3000, 1)}).ok());
 
   // A second gateway keeps committing while the copy is made.
@@ -92,7 +92,7 @@ TEST(StorageBackupTest, AfterACleanCloseTheDbFileAloneIsComplete) {
     auto store = OpenAt(path);
     ASSERT_TRUE(store.ok());
     ASSERT_TRUE((*store)->Write({"gw", MakeSamples({"A", "B"}, 1500, 1)}).ok());
-    ASSERT_TRUE((*store)->calibrations().CreateJob("paper", "{}").ok());
+    ASSERT_TRUE((*store)->calibrations().CreateJob(calibration::Method::kPaper, "{}").ok());
     // Another process (a monitoring sqlite3 shell) has the file open: SQLite's own checkpoint
     // on the last close does not happen then, so only the store's own checkpoint saves the day.
     RawDb bystander(path, SQLITE_OPEN_READONLY);

@@ -6,6 +6,7 @@
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "server/core/dw1000_time.h"
 #include "storage/store.h"
 #include "tests/storage/test_util.h"
 
@@ -31,16 +32,27 @@ class StorageCalibrationsTest : public ::testing::Test {
   std::unique_ptr<Store> store_;
 };
 
-CalibrationResult SampleResult(int64_t job_id) {
-  CalibrationResult r;
-  r.job_id = job_id;
-  r.delays = {{"A0", 32871.25, 0.5, true}, {"T0", 32890.0, 1.5, false}};
-  r.pairs = {{"A0", "T0", 2.0, 900, 154.1, 0.0012, 0.023}};
+using calibration::Method;
+
+// Every field of a result set, so the round trip shows each one kept. The method is the job's.
+calibration::CalibrationResult SampleResult(Method method) {
+  calibration::CalibrationResult r;
+  r.method = method;
+  r.devices = {{"A0", 32871.25, TicksToSeconds(32871.25) * 1e9, 0.5},
+               {"T0", 32890.0, TicksToSeconds(32890.0) * 1e9, 1.5}};
+  r.pairs = {{"A0", "T0", 2.0, 900, 154.1, 0.0012, 0.023, 0.0009, 0.021}};
+  r.excluded_pairs = {{"A0", "T1", 7, "7 usable samples, fewer than min_samples_per_pair 20"}};
+  r.samples_used = 900;
+  r.invalid_samples = 3;
+  r.unreferenced_samples = 11;
+  r.iterations = 17;
+  r.speed_of_light_mps = 299702547;
+  r.verdict = {calibration::VerdictLevel::kSuspect, {"pair A0->T0: noisy", "second reason"}};
   return r;
 }
 
 TEST_F(StorageCalibrationsTest, JobLifecycleToActive) {
-  auto job = calibrations().CreateJob("ads_jig", R"({"distance_m": 2})");
+  auto job = calibrations().CreateJob(Method::kPaper, R"({"distance_m": 2})");
   ASSERT_TRUE(job.ok()) << job.status();
   EXPECT_EQ(job->status, JobStatus::kQueued);
   EXPECT_FALSE(job->started_ns.has_value());
@@ -55,7 +67,7 @@ TEST_F(StorageCalibrationsTest, JobLifecycleToActive) {
   EXPECT_EQ(calibrations().GetResult(job->id).status().code(), absl::StatusCode::kNotFound);
   EXPECT_EQ(calibrations().SetActive(job->id).code(), absl::StatusCode::kFailedPrecondition);
 
-  auto done = calibrations().Complete(SampleResult(job->id));
+  auto done = calibrations().Complete(job->id, SampleResult(Method::kPaper));
   ASSERT_TRUE(done.ok()) << done.status();
   EXPECT_EQ(done->status, JobStatus::kSucceeded);
   EXPECT_EQ(done->progress, 1.0);
@@ -64,7 +76,8 @@ TEST_F(StorageCalibrationsTest, JobLifecycleToActive) {
 
   auto result = calibrations().GetResult(job->id);
   ASSERT_TRUE(result.ok()) << result.status();
-  EXPECT_EQ(*result, SampleResult(job->id));
+  EXPECT_EQ(*result, SampleResult(Method::kPaper));
+  EXPECT_EQ(done->verdict, "suspect");
 
   EXPECT_FALSE(calibrations().GetActive()->has_value());
   ASSERT_TRUE(calibrations().SetActive(job->id).ok());
@@ -74,7 +87,7 @@ TEST_F(StorageCalibrationsTest, JobLifecycleToActive) {
 }
 
 TEST_F(StorageCalibrationsTest, TerminalJobsNeverChange) {
-  auto job = calibrations().CreateJob("ads_site", "{}");
+  auto job = calibrations().CreateJob(Method::kBest, "{}");
   ASSERT_TRUE(job.ok());
   EXPECT_EQ(calibrations().SetStatus(job->id, JobStatus::kFailed).status().code(),
             absl::StatusCode::kInvalidArgument)
@@ -86,7 +99,7 @@ TEST_F(StorageCalibrationsTest, TerminalJobsNeverChange) {
   auto again = calibrations().SetStatus(job->id, JobStatus::kRunning);
   EXPECT_EQ(again.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(again.status().message(), HasSubstr("from failed to running"));
-  EXPECT_EQ(calibrations().Complete(SampleResult(job->id)).status().code(),
+  EXPECT_EQ(calibrations().Complete(job->id, SampleResult(Method::kBest)).status().code(),
             absl::StatusCode::kFailedPrecondition);
   // Nothing of the refused result was stored.
   EXPECT_EQ(calibrations().GetResult(job->id).status().code(), absl::StatusCode::kNotFound);
@@ -95,13 +108,19 @@ TEST_F(StorageCalibrationsTest, TerminalJobsNeverChange) {
 }
 
 TEST_F(StorageCalibrationsTest, SucceededOnlyThroughComplete) {
-  auto job = calibrations().CreateJob("ads_jig", "{}");
+  auto job = calibrations().CreateJob(Method::kPaper, "{}");
   ASSERT_TRUE(calibrations().SetStatus(job->id, JobStatus::kRunning).ok());
   EXPECT_EQ(calibrations().SetStatus(job->id, JobStatus::kSucceeded).status().code(),
             absl::StatusCode::kFailedPrecondition);
-  CalibrationResult bad = SampleResult(job->id);
-  bad.delays[0].std_error_ticks = -1;
-  EXPECT_EQ(calibrations().Complete(bad).status().code(), absl::StatusCode::kInvalidArgument);
+  calibration::CalibrationResult bad = SampleResult(Method::kPaper);
+  bad.devices[0].stderr_ticks = -1;
+  EXPECT_EQ(calibrations().Complete(job->id, bad).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  bad = SampleResult(Method::kPaper);
+  bad.excluded_pairs[0].reason = "";
+  const absl::Status no_reason = calibrations().Complete(job->id, bad).status();
+  EXPECT_EQ(no_reason.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(no_reason.message(), HasSubstr("excluded pair"));
   EXPECT_EQ(calibrations().GetJob(job->id)->status, JobStatus::kRunning);
   auto cancelled = calibrations().SetStatus(job->id, JobStatus::kCancelled);
   ASSERT_TRUE(cancelled.ok());
@@ -109,31 +128,35 @@ TEST_F(StorageCalibrationsTest, SucceededOnlyThroughComplete) {
 }
 
 TEST_F(StorageCalibrationsTest, MissingStandardErrorReadsBackAsNaN) {
-  auto job = calibrations().CreateJob("rough", "{}");
+  auto job = calibrations().CreateJob(Method::kRough, "{}");
   ASSERT_TRUE(calibrations().SetStatus(job->id, JobStatus::kRunning).ok());
-  CalibrationResult result = SampleResult(job->id);
-  result.delays[0].std_error_ticks = std::numeric_limits<double>::quiet_NaN();
-  ASSERT_TRUE(calibrations().Complete(result).ok());
+  calibration::CalibrationResult result = SampleResult(Method::kRough);
+  result.devices[0].stderr_ticks = std::numeric_limits<double>::quiet_NaN();
+  result.pairs[0].median_error_after_m = std::numeric_limits<double>::quiet_NaN();
+  ASSERT_TRUE(calibrations().Complete(job->id, result).ok());
   auto back = calibrations().GetResult(job->id);
   ASSERT_TRUE(back.ok()) << back.status();
-  EXPECT_TRUE(std::isnan(back->delays[0].std_error_ticks));
+  EXPECT_TRUE(std::isnan(back->devices[0].stderr_ticks));
+  EXPECT_TRUE(std::isnan(back->pairs[0].median_error_after_m));
+  back->pairs[0].median_error_after_m = 0;  // NaN != NaN in the field-wise comparison
+  result.pairs[0].median_error_after_m = 0;
   EXPECT_EQ(*back, result);
-  result.delays[0].std_error_ticks = std::numeric_limits<double>::infinity();
-  result.job_id = calibrations().CreateJob("rough", "{}")->id;
-  ASSERT_TRUE(calibrations().SetStatus(result.job_id, JobStatus::kRunning).ok());
-  EXPECT_EQ(calibrations().Complete(result).status().code(), absl::StatusCode::kInvalidArgument);
+  result.devices[0].stderr_ticks = std::numeric_limits<double>::infinity();
+  const int64_t next = calibrations().CreateJob(Method::kRough, "{}")->id;
+  ASSERT_TRUE(calibrations().SetStatus(next, JobStatus::kRunning).ok());
+  EXPECT_EQ(calibrations().Complete(next, result).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 TEST_F(StorageCalibrationsTest, ListJobsNewestFirst) {
-  for (int k = 0; k < 5; ++k)
-    ASSERT_TRUE(calibrations().CreateJob("m" + std::to_string(k), "").ok());
+  const std::vector<Method> methods = calibration::AllMethods();
+  for (Method m : methods) ASSERT_TRUE(calibrations().CreateJob(m, "").ok());
   auto jobs = calibrations().ListJobs(3);
   ASSERT_TRUE(jobs.ok());
   ASSERT_EQ(jobs->size(), 3u);
-  EXPECT_EQ((*jobs)[0].method, "m4");
-  EXPECT_EQ((*jobs)[2].method, "m2");
-  EXPECT_EQ(calibrations().ListJobs()->size(), 5u);
-  EXPECT_EQ(calibrations().CreateJob("", "").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ((*jobs)[0].method, calibration::MethodName(methods[methods.size() - 1]));
+  EXPECT_EQ((*jobs)[2].method, calibration::MethodName(methods[methods.size() - 3]));
+  EXPECT_EQ(calibrations().ListJobs()->size(), methods.size());
 }
 
 }  // namespace

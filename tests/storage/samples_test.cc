@@ -165,7 +165,7 @@ TEST_F(StorageSamplesTest, ConcurrentWriterAndReadersNeverSeeLocked) {
     auto result = store_->Write({"gw-9", MakeSamples({"A0", "A1", "A2"}, 100, b * 100)});
     ASSERT_TRUE(result.ok()) << result.status();
     if (b % 50 == 0) {
-      ASSERT_TRUE(store_->calibrations().CreateJob("ads_jig", "{}").ok());
+      ASSERT_TRUE(store_->calibrations().CreateJob(calibration::Method::kPaper, "{}").ok());
     }
   }
   while (reads < 30) absl::SleepFor(absl::Milliseconds(5));

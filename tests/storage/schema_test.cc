@@ -79,7 +79,7 @@ void BuildVersion1File(const std::string& path, const std::vector<RangingSample>
                   ->Exec("INSERT INTO device_keys (key, id) VALUES (1, 'A0'), (2, 'A1'), "
                          "(3, 'T0'); INSERT INTO gateways (key, id, created_ns) VALUES "
                          "(1, 'gw-1', 5); INSERT INTO calibration_jobs (id, method, parameters, "
-                         "status, created_ns) VALUES (1, 'ads_jig', '{}', 'succeeded', 7); "
+                         "status, created_ns) VALUES (1, 'paper', '{}', 'succeeded', 7); "
                          "INSERT INTO calibration_delays VALUES (1, 'A0', 32870.5, 0.4)")
                   .ok());
   for (const RangingSample& s : old) {
@@ -177,15 +177,19 @@ TEST(StorageSchemaTest, UpgradesARealVersion1File) {
     expected.gateway = "gw-1";
     EXPECT_EQ((*read)[k], expected) << "sample " << k;
   }
-  // Old rows still deduplicate new submissions, and old results gained the v2 column.
+  // Old rows still deduplicate new submissions, and old results read with what they lack (v5's
+  // verdict, v9's counts and robust pair statistics) as not known.
   EXPECT_EQ(*(*store)->Write({"gw-1", MakeSamples({"A0", "A1", "T0"}, 40, 1)}),
             (IngestResult{10, 30}));
   auto result = (*store)->calibrations().GetResult(1);
   ASSERT_TRUE(result.ok()) << result.status();
-  ASSERT_EQ(result->delays.size(), 1u);
-  EXPECT_TRUE(result->delays[0].resolved);
-  EXPECT_EQ(result->delays[0].delay_ticks, 32870.5);
-  EXPECT_EQ(result->delays[0].std_error_ticks, 0.4);  // carried through the v3 rebuild
+  EXPECT_EQ(result->method, calibration::Method::kPaper);
+  ASSERT_EQ(result->devices.size(), 1u);
+  EXPECT_EQ(result->devices[0].delay_ticks, 32870.5);
+  EXPECT_EQ(result->devices[0].stderr_ticks, 0.4);  // carried through the v3 rebuild
+  EXPECT_EQ(result->verdict.level, calibration::VerdictLevel::kNotAssessed);
+  EXPECT_TRUE(result->excluded_pairs.empty());
+  EXPECT_EQ(result->samples_used, 0);
 }
 
 // Version 7 adds the zone tables to a version-6 file: its positions stay readable and zones,

@@ -68,34 +68,6 @@ void EvaluatePairs(const CalibrationProblem& problem, const Eigen::VectorXd& del
 
 }  // namespace
 
-std::string MethodName(Method method) {
-  switch (method) {
-    case Method::kNone:
-      return "none";
-    case Method::kRough:
-      return "rough";
-    case Method::kOfficial:
-      return "official";
-    case Method::kPaper:
-      return "paper";
-    case Method::kBest:
-      return "best";
-  }
-  return "unknown";
-}
-
-absl::StatusOr<Method> ParseMethod(const std::string& name) {
-  for (Method m : AllMethods()) {
-    if (MethodName(m) == name) return m;
-  }
-  return absl::InvalidArgumentError(absl::StrCat(
-      "method '", name, "' is not accepted; expected none, rough, official, paper or best"));
-}
-
-std::vector<Method> AllMethods() {
-  return {Method::kNone, Method::kRough, Method::kOfficial, Method::kPaper, Method::kBest};
-}
-
 absl::StatusOr<CalibrationResult> Calibrate(const CalibrationDataset& dataset, Method method,
                                             const CalibrationOptions& options) {
   if (!(options.speed_of_light_mps > 0) || options.min_samples_per_pair < 1) {

@@ -14,22 +14,11 @@
 #include "absl/status/statusor.h"
 #include "server/core/calibration/dataset.h"
 #include "server/core/calibration/pso.h"
+#include "server/core/calibration/result.h"
 #include "server/core/calibration/verdict.h"
 #include "server/core/dw1000_time.h"
 
 namespace uwb::calibration {
-
-enum class Method {
-  kNone,      // every delay 0 (registers at 0)
-  kRough,     // every delay DecaWave's default, T_d = 2 x 16436
-  kOfficial,  // Horvath et al. / APS014: SDS-TWR linear model, least squares over pair means
-  kPaper,     // Gui et al.: per pair PSO on the L1 objective (11) of eq. (9), then LS (14)
-  kBest,      // joint robust (Cauchy IRLS) weighted least squares on every sample
-};
-std::string MethodName(Method method);
-// "none", "rough", "official", "paper", "best".
-absl::StatusOr<Method> ParseMethod(const std::string& name);
-std::vector<Method> AllMethods();
 
 // The robust joint solver of `best`.
 struct RobustParams {
@@ -74,45 +63,6 @@ struct CalibrationOptions {
   ProgressFn progress;
   // Checked between pairs and iterations; when set, Calibrate returns CANCELLED.
   const std::atomic<bool>* cancel = nullptr;
-};
-
-struct DeviceDelay {
-  std::string id;
-  double delay_ticks = 0;   // total T_d = T_tx + T_rx, this device's clock ticks
-  double delay_ns = 0;      // the same in nanoseconds
-  double stderr_ticks = 0;  // NaN where the method has none (none, rough)
-};
-
-struct PairReport {
-  std::string initiator;
-  std::string responder;
-  double reference_m = 0;  // mean over the pair's samples
-  int64_t samples = 0;
-  double mean_error_before_m = 0;  // eq. (9) with delays 0, minus the reference
-  double mean_error_after_m = 0;   // eq. (9) with this method's T_dA + T_dB
-  double std_after_m = 0;
-  double median_error_after_m = 0;  // robust: NLOS moves the mean, not the median
-  double robust_std_after_m = 0;    // 1.4826 x MAD of the errors after
-};
-
-struct ExcludedPair {
-  std::string initiator;
-  std::string responder;
-  int64_t samples = 0;
-  std::string reason;
-};
-
-struct CalibrationResult {
-  Method method = Method::kNone;
-  std::vector<DeviceDelay> devices;  // sorted by id
-  std::vector<PairReport> pairs;     // sorted by (initiator, responder)
-  std::vector<ExcludedPair> excluded_pairs;
-  int64_t samples_used = 0;
-  int64_t invalid_samples = 0;       // from the dataset
-  int64_t unreferenced_samples = 0;  // from the dataset
-  int iterations = 0;                // IRLS iterations (best); PSO iterations summed (paper)
-  double speed_of_light_mps = 0;
-  Verdict verdict;  // AssessCalibration with CalibrationOptions::verdict
 };
 
 // FAILED_PRECONDITION when the pair graph does not determine the delays (see observability.h),

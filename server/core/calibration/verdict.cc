@@ -33,18 +33,6 @@ void Report(std::vector<Finding> findings, const char* rest, int max, Verdict& v
 
 }  // namespace
 
-std::string VerdictName(VerdictLevel level) {
-  switch (level) {
-    case VerdictLevel::kGood:
-      return "good";
-    case VerdictLevel::kSuspect:
-      return "suspect";
-    case VerdictLevel::kBad:
-      return "bad";
-  }
-  return "unknown";
-}
-
 Verdict AssessCalibration(const CalibrationResult& result, const VerdictLimits& limits) {
   Verdict verdict;
   std::vector<Finding> delays, pairs, noise;

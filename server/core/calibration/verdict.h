@@ -3,20 +3,9 @@
 // agree with each other? good / suspect / bad with one reason per finding. Pure; thread-safe.
 #pragma once
 
-#include <string>
-#include <vector>
+#include "server/core/calibration/result.h"
 
 namespace uwb::calibration {
-
-struct CalibrationResult;
-
-enum class VerdictLevel { kGood, kSuspect, kBad };
-std::string VerdictName(VerdictLevel level);  // "good", "suspect", "bad"
-
-struct Verdict {
-  VerdictLevel level = VerdictLevel::kGood;
-  std::vector<std::string> reasons;  // one line each, empty when good
-};
 
 struct VerdictLimits {
   // DW1000 total delays sit near DecaWave's default (2 x 16436 ticks) within a few hundred

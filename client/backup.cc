@@ -8,8 +8,8 @@
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
-#include "server/rpc/status.h"
 #include "server/util/sha256.h"
+#include "server/wire/status.h"
 #include "uwb/v1/admin.grpc.pb.h"
 
 namespace uwb::client {
@@ -134,7 +134,7 @@ absl::StatusOr<BackupSummary> DownloadBackup(const Connection& connection, const
     }
     return local;
   }
-  if (grpc::Status s = reader->Finish(); !s.ok()) return rpc::FromGrpcStatus(s);
+  if (grpc::Status s = reader->Finish(); !s.ok()) return wire::FromGrpcStatus(s);
   if (!have_info || !have_checksum) return Broken("ended without its summary or checksum");
   if (received != summary.bytes) {
     return Broken(absl::StrCat("delivered ", received, " bytes of ", summary.bytes));

@@ -8,8 +8,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
-#include "server/rpc/sample_convert.h"
-#include "server/rpc/status.h"
+#include "server/wire/sample_convert.h"
+#include "server/wire/status.h"
 #include "uwb/v1/ingest.grpc.pb.h"
 
 namespace uwb::client {
@@ -119,7 +119,7 @@ struct GatewayStream::State {
 
   // One connection: resend what is unacknowledged, then stream new batches until it breaks or
   // the client closes. Returns the stream's final status; `*closed_idle`: the server ended it as
-  // idle (rpc::kStreamEndKey), so what it did not acknowledge it never read.
+  // idle (wire::kStreamEndKey), so what it did not acknowledge it never read.
   grpc::Status RunStream(bool* closed_idle) {
     grpc::ClientContext context;
     AttachToken(connection, context);
@@ -166,8 +166,8 @@ struct GatewayStream::State {
     reader.join();
     const grpc::Status status = stream->Finish();
     const auto& trailers = context.GetServerTrailingMetadata();
-    const auto end = trailers.find(rpc::kStreamEndKey);
-    *closed_idle = end != trailers.end() && end->second == rpc::kStreamEndIdle;
+    const auto end = trailers.find(wire::kStreamEndKey);
+    *closed_idle = end != trailers.end() && end->second == wire::kStreamEndIdle;
     return status;
   }
 
@@ -196,7 +196,7 @@ struct GatewayStream::State {
         backoff = options.initial_backoff;
       }
       if (IsPermanent(status)) {
-        fatal = rpc::FromGrpcStatus(status);
+        fatal = wire::FromGrpcStatus(status);
         cv.notify_all();
         return;
       }
@@ -211,7 +211,7 @@ struct GatewayStream::State {
         return;
       }
       if (options.on_retry) {
-        RetryEvent event{rpc::FromGrpcStatus(status), failures, backoff, unacked.size()};
+        RetryEvent event{wire::FromGrpcStatus(status), failures, backoff, unacked.size()};
         lock.unlock();
         options.on_retry(event);
         lock.lock();
@@ -255,7 +255,7 @@ absl::Status GatewayStream::Add(const RangingSample& sample, int64_t tag) {
     state_->cv.notify_all();  // the linger timer starts
   }
   v1::Sample* added = state_->building.proto.add_samples();
-  rpc::SampleToProto(sample, added);
+  wire::SampleToProto(sample, added);
   // A sample without a gateway time gets this client's time now, once: every resend of it then
   // carries the same time, so the server recognises it as a duplicate however late it comes
   // (without seq, the server's dedupe key of a sample depends on its time).

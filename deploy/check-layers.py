@@ -4,21 +4,25 @@ not. Run by the test command (deploy/test.sh); `python3 deploy/check-layers.py` 
 
 The layers, lowest first; a folder may include its own headers and those of the layers listed
 for it ("generated" is the protobuf and gRPC code of proto/):
-  server/core    domain types and maths (ranging, calibration, positioning, zones): nothing
+  server/core    domain types and maths (ranging, calibration, positioning, zones; the fleet,
+                 fixes and job records): nothing
   server/util    logging, flags, clocks: core
   storage        the SQLite store: core, util
+  server/wire    proto <-> domain conversions and status mapping: core, generated
+  server/edge    what every listener shares (addresses, TLS, tokens and roles, stream limits,
+                 ingest counters): core, util
   server/{ingest,jobs,live}   ingest policy, calibration jobs, the live tracker: core, util,
                  storage
   server/zones   the zone monitor: the above and live
   proto          the JSON printer over the generated messages: generated
   server/rpc     the gRPC services: all of the above
   server/http, server/mqtt    the other edges: all of the above but rpc and ingest/jobs
-  client         uwbctl and the gateway library: core, util, generated
+  client         uwbctl and the gateway library: core, util, wire, generated
   client/sim     the simulator: client, core, util, generated
-  server/*.cc    main: anything but tests/; tests/: anything.
-KNOWN lists today's exceptions, to go with issue 8's wire layer (proto <-> domain conversion
-and status mapping used by every edge and the client) and the server's assembly moving to
-main. An include in KNOWN that is gone fails too, so the list only shrinks.
+  server/*.cc    main and the assembled server (uwb_server.h): anything but tests/; tests/:
+                 anything.
+KNOWN lists exceptions still to go; an include in KNOWN that is gone fails too, so the list only
+shrinks.
 """
 import os
 import re
@@ -26,49 +30,27 @@ import subprocess
 import sys
 
 BASE = {"server/core", "server/util"}
+EDGES = BASE | {"storage", "server/wire", "server/edge", "server/live", "server/zones", "proto",
+                "generated"}
 ALLOWED = {
     "server/core": set(),
     "server/util": {"server/core"},
     "storage": set(BASE),
+    "server/wire": {"server/core", "generated"},
+    "server/edge": set(BASE),
     "server/ingest": BASE | {"storage"},
     "server/jobs": BASE | {"storage"},
     "server/live": BASE | {"storage"},
     "server/zones": BASE | {"storage", "server/live"},
     "proto": {"generated"},
-    "server/rpc": BASE | {"storage", "server/ingest", "server/jobs", "server/live",
-                          "server/zones", "proto", "generated"},
-    "server/http": BASE | {"storage", "server/live", "server/zones", "proto", "generated"},
-    "server/mqtt": BASE | {"storage", "server/live", "server/zones", "proto", "generated"},
-    "client": BASE | {"generated"},
+    "server/rpc": EDGES | {"server/ingest", "server/jobs"},
+    "server/http": EDGES,
+    "server/mqtt": EDGES,
+    "client": BASE | {"server/wire", "generated"},
     "client/sim": BASE | {"client", "generated"},
 }
 
-KNOWN = {
-    # The client and the other edges use the rpc folder's conversions and status mapping: the
-    # wire layer to be.
-    ("client/backup.cc", "server/rpc/status.h"),
-    ("client/gateway_stream.cc", "server/rpc/sample_convert.h"),
-    ("client/gateway_stream.cc", "server/rpc/status.h"),
-    ("client/uwbctl/calibration_commands.cc", "server/rpc/reference_spec.h"),
-    ("client/uwbctl/main.cc", "server/rpc/status.h"),
-    ("client/uwbctl/zones_commands.cc", "server/rpc/status.h"),
-    ("server/http/api_routes.cc", "server/rpc/status.h"),
-    ("server/http/feed.cc", "server/rpc/position_convert.h"),
-    ("server/http/feed.cc", "server/rpc/zone_convert.h"),
-    ("server/mqtt/payloads.cc", "server/rpc/position_convert.h"),
-    # The HTTP edge shares the gRPC edge's listener, TLS, token and stream-limit code.
-    ("server/http/http_server.cc", "server/rpc/listen_address.h"),
-    ("server/http/http_server.cc", "server/rpc/tls_files.h"),
-    ("server/http/http_server.h", "server/rpc/auth.h"),
-    ("server/http/http_server.h", "server/rpc/ingest_counters.h"),
-    ("server/http/http_server.h", "server/rpc/stream_limits.h"),
-    ("server/http/metrics.h", "server/rpc/ingest_counters.h"),
-    ("server/http/metrics.h", "server/rpc/stream_limits.h"),
-    ("server/http/static_routes.h", "server/rpc/auth.h"),
-    # The server's assembly (every edge together) lives in rpc, not main.
-    ("server/rpc/server.h", "server/http/http_server.h"),
-    ("server/rpc/server.h", "server/mqtt/publisher.h"),
-}
+KNOWN = set()
 
 INCLUDE = re.compile(r'\s*#\s*include\s+"([^"]+)"')
 

@@ -8,13 +8,13 @@
 
 #include "absl/strings/str_cat.h"
 #include "grpc/support/log.h"
+#include "server/edge/listen_address.h"
 #include "server/http/http_server.h"
 #include "server/mqtt/options.h"
 #include "server/mqtt/topics.h"
-#include "server/rpc/listen_address.h"
-#include "server/rpc/server.h"
 #include "server/util/flags.h"
 #include "server/util/log.h"
+#include "server/uwb_server.h"
 
 namespace uwb {
 namespace {
@@ -108,7 +108,7 @@ std::vector<FlagSpec> Specs() {
   };
 }
 
-absl::Status MqttFromFlags(const FlagSet& f, rpc::ServerConfig& c) {
+absl::Status MqttFromFlags(const FlagSet& f, ServerConfig& c) {
   const std::string url = f.String("mqtt-url");
   if (url.empty()) return absl::OkStatus();
   mqtt::MqttOptions& m = c.mqtt.emplace();
@@ -185,12 +185,12 @@ absl::Status SiteFromFlags(const FlagSet& f, http::HttpOptions& h) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
-  rpc::ServerConfig c;
+absl::StatusOr<ServerConfig> ConfigFromFlags(const FlagSet& f) {
+  ServerConfig c;
   c.listen = f.String("listen");
   // Checked here too (Start checks it again) so a typo is a usage error, exit 2, before the
   // token file or the database is touched.
-  if (absl::StatusOr<rpc::ListenAddress> a = rpc::ParseListenAddress(c.listen); !a.ok()) {
+  if (absl::StatusOr<edge::ListenAddress> a = edge::ParseListenAddress(c.listen); !a.ok()) {
     return a.status();
   }
   c.allow_insecure_remote = f.Bool("allow-insecure-remote");
@@ -215,7 +215,7 @@ absl::StatusOr<rpc::ServerConfig> ConfigFromFlags(const FlagSet& f) {
         "--insecure-no-auth (every call allowed; for demos on a trusted machine)");
   }
   if (!f.Bool("insecure-no-auth")) {
-    absl::StatusOr<rpc::Authorizer> auth = rpc::Authorizer::FromFile(f.String("auth-tokens"));
+    absl::StatusOr<edge::Authorizer> auth = edge::Authorizer::FromFile(f.String("auth-tokens"));
     if (!auth.ok()) return auth.status();
     c.auth = std::move(*auth);
   }
@@ -342,7 +342,7 @@ int Main(int argc, char** argv) {
     Log(LogLevel::kWarning, "server.unknown_env",
         {{"variable", variable}, {"why", "names no uwb-server flag; ignored (see --help)"}});
   }
-  absl::StatusOr<rpc::ServerConfig> config = ConfigFromFlags(f);
+  absl::StatusOr<ServerConfig> config = ConfigFromFlags(f);
   absl::StatusOr<int64_t> grace = f.Int("shutdown-grace-s", 0, 3600);
   if (!config.ok() || !grace.ok()) {
     std::cerr << "uwb-server: " << (config.ok() ? grace.status() : config.status()).message()
@@ -357,7 +357,7 @@ int Main(int argc, char** argv) {
   sigaddset(&stop_signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
-  absl::StatusOr<std::unique_ptr<rpc::UwbServer>> server = rpc::UwbServer::Start(*config);
+  absl::StatusOr<std::unique_ptr<UwbServer>> server = UwbServer::Start(*config);
   if (!server.ok()) {
     Log(LogLevel::kError, "server.start_failed",
         {{"error", std::string(server.status().message())}});

@@ -32,16 +32,16 @@ absl::Status ValidateEvent(size_t index, const zones::ZoneEvent& e) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<std::vector<StoredZone>> ReadZones(Connection& db) {
+absl::StatusOr<std::vector<zones::ZoneRecord>> ReadZones(Connection& db) {
   STORAGE_ASSIGN_OR_RETURN(
       Statement * zones,
       db.Prepare("SELECT key, id, z_min_m, z_max_m, created_ns FROM zones ORDER BY id"));
-  std::vector<StoredZone> out;
+  std::vector<zones::ZoneRecord> out;
   std::map<int64_t, size_t> by_key;
   for (;;) {
     STORAGE_ASSIGN_OR_RETURN(bool row, zones->Step("read zones"));
     if (!row) break;
-    StoredZone z;
+    zones::ZoneRecord z;
     z.zone.id = zones->Text(1);
     z.zone.z_min_m = zones->OptionalDouble(2);
     z.zone.z_max_m = zones->OptionalDouble(3);
@@ -74,9 +74,9 @@ absl::StatusOr<std::vector<StoredZone>> ReadZones(Connection& db) {
 
 }  // namespace
 
-absl::StatusOr<StoredZone> ZoneStore::CreateZone(const zones::Zone& zone) {
+absl::StatusOr<zones::ZoneRecord> ZoneStore::CreateZone(const zones::Zone& zone) {
   STORAGE_RETURN_IF_ERROR(zones::ValidateZone(zone));
-  StoredZone stored{zone, 0, {}};
+  zones::ZoneRecord stored{zone, 0, {}};
   STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
     STORAGE_ASSIGN_OR_RETURN(Statement * taken,
                              w.db.Prepare("SELECT count(*), sum(id = ?1) FROM zones"));
@@ -121,7 +121,7 @@ absl::StatusOr<StoredZone> ZoneStore::CreateZone(const zones::Zone& zone) {
   return stored;
 }
 
-absl::StatusOr<std::vector<StoredZone>> ZoneStore::ListZones() {
+absl::StatusOr<std::vector<zones::ZoneRecord>> ZoneStore::ListZones() {
   return internal::WithReadSnapshot(*context_->readers, ReadZones);
 }
 

@@ -20,13 +20,6 @@ namespace internal {
 struct StoreContext;
 }
 
-struct StoredZone {
-  zones::Zone zone;
-  int64_t created_ns = 0;              // store clock
-  std::vector<std::string> occupants;  // tags inside now, by id
-  friend bool operator==(const StoredZone&, const StoredZone&) = default;
-};
-
 struct ZoneOccupant {
   std::string zone;
   std::string tag;
@@ -48,9 +41,9 @@ class ZoneStore {
 
   // INVALID_ARGUMENT (zones::ValidateZone's message), ALREADY_EXISTS for a taken id,
   // RESOURCE_EXHAUSTED when zones::kMaxZones exist. Nothing is stored on an error.
-  absl::StatusOr<StoredZone> CreateZone(const zones::Zone& zone);
+  absl::StatusOr<zones::ZoneRecord> CreateZone(const zones::Zone& zone);
   // Every zone by id, with its occupants.
-  absl::StatusOr<std::vector<StoredZone>> ListZones();
+  absl::StatusOr<std::vector<zones::ZoneRecord>> ListZones();
   // NOT_FOUND when absent. Its occupancy goes with it; its events stay (history).
   absl::Status DeleteZone(const std::string& id);
 

@@ -15,7 +15,7 @@
 #include "client/uwbctl/command.h"
 #include "server/core/calibration/reference.h"
 #include "server/core/calibration/report.h"
-#include "server/rpc/reference_spec.h"
+#include "server/wire/reference_spec.h"
 #include "uwb/v1/calibration.grpc.pb.h"
 
 namespace uwb::uwbctl {
@@ -120,7 +120,7 @@ absl::Status PrintJob(const Context& c, const v1::CalibrationJob& job) {
 
 // Splits --reference into what the server resolves and pairs: files, read here.
 absl::Status FillReference(const std::string& spec, v1::StartCalibrationRequest& request) {
-  if (absl::Status s = rpc::CheckReferenceSpec(spec, true); !s.ok()) {
+  if (absl::Status s = wire::CheckReferenceSpec(spec, true); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("--", s.message()));
   }
   std::vector<std::string> server_parts;

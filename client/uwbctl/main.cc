@@ -11,7 +11,7 @@
 #include "absl/strings/str_split.h"
 #include "client/cli_time.h"
 #include "client/uwbctl/command.h"
-#include "server/rpc/status.h"
+#include "server/wire/status.h"
 
 namespace uwb::uwbctl {
 
@@ -30,7 +30,7 @@ absl::Status ServerError(const absl::Status& status) {
 }
 
 absl::Status ServerError(const grpc::Status& status) {
-  return ServerError(rpc::FromGrpcStatus(status));
+  return ServerError(wire::FromGrpcStatus(status));
 }
 
 absl::Status PartialError(const std::string& message) {

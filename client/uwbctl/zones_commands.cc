@@ -9,7 +9,7 @@
 #include "absl/strings/str_split.h"
 #include "client/cli_time.h"
 #include "client/uwbctl/command.h"
-#include "server/rpc/status.h"
+#include "server/wire/status.h"
 #include "uwb/v1/fleet.grpc.pb.h"
 
 namespace uwb::uwbctl {
@@ -85,7 +85,7 @@ absl::Status ZonesAdd(const Context& c) {
   client::AttachToken(c.connection, context);
   v1::Zone created;
   if (auto s = (*stub)->CreateZone(&context, request, &created); !s.ok()) {
-    return rpc::FromGrpcStatus(s);
+    return wire::FromGrpcStatus(s);
   }
   if (c.json) {
     PrintJson(created);
@@ -102,7 +102,7 @@ absl::Status ZonesList(const Context& c) {
   client::AttachToken(c.connection, context);
   v1::ListZonesResponse response;
   if (auto s = (*stub)->ListZones(&context, {}, &response); !s.ok()) {
-    return rpc::FromGrpcStatus(s);
+    return wire::FromGrpcStatus(s);
   }
   if (c.json) {
     PrintJson(response);
@@ -124,7 +124,7 @@ absl::Status ZonesRemove(const Context& c) {
   request.set_id(c.words[0]);
   v1::DeleteZoneResponse response;
   if (auto s = (*stub)->DeleteZone(&context, request, &response); !s.ok()) {
-    return rpc::FromGrpcStatus(s);
+    return wire::FromGrpcStatus(s);
   }
   if (c.json) {
     std::cout << "{\"deleted\": " << JsonQuote(c.words[0]) << "}\n";
@@ -170,7 +170,7 @@ absl::Status WatchEvents(const Context& c, v1::Fleet::Stub& stub, int64_t count)
   }
   const grpc::Status s = reader->Finish();
   if (count > 0 && seen >= count) return absl::OkStatus();
-  return rpc::FromGrpcStatus(s);
+  return wire::FromGrpcStatus(s);
 }
 
 absl::Status ZonesEvents(const Context& c) {
@@ -194,7 +194,7 @@ absl::Status ZonesEvents(const Context& c) {
   request.set_limit(*limit);
   v1::ListZoneEventsResponse response;
   if (auto s = (*stub)->ListZoneEvents(&context, request, &response); !s.ok()) {
-    return rpc::FromGrpcStatus(s);
+    return wire::FromGrpcStatus(s);
   }
   if (c.json) {
     PrintJson(response);

@@ -35,4 +35,22 @@ bool IsTerminal(JobStatus status) {
          status == JobStatus::kCancelled;
 }
 
+std::string JobError(const absl::Status& status) {
+  return absl::StrCat(absl::StatusCodeToString(status.code()), ": ", status.message());
+}
+
+absl::Status ParseJobError(const std::string& error) {
+  const size_t colon = error.find(": ");
+  if (colon != std::string::npos) {
+    const std::string code = error.substr(0, colon);
+    for (int c = 1; c <= 16; ++c) {
+      const auto candidate = static_cast<absl::StatusCode>(c);
+      if (absl::StatusCodeToString(candidate) == code) {
+        return absl::Status(candidate, error.substr(colon + 2));
+      }
+    }
+  }
+  return absl::UnknownError(error);
+}
+
 }  // namespace uwb

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/status/status.h"
 #include "absl/status/statusor.h"
 
 namespace uwb {
@@ -32,5 +33,9 @@ struct CalibrationJob {
   std::string verdict;
   std::vector<std::string> verdict_reasons;
 };
+
+// "CODE: message" as stored in a failed job's error, and back.
+std::string JobError(const absl::Status& status);
+absl::Status ParseJobError(const std::string& error);
 
 }  // namespace uwb

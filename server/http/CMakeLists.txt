@@ -25,6 +25,6 @@ add_custom_command(
 
 add_library(uwb_http api_routes.cc feed.cc http_server.cc metrics.cc reply.cc site.cc
   static_routes.cc "${CMAKE_CURRENT_BINARY_DIR}/static_files.cc")
-target_link_libraries(uwb_http PUBLIC uwb_http_text uwb_rpc uwb_live uwb_zones uwb_storage uwb_util
+target_link_libraries(uwb_http PUBLIC uwb_http_text uwb_edge uwb_wire uwb_live uwb_zones uwb_storage uwb_util
   PkgConfig::CPPHTTPLIB)
 uwb_strict(uwb_http)

@@ -8,7 +8,7 @@
 #include "server/http/json.h"
 #include "server/http/query_params.h"
 #include "server/http/reply.h"
-#include "server/rpc/status.h"
+#include "server/wire/status.h"
 #include "uwb/v1/calibration.grpc.pb.h"
 #include "uwb/v1/fleet.grpc.pb.h"
 #include "uwb/v1/positioning.grpc.pb.h"
@@ -44,7 +44,7 @@ absl::StatusOr<Response> Invoke(const Req& http, const Request& request, Call ca
   context.set_deadline(std::chrono::system_clock::now() + kCallDeadline);
   Response response;
   const grpc::Status status = call(&context, request, &response);
-  if (!status.ok()) return rpc::FromGrpcStatus(status);
+  if (!status.ok()) return wire::FromGrpcStatus(status);
   return response;
 }
 

@@ -6,10 +6,10 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "server/http/json.h"
-#include "server/rpc/position_convert.h"
-#include "server/rpc/zone_convert.h"
 #include "server/util/log.h"
 #include "server/util/thread_name.h"
+#include "server/wire/position_convert.h"
+#include "server/wire/zone_convert.h"
 
 namespace uwb::http {
 
@@ -190,7 +190,7 @@ void FeedHub::OnZonedFixes(const std::vector<zones::ZonedFix>& fixes) {
   for (const zones::ZonedFix& z : fixes) {
     if (z.zones.empty()) continue;  // no zone filter wants a tag outside every zone
     v1::TagPosition p;
-    rpc::PositionToProto(z.fix, &p);
+    wire::PositionToProto(z.fix, &p);
     items.push_back({z.fix.tag, z.zones, MessageJson(p)});
   }
   Publish(Subscription::Source::kZonedFixes, std::move(items));
@@ -233,7 +233,7 @@ void FeedHub::ReadFixes() {
       items.reserve(fixes.size());
       for (const PositionFix& f : fixes) {
         v1::TagPosition p;
-        rpc::PositionToProto(f, &p);
+        wire::PositionToProto(f, &p);
         items.push_back({f.tag, {}, MessageJson(p)});
       }
     }
@@ -264,7 +264,7 @@ void FeedHub::ReadZoneEvents() {
     items.reserve(events.size());
     for (const zones::ZoneEvent& e : events) {
       v1::ZoneEvent proto;
-      rpc::ZoneEventToProto(e, &proto);
+      wire::ZoneEventToProto(e, &proto);
       items.push_back({e.tag, {e.zone}, MessageJson(proto)});
     }
     if (missed > 0) {

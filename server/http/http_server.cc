@@ -11,24 +11,24 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/client_context.h"
 #include "httplib.h"
+#include "server/edge/listen_address.h"
+#include "server/edge/tls_files.h"
 #include "server/http/api_routes.h"
 #include "server/http/json.h"
 #include "server/http/metrics.h"
 #include "server/http/reply.h"
 #include "server/http/static_routes.h"
-#include "server/rpc/listen_address.h"
-#include "server/rpc/tls_files.h"
 #include "server/util/log.h"
 #include "server/util/thread_name.h"
 
 namespace uwb::http {
 namespace {
 
-using rpc::kReaders;
+using edge::kReaders;
 
-// ParseListenAddress names --listen; this listener's flag is --http-listen.
-absl::StatusOr<rpc::ListenAddress> ParseHttpListen(const std::string& text) {
-  absl::StatusOr<rpc::ListenAddress> a = rpc::ParseListenAddress(text);
+// edge::ParseListenAddress names --listen; this listener's flag is --http-listen.
+absl::StatusOr<edge::ListenAddress> ParseHttpListen(const std::string& text) {
+  absl::StatusOr<edge::ListenAddress> a = edge::ParseListenAddress(text);
   if (a.ok()) return a;
   std::string message(a.status().message());
   if (absl::StartsWith(message, "--listen ")) message = "--http-" + message.substr(2);
@@ -60,11 +60,11 @@ std::set<std::string> ListParam(const httplib::Request& req, const char* name) {
 // A feed filtered by a zone that does not exist would wait forever in silence: refuse it.
 absl::Status CheckZonesExist(storage::Store& store, const std::set<std::string>& wanted) {
   if (wanted.empty()) return absl::OkStatus();
-  absl::StatusOr<std::vector<storage::StoredZone>> zones = store.zones().ListZones();
+  absl::StatusOr<std::vector<zones::ZoneRecord>> zones = store.zones().ListZones();
   if (!zones.ok()) return zones.status();
   for (const std::string& id : wanted) {
     if (std::none_of(zones->begin(), zones->end(),
-                     [&](const storage::StoredZone& z) { return z.zone.id == id; })) {
+                     [&](const zones::ZoneRecord& z) { return z.zone.id == id; })) {
       return absl::NotFoundError(absl::StrCat("query parameter zone_id='", id,
                                               "' names no zone; GET /api/v1/zones lists them"));
     }
@@ -76,15 +76,15 @@ absl::Status CheckZonesExist(storage::Store& store, const std::set<std::string>&
 
 absl::Status CheckHttpOptions(const HttpOptions& options, const HttpSecurity& security) {
   if (options.listen.empty()) return absl::OkStatus();
-  absl::StatusOr<rpc::ListenAddress> address = ParseHttpListen(options.listen);
+  absl::StatusOr<edge::ListenAddress> address = ParseHttpListen(options.listen);
   if (!address.ok()) return address.status();
   const bool tls = !security.tls_cert_path.empty() || !security.tls_key_path.empty();
   if (tls) {
     if (security.tls_cert_path.empty() || security.tls_key_path.empty()) {
       return absl::InvalidArgumentError("TLS needs both --tls-cert and --tls-key");
     }
-    if (absl::StatusOr<rpc::TlsPair> pair =
-            rpc::LoadTlsPair(security.tls_cert_path, security.tls_key_path);
+    if (absl::StatusOr<edge::TlsPair> pair =
+            edge::LoadTlsPair(security.tls_cert_path, security.tls_key_path);
         !pair.ok()) {
       return pair.status();
     }
@@ -106,7 +106,7 @@ absl::StatusOr<std::unique_ptr<HttpServer>> HttpServer::Start(const HttpOptions&
                                                               const HttpSecurity& security,
                                                               HttpSources sources) {
   if (absl::Status s = CheckHttpOptions(options, security); !s.ok()) return s;
-  const rpc::ListenAddress address = *ParseHttpListen(options.listen);
+  const edge::ListenAddress address = *ParseHttpListen(options.listen);
   std::unique_ptr<HttpServer> h(new HttpServer());
   h->options_ = options;
   h->sources_ = std::move(sources);
@@ -152,7 +152,7 @@ absl::StatusOr<std::unique_ptr<HttpServer>> HttpServer::Start(const HttpOptions&
                  ? h->server_->bind_to_any_port(address.host)
                  : (h->server_->bind_to_port(address.host, address.port) ? address.port : -1);
   if (h->port_ <= 0) {
-    std::string why = rpc::WhyCannotBind(address);
+    std::string why = edge::WhyCannotBind(address);
     if (why.empty()) why = "the HTTP listener could not bind it";
     h->feed_->Stop();
     return absl::UnavailableError(
@@ -196,7 +196,7 @@ void HttpServer::Routes() {
   s.Get("/metrics", [this](const httplib::Request& req, httplib::Response& res) {
     std::string header;
     if (auto who = sources_.auth->AuthorizeHeader(AuthorizationOf(req, header), PeerOf(req),
-                                                  "GET /metrics", kReaders);
+                                                  "GET /metrics", edge::kReaders);
         !who.ok()) {
       return ReplyError(res, who.status());
     }
@@ -209,7 +209,7 @@ void HttpServer::Routes() {
   s.Get("/api/v1/feed", [this](const httplib::Request& req, httplib::Response& res) {
     std::string header;
     if (auto who = sources_.auth->AuthorizeHeader(AuthorizationOf(req, header), PeerOf(req),
-                                                  "GET /api/v1/feed", kReaders);
+                                                  "GET /api/v1/feed", edge::kReaders);
         !who.ok()) {
       return ReplyError(res, who.status());
     }

@@ -12,11 +12,11 @@
 
 #include "absl/status/statusor.h"
 #include "grpcpp/channel.h"
+#include "server/edge/auth.h"
+#include "server/edge/ingest_counters.h"
+#include "server/edge/stream_limits.h"
 #include "server/http/feed.h"
 #include "server/http/site.h"
-#include "server/rpc/auth.h"
-#include "server/rpc/ingest_counters.h"
-#include "server/rpc/stream_limits.h"
 #include "storage/store.h"
 #include "uwb/v1/mqtt.pb.h"
 
@@ -42,11 +42,11 @@ struct HttpOptions {
 // What the listener serves from; owned by the UwbServer, alive until Stop returns.
 struct HttpSources {
   std::shared_ptr<grpc::Channel> channel;  // in-process channel to the gRPC services
-  const rpc::Authorizer* auth = nullptr;
+  const edge::Authorizer* auth = nullptr;
   live::PositionTracker* tracker = nullptr;
   storage::Store* store = nullptr;
-  const rpc::IngestCounters* ingest = nullptr;
-  const rpc::StreamLimits* limits = nullptr;
+  const edge::IngestCounters* ingest = nullptr;
+  const edge::StreamLimits* limits = nullptr;
   zones::ZoneMonitor* zones = nullptr;                 // fence_events and the feed's zone filter
   std::function<v1::MqttPublisherStats()> mqtt_stats;  // /metrics; empty when MQTT is off
 };

@@ -22,24 +22,24 @@ void Single(MetricsText& m, const std::string& name, const char* type, const std
   m.Sample({}, value);
 }
 
-void IngestMetrics(MetricsText& m, const rpc::IngestCounters& ingest) {
-  const std::map<std::string, rpc::GatewayIngestTotals> totals = ingest.Snapshot();
+void IngestMetrics(MetricsText& m, const edge::IngestCounters& ingest) {
+  const std::map<std::string, edge::GatewayIngestTotals> totals = ingest.Snapshot();
   struct Column {
     const char* name;
     const char* help;
-    int64_t rpc::GatewayIngestTotals::*field;
+    int64_t edge::GatewayIngestTotals::*field;
   };
   for (const Column& c : {
            Column{"uwb_ingest_samples_total", "Samples stored (new rows), by gateway",
-                  &rpc::GatewayIngestTotals::samples_accepted},
+                  &edge::GatewayIngestTotals::samples_accepted},
            Column{"uwb_ingest_duplicate_samples_total",
                   "Samples already stored (resends), by gateway",
-                  &rpc::GatewayIngestTotals::samples_duplicate},
+                  &edge::GatewayIngestTotals::samples_duplicate},
            Column{"uwb_ingest_rejected_samples_total",
                   "Samples refused by the ingest policy, by gateway",
-                  &rpc::GatewayIngestTotals::samples_rejected},
+                  &edge::GatewayIngestTotals::samples_rejected},
            Column{"uwb_ingest_batches_total", "Batches acknowledged, by gateway",
-                  &rpc::GatewayIngestTotals::batches},
+                  &edge::GatewayIngestTotals::batches},
        }) {
     m.Family(c.name, "counter", c.help);
     for (const auto& [gateway, t] : totals) {
@@ -170,14 +170,14 @@ void ZoneMetrics(MetricsText& m, const zones::ZoneMonitor& monitor, storage::Sto
   Single(m, "uwb_zone_events_not_stored_total", "counter",
          "Zone events published but refused by the database",
          static_cast<double>(z.events_not_stored));
-  absl::StatusOr<std::vector<storage::StoredZone>> zones = store.zones().ListZones();
+  absl::StatusOr<std::vector<zones::ZoneRecord>> zones = store.zones().ListZones();
   if (!zones.ok()) {
     Log(LogLevel::kWarning, "http.metrics_zones_failed",
         {{"error", std::string(zones.status().message())}});
     return;
   }
   m.Family("uwb_zone_occupants", "gauge", "Tags inside each zone now");
-  for (const storage::StoredZone& zone : *zones) {
+  for (const zones::ZoneRecord& zone : *zones) {
     m.Sample({{"zone", zone.zone.id}}, static_cast<double>(zone.occupants.size()));
   }
 }
@@ -226,8 +226,8 @@ std::string RenderMetrics(const MetricsSources& sources, bool ready) {
   TrackerMetrics(m, *sources.tracker);
   m.Family("uwb_streams_open", "gauge",
            "Long-lived gRPC calls (ingest streams, watches) open now, by role");
-  for (const rpc::Role role : {rpc::Role::kGateway, rpc::Role::kOperator, rpc::Role::kViewer}) {
-    m.Sample({{"role", rpc::RoleName(role)}}, sources.limits->open(role));
+  for (const edge::Role role : {edge::Role::kGateway, edge::Role::kOperator, edge::Role::kViewer}) {
+    m.Sample({{"role", edge::RoleName(role)}}, sources.limits->open(role));
   }
   FeedMetrics(m, *sources.feed);
   if (sources.zones != nullptr) ZoneMetrics(m, *sources.zones, *sources.store);

@@ -6,10 +6,10 @@
 #include <functional>
 #include <string>
 
+#include "server/edge/ingest_counters.h"
+#include "server/edge/stream_limits.h"
 #include "server/http/feed.h"
 #include "server/live/position_tracker.h"
-#include "server/rpc/ingest_counters.h"
-#include "server/rpc/stream_limits.h"
 #include "storage/store.h"
 #include "uwb/v1/mqtt.pb.h"
 
@@ -18,8 +18,8 @@ namespace uwb::http {
 struct MetricsSources {
   storage::Store* store = nullptr;
   live::PositionTracker* tracker = nullptr;
-  const rpc::IngestCounters* ingest = nullptr;
-  const rpc::StreamLimits* limits = nullptr;
+  const edge::IngestCounters* ingest = nullptr;
+  const edge::StreamLimits* limits = nullptr;
   const FeedHub* feed = nullptr;
   const zones::ZoneMonitor* zones = nullptr;  // optional
   // The MQTT publisher's counts; empty when MQTT is off.

@@ -19,7 +19,7 @@ namespace {
 using Req = httplib::Request;
 using Res = httplib::Response;
 
-using rpc::kReaders;
+using edge::kReaders;
 
 // The page loads only its own files and talks only to this server: a script injected through
 // data could not load code or send it elsewhere.
@@ -60,10 +60,11 @@ std::string ListOf(const std::map<std::string, const StaticFile*>& files) {
 }
 
 // A reader's token, as GET /metrics and the resource routes ask.
-bool Authorized(const rpc::Authorizer& auth, const Req& req, Res& res) {
+bool Authorized(const edge::Authorizer& auth, const Req& req, Res& res) {
   std::string header;
-  absl::StatusOr<rpc::Principal> who = auth.AuthorizeHeader(
-      AuthorizationOf(req, header), PeerOf(req), absl::StrCat(req.method, " ", req.path), kReaders);
+  absl::StatusOr<edge::Principal> who =
+      auth.AuthorizeHeader(AuthorizationOf(req, header), PeerOf(req),
+                           absl::StrCat(req.method, " ", req.path), edge::kReaders);
   if (!who.ok()) ReplyError(res, who.status());
   return who.ok();
 }
@@ -87,7 +88,7 @@ const char* StaticContentType(const std::string& path) {
 }
 
 void RegisterStaticRoutes(httplib::Server& server, const SiteOptions& site,
-                          const rpc::Authorizer& auth) {
+                          const edge::Authorizer& auth) {
   auto files = std::make_shared<std::map<std::string, const StaticFile*>>();
   for (const StaticFile& f : EmbeddedStaticFiles()) (*files)[std::string(f.path)] = &f;
 

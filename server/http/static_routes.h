@@ -7,14 +7,14 @@
 #pragma once
 
 #include "httplib.h"
+#include "server/edge/auth.h"
 #include "server/http/site.h"
-#include "server/rpc/auth.h"
 
 namespace uwb::http {
 
 // Registers the routes above; `auth` must outlive `server`'s handlers.
 void RegisterStaticRoutes(httplib::Server& server, const SiteOptions& site,
-                          const rpc::Authorizer& auth);
+                          const edge::Authorizer& auth);
 
 // The Content-Type the page's file `path` is served with (by its extension).
 const char* StaticContentType(const std::string& path);

@@ -74,8 +74,4 @@ class CalibrationJobs {
   std::vector<std::thread> workers_;
 };
 
-// "CODE: message" as stored in a failed job's error, and back.
-std::string JobError(const absl::Status& status);
-absl::Status ParseJobError(const std::string& error);
-
 }  // namespace uwb::jobs

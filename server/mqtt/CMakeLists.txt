@@ -6,7 +6,7 @@ pkg_check_modules(MOSQUITTO REQUIRED IMPORTED_TARGET GLOBAL libmosquitto)
 
 add_library(uwb_mqtt_core options.cc outbox.cc payloads.cc topics.cc)
 target_include_directories(uwb_mqtt_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(uwb_mqtt_core PUBLIC uwb_storage uwb_proto uwb_proto_json uwb_rpc_convert absl::status absl::statusor
+target_link_libraries(uwb_mqtt_core PUBLIC uwb_storage uwb_proto uwb_proto_json uwb_wire absl::status absl::statusor
   absl::strings absl::flat_hash_map)
 uwb_strict(uwb_mqtt_core)
 

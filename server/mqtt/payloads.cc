@@ -5,7 +5,7 @@
 
 #include "absl/strings/str_split.h"
 #include "google/protobuf/util/time_util.h"
-#include "server/rpc/position_convert.h"
+#include "server/wire/position_convert.h"
 
 namespace uwb::mqtt {
 namespace {
@@ -61,7 +61,7 @@ v1::MqttTagLocation LocationMessage(const std::string& site, const PositionFix& 
   m.set_dop(KnownOrZero(fix.dop));
   m.set_calibration_job_id(fix.calibration_id.value_or(0));
   m.set_filtered(false);
-  if (fix.tracked) rpc::TrackedToProto(*fix.tracked, m.mutable_tracked());
+  if (fix.tracked) wire::TrackedToProto(*fix.tracked, m.mutable_tracked());
   return m;
 }
 

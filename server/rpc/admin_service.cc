@@ -8,9 +8,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
-#include "server/rpc/status.h"
 #include "server/util/log.h"
 #include "server/util/sha256.h"
+#include "server/wire/status.h"
 
 namespace uwb::rpc {
 namespace {
@@ -52,15 +52,15 @@ void AdminService::RemoveStaleSnapshots(const std::string& db_path) {
 
 grpc::Status AdminService::Backup(grpc::ServerContext* context, const v1::BackupRequest*,
                                   grpc::ServerWriter<v1::BackupChunk>* writer) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context);
-  if (!who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
+  if (!who.ok()) return wire::ToGrpcStatus(who.status());
   // Next to the database: same file system (room is checked where the data is), and the folder
   // is one the store can already write.
   TempFile snapshot(absl::StrCat(SnapshotPrefix(store_.options().path), getpid(), "-",
                                  next_backup_.fetch_add(1), ".tmp"));
   const int64_t snapshot_ns = absl::GetCurrentTimeNanos();
   absl::StatusOr<storage::BackupInfo> info = store_.Backup(snapshot.path());
-  if (!info.ok()) return ToGrpcStatus(info.status());
+  if (!info.ok()) return wire::ToGrpcStatus(info.status());
 
   v1::BackupChunk first;
   v1::BackupInfo* out = first.mutable_info();

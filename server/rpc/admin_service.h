@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <string>
 
-#include "server/rpc/auth.h"
+#include "server/edge/auth.h"
 #include "storage/store.h"
 #include "uwb/v1/admin.grpc.pb.h"
 
@@ -15,7 +15,7 @@ namespace uwb::rpc {
 
 class AdminService final : public v1::Admin::Service {
  public:
-  AdminService(storage::Store& store, const Authorizer& auth) : store_(store), auth_(auth) {}
+  AdminService(storage::Store& store, const edge::Authorizer& auth) : store_(store), auth_(auth) {}
 
   grpc::Status Backup(grpc::ServerContext* context, const v1::BackupRequest* request,
                       grpc::ServerWriter<v1::BackupChunk>* writer) override;
@@ -28,7 +28,7 @@ class AdminService final : public v1::Admin::Service {
 
  private:
   storage::Store& store_;
-  const Authorizer& auth_;
+  const edge::Authorizer& auth_;
   std::atomic<int64_t> next_backup_{1};  // names the temporary files
 };
 

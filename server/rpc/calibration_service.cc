@@ -9,9 +9,9 @@
 #include "google/protobuf/util/json_util.h"
 #include "google/protobuf/util/message_differencer.h"
 #include "server/core/antenna_delay.h"
-#include "server/rpc/calibration_convert.h"
-#include "server/rpc/status.h"
 #include "server/util/log.h"
+#include "server/wire/calibration_convert.h"
+#include "server/wire/status.h"
 
 namespace uwb::rpc {
 namespace {}  // namespace
@@ -21,7 +21,7 @@ absl::Status CalibrationService::DescribeJob(int64_t job_id, bool with_report,
   absl::StatusOr<CalibrationJob> job = store_.calibrations().GetJob(job_id);
   if (!job.ok()) return job.status();
   out->Clear();
-  JobToProto(*job, out);
+  wire::JobToProto(*job, out);
   absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
       store_.calibrations().GetActive();
   if (!active.ok()) return active.status();
@@ -29,7 +29,7 @@ absl::Status CalibrationService::DescribeJob(int64_t job_id, bool with_report,
   if (with_report && job->status == JobStatus::kSucceeded) {
     absl::StatusOr<calibration::CalibrationResult> result = store_.calibrations().GetResult(job_id);
     if (!result.ok()) return result.status();
-    ReportToProto(*result, out->mutable_report());
+    wire::ReportToProto(*result, out->mutable_report());
   }
   return absl::OkStatus();
 }
@@ -37,10 +37,10 @@ absl::Status CalibrationService::DescribeJob(int64_t job_id, bool with_report,
 grpc::Status CalibrationService::StartCalibration(grpc::ServerContext* context,
                                                   const v1::StartCalibrationRequest* request,
                                                   v1::CalibrationJob* response) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context);
-  if (!who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
+  if (!who.ok()) return wire::ToGrpcStatus(who.status());
   absl::StatusOr<jobs::CalibrationRequest> parsed = RequestFromProto(*request);
-  if (!parsed.ok()) return ToGrpcStatus(parsed.status());
+  if (!parsed.ok()) return wire::ToGrpcStatus(parsed.status());
   std::string parameters;
   google::protobuf::util::JsonPrintOptions json;
   json.preserve_proto_field_names = true;
@@ -51,32 +51,32 @@ grpc::Status CalibrationService::StartCalibration(grpc::ServerContext* context,
         {{"by", who->name}, {"error", std::string(printed.message())}});
   }
   absl::StatusOr<CalibrationJob> job = jobs_.Start(*parsed, parameters);
-  if (!job.ok()) return ToGrpcStatus(job.status());
+  if (!job.ok()) return wire::ToGrpcStatus(job.status());
   Log(LogLevel::kInfo, "calibration.started", {{"job", job->id}, {"by", who->name}});
-  JobToProto(*job, response);
+  wire::JobToProto(*job, response);
   return grpc::Status::OK;
 }
 
 grpc::Status CalibrationService::GetJob(grpc::ServerContext* context,
                                         const v1::GetJobRequest* request,
                                         v1::CalibrationJob* response) {
-  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
-  return ToGrpcStatus(DescribeJob(request->job_id(), true, response));
+  if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
+  return wire::ToGrpcStatus(DescribeJob(request->job_id(), true, response));
 }
 
 grpc::Status CalibrationService::ListJobs(grpc::ServerContext* context,
                                           const v1::ListJobsRequest* request,
                                           v1::ListJobsResponse* response) {
-  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
   absl::StatusOr<std::vector<CalibrationJob>> jobs =
       store_.calibrations().ListJobs(request->limit());
-  if (!jobs.ok()) return ToGrpcStatus(jobs.status());
+  if (!jobs.ok()) return wire::ToGrpcStatus(jobs.status());
   absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
       store_.calibrations().GetActive();
-  if (!active.ok()) return ToGrpcStatus(active.status());
+  if (!active.ok()) return wire::ToGrpcStatus(active.status());
   for (const CalibrationJob& job : *jobs) {
     v1::CalibrationJob* out = response->add_jobs();
-    JobToProto(job, out);
+    wire::JobToProto(job, out);
     out->set_active(active->has_value() && (*active)->job_id == job.id);
   }
   return grpc::Status::OK;
@@ -85,10 +85,10 @@ grpc::Status CalibrationService::ListJobs(grpc::ServerContext* context,
 grpc::Status CalibrationService::WatchJob(grpc::ServerContext* context,
                                           const v1::WatchJobRequest* request,
                                           grpc::ServerWriter<v1::CalibrationJob>* writer) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context);
-  if (!who.ok()) return ToGrpcStatus(who.status());
-  absl::StatusOr<StreamLimits::Slot> slot = limits_.Acquire(who->role, "this job watch");
-  if (!slot.ok()) return ToGrpcStatus(slot.status());
+  absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
+  if (!who.ok()) return wire::ToGrpcStatus(who.status());
+  absl::StatusOr<edge::StreamLimits::Slot> slot = limits_.Acquire(who->role, "this job watch");
+  if (!slot.ok()) return wire::ToGrpcStatus(slot.status());
   v1::CalibrationJob last, now;
   bool first = true;
   // Polls the store: jobs change a few times a second at most, and the store is the one truth
@@ -98,7 +98,7 @@ grpc::Status CalibrationService::WatchJob(grpc::ServerContext* context,
       return grpc::Status(grpc::StatusCode::UNAVAILABLE,
                           "the server is shutting down; watch the job again when it is back");
     }
-    if (auto s = DescribeJob(request->job_id(), true, &now); !s.ok()) return ToGrpcStatus(s);
+    if (auto s = DescribeJob(request->job_id(), true, &now); !s.ok()) return wire::ToGrpcStatus(s);
     if (first || !google::protobuf::util::MessageDifferencer::Equals(now, last)) {
       if (!writer->Write(now)) return grpc::Status::OK;
       last = now;
@@ -117,22 +117,22 @@ grpc::Status CalibrationService::WatchJob(grpc::ServerContext* context,
 grpc::Status CalibrationService::CancelJob(grpc::ServerContext* context,
                                            const v1::CancelJobRequest* request,
                                            v1::CalibrationJob* response) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context);
-  if (!who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
+  if (!who.ok()) return wire::ToGrpcStatus(who.status());
   absl::StatusOr<CalibrationJob> job = jobs_.Cancel(request->job_id());
-  if (!job.ok()) return ToGrpcStatus(job.status());
+  if (!job.ok()) return wire::ToGrpcStatus(job.status());
   Log(LogLevel::kInfo, "calibration.cancel", {{"job", job->id}, {"by", who->name}});
-  JobToProto(*job, response);
+  wire::JobToProto(*job, response);
   return grpc::Status::OK;
 }
 
 grpc::Status CalibrationService::ActivateCalibration(grpc::ServerContext* context,
                                                      const v1::ActivateCalibrationRequest* request,
                                                      v1::ActivateCalibrationResponse* response) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context);
-  if (!who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
+  if (!who.ok()) return wire::ToGrpcStatus(who.status());
   absl::StatusOr<CalibrationJob> job = store_.calibrations().GetJob(request->job_id());
-  if (!job.ok()) return ToGrpcStatus(job.status());
+  if (!job.ok()) return wire::ToGrpcStatus(job.status());
   if (job->verdict == "bad") {
     if (!request->force()) {
       return grpc::Status(
@@ -148,11 +148,12 @@ grpc::Status CalibrationService::ActivateCalibration(grpc::ServerContext* contex
          {"by", who->name},
          {"reasons", absl::StrJoin(job->verdict_reasons, "; ")}});
   }
-  if (auto s = store_.calibrations().SetActive(request->job_id()); !s.ok()) return ToGrpcStatus(s);
+  if (auto s = store_.calibrations().SetActive(request->job_id()); !s.ok())
+    return wire::ToGrpcStatus(s);
   if (tracker_ != nullptr) tracker_->Invalidate();
   absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
       store_.calibrations().GetActive();
-  if (!active.ok()) return ToGrpcStatus(active.status());
+  if (!active.ok()) return wire::ToGrpcStatus(active.status());
   response->set_job_id(request->job_id());
   if (active->has_value()) response->set_activated_ns((*active)->activated_ns);
   Log(LogLevel::kInfo, "calibration.activated", {{"job", request->job_id()}, {"by", who->name}});
@@ -163,12 +164,12 @@ grpc::Status CalibrationService::GetDeviceConfig(grpc::ServerContext* context,
                                                  const v1::GetDeviceConfigRequest* request,
                                                  v1::GetDeviceConfigResponse* response) {
   auto who = auth_.Authorize(*context);
-  if (!who.ok()) return ToGrpcStatus(who.status());
+  if (!who.ok()) return wire::ToGrpcStatus(who.status());
   int64_t job_id = request->job_id();
   if (job_id == 0) {
     absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
         store_.calibrations().GetActive();
-    if (!active.ok()) return ToGrpcStatus(active.status());
+    if (!active.ok()) return wire::ToGrpcStatus(active.status());
     if (!active->has_value()) {
       return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
                           "no calibration is active; run one and `uwbctl calibration activate ID`");
@@ -176,7 +177,7 @@ grpc::Status CalibrationService::GetDeviceConfig(grpc::ServerContext* context,
     job_id = (*active)->job_id;
   }
   absl::StatusOr<calibration::CalibrationResult> result = store_.calibrations().GetResult(job_id);
-  if (!result.ok()) return ToGrpcStatus(result.status());
+  if (!result.ok()) return wire::ToGrpcStatus(result.status());
   const std::set<std::string> wanted(request->devices().begin(), request->devices().end());
   std::set<std::string> found;
   response->set_job_id(job_id);

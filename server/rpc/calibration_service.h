@@ -5,10 +5,10 @@
 
 #include <atomic>
 
+#include "server/edge/auth.h"
+#include "server/edge/stream_limits.h"
 #include "server/jobs/calibration_jobs.h"
 #include "server/live/position_tracker.h"
-#include "server/rpc/auth.h"
-#include "server/rpc/stream_limits.h"
 #include "storage/store.h"
 #include "uwb/v1/calibration.grpc.pb.h"
 
@@ -18,8 +18,9 @@ class CalibrationService final : public v1::Calibration::Service {
  public:
   // `tracker` (may be null) is told when the active calibration changes. Every WatchJob holds a
   // slot of `limits` while open.
-  CalibrationService(storage::Store& store, jobs::CalibrationJobs& jobs, const Authorizer& auth,
-                     StreamLimits& limits, live::PositionTracker* tracker = nullptr)
+  CalibrationService(storage::Store& store, jobs::CalibrationJobs& jobs,
+                     const edge::Authorizer& auth, edge::StreamLimits& limits,
+                     live::PositionTracker* tracker = nullptr)
       : store_(store), jobs_(jobs), auth_(auth), limits_(limits), tracker_(tracker) {}
 
   grpc::Status StartCalibration(grpc::ServerContext* context,
@@ -50,8 +51,8 @@ class CalibrationService final : public v1::Calibration::Service {
 
   storage::Store& store_;
   jobs::CalibrationJobs& jobs_;
-  const Authorizer& auth_;
-  StreamLimits& limits_;
+  const edge::Authorizer& auth_;
+  edge::StreamLimits& limits_;
   live::PositionTracker* tracker_;
   std::atomic<bool> stopping_{false};
 };

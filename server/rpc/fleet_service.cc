@@ -2,9 +2,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "server/core/sample_validation.h"
-#include "server/rpc/fleet_convert.h"
-#include "server/rpc/status.h"
 #include "server/util/log.h"
+#include "server/wire/fleet_convert.h"
+#include "server/wire/status.h"
 
 namespace uwb::rpc {
 namespace {
@@ -20,9 +20,9 @@ absl::Status CheckId(const char* field, const std::string& id) {
 
 absl::Status FleetService::WriteDevice(const grpc::ServerContext& context, const v1::Device& device,
                                        bool must_exist, v1::Device* response) {
-  absl::StatusOr<Principal> who = auth_.Authorize(context);
+  absl::StatusOr<edge::Principal> who = auth_.Authorize(context);
   if (!who.ok()) return who.status();
-  absl::StatusOr<Device> d = DeviceFromProto(device);
+  absl::StatusOr<Device> d = wire::DeviceFromProto(device);
   if (!d.ok()) return d.status();
   absl::StatusOr<Device> stored =
       must_exist ? store_.fleet().UpdateDevice(*d) : store_.fleet().CreateDevice(*d);
@@ -30,52 +30,52 @@ absl::Status FleetService::WriteDevice(const grpc::ServerContext& context, const
   FleetChanged();
   Log(LogLevel::kInfo, must_exist ? "fleet.device_updated" : "fleet.device_created",
       {{"device", d->id}, {"role", DeviceRoleName(d->role)}, {"by", who->name}});
-  DeviceToProto(*stored, response);
+  wire::DeviceToProto(*stored, response);
   return absl::OkStatus();
 }
 
 grpc::Status FleetService::CreateDevice(grpc::ServerContext* context,
                                         const v1::CreateDeviceRequest* request,
                                         v1::Device* response) {
-  return ToGrpcStatus(WriteDevice(*context, request->device(), false, response));
+  return wire::ToGrpcStatus(WriteDevice(*context, request->device(), false, response));
 }
 
 grpc::Status FleetService::UpdateDevice(grpc::ServerContext* context,
                                         const v1::UpdateDeviceRequest* request,
                                         v1::Device* response) {
-  return ToGrpcStatus(WriteDevice(*context, request->device(), true, response));
+  return wire::ToGrpcStatus(WriteDevice(*context, request->device(), true, response));
 }
 
 grpc::Status FleetService::GetDevice(grpc::ServerContext* context,
                                      const v1::GetDeviceRequest* request, v1::Device* response) {
-  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
-  if (auto s = CheckId("id", request->id()); !s.ok()) return ToGrpcStatus(s);
+  if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
+  if (auto s = CheckId("id", request->id()); !s.ok()) return wire::ToGrpcStatus(s);
   absl::StatusOr<Device> d = store_.fleet().GetDevice(request->id());
-  if (!d.ok()) return ToGrpcStatus(d.status());
-  DeviceToProto(*d, response);
+  if (!d.ok()) return wire::ToGrpcStatus(d.status());
+  wire::DeviceToProto(*d, response);
   return grpc::Status::OK;
 }
 
 grpc::Status FleetService::ListDevices(grpc::ServerContext* context,
                                        const v1::ListDevicesRequest* request,
                                        v1::ListDevicesResponse* response) {
-  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
   std::optional<DeviceRole> role;
   if (request->role() == v1::DEVICE_ROLE_ANCHOR) role = DeviceRole::kAnchor;
   if (request->role() == v1::DEVICE_ROLE_TAG) role = DeviceRole::kTag;
   absl::StatusOr<std::vector<Device>> devices = store_.fleet().ListDevices(role);
-  if (!devices.ok()) return ToGrpcStatus(devices.status());
-  for (const Device& d : *devices) DeviceToProto(d, response->add_devices());
+  if (!devices.ok()) return wire::ToGrpcStatus(devices.status());
+  for (const Device& d : *devices) wire::DeviceToProto(d, response->add_devices());
   return grpc::Status::OK;
 }
 
 grpc::Status FleetService::DeleteDevice(grpc::ServerContext* context,
                                         const v1::DeleteDeviceRequest* request,
                                         v1::DeleteDeviceResponse*) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context);
-  if (!who.ok()) return ToGrpcStatus(who.status());
-  if (auto s = CheckId("id", request->id()); !s.ok()) return ToGrpcStatus(s);
-  if (auto s = store_.fleet().DeleteDevice(request->id()); !s.ok()) return ToGrpcStatus(s);
+  absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
+  if (!who.ok()) return wire::ToGrpcStatus(who.status());
+  if (auto s = CheckId("id", request->id()); !s.ok()) return wire::ToGrpcStatus(s);
+  if (auto s = store_.fleet().DeleteDevice(request->id()); !s.ok()) return wire::ToGrpcStatus(s);
   FleetChanged();
   Log(LogLevel::kInfo, "fleet.device_deleted", {{"device", request->id()}, {"by", who->name}});
   return grpc::Status::OK;
@@ -84,32 +84,32 @@ grpc::Status FleetService::DeleteDevice(grpc::ServerContext* context,
 grpc::Status FleetService::UpsertGateway(grpc::ServerContext* context,
                                          const v1::UpsertGatewayRequest* request,
                                          v1::Gateway* response) {
-  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
   const v1::Gateway& g = request->gateway();
-  if (auto s = CheckId("gateway.id", g.id()); !s.ok()) return ToGrpcStatus(s);
+  if (auto s = CheckId("gateway.id", g.id()); !s.ok()) return wire::ToGrpcStatus(s);
   absl::StatusOr<Gateway> stored = store_.fleet().UpsertGateway(g.id(), g.description());
-  if (!stored.ok()) return ToGrpcStatus(stored.status());
-  GatewayToProto(*stored, response);
+  if (!stored.ok()) return wire::ToGrpcStatus(stored.status());
+  wire::GatewayToProto(*stored, response);
   return grpc::Status::OK;
 }
 
 grpc::Status FleetService::GetGateway(grpc::ServerContext* context,
                                       const v1::GetGatewayRequest* request, v1::Gateway* response) {
-  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
-  if (auto s = CheckId("id", request->id()); !s.ok()) return ToGrpcStatus(s);
+  if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
+  if (auto s = CheckId("id", request->id()); !s.ok()) return wire::ToGrpcStatus(s);
   absl::StatusOr<Gateway> g = store_.fleet().GetGateway(request->id());
-  if (!g.ok()) return ToGrpcStatus(g.status());
-  GatewayToProto(*g, response);
+  if (!g.ok()) return wire::ToGrpcStatus(g.status());
+  wire::GatewayToProto(*g, response);
   return grpc::Status::OK;
 }
 
 grpc::Status FleetService::ListGateways(grpc::ServerContext* context,
                                         const v1::ListGatewaysRequest*,
                                         v1::ListGatewaysResponse* response) {
-  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
   absl::StatusOr<std::vector<Gateway>> gateways = store_.fleet().ListGateways();
-  if (!gateways.ok()) return ToGrpcStatus(gateways.status());
-  for (const Gateway& g : *gateways) GatewayToProto(g, response->add_gateways());
+  if (!gateways.ok()) return wire::ToGrpcStatus(gateways.status());
+  for (const Gateway& g : *gateways) wire::GatewayToProto(g, response->add_gateways());
   return grpc::Status::OK;
 }
 

@@ -2,9 +2,9 @@
 // reads `operator` or `viewer`. The zone RPCs are in zone_service.cc. Thread-safe (the store is).
 #pragma once
 
+#include "server/edge/auth.h"
+#include "server/edge/stream_limits.h"
 #include "server/live/position_tracker.h"
-#include "server/rpc/auth.h"
-#include "server/rpc/stream_limits.h"
 #include "server/zones/zone_monitor.h"
 #include "storage/store.h"
 #include "uwb/v1/fleet.grpc.pb.h"
@@ -16,9 +16,9 @@ class FleetService final : public v1::Fleet::Service {
   // `tracker` (may be null) is told when devices change, so live positions use them at once;
   // `zones` (may be null: no zone watches) reloads when zones change and feeds WatchZoneEvents,
   // each of which holds a slot of `limits` (null: unlimited).
-  FleetService(storage::Store& store, const Authorizer& auth,
+  FleetService(storage::Store& store, const edge::Authorizer& auth,
                live::PositionTracker* tracker = nullptr, zones::ZoneMonitor* zones = nullptr,
-               StreamLimits* limits = nullptr)
+               edge::StreamLimits* limits = nullptr)
       : store_(store), auth_(auth), tracker_(tracker), zones_(zones), limits_(limits) {}
 
   grpc::Status CreateDevice(grpc::ServerContext* context, const v1::CreateDeviceRequest* request,
@@ -60,10 +60,10 @@ class FleetService final : public v1::Fleet::Service {
   }
 
   storage::Store& store_;
-  const Authorizer& auth_;
+  const edge::Authorizer& auth_;
   live::PositionTracker* tracker_;
   zones::ZoneMonitor* zones_;
-  StreamLimits* limits_;
+  edge::StreamLimits* limits_;
 };
 
 }  // namespace uwb::rpc

@@ -9,9 +9,9 @@
 #include "absl/strings/str_cat.h"
 #include "grpcpp/support/proto_buffer_reader.h"
 #include "server/core/printable.h"
-#include "server/rpc/sample_convert.h"
-#include "server/rpc/status.h"
 #include "server/util/log.h"
+#include "server/wire/sample_convert.h"
+#include "server/wire/status.h"
 
 namespace uwb::rpc {
 namespace {
@@ -33,10 +33,10 @@ int64_t UnixNowNs() {
 class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>,
                            public std::enable_shared_from_this<IngestStream> {
  public:
-  IngestStream(IngestService& service, grpc::CallbackServerContext* context, Principal who,
-               StreamLimits::Slot slot)
+  IngestStream(IngestService& service, grpc::CallbackServerContext* context, edge::Principal who,
+               edge::StreamLimits::Slot slot)
       : service_(service), context_(context), who_(std::move(who)), slot_(std::move(slot)) {
-    if (who_.role == Role::kGateway && who_.named) sender_.bound_gateway = who_.name;
+    if (who_.role == edge::Role::kGateway && who_.named) sender_.bound_gateway = who_.name;
     sender_.name = who_.name;
   }
 
@@ -154,7 +154,8 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
          {"bytes", static_cast<int64_t>(bytes)}});
     std::vector<RangingSample> samples;
     samples.reserve(static_cast<size_t>(batch.samples_size()));
-    for (const v1::Sample& s : batch.samples()) samples.push_back(SampleFromProto(s, gateway_));
+    for (const v1::Sample& s : batch.samples())
+      samples.push_back(wire::SampleFromProto(s, gateway_));
     ingest::PreparedBatch prepared =
         service_.policy_.Prepare(gateway_, std::move(samples), sender_);
 
@@ -276,8 +277,8 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
         if (action == Action::kNone && !writing_ &&
             (end_now_ || (!end_.ok() && pending_.empty()) || (read_closed_ && pending_.empty()))) {
           finished_ = true;
-          finish_status = ToGrpcStatus(end_);
-          if (idle_end_) context_->AddTrailingMetadata(kStreamEndKey, kStreamEndIdle);
+          finish_status = wire::ToGrpcStatus(end_);
+          if (idle_end_) context_->AddTrailingMetadata(wire::kStreamEndKey, wire::kStreamEndIdle);
           action = Action::kFinish;
         }
         if (action == Action::kNone && end_.ok() && !read_closed_ && !reading_ && !parked_ &&
@@ -347,9 +348,9 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
 
   IngestService& service_;
   grpc::CallbackServerContext* const context_;
-  const Principal who_;
+  const edge::Principal who_;
   ingest::Sender sender_;
-  StreamLimits::Slot slot_;
+  edge::StreamLimits::Slot slot_;
   std::shared_ptr<IngestStream> self_;  // gRPC's reference, dropped in OnDone
 
   std::mutex mu_;
@@ -372,8 +373,9 @@ class IngestStream final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc
           reused_seq_ = 0;
 };
 
-IngestService::IngestService(storage::Store& store, const Authorizer& auth, StreamLimits& limits,
-                             IngestOptions options, live::PositionTracker* tracker)
+IngestService::IngestService(storage::Store& store, const edge::Authorizer& auth,
+                             edge::StreamLimits& limits, IngestOptions options,
+                             live::PositionTracker* tracker)
     : store_(store),
       auth_(auth),
       limits_(limits),
@@ -407,12 +409,12 @@ grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* IngestService::Stre
   // A reactor that only finishes, for calls refused before they start.
   class Refusal final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer> {
    public:
-    explicit Refusal(const absl::Status& status) { Finish(ToGrpcStatus(status)); }
+    explicit Refusal(const absl::Status& status) { Finish(wire::ToGrpcStatus(status)); }
     void OnDone() override { delete this; }
   };
-  absl::StatusOr<Principal> who = auth_.Authorize(*context);
+  absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return new Refusal(who.status());
-  absl::StatusOr<StreamLimits::Slot> slot = limits_.Acquire(who->role, "this ingest stream");
+  absl::StatusOr<edge::StreamLimits::Slot> slot = limits_.Acquire(who->role, "this ingest stream");
   if (!slot.ok()) return new Refusal(slot.status());
   {
     std::lock_guard lock(mu_);

@@ -18,11 +18,11 @@
 
 #include "grpcpp/support/byte_buffer.h"
 #include "grpcpp/support/server_callback.h"
+#include "server/edge/auth.h"
+#include "server/edge/ingest_counters.h"
+#include "server/edge/stream_limits.h"
 #include "server/ingest/ingest_policy.h"
 #include "server/live/position_tracker.h"
-#include "server/rpc/auth.h"
-#include "server/rpc/ingest_counters.h"
-#include "server/rpc/stream_limits.h"
 #include "storage/store.h"
 #include "uwb/v1/ingest.grpc.pb.h"
 
@@ -46,7 +46,7 @@ class IngestService final
     : public v1::Ingest::WithRawCallbackMethod_StreamSamples<v1::Ingest::Service> {
  public:
   // `tracker` (may be null) gets every committed batch that held no duplicates.
-  IngestService(storage::Store& store, const Authorizer& auth, StreamLimits& limits,
+  IngestService(storage::Store& store, const edge::Authorizer& auth, edge::StreamLimits& limits,
                 IngestOptions options, live::PositionTracker* tracker = nullptr);
   ~IngestService() override;
 
@@ -58,19 +58,19 @@ class IngestService final
   void Drain();
 
   // Totals by gateway of every batch acknowledged so far (for /metrics).
-  const IngestCounters& counters() const { return counters_; }
+  const edge::IngestCounters& counters() const { return counters_; }
 
  private:
   friend class IngestStream;
   void SweepIdle();
 
   storage::Store& store_;
-  const Authorizer& auth_;
-  StreamLimits& limits_;
+  const edge::Authorizer& auth_;
+  edge::StreamLimits& limits_;
   const IngestOptions options_;
   const ingest::IngestPolicy policy_;
   live::PositionTracker* tracker_;
-  IngestCounters counters_;
+  edge::IngestCounters counters_;
 
   std::mutex mu_;
   std::condition_variable cv_;

@@ -3,27 +3,27 @@
 #include <limits>
 #include <set>
 
-#include "server/rpc/position_convert.h"
-#include "server/rpc/status.h"
+#include "server/wire/position_convert.h"
+#include "server/wire/status.h"
 
 namespace uwb::rpc {
 grpc::Status PositioningService::GetLatest(grpc::ServerContext* context,
                                            const v1::GetLatestRequest* request,
                                            v1::TagPosition* response) {
-  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
   absl::StatusOr<PositionFix> fix = store_.positions().Latest(request->tag_id());
-  if (!fix.ok()) return ToGrpcStatus(fix.status());
-  PositionToProto(*fix, response);
+  if (!fix.ok()) return wire::ToGrpcStatus(fix.status());
+  wire::PositionToProto(*fix, response);
   return grpc::Status::OK;
 }
 
 grpc::Status PositioningService::ListLatest(grpc::ServerContext* context,
                                             const v1::ListLatestRequest*,
                                             v1::ListLatestResponse* response) {
-  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
   absl::StatusOr<std::vector<PositionFix>> fixes = store_.positions().LatestAll();
-  if (!fixes.ok()) return ToGrpcStatus(fixes.status());
-  for (const PositionFix& f : *fixes) PositionToProto(f, response->add_positions());
+  if (!fixes.ok()) return wire::ToGrpcStatus(fixes.status());
+  for (const PositionFix& f : *fixes) wire::PositionToProto(f, response->add_positions());
   const live::TrackerStats s = tracker_.stats();
   v1::PositioningStats* out = response->mutable_stats();
   out->set_samples_offered(s.samples_offered);
@@ -42,10 +42,10 @@ grpc::Status PositioningService::ListLatest(grpc::ServerContext* context,
 grpc::Status PositioningService::WatchPositions(grpc::ServerContext* context,
                                                 const v1::WatchPositionsRequest* request,
                                                 grpc::ServerWriter<v1::TagPosition>* writer) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context);
-  if (!who.ok()) return ToGrpcStatus(who.status());
-  absl::StatusOr<StreamLimits::Slot> slot = limits_.Acquire(who->role, "this position watch");
-  if (!slot.ok()) return ToGrpcStatus(slot.status());
+  absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
+  if (!who.ok()) return wire::ToGrpcStatus(who.status());
+  absl::StatusOr<edge::StreamLimits::Slot> slot = limits_.Acquire(who->role, "this position watch");
+  if (!slot.ok()) return wire::ToGrpcStatus(slot.status());
   const std::set<std::string> tags(request->tag_ids().begin(), request->tag_ids().end());
   uint64_t cursor = std::numeric_limits<uint64_t>::max();  // only fixes from now on
   tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(0));
@@ -54,7 +54,7 @@ grpc::Status PositioningService::WatchPositions(grpc::ServerContext* context,
     for (const PositionFix& f : tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(200))) {
       if (!tags.empty() && !tags.count(f.tag)) continue;
       v1::TagPosition p;
-      PositionToProto(f, &p);
+      wire::PositionToProto(f, &p);
       if (!writer->Write(p)) return grpc::Status::OK;
     }
   }
@@ -64,14 +64,14 @@ grpc::Status PositioningService::WatchPositions(grpc::ServerContext* context,
 grpc::Status PositioningService::GetTrack(grpc::ServerContext* context,
                                           const v1::GetTrackRequest* request,
                                           v1::GetTrackResponse* response) {
-  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
   const int64_t from =
       request->from_ns() != 0 ? request->from_ns() : std::numeric_limits<int64_t>::min();
   const int64_t to = request->to_ns() != 0 ? request->to_ns() : std::numeric_limits<int64_t>::max();
   absl::StatusOr<std::vector<PositionFix>> fixes =
       store_.positions().Track(request->tag_id(), from, to, request->limit());
-  if (!fixes.ok()) return ToGrpcStatus(fixes.status());
-  for (const PositionFix& f : *fixes) PositionToProto(f, response->add_positions());
+  if (!fixes.ok()) return wire::ToGrpcStatus(fixes.status());
+  for (const PositionFix& f : *fixes) wire::PositionToProto(f, response->add_positions());
   return grpc::Status::OK;
 }
 

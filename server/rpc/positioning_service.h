@@ -2,9 +2,9 @@
 // a watch stream fed by the live tracker. Reads need `operator` or `viewer`. Thread-safe.
 #pragma once
 
+#include "server/edge/auth.h"
+#include "server/edge/stream_limits.h"
 #include "server/live/position_tracker.h"
-#include "server/rpc/auth.h"
-#include "server/rpc/stream_limits.h"
 #include "storage/store.h"
 #include "uwb/v1/positioning.grpc.pb.h"
 
@@ -12,8 +12,8 @@ namespace uwb::rpc {
 
 class PositioningService final : public v1::Positioning::Service {
  public:
-  PositioningService(storage::Store& store, live::PositionTracker& tracker, const Authorizer& auth,
-                     StreamLimits& limits)
+  PositioningService(storage::Store& store, live::PositionTracker& tracker,
+                     const edge::Authorizer& auth, edge::StreamLimits& limits)
       : store_(store), tracker_(tracker), auth_(auth), limits_(limits) {}
 
   grpc::Status GetLatest(grpc::ServerContext* context, const v1::GetLatestRequest* request,
@@ -29,8 +29,8 @@ class PositioningService final : public v1::Positioning::Service {
  private:
   storage::Store& store_;
   live::PositionTracker& tracker_;
-  const Authorizer& auth_;
-  StreamLimits& limits_;  // every WatchPositions holds a slot (and a thread) while open
+  const edge::Authorizer& auth_;
+  edge::StreamLimits& limits_;  // every WatchPositions holds a slot (and a thread) while open
 };
 
 }  // namespace uwb::rpc

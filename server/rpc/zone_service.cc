@@ -5,9 +5,9 @@
 #include "absl/strings/str_cat.h"
 #include "server/core/sample_validation.h"
 #include "server/rpc/fleet_service.h"
-#include "server/rpc/status.h"
-#include "server/rpc/zone_convert.h"
 #include "server/util/log.h"
+#include "server/wire/status.h"
+#include "server/wire/zone_convert.h"
 
 namespace uwb::rpc {
 namespace {
@@ -25,41 +25,41 @@ absl::Status CheckZoneOrTagId(const char* field, const std::string& id, bool opt
 
 grpc::Status FleetService::CreateZone(grpc::ServerContext* context,
                                       const v1::CreateZoneRequest* request, v1::Zone* response) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context);
-  if (!who.ok()) return ToGrpcStatus(who.status());
-  absl::StatusOr<zones::Zone> zone = ZoneFromProto(request->zone());
-  if (!zone.ok()) return ToGrpcStatus(zone.status());
-  absl::StatusOr<storage::StoredZone> stored = store_.zones().CreateZone(*zone);
-  if (!stored.ok()) return ToGrpcStatus(stored.status());
+  absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
+  if (!who.ok()) return wire::ToGrpcStatus(who.status());
+  absl::StatusOr<zones::Zone> zone = wire::ZoneFromProto(request->zone());
+  if (!zone.ok()) return wire::ToGrpcStatus(zone.status());
+  absl::StatusOr<zones::ZoneRecord> stored = store_.zones().CreateZone(*zone);
+  if (!stored.ok()) return wire::ToGrpcStatus(stored.status());
   // Stored even when the reload fails: the monitor then keeps its zones and says so (logged,
   // counted), and the caller learns it from the error.
   if (zones_ != nullptr) {
-    if (absl::Status s = zones_->Reload(); !s.ok()) return ToGrpcStatus(s);
+    if (absl::Status s = zones_->Reload(); !s.ok()) return wire::ToGrpcStatus(s);
   }
   Log(LogLevel::kInfo, "zones.created",
       {{"zone", zone->id}, {"vertices", zone->polygon.size()}, {"by", who->name}});
-  ZoneToProto(*stored, response);
+  wire::ZoneToProto(*stored, response);
   return grpc::Status::OK;
 }
 
 grpc::Status FleetService::ListZones(grpc::ServerContext* context, const v1::ListZonesRequest*,
                                      v1::ListZonesResponse* response) {
-  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
-  absl::StatusOr<std::vector<storage::StoredZone>> zones = store_.zones().ListZones();
-  if (!zones.ok()) return ToGrpcStatus(zones.status());
-  for (const storage::StoredZone& z : *zones) ZoneToProto(z, response->add_zones());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
+  absl::StatusOr<std::vector<zones::ZoneRecord>> zones = store_.zones().ListZones();
+  if (!zones.ok()) return wire::ToGrpcStatus(zones.status());
+  for (const zones::ZoneRecord& z : *zones) wire::ZoneToProto(z, response->add_zones());
   return grpc::Status::OK;
 }
 
 grpc::Status FleetService::DeleteZone(grpc::ServerContext* context,
                                       const v1::DeleteZoneRequest* request,
                                       v1::DeleteZoneResponse*) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context);
-  if (!who.ok()) return ToGrpcStatus(who.status());
-  if (auto s = CheckZoneOrTagId("id", request->id(), false); !s.ok()) return ToGrpcStatus(s);
-  if (auto s = store_.zones().DeleteZone(request->id()); !s.ok()) return ToGrpcStatus(s);
+  absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
+  if (!who.ok()) return wire::ToGrpcStatus(who.status());
+  if (auto s = CheckZoneOrTagId("id", request->id(), false); !s.ok()) return wire::ToGrpcStatus(s);
+  if (auto s = store_.zones().DeleteZone(request->id()); !s.ok()) return wire::ToGrpcStatus(s);
   if (zones_ != nullptr) {
-    if (absl::Status s = zones_->Reload(); !s.ok()) return ToGrpcStatus(s);
+    if (absl::Status s = zones_->Reload(); !s.ok()) return wire::ToGrpcStatus(s);
   }
   Log(LogLevel::kInfo, "zones.deleted", {{"zone", request->id()}, {"by", who->name}});
   return grpc::Status::OK;
@@ -68,17 +68,18 @@ grpc::Status FleetService::DeleteZone(grpc::ServerContext* context,
 grpc::Status FleetService::ListZoneEvents(grpc::ServerContext* context,
                                           const v1::ListZoneEventsRequest* request,
                                           v1::ListZoneEventsResponse* response) {
-  if (auto who = auth_.Authorize(*context); !who.ok()) return ToGrpcStatus(who.status());
+  if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
   if (auto s = CheckZoneOrTagId("zone_id", request->zone_id(), true); !s.ok())
-    return ToGrpcStatus(s);
-  if (auto s = CheckZoneOrTagId("tag_id", request->tag_id(), true); !s.ok()) return ToGrpcStatus(s);
+    return wire::ToGrpcStatus(s);
+  if (auto s = CheckZoneOrTagId("tag_id", request->tag_id(), true); !s.ok())
+    return wire::ToGrpcStatus(s);
   if (request->from_ns() != 0 && request->to_ns() != 0 && request->from_ns() >= request->to_ns()) {
-    return ToGrpcStatus(absl::InvalidArgumentError(
+    return wire::ToGrpcStatus(absl::InvalidArgumentError(
         absl::StrCat("from_ns = ", request->from_ns(), ", to_ns = ", request->to_ns(),
                      " is not accepted; expected from_ns < to_ns (0 = unbounded)")));
   }
   if (request->limit() < 0) {
-    return ToGrpcStatus(absl::InvalidArgumentError(
+    return wire::ToGrpcStatus(absl::InvalidArgumentError(
         absl::StrCat("limit = ", request->limit(), " is not accepted; expected >= 0 (0 = all)")));
   }
   storage::ZoneEventQuery query;
@@ -88,29 +89,30 @@ grpc::Status FleetService::ListZoneEvents(grpc::ServerContext* context,
   if (request->to_ns() != 0) query.to_ns = request->to_ns();
   query.limit = request->limit();
   absl::StatusOr<std::vector<zones::ZoneEvent>> events = store_.zones().ListEvents(query);
-  if (!events.ok()) return ToGrpcStatus(events.status());
-  for (const zones::ZoneEvent& e : *events) ZoneEventToProto(e, response->add_events());
+  if (!events.ok()) return wire::ToGrpcStatus(events.status());
+  for (const zones::ZoneEvent& e : *events) wire::ZoneEventToProto(e, response->add_events());
   return grpc::Status::OK;
 }
 
 grpc::Status FleetService::WatchZoneEvents(grpc::ServerContext* context,
                                            const v1::WatchZoneEventsRequest* request,
                                            grpc::ServerWriter<v1::ZoneEvent>* writer) {
-  absl::StatusOr<Principal> who = auth_.Authorize(*context);
-  if (!who.ok()) return ToGrpcStatus(who.status());
+  absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
+  if (!who.ok()) return wire::ToGrpcStatus(who.status());
   for (const std::string& id : request->zone_ids()) {
-    if (auto s = CheckZoneOrTagId("zone_ids", id, false); !s.ok()) return ToGrpcStatus(s);
+    if (auto s = CheckZoneOrTagId("zone_ids", id, false); !s.ok()) return wire::ToGrpcStatus(s);
   }
   for (const std::string& id : request->tag_ids()) {
-    if (auto s = CheckZoneOrTagId("tag_ids", id, false); !s.ok()) return ToGrpcStatus(s);
+    if (auto s = CheckZoneOrTagId("tag_ids", id, false); !s.ok()) return wire::ToGrpcStatus(s);
   }
   if (zones_ == nullptr) {
-    return ToGrpcStatus(absl::UnavailableError("zone events are not monitored on this server"));
+    return wire::ToGrpcStatus(
+        absl::UnavailableError("zone events are not monitored on this server"));
   }
-  absl::StatusOr<StreamLimits::Slot> slot;
+  absl::StatusOr<edge::StreamLimits::Slot> slot;
   if (limits_ != nullptr) {
     slot = limits_->Acquire(who->role, "this zone event watch");
-    if (!slot.ok()) return ToGrpcStatus(slot.status());
+    if (!slot.ok()) return wire::ToGrpcStatus(slot.status());
   }
   const std::set<std::string> zone_filter(request->zone_ids().begin(), request->zone_ids().end());
   const std::set<std::string> tag_filter(request->tag_ids().begin(), request->tag_ids().end());
@@ -126,7 +128,7 @@ grpc::Status FleetService::WatchZoneEvents(grpc::ServerContext* context,
       if (!zone_filter.empty() && !zone_filter.count(e.zone)) continue;
       if (!tag_filter.empty() && !tag_filter.count(e.tag)) continue;
       v1::ZoneEvent p;
-      ZoneEventToProto(e, &p);
+      wire::ZoneEventToProto(e, &p);
       if (!writer->Write(p)) return grpc::Status::OK;
     }
     if (skipped > 0) {

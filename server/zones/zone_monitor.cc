@@ -11,10 +11,10 @@ namespace uwb::zones {
 namespace {
 
 absl::StatusOr<std::vector<Zone>> ReadZones(storage::Store& store) {
-  absl::StatusOr<std::vector<storage::StoredZone>> stored = store.zones().ListZones();
+  absl::StatusOr<std::vector<zones::ZoneRecord>> stored = store.zones().ListZones();
   if (!stored.ok()) return stored.status();
   std::vector<Zone> zones;
-  for (storage::StoredZone& z : *stored) zones.push_back(std::move(z.zone));
+  for (zones::ZoneRecord& z : *stored) zones.push_back(std::move(z.zone));
   return zones;
 }
 

@@ -5,7 +5,7 @@ target_link_libraries(ads_tof_bench PRIVATE uwb_core benchmark::benchmark)
 uwb_strict(ads_tof_bench)
 
 add_executable(ingest_bench ingest_bench.cc)
-target_link_libraries(ingest_bench PRIVATE uwb_grpc_client uwb_rpc_convert uwb_storage uwb_sim)
+target_link_libraries(ingest_bench PRIVATE uwb_grpc_client uwb_wire uwb_storage uwb_sim)
 target_compile_definitions(ingest_bench PRIVATE UWB_SERVER_BINARY="$<TARGET_FILE:uwb-server>")
 add_dependencies(ingest_bench uwb-server)
 uwb_strict(ingest_bench)

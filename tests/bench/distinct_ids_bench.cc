@@ -23,8 +23,8 @@
 #include "absl/strings/str_cat.h"
 #include "client/gateway_stream.h"
 #include "client/sim/scenario.h"
-#include "server/rpc/server.h"
 #include "server/util/log.h"
+#include "server/uwb_server.h"
 #include "tests/bench/bench_util.h"
 
 namespace uwb {
@@ -55,7 +55,7 @@ std::string AnchorId(int k) { return absl::StrCat("A", k); }
   char go = 0;
   if (read(start_fd, &go, 1) != 1) _exit(0);  // the parent ended without running us
   SetMinLogLevel(LogLevel::kWarning);
-  rpc::ServerConfig config;
+  ServerConfig config;
   config.listen = "127.0.0.1:0";
   config.store.path = (dir / absl::StrCat(run.key_cache_ids, "-", run.max_tags, ".db")).string();
   config.store.durability = storage::Durability::kNormal;  // memory, not fsync, is measured
@@ -64,7 +64,7 @@ std::string AnchorId(int k) { return absl::StrCat("A", k); }
   if (run.max_tags == std::numeric_limits<int64_t>::max()) {
     config.positioning.tag_idle = std::chrono::hours(24 * 365);
   }
-  auto server = rpc::UwbServer::Start(config);
+  auto server = UwbServer::Start(config);
   if (!server.ok()) {
     std::fprintf(stderr, "server: %s\n", std::string(server.status().message()).c_str());
     _exit(1);

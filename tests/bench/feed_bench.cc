@@ -37,7 +37,7 @@
 #include "client/gateway_stream.h"
 #include "client/sim/scenario.h"
 #include "httplib.h"
-#include "server/rpc/server.h"
+#include "server/uwb_server.h"
 #include "tests/bench/bench_util.h"
 #include "tests/bench/epoch_latency.h"
 #include "tests/bench/live_site.h"
@@ -83,7 +83,7 @@ sim::Simulation Walk(const Args& a, uint64_t seed, int64_t shift_ns) {
 
 // Registers a run's devices (each seed lays out its own anchors and draws its own delays) and
 // has the tracker read them before the run's first sample.
-bool Register(rpc::UwbServer& server, const sim::Simulation& run) {
+bool Register(UwbServer& server, const sim::Simulation& run) {
   for (const sim::TruthDevice& d : run.truth.devices) {
     Device device;
     device.id = d.id;
@@ -98,7 +98,7 @@ bool Register(rpc::UwbServer& server, const sim::Simulation& run) {
   return true;
 }
 
-client::Connection To(const rpc::UwbServer& server) {
+client::Connection To(const UwbServer& server) {
   client::Connection c;
   c.server = absl::StrCat("127.0.0.1:", server.port());
   return c;
@@ -111,7 +111,7 @@ struct Timeline {
 
 // Streams every sample; `paced`: each at its simulated time from now. Returns samples/s;
 // `timeline` (when given) gets each sample's send and ack times.
-double Ingest(const rpc::UwbServer& server, const std::vector<RangingSample>& samples, bool paced,
+double Ingest(const UwbServer& server, const std::vector<RangingSample>& samples, bool paced,
               const std::string& gateway, Timeline* timeline = nullptr) {
   client::GatewayOptions options;
   options.gateway_id = gateway;        // one per run: each run's seqs start again
@@ -210,17 +210,17 @@ int Main(int argc, char** argv) {
   const std::filesystem::path dir =
       std::filesystem::temp_directory_path() / absl::StrCat("feed_bench_", getpid());
   std::filesystem::create_directories(dir);
-  rpc::ServerConfig config;
+  ServerConfig config;
   config.listen = "127.0.0.1:0";
   config.store.path = (dir / "uwb.db").string();
   config.http.listen = "127.0.0.1:0";
   config.http.feed.max_clients = args.clients;
-  absl::StatusOr<std::unique_ptr<rpc::UwbServer>> started = rpc::UwbServer::Start(config);
+  absl::StatusOr<std::unique_ptr<UwbServer>> started = UwbServer::Start(config);
   if (!started.ok()) {
     std::fprintf(stderr, "%s\n", std::string(started.status().message()).c_str());
     return 1;
   }
-  rpc::UwbServer& server = **started;
+  UwbServer& server = **started;
   const int64_t span_ns = static_cast<int64_t>(args.seconds * 1e9) + 1'000'000'000;
   const sim::Simulation base = Walk(args, 1, 2 * span_ns);
   // Fix publish times, seen directly on the tracker.

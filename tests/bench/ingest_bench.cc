@@ -23,7 +23,7 @@
 #include "client/gateway_stream.h"
 #include "client/sim/scenario.h"
 #include "grpc/health/v1/health.grpc.pb.h"
-#include "server/rpc/sample_convert.h"
+#include "server/wire/sample_convert.h"
 #include "storage/store.h"
 #include "tests/bench/bench_util.h"
 #include "uwb/v1/ingest.grpc.pb.h"
@@ -168,7 +168,7 @@ EndToEnd RunEndToEnd(const std::vector<RangingSample>& samples, int streams, con
     batch.set_gateway_id(absl::StrCat("gw-", s));
     batch.set_batch_seq(per_stream[s].size());
     for (size_t j = k; j < std::min(samples.size(), k + kBatch); ++j) {
-      rpc::SampleToProto(samples[j], batch.add_samples());
+      wire::SampleToProto(samples[j], batch.add_samples());
     }
   }
   const int port = 20000 + getpid() % 20000;

@@ -20,8 +20,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "client/gateway_stream.h"
-#include "server/rpc/server.h"
 #include "server/util/log.h"
+#include "server/uwb_server.h"
 #include "tests/bench/bench_util.h"
 #include "tests/live/tag_exchanges.h"
 #include "uwb/v1/positioning.grpc.pb.h"
@@ -87,7 +87,7 @@ struct Timeline {
 
 struct Server {
   std::filesystem::path dir;
-  std::unique_ptr<rpc::UwbServer> server;
+  std::unique_ptr<UwbServer> server;
   client::Connection connection;
 };
 
@@ -95,11 +95,11 @@ Server StartServer(const std::string& name) {
   Server s;
   s.dir = std::filesystem::temp_directory_path() / absl::StrCat("live_bench_", getpid(), "_", name);
   std::filesystem::remove_all(s.dir);
-  rpc::ServerConfig config;
+  ServerConfig config;
   config.listen = "127.0.0.1:0";
   config.store.path = (s.dir / "uwb.db").string();
   config.positioning.stats_log_interval = std::chrono::milliseconds(0);
-  auto server = rpc::UwbServer::Start(config);
+  auto server = UwbServer::Start(config);
   if (!server.ok()) {
     std::fprintf(stderr, "server: %s\n", std::string(server.status().message()).c_str());
     std::exit(1);

@@ -87,8 +87,8 @@ struct Receiver {
   }
 };
 
-rpc::ServerConfig Config(const testing::Broker* broker) {
-  rpc::ServerConfig c;
+ServerConfig Config(const testing::Broker* broker) {
+  ServerConfig c;
   c.store.durability = storage::Durability::kNormal;
   if (broker != nullptr) {
     mqtt::MqttOptions& m = c.mqtt.emplace();
@@ -99,7 +99,7 @@ rpc::ServerConfig Config(const testing::Broker* broker) {
   return c;
 }
 
-void Register(rpc::UwbServer& server, const sim::Simulation& s) {
+void Register(UwbServer& server, const sim::Simulation& s) {
   if (absl::Status st = testing::RegisterAnchors(server.store(), s); !st.ok()) {
     std::fprintf(stderr, "%s\n", std::string(st.message()).c_str());
     std::exit(1);
@@ -171,7 +171,7 @@ Paced RunPaced(const testing::Broker* broker, const sim::Simulation& sim,
 }
 
 // Unpaced: samples/s until everything is acknowledged.
-double IngestRate(rpc::UwbServer& server, const std::vector<RangingSample>& samples) {
+double IngestRate(UwbServer& server, const std::vector<RangingSample>& samples) {
   client::GatewayOptions options;
   options.gateway_id = "gw";
   client::GatewayStream stream(testing::ConnectionTo(server, ""), options);

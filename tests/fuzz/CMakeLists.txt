@@ -14,7 +14,7 @@ endfunction()
 
 uwb_fuzz(ds_twr_fuzz SOURCES ds_twr_fuzz.cc LIBS uwb_core)
 uwb_fuzz(reference_fuzz SOURCES reference_fuzz.cc LIBS uwb_calibration)
-uwb_fuzz(sample_batch_fuzz SOURCES sample_batch_fuzz.cc LIBS uwb_ingest uwb_rpc_convert)
+uwb_fuzz(sample_batch_fuzz SOURCES sample_batch_fuzz.cc LIBS uwb_ingest uwb_wire)
 uwb_fuzz(sample_log_fuzz SOURCES sample_log_fuzz.cc LIBS uwb_client)
 uwb_fuzz(fleet_file_fuzz SOURCES fleet_file_fuzz.cc LIBS uwb_client)
 uwb_fuzz(flags_fuzz SOURCES flags_fuzz.cc LIBS uwb_util)

@@ -13,7 +13,7 @@
 
 #include "server/core/printable.h"
 #include "server/ingest/ingest_policy.h"
-#include "server/rpc/sample_convert.h"
+#include "server/wire/sample_convert.h"
 #include "storage/store.h"
 #include "tests/fuzz/fuzz_check.h"
 #include "uwb/v1/ingest.pb.h"
@@ -62,7 +62,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   std::vector<uwb::RangingSample> samples;
   for (const uwb::v1::Sample& s : batch.samples()) {
-    samples.push_back(uwb::rpc::SampleFromProto(s, batch.gateway_id()));
+    samples.push_back(uwb::wire::SampleFromProto(s, batch.gateway_id()));
   }
   const size_t total = samples.size();
   uwb::ingest::PreparedBatch prepared =

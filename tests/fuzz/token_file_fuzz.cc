@@ -1,9 +1,9 @@
-// The token files: the server's `--token-file` ("ROLE TOKEN [NAME]" lines, Authorizer::FromFile)
-// and the clients' `--token-file` (one token, client::ReadTokenFile), both from the same
-// arbitrary bytes. Invariants: errors are INVALID_ARGUMENT in valid UTF-8, and the server's name
-// the file and a line of it; every token of an accepted server file authorizes with the role
-// (and name) its line gives, and tokens near them that are not in the file do not; a token a
-// client reads is what the file holds without the blanks around it, and when a server lists
+// The token files: the server's `--token-file` ("ROLE TOKEN [NAME]" lines,
+// edge::Authorizer::FromFile) and the clients' `--token-file` (one token, client::ReadTokenFile),
+// both from the same arbitrary bytes. Invariants: errors are INVALID_ARGUMENT in valid UTF-8, and
+// the server's name the file and a line of it; every token of an accepted server file authorizes
+// with the role (and name) its line gives, and tokens near them that are not in the file do not; a
+// token a client reads is what the file holds without the blanks around it, and when a server lists
 // that token, a client sending it is authorized.
 #include <sys/stat.h>
 #include <unistd.h>
@@ -19,14 +19,14 @@
 #include "absl/strings/str_cat.h"
 #include "client/connection.h"
 #include "server/core/printable.h"
-#include "server/rpc/auth.h"
+#include "server/edge/auth.h"
 #include "tests/fuzz/fuzz_check.h"
 
 namespace {
 
-using uwb::rpc::Authorizer;
-using uwb::rpc::Principal;
-using uwb::rpc::Role;
+using uwb::edge::Authorizer;
+using uwb::edge::Principal;
+using uwb::edge::Role;
 
 const std::string& Dir() {
   static const std::string dir = [] {
@@ -44,15 +44,16 @@ std::string WriteFile(const std::string& name, const std::string& text) {
   return path;
 }
 
-absl::StatusOr<Principal> Check(const Authorizer& a, const std::string& token) {
+absl::StatusOr<edge::Principal> Check(const edge::Authorizer& a, const std::string& token) {
   const std::string header = "Bearer " + token;
   return a.AuthorizeHeader(&header, "fuzz", "/fuzz",
-                           {Role::kGateway, Role::kOperator, Role::kViewer});
+                           {edge::Role::kGateway, edge::Role::kOperator, edge::Role::kViewer});
 }
 
-bool RoleFromText(const std::string& text, Role* role) {
-  static const std::map<std::string, Role> roles = {
-      {"gateway", Role::kGateway}, {"operator", Role::kOperator}, {"viewer", Role::kViewer}};
+bool RoleFromText(const std::string& text, edge::Role* role) {
+  static const std::map<std::string, edge::Role> roles = {{"gateway", edge::Role::kGateway},
+                                                          {"operator", edge::Role::kOperator},
+                                                          {"viewer", edge::Role::kViewer}};
   auto it = roles.find(text);
   if (it == roles.end()) return false;
   *role = it->second;
@@ -61,7 +62,7 @@ bool RoleFromText(const std::string& text, Role* role) {
 
 void CheckServerFile(const std::string& text) {
   const std::string path = WriteFile("tokens", text);
-  absl::StatusOr<Authorizer> a = Authorizer::FromFile(path);
+  absl::StatusOr<edge::Authorizer> a = edge::Authorizer::FromFile(path);
   if (!a.ok()) {
     const std::string message(a.status().message());
     FUZZ_CHECK(a.status().code() == absl::StatusCode::kInvalidArgument, "code %d: %s",
@@ -73,14 +74,14 @@ void CheckServerFile(const std::string& text) {
   }
   // Accepted: every line that is not blank or a comment is "ROLE TOKEN [NAME]".
   std::istringstream lines(text);
-  std::map<std::string, std::pair<Role, std::string>> listed;  // token -> role, name
+  std::map<std::string, std::pair<edge::Role, std::string>> listed;  // token -> role, name
   std::string line;
   for (int number = 1; std::getline(lines, line); ++number) {
     std::istringstream words(line);
     std::vector<std::string> fields;
     for (std::string w; words >> w;) fields.push_back(w);
     if (fields.empty() || fields[0][0] == '#') continue;
-    Role role;
+    edge::Role role;
     FUZZ_CHECK(RoleFromText(fields[0], &role) && fields.size() >= 2 && fields.size() <= 3,
                "accepted line %d has %zu fields", number, fields.size());
     listed[fields[1]] = {role,
@@ -88,9 +89,9 @@ void CheckServerFile(const std::string& text) {
   }
   FUZZ_CHECK(!listed.empty(), "a file without tokens was accepted");
   for (const auto& [token, expected] : listed) {
-    absl::StatusOr<Principal> p = Check(*a, token);
+    absl::StatusOr<edge::Principal> p = Check(*a, token);
     FUZZ_CHECK(p.ok(), "a listed token is refused: %s", p.status().ToString().c_str());
-    FUZZ_CHECK(p->role == expected.first, "a token got role %s", uwb::rpc::RoleName(p->role));
+    FUZZ_CHECK(p->role == expected.first, "a token got role %s", uwb::edge::RoleName(p->role));
     FUZZ_CHECK(p->name == expected.second, "a token got name '%s'", p->name.c_str());
     // Tokens that differ from a listed one by a byte are strangers, unless listed themselves.
     for (const std::string& near : {token.substr(0, token.size() - 1), token + "x", " " + token,
@@ -118,7 +119,7 @@ void CheckClientFile(const std::string& text) {
   FUZZ_CHECK(!token->empty(), "an empty token was accepted");
   // The same token in a server's file must let this client in.
   const std::string server_path = WriteFile("server-tokens", "viewer " + *token + "\n");
-  absl::StatusOr<Authorizer> a = Authorizer::FromFile(server_path);
+  absl::StatusOr<edge::Authorizer> a = edge::Authorizer::FromFile(server_path);
   if (!a.ok()) return;  // e.g. shorter than the server accepts: refused there, by name
   FUZZ_CHECK(Check(*a, *token).ok(), "a token the client reads is not the one the server lists");
 }

@@ -57,8 +57,7 @@ bool Subscribed(const std::vector<FeedEvent>& events) {
 }
 
 // The positions of `tag` stored by the server, by time.
-std::map<int64_t, v1::TagPosition> StoredTrack(const rpc::UwbServer& server,
-                                               const std::string& tag) {
+std::map<int64_t, v1::TagPosition> StoredTrack(const UwbServer& server, const std::string& tag) {
   httplib::Result r = testing::HttpGet(server, "/api/v1/positions/" + tag + "/track", kViewerToken);
   EXPECT_TRUE(r && r->status == 200);
   std::map<int64_t, v1::TagPosition> out;
@@ -69,7 +68,7 @@ std::map<int64_t, v1::TagPosition> StoredTrack(const rpc::UwbServer& server,
   return out;
 }
 
-int64_t MetricValue(const rpc::UwbServer& server, const std::string& name) {
+int64_t MetricValue(const UwbServer& server, const std::string& name) {
   httplib::Result r = testing::HttpGet(server, "/metrics", kViewerToken);
   EXPECT_TRUE(r && r->status == 200);
   std::smatch m;
@@ -177,7 +176,7 @@ class StalledClient {
 
 TEST(FeedTest, AStalledClientSkipsWhileIngestAndOtherClientsGoOn) {
   testing::TempDir dir("http-feed-slow");
-  rpc::ServerConfig config = testing::WithHttp();
+  ServerConfig config = testing::WithHttp();
   // Room for a fast reader descheduled for a second on a loaded machine, far less than the walk.
   config.http.feed.client_queue = 1024;
   config.http.socket_send_buffer_bytes = 4096;  // the kernel holds little for the stalled one
@@ -329,7 +328,7 @@ TEST(FeedTest, SseMessagesHoldAtMostMaxBatchItems) {
 
 TEST(FeedTest, ClientsBeyondTheLimitAreRefused) {
   testing::TempDir dir("http-feed-limit");
-  rpc::ServerConfig config = testing::WithHttp();
+  ServerConfig config = testing::WithHttp();
   config.http.feed.max_clients = 2;
   auto server = testing::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
@@ -359,7 +358,7 @@ TEST(FeedTest, ClientsBeyondTheLimitAreRefused) {
 
 TEST(FeedTest, ShutdownEndsOpenFeedsAtOnce) {
   testing::TempDir dir("http-feed-stop");
-  rpc::ServerConfig config = testing::WithHttp();
+  ServerConfig config = testing::WithHttp();
   config.http.feed.heartbeat = std::chrono::seconds(60);  // no heartbeat ends them by chance
   auto server = testing::StartServer(dir, config);
   ASSERT_NE(server, nullptr);

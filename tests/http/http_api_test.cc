@@ -38,7 +38,7 @@ Error ParseError(const std::string& json) {
 }
 
 template <class Call>
-grpc::Status GrpcAs(const rpc::UwbServer& server, const std::string& token, Call call) {
+grpc::Status GrpcAs(const UwbServer& server, const std::string& token, Call call) {
   const client::Connection c = testing::ConnectionTo(server, token);
   grpc::ClientContext context;
   client::AttachToken(c, context);
@@ -333,12 +333,12 @@ TEST(HttpApiTest, StartRefusesBadListenersNamingTheFlag) {
            {"127.0.0.1:99999", false, "--http-listen '127.0.0.1:99999' is not accepted"},
            {"0.0.0.0:0", false, "--http-listen '0.0.0.0:0' is not a loopback address"},
        }) {
-    rpc::ServerConfig config = testing::WithHttp();
+    ServerConfig config = testing::WithHttp();
     config.listen = "127.0.0.1:0";
     config.store.path = (dir.path() / "uwb.db").string();
     config.http.listen = c.listen;
     config.allow_insecure_remote = c.allow_insecure;
-    absl::StatusOr<std::unique_ptr<rpc::UwbServer>> server = rpc::UwbServer::Start(config);
+    absl::StatusOr<std::unique_ptr<UwbServer>> server = UwbServer::Start(config);
     ASSERT_FALSE(server.ok()) << c.listen;
     EXPECT_NE(server.status().message().find(c.says), std::string::npos)
         << server.status().message();
@@ -347,11 +347,11 @@ TEST(HttpApiTest, StartRefusesBadListenersNamingTheFlag) {
   auto first = testing::StartServer(dir, testing::WithHttp());
   ASSERT_NE(first, nullptr);
   testing::TempDir other("http-start-2");
-  rpc::ServerConfig config = testing::WithHttp();
+  ServerConfig config = testing::WithHttp();
   config.http.listen = absl::StrCat("127.0.0.1:", first->http_port());
   config.listen = "127.0.0.1:0";
   config.store.path = (other.path() / "uwb.db").string();
-  absl::StatusOr<std::unique_ptr<rpc::UwbServer>> second = rpc::UwbServer::Start(config);
+  absl::StatusOr<std::unique_ptr<UwbServer>> second = UwbServer::Start(config);
   ASSERT_FALSE(second.ok());
   EXPECT_NE(second.status().message().find("address already in use"), std::string::npos)
       << second.status().message();

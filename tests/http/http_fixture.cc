@@ -7,8 +7,8 @@
 
 namespace uwb::testing {
 
-rpc::ServerConfig WithHttp() {
-  rpc::ServerConfig config = WithTestTokens();
+ServerConfig WithHttp() {
+  ServerConfig config = WithTestTokens();
   config.http.listen = "127.0.0.1:0";
   config.http.feed.heartbeat = std::chrono::milliseconds(200);
   return config;
@@ -24,13 +24,13 @@ httplib::Headers HeadersWith(const std::string& token) {
 
 }  // namespace
 
-httplib::Result HttpGet(const rpc::UwbServer& server, const std::string& path,
+httplib::Result HttpGet(const UwbServer& server, const std::string& path,
                         const std::string& token) {
   httplib::Client client("127.0.0.1", server.http_port());
   return client.Get(path.c_str(), HeadersWith(token));
 }
 
-httplib::Result HttpSend(const rpc::UwbServer& server, const std::string& method,
+httplib::Result HttpSend(const UwbServer& server, const std::string& method,
                          const std::string& path, const std::string& token,
                          const std::string& body) {
   httplib::Client client("127.0.0.1", server.http_port());
@@ -50,7 +50,7 @@ sim::Simulation SimulatedWalk(int tags, double duration_s, uint64_t seed) {
   return sim::SimulateSite(site, {}, {}, seed);
 }
 
-void RegisterDevices(const rpc::UwbServer& server, const sim::Simulation& walk) {
+void RegisterDevices(const UwbServer& server, const sim::Simulation& walk) {
   for (const sim::TruthDevice& d : walk.truth.devices) {
     std::string body = absl::StrCat("{\"id\":\"", d.id, "\",\"role\":\"",
                                     d.is_anchor ? "DEVICE_ROLE_ANCHOR" : "DEVICE_ROLE_TAG",
@@ -65,7 +65,7 @@ void RegisterDevices(const rpc::UwbServer& server, const sim::Simulation& walk) 
   }
 }
 
-void IngestOverGrpc(const rpc::UwbServer& server, const std::string& gateway,
+void IngestOverGrpc(const UwbServer& server, const std::string& gateway,
                     const std::vector<RangingSample>& samples) {
   client::GatewayOptions options;
   options.gateway_id = gateway;
@@ -75,8 +75,7 @@ void IngestOverGrpc(const rpc::UwbServer& server, const std::string& gateway,
   ASSERT_TRUE(stream.Close().ok());
 }
 
-FeedReader::FeedReader(const rpc::UwbServer& server, const std::string& path,
-                       const std::string& token)
+FeedReader::FeedReader(const UwbServer& server, const std::string& path, const std::string& token)
     : client_("127.0.0.1", server.http_port()) {
   client_.set_read_timeout(std::chrono::seconds(30));
   thread_ = std::thread([this, path, headers = HeadersWith(token)] {

@@ -23,12 +23,11 @@
 namespace uwb::testing {
 
 // WithTestTokens() with the HTTP listener on 127.0.0.1, a port of its choosing.
-rpc::ServerConfig WithHttp();
+ServerConfig WithHttp();
 
 // GET/POST/PUT/DELETE on the server's HTTP port with `token` (none when empty).
-httplib::Result HttpGet(const rpc::UwbServer& server, const std::string& path,
-                        const std::string& token);
-httplib::Result HttpSend(const rpc::UwbServer& server, const std::string& method,
+httplib::Result HttpGet(const UwbServer& server, const std::string& path, const std::string& token);
+httplib::Result HttpSend(const UwbServer& server, const std::string& method,
                          const std::string& path, const std::string& token,
                          const std::string& body);
 
@@ -36,9 +35,9 @@ httplib::Result HttpSend(const rpc::UwbServer& server, const std::string& method
 // are registered (with their true positions and delays, so fixes are good without a
 // calibration) by the operator through POST /api/v1/devices.
 sim::Simulation SimulatedWalk(int tags, double duration_s, uint64_t seed);
-void RegisterDevices(const rpc::UwbServer& server, const sim::Simulation& walk);
+void RegisterDevices(const UwbServer& server, const sim::Simulation& walk);
 // Streams `samples` over gRPC as `gateway`; every batch acknowledged when it returns.
-void IngestOverGrpc(const rpc::UwbServer& server, const std::string& gateway,
+void IngestOverGrpc(const UwbServer& server, const std::string& gateway,
                     const std::vector<RangingSample>& samples);
 
 struct FeedEvent {
@@ -50,7 +49,7 @@ struct FeedEvent {
 // the feed). Thread-safe accessors.
 class FeedReader {
  public:
-  FeedReader(const rpc::UwbServer& server, const std::string& path, const std::string& token);
+  FeedReader(const UwbServer& server, const std::string& path, const std::string& token);
   ~FeedReader();
   std::vector<FeedEvent> events() const;
   // Waits up to `timeout` until `predicate(events)` holds; returns whether it did.

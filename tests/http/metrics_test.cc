@@ -153,7 +153,7 @@ TEST(MetricsTest, TheExpositionParsesAndCountsWhatHappened) {
 
 TEST(MetricsTest, ReadinessFollowsTheDatabaseTakingWrites) {
   testing::TempDir dir("http-ready");
-  rpc::ServerConfig config = testing::WithHttp();
+  ServerConfig config = testing::WithHttp();
   config.health_interval = std::chrono::milliseconds(50);
   auto server = testing::StartServer(dir, config);
   ASSERT_NE(server, nullptr);

@@ -194,7 +194,7 @@ TEST(StaticRoutesTest, SiteWithAFloorPlan) {
   absl::StatusOr<http::FloorPlan> plan =
       http::LoadFloorPlan((dir.path() / "plan.png").string(), -2.5, 18, 0.025);
   ASSERT_TRUE(plan.ok()) << plan.status();
-  rpc::ServerConfig config = testing::WithHttp();
+  ServerConfig config = testing::WithHttp();
   config.http.site.floor_plan = *plan;
   auto server = testing::StartServer(dir, std::move(config));
   ASSERT_NE(server, nullptr);

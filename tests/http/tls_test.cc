@@ -19,7 +19,7 @@ TEST(HttpTlsTest, TheGrpcCertificateServesHttps) {
       "subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout ",
       key, " -out ", cert, " 2>/dev/null");
   ASSERT_EQ(std::system(command.c_str()), 0) << command;
-  rpc::ServerConfig config = testing::WithHttp();
+  ServerConfig config = testing::WithHttp();
   config.tls_cert_path = cert;
   config.tls_key_path = key;
   config.http.listen = "0.0.0.0:0";  // allowed without --allow-insecure-remote: TLS is on

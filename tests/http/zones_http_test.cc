@@ -31,7 +31,7 @@ constexpr char kDock[] = R"({"id":"dock","polygon":[{"x_m":8,"y_m":3},{"x_m":12,
 
 // The room's anchors (surveyed, default delays: fixes are good without a calibration) and the
 // tag, registered by the operator over HTTP.
-void RegisterRoom(const rpc::UwbServer& server) {
+void RegisterRoom(const UwbServer& server) {
   for (const zones::testing::SiteAnchor& a : zones::testing::RoomAnchors()) {
     const std::string body = absl::StrCat(
         R"({"id":")", a.id, R"(","role":"DEVICE_ROLE_ANCHOR","position":{"x_m":)", a.x_m,
@@ -60,7 +60,7 @@ std::vector<v1::ZoneEvent> FenceEvents(const std::vector<FeedEvent>& events) {
   return out;
 }
 
-std::string MetricLine(const rpc::UwbServer& server, const std::string& prefix) {
+std::string MetricLine(const UwbServer& server, const std::string& prefix) {
   httplib::Result r = HttpGet(server, "/metrics", kViewerToken);
   EXPECT_TRUE(r && r->status == 200);
   const std::string body = r ? r->body : "";
@@ -70,7 +70,7 @@ std::string MetricLine(const rpc::UwbServer& server, const std::string& prefix) 
 
 TEST(ZonesHttpTest, ATagWalkingThroughAZoneIsSeenOnTheFeedTheRoutesAndMetrics) {
   testing::TempDir dir("http-zones");
-  rpc::ServerConfig config = testing::WithHttp();
+  ServerConfig config = testing::WithHttp();
   config.zones.hysteresis.margin_m = 0.3;
   config.zones.hysteresis.min_dwell_ns = 1'000'000'000;
   auto server = testing::StartServer(dir, config);

@@ -33,7 +33,7 @@ sim::Simulation Walk() {
 std::map<std::string, std::vector<v1::TagPosition>> StreamAndRead(
     const sim::Simulation& walk, bool tracking_filter, std::vector<v1::TagPosition>* watched) {
   testing::TempDir dir(tracking_filter ? "tracking-on" : "tracking-off");
-  rpc::ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = testing::WithTestTokens();
   config.positioning.tracking_filter = tracking_filter;
   auto server = testing::StartServer(dir, config);
   EXPECT_NE(server, nullptr);

@@ -81,8 +81,8 @@ void IngestLive(const client::Connection& c, const std::string& gateway,
   ASSERT_TRUE(stream.Close().ok());
 }
 
-rpc::ServerConfig Publishing(const testing::Broker& broker, const std::string& site) {
-  rpc::ServerConfig config = testing::WithTestTokens();
+ServerConfig Publishing(const testing::Broker& broker, const std::string& site) {
+  ServerConfig config = testing::WithTestTokens();
   mqtt::MqttOptions& m = config.mqtt.emplace();
   m.broker = {"127.0.0.1", broker.port(), false};
   m.site = site;
@@ -220,7 +220,7 @@ TEST(MqttFeedTest, LateSubscriberGetsEachTagsLatestRetainedLocation) {
   testing::TempDir dir("mqtt_retained");
   testing::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  rpc::ServerConfig config = Publishing(broker, "hall");
+  ServerConfig config = Publishing(broker, "hall");
   config.mqtt->location_qos = 1;  // the other way round from the defaults: each flag is its own
   config.mqtt->qos = 0;
   auto server = testing::StartServer(dir, config);
@@ -263,7 +263,7 @@ TEST(MqttFeedTest, MetricsShowThePublishersCounts) {
   testing::TempDir dir("mqtt_metrics");
   testing::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  rpc::ServerConfig config = Publishing(broker, "hall");
+  ServerConfig config = Publishing(broker, "hall");
   config.http.listen = "127.0.0.1:0";
   auto server = testing::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
@@ -337,7 +337,7 @@ TEST(MqttFeedTest, ZoneEventsAreQueuedInOrderNeverCoalescedAndSurviveAnOutage) {
   testing::TempDir dir("mqtt_zones");
   testing::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  rpc::ServerConfig config = Publishing(broker, "hall");
+  ServerConfig config = Publishing(broker, "hall");
   // Zone events are not retained: only a subscriber connected when they are delivered sees
   // them, so after the outage the subscriber must be back before the publisher. A fixed 3 s
   // backoff gives it that long (with 500 ms a loaded CI machine started mosquitto_sub too late).
@@ -407,7 +407,7 @@ TEST(MqttFeedTest, BrokerOutageNeverStallsIngestAndTheLatestPositionsArriveAfter
   testing::TempDir dir("mqtt_outage");
   testing::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  rpc::ServerConfig config = Publishing(broker, "hall");
+  ServerConfig config = Publishing(broker, "hall");
   config.mqtt->queue_capacity = 16;  // the outage fills it: latest-wins sheds the rest
   auto server = testing::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
@@ -627,11 +627,11 @@ TEST(MqttStartTest, BadMqttFlagsAreUsageErrorsNamingFlagValueAndWhatIsAccepted) 
 
 TEST(MqttStartTest, InProcessStartRefusesOptionsTheChecksRefuse) {
   testing::TempDir dir("mqtt_options_start");
-  rpc::ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = testing::WithTestTokens();
   config.listen = "127.0.0.1:0";
   config.store.path = (dir.path() / "uwb.db").string();
   config.mqtt.emplace().qos = 5;
-  auto server = rpc::UwbServer::Start(config);
+  auto server = UwbServer::Start(config);
   ASSERT_FALSE(server.ok());
   EXPECT_NE(server.status().message().find("--mqtt-qos: '5'"), absl::string_view::npos)
       << server.status();

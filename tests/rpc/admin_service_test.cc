@@ -48,7 +48,7 @@ std::vector<std::string> FilesIn(const std::filesystem::path& dir) {
 TEST(AdminServiceTest, BackupWhileIngestingIsACompleteValidStore) {
   testing::TempDir dir("admin-backup");
   std::filesystem::create_directories(dir.path() / "server");
-  rpc::ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = testing::WithTestTokens();
   config.store.path = (dir.path() / "server" / "uwb.db").string();
   auto server = testing::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
@@ -107,7 +107,7 @@ TEST(AdminServiceTest, BackupWhileIngestingIsACompleteValidStore) {
 
   // The copy is a store of its own: a server starts on it with everything in place.
   server.reset();
-  rpc::ServerConfig restored = testing::WithTestTokens();
+  ServerConfig restored = testing::WithTestTokens();
   restored.store.path = file;
   auto second = testing::StartServer(dir, restored);
   ASSERT_NE(second, nullptr);

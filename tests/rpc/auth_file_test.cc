@@ -2,7 +2,7 @@
 
 #include "gtest/gtest.h"
 #include "server/core/printable.h"
-#include "server/rpc/auth.h"
+#include "server/edge/auth.h"
 #include "tests/rpc/test_server.h"
 
 namespace uwb {
@@ -16,14 +16,14 @@ std::string Write(const testing::TempDir& dir, const std::string& text) {
 
 // The principal a token file grants to `token`, through the check every RPC makes (here with
 // every role allowed).
-absl::StatusOr<rpc::Principal> Lookup(const rpc::Authorizer& a, const std::string& token) {
+absl::StatusOr<edge::Principal> Lookup(const edge::Authorizer& a, const std::string& token) {
   return a.AuthorizeHeader(&token, "test", "test",
-                           {rpc::Role::kGateway, rpc::Role::kOperator, rpc::Role::kViewer});
+                           {edge::Role::kGateway, edge::Role::kOperator, edge::Role::kViewer});
 }
 
 TEST(AuthFileTest, ReadsRolesTokensAndComments) {
   testing::TempDir dir("auth-file");
-  absl::StatusOr<rpc::Authorizer> a = rpc::Authorizer::FromFile(
+  absl::StatusOr<edge::Authorizer> a = edge::Authorizer::FromFile(
       Write(dir,
             "# site tokens\ngateway 0123456789abcdef0 gw-hall\n\n  # ops team\noperator "
             "fedcba98765432100\nviewer viewer-token-000000\n"));
@@ -33,11 +33,11 @@ TEST(AuthFileTest, ReadsRolesTokensAndComments) {
 
 TEST(AuthFileTest, HashInsideATokenIsPartOfIt) {
   testing::TempDir dir("auth-hash");
-  absl::StatusOr<rpc::Authorizer> a =
-      rpc::Authorizer::FromFile(Write(dir, "operator abc#defghijklmnop0123 ops\n"));
+  absl::StatusOr<edge::Authorizer> a =
+      edge::Authorizer::FromFile(Write(dir, "operator abc#defghijklmnop0123 ops\n"));
   ASSERT_TRUE(a.ok()) << a.status();
   const std::string bearer = "Bearer abc#defghijklmnop0123";
-  absl::StatusOr<rpc::Principal> p = Lookup(*a, bearer);
+  absl::StatusOr<edge::Principal> p = Lookup(*a, bearer);
   ASSERT_TRUE(p.ok()) << p.status();
   EXPECT_EQ(p->name, "ops");
   EXPECT_FALSE(Lookup(*a, "Bearer abc").ok()) << "the token was cut at '#'";
@@ -45,11 +45,11 @@ TEST(AuthFileTest, HashInsideATokenIsPartOfIt) {
 
 TEST(AuthFileTest, NamedTellsAGivenNameFromAMadeUpOne) {
   testing::TempDir dir("auth-named");
-  absl::StatusOr<rpc::Authorizer> a = rpc::Authorizer::FromFile(
+  absl::StatusOr<edge::Authorizer> a = edge::Authorizer::FromFile(
       Write(dir, "gateway gateway-token-0123456789 gw-hall\ngateway gateway-token-9876543210\n"));
   ASSERT_TRUE(a.ok()) << a.status();
-  absl::StatusOr<rpc::Principal> named = Lookup(*a, "Bearer gateway-token-0123456789");
-  absl::StatusOr<rpc::Principal> anonymous = Lookup(*a, "Bearer gateway-token-9876543210");
+  absl::StatusOr<edge::Principal> named = Lookup(*a, "Bearer gateway-token-0123456789");
+  absl::StatusOr<edge::Principal> anonymous = Lookup(*a, "Bearer gateway-token-9876543210");
   ASSERT_TRUE(named.ok() && anonymous.ok());
   EXPECT_TRUE(named->named);
   EXPECT_EQ(named->name, "gw-hall");
@@ -61,8 +61,8 @@ TEST(AuthFileTest, NamedTellsAGivenNameFromAMadeUpOne) {
 // made an error a strict reader (a JSON log, a terminal) cannot take.
 TEST(AuthFileTest, AnUnknownRoleIsQuotedAsValidUtf8) {
   testing::TempDir dir("auth-utf8");
-  const absl::StatusOr<rpc::Authorizer> a =
-      rpc::Authorizer::FromFile(Write(dir, "  gat\xbe\xbe\x1b[2J gateway-token-0123456789\n"));
+  const absl::StatusOr<edge::Authorizer> a =
+      edge::Authorizer::FromFile(Write(dir, "  gat\xbe\xbe\x1b[2J gateway-token-0123456789\n"));
   ASSERT_FALSE(a.ok());
   EXPECT_TRUE(IsValidUtf8(std::string(a.status().message()))) << a.status();
   EXPECT_NE(a.status().message().find(":1: role 'gat\\xBE\\xBE\\u{1B}[2J' is unknown"),
@@ -85,11 +85,11 @@ TEST(AuthFileTest, BadLinesNameTheLineAndTheRule) {
       {"operator fedcba98765432100 ops extra\n", ":1: 4 fields where at most 3"},
   };
   for (const auto& c : cases) {
-    absl::StatusOr<rpc::Authorizer> a = rpc::Authorizer::FromFile(Write(dir, c.text));
+    absl::StatusOr<edge::Authorizer> a = edge::Authorizer::FromFile(Write(dir, c.text));
     ASSERT_FALSE(a.ok()) << c.text;
     EXPECT_NE(a.status().message().find(c.expected), std::string::npos) << a.status();
   }
-  EXPECT_EQ(rpc::Authorizer::FromFile("/nonexistent/tokens").status().code(),
+  EXPECT_EQ(edge::Authorizer::FromFile("/nonexistent/tokens").status().code(),
             absl::StatusCode::kNotFound);
 }
 

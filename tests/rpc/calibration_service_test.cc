@@ -89,7 +89,7 @@ class CalibrationServiceTest : public ::testing::Test {
   }
 
   testing::TempDir dir_{"calibration-service"};
-  std::unique_ptr<rpc::UwbServer> server_;
+  std::unique_ptr<UwbServer> server_;
   client::Connection op_;
   std::unique_ptr<v1::Calibration::Stub> stub_;
 };

@@ -33,7 +33,7 @@ class FleetServiceTest : public ::testing::Test {
   }
 
   testing::TempDir dir_{"fleet-service"};
-  std::unique_ptr<rpc::UwbServer> server_;
+  std::unique_ptr<UwbServer> server_;
   client::Connection op_;
   std::unique_ptr<v1::Fleet::Stub> stub_;
 };

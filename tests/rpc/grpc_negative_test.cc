@@ -67,15 +67,15 @@ class GrpcNegativeTest : public ::testing::Test {
  protected:
   void SetUp() override { Start(testing::WithTestTokens()); }
 
-  void Start(rpc::ServerConfig config) {
+  void Start(ServerConfig config) {
     server_.reset();
     server_ = StartServer(dir_, std::move(config));
     ASSERT_NE(server_, nullptr);
   }
 
   // The default test configuration with one gateway stream slot: a leak shows at once.
-  static rpc::ServerConfig OneGatewayStream() {
-    rpc::ServerConfig config = testing::WithTestTokens();
+  static ServerConfig OneGatewayStream() {
+    ServerConfig config = testing::WithTestTokens();
     config.stream_limits.max_gateway_streams = 1;
     return config;
   }
@@ -116,7 +116,7 @@ class GrpcNegativeTest : public ::testing::Test {
   }
 
   TempDir dir_{"grpc-negative"};
-  std::unique_ptr<rpc::UwbServer> server_;
+  std::unique_ptr<UwbServer> server_;
   int healthy_checks_ = 0;
 };
 
@@ -451,7 +451,7 @@ int ThreadsBackTo(int baseline, int slack) {
 
 TEST_F(GrpcNegativeTest, FiveThousandIngestStreamsAreRefusedBeyondTheLimitAndAllEnd) {
   constexpr int kStreams = 5000;
-  const int limit = rpc::StreamLimitOptions().max_gateway_streams;  // the default, 256
+  const int limit = edge::StreamLimitOptions().max_gateway_streams;  // the default, 256
   ExpectHealthy("start");  // gRPC's own threads exist before the baseline is taken
   const int baseline = Threads();
   {
@@ -496,7 +496,7 @@ TEST_F(GrpcNegativeTest, FiveThousandIngestStreamsAreRefusedBeyondTheLimitAndAll
 // each refused one: the limit is what bounds the threads held, and they end with the watches.
 TEST_F(GrpcNegativeTest, TwoThousandPositionWatchesAreRefusedBeyondTheLimitAndTheirThreadsEnd) {
   constexpr int kWatches = 2000;
-  const int limit = rpc::StreamLimitOptions().max_viewer_streams;  // the default, 256
+  const int limit = edge::StreamLimitOptions().max_viewer_streams;  // the default, 256
   ExpectHealthy("start");
   const int baseline = Threads();
   {
@@ -599,7 +599,7 @@ TEST_F(GrpcNegativeTest, AnIngestDeadlineMidStreamLosesNothingAckedAndStoresRese
 }
 
 TEST_F(GrpcNegativeTest, WatchesWithADeadlineEndWithDeadlineExceededAndFreeTheirSlot) {
-  rpc::ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = testing::WithTestTokens();
   config.stream_limits.max_viewer_streams = 1;
   Start(config);
   // Polls until a watch gets the only viewer slot again; the time that took.

@@ -14,7 +14,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/create_channel.h"
 #include "gtest/gtest.h"
-#include "server/rpc/sample_convert.h"
+#include "server/wire/sample_convert.h"
 #include "tests/rpc/test_server.h"
 #include "uwb/v1/ingest.grpc.pb.h"
 
@@ -35,14 +35,14 @@ std::vector<RangingSample> ManySamples(int per_pair, uint64_t seed) {
   return sim::SimulateJig(jig, {}, {}, seed).samples;
 }
 
-rpc::ServerConfig SmallDatabase() {
-  rpc::ServerConfig config;
+ServerConfig SmallDatabase() {
+  ServerConfig config;
   config.store.max_size_bytes = kSmallDb;
   config.health_interval = std::chrono::milliseconds(50);
   return config;
 }
 
-std::string HealthOf(const rpc::UwbServer& server) {
+std::string HealthOf(const UwbServer& server) {
   auto channel = grpc::CreateChannel(absl::StrCat("127.0.0.1:", server.port()),
                                      grpc::InsecureChannelCredentials());
   auto stub = grpc::health::v1::Health::NewStub(channel);
@@ -55,7 +55,7 @@ std::string HealthOf(const rpc::UwbServer& server) {
 }
 
 // Waits (at most `polls` x 50 ms) until the server's health is `want`; returns the last answer.
-std::string WaitForHealth(const rpc::UwbServer& server, const std::string& want, int polls = 200) {
+std::string WaitForHealth(const UwbServer& server, const std::string& want, int polls = 200) {
   std::string health;
   for (int k = 0; k < polls; ++k) {
     health = HealthOf(server);
@@ -80,7 +80,7 @@ TEST(IngestFailureTest, AFailedCommitEndsTheStreamAtOnceWithTheDatabaseReason) {
     v1::SampleBatch batch;
     batch.set_gateway_id("gw-1");
     for (size_t k = 0; k < samples.size(); ++k) {
-      rpc::SampleToProto(samples[k], batch.add_samples());
+      wire::SampleToProto(samples[k], batch.add_samples());
       if (batch.samples_size() == 500 || k + 1 == samples.size()) {
         batch.set_batch_seq(batch.batch_seq() + 1);
         if (!stream->Write(batch)) return;  // the server ended the stream
@@ -139,7 +139,7 @@ TEST(IngestFailureTest, TheClientReportsEachRetryAndGivesUpWithTheReason) {
 
 TEST(IngestFailureTest, HealthIsNotServingWhileWritesFailAndRecoversByItself) {
   TempDir dir("ingest-health");
-  rpc::ServerConfig config;
+  ServerConfig config;
   config.health_interval = std::chrono::milliseconds(50);
   auto server = StartServer(dir, config);
   EXPECT_EQ(HealthOf(*server), "SERVING");

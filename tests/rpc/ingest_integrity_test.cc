@@ -27,7 +27,7 @@ using testing::SendAll;
 using testing::StartServer;
 using testing::TempDir;
 
-int64_t StoredCount(rpc::UwbServer& server) {
+int64_t StoredCount(UwbServer& server) {
   absl::StatusOr<int64_t> count = server.store().samples().CountSamples();
   EXPECT_TRUE(count.ok()) << count.status();
   return count.ok() ? *count : -1;
@@ -191,9 +191,9 @@ TEST(IngestIntegrityTest, ANamedGatewayTokenSendsOnlyAsItsOwnGateway) {
                         << "operator " << testing::kOperatorToken << " ops\n";
   std::filesystem::permissions(
       tokens, std::filesystem::perms::owner_read | std::filesystem::perms::owner_write);
-  absl::StatusOr<rpc::Authorizer> auth = rpc::Authorizer::FromFile(tokens.string());
+  absl::StatusOr<edge::Authorizer> auth = edge::Authorizer::FromFile(tokens.string());
   ASSERT_TRUE(auth.ok()) << auth.status();
-  rpc::ServerConfig config;
+  ServerConfig config;
   config.auth = *auth;
   auto server = StartServer(dir, config);
   const std::vector<RangingSample> samples = JigSamples(2, 8);  // 12

@@ -7,7 +7,7 @@
 #include "client/sim/scenario.h"
 #include "grpcpp/create_channel.h"
 #include "gtest/gtest.h"
-#include "server/rpc/sample_convert.h"
+#include "server/wire/sample_convert.h"
 #include "tests/rpc/test_server.h"
 #include "uwb/v1/ingest.grpc.pb.h"
 
@@ -25,7 +25,7 @@ std::vector<RangingSample> SimulatedSamples(int samples_per_pair, uint64_t seed 
   return sim::SimulateJig(jig, {}, {}, seed).samples;
 }
 
-client::IngestTotals Send(const rpc::UwbServer& server, const std::vector<RangingSample>& samples,
+client::IngestTotals Send(const UwbServer& server, const std::vector<RangingSample>& samples,
                           const std::string& gateway = "gw-1", int batch_size = 500) {
   client::GatewayOptions options;
   options.gateway_id = gateway;
@@ -40,7 +40,7 @@ client::IngestTotals Send(const rpc::UwbServer& server, const std::vector<Rangin
   return stream.totals();
 }
 
-std::vector<RangingSample> Stored(rpc::UwbServer& server) {
+std::vector<RangingSample> Stored(UwbServer& server) {
   absl::StatusOr<std::vector<RangingSample>> stored =
       server.store().samples().ReadSamples(storage::SampleQuery{});
   EXPECT_TRUE(stored.ok()) << stored.status();
@@ -111,7 +111,7 @@ TEST(IngestServiceTest, BadSamplesAreRejectedWithReasonsAndGoodOnesKept) {
 
 TEST(IngestServiceTest, UnknownDevicesRejectedWhenThePolicySaysSo) {
   TempDir dir("ingest-unknown");
-  rpc::ServerConfig config;
+  ServerConfig config;
   config.ingest.policy.unknown_devices = ingest::UnknownDevicePolicy::kReject;
   auto server = StartServer(dir, config);
   for (const char* id : {"A0", "A1"}) {
@@ -126,7 +126,7 @@ TEST(IngestServiceTest, UnknownDevicesRejectedWhenThePolicySaysSo) {
 }
 
 // Raw stream access for messages the client library would never send.
-grpc::Status SendRaw(const rpc::UwbServer& server, const v1::SampleBatch& batch,
+grpc::Status SendRaw(const UwbServer& server, const v1::SampleBatch& batch,
                      std::vector<v1::BatchAck>* acks) {
   auto channel = grpc::CreateChannel(absl::StrCat("127.0.0.1:", server.port()),
                                      grpc::InsecureChannelCredentials());
@@ -145,7 +145,7 @@ TEST(IngestServiceTest, MalformedBatchEndsTheStreamWithInvalidArgument) {
   auto server = StartServer(dir);
   v1::SampleBatch batch;
   batch.set_batch_seq(4);
-  rpc::SampleToProto(SimulatedSamples(1)[0], batch.add_samples());
+  wire::SampleToProto(SimulatedSamples(1)[0], batch.add_samples());
   std::vector<v1::BatchAck> acks;
   const grpc::Status status = SendRaw(*server, batch, &acks);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
@@ -156,12 +156,12 @@ TEST(IngestServiceTest, MalformedBatchEndsTheStreamWithInvalidArgument) {
 
 TEST(IngestServiceTest, TooManySamplesInOneBatchIsRefused) {
   TempDir dir("ingest-toomany");
-  rpc::ServerConfig config;
+  ServerConfig config;
   config.ingest.policy.max_samples_per_batch = 100;
   auto server = StartServer(dir, config);
   v1::SampleBatch batch;
   batch.set_gateway_id("gw-1");
-  for (const RangingSample& s : SimulatedSamples(20)) rpc::SampleToProto(s, batch.add_samples());
+  for (const RangingSample& s : SimulatedSamples(20)) wire::SampleToProto(s, batch.add_samples());
   std::vector<v1::BatchAck> acks;
   const grpc::Status status = SendRaw(*server, batch, &acks);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
@@ -171,12 +171,12 @@ TEST(IngestServiceTest, TooManySamplesInOneBatchIsRefused) {
 
 TEST(IngestServiceTest, OversizedMessageIsRefused) {
   TempDir dir("ingest-oversized");
-  rpc::ServerConfig config;
+  ServerConfig config;
   config.max_message_bytes = 64 * 1024;
   auto server = StartServer(dir, config);
   v1::SampleBatch batch;
   batch.set_gateway_id("gw-1");
-  for (const RangingSample& s : SimulatedSamples(400)) rpc::SampleToProto(s, batch.add_samples());
+  for (const RangingSample& s : SimulatedSamples(400)) wire::SampleToProto(s, batch.add_samples());
   ASSERT_GT(batch.ByteSizeLong(), 64u * 1024);
   std::vector<v1::BatchAck> acks;
   const grpc::Status status = SendRaw(*server, batch, &acks);

@@ -4,7 +4,7 @@
 #include "client/connection.h"
 #include "client/sim/scenario.h"
 #include "gtest/gtest.h"
-#include "server/rpc/sample_convert.h"
+#include "server/wire/sample_convert.h"
 #include "uwb/v1/positioning.grpc.pb.h"
 
 namespace uwb::testing {
@@ -91,7 +91,7 @@ v1::SampleBatch BatchOf(const std::string& gateway, uint64_t batch_seq,
   v1::SampleBatch batch;
   batch.set_gateway_id(gateway);
   batch.set_batch_seq(batch_seq);
-  for (const RangingSample& s : samples) rpc::SampleToProto(s, batch.add_samples());
+  for (const RangingSample& s : samples) wire::SampleToProto(s, batch.add_samples());
   return batch;
 }
 

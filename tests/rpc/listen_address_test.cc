@@ -1,4 +1,4 @@
-#include "server/rpc/listen_address.h"
+#include "server/edge/listen_address.h"
 
 #include "gtest/gtest.h"
 
@@ -21,7 +21,7 @@ TEST(ListenAddressTest, AcceptsHostPortAndBracketedIpv6) {
       {"gw-host.example:00080", "gw-host.example", 80, false, "gw-host.example:80"},
   };
   for (const auto& c : cases) {
-    absl::StatusOr<ListenAddress> a = ParseListenAddress(c.text);
+    absl::StatusOr<edge::ListenAddress> a = edge::ParseListenAddress(c.text);
     ASSERT_TRUE(a.ok()) << c.text << ": " << a.status();
     EXPECT_EQ(a->host, c.host);
     EXPECT_EQ(a->port, c.port);
@@ -53,7 +53,7 @@ TEST(ListenAddressTest, RefusesWhatGrpcWouldMisreadNamingFlagValueAndRule) {
       {"gw host:1", "'gw host' is not an IPv4 address or a host name"},
   };
   for (const auto& c : cases) {
-    absl::StatusOr<ListenAddress> a = ParseListenAddress(c.text);
+    absl::StatusOr<edge::ListenAddress> a = edge::ParseListenAddress(c.text);
     ASSERT_FALSE(a.ok()) << c.text << " was accepted";
     EXPECT_EQ(a.status().code(), absl::StatusCode::kInvalidArgument);
     const std::string message(a.status().message());
@@ -66,12 +66,12 @@ TEST(ListenAddressTest, RefusesWhatGrpcWouldMisreadNamingFlagValueAndRule) {
 TEST(ListenAddressTest, LoopbackIs127Slash8AndColonColon1AndLocalhost) {
   for (const char* text : {"127.0.0.1:1", "127.255.0.9:1", "localhost:1", "LocalHost:1", "[::1]:1",
                            "[::ffff:127.0.0.1]:1"}) {
-    EXPECT_TRUE(ParseListenAddress(text)->IsLoopback()) << text;
+    EXPECT_TRUE(edge::ParseListenAddress(text)->IsLoopback()) << text;
   }
   for (const char* text :
        {"0.0.0.0:1", "[::]:1", "10.0.0.1:1", "128.0.0.1:1", "126.0.0.1:1", "[::2]:1",
         "[::ffff:10.0.0.1]:1", "gateway.local:1", "localhost.evil.example:1"}) {
-    EXPECT_FALSE(ParseListenAddress(text)->IsLoopback()) << text;
+    EXPECT_FALSE(edge::ParseListenAddress(text)->IsLoopback()) << text;
   }
 }
 

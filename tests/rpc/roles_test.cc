@@ -1,7 +1,7 @@
 // Every RPC against every role: no token -> UNAUTHENTICATED, wrong role -> PERMISSION_DENIED,
 // allowed role -> anything but those two; and that the role table and this test's calls cover
 // every RPC the API's descriptors name.
-#include "server/rpc/roles.h"
+#include "server/edge/roles.h"
 
 #include <algorithm>
 #include <chrono>
@@ -297,9 +297,9 @@ TEST(RolesTest, TheRoleTableAndThisTestCoverEveryRpcOfTheApi) {
   std::set<std::string> tested;
   for (const Rpc& rpc : AllRpcs()) tested.insert(full(rpc.name));
   std::set<std::string> in_table;
-  for (const rpc::RpcRoles& row : rpc::RoleTable()) in_table.insert(std::string(row.method));
+  for (const edge::RpcRoles& row : edge::RoleTable()) in_table.insert(std::string(row.method));
   for (const std::string& method : api) {
-    EXPECT_TRUE(in_table.count(method)) << method << " has no row in server/rpc/roles.cc";
+    EXPECT_TRUE(in_table.count(method)) << method << " has no row in server/edge/roles.cc";
     EXPECT_TRUE(tested.count(method)) << method << " has no call in AllRpcs()";
   }
   for (const std::string& method : in_table) {
@@ -307,14 +307,14 @@ TEST(RolesTest, TheRoleTableAndThisTestCoverEveryRpcOfTheApi) {
   }
   // And the test's expectations are the table's.
   for (const Rpc& r : AllRpcs()) {
-    const std::vector<rpc::Role>* roles = rpc::RolesFor(full(r.name));
+    const std::vector<edge::Role>* roles = edge::RolesFor(full(r.name));
     if (roles == nullptr) continue;  // reported above
-    auto has = [&](rpc::Role role) {
+    auto has = [&](edge::Role role) {
       return std::find(roles->begin(), roles->end(), role) != roles->end();
     };
-    EXPECT_EQ(has(rpc::Role::kGateway), r.gateway) << r.name;
-    EXPECT_EQ(has(rpc::Role::kOperator), r.op) << r.name;
-    EXPECT_EQ(has(rpc::Role::kViewer), r.viewer) << r.name;
+    EXPECT_EQ(has(edge::Role::kGateway), r.gateway) << r.name;
+    EXPECT_EQ(has(edge::Role::kOperator), r.op) << r.name;
+    EXPECT_EQ(has(edge::Role::kViewer), r.viewer) << r.name;
   }
 }
 

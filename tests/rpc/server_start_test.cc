@@ -19,15 +19,15 @@ void MakePair(const testing::TempDir& dir, const std::string& name) {
   ASSERT_EQ(std::system(command.c_str()), 0) << command;
 }
 
-rpc::ServerConfig Config(const testing::TempDir& dir) {
-  rpc::ServerConfig config;
+ServerConfig Config(const testing::TempDir& dir) {
+  ServerConfig config;
   config.listen = "127.0.0.1:0";
   config.store.path = (dir.path() / "uwb.db").string();
   return config;
 }
 
-std::string StartError(const rpc::ServerConfig& config) {
-  absl::StatusOr<std::unique_ptr<rpc::UwbServer>> server = rpc::UwbServer::Start(config);
+std::string StartError(const ServerConfig& config) {
+  absl::StatusOr<std::unique_ptr<UwbServer>> server = UwbServer::Start(config);
   return server.ok() ? "started" : std::string(server.status().message());
 }
 
@@ -35,7 +35,7 @@ TEST(ServerStartTest, TlsKeyOfAnotherCertificateIsNamedNotReportedAsAddressInUse
   testing::TempDir dir("start-tls");
   MakePair(dir, "a");
   MakePair(dir, "b");
-  rpc::ServerConfig config = Config(dir);
+  ServerConfig config = Config(dir);
   config.tls_cert_path = (dir.path() / "a.pem").string();
   config.tls_key_path = (dir.path() / "b.key").string();
   const std::string error = StartError(config);
@@ -67,7 +67,7 @@ TEST(ServerStartTest, UnreadableOrNonPemTlsFilesAreNamed) {
       {cert, cert, absl::StrCat("--tls-key '", cert, "' is not an unencrypted PEM")},
   };
   for (const auto& c : cases) {
-    rpc::ServerConfig config = Config(dir);
+    ServerConfig config = Config(dir);
     config.tls_cert_path = c.cert;
     config.tls_key_path = c.key;
     const std::string error = StartError(config);
@@ -77,7 +77,7 @@ TEST(ServerStartTest, UnreadableOrNonPemTlsFilesAreNamed) {
 
 TEST(ServerStartTest, ListenAddressIsCheckedBeforeTheStoreOpens) {
   testing::TempDir dir("start-listen");
-  rpc::ServerConfig config = Config(dir);
+  ServerConfig config = Config(dir);
   config.listen = "127.0.0.1:70000";
   const std::string error = StartError(config);
   EXPECT_NE(error.find("--listen '127.0.0.1:70000' is not accepted: port 70000 is out of range"),
@@ -89,7 +89,7 @@ TEST(ServerStartTest, ListenAddressIsCheckedBeforeTheStoreOpens) {
 TEST(ServerStartTest, NonLoopbackNeedsTlsOrAllowInsecureRemote) {
   testing::TempDir dir("start-remote");
   MakePair(dir, "a");
-  rpc::ServerConfig config = Config(dir);
+  ServerConfig config = Config(dir);
   config.listen = "0.0.0.0:0";
   EXPECT_NE(StartError(config).find("'0.0.0.0:0' is not a loopback address"), std::string::npos);
   config.allow_insecure_remote = true;
@@ -105,7 +105,7 @@ TEST(ServerStartTest, PortInUseIsReportedAsSuch) {
   auto first = testing::StartServer(dir);
   ASSERT_NE(first, nullptr);
   testing::TempDir other("start-inuse-b");
-  rpc::ServerConfig config = Config(other);
+  ServerConfig config = Config(other);
   config.listen = absl::StrCat("127.0.0.1:", first->port());
   const std::string error = StartError(config);
   EXPECT_NE(error.find(absl::StrCat("cannot listen on --listen '", config.listen,

@@ -15,7 +15,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "gtest/gtest.h"
-#include "server/rpc/status.h"
+#include "server/wire/status.h"
 #include "tests/rpc/integrity_support.h"
 #include "tests/rpc/server_process.h"
 #include "tests/rpc/test_server.h"
@@ -58,7 +58,7 @@ bool WatchAcceptedWithin(int port, Clock::duration within, grpc::Status* last) {
 
 TEST(StreamLifecycleTest, GatewayStreamsBeyondTheLimitAreRefusedUntilOneCloses) {
   TempDir dir("lifecycle-gateway-limit");
-  rpc::ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = testing::WithTestTokens();
   config.stream_limits.max_gateway_streams = 1;
   auto server = StartServer(dir, config);
 
@@ -90,7 +90,7 @@ TEST(StreamLifecycleTest, GatewayStreamsBeyondTheLimitAreRefusedUntilOneCloses) 
 
 TEST(StreamLifecycleTest, ViewerWatchesBeyondTheLimitAreRefusedUntilOneCloses) {
   TempDir dir("lifecycle-viewer-limit");
-  rpc::ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = testing::WithTestTokens();
   config.stream_limits.max_viewer_streams = 1;
   auto server = StartServer(dir, config);
 
@@ -119,7 +119,7 @@ TEST(StreamLifecycleTest, ViewerWatchesBeyondTheLimitAreRefusedUntilOneCloses) {
 
 TEST(StreamLifecycleTest, AnIdleIngestStreamEndsWithUnavailable) {
   TempDir dir("lifecycle-idle");
-  rpc::ServerConfig config;
+  ServerConfig config;
   config.ingest.idle_timeout = milliseconds(300);
   auto server = StartServer(dir, config);
   for (const bool sends_a_batch : {false, true}) {
@@ -135,9 +135,9 @@ TEST(StreamLifecycleTest, AnIdleIngestStreamEndsWithUnavailable) {
     EXPECT_NE(status.error_message().find("--stream-idle-timeout-s"), std::string::npos)
         << status.error_message();
     // The trailer tells a gateway that what it wrote meanwhile was never read (resend, no error).
-    const auto end = stream.Trailers().find(rpc::kStreamEndKey);
+    const auto end = stream.Trailers().find(wire::kStreamEndKey);
     ASSERT_NE(end, stream.Trailers().end());
-    EXPECT_EQ(end->second, rpc::kStreamEndIdle);
+    EXPECT_EQ(end->second, wire::kStreamEndIdle);
   }
 }
 
@@ -153,7 +153,7 @@ class ClosesIdleOnTheSecondBatch final : public v1::Ingest::Service {
     v1::SampleBatch batch;
     for (int read = 1; stream->Read(&batch); ++read) {
       if (call == 1 && read == 2) {
-        context->AddTrailingMetadata(rpc::kStreamEndKey, rpc::kStreamEndIdle);
+        context->AddTrailingMetadata(wire::kStreamEndKey, wire::kStreamEndIdle);
         return grpc::Status(grpc::StatusCode::UNAVAILABLE, "no batch for 1 s: idle");
       }
       v1::BatchAck ack;
@@ -257,7 +257,7 @@ class WatchProcess {
 
 TEST(StreamLifecycleTest, KeepaliveFreesTheSlotOfAPeerThatStoppedAnswering) {
   TempDir dir("lifecycle-keepalive");
-  rpc::ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = testing::WithTestTokens();
   config.stream_limits.max_viewer_streams = 1;
   config.keepalive_time = seconds(1);
   config.keepalive_timeout = seconds(1);
@@ -298,14 +298,14 @@ TEST(StreamLifecycleTest, KeepaliveFreesTheSlotOfAPeerThatStoppedAnswering) {
 
 // --- 9. Shutdown -----------------------------------------------------------------------------
 
-std::unique_ptr<rpc::UwbServer> StartOn(const TempDir& dir, int port) {
-  rpc::ServerConfig config;
+std::unique_ptr<UwbServer> StartOn(const TempDir& dir, int port) {
+  ServerConfig config;
   config.listen = absl::StrCat("127.0.0.1:", port);
   return StartServer(dir, config);
 }
 
 // Shutdown in another thread; whether it returned by its own deadline.
-bool ShutdownReturnsByItsDeadline(rpc::UwbServer& server) {
+bool ShutdownReturnsByItsDeadline(UwbServer& server) {
   const auto deadline = std::chrono::system_clock::now() + seconds(10);
   std::future<void> done = std::async(std::launch::async, [&] { server.Shutdown(deadline); });
   const bool returned = done.wait_until(deadline) == std::future_status::ready;

@@ -23,29 +23,29 @@ TempDir::~TempDir() {
   std::filesystem::remove_all(path_, ignored);
 }
 
-rpc::Authorizer TestAuthorizer() {
-  return rpc::Authorizer::FromTokens({{kGatewayToken, {rpc::Role::kGateway, "gw"}},
-                                      {kOperatorToken, {rpc::Role::kOperator, "op"}},
-                                      {kViewerToken, {rpc::Role::kViewer, "viewer"}}});
+edge::Authorizer TestAuthorizer() {
+  return edge::Authorizer::FromTokens({{kGatewayToken, {edge::Role::kGateway, "gw"}},
+                                       {kOperatorToken, {edge::Role::kOperator, "op"}},
+                                       {kViewerToken, {edge::Role::kViewer, "viewer"}}});
 }
 
-rpc::ServerConfig WithTestTokens() {
-  rpc::ServerConfig config;
+ServerConfig WithTestTokens() {
+  ServerConfig config;
   config.auth = TestAuthorizer();
   return config;
 }
 
-std::unique_ptr<rpc::UwbServer> StartServer(const TempDir& dir, rpc::ServerConfig config) {
-  if (config.listen == rpc::ServerConfig().listen) config.listen = "127.0.0.1:0";
+std::unique_ptr<UwbServer> StartServer(const TempDir& dir, ServerConfig config) {
+  if (config.listen == ServerConfig().listen) config.listen = "127.0.0.1:0";
   if (config.store.path == storage::StoreOptions().path) {
     config.store.path = (dir.path() / "uwb.db").string();
   }
-  absl::StatusOr<std::unique_ptr<rpc::UwbServer>> server = rpc::UwbServer::Start(config);
+  absl::StatusOr<std::unique_ptr<UwbServer>> server = UwbServer::Start(config);
   EXPECT_TRUE(server.ok()) << server.status();
   return server.ok() ? std::move(*server) : nullptr;
 }
 
-client::Connection ConnectionTo(const rpc::UwbServer& server, const std::string& token) {
+client::Connection ConnectionTo(const UwbServer& server, const std::string& token) {
   client::Connection c;
   c.server = absl::StrCat("127.0.0.1:", server.port());
   c.token = token;

@@ -7,7 +7,7 @@
 #include <string>
 
 #include "client/connection.h"
-#include "server/rpc/server.h"
+#include "server/uwb_server.h"
 
 namespace uwb::testing {
 
@@ -26,14 +26,14 @@ class TempDir {
   std::filesystem::path path_;
 };
 
-// The tokens above, as an Authorizer, and a default server configuration that requires them.
-rpc::Authorizer TestAuthorizer();
-rpc::ServerConfig WithTestTokens();
+// The tokens above, as an edge::Authorizer, and a default server configuration that requires them.
+edge::Authorizer TestAuthorizer();
+ServerConfig WithTestTokens();
 
 // Starts the server (port 0 -> a free port) on `dir`/uwb.db unless `config` says otherwise.
-std::unique_ptr<rpc::UwbServer> StartServer(const TempDir& dir, rpc::ServerConfig config = {});
+std::unique_ptr<UwbServer> StartServer(const TempDir& dir, ServerConfig config = {});
 
-client::Connection ConnectionTo(const rpc::UwbServer& server, const std::string& token);
+client::Connection ConnectionTo(const UwbServer& server, const std::string& token);
 
 // A TCP port that was free a moment ago (for servers that must restart on the same address).
 int FreeLoopbackPort();

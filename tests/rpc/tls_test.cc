@@ -31,7 +31,7 @@ TEST(TlsTest, SelfSignedCertificateServesHealthAndIngest) {
       key, " -out ", cert, " 2>/dev/null");
   ASSERT_EQ(std::system(command.c_str()), 0) << command;
 
-  rpc::ServerConfig config;
+  ServerConfig config;
   config.tls_cert_path = cert;
   config.tls_key_path = key;
   config.auth = testing::TestAuthorizer();
@@ -61,11 +61,11 @@ TEST(TlsTest, SelfSignedCertificateServesHealthAndIngest) {
 
 TEST(TlsTest, HalfAConfigurationIsRefused) {
   testing::TempDir dir("tls-half");
-  rpc::ServerConfig config;
+  ServerConfig config;
   config.listen = "127.0.0.1:0";
   config.store.path = (dir.path() / "uwb.db").string();
   config.tls_cert_path = "/some/cert.pem";
-  absl::StatusOr<std::unique_ptr<rpc::UwbServer>> server = rpc::UwbServer::Start(config);
+  absl::StatusOr<std::unique_ptr<UwbServer>> server = UwbServer::Start(config);
   ASSERT_FALSE(server.ok());
   EXPECT_NE(server.status().message().find("both --tls-cert and --tls-key"), std::string::npos);
 }

@@ -92,7 +92,7 @@ void Ingest(const client::Connection& c, const std::vector<RangingSample>& sampl
 
 TEST(ZoneServiceTest, TagWalkingInAndOutGivesEnterThenExitOnTheWatchAndInTheStore) {
   testing::TempDir dir("zones");
-  rpc::ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = testing::WithTestTokens();
   config.zones.hysteresis.margin_m = 0.3;
   config.zones.hysteresis.min_dwell_ns = 1'000'000'000;
   auto server = testing::StartServer(dir, config);
@@ -302,7 +302,7 @@ TEST(ZoneServiceTest, BadZonesAndQueriesAreRefusedNamingTheField) {
 
 TEST(ZoneServiceTest, ZoneWatchesCountAgainstTheRolesStreamLimit) {
   testing::TempDir dir("zones-limit");
-  rpc::ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = testing::WithTestTokens();
   config.stream_limits.max_viewer_streams = 1;
   auto server = testing::StartServer(dir, config);
   ASSERT_NE(server, nullptr);

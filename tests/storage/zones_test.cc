@@ -68,7 +68,7 @@ TEST(StorageZonesTest, BadPolygonsAndTakenIdsAreRefusedWithNothingStored) {
   TempDir dir;
   auto store = Open(dir);
   Zone bow{"bow", {{0, 0}, {10, 10}, {10, 0}, {0, 10}}, {}, {}};
-  absl::StatusOr<StoredZone> refused = store->zones().CreateZone(bow);
+  absl::StatusOr<zones::ZoneRecord> refused = store->zones().CreateZone(bow);
   EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(refused.status().message(), HasSubstr("zone 'bow': polygon edge 0"));
   ASSERT_TRUE(store->zones().CreateZone(Square("dock", 0, 5)).ok());
@@ -90,7 +90,7 @@ TEST(StorageZonesTest, AtMostMaxZones) {
   for (size_t k = 0; k < zones::kMaxZones; ++k) {
     ASSERT_TRUE(store->zones().CreateZone(Square(absl::StrCat("z", k), 0, 1)).ok()) << k;
   }
-  absl::StatusOr<StoredZone> refused = store->zones().CreateZone(Square("one-more", 0, 1));
+  absl::StatusOr<zones::ZoneRecord> refused = store->zones().CreateZone(Square("one-more", 0, 1));
   EXPECT_EQ(refused.status().code(), absl::StatusCode::kResourceExhausted);
   EXPECT_THAT(refused.status().message(), HasSubstr("1000 zones exist, the most accepted"));
   ASSERT_TRUE(store->zones().DeleteZone("z0").ok());

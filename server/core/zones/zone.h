@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -30,6 +31,14 @@ struct Zone {
   // The height band, metres, both or neither: a tag counts only with z_min_m <= z <= z_max_m.
   std::optional<double> z_min_m, z_max_m;
   friend bool operator==(const Zone&, const Zone&) = default;
+};
+
+// A zone as registered: the operator's polygon, when it was made, and who is inside now.
+struct ZoneRecord {
+  Zone zone;
+  int64_t created_ns = 0;              // store clock
+  std::vector<std::string> occupants;  // tags inside now, by id
+  friend bool operator==(const ZoneRecord&, const ZoneRecord&) = default;
 };
 
 // INVALID_ARGUMENT naming the field, the value and what is accepted: a bad id; fewer than 3 or

@@ -1,0 +1,86 @@
+#include "server/wire/calibration_convert.h"
+
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+#include "server/core/antenna_delay.h"
+#include "server/wire/reference_spec.h"
+
+namespace uwb::wire {
+namespace {
+
+v1::JobStatus StatusToProto(JobStatus s) {
+  switch (s) {
+    case JobStatus::kQueued:
+      return v1::JOB_STATUS_QUEUED;
+    case JobStatus::kRunning:
+      return v1::JOB_STATUS_RUNNING;
+    case JobStatus::kSucceeded:
+      return v1::JOB_STATUS_SUCCEEDED;
+    case JobStatus::kFailed:
+      return v1::JOB_STATUS_FAILED;
+    case JobStatus::kCancelled:
+      return v1::JOB_STATUS_CANCELLED;
+  }
+  return v1::JOB_STATUS_UNSPECIFIED;
+}
+
+}  // namespace
+
+void JobToProto(const CalibrationJob& job, v1::CalibrationJob* out) {
+  out->set_job_id(job.id);
+  out->set_method(job.method);
+  out->set_parameters(job.parameters);
+  out->set_status(StatusToProto(job.status));
+  out->set_progress_percent(100 * job.progress);
+  if (!job.error.empty()) {
+    const absl::Status error = ParseJobError(job.error);
+    out->set_error_code(static_cast<int32_t>(error.code()));
+    out->set_error(std::string(error.message()));
+  }
+  out->set_created_ns(job.created_ns);
+  out->set_started_ns(job.started_ns.value_or(0));
+  out->set_finished_ns(job.finished_ns.value_or(0));
+  if (job.verdict == "good") out->set_verdict(v1::CALIBRATION_VERDICT_GOOD);
+  if (job.verdict == "suspect") out->set_verdict(v1::CALIBRATION_VERDICT_SUSPECT);
+  if (job.verdict == "bad") out->set_verdict(v1::CALIBRATION_VERDICT_BAD);
+  for (const std::string& r : job.verdict_reasons) out->add_verdict_reasons(r);
+}
+
+void ReportToProto(const calibration::CalibrationResult& result, v1::CalibrationReport* out) {
+  for (const calibration::DeviceDelay& d : result.devices) {
+    v1::DeviceDelay* p = out->add_devices();
+    p->set_id(d.id);
+    p->set_delay_ticks(d.delay_ticks);
+    p->set_delay_ns(d.delay_ns);
+    if (!std::isnan(d.stderr_ticks)) p->set_stderr_ticks(d.stderr_ticks);
+    p->set_tx_antenna_delay_ticks(AntennaDelayRegister(d.delay_ticks));
+    p->set_rx_antenna_delay_ticks(AntennaDelayRegister(d.delay_ticks));
+  }
+  for (const calibration::PairReport& r : result.pairs) {
+    v1::PairError* p = out->add_pairs();
+    p->set_initiator(r.initiator);
+    p->set_responder(r.responder);
+    p->set_reference_m(r.reference_m);
+    p->set_samples(r.samples);
+    p->set_mean_error_before_m(r.mean_error_before_m);
+    p->set_mean_error_after_m(r.mean_error_after_m);
+    p->set_std_after_m(r.std_after_m);
+    if (!std::isnan(r.median_error_after_m)) p->set_median_error_after_m(r.median_error_after_m);
+    if (!std::isnan(r.robust_std_after_m)) p->set_robust_std_after_m(r.robust_std_after_m);
+  }
+  for (const calibration::ExcludedPair& e : result.excluded_pairs) {
+    v1::ExcludedPair* p = out->add_excluded_pairs();
+    p->set_initiator(e.initiator);
+    p->set_responder(e.responder);
+    p->set_samples(e.samples);
+    p->set_reason(e.reason);
+  }
+  out->set_samples_used(result.samples_used);
+  out->set_invalid_samples(result.invalid_samples);
+  out->set_unreferenced_samples(result.unreferenced_samples);
+  out->set_iterations(result.iterations);
+  out->set_speed_of_light_mps(result.speed_of_light_mps);
+}
+
+}  // namespace uwb::wire

@@ -1,5 +1,5 @@
 # Client side: the CSV sample log, the gRPC client library, uwbctl, the simulator and uwb-sim.
-add_library(uwb_client csv.cc fleet_file.cc sample_log.cc)
+add_library(uwb_client fleet_file.cc sample_log.cc)
 target_include_directories(uwb_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(uwb_client PUBLIC uwb_core)
 uwb_strict(uwb_client)
@@ -13,7 +13,7 @@ uwb_strict(uwb_grpc_client)
 add_executable(uwbctl uwbctl/main.cc uwbctl/backup_command.cc uwbctl/calibration_commands.cc
   uwbctl/fleet_commands.cc uwbctl/ingest_command.cc uwbctl/positions_commands.cc)
 target_sources(uwbctl PRIVATE uwbctl/zones_commands.cc)
-target_link_libraries(uwbctl PRIVATE uwb_grpc_client uwb_calibration uwb_util)
+target_link_libraries(uwbctl PRIVATE uwb_grpc_client uwb_calibration_model uwb_util)
 uwb_strict(uwbctl)
 
 add_library(uwb_sim

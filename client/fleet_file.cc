@@ -6,7 +6,7 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
-#include "client/csv.h"
+#include "server/core/csv.h"
 #include "server/core/printable.h"
 #include "server/core/sample_validation.h"
 

@@ -9,7 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
-#include "client/csv.h"
+#include "server/core/csv.h"
 #include "server/core/printable.h"
 
 namespace uwb {

@@ -20,7 +20,7 @@ add_library(uwb_storage
 )
 target_include_directories(uwb_storage PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(uwb_storage
-  PUBLIC uwb_core uwb_calibration_result uwb_zones_core SQLite::SQLite3 absl::status absl::statusor absl::strings absl::str_format
+  PUBLIC uwb_core uwb_calibration_model uwb_zones_core SQLite::SQLite3 absl::status absl::statusor absl::strings absl::str_format
          absl::flat_hash_map absl::flat_hash_set absl::span absl::time
          Threads::Threads)
 uwb_strict(uwb_storage)

@@ -30,6 +30,8 @@ uwb_test(client_tests
           util/flags_test.cc util/log_test.cc util/rate_limiter_test.cc
   LIBS uwb_sim uwb_client uwb_grpc_client uwb_util)
 
+uwb_test(wire_tests SOURCES wire/calibration_convert_test.cc LIBS uwb_wire)
+
 add_subdirectory(storage)
 add_subdirectory(ingest)
 add_subdirectory(cli)

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
@@ -15,6 +16,7 @@
 #include "client/uwbctl/command.h"
 #include "server/core/calibration/reference.h"
 #include "server/core/calibration/report.h"
+#include "server/wire/calibration_convert.h"
 #include "server/wire/reference_spec.h"
 #include "uwb/v1/calibration.grpc.pb.h"
 
@@ -56,21 +58,6 @@ std::string StatusText(v1::JobStatus s) {
   return client::CliEnumWord(*v1::JobStatus_descriptor()->FindValueByNumber(s));
 }
 
-// The report in the engine's own types, so that the tables and CSV come from one formatter.
-calibration::CalibrationResult ToResult(const v1::CalibrationJob& job) {
-  calibration::CalibrationResult r;
-  r.method = calibration::ParseMethod(job.method()).value_or(calibration::Method::kNone);
-  for (const v1::DeviceDelay& d : job.report().devices()) {
-    r.devices.push_back({d.id(), d.delay_ticks(), d.delay_ns(),
-                         d.has_stderr_ticks() ? d.stderr_ticks() : std::nan("")});
-  }
-  for (const v1::PairError& p : job.report().pairs()) {
-    r.pairs.push_back({p.initiator(), p.responder(), p.reference_m(), p.samples(),
-                       p.mean_error_before_m(), p.mean_error_after_m(), p.std_after_m()});
-  }
-  return r;
-}
-
 absl::Status WriteCsv(const std::string& prefix,
                       const std::vector<calibration::CalibrationResult>& r) {
   for (const auto& [suffix, text] : {std::pair{"-devices.csv", calibration::DeviceCsv(r)},
@@ -94,19 +81,23 @@ absl::Status PrintJob(const Context& c, const v1::CalibrationJob& job) {
   if (c.json) {
     PrintJson(job);
   } else if (job.status() == v1::JOB_STATUS_SUCCEEDED) {
-    const std::vector<calibration::CalibrationResult> results = {ToResult(job)};
+    const std::vector<calibration::CalibrationResult> results = {wire::ReportFromProto(job)};
     std::cout << absl::StrFormat("calibration job %d (%s)%s\n\n", job.job_id(), job.method(),
                                  job.active() ? ", active" : "")
               << calibration::FormatDeviceTable(results) << "\n"
               << calibration::FormatPairTable(results)
               << "\nverdict: " << VerdictText(job.verdict()) << "\n";
+    for (const v1::ExcludedPair& e : job.report().excluded_pairs()) {
+      std::cout << absl::StrFormat("excluded: %s->%s (%d samples): %s\n", e.initiator(),
+                                   e.responder(), e.samples(), e.reason());
+    }
     for (const std::string& reason : job.verdict_reasons()) std::cout << "  - " << reason << "\n";
   } else {
     std::cout << absl::StrFormat("calibration job %d (%s): %s %.0f%%\n", job.job_id(), job.method(),
                                  StatusText(job.status()), job.progress_percent());
   }
   if (!c.flags->String("csv").empty() && job.status() == v1::JOB_STATUS_SUCCEEDED) {
-    if (auto s = WriteCsv(c.flags->String("csv"), {ToResult(job)}); !s.ok()) return s;
+    if (auto s = WriteCsv(c.flags->String("csv"), {wire::ReportFromProto(job)}); !s.ok()) return s;
   }
   if (job.status() == v1::JOB_STATUS_FAILED) {
     return ServerError(absl::Status(static_cast<absl::StatusCode>(job.error_code()),
@@ -129,8 +120,15 @@ absl::Status FillReference(const std::string& spec, v1::StartCalibrationRequest&
       server_parts.push_back(part);
       continue;
     }
+    const std::string path = part.substr(6);
+    std::ifstream in(path, std::ios::binary);
+    if (!in) {
+      return absl::NotFoundError(absl::StrCat("--reference: cannot read pairs file '", path, "'"));
+    }
+    std::ostringstream text;
+    text << in.rdbuf();
     calibration::Reference pairs;
-    if (auto s = pairs.AddPairsFile(part.substr(6)); !s.ok()) return s;
+    if (auto s = pairs.AddPairsCsv(text.str(), path); !s.ok()) return s;
     for (const auto& [ids, distance] : pairs.pairs()) {
       v1::PairDistance* p = request.add_pairs();
       p->set_a(ids.first);
@@ -272,7 +270,7 @@ absl::Status Compare(const Context& c) {
       return absl::FailedPreconditionError(absl::StrCat(
           "job ", id, " is ", StatusText(job->status()), "; only succeeded jobs have a report"));
     }
-    results.push_back(ToResult(*job));
+    results.push_back(wire::ReportFromProto(*job));
   }
   if (c.json) {
     PrintJson(jobs);

@@ -3,6 +3,7 @@
 add_library(uwb_core
   antenna_delay.cc
   calibration_job.cc
+  csv.cc
   ds_twr.cc
   fleet.cc
   printable.cc

@@ -11,6 +11,6 @@ add_library(uwb_wire
   zone_convert.cc
 )
 target_include_directories(uwb_wire PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(uwb_wire PUBLIC uwb_core uwb_calibration_result uwb_zones_core uwb_proto
+target_link_libraries(uwb_wire PUBLIC uwb_core uwb_calibration_model uwb_zones_core uwb_proto
   gRPC::grpc++)
 uwb_strict(uwb_wire)

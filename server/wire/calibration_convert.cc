@@ -83,4 +83,43 @@ void ReportToProto(const calibration::CalibrationResult& result, v1::Calibration
   out->set_speed_of_light_mps(result.speed_of_light_mps);
 }
 
+calibration::CalibrationResult ReportFromProto(const v1::CalibrationJob& job) {
+  const v1::CalibrationReport& report = job.report();
+  calibration::CalibrationResult r;
+  r.method = calibration::ParseMethod(job.method()).value_or(calibration::Method::kNone);
+  for (const v1::DeviceDelay& d : report.devices()) {
+    r.devices.push_back({d.id(), d.delay_ticks(), d.delay_ns(),
+                         d.has_stderr_ticks() ? d.stderr_ticks() : std::nan("")});
+  }
+  for (const v1::PairError& p : report.pairs()) {
+    r.pairs.push_back({p.initiator(), p.responder(), p.reference_m(), p.samples(),
+                       p.mean_error_before_m(), p.mean_error_after_m(), p.std_after_m(),
+                       p.has_median_error_after_m() ? p.median_error_after_m() : std::nan(""),
+                       p.has_robust_std_after_m() ? p.robust_std_after_m() : std::nan("")});
+  }
+  for (const v1::ExcludedPair& e : report.excluded_pairs()) {
+    r.excluded_pairs.push_back({e.initiator(), e.responder(), e.samples(), e.reason()});
+  }
+  r.samples_used = report.samples_used();
+  r.invalid_samples = report.invalid_samples();
+  r.unreferenced_samples = report.unreferenced_samples();
+  r.iterations = report.iterations();
+  r.speed_of_light_mps = report.speed_of_light_mps();
+  switch (job.verdict()) {
+    case v1::CALIBRATION_VERDICT_GOOD:
+      r.verdict.level = calibration::VerdictLevel::kGood;
+      break;
+    case v1::CALIBRATION_VERDICT_SUSPECT:
+      r.verdict.level = calibration::VerdictLevel::kSuspect;
+      break;
+    case v1::CALIBRATION_VERDICT_BAD:
+      r.verdict.level = calibration::VerdictLevel::kBad;
+      break;
+    default:
+      r.verdict.level = calibration::VerdictLevel::kNotAssessed;
+  }
+  r.verdict.reasons.assign(job.verdict_reasons().begin(), job.verdict_reasons().end());
+  return r;
+}
+
 }  // namespace uwb::wire

@@ -2,8 +2,6 @@
 #include "server/core/calibration/reference.h"
 
 #include <cstdio>
-#include <filesystem>
-#include <fstream>
 
 #include "absl/strings/str_cat.h"
 #include "gmock/gmock.h"
@@ -82,8 +80,10 @@ TEST(ReferenceTest, SpecErrors) {
   EXPECT_EQ(Reference::Parse("laser").status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(Reference::Parse("").status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(std::string(Reference::Parse("surveyed").status().message()), HasSubstr("positions"));
-  EXPECT_EQ(Reference::Parse("pairs:/nonexistent/x.csv").status().code(),
-            absl::StatusCode::kNotFound);
+  // The engine reads no files: uwbctl reads a pairs file and passes its text to AddPairsCsv.
+  const absl::Status file = Reference::Parse("pairs:/etc/hostname").status();
+  EXPECT_EQ(file.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(file.message()), HasSubstr("read by the client"));
 }
 
 // Found by tests/fuzz/reference_fuzz: a header with a byte that is not UTF-8 was echoed raw into
@@ -105,15 +105,21 @@ TEST(ReferenceTest, ErrorsEchoOnlyValidUtf8) {
   }
 }
 
-TEST(ReferenceTest, PairsFileFromDisk) {
-  const std::filesystem::path path =
-      std::filesystem::temp_directory_path() / "uwb_reference_test_pairs.csv";
-  std::ofstream(path) << "a,b,distance_m\r\nA0,A1,4.25\r\n";
-  absl::StatusOr<Reference> ref = Reference::Parse("pairs:" + path.string());
-  std::filesystem::remove(path);
-  ASSERT_TRUE(ref.ok()) << ref.status();
-  EXPECT_DOUBLE_EQ(*ref->DistanceM("A1", "A0"), 4.25);
-  EXPECT_FALSE(ref->DistanceM("A1", "A2").has_value());
+// Pairs CSV is read with the project's one CSV splitter: a quoted note with a comma is one field
+// (splitting on every comma made it two, and the line was refused), and CRLF endings pass.
+TEST(ReferenceTest, PairsCsvQuotedFieldsAndCrlf) {
+  Reference ref;
+  const absl::Status s = ref.AddPairsCsv(
+      "a,b,distance_m,note\r\n\"A0\",A1,4.25,\"north wall, left\"\r\nA1,A2,1.5,\"say "
+      "\"\"hi\"\"\"\r\n",
+      "pairs.csv");
+  ASSERT_TRUE(s.ok()) << s;
+  EXPECT_DOUBLE_EQ(*ref.DistanceM("A1", "A0"), 4.25);
+  EXPECT_DOUBLE_EQ(*ref.DistanceM("A2", "A1"), 1.5);
+  EXPECT_FALSE(ref.DistanceM("A0", "A2").has_value());
+  const absl::Status open = ref.AddPairsCsv("a,b,distance_m\nA0,\"A1,2\n", "bad.csv");
+  EXPECT_EQ(open.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(open.message()), HasSubstr("bad.csv line 2"));
 }
 
 }  // namespace

@@ -1,7 +1,6 @@
 #include "server/core/calibration/reference.h"
 
 #include <cmath>
-#include <fstream>
 #include <sstream>
 
 #include "absl/strings/numbers.h"
@@ -9,6 +8,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
+#include "server/core/csv.h"
 #include "server/core/printable.h"
 
 namespace uwb::calibration {
@@ -60,8 +60,12 @@ absl::StatusOr<Reference> Reference::Parse(const std::string& spec,
             "reference 'surveyed' needs registered device positions, and none were given");
       }
       ref.SetSurveyed(positions);
-    } else if (absl::StartsWith(part, "pairs:") && part.size() > 6) {
-      if (absl::Status s = ref.AddPairsFile(part.substr(6)); !s.ok()) return s;
+    } else if (absl::StartsWith(part, "pairs:")) {
+      // The engine reads no files: whoever has the file (uwbctl, a tool) reads it and passes
+      // its text to AddPairsCsv.
+      return absl::InvalidArgumentError(
+          absl::StrCat("reference part '", Printable(part),
+                       "': pairs files are read by the client and sent as pairs; use AddPairsCsv"));
     } else {
       return absl::InvalidArgumentError(
           absl::StrCat("reference part '", Printable(part),
@@ -87,8 +91,14 @@ absl::Status Reference::AddPairsCsv(const std::string& text, const std::string& 
     if (!line.empty() && line.back() == '\r') line.pop_back();
     const absl::string_view stripped = absl::StripAsciiWhitespace(line);
     if (stripped.empty() || stripped.front() == '#') continue;
+    absl::StatusOr<std::vector<std::string>> split = SplitCsvLine(line);
+    if (!split.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(Printable(source), " line ", line_no, ": ", split.status().message()));
+    }
     std::vector<std::string> fields;
-    for (absl::string_view f : absl::StrSplit(line, ',')) fields.push_back(Clean(f));
+    for (const std::string& f : *split)
+      fields.push_back(std::string(absl::StripAsciiWhitespace(f)));
     if (col_a < 0) {
       for (size_t k = 0; k < fields.size(); ++k) {
         if (fields[k] == "a") col_a = static_cast<int>(k);
@@ -134,16 +144,6 @@ absl::Status Reference::AddPairsCsv(const std::string& text, const std::string& 
   }
   for (const auto& [key, value] : seen) pairs_[key] = value.first;
   return absl::OkStatus();
-}
-
-absl::Status Reference::AddPairsFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in)
-    return absl::NotFoundError(
-        absl::StrCat("cannot read reference pairs file '", Printable(path), "'"));
-  std::ostringstream text;
-  text << in.rdbuf();
-  return AddPairsCsv(text.str(), path);
 }
 
 std::optional<double> Reference::DistanceM(const std::string& a, const std::string& b) const {

@@ -24,8 +24,9 @@ class Reference {
   Reference() = default;
 
   // Parses a comma-separated spec, e.g. "jig:2", "surveyed", "surveyed,pairs:extra.csv".
-  // `positions` serve `surveyed` (required non-empty then). `pairs:` files are read from disk.
-  // INVALID_ARGUMENT names the offending part; NOT_FOUND when a file cannot be read.
+  // `positions` serve `surveyed` (required non-empty then). `pairs:<file>` is refused: the
+  // engine reads no files (the caller reads one and calls AddPairsCsv). INVALID_ARGUMENT names
+  // the offending part.
   static absl::StatusOr<Reference> Parse(const std::string& spec,
                                          const DevicePositions& positions = {});
 
@@ -33,10 +34,10 @@ class Reference {
   void SetSurveyed(DevicePositions positions) { positions_ = std::move(positions); }
   // Overrides any earlier distance of the unordered pair.
   void SetPair(const std::string& a, const std::string& b, double distance_m);
-  // CSV text with a header naming a, b, distance_m (any order, other columns ignored).
+  // CSV text (RFC 4180 quoting, server/core/csv.h) with a header naming a, b, distance_m (any
+  // order, other columns ignored).
   // `source` names the text in errors: "<source> line N: <column> = '<value>' ...".
   absl::Status AddPairsCsv(const std::string& text, const std::string& source);
-  absl::Status AddPairsFile(const std::string& path);
 
   // The reference distance of a pair (order irrelevant), or nullopt when no source knows it.
   std::optional<double> DistanceM(const std::string& a, const std::string& b) const;

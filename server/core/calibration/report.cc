@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "server/core/antenna_delay.h"
+#include "server/core/csv.h"
 
 namespace uwb::calibration {
 namespace {
@@ -20,15 +21,6 @@ std::string Number(double v, int decimals) {
 }
 
 // CSV fields: device ids are free text; quote when needed.
-std::string Field(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
-  std::string out = "\"";
-  for (char ch : s) {
-    if (ch == '"') out += '"';
-    out += ch;
-  }
-  return out + "\"";
-}
 
 }  // namespace
 
@@ -108,8 +100,8 @@ std::string DeviceCsv(const std::vector<CalibrationResult>& results) {
   std::string out = "method,id,delay_ticks,delay_ns,stderr_ticks,tx_antenna_delay_ticks\n";
   for (const CalibrationResult& r : results) {
     for (const DeviceDelay& d : r.devices) {
-      absl::StrAppend(&out, MethodName(r.method), ",", Field(d.id), ",", Number(d.delay_ticks, 4),
-                      ",", Number(d.delay_ns, 6), ",",
+      absl::StrAppend(&out, MethodName(r.method), ",", QuoteCsvField(d.id), ",",
+                      Number(d.delay_ticks, 4), ",", Number(d.delay_ns, 6), ",",
                       std::isnan(d.stderr_ticks) ? "" : Number(d.stderr_ticks, 4), ",",
                       AntennaDelayRegister(d.delay_ticks), "\n");
     }
@@ -123,10 +115,10 @@ std::string PairCsv(const std::vector<CalibrationResult>& results) {
       "std_after_m\n";
   for (const CalibrationResult& r : results) {
     for (const PairReport& p : r.pairs) {
-      absl::StrAppend(&out, MethodName(r.method), ",", Field(p.initiator), ",", Field(p.responder),
-                      ",", Number(p.reference_m, 6), ",", p.samples, ",",
-                      Number(p.mean_error_before_m, 6), ",", Number(p.mean_error_after_m, 6), ",",
-                      Number(p.std_after_m, 6), "\n");
+      absl::StrAppend(&out, MethodName(r.method), ",", QuoteCsvField(p.initiator), ",",
+                      QuoteCsvField(p.responder), ",", Number(p.reference_m, 6), ",", p.samples,
+                      ",", Number(p.mean_error_before_m, 6), ",", Number(p.mean_error_after_m, 6),
+                      ",", Number(p.std_after_m, 6), "\n");
     }
   }
   return out;

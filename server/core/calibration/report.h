@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "server/core/calibration/calibration.h"
+#include "server/core/calibration/result.h"
 
 namespace uwb::calibration {
 

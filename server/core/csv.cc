@@ -1,4 +1,4 @@
-#include "client/csv.h"
+#include "server/core/csv.h"
 
 namespace uwb {
 

@@ -1,6 +1,6 @@
-// CSV fields for the project's text files (sample logs, fleet lists): one line split into
-// fields, RFC 4180 style — double-quoted fields may hold commas and "" for a quote — and the
-// inverse for writing. Pure functions; thread-safe.
+// CSV fields for the project's text files (sample logs, fleet lists, reference pairs, reports):
+// one line split into fields, RFC 4180 style — double-quoted fields may hold commas and "" for a
+// quote — and the inverse for writing. Pure functions; thread-safe.
 #pragma once
 
 #include <string>

@@ -13,17 +13,15 @@ function(uwb_fuzz name)
 endfunction()
 
 uwb_fuzz(ds_twr_fuzz SOURCES ds_twr_fuzz.cc LIBS uwb_core)
-uwb_fuzz(reference_fuzz SOURCES reference_fuzz.cc LIBS uwb_calibration)
+uwb_fuzz(reference_fuzz SOURCES reference_fuzz.cc LIBS uwb_calibration_model)
 uwb_fuzz(sample_batch_fuzz SOURCES sample_batch_fuzz.cc LIBS uwb_ingest uwb_wire)
 uwb_fuzz(sample_log_fuzz SOURCES sample_log_fuzz.cc LIBS uwb_client)
 uwb_fuzz(fleet_file_fuzz SOURCES fleet_file_fuzz.cc LIBS uwb_client)
 uwb_fuzz(flags_fuzz SOURCES flags_fuzz.cc LIBS uwb_util)
-# The token parsers' own sources, not uwb_rpc / uwb_grpc_client: those would bring every service
-# and the generated protos into this instrumented tree for two small functions.
+# The client's token parser by its own source, not uwb_grpc_client: that would bring the
+# generated protos into this instrumented tree for one small function.
 uwb_fuzz(token_file_fuzz
-  SOURCES token_file_fuzz.cc ${PROJECT_SOURCE_DIR}/server/rpc/auth.cc
-          ${PROJECT_SOURCE_DIR}/server/rpc/call_method.cc ${PROJECT_SOURCE_DIR}/server/rpc/roles.cc
-          ${PROJECT_SOURCE_DIR}/client/connection.cc
-  LIBS uwb_util gRPC::grpc++)
+  SOURCES token_file_fuzz.cc ${PROJECT_SOURCE_DIR}/client/connection.cc
+  LIBS uwb_edge uwb_util gRPC::grpc++)
 
 add_custom_target(fuzz_all DEPENDS ${UWB_FUZZ_TARGETS})

@@ -5,8 +5,9 @@ target_link_libraries(uwb_client PUBLIC uwb_core)
 uwb_strict(uwb_client)
 
 # The C++ client library: connections, the at-least-once gateway stream, backup downloads.
-add_library(uwb_grpc_client backup.cc cli_json.cc cli_time.cc connection.cc gateway_stream.cc)
-target_link_libraries(uwb_grpc_client PUBLIC uwb_client uwb_wire uwb_proto uwb_util gRPC::grpc++
+add_library(uwb_grpc_client backup.cc calibration_request.cc cli_json.cc cli_time.cc connection.cc
+  gateway_stream.cc)
+target_link_libraries(uwb_grpc_client PUBLIC uwb_client uwb_wire uwb_calibration_model uwb_proto uwb_util gRPC::grpc++
   absl::time)
 uwb_strict(uwb_grpc_client)
 

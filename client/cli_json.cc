@@ -29,7 +29,7 @@ std::string EnumPrefix(const EnumDescriptor& e) {
   return out + "_";
 }
 
-// A JSON object held in a string field (CalibrationJob.parameters).
+// A JSON object held in a string field (calibration::CalibrationJob.parameters).
 bool IsJsonObjectString(const FieldDescriptor& f) {
   return f.type() == FieldDescriptor::TYPE_STRING && f.name() == "parameters";
 }

@@ -18,7 +18,7 @@ for it ("generated" is the protobuf and gRPC code of proto/):
   server/rpc     the gRPC services: all of the above
   server/http, server/mqtt    the other edges: all of the above but rpc and ingest/jobs
   client         uwbctl and the gateway library: core, util, wire, generated
-  client/sim     the simulator: client, core, util, generated
+  client/sim     the simulator: client, core, util, wire, generated
   server/*.cc    main and the assembled server (uwb_server.h): anything but tests/; tests/:
                  anything.
 KNOWN lists exceptions still to go; an include in KNOWN that is gone fails too, so the list only
@@ -47,7 +47,7 @@ ALLOWED = {
     "server/http": EDGES,
     "server/mqtt": EDGES,
     "client": BASE | {"server/wire", "generated"},
-    "client/sim": BASE | {"client", "generated"},
+    "client/sim": BASE | {"client", "server/wire", "generated"},
 }
 
 KNOWN = set()

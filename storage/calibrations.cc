@@ -27,7 +27,7 @@ std::vector<std::string> SplitReasons(const std::string& text) {
   return out;
 }
 
-absl::StatusOr<CalibrationJob> ReadJob(Connection& db, int64_t job_id) {
+absl::StatusOr<calibration::CalibrationJob> ReadJob(Connection& db, int64_t job_id) {
   STORAGE_ASSIGN_OR_RETURN(
       Statement * stmt,
       db.Prepare(
@@ -36,11 +36,11 @@ absl::StatusOr<CalibrationJob> ReadJob(Connection& db, int64_t job_id) {
   stmt->Bind(1, job_id);
   STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("read calibration job"));
   if (!row) return absl::NotFoundError(absl::StrCat("calibration job ", job_id, " does not exist"));
-  CalibrationJob job;
+  calibration::CalibrationJob job;
   job.id = stmt->Int(0);
-  job.method = stmt->Text(1);
+  STORAGE_ASSIGN_OR_RETURN(job.method, calibration::ParseMethod(stmt->Text(1)));
   job.parameters = stmt->Text(2);
-  STORAGE_ASSIGN_OR_RETURN(job.status, ParseJobStatus(stmt->Text(3)));
+  STORAGE_ASSIGN_OR_RETURN(job.status, calibration::ParseJobStatus(stmt->Text(3)));
   job.progress = stmt->Double(4);
   job.error = stmt->Text(5);
   job.created_ns = stmt->Int(6);
@@ -52,11 +52,13 @@ absl::StatusOr<CalibrationJob> ReadJob(Connection& db, int64_t job_id) {
   return job;
 }
 
-bool TransitionAllowed(JobStatus from, JobStatus to) {
-  if (from == JobStatus::kQueued) {
-    return to == JobStatus::kRunning || to == JobStatus::kFailed || to == JobStatus::kCancelled;
+bool TransitionAllowed(calibration::JobStatus from, calibration::JobStatus to) {
+  if (from == calibration::JobStatus::kQueued) {
+    return to == calibration::JobStatus::kRunning || to == calibration::JobStatus::kFailed ||
+           to == calibration::JobStatus::kCancelled;
   }
-  if (from == JobStatus::kRunning) return to == JobStatus::kFailed || to == JobStatus::kCancelled;
+  if (from == calibration::JobStatus::kRunning)
+    return to == calibration::JobStatus::kFailed || to == calibration::JobStatus::kCancelled;
   return false;
 }
 
@@ -120,9 +122,9 @@ double OptionalNumber(const Statement& row, int column) {
 
 }  // namespace
 
-absl::StatusOr<CalibrationJob> CalibrationStore::CreateJob(calibration::Method method,
-                                                           const std::string& parameters) {
-  CalibrationJob job;
+absl::StatusOr<calibration::CalibrationJob> CalibrationStore::CreateJob(
+    calibration::Method method, const std::string& parameters) {
+  calibration::CalibrationJob job;
   STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
     STORAGE_ASSIGN_OR_RETURN(
         Statement * stmt,
@@ -138,31 +140,34 @@ absl::StatusOr<CalibrationJob> CalibrationStore::CreateJob(calibration::Method m
   return job;
 }
 
-absl::StatusOr<CalibrationJob> CalibrationStore::SetStatus(int64_t job_id, JobStatus status,
-                                                           const std::string& error) {
-  if (status == JobStatus::kFailed && error.empty()) {
+absl::StatusOr<calibration::CalibrationJob> CalibrationStore::SetStatus(
+    int64_t job_id, calibration::JobStatus status, const std::string& error) {
+  if (status == calibration::JobStatus::kFailed && error.empty()) {
     return absl::InvalidArgumentError(
         absl::StrCat("job ", job_id, ": status failed needs an error message"));
   }
-  CalibrationJob job;
+  calibration::CalibrationJob job;
   STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(CalibrationJob current, ReadJob(w.db, job_id));
+    STORAGE_ASSIGN_OR_RETURN(calibration::CalibrationJob current, ReadJob(w.db, job_id));
     if (!TransitionAllowed(current.status, status)) {
       return absl::FailedPreconditionError(absl::StrCat(
-          "calibration job ", job_id, " cannot go from ", JobStatusName(current.status), " to ",
-          JobStatusName(status),
-          status == JobStatus::kSucceeded ? " (a job succeeds through Complete with its result)"
-                                          : ""));
+          "calibration job ", job_id, " cannot go from ",
+          calibration::JobStatusName(current.status), " to ", calibration::JobStatusName(status),
+          status == calibration::JobStatus::kSucceeded
+              ? " (a job succeeds through Complete with its result)"
+              : ""));
     }
     STORAGE_ASSIGN_OR_RETURN(
         Statement * stmt,
         w.db.Prepare("UPDATE calibration_jobs SET status = ?2, error = ?3, "
                      "started_ns = coalesce(started_ns, ?4), finished_ns = ?5 WHERE id = ?1"));
     stmt->Bind(1, job_id);
-    stmt->Bind(2, JobStatusName(status));
+    stmt->Bind(2, calibration::JobStatusName(status));
     stmt->Bind(3, error);
-    stmt->Bind(4, status == JobStatus::kRunning ? std::optional<int64_t>(w.now_ns) : std::nullopt);
-    stmt->Bind(5, IsTerminal(status) ? std::optional<int64_t>(w.now_ns) : std::nullopt);
+    stmt->Bind(4, status == calibration::JobStatus::kRunning ? std::optional<int64_t>(w.now_ns)
+                                                             : std::nullopt);
+    stmt->Bind(5,
+               calibration::IsTerminal(status) ? std::optional<int64_t>(w.now_ns) : std::nullopt);
     STORAGE_RETURN_IF_ERROR(stmt->Run("update calibration job"));
     STORAGE_ASSIGN_OR_RETURN(job, ReadJob(w.db, job_id));
     return absl::OkStatus();
@@ -176,10 +181,10 @@ absl::Status CalibrationStore::SetProgress(int64_t job_id, double progress) {
                                                    " is not accepted; expected [0, 1]"));
   }
   return context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(CalibrationJob current, ReadJob(w.db, job_id));
-    if (current.status != JobStatus::kRunning) {
+    STORAGE_ASSIGN_OR_RETURN(calibration::CalibrationJob current, ReadJob(w.db, job_id));
+    if (current.status != calibration::JobStatus::kRunning) {
       return absl::FailedPreconditionError(absl::StrCat("calibration job ", job_id, " is ",
-                                                        JobStatusName(current.status),
+                                                        calibration::JobStatusName(current.status),
                                                         "; only a running job reports progress"));
     }
     STORAGE_ASSIGN_OR_RETURN(
@@ -190,15 +195,15 @@ absl::Status CalibrationStore::SetProgress(int64_t job_id, double progress) {
   });
 }
 
-absl::StatusOr<CalibrationJob> CalibrationStore::Complete(
+absl::StatusOr<calibration::CalibrationJob> CalibrationStore::Complete(
     int64_t job_id, const calibration::CalibrationResult& result) {
   STORAGE_RETURN_IF_ERROR(ValidateResult(job_id, result));
-  CalibrationJob job;
+  calibration::CalibrationJob job;
   STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(CalibrationJob current, ReadJob(w.db, job_id));
-    if (current.status != JobStatus::kRunning) {
+    STORAGE_ASSIGN_OR_RETURN(calibration::CalibrationJob current, ReadJob(w.db, job_id));
+    if (current.status != calibration::JobStatus::kRunning) {
       return absl::FailedPreconditionError(absl::StrCat("calibration job ", job_id, " is ",
-                                                        JobStatusName(current.status),
+                                                        calibration::JobStatusName(current.status),
                                                         "; only a running job can complete"));
     }
     STORAGE_ASSIGN_OR_RETURN(
@@ -272,14 +277,15 @@ absl::StatusOr<CalibrationJob> CalibrationStore::Complete(
   return job;
 }
 
-absl::StatusOr<CalibrationJob> CalibrationStore::GetJob(int64_t job_id) {
+absl::StatusOr<calibration::CalibrationJob> CalibrationStore::GetJob(int64_t job_id) {
   return internal::WithReadSnapshot(*context_->readers,
                                     [&](Connection& db) { return ReadJob(db, job_id); });
 }
 
-absl::StatusOr<std::vector<CalibrationJob>> CalibrationStore::ListJobs(int limit) {
+absl::StatusOr<std::vector<calibration::CalibrationJob>> CalibrationStore::ListJobs(int limit) {
   return internal::WithReadSnapshot(
-      *context_->readers, [&](Connection& db) -> absl::StatusOr<std::vector<CalibrationJob>> {
+      *context_->readers,
+      [&](Connection& db) -> absl::StatusOr<std::vector<calibration::CalibrationJob>> {
         STORAGE_ASSIGN_OR_RETURN(
             Statement * ids,
             db.Prepare("SELECT id FROM calibration_jobs ORDER BY id DESC LIMIT ?1"));
@@ -290,9 +296,9 @@ absl::StatusOr<std::vector<CalibrationJob>> CalibrationStore::ListJobs(int limit
           if (!row) break;
           job_ids.push_back(ids->Int(0));
         }
-        std::vector<CalibrationJob> jobs;
+        std::vector<calibration::CalibrationJob> jobs;
         for (int64_t id : job_ids) {
-          STORAGE_ASSIGN_OR_RETURN(CalibrationJob job, ReadJob(db, id));
+          STORAGE_ASSIGN_OR_RETURN(calibration::CalibrationJob job, ReadJob(db, id));
           jobs.push_back(std::move(job));
         }
         return jobs;
@@ -302,13 +308,13 @@ absl::StatusOr<std::vector<CalibrationJob>> CalibrationStore::ListJobs(int limit
 absl::StatusOr<calibration::CalibrationResult> CalibrationStore::GetResult(int64_t job_id) {
   return internal::WithReadSnapshot(
       *context_->readers, [&](Connection& db) -> absl::StatusOr<calibration::CalibrationResult> {
-        STORAGE_ASSIGN_OR_RETURN(CalibrationJob job, ReadJob(db, job_id));
-        if (job.status != JobStatus::kSucceeded) {
+        STORAGE_ASSIGN_OR_RETURN(calibration::CalibrationJob job, ReadJob(db, job_id));
+        if (job.status != calibration::JobStatus::kSucceeded) {
           return absl::NotFoundError(absl::StrCat("calibration job ", job_id, " has no result (",
-                                                  JobStatusName(job.status), ")"));
+                                                  calibration::JobStatusName(job.status), ")"));
         }
         calibration::CalibrationResult result;
-        STORAGE_ASSIGN_OR_RETURN(result.method, calibration::ParseMethod(job.method));
+        result.method = job.method;
         if (job.verdict.empty()) {
           result.verdict.level = calibration::VerdictLevel::kNotAssessed;
         } else {
@@ -374,10 +380,10 @@ absl::StatusOr<calibration::CalibrationResult> CalibrationStore::GetResult(int64
 
 absl::Status CalibrationStore::SetActive(int64_t job_id) {
   return context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(CalibrationJob job, ReadJob(w.db, job_id));
-    if (job.status != JobStatus::kSucceeded) {
+    STORAGE_ASSIGN_OR_RETURN(calibration::CalibrationJob job, ReadJob(w.db, job_id));
+    if (job.status != calibration::JobStatus::kSucceeded) {
       return absl::FailedPreconditionError(absl::StrCat("calibration job ", job_id, " is ",
-                                                        JobStatusName(job.status),
+                                                        calibration::JobStatusName(job.status),
                                                         "; only a succeeded job can be active"));
     }
     STORAGE_ASSIGN_OR_RETURN(

@@ -11,8 +11,8 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "server/core/calibration/job.h"
 #include "server/core/calibration/result.h"
-#include "server/core/calibration_job.h"
 
 namespace uwb::storage {
 
@@ -30,25 +30,26 @@ class CalibrationStore {
   explicit CalibrationStore(internal::StoreContext* context) : context_(context) {}
 
   // A new job in status queued.
-  absl::StatusOr<CalibrationJob> CreateJob(calibration::Method method,
-                                           const std::string& parameters);
+  absl::StatusOr<calibration::CalibrationJob> CreateJob(calibration::Method method,
+                                                        const std::string& parameters);
   // Moves a job forward: queued -> running | failed | cancelled, running -> failed | cancelled
   // (succeeded only through Complete, so a succeeded job always has a result). Stamps
   // started/finished times; `error` is required for failed. FAILED_PRECONDITION for any other
   // transition (a terminal job never changes), NOT_FOUND for an unknown id.
-  absl::StatusOr<CalibrationJob> SetStatus(int64_t job_id, JobStatus status,
-                                           const std::string& error = "");
+  absl::StatusOr<calibration::CalibrationJob> SetStatus(int64_t job_id,
+                                                        calibration::JobStatus status,
+                                                        const std::string& error = "");
   // Running jobs only; progress in [0, 1].
   absl::Status SetProgress(int64_t job_id, double progress);
   // Stores the result (everything but `method`, which is the job's) and marks the job succeeded
   // in one transaction (job must be running). INVALID_ARGUMENT naming the value for an empty id,
   // a non-finite number or a multi-line verdict reason.
-  absl::StatusOr<CalibrationJob> Complete(int64_t job_id,
-                                          const calibration::CalibrationResult& result);
+  absl::StatusOr<calibration::CalibrationJob> Complete(
+      int64_t job_id, const calibration::CalibrationResult& result);
 
-  absl::StatusOr<CalibrationJob> GetJob(int64_t job_id);  // NOT_FOUND
+  absl::StatusOr<calibration::CalibrationJob> GetJob(int64_t job_id);  // NOT_FOUND
   // Newest first; `limit` <= 0 means all.
-  absl::StatusOr<std::vector<CalibrationJob>> ListJobs(int limit = 0);
+  absl::StatusOr<std::vector<calibration::CalibrationJob>> ListJobs(int limit = 0);
   // NOT_FOUND without a result. Jobs stored before schema 9 have no excluded pairs, counts or
   // robust pair statistics (0 and NaN), and a verdict kNotAssessed before schema 5.
   absl::StatusOr<calibration::CalibrationResult> GetResult(int64_t job_id);

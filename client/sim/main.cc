@@ -21,6 +21,7 @@
 #include "client/sim/scenario.h"
 #include "client/sim/truth_io.h"
 #include "server/util/flags.h"
+#include "server/wire/calibration_convert.h"
 #include "uwb/v1/calibration.pb.h"
 #include "uwb/v1/positioning.pb.h"
 
@@ -387,8 +388,10 @@ absl::Status RunCheckDelays(const std::vector<std::string>& args) {
       ++n;
     }
     if (n == 0) return absl::NotFoundError(absl::StrCat(path, ": no device of the truth"));
-    std::cout << absl::StrFormat("%-8d %-9s %8d %12.3f %14.3f %14.3f\n", job.job_id(), job.method(),
-                                 n, std::sqrt(sum / n), worst, stderr_sum / n);
+    const absl::StatusOr<calibration::Method> method = wire::MethodFromProto(job.method());
+    std::cout << absl::StrFormat("%-8d %-9s %8d %12.3f %14.3f %14.3f\n", job.job_id(),
+                                 method.ok() ? calibration::MethodName(*method) : "-", n,
+                                 std::sqrt(sum / n), worst, stderr_sum / n);
   }
   return absl::OkStatus();
 }

@@ -12,12 +12,12 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "client/calibration_request.h"
 #include "client/cli_time.h"
 #include "client/uwbctl/command.h"
 #include "server/core/calibration/reference.h"
 #include "server/core/calibration/report.h"
 #include "server/wire/calibration_convert.h"
-#include "server/wire/reference_spec.h"
 #include "uwb/v1/calibration.grpc.pb.h"
 
 namespace uwb::uwbctl {
@@ -58,6 +58,28 @@ std::string StatusText(v1::JobStatus s) {
   return client::CliEnumWord(*v1::JobStatus_descriptor()->FindValueByNumber(s));
 }
 
+std::vector<std::string> MethodNames() {
+  std::vector<std::string> names;
+  for (const calibration::MethodInfo& m : calibration::MethodTable()) names.emplace_back(m.name);
+  return names;
+}
+
+// The method's word ("best"), as --method takes it.
+std::string MethodText(v1::CalibrationMethod m) {
+  absl::StatusOr<calibration::Method> method = wire::MethodFromProto(m);
+  return method.ok() ? calibration::MethodName(*method) : "-";
+}
+
+// A pairs file named in --reference, read here: the server (and the engine) read no files.
+absl::StatusOr<std::string> ReadPairsFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in)
+    return absl::NotFoundError(absl::StrCat("--reference: cannot read pairs file '", path, "'"));
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
 absl::Status WriteCsv(const std::string& prefix,
                       const std::vector<calibration::CalibrationResult>& r) {
   for (const auto& [suffix, text] : {std::pair{"-devices.csv", calibration::DeviceCsv(r)},
@@ -82,8 +104,8 @@ absl::Status PrintJob(const Context& c, const v1::CalibrationJob& job) {
     PrintJson(job);
   } else if (job.status() == v1::JOB_STATUS_SUCCEEDED) {
     const std::vector<calibration::CalibrationResult> results = {wire::ReportFromProto(job)};
-    std::cout << absl::StrFormat("calibration job %d (%s)%s\n\n", job.job_id(), job.method(),
-                                 job.active() ? ", active" : "")
+    std::cout << absl::StrFormat("calibration job %d (%s)%s\n\n", job.job_id(),
+                                 MethodText(job.method()), job.active() ? ", active" : "")
               << calibration::FormatDeviceTable(results) << "\n"
               << calibration::FormatPairTable(results)
               << "\nverdict: " << VerdictText(job.verdict()) << "\n";
@@ -93,8 +115,9 @@ absl::Status PrintJob(const Context& c, const v1::CalibrationJob& job) {
     }
     for (const std::string& reason : job.verdict_reasons()) std::cout << "  - " << reason << "\n";
   } else {
-    std::cout << absl::StrFormat("calibration job %d (%s): %s %.0f%%\n", job.job_id(), job.method(),
-                                 StatusText(job.status()), job.progress_percent());
+    std::cout << absl::StrFormat("calibration job %d (%s): %s %.0f%%\n", job.job_id(),
+                                 MethodText(job.method()), StatusText(job.status()),
+                                 job.progress_percent());
   }
   if (!c.flags->String("csv").empty() && job.status() == v1::JOB_STATUS_SUCCEEDED) {
     if (auto s = WriteCsv(c.flags->String("csv"), {wire::ReportFromProto(job)}); !s.ok()) return s;
@@ -109,48 +132,23 @@ absl::Status PrintJob(const Context& c, const v1::CalibrationJob& job) {
   return absl::OkStatus();
 }
 
-// Splits --reference into what the server resolves and pairs: files, read here.
-absl::Status FillReference(const std::string& spec, v1::StartCalibrationRequest& request) {
-  if (absl::Status s = wire::CheckReferenceSpec(spec, true); !s.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat("--", s.message()));
-  }
-  std::vector<std::string> server_parts;
-  for (const std::string& part : SplitList(spec)) {
-    if (part.rfind("pairs:", 0) != 0) {
-      server_parts.push_back(part);
-      continue;
-    }
-    const std::string path = part.substr(6);
-    std::ifstream in(path, std::ios::binary);
-    if (!in) {
-      return absl::NotFoundError(absl::StrCat("--reference: cannot read pairs file '", path, "'"));
-    }
-    std::ostringstream text;
-    text << in.rdbuf();
-    calibration::Reference pairs;
-    if (auto s = pairs.AddPairsCsv(text.str(), path); !s.ok()) return s;
-    for (const auto& [ids, distance] : pairs.pairs()) {
-      v1::PairDistance* p = request.add_pairs();
-      p->set_a(ids.first);
-      p->set_b(ids.second);
-      p->set_distance_m(distance);
-    }
-  }
-  request.set_reference(absl::StrJoin(server_parts, ","));
-  return absl::OkStatus();
-}
-
 absl::Status Calibrate(const Context& c) {
   v1::StartCalibrationRequest request;
-  request.set_method(c.flags->String("method"));
-  if (request.method().empty()) {
-    return absl::InvalidArgumentError("--method is required: none, rough, official, paper or best");
+  if (c.flags->String("method").empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--method is required: ", calibration::MethodNameList()));
   }
   if (c.flags->String("reference").empty()) {
     return absl::InvalidArgumentError(
         "--reference is required: jig:<metres>, surveyed and/or pairs:<file.csv>");
   }
-  if (auto s = FillReference(c.flags->String("reference"), request); !s.ok()) return s;
+  absl::StatusOr<v1::StartCalibrationRequest> words = client::CalibrationRequestFromWords(
+      c.flags->String("method"), c.flags->String("reference"), ReadPairsFile);
+  if (!words.ok()) {
+    if (words.status().code() != absl::StatusCode::kInvalidArgument) return words.status();
+    return absl::InvalidArgumentError(absl::StrCat("--", words.status().message()));
+  }
+  request = *std::move(words);
   for (const std::string& d : SplitList(c.flags->String("devices"))) {
     request.add_devices(d);
   }
@@ -174,7 +172,7 @@ absl::Status Calibrate(const Context& c) {
     if (c.json) {
       PrintJson(job);
     } else {
-      std::cout << "started calibration job " << job.job_id() << " (" << job.method()
+      std::cout << "started calibration job " << job.job_id() << " (" << MethodText(job.method())
                 << "); follow it with `uwbctl calibration show " << job.job_id() << "`\n";
     }
     return absl::OkStatus();
@@ -238,10 +236,10 @@ absl::Status List(const Context& c) {
     const std::string note = !j.error().empty()             ? j.error()
                              : j.verdict_reasons_size() > 0 ? j.verdict_reasons(0)
                                                             : "";
-    std::cout << absl::StrFormat("%6d %-9s %-10s %4.0f%% %-6s %-8s %-24s %s\n", j.job_id(),
-                                 j.method(), StatusText(j.status()), j.progress_percent(),
-                                 j.active() ? "yes" : "", VerdictText(j.verdict()),
-                                 client::FormatTimeNs(j.created_ns()), note);
+    std::cout << absl::StrFormat(
+        "%6d %-9s %-10s %4.0f%% %-6s %-8s %-24s %s\n", j.job_id(), MethodText(j.method()),
+        StatusText(j.status()), j.progress_percent(), j.active() ? "yes" : "",
+        VerdictText(j.verdict()), client::FormatTimeNs(j.created_ns()), note);
   }
   return absl::OkStatus();
 }
@@ -350,9 +348,9 @@ std::vector<Command> CalibrationCommands() {
   return {
       {"calibrate",
        "--method M --reference R [--devices A,B,...] [--from T|--since D] [--to T] [--wait]",
-       "start a fleet calibration job (M: none|rough|official|paper|best; R: jig:<m>, surveyed, "
-       "pairs:<file.csv>, comma-separated)",
-       {{"method", "", "none, rough, official, paper or best"},
+       absl::StrCat("start a fleet calibration job (M: ", absl::StrJoin(MethodNames(), "|"),
+                    "; R: jig:<m>, surveyed, pairs:<file.csv>, comma-separated)"),
+       {{"method", "", calibration::MethodNameList()},
         {"reference", "", "jig:<metres>, surveyed, pairs:<file.csv> (a,b,distance_m); mixable"},
         {"devices", "", "comma-separated devices to solve (default: all referenced)"},
         {"min-samples", "20", "pairs with fewer samples are excluded"},

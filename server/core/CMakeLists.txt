@@ -2,7 +2,6 @@
 # No gRPC, protobuf or SQLite types here.
 add_library(uwb_core
   antenna_delay.cc
-  calibration_job.cc
   csv.cc
   ds_twr.cc
   fleet.cc

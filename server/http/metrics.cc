@@ -183,7 +183,7 @@ void ZoneMetrics(MetricsText& m, const zones::ZoneMonitor& monitor, storage::Sto
 }
 
 void JobMetrics(MetricsText& m, storage::Store& store) {
-  absl::StatusOr<std::vector<CalibrationJob>> jobs = store.calibrations().ListJobs();
+  absl::StatusOr<std::vector<calibration::CalibrationJob>> jobs = store.calibrations().ListJobs();
   if (!jobs.ok()) {
     Log(LogLevel::kWarning, "http.metrics_jobs_failed",
         {{"error", std::string(jobs.status().message())}});
@@ -195,8 +195,8 @@ void JobMetrics(MetricsText& m, storage::Store& store) {
     double sum_s = 0;
   };
   std::map<std::string, Durations> durations;
-  for (const CalibrationJob& job : *jobs) {
-    const std::string status = JobStatusName(job.status);
+  for (const calibration::CalibrationJob& job : *jobs) {
+    const std::string status = calibration::JobStatusName(job.status);
     ++by_status[status];
     if (!job.started_ns || !job.finished_ns) continue;
     const double seconds = static_cast<double>(*job.finished_ns - *job.started_ns) * 1e-9;

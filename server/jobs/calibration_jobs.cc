@@ -37,11 +37,11 @@ CalibrationJobs::CalibrationJobs(storage::Store& store, JobsOptions options)
     : store_(store), options_(options) {
   // A job that was queued or running when the last process stopped will never finish.
   if (auto jobs = store_.calibrations().ListJobs(); jobs.ok()) {
-    for (const CalibrationJob& job : *jobs) {
-      if (IsTerminal(job.status)) continue;
+    for (const calibration::CalibrationJob& job : *jobs) {
+      if (calibration::IsTerminal(job.status)) continue;
       LogIfNotStored(store_.calibrations().SetStatus(
-                         job.id, JobStatus::kFailed,
-                         JobError(absl::AbortedError(
+                         job.id, calibration::JobStatus::kFailed,
+                         calibration::JobError(absl::AbortedError(
                              "the server stopped before the job finished; start it again"))),
                      job.id, "failed after a restart");
     }
@@ -60,15 +60,15 @@ CalibrationJobs::~CalibrationJobs() {
   }
   for (std::thread& t : workers_) t.join();
   for (const Pending& p : queue_) {
-    LogIfNotStored(store_.calibrations().SetStatus(p.job_id, JobStatus::kCancelled), p.job_id,
-                   "cancelled at shutdown");
+    LogIfNotStored(store_.calibrations().SetStatus(p.job_id, calibration::JobStatus::kCancelled),
+                   p.job_id, "cancelled at shutdown");
   }
 }
 
 absl::StatusOr<calibration::Reference> CalibrationJobs::BuildReference(
     const CalibrationRequest& request) {
   calibration::DevicePositions positions;
-  if (request.reference.find("surveyed") != std::string::npos) {
+  if (request.reference.surveyed) {
     absl::StatusOr<calibration::DevicePositions> registered = RegisteredPositions(store_);
     if (!registered.ok()) return registered.status();
     if (registered->size() < 2) {
@@ -79,40 +79,11 @@ absl::StatusOr<calibration::Reference> CalibrationJobs::BuildReference(
     }
     positions = std::move(*registered);
   }
-  if (request.reference.find("pairs:") != std::string::npos) {
-    return absl::InvalidArgumentError(
-        "reference: 'pairs:FILE' is read by the client (uwbctl sends the distances in `pairs`); "
-        "the server accepts jig:<metres> and surveyed");
-  }
-  calibration::Reference reference;
-  if (!request.reference.empty()) {
-    absl::StatusOr<calibration::Reference> parsed =
-        calibration::Reference::Parse(request.reference, positions);
-    if (!parsed.ok()) return parsed.status();
-    reference = std::move(*parsed);
-  }
-  for (const PairDistance& p : request.pairs) {
-    for (const std::string* id : {&p.a, &p.b}) {
-      if (auto problem = DeviceIdProblem(*id)) {
-        return absl::InvalidArgumentError(absl::StrCat("pairs: device ", *problem));
-      }
-    }
-    if (!std::isfinite(p.distance_m) || p.distance_m <= 0 || p.distance_m > 10000) {
-      return absl::InvalidArgumentError(absl::StrCat("pairs: ", p.a, "-", p.b,
-                                                     " distance_m = ", p.distance_m,
-                                                     " is not accepted; expected (0, 10000] m"));
-    }
-    reference.SetPair(p.a, p.b, p.distance_m);
-  }
-  if (reference.empty()) {
-    return absl::InvalidArgumentError(
-        "reference: give jig:<metres>, surveyed, or explicit pairs (a,b,distance_m)");
-  }
-  return reference;
+  return calibration::Reference::From(request.reference, positions);
 }
 
-absl::StatusOr<CalibrationJob> CalibrationJobs::Start(const CalibrationRequest& request,
-                                                      const std::string& parameters) {
+absl::StatusOr<calibration::CalibrationJob> CalibrationJobs::Start(
+    const CalibrationRequest& request, const std::string& parameters) {
   if (request.min_samples_per_pair < 1) {
     return absl::InvalidArgumentError(
         absl::StrCat("min_samples_per_pair = ", request.min_samples_per_pair,
@@ -137,7 +108,8 @@ absl::StatusOr<CalibrationJob> CalibrationJobs::Start(const CalibrationRequest& 
   }
   absl::StatusOr<calibration::Reference> reference = BuildReference(request);
   if (!reference.ok()) return reference.status();
-  absl::StatusOr<CalibrationJob> job = store_.calibrations().CreateJob(request.method, parameters);
+  absl::StatusOr<calibration::CalibrationJob> job =
+      store_.calibrations().CreateJob(request.method, parameters);
   if (!job.ok()) return job.status();
   std::lock_guard lock(mu_);
   cancel_flags_[job->id] = std::make_shared<std::atomic<bool>>(false);
@@ -145,14 +117,13 @@ absl::StatusOr<CalibrationJob> CalibrationJobs::Start(const CalibrationRequest& 
   cv_.notify_one();
   Log(LogLevel::kInfo, "calibration.queued",
       {{"job", job->id},
-       {"method", job->method},
-       {"reference", request.reference},  // as given ("surveyed", "jig:2")
-       {"explicit_pairs", static_cast<int64_t>(request.pairs.size())},
+       {"method", calibration::MethodName(job->method)},
+       {"reference", calibration::DescribeSources(request.reference)},
        {"resolved", reference->Describe()}});
   return job;
 }
 
-absl::StatusOr<CalibrationJob> CalibrationJobs::Cancel(int64_t job_id) {
+absl::StatusOr<calibration::CalibrationJob> CalibrationJobs::Cancel(int64_t job_id) {
   {
     std::lock_guard lock(mu_);
     auto it = cancel_flags_.find(job_id);
@@ -161,14 +132,14 @@ absl::StatusOr<CalibrationJob> CalibrationJobs::Cancel(int64_t job_id) {
       if (p->job_id != job_id) continue;
       queue_.erase(p);
       cancel_flags_.erase(job_id);
-      return store_.calibrations().SetStatus(job_id, JobStatus::kCancelled);
+      return store_.calibrations().SetStatus(job_id, calibration::JobStatus::kCancelled);
     }
     if (it != cancel_flags_.end()) return store_.calibrations().GetJob(job_id);  // running
   }
-  absl::StatusOr<CalibrationJob> job = store_.calibrations().GetJob(job_id);
+  absl::StatusOr<calibration::CalibrationJob> job = store_.calibrations().GetJob(job_id);
   if (!job.ok()) return job.status();
-  return absl::FailedPreconditionError(
-      absl::StrCat("job ", job_id, " already ", JobStatusName(job->status), "; nothing to cancel"));
+  return absl::FailedPreconditionError(absl::StrCat(
+      "job ", job_id, " already ", calibration::JobStatusName(job->status), "; nothing to cancel"));
 }
 
 void CalibrationJobs::WorkLoop() {
@@ -242,7 +213,7 @@ void CalibrationJobs::Run(Pending& job) {
     cancel = cancel_flags_[job.job_id];
   }
   const auto started = std::chrono::steady_clock::now();
-  if (auto running = store_.calibrations().SetStatus(job.job_id, JobStatus::kRunning);
+  if (auto running = store_.calibrations().SetStatus(job.job_id, calibration::JobStatus::kRunning);
       !running.ok()) {
     // Cancelled while queued (the job is final already: expected), or the store failed.
     if (running.status().code() == absl::StatusCode::kFailedPrecondition) {
@@ -255,9 +226,10 @@ void CalibrationJobs::Run(Pending& job) {
   }
   auto finish = [&](const absl::Status& status) {
     const bool cancelled = status.code() == absl::StatusCode::kCancelled;
-    LogIfNotStored(store_.calibrations().SetStatus(
-                       job.job_id, cancelled ? JobStatus::kCancelled : JobStatus::kFailed,
-                       cancelled ? "" : JobError(status)),
+    LogIfNotStored(store_.calibrations().SetStatus(job.job_id,
+                                                   cancelled ? calibration::JobStatus::kCancelled
+                                                             : calibration::JobStatus::kFailed,
+                                                   cancelled ? "" : calibration::JobError(status)),
                    job.job_id, cancelled ? "cancelled" : "failed");
     Log(cancelled ? LogLevel::kInfo : LogLevel::kWarning, "calibration.ended",
         {{"job", job.job_id},
@@ -292,7 +264,8 @@ void CalibrationJobs::Run(Pending& job) {
   absl::StatusOr<calibration::CalibrationResult> result =
       calibration::Calibrate(*dataset, job.request.method, options);
   if (!result.ok()) return finish(result.status());
-  absl::StatusOr<CalibrationJob> done = store_.calibrations().Complete(job.job_id, *result);
+  absl::StatusOr<calibration::CalibrationJob> done =
+      store_.calibrations().Complete(job.job_id, *result);
   if (!done.ok()) return finish(done.status());
   const auto seconds = [](auto d) { return std::chrono::duration<double>(d).count(); };
   Log(LogLevel::kInfo, "calibration.succeeded",

@@ -18,20 +18,15 @@
 
 #include "absl/status/statusor.h"
 #include "server/core/calibration/calibration.h"
+#include "server/core/calibration/reference.h"
 #include "server/jobs/dataset_feed.h"
 #include "storage/store.h"
 
 namespace uwb::jobs {
 
-struct PairDistance {
-  std::string a, b;
-  double distance_m = 0;
-};
-
 struct CalibrationRequest {
   calibration::Method method = calibration::Method::kBest;
-  std::string reference;            // "jig:<m>", "surveyed", or both comma-separated; may be empty
-  std::vector<PairDistance> pairs;  // explicit references
+  calibration::ReferenceSources reference;
   SampleSelection selection;
   int64_t min_samples_per_pair = 20;
   uint64_t seed = 1;
@@ -49,10 +44,10 @@ class CalibrationJobs {
 
   // Checks the request (INVALID_ARGUMENT / FAILED_PRECONDITION for what can be known without
   // reading samples) and queues it. `parameters` is stored with the job as given.
-  absl::StatusOr<CalibrationJob> Start(const CalibrationRequest& request,
-                                       const std::string& parameters);
+  absl::StatusOr<calibration::CalibrationJob> Start(const CalibrationRequest& request,
+                                                    const std::string& parameters);
   // Queued or running -> cancelled. FAILED_PRECONDITION once finished.
-  absl::StatusOr<CalibrationJob> Cancel(int64_t job_id);
+  absl::StatusOr<calibration::CalibrationJob> Cancel(int64_t job_id);
 
  private:
   struct Pending {

@@ -67,7 +67,7 @@ v1::MqttTagLocation LocationMessage(const std::string& site, const PositionFix& 
 
 v1::MqttActiveCalibration CalibrationMessage(
     const std::string& site, const std::optional<storage::ActiveCalibration>& active,
-    const CalibrationJob* job, int devices) {
+    const calibration::CalibrationJob* job, int devices) {
   v1::MqttActiveCalibration m;
   m.set_site(site);
   if (!active.has_value()) return m;
@@ -75,7 +75,7 @@ v1::MqttActiveCalibration CalibrationMessage(
   *m.mutable_activated_time() = TimeUtil::NanosecondsToTimestamp(active->activated_ns);
   m.set_activated_unix_ns(active->activated_ns);
   if (job != nullptr) {
-    m.set_method(job->method);
+    m.set_method(calibration::MethodName(job->method));
     m.set_verdict(job->verdict);
   }
   m.set_devices(devices);

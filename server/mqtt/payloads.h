@@ -24,6 +24,6 @@ v1::MqttTagLocation LocationMessage(const std::string& site, const PositionFix& 
 // known.
 v1::MqttActiveCalibration CalibrationMessage(
     const std::string& site, const std::optional<storage::ActiveCalibration>& active,
-    const CalibrationJob* job, int devices);
+    const calibration::CalibrationJob* job, int devices);
 
 }  // namespace uwb::mqtt

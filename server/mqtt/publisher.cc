@@ -215,7 +215,7 @@ void MqttPublisher::PollCalibration() {
   if (job_id == last_job_id_ && activated_ns == last_activated_ns_) return;
   last_job_id_ = job_id;
   last_activated_ns_ = activated_ns;
-  std::optional<CalibrationJob> job;
+  std::optional<calibration::CalibrationJob> job;
   int devices = 0;
   if (job_id != 0) {
     if (auto j = store_.calibrations().GetJob(job_id); j.ok()) job = *j;

@@ -1,25 +1,18 @@
 #include "server/rpc/calibration_request.h"
 
 #include "absl/strings/str_cat.h"
-#include "server/wire/reference_spec.h"
+#include "server/wire/calibration_convert.h"
 
 namespace uwb::rpc {
 
 absl::StatusOr<jobs::CalibrationRequest> RequestFromProto(const v1::StartCalibrationRequest& p) {
   jobs::CalibrationRequest r;
-  absl::StatusOr<calibration::Method> method = calibration::ParseMethod(p.method());
-  if (!method.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "method: '", p.method(), "' is not accepted; use none, rough, official, paper or best"));
-  }
+  absl::StatusOr<calibration::Method> method = wire::MethodFromProto(p.method());
+  if (!method.ok()) return method.status();
   r.method = *method;
-  // Checked here, before a job exists: 'jig:0x10' or 'jig:2,jig:3' must not run as something
-  // else. pairs:FILE passes, for BuildReference's reason (the client reads those files).
-  if (!p.reference().empty()) {
-    if (absl::Status s = wire::CheckReferenceSpec(p.reference(), true); !s.ok()) return s;
-  }
-  r.reference = p.reference();
-  for (const v1::PairDistance& d : p.pairs()) r.pairs.push_back({d.a(), d.b(), d.distance_m()});
+  // Checked here, before a job exists: a bad distance or pair must not run as something else.
+  r.reference = wire::ReferenceFromProto(p.reference());
+  if (absl::Status s = calibration::ValidateReferenceSources(r.reference); !s.ok()) return s;
   r.selection.devices.assign(p.devices().begin(), p.devices().end());
   if (p.from_ns() != 0) r.selection.from_ns = p.from_ns();
   if (p.to_ns() != 0) r.selection.to_ns = p.to_ns();

@@ -18,7 +18,7 @@ namespace {}  // namespace
 
 absl::Status CalibrationService::DescribeJob(int64_t job_id, bool with_report,
                                              v1::CalibrationJob* out) {
-  absl::StatusOr<CalibrationJob> job = store_.calibrations().GetJob(job_id);
+  absl::StatusOr<calibration::CalibrationJob> job = store_.calibrations().GetJob(job_id);
   if (!job.ok()) return job.status();
   out->Clear();
   wire::JobToProto(*job, out);
@@ -26,7 +26,7 @@ absl::Status CalibrationService::DescribeJob(int64_t job_id, bool with_report,
       store_.calibrations().GetActive();
   if (!active.ok()) return active.status();
   out->set_active(active->has_value() && (*active)->job_id == job_id);
-  if (with_report && job->status == JobStatus::kSucceeded) {
+  if (with_report && job->status == calibration::JobStatus::kSucceeded) {
     absl::StatusOr<calibration::CalibrationResult> result = store_.calibrations().GetResult(job_id);
     if (!result.ok()) return result.status();
     wire::ReportToProto(*result, out->mutable_report());
@@ -50,7 +50,7 @@ grpc::Status CalibrationService::StartCalibration(grpc::ServerContext* context,
     Log(LogLevel::kWarning, "calibration.parameters_unprintable",
         {{"by", who->name}, {"error", std::string(printed.message())}});
   }
-  absl::StatusOr<CalibrationJob> job = jobs_.Start(*parsed, parameters);
+  absl::StatusOr<calibration::CalibrationJob> job = jobs_.Start(*parsed, parameters);
   if (!job.ok()) return wire::ToGrpcStatus(job.status());
   Log(LogLevel::kInfo, "calibration.started", {{"job", job->id}, {"by", who->name}});
   wire::JobToProto(*job, response);
@@ -68,13 +68,13 @@ grpc::Status CalibrationService::ListJobs(grpc::ServerContext* context,
                                           const v1::ListJobsRequest* request,
                                           v1::ListJobsResponse* response) {
   if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
-  absl::StatusOr<std::vector<CalibrationJob>> jobs =
+  absl::StatusOr<std::vector<calibration::CalibrationJob>> jobs =
       store_.calibrations().ListJobs(request->limit());
   if (!jobs.ok()) return wire::ToGrpcStatus(jobs.status());
   absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
       store_.calibrations().GetActive();
   if (!active.ok()) return wire::ToGrpcStatus(active.status());
-  for (const CalibrationJob& job : *jobs) {
+  for (const calibration::CalibrationJob& job : *jobs) {
     v1::CalibrationJob* out = response->add_jobs();
     wire::JobToProto(job, out);
     out->set_active(active->has_value() && (*active)->job_id == job.id);
@@ -119,7 +119,7 @@ grpc::Status CalibrationService::CancelJob(grpc::ServerContext* context,
                                            v1::CalibrationJob* response) {
   absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return wire::ToGrpcStatus(who.status());
-  absl::StatusOr<CalibrationJob> job = jobs_.Cancel(request->job_id());
+  absl::StatusOr<calibration::CalibrationJob> job = jobs_.Cancel(request->job_id());
   if (!job.ok()) return wire::ToGrpcStatus(job.status());
   Log(LogLevel::kInfo, "calibration.cancel", {{"job", job->id}, {"by", who->name}});
   wire::JobToProto(*job, response);
@@ -131,7 +131,7 @@ grpc::Status CalibrationService::ActivateCalibration(grpc::ServerContext* contex
                                                      v1::ActivateCalibrationResponse* response) {
   absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return wire::ToGrpcStatus(who.status());
-  absl::StatusOr<CalibrationJob> job = store_.calibrations().GetJob(request->job_id());
+  absl::StatusOr<calibration::CalibrationJob> job = store_.calibrations().GetJob(request->job_id());
   if (!job.ok()) return wire::ToGrpcStatus(job.status());
   if (job->verdict == "bad") {
     if (!request->force()) {

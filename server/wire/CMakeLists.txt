@@ -5,7 +5,6 @@ add_library(uwb_wire
   calibration_convert.cc
   fleet_convert.cc
   position_convert.cc
-  reference_spec.cc
   sample_convert.cc
   status.cc
   zone_convert.cc

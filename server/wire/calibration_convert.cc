@@ -2,24 +2,28 @@
 
 #include <cmath>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/strip.h"
 #include "server/core/antenna_delay.h"
-#include "server/wire/reference_spec.h"
 
 namespace uwb::wire {
 namespace {
 
-v1::JobStatus StatusToProto(JobStatus s) {
+constexpr char kMethodPrefix[] = "CALIBRATION_METHOD_";
+
+v1::JobStatus StatusToProto(calibration::JobStatus s) {
   switch (s) {
-    case JobStatus::kQueued:
+    case calibration::JobStatus::kQueued:
       return v1::JOB_STATUS_QUEUED;
-    case JobStatus::kRunning:
+    case calibration::JobStatus::kRunning:
       return v1::JOB_STATUS_RUNNING;
-    case JobStatus::kSucceeded:
+    case calibration::JobStatus::kSucceeded:
       return v1::JOB_STATUS_SUCCEEDED;
-    case JobStatus::kFailed:
+    case calibration::JobStatus::kFailed:
       return v1::JOB_STATUS_FAILED;
-    case JobStatus::kCancelled:
+    case calibration::JobStatus::kCancelled:
       return v1::JOB_STATUS_CANCELLED;
   }
   return v1::JOB_STATUS_UNSPECIFIED;
@@ -27,14 +31,60 @@ v1::JobStatus StatusToProto(JobStatus s) {
 
 }  // namespace
 
-void JobToProto(const CalibrationJob& job, v1::CalibrationJob* out) {
+v1::CalibrationMethod MethodToProto(calibration::Method method) {
+  const google::protobuf::EnumValueDescriptor* value =
+      v1::CalibrationMethod_descriptor()->FindValueByName(
+          absl::StrCat(kMethodPrefix, absl::AsciiStrToUpper(calibration::MethodName(method))));
+  return value == nullptr ? v1::CALIBRATION_METHOD_UNSPECIFIED
+                          : static_cast<v1::CalibrationMethod>(value->number());
+}
+
+absl::StatusOr<calibration::Method> MethodFromProto(v1::CalibrationMethod method) {
+  const google::protobuf::EnumValueDescriptor* value =
+      v1::CalibrationMethod_descriptor()->FindValueByNumber(method);
+  if (value != nullptr && method != v1::CALIBRATION_METHOD_UNSPECIFIED) {
+    absl::StatusOr<calibration::Method> parsed = calibration::ParseMethod(
+        absl::AsciiStrToLower(absl::StripPrefix(value->name(), kMethodPrefix)));
+    if (parsed.ok()) return parsed;
+  }
+  std::vector<std::string> accepted;
+  for (const calibration::MethodInfo& info : calibration::MethodTable()) {
+    accepted.push_back(absl::StrCat(kMethodPrefix, absl::AsciiStrToUpper(info.name)));
+  }
+  return absl::InvalidArgumentError(
+      absl::StrCat("method = ", value == nullptr ? std::to_string(method) : value->name(),
+                   " is not accepted; expected one of ", absl::StrJoin(accepted, ", ")));
+}
+
+calibration::ReferenceSources ReferenceFromProto(const v1::Reference& proto) {
+  calibration::ReferenceSources sources;
+  if (proto.has_jig_distance_m()) sources.jig_distance_m = proto.jig_distance_m();
+  sources.surveyed = proto.surveyed();
+  for (const v1::PairDistance& p : proto.pairs()) {
+    sources.pairs.push_back({p.a(), p.b(), p.distance_m()});
+  }
+  return sources;
+}
+
+void ReferenceToProto(const calibration::ReferenceSources& sources, v1::Reference* proto) {
+  if (sources.jig_distance_m) proto->set_jig_distance_m(*sources.jig_distance_m);
+  proto->set_surveyed(sources.surveyed);
+  for (const calibration::PairDistance& p : sources.pairs) {
+    v1::PairDistance* out = proto->add_pairs();
+    out->set_a(p.a);
+    out->set_b(p.b);
+    out->set_distance_m(p.distance_m);
+  }
+}
+
+void JobToProto(const calibration::CalibrationJob& job, v1::CalibrationJob* out) {
   out->set_job_id(job.id);
-  out->set_method(job.method);
+  out->set_method(MethodToProto(job.method));
   out->set_parameters(job.parameters);
   out->set_status(StatusToProto(job.status));
   out->set_progress_percent(100 * job.progress);
   if (!job.error.empty()) {
-    const absl::Status error = ParseJobError(job.error);
+    const absl::Status error = calibration::ParseJobError(job.error);
     out->set_error_code(static_cast<int32_t>(error.code()));
     out->set_error(std::string(error.message()));
   }
@@ -86,7 +136,7 @@ void ReportToProto(const calibration::CalibrationResult& result, v1::Calibration
 calibration::CalibrationResult ReportFromProto(const v1::CalibrationJob& job) {
   const v1::CalibrationReport& report = job.report();
   calibration::CalibrationResult r;
-  r.method = calibration::ParseMethod(job.method()).value_or(calibration::Method::kNone);
+  r.method = MethodFromProto(job.method()).value_or(calibration::Method::kNone);
   for (const v1::DeviceDelay& d : report.devices()) {
     r.devices.push_back({d.id(), d.delay_ticks(), d.delay_ns(),
                          d.has_stderr_ticks() ? d.stderr_ticks() : std::nan("")});

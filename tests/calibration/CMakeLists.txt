@@ -10,10 +10,11 @@ target_link_libraries(calibration_nlos_eval PRIVATE uwb_calibration uwb_sim)
 uwb_strict(calibration_nlos_eval)
 
 uwb_test(calibration_tests
-  SOURCES calibrate_test.cc dataset_test.cc observability_test.cc paper_method_test.cc
-          pso_test.cc reference_test.cc report_test.cc robust_method_test.cc
+  SOURCES calibrate_test.cc dataset_test.cc methods_test.cc observability_test.cc
+          paper_method_test.cc pso_test.cc reference_test.cc report_test.cc robust_method_test.cc
           verdict_test.cc
   LIBS uwb_calibration uwb_sim)
+target_compile_definitions(calibration_tests PRIVATE UWB_README="${PROJECT_SOURCE_DIR}/README.md")
 
 # Not a test: timing is printed, not asserted.
 add_executable(calibration_bench calibration_bench.cc)

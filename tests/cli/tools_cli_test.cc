@@ -153,7 +153,7 @@ TEST(ToolsCliTest, ServerLogsStreamsReferencesAndDebugDetail) {
       log, std::regex(R"(level=warn event=ingest\.stream_end gateway=gw-a .*accepted=0 )"
                       R"(duplicates=90 .*note="every sample was a duplicate)")))
       << log;
-  EXPECT_THAT(log, HasSubstr("event=calibration.queued job=1 method=rough reference=jig:2"));
+  EXPECT_THAT(log, HasSubstr("event=calibration.queued job=1 method=rough reference=\"jig 2 m\""));
 
   // At the default level the per-batch lines are not written.
   ServerChild quiet({"--insecure-no-auth", "--db", dir.File("db2/uwb.db")}, dir, "quiet");

@@ -14,6 +14,7 @@
 
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "client/calibration_request.h"
 #include "client/cli_json.h"
 #include "gmock/gmock.h"
 #include "google/protobuf/struct.pb.h"
@@ -128,7 +129,10 @@ TEST_F(UwbctlCliTest, JobJsonHasParametersAsAnObjectPercentAndRegisterNames) {
   EXPECT_EQ(Field(job, "verdict"), "good");
   EXPECT_EQ(Field(job, "progress_percent"), "100");
   ASSERT_EQ(Field(job, "parameters"), "<object>") << lines.back();
-  EXPECT_EQ(Field(job.fields().at("parameters").struct_value(), "reference"), "jig:2");
+  const google::protobuf::Struct& parameters = job.fields().at("parameters").struct_value();
+  ASSERT_EQ(Field(parameters, "reference"), "<object>") << lines.back();
+  EXPECT_EQ(Field(parameters.fields().at("reference").struct_value(), "jig_distance_m"), "2");
+  EXPECT_EQ(Field(job, "method"), "best");
   EXPECT_THAT(lines.back(), HasSubstr("\"tx_antenna_delay_ticks\":"));
   EXPECT_THAT(lines.back(), HasSubstr("\"rx_antenna_delay_ticks\":"));
   EXPECT_THAT(lines.back(), Not(HasSubstr("register_value")));
@@ -345,7 +349,7 @@ TEST_F(UwbctlCliTest, CalibrateNamesTheUnknownDeviceAndTheThreshold) {
                            HasSubstr("--min-samples")));
 }
 
-TEST_F(UwbctlCliTest, ReferenceIsCheckedByUwbctlAndByTheServer) {
+TEST_F(UwbctlCliTest, ReferenceTextIsCheckedByUwbctlAndTheClientLibrary) {
   const struct {
     const char* spec;
     const char* says;
@@ -354,21 +358,14 @@ TEST_F(UwbctlCliTest, ReferenceIsCheckedByUwbctlAndByTheServer) {
       {"jig:0x10", "'jig:0x10' is not accepted"},   {"jig:1e1", "'jig:1e1' is not accepted"},
       {"jig:2,jig:3", "jig given twice"},           {"surveyed,surveyed", "'surveyed' given twice"},
       {"jig:2,", "'' in 'jig:2,' is not accepted"}, {"lab", "'lab' in 'lab' is not accepted"}};
-  auto stub = v1::Calibration::NewStub(
-      grpc::CreateChannel(server_->address(), grpc::InsecureChannelCredentials()));
   for (const auto& c : bad) {
     RunResult r = Ctl({"calibrate", "--method", "best", "--reference", c.spec});
     EXPECT_EQ(r.exit_code, 2) << c.spec;
     EXPECT_THAT(r.err, HasSubstr(c.says)) << c.spec;
-    // A client that skips uwbctl's check meets the same one on the server.
-    grpc::ClientContext context;
-    v1::StartCalibrationRequest request;
-    request.set_method("best");
-    request.set_reference(c.spec);
-    v1::CalibrationJob job;
-    const grpc::Status s = stub->StartCalibration(&context, request, &job);
-    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << c.spec;
-    EXPECT_THAT(s.error_message(), HasSubstr(c.says)) << c.spec;
+    // The text is uwbctl's; the client library refuses it the same way for any other client.
+    const absl::Status s = client::CalibrationRequestFromWords("best", c.spec).status();
+    EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << c.spec;
+    EXPECT_THAT(std::string(s.message()), HasSubstr(c.says)) << c.spec;
   }
   EXPECT_EQ(Ctl({"calibrate", "--method", "rough", "--reference", "jig:1.5"}).exit_code, 0);
 }

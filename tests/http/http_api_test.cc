@@ -102,8 +102,8 @@ TEST(HttpApiTest, RolesAndErrorsAreTheGrpcOnes) {
     EXPECT_EQ(r->status, 401) << path;
   }
   // A viewer may not run calibrations either.
-  httplib::Result viewer_start =
-      HttpSend(*server, "POST", "/api/v1/calibration/jobs", kViewerToken, R"({"method":"best"})");
+  httplib::Result viewer_start = HttpSend(*server, "POST", "/api/v1/calibration/jobs", kViewerToken,
+                                          R"({"method":"CALIBRATION_METHOD_BEST"})");
   ASSERT_TRUE(viewer_start);
   EXPECT_EQ(viewer_start->status, 403);
 

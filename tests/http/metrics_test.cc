@@ -77,7 +77,7 @@ TEST(MetricsTest, TheExpositionParsesAndCountsWhatHappened) {
   // A calibration job that runs to its end (succeeded or failed, both have a duration).
   httplib::Result started =
       testing::HttpSend(*server, "POST", "/api/v1/calibration/jobs", kOperatorToken,
-                        R"({"method":"best","reference":"surveyed"})");
+                        R"({"method":"CALIBRATION_METHOD_BEST","reference":{"surveyed":true}})");
   ASSERT_TRUE(started);
   ASSERT_EQ(started->status, 201) << started->body;
   std::string job;

@@ -38,18 +38,19 @@ std::unique_ptr<storage::Store> OpenWithJig(const storage::testing::TempDir& dir
 CalibrationRequest JigRequest(calibration::Method method, const sim::Simulation& jig) {
   CalibrationRequest request;
   request.method = method;
-  request.reference = absl::StrCat("jig:", jig.truth.jig_distance_m);
+  request.reference.jig_distance_m = jig.truth.jig_distance_m;
   return request;
 }
 
 // Polls the stored job until it is final (the deadline only ends a hang).
-CalibrationJob WaitFinal(storage::Store& store, int64_t id) {
+calibration::CalibrationJob WaitFinal(storage::Store& store, int64_t id) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
   for (;;) {
-    absl::StatusOr<CalibrationJob> job = store.calibrations().GetJob(id);
+    absl::StatusOr<calibration::CalibrationJob> job = store.calibrations().GetJob(id);
     EXPECT_TRUE(job.ok()) << job.status();
-    if (!job.ok() || IsTerminal(job->status) || std::chrono::steady_clock::now() > deadline) {
-      return job.value_or(CalibrationJob{});
+    if (!job.ok() || calibration::IsTerminal(job->status) ||
+        std::chrono::steady_clock::now() > deadline) {
+      return job.value_or(calibration::CalibrationJob{});
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
@@ -64,7 +65,7 @@ TEST(CalibrationJobsTest, JobsStartedFromTwoThreadsWhileIngestGoesOnAllSucceed) 
   auto start = [&](int k) {
     for (calibration::Method method :
          {calibration::Method::kBest, calibration::Method::kOfficial}) {
-      absl::StatusOr<CalibrationJob> job = jobs.Start(JigRequest(method, jig), "{}");
+      absl::StatusOr<calibration::CalibrationJob> job = jobs.Start(JigRequest(method, jig), "{}");
       ASSERT_TRUE(job.ok()) << job.status();
       ids[k].push_back(job->id);
     }
@@ -86,8 +87,9 @@ TEST(CalibrationJobsTest, JobsStartedFromTwoThreadsWhileIngestGoesOnAllSucceed) 
   ingest.join();
   for (const auto& list : ids) {
     for (int64_t id : list) {
-      const CalibrationJob job = WaitFinal(*store, id);
-      EXPECT_EQ(job.status, JobStatus::kSucceeded) << "job " << id << ": " << job.error;
+      const calibration::CalibrationJob job = WaitFinal(*store, id);
+      EXPECT_EQ(job.status, calibration::JobStatus::kSucceeded)
+          << "job " << id << ": " << job.error;
       EXPECT_EQ(job.progress, 1) << "job " << id;
       auto result = store->calibrations().GetResult(id);
       ASSERT_TRUE(result.ok()) << result.status();
@@ -112,25 +114,28 @@ TEST(CalibrationJobsTest, CancelledQueuedAndRunningJobsEndCancelled) {
     // The last waits behind three: cancelled before it ran.
     auto cancelled = jobs.Cancel(started.back());
     ASSERT_TRUE(cancelled.ok()) << cancelled.status();
-    EXPECT_EQ(cancelled->status, JobStatus::kCancelled);
+    EXPECT_EQ(cancelled->status, calibration::JobStatus::kCancelled);
     EXPECT_EQ(jobs.Cancel(started.back()).status().code(), absl::StatusCode::kFailedPrecondition)
         << "a finished job cannot be cancelled again";
     // The first, once running: its worker stops at the next pair and records it cancelled.
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-    while (store->calibrations().GetJob(started.front())->status == JobStatus::kQueued &&
+    while (store->calibrations().GetJob(started.front())->status ==
+               calibration::JobStatus::kQueued &&
            std::chrono::steady_clock::now() < deadline) {
       std::this_thread::sleep_for(std::chrono::microseconds(200));
     }
-    ASSERT_EQ(store->calibrations().GetJob(started.front())->status, JobStatus::kRunning);
+    ASSERT_EQ(store->calibrations().GetJob(started.front())->status,
+              calibration::JobStatus::kRunning);
     ASSERT_TRUE(jobs.Cancel(started.front()).ok());
-    EXPECT_EQ(WaitFinal(*store, started.front()).status, JobStatus::kCancelled);
+    EXPECT_EQ(WaitFinal(*store, started.front()).status, calibration::JobStatus::kCancelled);
   }  // the runner goes with job 2 running or queued and job 3 queued
   for (int64_t id : started) {
-    const CalibrationJob job = WaitFinal(*store, id);
-    EXPECT_TRUE(IsTerminal(job.status)) << "job " << id << " left " << JobStatusName(job.status);
+    const calibration::CalibrationJob job = WaitFinal(*store, id);
+    EXPECT_TRUE(calibration::IsTerminal(job.status))
+        << "job " << id << " left " << calibration::JobStatusName(job.status);
   }
-  const CalibrationJob second = WaitFinal(*store, started[1]);
-  std::printf("second job: %s after %.0f ms\n", JobStatusName(second.status).c_str(),
+  const calibration::CalibrationJob second = WaitFinal(*store, started[1]);
+  std::printf("second job: %s after %.0f ms\n", calibration::JobStatusName(second.status).c_str(),
               second.started_ns ? (*second.finished_ns - *second.started_ns) * 1e-6 : 0.0);
 }
 

@@ -316,7 +316,7 @@ TEST(MqttFeedTest, CalibrationActivationIsPublishedRetained) {
   storage::CalibrationStore& cal = server->store().calibrations();
   auto job = cal.CreateJob(calibration::Method::kBest, "{}");
   ASSERT_TRUE(job.ok());
-  ASSERT_TRUE(cal.SetStatus(job->id, JobStatus::kRunning).ok());
+  ASSERT_TRUE(cal.SetStatus(job->id, calibration::JobStatus::kRunning).ok());
   calibration::CalibrationResult result;
   result.devices = {{"A0", 32870, TicksToSeconds(32870) * 1e9, 0.2},
                     {"A1", 32880, TicksToSeconds(32880) * 1e9, 0.2}};

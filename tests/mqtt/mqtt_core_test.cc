@@ -195,8 +195,8 @@ TEST(PayloadTest, NoCalibrationIsJobZero) {
   const auto none = proto_json::Print(CalibrationMessage("s", std::nullopt, nullptr, 0));
   ASSERT_TRUE(none.ok());
   EXPECT_NE(none->find("\"job_id\":\"0\""), std::string::npos) << *none;
-  CalibrationJob job;
-  job.method = "best";
+  calibration::CalibrationJob job;
+  job.method = calibration::Method::kBest;
   job.verdict = "good";
   const auto active = proto_json::Print(
       CalibrationMessage("s", storage::ActiveCalibration{7, 1767225600000000000}, &job, 20));

@@ -4,6 +4,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "client/calibration_request.h"
 #include "client/gateway_stream.h"
 #include "client/sim/scenario.h"
 #include "gtest/gtest.h"
@@ -78,11 +79,11 @@ class CalibrationServiceTest : public ::testing::Test {
   }
 
   v1::CalibrationJob Run(const std::string& method, const std::string& reference) {
-    v1::StartCalibrationRequest request;
-    request.set_method(method);
-    request.set_reference(reference);
+    absl::StatusOr<v1::StartCalibrationRequest> request =
+        client::CalibrationRequestFromWords(method, reference);
+    EXPECT_TRUE(request.ok()) << request.status();
     v1::CalibrationJob job;
-    const grpc::Status s = Start(request, &job);
+    const grpc::Status s = Start(*request, &job);
     EXPECT_TRUE(s.ok()) << s.error_message();
     EXPECT_EQ(job.status(), v1::JOB_STATUS_QUEUED);
     return Watch(job.job_id());
@@ -145,9 +146,7 @@ TEST_F(CalibrationServiceTest, ThinPairsAreExcludedAndListedByTheRequestsMinimum
     kept.push_back(s);
   }
   Ingest(kept);
-  v1::StartCalibrationRequest request;
-  request.set_method("best");
-  request.set_reference("jig:2");
+  v1::StartCalibrationRequest request = *client::CalibrationRequestFromWords("best", "jig:2");
   v1::CalibrationJob job;
   ASSERT_TRUE(Start(request, &job).ok());
   job = Watch(job.job_id());
@@ -203,10 +202,10 @@ TEST_F(CalibrationServiceTest, BipartiteGraphFailsNamingTheFix) {
   Ingest(sim.samples);
   // Explicit pairs: the tags' distances are unknown to `surveyed`, give one per anchor-tag.
   v1::StartCalibrationRequest request;
-  request.set_method("best");
+  request.set_method(v1::CALIBRATION_METHOD_BEST);
   for (const char* tag : {"T0", "T1"}) {
     for (int a = 0; a < 4; ++a) {
-      v1::PairDistance* p = request.add_pairs();
+      v1::PairDistance* p = request.mutable_reference()->add_pairs();
       p->set_a(absl::StrCat("A", a));
       p->set_b(tag);
       p->set_distance_m(5.0);
@@ -240,22 +239,42 @@ TEST_F(CalibrationServiceTest, DisconnectedGraphFailsNamingTheDevices) {
 }
 
 TEST_F(CalibrationServiceTest, BadRequestsAreRefusedAtOnce) {
+  // The method unset (or a client sending a value this server does not know), each named.
   v1::StartCalibrationRequest request;
-  request.set_method("magic");
-  request.set_reference("jig:2");
+  request.mutable_reference()->set_jig_distance_m(2);
   v1::CalibrationJob job;
   grpc::Status s = Start(request, &job);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  EXPECT_NE(s.error_message().find("method: 'magic'"), std::string::npos) << s.error_message();
-  request.set_method("best");
-  request.set_reference("");
-  EXPECT_EQ(Start(request, &job).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  request.set_reference("surveyed");  // nobody has a position
+  EXPECT_NE(s.error_message().find("CALIBRATION_METHOD_UNSPECIFIED"), std::string::npos)
+      << s.error_message();
+  request.set_method(static_cast<v1::CalibrationMethod>(77));
+  s = Start(request, &job);
+  EXPECT_NE(s.error_message().find("method = 77"), std::string::npos) << s.error_message();
+  request.set_method(v1::CALIBRATION_METHOD_BEST);
+  request.clear_reference();
+  s = Start(request, &job);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("reference: give"), std::string::npos) << s.error_message();
+  request.mutable_reference()->set_surveyed(true);  // nobody has a position
   s = Start(request, &job);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
   EXPECT_NE(s.error_message().find("--position"), std::string::npos) << s.error_message();
-  request.set_reference("jig:-3");
-  EXPECT_EQ(Start(request, &job).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  request.clear_reference();
+  for (double bad : {-3.0, 0.0, 1000.5, std::nan("")}) {
+    request.mutable_reference()->set_jig_distance_m(bad);
+    s = Start(request, &job);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << bad;
+    EXPECT_NE(s.error_message().find("reference.jig_distance_m"), std::string::npos)
+        << s.error_message();
+  }
+  request.clear_reference();
+  v1::PairDistance* same = request.mutable_reference()->add_pairs();
+  same->set_a("A0");
+  same->set_b("A0");
+  same->set_distance_m(2);
+  s = Start(request, &job);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("reference.pairs[0]"), std::string::npos) << s.error_message();
 }
 
 TEST_F(CalibrationServiceTest, CancelQueuedAndRunningJobs) {
@@ -267,9 +286,7 @@ TEST_F(CalibrationServiceTest, CancelQueuedAndRunningJobs) {
   const sim::Simulation sim = sim::SimulateSite(site, {}, {}, 6);
   RegisterAnchors(sim.truth);
   Ingest(sim.samples);
-  v1::StartCalibrationRequest request;
-  request.set_method("paper");
-  request.set_reference("surveyed");
+  v1::StartCalibrationRequest request = *client::CalibrationRequestFromWords("paper", "surveyed");
   v1::CalibrationJob running, queued;
   ASSERT_TRUE(Start(request, &running).ok());
   ASSERT_TRUE(Start(request, &queued).ok());
@@ -354,12 +371,12 @@ TEST(CalibrationJobsTest, JobsLeftRunningByAStoppedServerAreMarkedFailed) {
     auto store = storage::Store::Open(options);
     ASSERT_TRUE(store.ok());
     auto job = (*store)->calibrations().CreateJob(calibration::Method::kBest, "{}");
-    ASSERT_TRUE((*store)->calibrations().SetStatus(job->id, JobStatus::kRunning).ok());
+    ASSERT_TRUE((*store)->calibrations().SetStatus(job->id, calibration::JobStatus::kRunning).ok());
   }
   auto server = testing::StartServer(dir);
   auto job = server->store().calibrations().GetJob(1);
   ASSERT_TRUE(job.ok());
-  EXPECT_EQ(job->status, JobStatus::kFailed);
+  EXPECT_EQ(job->status, calibration::JobStatus::kFailed);
   EXPECT_NE(job->error.find("server stopped"), std::string::npos) << job->error;
 }
 

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "client/calibration_request.h"
 #include "client/sim/scenario.h"
 #include "gtest/gtest.h"
 #include "tests/rpc/integrity_support.h"
@@ -655,9 +656,7 @@ TEST_F(GrpcNegativeTest, WatchesWithADeadlineEndWithDeadlineExceededAndFreeTheir
     ASSERT_TRUE(stream.Close().ok());
   }
   auto calibration = v1::Calibration::NewStub(testing::PlainChannel(port()));
-  v1::StartCalibrationRequest start;
-  start.set_method("paper");
-  start.set_reference("jig:2");
+  v1::StartCalibrationRequest start = *client::CalibrationRequestFromWords("paper", "jig:2");
   // Jobs are started until twenty of them wait in the queue (one runs in ~20 ms, and a loaded
   // machine starts them slower): the watched job, the last, waits behind those.
   v1::CalibrationJob job;

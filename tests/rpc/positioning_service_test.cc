@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <thread>
 
+#include "client/calibration_request.h"
 #include "client/gateway_stream.h"
 #include "client/sim/scenario.h"
 #include "gtest/gtest.h"
@@ -58,9 +59,7 @@ TEST(PositioningServiceTest, CalibratedSiteGivesCentimetreFixesThroughEveryRead)
   }
   Ingest(gateway, "gw-survey", anchor_samples);
   auto calibration = v1::Calibration::NewStub(*client::MakeChannel(op));
-  v1::StartCalibrationRequest start;
-  start.set_method("best");
-  start.set_reference("surveyed");
+  v1::StartCalibrationRequest start = *client::CalibrationRequestFromWords("best", "surveyed");
   v1::CalibrationJob job;
   {
     grpc::ClientContext context;

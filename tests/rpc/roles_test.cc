@@ -14,6 +14,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_replace.h"
+#include "client/calibration_request.h"
 #include "client/connection.h"
 #include "google/protobuf/descriptor.h"
 #include "gtest/gtest.h"
@@ -145,9 +146,7 @@ std::vector<Rpc> AllRpcs() {
   upsert.mutable_gateway()->set_id("gw-roles");
   v1::GetGatewayRequest get_gateway;
   get_gateway.set_id("gw-roles");
-  v1::StartCalibrationRequest start;
-  start.set_method("best");
-  start.set_reference("jig:2");
+  v1::StartCalibrationRequest start = *client::CalibrationRequestFromWords("best", "jig:2");
   v1::GetJobRequest get_job;
   get_job.set_job_id(12345);
   v1::CancelJobRequest cancel;

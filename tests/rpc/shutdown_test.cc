@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "client/calibration_request.h"
 #include "client/connection.h"
 #include "client/gateway_stream.h"
 #include "client/sim/scenario.h"
@@ -125,9 +126,7 @@ TEST_F(ShutdownTest, PositionAndJobWatchersAreToldToGoAway) {
     }
     ASSERT_TRUE(stream.Close().ok());
   }
-  v1::StartCalibrationRequest start;
-  start.set_method("paper");
-  start.set_reference("jig:2");
+  v1::StartCalibrationRequest start = *client::CalibrationRequestFromWords("paper", "jig:2");
   v1::CalibrationJob job;
   // One worker: the last of these jobs is still queued or running at SIGTERM.
   for (int k = 0; k < 12; ++k) {

@@ -3,6 +3,7 @@
 #include <chrono>
 
 #include "absl/strings/str_cat.h"
+#include "client/calibration_request.h"
 #include "grpcpp/grpcpp.h"
 #include "httplib.h"
 #include "uwb/v1/calibration.grpc.pb.h"
@@ -272,9 +273,9 @@ void CalibrationDriver::Run(client::Connection connection, uint64_t seed) {
   std::chrono::milliseconds pause(std::uniform_int_distribution<int>(2000, 6000)(rng));
   while (Sleep(pause)) {
     pause = std::chrono::milliseconds(std::uniform_int_distribution<int>(2000, 6000)(rng));
-    v1::StartCalibrationRequest request;
-    request.set_method(kMethods[std::uniform_int_distribution<int>(0, 2)(rng)]);
-    request.set_reference(kReferences[std::uniform_int_distribution<int>(0, 2)(rng)]);
+    v1::StartCalibrationRequest request = *client::CalibrationRequestFromWords(
+        kMethods[std::uniform_int_distribution<int>(0, 2)(rng)],
+        kReferences[std::uniform_int_distribution<int>(0, 2)(rng)]);
     request.set_seed(rng() % 1000 + 1);
     const bool cancel = std::bernoulli_distribution(0.5)(rng);
     const int cancel_after_ms = std::uniform_int_distribution<int>(0, 2000)(rng);

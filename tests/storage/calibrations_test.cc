@@ -54,11 +54,11 @@ calibration::CalibrationResult SampleResult(Method method) {
 TEST_F(StorageCalibrationsTest, JobLifecycleToActive) {
   auto job = calibrations().CreateJob(Method::kPaper, R"({"distance_m": 2})");
   ASSERT_TRUE(job.ok()) << job.status();
-  EXPECT_EQ(job->status, JobStatus::kQueued);
+  EXPECT_EQ(job->status, calibration::JobStatus::kQueued);
   EXPECT_FALSE(job->started_ns.has_value());
 
   EXPECT_EQ(calibrations().SetProgress(job->id, 0.5).code(), absl::StatusCode::kFailedPrecondition);
-  auto running = calibrations().SetStatus(job->id, JobStatus::kRunning);
+  auto running = calibrations().SetStatus(job->id, calibration::JobStatus::kRunning);
   ASSERT_TRUE(running.ok()) << running.status();
   ASSERT_TRUE(running->started_ns.has_value());
   ASSERT_TRUE(calibrations().SetProgress(job->id, 0.5).ok());
@@ -69,7 +69,7 @@ TEST_F(StorageCalibrationsTest, JobLifecycleToActive) {
 
   auto done = calibrations().Complete(job->id, SampleResult(Method::kPaper));
   ASSERT_TRUE(done.ok()) << done.status();
-  EXPECT_EQ(done->status, JobStatus::kSucceeded);
+  EXPECT_EQ(done->status, calibration::JobStatus::kSucceeded);
   EXPECT_EQ(done->progress, 1.0);
   ASSERT_TRUE(done->finished_ns.has_value());
   EXPECT_GE(*done->finished_ns, *running->started_ns);
@@ -89,28 +89,30 @@ TEST_F(StorageCalibrationsTest, JobLifecycleToActive) {
 TEST_F(StorageCalibrationsTest, TerminalJobsNeverChange) {
   auto job = calibrations().CreateJob(Method::kBest, "{}");
   ASSERT_TRUE(job.ok());
-  EXPECT_EQ(calibrations().SetStatus(job->id, JobStatus::kFailed).status().code(),
+  EXPECT_EQ(calibrations().SetStatus(job->id, calibration::JobStatus::kFailed).status().code(),
             absl::StatusCode::kInvalidArgument)
       << "failed needs an error message";
-  auto failed = calibrations().SetStatus(job->id, JobStatus::kFailed, "pair graph is bipartite");
+  auto failed =
+      calibrations().SetStatus(job->id, calibration::JobStatus::kFailed, "pair graph is bipartite");
   ASSERT_TRUE(failed.ok()) << failed.status();
   EXPECT_EQ(failed->error, "pair graph is bipartite");
   EXPECT_TRUE(failed->finished_ns.has_value());
-  auto again = calibrations().SetStatus(job->id, JobStatus::kRunning);
+  auto again = calibrations().SetStatus(job->id, calibration::JobStatus::kRunning);
   EXPECT_EQ(again.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(again.status().message(), HasSubstr("from failed to running"));
   EXPECT_EQ(calibrations().Complete(job->id, SampleResult(Method::kBest)).status().code(),
             absl::StatusCode::kFailedPrecondition);
   // Nothing of the refused result was stored.
   EXPECT_EQ(calibrations().GetResult(job->id).status().code(), absl::StatusCode::kNotFound);
-  EXPECT_EQ(calibrations().SetStatus(job->id + 100, JobStatus::kRunning).status().code(),
-            absl::StatusCode::kNotFound);
+  EXPECT_EQ(
+      calibrations().SetStatus(job->id + 100, calibration::JobStatus::kRunning).status().code(),
+      absl::StatusCode::kNotFound);
 }
 
 TEST_F(StorageCalibrationsTest, SucceededOnlyThroughComplete) {
   auto job = calibrations().CreateJob(Method::kPaper, "{}");
-  ASSERT_TRUE(calibrations().SetStatus(job->id, JobStatus::kRunning).ok());
-  EXPECT_EQ(calibrations().SetStatus(job->id, JobStatus::kSucceeded).status().code(),
+  ASSERT_TRUE(calibrations().SetStatus(job->id, calibration::JobStatus::kRunning).ok());
+  EXPECT_EQ(calibrations().SetStatus(job->id, calibration::JobStatus::kSucceeded).status().code(),
             absl::StatusCode::kFailedPrecondition);
   calibration::CalibrationResult bad = SampleResult(Method::kPaper);
   bad.devices[0].stderr_ticks = -1;
@@ -121,15 +123,15 @@ TEST_F(StorageCalibrationsTest, SucceededOnlyThroughComplete) {
   const absl::Status no_reason = calibrations().Complete(job->id, bad).status();
   EXPECT_EQ(no_reason.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(no_reason.message(), HasSubstr("excluded pair"));
-  EXPECT_EQ(calibrations().GetJob(job->id)->status, JobStatus::kRunning);
-  auto cancelled = calibrations().SetStatus(job->id, JobStatus::kCancelled);
+  EXPECT_EQ(calibrations().GetJob(job->id)->status, calibration::JobStatus::kRunning);
+  auto cancelled = calibrations().SetStatus(job->id, calibration::JobStatus::kCancelled);
   ASSERT_TRUE(cancelled.ok());
-  EXPECT_EQ(cancelled->status, JobStatus::kCancelled);
+  EXPECT_EQ(cancelled->status, calibration::JobStatus::kCancelled);
 }
 
 TEST_F(StorageCalibrationsTest, MissingStandardErrorReadsBackAsNaN) {
   auto job = calibrations().CreateJob(Method::kRough, "{}");
-  ASSERT_TRUE(calibrations().SetStatus(job->id, JobStatus::kRunning).ok());
+  ASSERT_TRUE(calibrations().SetStatus(job->id, calibration::JobStatus::kRunning).ok());
   calibration::CalibrationResult result = SampleResult(Method::kRough);
   result.devices[0].stderr_ticks = std::numeric_limits<double>::quiet_NaN();
   result.pairs[0].median_error_after_m = std::numeric_limits<double>::quiet_NaN();
@@ -143,7 +145,7 @@ TEST_F(StorageCalibrationsTest, MissingStandardErrorReadsBackAsNaN) {
   EXPECT_EQ(*back, result);
   result.devices[0].stderr_ticks = std::numeric_limits<double>::infinity();
   const int64_t next = calibrations().CreateJob(Method::kRough, "{}")->id;
-  ASSERT_TRUE(calibrations().SetStatus(next, JobStatus::kRunning).ok());
+  ASSERT_TRUE(calibrations().SetStatus(next, calibration::JobStatus::kRunning).ok());
   EXPECT_EQ(calibrations().Complete(next, result).status().code(),
             absl::StatusCode::kInvalidArgument);
 }
@@ -154,8 +156,8 @@ TEST_F(StorageCalibrationsTest, ListJobsNewestFirst) {
   auto jobs = calibrations().ListJobs(3);
   ASSERT_TRUE(jobs.ok());
   ASSERT_EQ(jobs->size(), 3u);
-  EXPECT_EQ((*jobs)[0].method, calibration::MethodName(methods[methods.size() - 1]));
-  EXPECT_EQ((*jobs)[2].method, calibration::MethodName(methods[methods.size() - 3]));
+  EXPECT_EQ((*jobs)[0].method, methods[methods.size() - 1]);
+  EXPECT_EQ((*jobs)[2].method, methods[methods.size() - 3]);
   EXPECT_EQ(calibrations().ListJobs()->size(), methods.size());
 }
 

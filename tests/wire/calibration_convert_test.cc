@@ -31,7 +31,7 @@ calibration::CalibrationResult Sample() {
 TEST(CalibrationConvertTest, ReportRoundTripsFieldForField) {
   const calibration::CalibrationResult sent = Sample();
   v1::CalibrationJob job;
-  job.set_method("best");
+  job.set_method(v1::CALIBRATION_METHOD_BEST);
   job.set_verdict(v1::CALIBRATION_VERDICT_SUSPECT);
   job.add_verdict_reasons("pair A0->T1: noisy");
   ReportToProto(sent, job.mutable_report());
@@ -53,23 +53,56 @@ TEST(CalibrationConvertTest, ReportRoundTripsFieldForField) {
 
 TEST(CalibrationConvertTest, JobsWithoutAVerdictReadAsNotAssessed) {
   v1::CalibrationJob job;
-  job.set_method("paper");
+  job.set_method(v1::CALIBRATION_METHOD_PAPER);
   const calibration::CalibrationResult r = ReportFromProto(job);
   EXPECT_EQ(r.method, calibration::Method::kPaper);
   EXPECT_EQ(r.verdict.level, calibration::VerdictLevel::kNotAssessed);
 }
 
 TEST(CalibrationConvertTest, JobRecordCarriesItsErrorCode) {
-  CalibrationJob stored;
+  calibration::CalibrationJob stored;
   stored.id = 4;
-  stored.method = "best";
-  stored.status = JobStatus::kFailed;
-  stored.error = JobError(absl::FailedPreconditionError("pair graph is bipartite"));
+  stored.method = calibration::Method::kBest;
+  stored.status = calibration::JobStatus::kFailed;
+  stored.error = calibration::JobError(absl::FailedPreconditionError("pair graph is bipartite"));
   v1::CalibrationJob out;
   JobToProto(stored, &out);
   EXPECT_EQ(out.status(), v1::JOB_STATUS_FAILED);
   EXPECT_EQ(out.error_code(), static_cast<int32_t>(absl::StatusCode::kFailedPrecondition));
   EXPECT_EQ(out.error(), "pair graph is bipartite");
+}
+
+// The proto enum and the method table name the same methods, so a method added to one and not
+// the other fails here rather than at a user's request.
+TEST(CalibrationConvertTest, EveryMethodHasItsProtoValueAndBack) {
+  for (const calibration::MethodInfo& info : calibration::MethodTable()) {
+    const v1::CalibrationMethod proto = MethodToProto(info.method);
+    EXPECT_NE(proto, v1::CALIBRATION_METHOD_UNSPECIFIED) << info.name;
+    EXPECT_EQ(MethodFromProto(proto).value_or(calibration::Method::kNone), info.method)
+        << info.name;
+  }
+  const google::protobuf::EnumDescriptor* values = v1::CalibrationMethod_descriptor();
+  EXPECT_EQ(values->value_count(), static_cast<int>(calibration::MethodTable().size()) + 1);
+  for (int k = 0; k < values->value_count(); ++k) {
+    const auto number = static_cast<v1::CalibrationMethod>(values->value(k)->number());
+    if (number == v1::CALIBRATION_METHOD_UNSPECIFIED) continue;
+    EXPECT_TRUE(MethodFromProto(number).ok()) << values->value(k)->name();
+  }
+  const absl::Status unspecified = MethodFromProto(v1::CALIBRATION_METHOD_UNSPECIFIED).status();
+  EXPECT_EQ(unspecified.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(unspecified.message().find("CALIBRATION_METHOD_BEST"), absl::string_view::npos)
+      << unspecified.message();
+}
+
+TEST(CalibrationConvertTest, ReferenceRoundTrips) {
+  calibration::ReferenceSources sources;
+  sources.jig_distance_m = 2.5;
+  sources.surveyed = true;
+  sources.pairs = {{"A0", "A1", 4.25}, {"A1", "T0", 1.5}};
+  v1::Reference proto;
+  ReferenceToProto(sources, &proto);
+  EXPECT_EQ(ReferenceFromProto(proto), sources);
+  EXPECT_FALSE(ReferenceFromProto(v1::Reference()).jig_distance_m.has_value());
 }
 
 }  // namespace

@@ -1,6 +1,6 @@
 # What a calibration is asked and produces: method names, reference distances, results and their
 # reports. No solver, so the store, the API and uwbctl use them without linking the engine.
-add_library(uwb_calibration_model reference.cc report.cc result.cc)
+add_library(uwb_calibration_model job.cc methods.cc reference.cc report.cc result.cc)
 target_link_libraries(uwb_calibration_model PUBLIC uwb_core absl::status absl::statusor
   absl::strings absl::str_format)
 uwb_strict(uwb_calibration_model)

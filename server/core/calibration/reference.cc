@@ -10,6 +10,7 @@
 #include "absl/strings/strip.h"
 #include "server/core/csv.h"
 #include "server/core/printable.h"
+#include "server/core/sample_validation.h"
 
 namespace uwb::calibration {
 namespace {
@@ -28,7 +29,7 @@ std::string Clean(absl::string_view field) {
 absl::StatusOr<double> ParseDistance(const std::string& text) {
   double v = 0;
   const bool decimal = !text.empty() && text.find_first_not_of("0123456789.") == std::string::npos;
-  if (!decimal || !absl::SimpleAtod(text, &v) || !(v > 0 && v <= 1000)) {
+  if (!decimal || !absl::SimpleAtod(text, &v) || !(v > 0 && v <= kMaxReferenceDistanceM)) {
     return absl::InvalidArgumentError(
         absl::StrCat("'", Printable(text),
                      "' is not accepted; expected a distance in metres, a decimal number above 0 "
@@ -39,47 +40,137 @@ absl::StatusOr<double> ParseDistance(const std::string& text) {
 
 }  // namespace
 
-absl::StatusOr<Reference> Reference::Parse(const std::string& spec,
-                                           const DevicePositions& positions) {
-  Reference ref;
+absl::Status ValidateReferenceSources(const ReferenceSources& sources) {
+  if (sources.empty()) {
+    return absl::InvalidArgumentError(
+        "reference: give a jig distance, surveyed, or explicit pairs (a, b, distance_m)");
+  }
+  const auto distance_ok = [](double d) { return d > 0 && d <= kMaxReferenceDistanceM; };
+  if (sources.jig_distance_m && !distance_ok(*sources.jig_distance_m)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "reference.jig_distance_m = ", *sources.jig_distance_m,
+        " is not accepted; expected metres above 0 and at most ", kMaxReferenceDistanceM));
+  }
+  std::map<std::pair<std::string, std::string>, double> seen;
+  for (size_t k = 0; k < sources.pairs.size(); ++k) {
+    const PairDistance& p = sources.pairs[k];
+    const std::string field = absl::StrCat("reference.pairs[", k, "]");
+    for (const std::string* id : {&p.a, &p.b}) {
+      if (auto problem = DeviceIdProblem(*id)) {
+        return absl::InvalidArgumentError(absl::StrCat(field, ": device ", *problem));
+      }
+    }
+    if (p.a == p.b) {
+      return absl::InvalidArgumentError(absl::StrCat(field, ": a = b = '", Printable(p.a),
+                                                     "' is not accepted; expected two devices"));
+    }
+    if (!distance_ok(p.distance_m)) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          field, " (", Printable(p.a), ", ", Printable(p.b), "): distance_m = ", p.distance_m,
+          " is not accepted; expected metres above 0 and at most ", kMaxReferenceDistanceM));
+    }
+    const auto key = p.a < p.b ? std::make_pair(p.a, p.b) : std::make_pair(p.b, p.a);
+    if (auto [it, inserted] = seen.emplace(key, p.distance_m);
+        !inserted && it->second != p.distance_m) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(field, ": ", Printable(p.a), "-", Printable(p.b), " = ", p.distance_m,
+                       " m contradicts the same pair at ", it->second, " m earlier"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+std::string DescribeSources(const ReferenceSources& sources) {
+  std::vector<std::string> parts;
+  if (sources.jig_distance_m) parts.push_back(absl::StrCat("jig ", *sources.jig_distance_m, " m"));
+  if (sources.surveyed) parts.push_back("surveyed");
+  if (!sources.pairs.empty()) {
+    parts.push_back(absl::StrCat(sources.pairs.size(), " explicit pairs"));
+  }
+  return parts.empty() ? "no reference" : absl::StrJoin(parts, " + ");
+}
+
+absl::StatusOr<ReferenceSources> ParseReferenceSpec(const std::string& spec,
+                                                    const ReadFileFn& read_file) {
+  const std::string accepted =
+      read_file ? "jig:<metres>, surveyed and/or pairs:<file.csv>" : "jig:<metres> and/or surveyed";
   if (absl::StripAsciiWhitespace(spec).empty()) {
     return absl::InvalidArgumentError(
-        "empty reference; expected jig:<metres>, surveyed or pairs:<file.csv> (comma-separated)");
+        absl::StrCat("empty reference; expected ", accepted, " (comma-separated)"));
   }
+  ReferenceSources sources;
   for (absl::string_view raw : absl::StrSplit(spec, ',')) {
     const std::string part = Clean(raw);
     if (absl::StartsWith(part, "jig:")) {
       absl::StatusOr<double> d = ParseDistance(part.substr(4));
-      if (!d.ok())
-        return absl::InvalidArgumentError(
-            absl::StrCat("reference ", Printable(part), ": ", d.status().message()));
-      ref.SetJig(*d);
-    } else if (part == "surveyed") {
-      if (positions.empty()) {
-        return absl::InvalidArgumentError(
-            "reference 'surveyed' needs registered device positions, and none were given");
+      if (!d.ok()) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "reference: '", Printable(part),
+            "' is not accepted; the jig distance is a decimal number of metres above 0 and at "
+            "most ",
+            kMaxReferenceDistanceM, " (e.g. jig:2 or jig:1.5)"));
       }
-      ref.SetSurveyed(positions);
+      if (sources.jig_distance_m) {
+        return absl::InvalidArgumentError(absl::StrCat("reference: jig given twice (",
+                                                       *sources.jig_distance_m, " m and '",
+                                                       Printable(part), "'); give one distance"));
+      }
+      sources.jig_distance_m = *d;
+    } else if (part == "surveyed") {
+      if (sources.surveyed) return absl::InvalidArgumentError("reference: 'surveyed' given twice");
+      sources.surveyed = true;
+    } else if (absl::StartsWith(part, "pairs:") && part.size() > 6 && read_file) {
+      const std::string path = part.substr(6);
+      absl::StatusOr<std::string> text = read_file(path);
+      if (!text.ok()) return text.status();
+      absl::StatusOr<std::vector<PairDistance>> pairs = ParsePairsCsv(*text, path);
+      if (!pairs.ok()) return pairs.status();
+      sources.pairs.insert(sources.pairs.end(), pairs->begin(), pairs->end());
     } else if (absl::StartsWith(part, "pairs:")) {
-      // The engine reads no files: whoever has the file (uwbctl, a tool) reads it and passes
-      // its text to AddPairsCsv.
+      // The engine reads no files: whoever has the file (uwbctl) reads it for the parser.
       return absl::InvalidArgumentError(
           absl::StrCat("reference part '", Printable(part),
-                       "': pairs files are read by the client and sent as pairs; use AddPairsCsv"));
+                       "': pairs files are read by the client and sent as pairs; here ", accepted,
+                       " are accepted"));
     } else {
       return absl::InvalidArgumentError(
-          absl::StrCat("reference part '", Printable(part),
-                       "' is not accepted; expected jig:<metres>, surveyed or pairs:<file.csv>"));
+          absl::StrCat("reference part '", Printable(part), "' in '", Printable(spec),
+                       "' is not accepted; expected ", accepted, ", comma-separated"));
     }
   }
+  if (absl::Status s = ValidateReferenceSources(sources); !s.ok()) return s;
+  return sources;
+}
+
+absl::StatusOr<Reference> Reference::From(const ReferenceSources& sources,
+                                          const DevicePositions& positions) {
+  if (absl::Status s = ValidateReferenceSources(sources); !s.ok()) return s;
+  Reference ref;
+  if (sources.jig_distance_m) ref.SetJig(*sources.jig_distance_m);
+  if (sources.surveyed) {
+    if (positions.empty()) {
+      return absl::InvalidArgumentError(
+          "reference 'surveyed' needs registered device positions, and none were given");
+    }
+    ref.SetSurveyed(positions);
+  }
+  for (const PairDistance& p : sources.pairs) ref.SetPair(p.a, p.b, p.distance_m);
   return ref;
+}
+
+absl::StatusOr<Reference> Reference::Parse(const std::string& spec,
+                                           const DevicePositions& positions) {
+  absl::StatusOr<ReferenceSources> sources = ParseReferenceSpec(spec);
+  if (!sources.ok()) return sources.status();
+  return From(*sources, positions);
 }
 
 void Reference::SetPair(const std::string& a, const std::string& b, double distance_m) {
   pairs_[Key(a, b)] = distance_m;
 }
 
-absl::Status Reference::AddPairsCsv(const std::string& text, const std::string& source) {
+absl::StatusOr<std::vector<PairDistance>> ParsePairsCsv(const std::string& text,
+                                                        const std::string& source) {
   std::istringstream in(text);
   std::string line;
   int line_no = 0;
@@ -131,7 +222,8 @@ absl::Status Reference::AddPairsCsv(const std::string& text, const std::string& 
       return absl::InvalidArgumentError(absl::StrCat(Printable(source), " line ", line_no,
                                                      ": distance_m = ", d.status().message()));
     }
-    auto [it, inserted] = seen.emplace(Key(a, b), std::make_pair(*d, line_no));
+    auto [it, inserted] = seen.emplace(a < b ? std::make_pair(a, b) : std::make_pair(b, a),
+                                       std::make_pair(*d, line_no));
     if (!inserted && it->second.first != *d) {
       return absl::InvalidArgumentError(absl::StrCat(
           Printable(source), " line ", line_no, ": pair ", Printable(a), ",", Printable(b), " = ",
@@ -142,7 +234,15 @@ absl::Status Reference::AddPairsCsv(const std::string& text, const std::string& 
     return absl::InvalidArgumentError(absl::StrCat(
         Printable(source), ": no header; expected a header naming the columns a,b,distance_m"));
   }
-  for (const auto& [key, value] : seen) pairs_[key] = value.first;
+  std::vector<PairDistance> pairs;
+  for (const auto& [key, value] : seen) pairs.push_back({key.first, key.second, value.first});
+  return pairs;
+}
+
+absl::Status Reference::AddPairsCsv(const std::string& text, const std::string& source) {
+  absl::StatusOr<std::vector<PairDistance>> pairs = ParsePairsCsv(text, source);
+  if (!pairs.ok()) return pairs.status();
+  for (const PairDistance& p : *pairs) SetPair(p.a, p.b, p.distance_m);
   return absl::OkStatus();
 }
 

@@ -4,34 +4,6 @@
 
 namespace uwb::calibration {
 
-std::string MethodName(Method method) {
-  switch (method) {
-    case Method::kNone:
-      return "none";
-    case Method::kRough:
-      return "rough";
-    case Method::kOfficial:
-      return "official";
-    case Method::kPaper:
-      return "paper";
-    case Method::kBest:
-      return "best";
-  }
-  return "unknown";
-}
-
-absl::StatusOr<Method> ParseMethod(const std::string& name) {
-  for (Method m : AllMethods()) {
-    if (MethodName(m) == name) return m;
-  }
-  return absl::InvalidArgumentError(absl::StrCat(
-      "method '", name, "' is not accepted; expected none, rough, official, paper or best"));
-}
-
-std::vector<Method> AllMethods() {
-  return {Method::kNone, Method::kRough, Method::kOfficial, Method::kPaper, Method::kBest};
-}
-
 std::string VerdictName(VerdictLevel level) {
   switch (level) {
     case VerdictLevel::kGood:

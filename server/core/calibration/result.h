@@ -1,7 +1,7 @@
 // What a calibration produces, as the engine returns it, the store keeps it and the API reports
 // it: per device total delays, per pair errors before and after (the paper's Table 1), the pairs
 // left out and why, sample counts, and the quality verdict. One type from the solver to the
-// wire. Method names live here too, so the store and the API need no solver to read a result.
+// wire.
 // Plain values; thread-compatible.
 #pragma once
 
@@ -10,20 +10,9 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "server/core/calibration/methods.h"
 
 namespace uwb::calibration {
-
-enum class Method {
-  kNone,      // every delay 0 (registers at 0)
-  kRough,     // every delay DecaWave's default, T_d = 2 x 16436
-  kOfficial,  // Horvath et al. / APS014: SDS-TWR linear model, least squares over pair means
-  kPaper,     // Gui et al.: per pair PSO on the L1 objective (11) of eq. (9), then LS (14)
-  kBest,      // joint robust (Cauchy IRLS) weighted least squares on every sample
-};
-std::string MethodName(Method method);
-// "none", "rough", "official", "paper", "best".
-absl::StatusOr<Method> ParseMethod(const std::string& name);
-std::vector<Method> AllMethods();
 
 // kNotAssessed: a result stored before verdicts existed (the engine always assesses).
 enum class VerdictLevel { kGood, kSuspect, kBad, kNotAssessed };

@@ -1,8 +1,8 @@
-#include "server/core/calibration_job.h"
+#include "server/core/calibration/job.h"
 
 #include "absl/strings/str_cat.h"
 
-namespace uwb {
+namespace uwb::calibration {
 
 std::string JobStatusName(JobStatus status) {
   switch (status) {
@@ -53,4 +53,4 @@ absl::Status ParseJobError(const std::string& error) {
   return absl::UnknownError(error);
 }
 
-}  // namespace uwb
+}  // namespace uwb::calibration

@@ -10,8 +10,9 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "server/core/calibration/methods.h"
 
-namespace uwb {
+namespace uwb::calibration {
 
 enum class JobStatus { kQueued, kRunning, kSucceeded, kFailed, kCancelled };
 std::string JobStatusName(JobStatus status);  // "queued", "running", ...
@@ -20,7 +21,7 @@ bool IsTerminal(JobStatus status);  // succeeded, failed or cancelled
 
 struct CalibrationJob {
   int64_t id = 0;
-  std::string method;      // calibration::MethodName: "paper", "best", ...
+  Method method = Method::kBest;
   std::string parameters;  // opaque to the store (JSON text by convention)
   JobStatus status = JobStatus::kQueued;
   double progress = 0;  // [0, 1]
@@ -38,4 +39,4 @@ struct CalibrationJob {
 std::string JobError(const absl::Status& status);
 absl::Status ParseJobError(const std::string& error);
 
-}  // namespace uwb
+}  // namespace uwb::calibration

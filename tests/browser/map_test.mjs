@@ -92,10 +92,11 @@ try {
     await page.screenshot({ path: `${artifacts}/map-zone.png` });
   }
 
-  await waitFor(page, 'the active calibration and its delays with standard errors', 10000, () => {
-    const active = document.getElementById('calibration-summary').dataset.activeJob;
+  await waitFor(page, 'the active calibration (its method by name) and its delays with standard errors', 10000, () => {
+    const summary = document.getElementById('calibration-summary');
     const rows = [...document.querySelectorAll('#delays-table tbody tr')];
-    return active && rows.length > 0 && rows.every((r) => /^\d+\.\d+$/.test(r.cells[2].textContent));
+    return summary.dataset.activeJob && summary.textContent.includes('(paper)') && rows.length > 0 &&
+      rows.every((r) => /^\d+\.\d+$/.test(r.cells[2].textContent));
   });
   await waitFor(page, `gateway ${gateway} with its last-seen time and a sample rate`, 15000, (id) => {
     const r = document.querySelector(`#gateways-table tr[data-gateway-id="${id}"]`);

@@ -674,11 +674,14 @@
     return reportCache.get(job.job_id);
   }
 
+  // The enum's word, as uwbctl prints it: CALIBRATION_METHOD_BEST -> best.
+  const methodWord = (m) => String(m || '').replace('CALIBRATION_METHOD_', '').toLowerCase();
+
   async function renderCalibration(active, running) {
     const summary = $('calibration-summary');
     if (active) {
       const verdict = (active.verdict || '').replace('CALIBRATION_VERDICT_', '').toLowerCase();
-      summary.textContent = `Active: job ${active.job_id} (${active.method}), verdict ${verdict || '—'}, finished ${clock(nsToMs(active.finished_ns))}`;
+      summary.textContent = `Active: job ${active.job_id} (${methodWord(active.method)}), verdict ${verdict || '—'}, finished ${clock(nsToMs(active.finished_ns))}`;
       summary.dataset.activeJob = active.job_id;
     } else {
       summary.textContent = 'No calibration active: fixes use the DecaWave default delays.';
@@ -687,7 +690,7 @@
     $('calibration-running').replaceChildren(...running.map((j) => {
       const d = el('div', { class: 'job', 'data-job-id': j.job_id });
       const status = j.status === 'JOB_STATUS_RUNNING' ? 'running' : 'queued';
-      d.append(el('span', {}, `job ${j.job_id} (${j.method}) ${status} ${fmt(j.progress_percent, 0)} %`),
+      d.append(el('span', {}, `job ${j.job_id} (${methodWord(j.method)}) ${status} ${fmt(j.progress_percent, 0)} %`),
         el('progress', { max: 100, value: j.progress_percent || 0 }));
       return d;
     }));

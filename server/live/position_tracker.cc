@@ -10,72 +10,19 @@
 #include "server/core/antenna_delay.h"
 #include "server/core/ds_twr.h"
 #include "server/core/dw1000_time.h"
-#include "server/core/positioning/checked_fix.h"
-#include "server/core/positioning/tracking_filter.h"
+#include "server/core/positioning/epoch_fix.h"
 #include "server/util/log.h"
 #include "server/util/thread_name.h"
 
 namespace uwb::live {
-namespace {
-
-// The tracking filter's estimate at the epoch whose ranges gave `checked`. An uncalibrated
-// tag's fix solves a common range offset: the filter, which has no such state, gets the ranges
-// less the offset of the tag's last good fix. Nothing before the tag's track started.
-std::optional<TrackedPosition> TrackedAt(positioning::TrackingFilter& filter, double& range_bias_m,
-                                         int64_t time_ns,
-                                         std::vector<positioning::AnchorRange> ranges,
-                                         const positioning::FixOptions& mode,
-                                         const positioning::CheckedFix& checked) {
-  const bool good = checked.quality == positioning::FixQuality::kGood;
-  if (good) range_bias_m = mode.estimate_range_bias ? checked.fix.range_bias_m : 0;
-  for (positioning::AnchorRange& r : ranges) r.range_m -= range_bias_m;
-  std::optional<positioning::TrackedFix> t =
-      filter.Update(time_ns, ranges, mode, good ? &checked : nullptr);
-  if (!t) return std::nullopt;
-  // Never expected; but the store refuses a batch holding a non-finite estimate, and the fix
-  // must not be lost with it: such an estimate is left out.
-  if (!t->position_m.allFinite() || !t->velocity_mps.allFinite() ||
-      !std::isfinite(t->horizontal_sigma_m) || !std::isfinite(t->vertical_sigma_m)) {
-    return std::nullopt;
-  }
-  TrackedPosition out;
-  out.x_m = t->position_m.x();
-  out.y_m = t->position_m.y();
-  out.z_m = t->position_m.z();
-  out.vx_mps = t->velocity_mps.x();
-  out.vy_mps = t->velocity_mps.y();
-  out.vz_mps = t->velocity_mps.z();
-  out.horizontal_sigma_m = t->horizontal_sigma_m;
-  out.vertical_sigma_m = t->vertical_sigma_m;
-  out.ranges_used = t->ranges_used;
-  out.gated_anchors = std::move(t->gated_anchors);
-  out.state = t->restarted ? TrackedPosition::State::kRestarted
-              : t->refused ? TrackedPosition::State::kPredicted
-                           : TrackedPosition::State::kUpdated;
-  return out;
-}
-
-}  // namespace
 
 PositionTracker::TagState::TagState(int64_t window_ticks) : epochs(window_ticks) {}
 PositionTracker::TagState::~TagState() = default;
 PositionTracker::TagState::TagState(TagState&&) noexcept = default;
 
-// What a fix needs to know about the fleet, re-read every `refresh`.
-struct PositionTracker::Context {
-  std::map<std::string, Eigen::Vector3d> anchors;        // surveyed anchors
-  std::map<std::string, double> calibrated_delay_ticks;  // active calibration, then registry
-  std::optional<int64_t> calibration_id;
-  positioning::Site site;                                     // the anchors' box and height span
-  std::map<std::string, positioning::TagHeight> tag_heights;  // from registry metadata
+// The fleet as fixes see it, and when it was read (re-read every `refresh`).
+struct PositionTracker::Context : positioning::FleetGeometry {
   std::chrono::steady_clock::time_point loaded;
-
-  // A device's total delay, and whether it is known (calibrated or programmed) or the default.
-  std::pair<double, bool> Delay(const std::string& id) const {
-    auto it = calibrated_delay_ticks.find(id);
-    if (it != calibrated_delay_ticks.end()) return {it->second, true};
-    return {kDefaultTotalDelayTicks, false};
-  }
 };
 
 PositionTracker::PositionTracker(storage::Store& store, TrackerOptions options)
@@ -198,75 +145,33 @@ void PositionTracker::Refresh() {
   context_ = std::move(next);
 }
 
-void PositionTracker::Solve(const std::string& tag, const ClosedEpoch& epoch,
+void PositionTracker::Solve(const std::string& tag, const positioning::ClosedEpoch& epoch,
                             std::vector<PositionFix>& fixes) {
-  if (epoch.why == ClosedEpoch::Why::kComplete) ++local_.epochs_complete;
-  if (epoch.why == ClosedEpoch::Why::kDeadline) ++local_.epochs_deadline;
-  std::vector<positioning::AnchorRange> ranges;
-  ranges.reserve(epoch.ranges_m.size());
-  for (const auto& [anchor, range] : epoch.ranges_m) {
-    auto it = context_->anchors.find(anchor);  // it may have been deleted since the range
-    if (it != context_->anchors.end()) ranges.push_back({anchor, it->second, range});
+  if (epoch.why == positioning::ClosedEpoch::Why::kComplete) ++local_.epochs_complete;
+  if (epoch.why == positioning::ClosedEpoch::Why::kDeadline) ++local_.epochs_deadline;
+  positioning::EpochFixOptions options;
+  options.check.enabled = options_.check_fixes;
+  options.check.range_sigma_m = options_.range_sigma_m;
+  options.check.site_margin_m = options_.site_margin_m;
+  options.default_height = {options_.tag_height_m, options_.tag_height_sigma_m, false};
+  options.range_sigma_m = options_.range_sigma_m;
+  positioning::TagTrack* track = nullptr;
+  if (options_.tracking_filter) {
+    if (auto it = tags_.find(tag); it != tags_.end()) track = &it->second.track;
   }
-  positioning::CheckOptions check;
-  check.enabled = options_.check_fixes;
-  check.range_sigma_m = options_.range_sigma_m;
-  check.site_margin_m = options_.site_margin_m;
-  positioning::TagHeight height{options_.tag_height_m, options_.tag_height_sigma_m, false};
-  if (auto it = context_->tag_heights.find(tag); it != context_->tag_heights.end()) {
-    height = it->second;
-  }
-  positioning::FixOptions options = positioning::ModeFor(context_->site, height, check);
-  // An uncalibrated tag's delay error is one offset on all its ranges: solve it when there is
-  // an anchor to spare.
-  const int coordinates = options.dimensions == positioning::Dimensions::k2D ? 2 : 3;
-  options.estimate_range_bias =
-      !context_->Delay(tag).second && static_cast<int>(ranges.size()) >= coordinates + 2;
-  absl::StatusOr<positioning::CheckedFix> checked =
-      positioning::SolveCheckedFix(ranges, context_->site, options, check);
-  if (!checked.ok() || !checked->fix.position_m.allFinite()) {
+  positioning::EpochFix solved =
+      positioning::SolveEpoch(tag, epoch.unix_ns, epoch.ranges_m, *context_, options, track);
+  if (!solved.fix) {
     ++local_.epochs_skipped;
     return;
   }
-  const positioning::Fix& fix = checked->fix;
-  PositionFix out;
-  out.tag = tag;
-  out.time_ns = epoch.unix_ns;
-  out.x_m = fix.position_m.x();
-  out.y_m = fix.position_m.y();
-  out.z_m = fix.position_m.z();
-  out.anchors_used = fix.anchors_used;
-  out.residual_rms_m = fix.residual_rms_m;
-  out.dop = fix.dop;
-  out.calibration_id = context_->calibration_id;
-  // Published and stored whatever the quality: flagged, never silently good.
-  out.quality = positioning::FixQualityName(checked->quality);
-  out.excluded_anchors = checked->excluded_anchors;
-  out.quality_reasons = absl::StrJoin(checked->reasons, "; ");
-  auto finite_or_nan = [](double v) {
-    return std::isfinite(v) ? v : std::numeric_limits<double>::quiet_NaN();
-  };
-  out.horizontal_sigma_m = finite_or_nan(fix.horizontal_sigma_m);
-  out.vertical_sigma_m = finite_or_nan(fix.vertical_sigma_m);
-  if (checked->quality != positioning::FixQuality::kGood) ++local_.fixes_flagged;
-  local_.anchors_excluded += static_cast<int64_t>(checked->excluded_anchors.size());
-  if (options_.tracking_filter) {
-    if (auto it = tags_.find(tag); it != tags_.end()) {
-      TagState& state = it->second;
-      if (!state.filter) {
-        positioning::TrackingOptions tracking;
-        tracking.range_sigma_m = options_.range_sigma_m;
-        state.filter = std::make_unique<positioning::TrackingFilter>(tracking);
-      }
-      out.tracked =
-          TrackedAt(*state.filter, state.range_bias_m, epoch.unix_ns, ranges, options, *checked);
-    }
-  }
-  fixes.push_back(std::move(out));
+  if (solved.flagged) ++local_.fixes_flagged;
+  local_.anchors_excluded += solved.anchors_excluded;
+  fixes.push_back(*std::move(solved.fix));
 }
 
 void PositionTracker::SolveClosed(const std::string& tag, std::vector<PositionFix>& fixes) {
-  for (const ClosedEpoch& epoch : closed_) Solve(tag, epoch, fixes);
+  for (const positioning::ClosedEpoch& epoch : closed_) Solve(tag, epoch, fixes);
   closed_.clear();
 }
 
@@ -283,10 +188,10 @@ void PositionTracker::Take(const RangingSample& s, std::chrono::steady_clock::ti
   state.last_seen = now;
   state.gateway_batches = gateway_batches;
   state.gateway_batch = *gateway_batches;
-  const TagClock::Reading at = state.clock.Read(
-      TagStampOf(s, /*tag_is_initiator=*/!initiator_anchor), s.time_ns.value_or(0));
+  const positioning::TagClock::Reading at = state.clock.Read(
+      positioning::TagStampOf(s, /*tag_is_initiator=*/!initiator_anchor), s.time_ns.value_or(0));
   if (at.reset) {
-    state.epochs.Close(ClosedEpoch::Why::kFlush, closed_);
+    state.epochs.Close(positioning::ClosedEpoch::Why::kFlush, closed_);
     state.epochs.ForgetClosed();
     ++local_.clock_resets;
   }
@@ -298,8 +203,7 @@ void PositionTracker::Take(const RangingSample& s, std::chrono::steady_clock::ti
     ++local_.samples_late;
   }
   if (state.epochs.open() && state.epochs.open_id() != open_before) {
-    const auto arrived = std::chrono::steady_clock::now();
-    deadlines_.push_back({arrived + options_.epoch_deadline, arrived, tag, state.epochs.open_id()});
+    deadlines_.push_back({now + options_.epoch_deadline, now, tag, state.epochs.open_id()});
   }
   SolveClosed(tag, fixes);
   if (added && tags_.size() > options_.max_tags) Evict(/*over_cap=*/true, fixes);
@@ -322,7 +226,7 @@ void PositionTracker::ExpireDeadlines(std::chrono::steady_clock::time_point now,
       deadlines_.push_back(std::move(d));    // still in order: every other entry is due earlier
       continue;
     }
-    it->second.epochs.Close(ClosedEpoch::Why::kDeadline, closed_);
+    it->second.epochs.Close(positioning::ClosedEpoch::Why::kDeadline, closed_);
     SolveClosed(it->first, fixes);
   }
 }
@@ -347,7 +251,7 @@ void PositionTracker::Evict(bool over_cap, std::vector<PositionFix>& fixes) {
   for (const std::string* tag : victims) {
     auto it = tags_.find(*tag);
     // What its deadline would have done with the open epoch; the fix is not lost.
-    it->second.epochs.Close(ClosedEpoch::Why::kFlush, closed_);
+    it->second.epochs.Close(positioning::ClosedEpoch::Why::kFlush, closed_);
     SolveClosed(it->first, fixes);
     tags_.erase(it);
   }
@@ -422,8 +326,7 @@ void PositionTracker::Run() {
       auto ready = [&] { return stopping_ || !queue_.empty(); };
       SteadyClock::duration wait = options_.refresh;
       if (!deadlines_.empty()) {
-        wait =
-            std::clamp(deadlines_.front().at - SteadyClock::now(), SteadyClock::duration(0), wait);
+        wait = std::clamp(deadlines_.front().at - Now(), SteadyClock::duration(0), wait);
       }
       input_cv_.wait_for(lock, wait, ready);
       stopping = stopping_;
@@ -447,11 +350,10 @@ void PositionTracker::Run() {
         for (const RangingSample& s : batch) Take(s, now, count, fixes);
         batches.pop_front();
       }
-      // Deadlines run on the real clock (an injected one only drives refreshes and idle tags).
-      ExpireDeadlines(SteadyClock::now(), fixes);
+      ExpireDeadlines(Now(), fixes);
       if (stopping && batches.empty()) {  // solve the epochs left open
         for (auto& [tag, state] : tags_) {
-          state.epochs.Close(ClosedEpoch::Why::kFlush, closed_);
+          state.epochs.Close(positioning::ClosedEpoch::Why::kFlush, closed_);
           SolveClosed(tag, fixes);
         }
       }

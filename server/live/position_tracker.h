@@ -24,15 +24,12 @@
 
 #include "absl/container/flat_hash_map.h"
 #include "server/core/dw1000_time.h"
+#include "server/core/positioning/tag_clock.h"
+#include "server/core/positioning/tag_epochs.h"
+#include "server/core/positioning/tag_track.h"
 #include "server/core/ranging_sample.h"
 #include "server/live/fix_writer.h"
-#include "server/live/tag_clock.h"
-#include "server/live/tag_epochs.h"
 #include "storage/store.h"
-
-namespace uwb::positioning {
-class TrackingFilter;  // server/core/positioning/tracking_filter.h (Eigen stays out of here)
-}
 
 namespace uwb::live {
 
@@ -73,7 +70,8 @@ struct TrackerOptions {
   size_t max_tags = 100'000;
   // A tag without a sample for this long is forgotten (checked at every refresh).
   std::chrono::milliseconds tag_idle{10 * 60 * 1000};
-  // The clock of refreshes and idle tags; steady_clock when empty. Tests inject their own.
+  // The clock of epoch deadlines, refreshes and idle tags; steady_clock when empty. Tests inject
+  // their own (the worker re-reads it at least every epoch_deadline while a round is open).
   std::function<std::chrono::steady_clock::time_point()> now;
 };
 
@@ -127,11 +125,10 @@ class PositionTracker {
     explicit TagState(int64_t window_ticks);
     ~TagState();
     TagState(TagState&&) noexcept;
-    TagClock clock;
-    TagEpochs epochs;
-    std::unique_ptr<positioning::TrackingFilter> filter;  // with tracking_filter, once solved
-    double range_bias_m = 0;   // an uncalibrated tag's solved range offset, at its last good fix
-    uint64_t last_update = 0;  // update counter: orders tags for max_tags
+    positioning::TagClock clock;
+    positioning::TagEpochs epochs;
+    positioning::TagTrack track;  // with tracking_filter
+    uint64_t last_update = 0;     // update counter: orders tags for max_tags
     std::chrono::steady_clock::time_point last_seen;
     const uint64_t* gateway_batches = nullptr;  // of the gateway of its last range
     uint64_t gateway_batch = 0;                 // that gateway's batch it came in
@@ -145,7 +142,8 @@ class PositionTracker {
   void Refresh();
   void Take(const RangingSample& sample, std::chrono::steady_clock::time_point now,
             const uint64_t* gateway_batches, std::vector<PositionFix>& fixes);
-  void Solve(const std::string& tag, const ClosedEpoch& epoch, std::vector<PositionFix>& fixes);
+  void Solve(const std::string& tag, const positioning::ClosedEpoch& epoch,
+             std::vector<PositionFix>& fixes);
   void SolveClosed(const std::string& tag, std::vector<PositionFix>& fixes);
   void ExpireDeadlines(std::chrono::steady_clock::time_point now, std::vector<PositionFix>& fixes);
   void Publish(std::vector<PositionFix> fixes);
@@ -165,8 +163,8 @@ class PositionTracker {
   std::deque<Deadline> deadlines_;  // in time order: every epoch gets the same wait
   // Batches taken per gateway (node-based: TagState points at the counts).
   std::unordered_map<std::string, uint64_t> gateway_batches_;
-  std::vector<ClosedEpoch> closed_;  // scratch
-  TrackerStats local_;               // counts of this pass, merged into stats_ after it
+  std::vector<positioning::ClosedEpoch> closed_;  // scratch
+  TrackerStats local_;  // counts of this pass, merged into stats_ after it
   std::chrono::steady_clock::time_point last_stats_log_;
   TrackerStats logged_;  // stats at the last log line
 

@@ -44,16 +44,19 @@ std::string WriteFile(const std::string& name, const std::string& text) {
   return path;
 }
 
-absl::StatusOr<edge::Principal> Check(const edge::Authorizer& a, const std::string& token) {
+absl::StatusOr<uwb::edge::Principal> Check(const uwb::edge::Authorizer& a,
+                                           const std::string& token) {
   const std::string header = "Bearer " + token;
-  return a.AuthorizeHeader(&header, "fuzz", "/fuzz",
-                           {edge::Role::kGateway, edge::Role::kOperator, edge::Role::kViewer});
+  return a.AuthorizeHeader(
+      &header, "fuzz", "/fuzz",
+      {uwb::edge::Role::kGateway, uwb::edge::Role::kOperator, uwb::edge::Role::kViewer});
 }
 
-bool RoleFromText(const std::string& text, edge::Role* role) {
-  static const std::map<std::string, edge::Role> roles = {{"gateway", edge::Role::kGateway},
-                                                          {"operator", edge::Role::kOperator},
-                                                          {"viewer", edge::Role::kViewer}};
+bool RoleFromText(const std::string& text, uwb::edge::Role* role) {
+  static const std::map<std::string, uwb::edge::Role> roles = {
+      {"gateway", uwb::edge::Role::kGateway},
+      {"operator", uwb::edge::Role::kOperator},
+      {"viewer", uwb::edge::Role::kViewer}};
   auto it = roles.find(text);
   if (it == roles.end()) return false;
   *role = it->second;
@@ -62,7 +65,7 @@ bool RoleFromText(const std::string& text, edge::Role* role) {
 
 void CheckServerFile(const std::string& text) {
   const std::string path = WriteFile("tokens", text);
-  absl::StatusOr<edge::Authorizer> a = edge::Authorizer::FromFile(path);
+  absl::StatusOr<uwb::edge::Authorizer> a = uwb::edge::Authorizer::FromFile(path);
   if (!a.ok()) {
     const std::string message(a.status().message());
     FUZZ_CHECK(a.status().code() == absl::StatusCode::kInvalidArgument, "code %d: %s",
@@ -74,14 +77,14 @@ void CheckServerFile(const std::string& text) {
   }
   // Accepted: every line that is not blank or a comment is "ROLE TOKEN [NAME]".
   std::istringstream lines(text);
-  std::map<std::string, std::pair<edge::Role, std::string>> listed;  // token -> role, name
+  std::map<std::string, std::pair<uwb::edge::Role, std::string>> listed;  // token -> role, name
   std::string line;
   for (int number = 1; std::getline(lines, line); ++number) {
     std::istringstream words(line);
     std::vector<std::string> fields;
     for (std::string w; words >> w;) fields.push_back(w);
     if (fields.empty() || fields[0][0] == '#') continue;
-    edge::Role role;
+    uwb::edge::Role role;
     FUZZ_CHECK(RoleFromText(fields[0], &role) && fields.size() >= 2 && fields.size() <= 3,
                "accepted line %d has %zu fields", number, fields.size());
     listed[fields[1]] = {role,
@@ -89,7 +92,7 @@ void CheckServerFile(const std::string& text) {
   }
   FUZZ_CHECK(!listed.empty(), "a file without tokens was accepted");
   for (const auto& [token, expected] : listed) {
-    absl::StatusOr<edge::Principal> p = Check(*a, token);
+    absl::StatusOr<uwb::edge::Principal> p = Check(*a, token);
     FUZZ_CHECK(p.ok(), "a listed token is refused: %s", p.status().ToString().c_str());
     FUZZ_CHECK(p->role == expected.first, "a token got role %s", uwb::edge::RoleName(p->role));
     FUZZ_CHECK(p->name == expected.second, "a token got name '%s'", p->name.c_str());
@@ -119,7 +122,7 @@ void CheckClientFile(const std::string& text) {
   FUZZ_CHECK(!token->empty(), "an empty token was accepted");
   // The same token in a server's file must let this client in.
   const std::string server_path = WriteFile("server-tokens", "viewer " + *token + "\n");
-  absl::StatusOr<edge::Authorizer> a = edge::Authorizer::FromFile(server_path);
+  absl::StatusOr<uwb::edge::Authorizer> a = uwb::edge::Authorizer::FromFile(server_path);
   if (!a.ok()) return;  // e.g. shorter than the server accepts: refused there, by name
   FUZZ_CHECK(Check(*a, *token).ok(), "a token the client reads is not the one the server lists");
 }

@@ -1,6 +1,6 @@
-# The live position tracker against a real store in a temporary folder; its tag clock, epochs
-# and history writer as units; a replayed log end to end through an in-process server.
+# The live position tracker against a real store in a temporary folder; its history writer as a
+# unit; a replayed log end to end through an in-process server.
 uwb_test(live_tests
-  SOURCES position_tracker_test.cc tag_clock_test.cc tag_epochs_test.cc fix_writer_test.cc
+  SOURCES position_tracker_test.cc fix_writer_test.cc
           live_replay_test.cc gateway_linger_test.cc tracking_live_test.cc
   LIBS uwb_live uwb_test_server uwb_sim)

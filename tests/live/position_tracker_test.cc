@@ -94,11 +94,11 @@ TEST(PositionTrackerTest, HoldsAtMostMaxTagsAndAnEvictedTagGetsFixesAgain) {
 TEST(PositionTrackerTest, ForgetsTagsIdleLongerThanTagIdle) {
   storage::testing::TempDir dir;
   auto store = OpenSite(dir);
-  auto start = std::chrono::steady_clock::now();
+  // A clock that runs (epoch deadlines need it) and jumps ahead when the test says.
   std::atomic<int64_t> elapsed_s{0};
   TrackerOptions options;
   options.tag_idle = std::chrono::minutes(1);
-  options.now = [&] { return start + std::chrono::seconds(elapsed_s.load()); };
+  options.now = [&] { return std::chrono::steady_clock::now() + std::chrono::seconds(elapsed_s); };
   PositionTracker tracker(*store, options);
   for (int t = 0; t < 4; ++t) tracker.Offer(Epoch(absl::StrCat("T", t), 1'000'000'000));
   ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.fixes == 4 && s.tags == 4; }));

@@ -1,7 +1,8 @@
-# Tests of trilateration (server/core/positioning/), against exact geometry, Monte Carlo noise
-# and the simulator's tag trajectories.
+# Tests of positioning (server/core/positioning/): a tag's clock and epochs, trilateration against
+# exact geometry, Monte Carlo noise and the simulator's tag trajectories, epochs into fixes.
 uwb_test(positioning_tests
-  SOURCES trilateration_test.cc checked_fix_test.cc tracking_filter_test.cc
+  SOURCES checked_fix_test.cc epoch_fix_test.cc tag_clock_test.cc tag_epochs_test.cc
+          tracking_filter_test.cc trilateration_test.cc
   LIBS uwb_positioning uwb_sim)
 
 # Not a test: prints before/after accuracy per case and seed, and the Table 2 analogue.

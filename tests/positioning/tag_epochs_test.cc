@@ -1,11 +1,11 @@
 // A tag's rounds on its own clock: closed as soon as complete, by the next round, by an anchor
 // ranging again, and what happens to stragglers and to reordered stamps.
-#include "server/live/tag_epochs.h"
+#include "server/core/positioning/tag_epochs.h"
 
 #include "gtest/gtest.h"
 #include "server/core/dw1000_time.h"
 
-namespace uwb::live {
+namespace uwb::positioning {
 namespace {
 
 using Why = ClosedEpoch::Why;
@@ -92,4 +92,4 @@ TEST(TagEpochsTest, AStampBeforeTheOpenRoundByMoreThanAWindowIsLate) {
 }
 
 }  // namespace
-}  // namespace uwb::live
+}  // namespace uwb::positioning

@@ -1,16 +1,16 @@
 // The tag's clock as the epoch time base: unwrapping across the 40-bit wrap (in order, out of
 // order, across long gaps with and without wall times), which stamp is the tag's, its drift,
 // restarts, and the Unix mapping of a log replayed without times.
-#include "server/live/tag_clock.h"
+#include "server/core/positioning/tag_clock.h"
 
 #include "gtest/gtest.h"
 #include "tests/live/tag_exchanges.h"
 
-namespace uwb::live {
+namespace uwb::positioning {
 namespace {
 
-using testing::Exchange;
-using testing::TagRadio;
+using live::testing::Exchange;
+using live::testing::TagRadio;
 
 constexpr int64_t kStartNs = 1'700'000'000'000'000'000;
 constexpr double kWrapS = static_cast<double>(kTimestampModulus) / kTicksPerSecond;  // 17.2 s
@@ -26,7 +26,7 @@ TEST(TagClockTest, TheTagsStampIsPollTxAsInitiatorAndPollRxAsResponder) {
   EXPECT_EQ(TagStampOf(responded, false).ticks, responded.timestamps.poll_rx);
   // The poll reached the tag one flight (and the delays) after it left the anchor.
   EXPECT_NEAR(static_cast<double>(TagStampOf(responded, false).ticks),
-              static_cast<double>(testing::Counter(radio.origin_ticks, 0, 1.0)), 1e5);
+              static_cast<double>(live::testing::Counter(radio.origin_ticks, 0, 1.0)), 1e5);
 }
 
 TEST(TagClockTest, TheDriftIsTheTagsRateAgainstTheAnchorsWhicheverDeviceInitiates) {
@@ -133,4 +133,4 @@ TEST(TagClockTest, AMappingFallingBehindTheWallClockByMoreThanASecondJumpsToIt) 
 }
 
 }  // namespace
-}  // namespace uwb::live
+}  // namespace uwb::positioning

@@ -11,7 +11,7 @@
 #include <utility>
 #include <vector>
 
-namespace uwb::live {
+namespace uwb::positioning {
 
 struct ClosedEpoch {
   enum class Why { kComplete, kNextRound, kRepeatedAnchor, kDeadline, kFlush };
@@ -58,4 +58,4 @@ class TagEpochs {
   std::vector<std::string> expected_;  // sorted: the previous round's anchors and late ones
 };
 
-}  // namespace uwb::live
+}  // namespace uwb::positioning

@@ -1,8 +1,8 @@
-#include "server/live/tag_epochs.h"
+#include "server/core/positioning/tag_epochs.h"
 
 #include <algorithm>
 
-namespace uwb::live {
+namespace uwb::positioning {
 namespace {
 
 bool Has(const std::vector<std::pair<std::string, double>>& ranges, const std::string& anchor) {
@@ -73,4 +73,4 @@ void TagEpochs::Close(ClosedEpoch::Why why, std::vector<ClosedEpoch>& closed) {
   open_ = Open();
 }
 
-}  // namespace uwb::live
+}  // namespace uwb::positioning

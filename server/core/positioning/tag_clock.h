@@ -12,7 +12,7 @@
 
 #include "server/core/ranging_sample.h"
 
-namespace uwb::live {
+namespace uwb::positioning {
 
 struct TagClockOptions {
   // A stamp this far before the newest (tag clock, ns) is not a late arrival but a clock that
@@ -67,4 +67,4 @@ class TagClock {
   int drift_samples_ = 0;
 };
 
-}  // namespace uwb::live
+}  // namespace uwb::positioning

@@ -1,11 +1,11 @@
-#include "server/live/tag_clock.h"
+#include "server/core/positioning/tag_clock.h"
 
 #include <algorithm>
 #include <cmath>
 
 #include "server/core/dw1000_time.h"
 
-namespace uwb::live {
+namespace uwb::positioning {
 namespace {
 
 constexpr int64_t kHalfWrap = static_cast<int64_t>(kTimestampModulus / 2);
@@ -89,4 +89,4 @@ TagClock::Reading TagClock::Read(const TagStamp& stamp, int64_t wall_ns) {
   return {ticks, static_cast<int64_t>(std::llround(unix_ns)), false};
 }
 
-}  // namespace uwb::live
+}  // namespace uwb::positioning

@@ -43,8 +43,14 @@ find_package(gRPC CONFIG REQUIRED)
 find_package(OpenSSL REQUIRED)
 find_package(Eigen3 3.4 CONFIG REQUIRED)
 find_package(SQLite3 REQUIRED)
-find_package(GTest CONFIG REQUIRED)
-find_package(benchmark CONFIG REQUIRED)
+# The tests, benchmarks and evaluation programs (and GoogleTest, Google Benchmark with them);
+# OFF builds only the three binaries and their libraries.
+option(BUILD_TESTING "build the tests, benchmarks and evaluation programs" ON)
+if(BUILD_TESTING)
+  find_package(GTest CONFIG REQUIRED)
+  find_package(benchmark CONFIG REQUIRED)
+endif()
+include(GNUInstallDirs)
 
 # Warnings are errors on project code only; generated protobuf code is compiled without them.
 function(uwb_strict target)
@@ -58,16 +64,23 @@ function(uwb_strict target)
   endif()
 endfunction()
 
-enable_testing()
-
 add_subdirectory(proto)
 add_subdirectory(server)
 add_subdirectory(storage)
 add_subdirectory(client)
-add_subdirectory(tests)
+if(BUILD_TESTING)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
 if(UWB_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
+
+# `cmake --install build --prefix /usr/local`: the binaries, and the API's .proto files for
+# clients in other languages.
+install(TARGETS uwb-server uwbctl uwb-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY proto/uwb/v1 DESTINATION ${CMAKE_INSTALL_DATADIR}/uwb/proto/uwb
+        FILES_MATCHING PATTERN "*.proto")
 
 # Every program the test command runs — the tests, the binaries they start, the soak, the fuzz
 # targets — and none of the benchmarks or evaluation programs: what the sanitizer builds need.

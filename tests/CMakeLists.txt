@@ -52,3 +52,11 @@ add_subdirectory(soak)
 # streams, watches, reconnecting gateway clients, the real binary stopped and restarted).
 add_custom_target(tsan_tests DEPENDS storage_tests live_tests zone_monitor_tests jobs_tests
   calibration_tests rpc_tests zone_rpc_tests grpc_negative_tests http_tests mqtt_broker_tests)
+
+# The install rules and the BUILD_TESTING option (top-level CMakeLists.txt).
+add_test(NAME install.PutsTheBinariesAndTheApiAndBuildTestingOffConfigures
+         COMMAND "${CMAKE_COMMAND}" -DBUILD=${PROJECT_BINARY_DIR} -DSOURCE=${PROJECT_SOURCE_DIR}
+                 -DWORK=${CMAKE_CURRENT_BINARY_DIR}/install_check -P
+                 ${CMAKE_CURRENT_SOURCE_DIR}/install_check.cmake)
+set_tests_properties(install.PutsTheBinariesAndTheApiAndBuildTestingOffConfigures
+                     PROPERTIES TIMEOUT 300)

@@ -8,6 +8,7 @@
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
+#include "server/core/status_macros.h"
 #include "server/util/sha256.h"
 #include "server/wire/status.h"
 #include "uwb/v1/admin.grpc.pb.h"
@@ -84,7 +85,7 @@ absl::StatusOr<BackupSummary> DownloadBackup(const Connection& connection, const
   if (!channel.ok()) return channel.status();
   auto stub = v1::Admin::NewStub(*channel);
   PartialFile partial(path + ".partial");
-  if (absl::Status s = partial.Open(); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(partial.Open());
 
   grpc::ClientContext context;
   AttachToken(connection, context);
@@ -142,7 +143,7 @@ absl::StatusOr<BackupSummary> DownloadBackup(const Connection& connection, const
   if (sha.HexDigest() != summary.sha256_hex) {
     return Broken(absl::StrCat("does not match its SHA-256 ", summary.sha256_hex));
   }
-  if (absl::Status s = partial.SyncAndRename(path); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(partial.SyncAndRename(path));
   return summary;
 }
 

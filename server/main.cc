@@ -8,6 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "grpc/support/log.h"
+#include "server/core/status_macros.h"
 #include "server/edge/listen_address.h"
 #include "server/http/http_server.h"
 #include "server/mqtt/options.h"
@@ -198,7 +199,7 @@ absl::StatusOr<ServerConfig> ConfigFromFlags(const FlagSet& f) {
   absl::StatusOr<int64_t> feed_clients = f.Int("http-max-feed-clients", 1, 10000);
   if (!feed_clients.ok()) return feed_clients.status();
   c.http.feed.max_clients = static_cast<int>(*feed_clients);
-  if (absl::Status s = SiteFromFlags(f, c.http); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(SiteFromFlags(f, c.http));
   c.store.path = f.String("db");
   const std::string durability = f.String("durability");
   if (durability != "full" && durability != "normal") {
@@ -284,7 +285,7 @@ absl::StatusOr<ServerConfig> ConfigFromFlags(const FlagSet& f) {
   c.store.sample_retention_ns = static_cast<int64_t>(*retention * 86400e9);
   c.jobs.workers = static_cast<int>(*workers);
   c.jobs.engine_threads = static_cast<int>(*threads);
-  if (absl::Status s = MqttFromFlags(f, c); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(MqttFromFlags(f, c));
   // The HTTP address and TLS pair are checked now too, so a typo is a usage error (exit 2).
   if (absl::Status h = http::CheckHttpOptions(
           c.http, {c.tls_cert_path, c.tls_key_path, c.allow_insecure_remote});

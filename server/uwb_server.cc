@@ -8,6 +8,7 @@
 #include "grpcpp/health_check_service_interface.h"
 #include "grpcpp/security/server_credentials.h"
 #include "grpcpp/server_builder.h"
+#include "server/core/status_macros.h"
 #include "server/edge/call_method.h"
 #include "server/edge/listen_address.h"
 #include "server/edge/tls_files.h"
@@ -75,7 +76,7 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   if (!credentials.ok()) return credentials.status();
   const http::HttpSecurity http_security{config.tls_cert_path, config.tls_key_path,
                                          config.allow_insecure_remote};
-  if (absl::Status h = http::CheckHttpOptions(config.http, http_security); !h.ok()) return h;
+  UWB_RETURN_IF_ERROR(http::CheckHttpOptions(config.http, http_security));
   const bool tls = !config.tls_cert_path.empty();
   if (!tls && !address->IsLoopback()) {
     if (!config.allow_insecure_remote) {

@@ -6,8 +6,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "server/core/dw1000_time.h"
+#include "server/core/status_macros.h"
 #include "storage/internal/context.h"
-#include "storage/internal/status_macros.h"
 
 namespace uwb::storage {
 namespace {
@@ -28,19 +28,19 @@ std::vector<std::string> SplitReasons(const std::string& text) {
 }
 
 absl::StatusOr<calibration::CalibrationJob> ReadJob(Connection& db, int64_t job_id) {
-  STORAGE_ASSIGN_OR_RETURN(
+  UWB_ASSIGN_OR_RETURN(
       Statement * stmt,
       db.Prepare(
           "SELECT id, method, parameters, status, progress, error, created_ns, "
           "started_ns, finished_ns, verdict, verdict_reasons FROM calibration_jobs WHERE id = ?1"));
   stmt->Bind(1, job_id);
-  STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("read calibration job"));
+  UWB_ASSIGN_OR_RETURN(bool row, stmt->Step("read calibration job"));
   if (!row) return absl::NotFoundError(absl::StrCat("calibration job ", job_id, " does not exist"));
   calibration::CalibrationJob job;
   job.id = stmt->Int(0);
-  STORAGE_ASSIGN_OR_RETURN(job.method, calibration::ParseMethod(stmt->Text(1)));
+  UWB_ASSIGN_OR_RETURN(job.method, calibration::ParseMethod(stmt->Text(1)));
   job.parameters = stmt->Text(2);
-  STORAGE_ASSIGN_OR_RETURN(job.status, calibration::ParseJobStatus(stmt->Text(3)));
+  UWB_ASSIGN_OR_RETURN(job.status, calibration::ParseJobStatus(stmt->Text(3)));
   job.progress = stmt->Double(4);
   job.error = stmt->Text(5);
   job.created_ns = stmt->Int(6);
@@ -125,16 +125,16 @@ double OptionalNumber(const Statement& row, int column) {
 absl::StatusOr<calibration::CalibrationJob> CalibrationStore::CreateJob(
     calibration::Method method, const std::string& parameters) {
   calibration::CalibrationJob job;
-  STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(
+  UWB_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
+    UWB_ASSIGN_OR_RETURN(
         Statement * stmt,
         w.db.Prepare("INSERT INTO calibration_jobs (method, parameters, status, created_ns) "
                      "VALUES (?1, ?2, 'queued', ?3)"));
     stmt->Bind(1, calibration::MethodName(method));
     stmt->Bind(2, parameters);
     stmt->Bind(3, w.now_ns);
-    STORAGE_RETURN_IF_ERROR(stmt->Run("create calibration job"));
-    STORAGE_ASSIGN_OR_RETURN(job, ReadJob(w.db, sqlite3_last_insert_rowid(w.db.get())));
+    UWB_RETURN_IF_ERROR(stmt->Run("create calibration job"));
+    UWB_ASSIGN_OR_RETURN(job, ReadJob(w.db, sqlite3_last_insert_rowid(w.db.get())));
     return absl::OkStatus();
   }));
   return job;
@@ -147,8 +147,8 @@ absl::StatusOr<calibration::CalibrationJob> CalibrationStore::SetStatus(
         absl::StrCat("job ", job_id, ": status failed needs an error message"));
   }
   calibration::CalibrationJob job;
-  STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(calibration::CalibrationJob current, ReadJob(w.db, job_id));
+  UWB_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
+    UWB_ASSIGN_OR_RETURN(calibration::CalibrationJob current, ReadJob(w.db, job_id));
     if (!TransitionAllowed(current.status, status)) {
       return absl::FailedPreconditionError(absl::StrCat(
           "calibration job ", job_id, " cannot go from ",
@@ -157,7 +157,7 @@ absl::StatusOr<calibration::CalibrationJob> CalibrationStore::SetStatus(
               ? " (a job succeeds through Complete with its result)"
               : ""));
     }
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(
         Statement * stmt,
         w.db.Prepare("UPDATE calibration_jobs SET status = ?2, error = ?3, "
                      "started_ns = coalesce(started_ns, ?4), finished_ns = ?5 WHERE id = ?1"));
@@ -168,8 +168,8 @@ absl::StatusOr<calibration::CalibrationJob> CalibrationStore::SetStatus(
                                                              : std::nullopt);
     stmt->Bind(5,
                calibration::IsTerminal(status) ? std::optional<int64_t>(w.now_ns) : std::nullopt);
-    STORAGE_RETURN_IF_ERROR(stmt->Run("update calibration job"));
-    STORAGE_ASSIGN_OR_RETURN(job, ReadJob(w.db, job_id));
+    UWB_RETURN_IF_ERROR(stmt->Run("update calibration job"));
+    UWB_ASSIGN_OR_RETURN(job, ReadJob(w.db, job_id));
     return absl::OkStatus();
   }));
   return job;
@@ -181,14 +181,14 @@ absl::Status CalibrationStore::SetProgress(int64_t job_id, double progress) {
                                                    " is not accepted; expected [0, 1]"));
   }
   return context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(calibration::CalibrationJob current, ReadJob(w.db, job_id));
+    UWB_ASSIGN_OR_RETURN(calibration::CalibrationJob current, ReadJob(w.db, job_id));
     if (current.status != calibration::JobStatus::kRunning) {
       return absl::FailedPreconditionError(absl::StrCat("calibration job ", job_id, " is ",
                                                         calibration::JobStatusName(current.status),
                                                         "; only a running job reports progress"));
     }
-    STORAGE_ASSIGN_OR_RETURN(
-        Statement * stmt, w.db.Prepare("UPDATE calibration_jobs SET progress = ?2 WHERE id = ?1"));
+    UWB_ASSIGN_OR_RETURN(Statement * stmt,
+                         w.db.Prepare("UPDATE calibration_jobs SET progress = ?2 WHERE id = ?1"));
     stmt->Bind(1, job_id);
     stmt->Bind(2, progress);
     return stmt->Run("update job progress");
@@ -197,16 +197,16 @@ absl::Status CalibrationStore::SetProgress(int64_t job_id, double progress) {
 
 absl::StatusOr<calibration::CalibrationJob> CalibrationStore::Complete(
     int64_t job_id, const calibration::CalibrationResult& result) {
-  STORAGE_RETURN_IF_ERROR(ValidateResult(job_id, result));
+  UWB_RETURN_IF_ERROR(ValidateResult(job_id, result));
   calibration::CalibrationJob job;
-  STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(calibration::CalibrationJob current, ReadJob(w.db, job_id));
+  UWB_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
+    UWB_ASSIGN_OR_RETURN(calibration::CalibrationJob current, ReadJob(w.db, job_id));
     if (current.status != calibration::JobStatus::kRunning) {
       return absl::FailedPreconditionError(absl::StrCat("calibration job ", job_id, " is ",
                                                         calibration::JobStatusName(current.status),
                                                         "; only a running job can complete"));
     }
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(
         Statement * delay,
         w.db.Prepare("INSERT INTO calibration_delays (job_id, device, delay_ticks, "
                      "std_error_ticks) VALUES (?1, ?2, ?3, ?4)"));
@@ -215,9 +215,9 @@ absl::StatusOr<calibration::CalibrationJob> CalibrationStore::Complete(
       delay->Bind(2, d.id);
       delay->Bind(3, d.delay_ticks);
       delay->Bind(4, d.stderr_ticks);  // NaN binds as NULL
-      STORAGE_RETURN_IF_ERROR(delay->Run("store delay of '" + d.id + "'"));
+      UWB_RETURN_IF_ERROR(delay->Run("store delay of '" + d.id + "'"));
     }
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(
         Statement * pair,
         w.db.Prepare("INSERT INTO calibration_pairs (job_id, initiator, responder, "
                      "reference_distance_m, samples, mean_error_before_m, mean_error_after_m, "
@@ -234,9 +234,9 @@ absl::StatusOr<calibration::CalibrationJob> CalibrationStore::Complete(
       pair->Bind(8, p.std_after_m);
       pair->Bind(9, p.median_error_after_m);
       pair->Bind(10, p.robust_std_after_m);
-      STORAGE_RETURN_IF_ERROR(pair->Run("store residual of " + p.initiator + "->" + p.responder));
+      UWB_RETURN_IF_ERROR(pair->Run("store residual of " + p.initiator + "->" + p.responder));
     }
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(
         Statement * excluded,
         w.db.Prepare("INSERT INTO calibration_excluded_pairs (job_id, initiator, responder, "
                      "samples, reason) VALUES (?1, ?2, ?3, ?4, ?5)"));
@@ -246,10 +246,9 @@ absl::StatusOr<calibration::CalibrationJob> CalibrationStore::Complete(
       excluded->Bind(3, p.responder);
       excluded->Bind(4, p.samples);
       excluded->Bind(5, p.reason);
-      STORAGE_RETURN_IF_ERROR(
-          excluded->Run("store excluded pair " + p.initiator + "->" + p.responder));
+      UWB_RETURN_IF_ERROR(excluded->Run("store excluded pair " + p.initiator + "->" + p.responder));
     }
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(
         Statement * done,
         w.db.Prepare("UPDATE calibration_jobs SET status = 'succeeded', progress = 1, "
                      "error = '', finished_ns = ?2, verdict = ?3, verdict_reasons = ?4, "
@@ -270,8 +269,8 @@ absl::StatusOr<calibration::CalibrationJob> CalibrationStore::Complete(
     done->Bind(7, result.unreferenced_samples);
     done->Bind(8, int64_t{result.iterations});
     done->Bind(9, result.speed_of_light_mps);
-    STORAGE_RETURN_IF_ERROR(done->Run("complete calibration job"));
-    STORAGE_ASSIGN_OR_RETURN(job, ReadJob(w.db, job_id));
+    UWB_RETURN_IF_ERROR(done->Run("complete calibration job"));
+    UWB_ASSIGN_OR_RETURN(job, ReadJob(w.db, job_id));
     return absl::OkStatus();
   }));
   return job;
@@ -286,19 +285,19 @@ absl::StatusOr<std::vector<calibration::CalibrationJob>> CalibrationStore::ListJ
   return internal::WithReadSnapshot(
       *context_->readers,
       [&](Connection& db) -> absl::StatusOr<std::vector<calibration::CalibrationJob>> {
-        STORAGE_ASSIGN_OR_RETURN(
+        UWB_ASSIGN_OR_RETURN(
             Statement * ids,
             db.Prepare("SELECT id FROM calibration_jobs ORDER BY id DESC LIMIT ?1"));
         ids->Bind(1, int64_t{limit > 0 ? limit : -1});
         std::vector<int64_t> job_ids;
         for (;;) {
-          STORAGE_ASSIGN_OR_RETURN(bool row, ids->Step("list calibration jobs"));
+          UWB_ASSIGN_OR_RETURN(bool row, ids->Step("list calibration jobs"));
           if (!row) break;
           job_ids.push_back(ids->Int(0));
         }
         std::vector<calibration::CalibrationJob> jobs;
         for (int64_t id : job_ids) {
-          STORAGE_ASSIGN_OR_RETURN(calibration::CalibrationJob job, ReadJob(db, id));
+          UWB_ASSIGN_OR_RETURN(calibration::CalibrationJob job, ReadJob(db, id));
           jobs.push_back(std::move(job));
         }
         return jobs;
@@ -308,7 +307,7 @@ absl::StatusOr<std::vector<calibration::CalibrationJob>> CalibrationStore::ListJ
 absl::StatusOr<calibration::CalibrationResult> CalibrationStore::GetResult(int64_t job_id) {
   return internal::WithReadSnapshot(
       *context_->readers, [&](Connection& db) -> absl::StatusOr<calibration::CalibrationResult> {
-        STORAGE_ASSIGN_OR_RETURN(calibration::CalibrationJob job, ReadJob(db, job_id));
+        UWB_ASSIGN_OR_RETURN(calibration::CalibrationJob job, ReadJob(db, job_id));
         if (job.status != calibration::JobStatus::kSucceeded) {
           return absl::NotFoundError(absl::StrCat("calibration job ", job_id, " has no result (",
                                                   calibration::JobStatusName(job.status), ")"));
@@ -318,16 +317,15 @@ absl::StatusOr<calibration::CalibrationResult> CalibrationStore::GetResult(int64
         if (job.verdict.empty()) {
           result.verdict.level = calibration::VerdictLevel::kNotAssessed;
         } else {
-          STORAGE_ASSIGN_OR_RETURN(result.verdict.level,
-                                   calibration::ParseVerdictLevel(job.verdict));
+          UWB_ASSIGN_OR_RETURN(result.verdict.level, calibration::ParseVerdictLevel(job.verdict));
         }
         result.verdict.reasons = job.verdict_reasons;
-        STORAGE_ASSIGN_OR_RETURN(
+        UWB_ASSIGN_OR_RETURN(
             Statement * counts,
             db.Prepare("SELECT samples_used, invalid_samples, unreferenced_samples, iterations, "
                        "speed_of_light_mps FROM calibration_jobs WHERE id = ?1"));
         counts->Bind(1, job_id);
-        STORAGE_ASSIGN_OR_RETURN(bool found, counts->Step("read calibration counts"));
+        UWB_ASSIGN_OR_RETURN(bool found, counts->Step("read calibration counts"));
         if (found) {
           result.samples_used = counts->Int(0);
           result.invalid_samples = counts->Int(1);
@@ -336,19 +334,19 @@ absl::StatusOr<calibration::CalibrationResult> CalibrationStore::GetResult(int64
           result.speed_of_light_mps = counts->Double(4);
         }
         counts->Reset();
-        STORAGE_ASSIGN_OR_RETURN(
+        UWB_ASSIGN_OR_RETURN(
             Statement * delays,
             db.Prepare("SELECT device, delay_ticks, std_error_ticks FROM calibration_delays "
                        "WHERE job_id = ?1 ORDER BY device"));
         delays->Bind(1, job_id);
         for (;;) {
-          STORAGE_ASSIGN_OR_RETURN(bool row, delays->Step("read calibration delays"));
+          UWB_ASSIGN_OR_RETURN(bool row, delays->Step("read calibration delays"));
           if (!row) break;
           const double ticks = delays->Double(1);
           result.devices.push_back(
               {delays->Text(0), ticks, TicksToSeconds(ticks) * 1e9, OptionalNumber(*delays, 2)});
         }
-        STORAGE_ASSIGN_OR_RETURN(
+        UWB_ASSIGN_OR_RETURN(
             Statement * pairs,
             db.Prepare("SELECT initiator, responder, reference_distance_m, samples, "
                        "mean_error_before_m, mean_error_after_m, std_m, median_error_after_m, "
@@ -356,20 +354,20 @@ absl::StatusOr<calibration::CalibrationResult> CalibrationStore::GetResult(int64
                        "ORDER BY initiator, responder"));
         pairs->Bind(1, job_id);
         for (;;) {
-          STORAGE_ASSIGN_OR_RETURN(bool row, pairs->Step("read calibration residuals"));
+          UWB_ASSIGN_OR_RETURN(bool row, pairs->Step("read calibration residuals"));
           if (!row) break;
           result.pairs.push_back({pairs->Text(0), pairs->Text(1), pairs->Double(2), pairs->Int(3),
                                   pairs->Double(4), pairs->Double(5), pairs->Double(6),
                                   OptionalNumber(*pairs, 7), OptionalNumber(*pairs, 8)});
         }
-        STORAGE_ASSIGN_OR_RETURN(
+        UWB_ASSIGN_OR_RETURN(
             Statement * excluded,
             db.Prepare("SELECT initiator, responder, samples, reason FROM "
                        "calibration_excluded_pairs WHERE job_id = ?1 ORDER BY initiator, "
                        "responder"));
         excluded->Bind(1, job_id);
         for (;;) {
-          STORAGE_ASSIGN_OR_RETURN(bool row, excluded->Step("read excluded pairs"));
+          UWB_ASSIGN_OR_RETURN(bool row, excluded->Step("read excluded pairs"));
           if (!row) break;
           result.excluded_pairs.push_back(
               {excluded->Text(0), excluded->Text(1), excluded->Int(2), excluded->Text(3)});
@@ -380,13 +378,13 @@ absl::StatusOr<calibration::CalibrationResult> CalibrationStore::GetResult(int64
 
 absl::Status CalibrationStore::SetActive(int64_t job_id) {
   return context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(calibration::CalibrationJob job, ReadJob(w.db, job_id));
+    UWB_ASSIGN_OR_RETURN(calibration::CalibrationJob job, ReadJob(w.db, job_id));
     if (job.status != calibration::JobStatus::kSucceeded) {
       return absl::FailedPreconditionError(absl::StrCat("calibration job ", job_id, " is ",
                                                         calibration::JobStatusName(job.status),
                                                         "; only a succeeded job can be active"));
     }
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(
         Statement * stmt,
         w.db.Prepare("INSERT INTO active_calibration (singleton, job_id, activated_ns) "
                      "VALUES (1, ?1, ?2) ON CONFLICT (singleton) DO UPDATE SET "
@@ -400,9 +398,9 @@ absl::Status CalibrationStore::SetActive(int64_t job_id) {
 absl::StatusOr<std::optional<ActiveCalibration>> CalibrationStore::GetActive() {
   return internal::WithReadSnapshot(
       *context_->readers, [&](Connection& db) -> absl::StatusOr<std::optional<ActiveCalibration>> {
-        STORAGE_ASSIGN_OR_RETURN(Statement * stmt,
-                                 db.Prepare("SELECT job_id, activated_ns FROM active_calibration"));
-        STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("read active calibration"));
+        UWB_ASSIGN_OR_RETURN(Statement * stmt,
+                             db.Prepare("SELECT job_id, activated_ns FROM active_calibration"));
+        UWB_ASSIGN_OR_RETURN(bool row, stmt->Step("read active calibration"));
         if (!row) return std::optional<ActiveCalibration>();
         ActiveCalibration active{stmt->Int(0), stmt->Int(1)};
         stmt->Reset();

@@ -5,8 +5,8 @@
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
+#include "server/core/status_macros.h"
 #include "storage/internal/context.h"
-#include "storage/internal/status_macros.h"
 
 namespace uwb::storage {
 namespace {
@@ -22,7 +22,7 @@ constexpr char kDeviceColumns[] =
 absl::StatusOr<Device> ReadDeviceRow(const Statement& row) {
   Device device;
   device.id = row.Text(0);
-  STORAGE_ASSIGN_OR_RETURN(device.role, ParseDeviceRole(row.Text(1)));
+  UWB_ASSIGN_OR_RETURN(device.role, ParseDeviceRole(row.Text(1)));
   if (!row.IsNull(2)) device.position = Position3{row.Double(2), row.Double(3), row.Double(4)};
   device.antenna_delay_ticks = row.OptionalDouble(5);
   device.created_ns = row.Int(6);
@@ -36,23 +36,23 @@ absl::StatusOr<Device> ReadDeviceRow(const Statement& row) {
 // scan the registry and sort that instead (a `k.id = ?` lookup still uses the index).
 absl::StatusOr<std::vector<Device>> QueryDevices(Connection& db, const std::string& where,
                                                  const std::optional<std::string>& param) {
-  STORAGE_ASSIGN_OR_RETURN(Statement * stmt,
-                           db.Prepare(absl::StrCat(kDeviceColumns, where, " ORDER BY +k.id")));
+  UWB_ASSIGN_OR_RETURN(Statement * stmt,
+                       db.Prepare(absl::StrCat(kDeviceColumns, where, " ORDER BY +k.id")));
   if (param) stmt->Bind(1, *param);
   std::vector<Device> devices;
   absl::flat_hash_map<int64_t, size_t> by_key;
   for (;;) {
-    STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("read devices"));
+    UWB_ASSIGN_OR_RETURN(bool row, stmt->Step("read devices"));
     if (!row) break;
-    STORAGE_ASSIGN_OR_RETURN(Device device, ReadDeviceRow(*stmt));
+    UWB_ASSIGN_OR_RETURN(Device device, ReadDeviceRow(*stmt));
     by_key[stmt->Int(8)] = devices.size();
     devices.push_back(std::move(device));
   }
   if (devices.empty()) return devices;
-  STORAGE_ASSIGN_OR_RETURN(Statement * meta,
-                           db.Prepare("SELECT device_key, name, value FROM device_metadata"));
+  UWB_ASSIGN_OR_RETURN(Statement * meta,
+                       db.Prepare("SELECT device_key, name, value FROM device_metadata"));
   for (;;) {
-    STORAGE_ASSIGN_OR_RETURN(bool row, meta->Step("read device metadata"));
+    UWB_ASSIGN_OR_RETURN(bool row, meta->Step("read device metadata"));
     if (!row) break;
     if (auto it = by_key.find(meta->Int(0)); it != by_key.end()) {
       devices[it->second].metadata[meta->Text(1)] = meta->Text(2);
@@ -88,11 +88,11 @@ absl::Status ValidateDevice(const Device& d) {
 }
 
 absl::StatusOr<Gateway> ReadGateway(Connection& db, const std::string& id) {
-  STORAGE_ASSIGN_OR_RETURN(
+  UWB_ASSIGN_OR_RETURN(
       Statement * stmt,
       db.Prepare("SELECT id, description, created_ns, last_seen_ns FROM gateways WHERE id = ?1"));
   stmt->Bind(1, id);
-  STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("read gateway"));
+  UWB_ASSIGN_OR_RETURN(bool row, stmt->Step("read gateway"));
   if (!row) return absl::NotFoundError(absl::StrCat("gateway '", id, "' is not registered"));
   Gateway gateway{stmt->Text(0), stmt->Text(1), stmt->Int(2), stmt->OptionalInt(3)};
   stmt->Reset();
@@ -114,16 +114,16 @@ absl::StatusOr<Device> FleetRegistry::UpdateDevice(const Device& device) {
 }
 
 absl::StatusOr<Device> FleetRegistry::WriteDevice(const Device& device, Presence required) {
-  STORAGE_RETURN_IF_ERROR(ValidateDevice(device));
+  UWB_RETURN_IF_ERROR(ValidateDevice(device));
   Device stored;
   // A refusal is not a failed write: the task succeeds (writing nothing), so the writer does not
   // roll back and drop its cache of keys; the refusal is returned after.
   absl::Status refused;
-  STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
+  UWB_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
     if (required != Presence::kAny) {
       // In the writer's transaction: nothing else writes between this check and the write.
-      STORAGE_ASSIGN_OR_RETURN(std::vector<Device> existing,
-                               QueryDevices(w.db, "WHERE k.id = ?1", device.id));
+      UWB_ASSIGN_OR_RETURN(std::vector<Device> existing,
+                           QueryDevices(w.db, "WHERE k.id = ?1", device.id));
       if (required == Presence::kAbsent && !existing.empty()) {
         refused = absl::AlreadyExistsError(
             absl::StrCat("device '", device.id, "' already exists; use UpdateDevice to change it"));
@@ -134,8 +134,8 @@ absl::StatusOr<Device> FleetRegistry::WriteDevice(const Device& device, Presence
         return absl::OkStatus();
       }
     }
-    STORAGE_ASSIGN_OR_RETURN(const int32_t key, w.keys.Device(device.id));
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(const int32_t key, w.keys.Device(device.id));
+    UWB_ASSIGN_OR_RETURN(
         Statement * upsert,
         w.db.Prepare("INSERT INTO devices (key, role, x_m, y_m, z_m, antenna_delay_ticks, "
                      "created_ns, updated_ns) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?7) "
@@ -152,22 +152,22 @@ absl::StatusOr<Device> FleetRegistry::WriteDevice(const Device& device, Presence
     }
     upsert->Bind(6, device.antenna_delay_ticks);
     upsert->Bind(7, w.now_ns);
-    STORAGE_RETURN_IF_ERROR(upsert->Run("upsert device"));
-    STORAGE_ASSIGN_OR_RETURN(Statement * clear,
-                             w.db.Prepare("DELETE FROM device_metadata WHERE device_key = ?1"));
+    UWB_RETURN_IF_ERROR(upsert->Run("upsert device"));
+    UWB_ASSIGN_OR_RETURN(Statement * clear,
+                         w.db.Prepare("DELETE FROM device_metadata WHERE device_key = ?1"));
     clear->Bind(1, int64_t{key});
-    STORAGE_RETURN_IF_ERROR(clear->Run("replace device metadata"));
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_RETURN_IF_ERROR(clear->Run("replace device metadata"));
+    UWB_ASSIGN_OR_RETURN(
         Statement * meta,
         w.db.Prepare("INSERT INTO device_metadata (device_key, name, value) VALUES (?1, ?2, ?3)"));
     for (const auto& [name, value] : device.metadata) {
       meta->Bind(1, int64_t{key});
       meta->Bind(2, name);
       meta->Bind(3, value);
-      STORAGE_RETURN_IF_ERROR(meta->Run("store device metadata"));
+      UWB_RETURN_IF_ERROR(meta->Run("store device metadata"));
     }
-    STORAGE_ASSIGN_OR_RETURN(std::vector<Device> devices,
-                             QueryDevices(w.db, "WHERE k.id = ?1", device.id));
+    UWB_ASSIGN_OR_RETURN(std::vector<Device> devices,
+                         QueryDevices(w.db, "WHERE k.id = ?1", device.id));
     if (devices.size() != 1) return absl::InternalError("upserted device not found");
     stored = std::move(devices[0]);
     return absl::OkStatus();
@@ -177,10 +177,10 @@ absl::StatusOr<Device> FleetRegistry::WriteDevice(const Device& device, Presence
 }
 
 absl::StatusOr<Device> FleetRegistry::GetDevice(const std::string& id) {
-  STORAGE_ASSIGN_OR_RETURN(std::vector<Device> devices,
-                           internal::WithReadSnapshot(*context_->readers, [&](Connection& db) {
-                             return QueryDevices(db, "WHERE k.id = ?1", id);
-                           }));
+  UWB_ASSIGN_OR_RETURN(std::vector<Device> devices,
+                       internal::WithReadSnapshot(*context_->readers, [&](Connection& db) {
+                         return QueryDevices(db, "WHERE k.id = ?1", id);
+                       }));
   if (devices.empty())
     return absl::NotFoundError(absl::StrCat("device '", id, "' is not registered"));
   return std::move(devices[0]);
@@ -195,12 +195,12 @@ absl::StatusOr<std::vector<Device>> FleetRegistry::ListDevices(std::optional<Dev
 
 absl::Status FleetRegistry::DeleteDevice(const std::string& id) {
   return context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(
         Statement * stmt,
         w.db.Prepare(
             "DELETE FROM devices WHERE key = (SELECT key FROM device_keys WHERE id = ?1)"));
     stmt->Bind(1, id);
-    STORAGE_RETURN_IF_ERROR(stmt->Run("delete device"));
+    UWB_RETURN_IF_ERROR(stmt->Run("delete device"));
     if (sqlite3_changes(w.db.get()) == 0) {
       return absl::NotFoundError(absl::StrCat("device '", id, "' is not registered"));
     }
@@ -214,14 +214,14 @@ absl::StatusOr<Gateway> FleetRegistry::UpsertGateway(const std::string& id,
     return absl::InvalidArgumentError("gateway id = '' is not accepted; expected a non-empty id");
   }
   Gateway stored;
-  STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(const int32_t key, w.keys.Gateway(id, w.now_ns));
-    STORAGE_ASSIGN_OR_RETURN(Statement * stmt,
-                             w.db.Prepare("UPDATE gateways SET description = ?1 WHERE key = ?2"));
+  UWB_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
+    UWB_ASSIGN_OR_RETURN(const int32_t key, w.keys.Gateway(id, w.now_ns));
+    UWB_ASSIGN_OR_RETURN(Statement * stmt,
+                         w.db.Prepare("UPDATE gateways SET description = ?1 WHERE key = ?2"));
     stmt->Bind(1, description);
     stmt->Bind(2, int64_t{key});
-    STORAGE_RETURN_IF_ERROR(stmt->Run("update gateway"));
-    STORAGE_ASSIGN_OR_RETURN(stored, ReadGateway(w.db, id));
+    UWB_RETURN_IF_ERROR(stmt->Run("update gateway"));
+    UWB_ASSIGN_OR_RETURN(stored, ReadGateway(w.db, id));
     return absl::OkStatus();
   }));
   return stored;
@@ -235,13 +235,13 @@ absl::StatusOr<Gateway> FleetRegistry::GetGateway(const std::string& id) {
 absl::StatusOr<std::vector<Gateway>> FleetRegistry::ListGateways() {
   return internal::WithReadSnapshot(
       *context_->readers, [&](Connection& db) -> absl::StatusOr<std::vector<Gateway>> {
-        STORAGE_ASSIGN_OR_RETURN(
+        UWB_ASSIGN_OR_RETURN(
             Statement * stmt,
             db.Prepare("SELECT id, description, created_ns, last_seen_ns FROM gateways "
                        "ORDER BY id"));
         std::vector<Gateway> gateways;
         for (;;) {
-          STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("list gateways"));
+          UWB_ASSIGN_OR_RETURN(bool row, stmt->Step("list gateways"));
           if (!row) break;
           gateways.push_back({stmt->Text(0), stmt->Text(1), stmt->Int(2), stmt->OptionalInt(3)});
         }

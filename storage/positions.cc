@@ -7,8 +7,8 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "server/core/status_macros.h"
 #include "storage/internal/context.h"
-#include "storage/internal/status_macros.h"
 
 namespace uwb::storage {
 namespace {
@@ -115,7 +115,7 @@ absl::Status ValidateFix(size_t index, const PositionFix& f) {
     }
     return absl::OkStatus();
   };
-  STORAGE_RETURN_IF_ERROR(check_ids(f.excluded_anchors, "excluded anchor"));
+  UWB_RETURN_IF_ERROR(check_ids(f.excluded_anchors, "excluded anchor"));
   if (!f.tracked) return absl::OkStatus();
   const TrackedPosition& t = *f.tracked;
   // Every value of a tracked position is known: the filter always has its state.
@@ -137,10 +137,9 @@ absl::Status ValidateFix(size_t index, const PositionFix& f) {
 
 // The tag's key, or nullopt when it never had a fix (or never ranged).
 absl::StatusOr<std::optional<int64_t>> TagKey(Connection& db, const std::string& tag) {
-  STORAGE_ASSIGN_OR_RETURN(Statement * stmt,
-                           db.Prepare("SELECT key FROM device_keys WHERE id = ?1"));
+  UWB_ASSIGN_OR_RETURN(Statement * stmt, db.Prepare("SELECT key FROM device_keys WHERE id = ?1"));
   stmt->Bind(1, tag);
-  STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("look up tag"));
+  UWB_ASSIGN_OR_RETURN(bool row, stmt->Step("look up tag"));
   std::optional<int64_t> key;
   if (row) key = stmt->Int(0);
   stmt->Reset();
@@ -149,11 +148,11 @@ absl::StatusOr<std::optional<int64_t>> TagKey(Connection& db, const std::string&
 
 absl::StatusOr<std::optional<PositionFix>> LatestOf(Connection& db, int64_t key,
                                                     const std::string& tag) {
-  STORAGE_ASSIGN_OR_RETURN(
+  UWB_ASSIGN_OR_RETURN(
       Statement * stmt,
       db.Prepare(absl::StrCat(kColumns, "WHERE tag = ?1 ORDER BY time_ns DESC, id DESC LIMIT 1")));
   stmt->Bind(1, key);
-  STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("read latest position"));
+  UWB_ASSIGN_OR_RETURN(bool row, stmt->Step("read latest position"));
   std::optional<PositionFix> fix;
   if (row) fix = ReadFix(*stmt, tag);
   stmt->Reset();
@@ -163,10 +162,10 @@ absl::StatusOr<std::optional<PositionFix>> LatestOf(Connection& db, int64_t key,
 }  // namespace
 
 absl::Status PositionStore::Append(const std::vector<PositionFix>& fixes) {
-  for (size_t k = 0; k < fixes.size(); ++k) STORAGE_RETURN_IF_ERROR(ValidateFix(k, fixes[k]));
+  for (size_t k = 0; k < fixes.size(); ++k) UWB_RETURN_IF_ERROR(ValidateFix(k, fixes[k]));
   if (fixes.empty()) return absl::OkStatus();
   return context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(
         Statement * stmt,
         w.db.Prepare("INSERT INTO positions (tag, time_ns, x_m, y_m, z_m, anchors_used, "
                      "residual_rms_m, dop, calibration_id, quality, excluded_anchors, "
@@ -177,7 +176,7 @@ absl::Status PositionStore::Append(const std::vector<PositionFix>& fixes) {
                      "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, "
                      "?16, ?17, ?18, ?19, ?20, ?21, ?22, ?23, ?24, ?25)"));
     for (const PositionFix& f : fixes) {
-      STORAGE_ASSIGN_OR_RETURN(const int32_t tag, w.keys.Device(f.tag));
+      UWB_ASSIGN_OR_RETURN(const int32_t tag, w.keys.Device(f.tag));
       stmt->Bind(1, int64_t{tag});
       stmt->Bind(2, f.time_ns);
       stmt->Bind(3, f.x_m);
@@ -206,7 +205,7 @@ absl::Status PositionStore::Append(const std::vector<PositionFix>& fixes) {
       } else {
         for (int column = 15; column <= 25; ++column) stmt->BindNull(column);
       }
-      STORAGE_RETURN_IF_ERROR(stmt->Run("append position of '" + f.tag + "'"));
+      UWB_RETURN_IF_ERROR(stmt->Run("append position of '" + f.tag + "'"));
     }
     return absl::OkStatus();
   });
@@ -218,9 +217,9 @@ absl::StatusOr<std::vector<PositionFix>> PositionStore::Track(const std::string&
   return internal::WithReadSnapshot(
       *context_->readers, [&](Connection& db) -> absl::StatusOr<std::vector<PositionFix>> {
         std::vector<PositionFix> track;
-        STORAGE_ASSIGN_OR_RETURN(std::optional<int64_t> key, TagKey(db, tag));
+        UWB_ASSIGN_OR_RETURN(std::optional<int64_t> key, TagKey(db, tag));
         if (!key || from_ns >= to_ns) return track;
-        STORAGE_ASSIGN_OR_RETURN(
+        UWB_ASSIGN_OR_RETURN(
             Statement * stmt,
             db.Prepare(absl::StrCat(kColumns,
                                     "WHERE tag = ?1 AND time_ns >= ?2 AND time_ns < ?3 "
@@ -230,7 +229,7 @@ absl::StatusOr<std::vector<PositionFix>> PositionStore::Track(const std::string&
         stmt->Bind(3, to_ns);
         stmt->Bind(4, limit > 0 ? limit : int64_t{-1});
         for (;;) {
-          STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("read track"));
+          UWB_ASSIGN_OR_RETURN(bool row, stmt->Step("read track"));
           if (!row) break;
           track.push_back(ReadFix(*stmt, tag));
         }
@@ -239,11 +238,11 @@ absl::StatusOr<std::vector<PositionFix>> PositionStore::Track(const std::string&
 }
 
 absl::StatusOr<PositionFix> PositionStore::Latest(const std::string& tag) {
-  STORAGE_ASSIGN_OR_RETURN(
+  UWB_ASSIGN_OR_RETURN(
       std::optional<PositionFix> fix,
       internal::WithReadSnapshot(
           *context_->readers, [&](Connection& db) -> absl::StatusOr<std::optional<PositionFix>> {
-            STORAGE_ASSIGN_OR_RETURN(std::optional<int64_t> key, TagKey(db, tag));
+            UWB_ASSIGN_OR_RETURN(std::optional<int64_t> key, TagKey(db, tag));
             if (!key) return std::optional<PositionFix>();
             return LatestOf(db, *key, tag);
           }));
@@ -255,17 +254,17 @@ absl::StatusOr<std::vector<PositionFix>> PositionStore::LatestAll() {
   return internal::WithReadSnapshot(
       *context_->readers, [&](Connection& db) -> absl::StatusOr<std::vector<PositionFix>> {
         // One index probe per known device (hundreds) instead of a GROUP BY over the history.
-        STORAGE_ASSIGN_OR_RETURN(Statement * keys,
-                                 db.Prepare("SELECT key, id FROM device_keys ORDER BY id"));
+        UWB_ASSIGN_OR_RETURN(Statement * keys,
+                             db.Prepare("SELECT key, id FROM device_keys ORDER BY id"));
         std::vector<std::pair<int64_t, std::string>> devices;
         for (;;) {
-          STORAGE_ASSIGN_OR_RETURN(bool row, keys->Step("read device keys"));
+          UWB_ASSIGN_OR_RETURN(bool row, keys->Step("read device keys"));
           if (!row) break;
           devices.emplace_back(keys->Int(0), keys->Text(1));
         }
         std::vector<PositionFix> latest;
         for (const auto& [key, id] : devices) {
-          STORAGE_ASSIGN_OR_RETURN(std::optional<PositionFix> fix, LatestOf(db, key, id));
+          UWB_ASSIGN_OR_RETURN(std::optional<PositionFix> fix, LatestOf(db, key, id));
           if (fix) latest.push_back(*std::move(fix));
         }
         return latest;

@@ -6,9 +6,9 @@
 
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
+#include "server/core/status_macros.h"
 #include "storage/internal/context.h"
 #include "storage/internal/sample_key.h"
-#include "storage/internal/status_macros.h"
 
 namespace uwb::storage {
 namespace {
@@ -18,10 +18,10 @@ using internal::Statement;
 
 // id -> key tables are small (one row per device ever seen): read whole, index = key.
 absl::StatusOr<std::vector<std::string>> KeyTable(Connection& db, const std::string& sql) {
-  STORAGE_ASSIGN_OR_RETURN(Statement * stmt, db.Prepare(sql));
+  UWB_ASSIGN_OR_RETURN(Statement * stmt, db.Prepare(sql));
   std::vector<std::string> ids(1);  // keys start at 1
   for (;;) {
-    STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("read key table"));
+    UWB_ASSIGN_OR_RETURN(bool row, stmt->Step("read key table"));
     if (!row) break;
     const int64_t key = stmt->Int(0);
     if (key <= 0 || key > (int64_t{1} << 24)) {
@@ -49,10 +49,10 @@ absl::StatusOr<int64_t> SampleReader::ForEachSample(const SampleQuery& query,
   if (query.from_ns >= query.to_ns) return 0;
   return internal::WithReadSnapshot(
       *context_->readers, [&](Connection& db) -> absl::StatusOr<int64_t> {
-        STORAGE_ASSIGN_OR_RETURN(std::vector<std::string> devices,
-                                 KeyTable(db, "SELECT key, id FROM device_keys"));
-        STORAGE_ASSIGN_OR_RETURN(std::vector<std::string> gateways,
-                                 KeyTable(db, "SELECT key, id FROM gateways"));
+        UWB_ASSIGN_OR_RETURN(std::vector<std::string> devices,
+                             KeyTable(db, "SELECT key, id FROM device_keys"));
+        UWB_ASSIGN_OR_RETURN(std::vector<std::string> gateways,
+                             KeyTable(db, "SELECT key, id FROM gateways"));
         absl::flat_hash_map<std::string, int64_t> key_of;
         for (size_t k = 1; k < devices.size(); ++k) {
           if (!devices[k].empty()) key_of[devices[k]] = static_cast<int64_t>(k);
@@ -87,7 +87,7 @@ absl::StatusOr<int64_t> SampleReader::ForEachSample(const SampleQuery& query,
         // Without a window a table scan in rowid order beats walking the time index.
         sql += windowed ? " FROM samples WHERE time_ns >= ?1 AND time_ns < ?2 ORDER BY time_ns"
                         : " FROM samples";
-        STORAGE_ASSIGN_OR_RETURN(Statement * stmt, db.Prepare(sql));
+        UWB_ASSIGN_OR_RETURN(Statement * stmt, db.Prepare(sql));
         if (windowed) {
           stmt->Bind(1, query.from_ns);
           stmt->Bind(2, query.to_ns);
@@ -154,7 +154,7 @@ absl::StatusOr<int64_t> SampleReader::ForEachSample(const SampleQuery& query,
           }
         }
         stmt->Reset();
-        if (!chunk.empty()) STORAGE_RETURN_IF_ERROR(flush());
+        if (!chunk.empty()) UWB_RETURN_IF_ERROR(flush());
         return delivered;
       });
 }
@@ -162,12 +162,12 @@ absl::StatusOr<int64_t> SampleReader::ForEachSample(const SampleQuery& query,
 absl::StatusOr<std::vector<RangingSample>> SampleReader::ReadSamples(SampleQuery query) {
   query.include_timestamps = true;
   std::vector<RangingSample> samples;
-  STORAGE_RETURN_IF_ERROR(ForEachSample(query, [&](const SampleChunk& chunk) {
-                            for (const StoredSample& s : chunk.samples) {
-                              samples.push_back(ToRangingSample(s, chunk));
-                            }
-                            return absl::OkStatus();
-                          }).status());
+  UWB_RETURN_IF_ERROR(ForEachSample(query, [&](const SampleChunk& chunk) {
+                        for (const StoredSample& s : chunk.samples) {
+                          samples.push_back(ToRangingSample(s, chunk));
+                        }
+                        return absl::OkStatus();
+                      }).status());
   return samples;
 }
 

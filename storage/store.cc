@@ -5,12 +5,12 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "server/core/status_macros.h"
 #include "storage/internal/backup.h"
 #include "storage/internal/context.h"
 #include "storage/internal/db_file.h"
 #include "storage/internal/retention.h"
 #include "storage/internal/schema.h"
-#include "storage/internal/status_macros.h"
 
 namespace uwb::storage {
 namespace {
@@ -58,8 +58,8 @@ absl::Status ValidateOptions(const StoreOptions& o) {
 }
 
 absl::StatusOr<std::string> QueryText(internal::Connection& db, const std::string& sql) {
-  STORAGE_ASSIGN_OR_RETURN(internal::Statement * stmt, db.Prepare(sql));
-  STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step(sql));
+  UWB_ASSIGN_OR_RETURN(internal::Statement * stmt, db.Prepare(sql));
+  UWB_ASSIGN_OR_RETURN(bool row, stmt->Step(sql));
   std::string value = row ? stmt->Text(0) : "";
   stmt->Reset();
   return value;
@@ -68,7 +68,7 @@ absl::StatusOr<std::string> QueryText(internal::Connection& db, const std::strin
 // `migration_backup` receives the path of the copy made before migrating an older schema.
 absl::StatusOr<std::unique_ptr<internal::Connection>> OpenWriterConnection(
     const StoreOptions& options, std::string* migration_backup) {
-  STORAGE_ASSIGN_OR_RETURN(
+  UWB_ASSIGN_OR_RETURN(
       std::unique_ptr<internal::Connection> db,
       internal::Connection::Open(options.path, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE,
                                  options.busy_timeout_ms));
@@ -82,14 +82,14 @@ absl::StatusOr<std::unique_ptr<internal::Connection>> OpenWriterConnection(
   }
   // WAL: readers keep their snapshot while the writer commits, and a commit is one append
   // (plus one fsync with FULL) instead of a rollback journal's several.
-  STORAGE_ASSIGN_OR_RETURN(std::string mode, QueryText(*db, "PRAGMA journal_mode = WAL"));
+  UWB_ASSIGN_OR_RETURN(std::string mode, QueryText(*db, "PRAGMA journal_mode = WAL"));
   if (mode != "wal") {
     return absl::FailedPreconditionError(absl::StrCat(
         "database '", options.path, "' cannot use WAL (journal_mode is '", mode,
         "'); the store needs WAL for concurrent readers (is the folder on a network share?)"));
   }
   const char* synchronous = options.durability == Durability::kFull ? "FULL" : "NORMAL";
-  STORAGE_RETURN_IF_ERROR(db->Exec(absl::StrCat(
+  UWB_RETURN_IF_ERROR(db->Exec(absl::StrCat(
       "PRAGMA synchronous = ", synchronous,
       "; PRAGMA foreign_keys = ON"
       // The sample indexes' hot pages and the key tables stay cached across transactions.
@@ -97,20 +97,20 @@ absl::StatusOr<std::unique_ptr<internal::Connection>> OpenWriterConnection(
       // Checkpoints leave the WAL file at most this size instead of its high-water mark.
       "; PRAGMA journal_size_limit = 67108864"
       "; PRAGMA temp_store = MEMORY")));
-  STORAGE_ASSIGN_OR_RETURN(const int64_t version, db->QueryInt("PRAGMA user_version"));
+  UWB_ASSIGN_OR_RETURN(const int64_t version, db->QueryInt("PRAGMA user_version"));
   if (version >= 1 && version < internal::kSchemaVersion) {
     // A migration rewrites tables in place; the copy is the way back if the new binary is wrong.
-    STORAGE_ASSIGN_OR_RETURN(*migration_backup, internal::BackupBeforeMigration(*db, version));
+    UWB_ASSIGN_OR_RETURN(*migration_backup, internal::BackupBeforeMigration(*db, version));
   }
-  STORAGE_RETURN_IF_ERROR(internal::Migrate(*db));
-  STORAGE_RETURN_IF_ERROR(internal::SetMaxPageCount(*db, options.max_size_bytes));
+  UWB_RETURN_IF_ERROR(internal::Migrate(*db));
+  UWB_RETURN_IF_ERROR(internal::SetMaxPageCount(*db, options.max_size_bytes));
   return db;
 }
 
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<Store>> Store::Open(const StoreOptions& options) {
-  STORAGE_RETURN_IF_ERROR(ValidateOptions(options));
+  UWB_RETURN_IF_ERROR(ValidateOptions(options));
   const std::filesystem::path parent = std::filesystem::path(options.path).parent_path();
   if (!parent.empty()) {
     std::error_code error;
@@ -120,22 +120,22 @@ absl::StatusOr<std::unique_ptr<Store>> Store::Open(const StoreOptions& options) 
                                                  parent.string(), "': ", error.message()));
     }
   }
-  STORAGE_RETURN_IF_ERROR(internal::CheckWritable(options.path));
+  UWB_RETURN_IF_ERROR(internal::CheckWritable(options.path));
   auto context = std::make_unique<internal::StoreContext>();
   // Before anything reads the file: a second store on it must not even inspect or migrate it.
-  STORAGE_ASSIGN_OR_RETURN(internal::DbFileLock lock, internal::DbFileLock::Acquire(options.path));
+  UWB_ASSIGN_OR_RETURN(internal::DbFileLock lock, internal::DbFileLock::Acquire(options.path));
   context->lock.emplace(std::move(lock));
-  STORAGE_RETURN_IF_ERROR(internal::InspectExistingFile(options.path));
-  STORAGE_RETURN_IF_ERROR(internal::CreateIfMissing(options.path));
-  STORAGE_ASSIGN_OR_RETURN(std::unique_ptr<internal::Connection> db,
-                           OpenWriterConnection(options, &context->migration_backup_path));
+  UWB_RETURN_IF_ERROR(internal::InspectExistingFile(options.path));
+  UWB_RETURN_IF_ERROR(internal::CreateIfMissing(options.path));
+  UWB_ASSIGN_OR_RETURN(std::unique_ptr<internal::Connection> db,
+                       OpenWriterConnection(options, &context->migration_backup_path));
 
   context->options = options;
   context->now_ns = options.now_ns ? options.now_ns : [] { return absl::GetCurrentTimeNanos(); };
   context->readers = std::make_unique<internal::ReaderPool>(options.path, options.busy_timeout_ms,
                                                             options.max_idle_readers);
   // Fail now rather than at the first query if readers cannot open the file.
-  STORAGE_RETURN_IF_ERROR(context->readers->Acquire().status());
+  UWB_RETURN_IF_ERROR(context->readers->Acquire().status());
   context->writer = std::make_unique<internal::Writer>(std::move(db), options, context->now_ns);
   return std::unique_ptr<Store>(new Store(std::move(context)));
 }
@@ -192,19 +192,19 @@ absl::Status Store::SetMaxSizeBytes(int64_t bytes) {
 }
 
 absl::Status Store::ProbeWrite() {
-  STORAGE_RETURN_IF_ERROR(context_->writer->Run([](internal::WriteContext& w) {
+  UWB_RETURN_IF_ERROR(context_->writer->Run([](internal::WriteContext& w) {
     // 1 MiB written then cleared, about the largest batch: the probe needs fresh pages (or WAL
     // room) as a batch would, so it fails while the database is full and succeeds once a batch
     // fits again. It runs only while writes fail, once per health check.
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(
         internal::Statement * upsert,
         w.db.Prepare("INSERT INTO store_probe (singleton, written_ns, pad) "
                      "VALUES (1, ?1, zeroblob(1048576)) ON CONFLICT (singleton) DO UPDATE "
                      "SET written_ns = excluded.written_ns, pad = excluded.pad"));
     upsert->Bind(1, w.now_ns);
-    STORAGE_RETURN_IF_ERROR(upsert->Run("write the store probe"));
-    STORAGE_ASSIGN_OR_RETURN(internal::Statement * clear,
-                             w.db.Prepare("UPDATE store_probe SET pad = NULL"));
+    UWB_RETURN_IF_ERROR(upsert->Run("write the store probe"));
+    UWB_ASSIGN_OR_RETURN(internal::Statement * clear,
+                         w.db.Prepare("UPDATE store_probe SET pad = NULL"));
     return clear->Run("clear the store probe");
   }));
   context_->writer->ClearFailingWrites();
@@ -222,9 +222,9 @@ absl::StatusOr<int64_t> Store::RunRetention() {
   for (;;) {
     // One short task per step: queued ingest batches commit between the steps.
     int64_t deleted = 0;
-    STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](internal::WriteContext& w) {
-      STORAGE_ASSIGN_OR_RETURN(
-          deleted, internal::DeleteExpiredSamples(w.db, cutoff_ns, o.retention_step_rows));
+    UWB_RETURN_IF_ERROR(context_->writer->Run([&](internal::WriteContext& w) {
+      UWB_ASSIGN_OR_RETURN(deleted,
+                           internal::DeleteExpiredSamples(w.db, cutoff_ns, o.retention_step_rows));
       return absl::OkStatus();
     }));
     context_->writer->CountRetention(deleted);
@@ -240,7 +240,7 @@ absl::StatusOr<BackupInfo> Store::Backup(const std::string& path) {
   // A reader's snapshot: the writer keeps committing while the copy is written.
   absl::StatusOr<internal::ReaderPool::Lease> lease = context_->readers->Acquire();
   if (!lease.ok()) return lease.status();
-  STORAGE_RETURN_IF_ERROR(internal::VacuumInto(**lease, path));
+  UWB_RETURN_IF_ERROR(internal::VacuumInto(**lease, path));
   return internal::DescribeBackup(path);
 }
 

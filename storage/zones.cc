@@ -5,8 +5,8 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "server/core/status_macros.h"
 #include "storage/internal/context.h"
-#include "storage/internal/status_macros.h"
 
 namespace uwb::storage {
 namespace {
@@ -33,13 +33,13 @@ absl::Status ValidateEvent(size_t index, const zones::ZoneEvent& e) {
 }
 
 absl::StatusOr<std::vector<zones::ZoneRecord>> ReadZones(Connection& db) {
-  STORAGE_ASSIGN_OR_RETURN(
+  UWB_ASSIGN_OR_RETURN(
       Statement * zones,
       db.Prepare("SELECT key, id, z_min_m, z_max_m, created_ns FROM zones ORDER BY id"));
   std::vector<zones::ZoneRecord> out;
   std::map<int64_t, size_t> by_key;
   for (;;) {
-    STORAGE_ASSIGN_OR_RETURN(bool row, zones->Step("read zones"));
+    UWB_ASSIGN_OR_RETURN(bool row, zones->Step("read zones"));
     if (!row) break;
     zones::ZoneRecord z;
     z.zone.id = zones->Text(1);
@@ -49,21 +49,21 @@ absl::StatusOr<std::vector<zones::ZoneRecord>> ReadZones(Connection& db) {
     by_key[zones->Int(0)] = out.size();
     out.push_back(std::move(z));
   }
-  STORAGE_ASSIGN_OR_RETURN(
+  UWB_ASSIGN_OR_RETURN(
       Statement * vertices,
       db.Prepare("SELECT zone_key, x_m, y_m FROM zone_vertices ORDER BY zone_key, idx"));
   for (;;) {
-    STORAGE_ASSIGN_OR_RETURN(bool row, vertices->Step("read zone vertices"));
+    UWB_ASSIGN_OR_RETURN(bool row, vertices->Step("read zone vertices"));
     if (!row) break;
     if (auto it = by_key.find(vertices->Int(0)); it != by_key.end()) {
       out[it->second].zone.polygon.push_back({vertices->Double(1), vertices->Double(2)});
     }
   }
-  STORAGE_ASSIGN_OR_RETURN(
+  UWB_ASSIGN_OR_RETURN(
       Statement * occupants,
       db.Prepare("SELECT zone_key, tag FROM zone_occupancy ORDER BY zone_key, tag"));
   for (;;) {
-    STORAGE_ASSIGN_OR_RETURN(bool row, occupants->Step("read zone occupancy"));
+    UWB_ASSIGN_OR_RETURN(bool row, occupants->Step("read zone occupancy"));
     if (!row) break;
     if (auto it = by_key.find(occupants->Int(0)); it != by_key.end()) {
       out[it->second].occupants.push_back(occupants->Text(1));
@@ -75,13 +75,13 @@ absl::StatusOr<std::vector<zones::ZoneRecord>> ReadZones(Connection& db) {
 }  // namespace
 
 absl::StatusOr<zones::ZoneRecord> ZoneStore::CreateZone(const zones::Zone& zone) {
-  STORAGE_RETURN_IF_ERROR(zones::ValidateZone(zone));
+  UWB_RETURN_IF_ERROR(zones::ValidateZone(zone));
   zones::ZoneRecord stored{zone, 0, {}};
-  STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
-    STORAGE_ASSIGN_OR_RETURN(Statement * taken,
-                             w.db.Prepare("SELECT count(*), sum(id = ?1) FROM zones"));
+  UWB_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
+    UWB_ASSIGN_OR_RETURN(Statement * taken,
+                         w.db.Prepare("SELECT count(*), sum(id = ?1) FROM zones"));
     taken->Bind(1, zone.id);
-    STORAGE_ASSIGN_OR_RETURN(bool row, taken->Step("count zones"));
+    UWB_ASSIGN_OR_RETURN(bool row, taken->Step("count zones"));
     const int64_t count = row ? taken->Int(0) : 0;
     const bool exists = row && taken->Int(1) > 0;
     taken->Reset();
@@ -94,7 +94,7 @@ absl::StatusOr<zones::ZoneRecord> ZoneStore::CreateZone(const zones::Zone& zone)
                                                        " zones exist, the most accepted; delete "
                                                        "one first"));
     }
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(
         Statement * insert,
         w.db.Prepare(
             "INSERT INTO zones (id, z_min_m, z_max_m, created_ns) VALUES (?1, ?2, ?3, ?4)"));
@@ -102,9 +102,9 @@ absl::StatusOr<zones::ZoneRecord> ZoneStore::CreateZone(const zones::Zone& zone)
     insert->Bind(2, zone.z_min_m);
     insert->Bind(3, zone.z_max_m);
     insert->Bind(4, w.now_ns);
-    STORAGE_RETURN_IF_ERROR(insert->Run("insert zone"));
+    UWB_RETURN_IF_ERROR(insert->Run("insert zone"));
     const int64_t key = sqlite3_last_insert_rowid(w.db.get());
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(
         Statement * vertex,
         w.db.Prepare(
             "INSERT INTO zone_vertices (zone_key, idx, x_m, y_m) VALUES (?1, ?2, ?3, ?4)"));
@@ -113,7 +113,7 @@ absl::StatusOr<zones::ZoneRecord> ZoneStore::CreateZone(const zones::Zone& zone)
       vertex->Bind(2, static_cast<int64_t>(k));
       vertex->Bind(3, zone.polygon[k].x_m);
       vertex->Bind(4, zone.polygon[k].y_m);
-      STORAGE_RETURN_IF_ERROR(vertex->Run("insert zone vertex"));
+      UWB_RETURN_IF_ERROR(vertex->Run("insert zone vertex"));
     }
     stored.created_ns = w.now_ns;
     return absl::OkStatus();
@@ -128,9 +128,9 @@ absl::StatusOr<std::vector<zones::ZoneRecord>> ZoneStore::ListZones() {
 absl::Status ZoneStore::DeleteZone(const std::string& id) {
   return context_->writer->Run([&](WriteContext& w) -> absl::Status {
     // Vertices and occupancy cascade.
-    STORAGE_ASSIGN_OR_RETURN(Statement * stmt, w.db.Prepare("DELETE FROM zones WHERE id = ?1"));
+    UWB_ASSIGN_OR_RETURN(Statement * stmt, w.db.Prepare("DELETE FROM zones WHERE id = ?1"));
     stmt->Bind(1, id);
-    STORAGE_RETURN_IF_ERROR(stmt->Run("delete zone"));
+    UWB_RETURN_IF_ERROR(stmt->Run("delete zone"));
     if (sqlite3_changes(w.db.get()) == 0) {
       return absl::NotFoundError(absl::StrCat("zone '", id, "' does not exist"));
     }
@@ -139,23 +139,23 @@ absl::Status ZoneStore::DeleteZone(const std::string& id) {
 }
 
 absl::Status ZoneStore::AppendEvents(std::vector<zones::ZoneEvent>& events) {
-  for (size_t k = 0; k < events.size(); ++k) STORAGE_RETURN_IF_ERROR(ValidateEvent(k, events[k]));
+  for (size_t k = 0; k < events.size(); ++k) UWB_RETURN_IF_ERROR(ValidateEvent(k, events[k]));
   if (events.empty()) return absl::OkStatus();
   std::vector<int64_t> ids;
-  STORAGE_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
+  UWB_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
     ids.clear();  // a task may be retried
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(
         Statement * insert,
         w.db.Prepare("INSERT INTO zone_events (zone, tag, kind, time_ns, confirmed_ns, x_m, y_m, "
                      "z_m) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"));
     // By the zone's id: an event of a zone deleted meanwhile matches no row.
-    STORAGE_ASSIGN_OR_RETURN(
+    UWB_ASSIGN_OR_RETURN(
         Statement * enter,
         w.db.Prepare("INSERT OR REPLACE INTO zone_occupancy (zone_key, tag, since_ns) "
                      "SELECT key, ?2, ?3 FROM zones WHERE id = ?1"));
-    STORAGE_ASSIGN_OR_RETURN(Statement * exit,
-                             w.db.Prepare("DELETE FROM zone_occupancy WHERE tag = ?2 AND "
-                                          "zone_key = (SELECT key FROM zones WHERE id = ?1)"));
+    UWB_ASSIGN_OR_RETURN(Statement * exit,
+                         w.db.Prepare("DELETE FROM zone_occupancy WHERE tag = ?2 AND "
+                                      "zone_key = (SELECT key FROM zones WHERE id = ?1)"));
     for (const zones::ZoneEvent& e : events) {
       insert->Bind(1, e.zone);
       insert->Bind(2, e.tag);
@@ -165,13 +165,13 @@ absl::Status ZoneStore::AppendEvents(std::vector<zones::ZoneEvent>& events) {
       insert->Bind(6, e.x_m);
       insert->Bind(7, e.y_m);
       insert->Bind(8, e.z_m);
-      STORAGE_RETURN_IF_ERROR(insert->Run("insert zone event"));
+      UWB_RETURN_IF_ERROR(insert->Run("insert zone event"));
       ids.push_back(sqlite3_last_insert_rowid(w.db.get()));
       Statement* occupancy = e.kind == zones::EventKind::kEnter ? enter : exit;
       occupancy->Bind(1, e.zone);
       occupancy->Bind(2, e.tag);
       if (e.kind == zones::EventKind::kEnter) occupancy->Bind(3, e.time_ns);
-      STORAGE_RETURN_IF_ERROR(occupancy->Run("update zone occupancy"));
+      UWB_RETURN_IF_ERROR(occupancy->Run("update zone occupancy"));
     }
     return absl::OkStatus();
   }));
@@ -191,14 +191,14 @@ absl::StatusOr<std::vector<zones::ZoneEvent>> ZoneStore::ListEvents(const ZoneEv
         if (!query.zone.empty()) sql += " AND zone = ?3";
         if (!query.tag.empty()) sql += " AND tag = ?4";
         sql += " ORDER BY time_ns, id LIMIT ?5";
-        STORAGE_ASSIGN_OR_RETURN(Statement * stmt, db.Prepare(sql));
+        UWB_ASSIGN_OR_RETURN(Statement * stmt, db.Prepare(sql));
         stmt->Bind(1, query.from_ns);
         stmt->Bind(2, query.to_ns);
         if (!query.zone.empty()) stmt->Bind(3, query.zone);
         if (!query.tag.empty()) stmt->Bind(4, query.tag);
         stmt->Bind(5, query.limit > 0 ? query.limit : int64_t{-1});
         for (;;) {
-          STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("read zone events"));
+          UWB_ASSIGN_OR_RETURN(bool row, stmt->Step("read zone events"));
           if (!row) break;
           zones::ZoneEvent e;
           e.id = stmt->Int(0);
@@ -219,13 +219,12 @@ absl::StatusOr<std::vector<zones::ZoneEvent>> ZoneStore::ListEvents(const ZoneEv
 absl::StatusOr<std::vector<ZoneOccupant>> ZoneStore::ListOccupancy() {
   return internal::WithReadSnapshot(
       *context_->readers, [&](Connection& db) -> absl::StatusOr<std::vector<ZoneOccupant>> {
-        STORAGE_ASSIGN_OR_RETURN(
-            Statement * stmt,
-            db.Prepare("SELECT z.id, o.tag, o.since_ns FROM zone_occupancy o "
-                       "JOIN zones z ON z.key = o.zone_key ORDER BY z.id, o.tag"));
+        UWB_ASSIGN_OR_RETURN(Statement * stmt,
+                             db.Prepare("SELECT z.id, o.tag, o.since_ns FROM zone_occupancy o "
+                                        "JOIN zones z ON z.key = o.zone_key ORDER BY z.id, o.tag"));
         std::vector<ZoneOccupant> out;
         for (;;) {
-          STORAGE_ASSIGN_OR_RETURN(bool row, stmt->Step("read zone occupancy"));
+          UWB_ASSIGN_OR_RETURN(bool row, stmt->Step("read zone occupancy"));
           if (!row) break;
           out.push_back({stmt->Text(0), stmt->Text(1), stmt->Int(2)});
         }

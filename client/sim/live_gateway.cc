@@ -3,6 +3,8 @@
 #include <chrono>
 #include <thread>
 
+#include "server/core/status_macros.h"
+
 namespace uwb::sim {
 
 absl::Status StreamLive(const std::vector<RangingSample>& samples,
@@ -29,7 +31,7 @@ absl::Status StreamLive(const std::vector<RangingSample>& samples,
     s.time_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
                     std::chrono::system_clock::now().time_since_epoch())
                     .count();
-    if (absl::Status status = stream.Add(s, static_cast<int64_t>(k)); !status.ok()) return status;
+    UWB_RETURN_IF_ERROR(stream.Add(s, static_cast<int64_t>(k)));
   }
   absl::Status closed = stream.Close();
   report.totals = stream.totals();

@@ -20,6 +20,7 @@
 #include "client/sim/live_gateway.h"
 #include "client/sim/scenario.h"
 #include "client/sim/truth_io.h"
+#include "server/core/status_macros.h"
 #include "server/util/flags.h"
 #include "server/wire/calibration_convert.h"
 #include "uwb/v1/calibration.pb.h"
@@ -109,7 +110,7 @@ absl::Status ParamsFromFlags(const FlagSet& f, FleetParams& fleet, RadioParams& 
 
 absl::Status WriteOutputs(const FlagSet& f, const Simulation& sim) {
   if (!f.String("truth").empty()) {
-    if (absl::Status s = WriteTruthJson(f.String("truth"), sim.truth); !s.ok()) return s;
+    UWB_RETURN_IF_ERROR(WriteTruthJson(f.String("truth"), sim.truth));
   }
   if (!f.String("fleet").empty()) {
     std::vector<FleetEntry> fleet;
@@ -118,10 +119,10 @@ absl::Status WriteOutputs(const FlagSet& f, const Simulation& sim) {
       if (d.position_m) e.position_m = {d.position_m->x(), d.position_m->y(), d.position_m->z()};
       fleet.push_back(std::move(e));
     }
-    if (absl::Status s = WriteFleetFile(f.String("fleet"), fleet); !s.ok()) return s;
+    UWB_RETURN_IF_ERROR(WriteFleetFile(f.String("fleet"), fleet));
   }
   if (f.String("out").empty()) return absl::OkStatus();
-  if (absl::Status s = WriteSampleLogFile(f.String("out"), sim.samples); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(WriteSampleLogFile(f.String("out"), sim.samples));
   std::cerr << "wrote " << sim.samples.size() << " samples of " << sim.truth.devices.size()
             << " devices to " << f.String("out") << "\n";
   return absl::OkStatus();
@@ -210,7 +211,7 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
          {"tag-height", "", "every tag at this z, metres (default: 0 in 2D, 0.8-1.8 in 3D)"}});
   }
   FlagSet f(specs);
-  if (absl::Status s = f.Parse(args); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(f.Parse(args));
   if (f.Bool("help")) {
     std::cout << "usage: uwb-sim " << command << " [flags]\n" << f.Usage();
     return absl::OkStatus();
@@ -220,7 +221,7 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
   }
   FleetParams fleet;
   RadioParams radio;
-  if (absl::Status s = ParamsFromFlags(f, fleet, radio); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(ParamsFromFlags(f, fleet, radio));
   absl::StatusOr<int64_t> seed = f.Int("seed", 0, INT64_MAX);
   if (!seed.ok()) return seed.status();
 
@@ -283,7 +284,7 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
     site.tag_height_m = *tag_height;
   }
   const Simulation sim = SimulateSite(site, fleet, radio, static_cast<uint64_t>(*seed));
-  if (absl::Status s = WriteOutputs(f, sim); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(WriteOutputs(f, sim));
   return command == "gateway" ? StreamToServer(f, sim) : absl::OkStatus();
 }
 
@@ -291,7 +292,7 @@ absl::Status RunEvaluate(const std::vector<std::string>& args) {
   FlagSet f({{"log", "", "CSV sample log to evaluate (required)"},
              {"truth", "", "ground-truth JSON written by uwb-sim (required)"},
              {"help", "", "show the flags", true}});
-  if (absl::Status s = f.Parse(args); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(f.Parse(args));
   if (f.Bool("help")) {
     std::cout << "usage: uwb-sim evaluate --log s.csv --truth t.json\n" << f.Usage();
     return absl::OkStatus();
@@ -355,7 +356,7 @@ absl::Status CheckTimesOverlap(const std::string& path, const v1::GetTrackRespon
 absl::Status RunCheckDelays(const std::vector<std::string>& args) {
   FlagSet f({{"truth", "", "ground-truth JSON written by uwb-sim (required)"},
              {"help", "", "show the flags", true}});
-  if (absl::Status s = f.Parse(args); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(f.Parse(args));
   if (f.Bool("help") || f.String("truth").empty() || f.positional().empty()) {
     (f.Bool("help") ? std::cout : std::cerr)
         << "usage: uwb-sim check-delays --truth t.json JOB.json...\n"
@@ -400,7 +401,7 @@ absl::Status RunCheckDelays(const std::vector<std::string>& args) {
 absl::Status RunCheckPositions(const std::vector<std::string>& args) {
   FlagSet f({{"truth", "", "ground-truth JSON written by uwb-sim (required)"},
              {"help", "", "show the flags", true}});
-  if (absl::Status s = f.Parse(args); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(f.Parse(args));
   if (f.Bool("help") || f.String("truth").empty() || f.positional().empty()) {
     (f.Bool("help") ? std::cout : std::cerr)
         << "usage: uwb-sim check-positions --truth t.json TRACK.json...\n"
@@ -422,7 +423,7 @@ absl::Status RunCheckPositions(const std::vector<std::string>& args) {
       return absl::InvalidArgumentError(
           absl::StrCat(path, ": not a track JSON (uwbctl positions track TAG --json)"));
     }
-    if (absl::Status s = CheckTimesOverlap(path, track, *truth); !s.ok()) return s;
+    UWB_RETURN_IF_ERROR(CheckTimesOverlap(path, track, *truth));
   }
   std::cout << absl::StrFormat("%-8s %6s %12s %12s %12s\n", "tag", "fixes", "median (m)", "p95 (m)",
                                "max (m)");

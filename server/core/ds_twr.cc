@@ -4,6 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "server/core/status_macros.h"
 
 namespace uwb {
 namespace {
@@ -47,8 +48,8 @@ absl::Status CheckRound(const char* round_name, int64_t round, const char* reply
 }  // namespace
 
 absl::Status ValidateIntervals(const DsTwrIntervals& i, const IntervalLimits& limits) {
-  if (absl::Status s = CheckReply("reply1", i.reply1, limits); !s.ok()) return s;
-  if (absl::Status s = CheckReply("reply2", i.reply2, limits); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(CheckReply("reply1", i.reply1, limits));
+  UWB_RETURN_IF_ERROR(CheckReply("reply2", i.reply2, limits));
   if (absl::Status s = CheckRound("round1", i.round1, "reply1", i.reply1, limits); !s.ok()) {
     return s;
   }

@@ -11,6 +11,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/client_context.h"
 #include "httplib.h"
+#include "server/core/status_macros.h"
 #include "server/edge/listen_address.h"
 #include "server/edge/tls_files.h"
 #include "server/http/api_routes.h"
@@ -105,7 +106,7 @@ absl::Status CheckHttpOptions(const HttpOptions& options, const HttpSecurity& se
 absl::StatusOr<std::unique_ptr<HttpServer>> HttpServer::Start(const HttpOptions& options,
                                                               const HttpSecurity& security,
                                                               HttpSources sources) {
-  if (absl::Status s = CheckHttpOptions(options, security); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(CheckHttpOptions(options, security));
   const edge::ListenAddress address = *ParseHttpListen(options.listen);
   std::unique_ptr<HttpServer> h(new HttpServer());
   h->options_ = options;

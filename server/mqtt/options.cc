@@ -7,6 +7,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/strip.h"
+#include "server/core/status_macros.h"
 #include "server/mqtt/topics.h"
 
 namespace uwb::mqtt {
@@ -93,8 +94,8 @@ absl::StatusOr<std::string> ReadPasswordFile(const std::string& field, const std
 }
 
 absl::Status ValidateOptions(const MqttOptions& o) {
-  if (absl::Status s = ValidateTopicPrefix("--mqtt-prefix", o.prefix); !s.ok()) return s;
-  if (absl::Status s = ValidateTopicLevel("--mqtt-site", o.site); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(ValidateTopicPrefix("--mqtt-prefix", o.prefix));
+  UWB_RETURN_IF_ERROR(ValidateTopicLevel("--mqtt-site", o.site));
   for (const auto& [field, qos] :
        {std::pair{"--mqtt-qos", o.qos}, std::pair{"--mqtt-location-qos", o.location_qos}}) {
     if (qos < 0 || qos > 2) {
@@ -123,7 +124,7 @@ absl::Status ValidateOptions(const MqttOptions& o) {
        {std::pair{"--mqtt-tls-ca", &o.tls_ca}, std::pair{"--mqtt-tls-cert", &o.tls_cert},
         std::pair{"--mqtt-tls-key", &o.tls_key}}) {
     if (path->empty()) continue;
-    if (absl::Status s = Readable(field, *path); !s.ok()) return s;
+    UWB_RETURN_IF_ERROR(Readable(field, *path));
   }
   if (!o.password.empty() && o.username.empty()) {
     return absl::InvalidArgumentError(

@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/util/time_util.h"
 #include "proto/json.h"
+#include "server/core/status_macros.h"
 #include "server/mqtt/payloads.h"
 #include "server/util/log.h"
 #include "server/util/thread_name.h"
@@ -46,7 +47,7 @@ std::string ConnackHint(int rc) {
 absl::StatusOr<std::unique_ptr<MqttPublisher>> MqttPublisher::Start(MqttOptions options,
                                                                     live::PositionTracker& tracker,
                                                                     storage::Store& store) {
-  if (absl::Status s = ValidateOptions(options); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(ValidateOptions(options));
   static std::once_flag init;
   std::call_once(init, [] { mosquitto_lib_init(); });
   std::unique_ptr<MqttPublisher> p(new MqttPublisher(std::move(options), tracker, store));
@@ -130,7 +131,7 @@ void MqttPublisher::PutControl(Control slot, OutboxMessage message) {
 
 absl::Status MqttPublisher::PublishZoneEvent(const std::string& zone_id,
                                              const google::protobuf::Message& event) {
-  if (absl::Status s = ValidateTopicLevel("zone_id", zone_id); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(ValidateTopicLevel("zone_id", zone_id));
   absl::StatusOr<std::string> json = proto_json::Print(event);
   bool dropped = false;
   {

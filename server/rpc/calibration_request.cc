@@ -1,6 +1,7 @@
 #include "server/rpc/calibration_request.h"
 
 #include "absl/strings/str_cat.h"
+#include "server/core/status_macros.h"
 #include "server/wire/calibration_convert.h"
 
 namespace uwb::rpc {
@@ -12,7 +13,7 @@ absl::StatusOr<jobs::CalibrationRequest> RequestFromProto(const v1::StartCalibra
   r.method = *method;
   // Checked here, before a job exists: a bad distance or pair must not run as something else.
   r.reference = wire::ReferenceFromProto(p.reference());
-  if (absl::Status s = calibration::ValidateReferenceSources(r.reference); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(calibration::ValidateReferenceSources(r.reference));
   r.selection.devices.assign(p.devices().begin(), p.devices().end());
   if (p.from_ns() != 0) r.selection.from_ns = p.from_ns();
   if (p.to_ns() != 0) r.selection.to_ns = p.to_ns();

@@ -10,6 +10,7 @@ extern char** environ;
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "server/core/printable.h"
+#include "server/core/status_macros.h"
 
 namespace uwb {
 
@@ -51,7 +52,7 @@ absl::Status FlagSet::Parse(const std::vector<std::string>& args) {
       }
       value = args[++k];
     }
-    if (absl::Status s = Set(*spec, "--" + name, value); !s.ok()) return s;
+    UWB_RETURN_IF_ERROR(Set(*spec, "--" + name, value));
   }
   return absl::OkStatus();
 }
@@ -98,7 +99,7 @@ absl::Status FlagSet::ApplyEnvironment(const std::string& prefix,
     }
     const FlagSpec& spec = *it->second;
     if (value.empty() || values_.count(spec.name) > 0) continue;  // unset, or the flag wins
-    if (absl::Status s = Set(spec, variable, value); !s.ok()) return s;
+    UWB_RETURN_IF_ERROR(Set(spec, variable, value));
     env_origin_[spec.name] = variable;
   }
   return absl::OkStatus();

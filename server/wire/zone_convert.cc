@@ -1,6 +1,7 @@
 #include "server/wire/zone_convert.h"
 
 #include "absl/strings/str_cat.h"
+#include "server/core/status_macros.h"
 
 namespace uwb::wire {
 
@@ -22,7 +23,7 @@ absl::StatusOr<zones::Zone> ZoneFromProto(const v1::Zone& p) {
   for (const v1::Vertex& v : p.polygon()) z.polygon.push_back({v.x_m(), v.y_m()});
   if (p.has_z_min_m()) z.z_min_m = p.z_min_m();
   if (p.has_z_max_m()) z.z_max_m = p.z_max_m();
-  if (absl::Status s = zones::ValidateZone(z); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(zones::ValidateZone(z));
   return z;
 }
 

@@ -3,6 +3,7 @@
 #include <limits>
 #include <utility>
 
+#include "server/core/status_macros.h"
 #include "server/util/log.h"
 #include "server/util/rate_limiter.h"
 #include "server/util/thread_name.h"
@@ -31,7 +32,7 @@ ZoneMonitor::ZoneMonitor(storage::Store& store, live::PositionTracker& tracker,
 absl::StatusOr<std::unique_ptr<ZoneMonitor>> ZoneMonitor::Start(storage::Store& store,
                                                                 live::PositionTracker& tracker,
                                                                 ZoneMonitorOptions options) {
-  if (absl::Status s = ValidateHysteresis(options.hysteresis); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(ValidateHysteresis(options.hysteresis));
   std::unique_ptr<ZoneMonitor> m(new ZoneMonitor(store, tracker, options));
   absl::StatusOr<std::vector<Zone>> zones = ReadZones(store);
   if (!zones.ok()) return zones.status();

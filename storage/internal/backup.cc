@@ -9,9 +9,9 @@
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
+#include "server/core/status_macros.h"
 #include "storage/internal/db_file.h"
 #include "storage/internal/schema.h"
-#include "storage/internal/status_macros.h"
 
 namespace uwb::storage::internal {
 
@@ -54,8 +54,8 @@ absl::Status VacuumInto(Connection& db, const std::string& target) {
 }
 
 absl::StatusOr<BackupInfo> DescribeBackup(const std::string& path) {
-  STORAGE_ASSIGN_OR_RETURN(std::unique_ptr<Connection> copy,
-                           Connection::Open(path, SQLITE_OPEN_READONLY, 2000));
+  UWB_ASSIGN_OR_RETURN(std::unique_ptr<Connection> copy,
+                       Connection::Open(path, SQLITE_OPEN_READONLY, 2000));
   BackupInfo info;
   info.path = path;
   std::error_code error;
@@ -63,11 +63,11 @@ absl::StatusOr<BackupInfo> DescribeBackup(const std::string& path) {
   if (error) {
     return absl::UnavailableError(absl::StrCat("cannot stat '", path, "': ", error.message()));
   }
-  STORAGE_ASSIGN_OR_RETURN(info.schema_version, copy->QueryInt("PRAGMA user_version"));
-  STORAGE_ASSIGN_OR_RETURN(info.samples, copy->QueryInt("SELECT count(*) FROM samples"));
-  STORAGE_ASSIGN_OR_RETURN(info.calibration_jobs,
-                           copy->QueryInt("SELECT count(*) FROM calibration_jobs"));
-  STORAGE_ASSIGN_OR_RETURN(info.devices, copy->QueryInt("SELECT count(*) FROM devices"));
+  UWB_ASSIGN_OR_RETURN(info.schema_version, copy->QueryInt("PRAGMA user_version"));
+  UWB_ASSIGN_OR_RETURN(info.samples, copy->QueryInt("SELECT count(*) FROM samples"));
+  UWB_ASSIGN_OR_RETURN(info.calibration_jobs,
+                       copy->QueryInt("SELECT count(*) FROM calibration_jobs"));
+  UWB_ASSIGN_OR_RETURN(info.devices, copy->QueryInt("SELECT count(*) FROM devices"));
   return info;
 }
 

@@ -13,6 +13,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "server/core/status_macros.h"
 
 namespace uwb::storage::internal {
 namespace {
@@ -126,7 +127,7 @@ DbFileLock::~DbFileLock() {
 }
 
 absl::Status SyncFileAndFolder(const std::string& path) {
-  if (absl::Status s = SyncPath(path, O_RDONLY); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(SyncPath(path, O_RDONLY));
   return SyncPath(FolderOf(path), O_RDONLY | O_DIRECTORY);
 }
 

@@ -2,8 +2,8 @@
 
 #include <utility>
 
+#include "server/core/status_macros.h"
 #include "storage/internal/schema.h"
-#include "storage/internal/status_macros.h"
 
 namespace uwb::storage::internal {
 
@@ -18,12 +18,12 @@ absl::StatusOr<ReaderPool::Lease> ReaderPool::Acquire() {
   }
   // Read-only: a reader bug cannot write. WAL readers need the -shm file, which the writer's
   // connection keeps alive for the store's lifetime.
-  STORAGE_ASSIGN_OR_RETURN(std::unique_ptr<Connection> db,
-                           Connection::Open(path_, SQLITE_OPEN_READONLY, busy_timeout_ms_));
+  UWB_ASSIGN_OR_RETURN(std::unique_ptr<Connection> db,
+                       Connection::Open(path_, SQLITE_OPEN_READONLY, busy_timeout_ms_));
   // A calibration scan touches hundreds of MB once: a bigger page cache would not help, but
   // memory-mapped reads save a copy per page.
-  STORAGE_RETURN_IF_ERROR(db->Exec("PRAGMA mmap_size = 1073741824"));
-  STORAGE_RETURN_IF_ERROR(RegisterFunctions(*db));
+  UWB_RETURN_IF_ERROR(db->Exec("PRAGMA mmap_size = 1073741824"));
+  UWB_RETURN_IF_ERROR(RegisterFunctions(*db));
   return Lease(this, std::move(db));
 }
 

@@ -5,8 +5,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "server/core/ds_twr.h"
+#include "server/core/status_macros.h"
 #include "storage/internal/sample_key.h"
-#include "storage/internal/status_macros.h"
 
 namespace uwb::storage::internal {
 namespace {
@@ -54,16 +54,16 @@ absl::StatusOr<int32_t> Intern(Connection& db, KeyInterner::Cache& cache,
                                const std::string& select_sql, const std::string& insert_sql,
                                const std::string& id, std::optional<int64_t> now_ns) {
   if (std::optional<int32_t> key = cache.Find(id)) return *key;
-  STORAGE_ASSIGN_OR_RETURN(Statement * select, db.Prepare(select_sql));
+  UWB_ASSIGN_OR_RETURN(Statement * select, db.Prepare(select_sql));
   select->Bind(1, id);
-  STORAGE_ASSIGN_OR_RETURN(bool found, select->Step("look up key of '" + id + "'"));
+  UWB_ASSIGN_OR_RETURN(bool found, select->Step("look up key of '" + id + "'"));
   int64_t key = found ? select->Int(0) : 0;
   select->Reset();
   if (!found) {
-    STORAGE_ASSIGN_OR_RETURN(Statement * insert, db.Prepare(insert_sql));
+    UWB_ASSIGN_OR_RETURN(Statement * insert, db.Prepare(insert_sql));
     insert->Bind(1, id);
     if (now_ns) insert->Bind(2, *now_ns);
-    STORAGE_RETURN_IF_ERROR(insert->Run("create key of '" + id + "'"));
+    UWB_RETURN_IF_ERROR(insert->Run("create key of '" + id + "'"));
     key = sqlite3_last_insert_rowid(db.get());
   }
   if (key <= 0 || key > std::numeric_limits<int32_t>::max()) {
@@ -120,12 +120,11 @@ absl::StatusOr<int32_t> KeyInterner::Gateway(const std::string& id, int64_t now_
 absl::StatusOr<int64_t*> KeyInterner::MaxSeq(int32_t gateway) {
   if (auto it = max_seq_.find(gateway); it != max_seq_.end()) return &it->second;
   if (max_seq_.size() >= capacity_) max_seq_.clear();  // a cache: re-read when needed
-  STORAGE_ASSIGN_OR_RETURN(
-      Statement * select,
-      db_.Prepare("SELECT max(seq) FROM samples WHERE gateway = ?1 AND seq < ?2"));
+  UWB_ASSIGN_OR_RETURN(Statement * select,
+                       db_.Prepare("SELECT max(seq) FROM samples WHERE gateway = ?1 AND seq < ?2"));
   select->Bind(1, int64_t{gateway});
   select->Bind(2, static_cast<int64_t>(kDerivedSeqBit));
-  STORAGE_ASSIGN_OR_RETURN(bool found, select->Step("look up the highest seq of a gateway"));
+  UWB_ASSIGN_OR_RETURN(bool found, select->Step("look up the highest seq of a gateway"));
   const int64_t max_seq = found ? select->Int(0) : 0;  // max() of no rows is NULL, read as 0
   select->Reset();
   return &max_seq_.emplace(gateway, max_seq).first->second;
@@ -140,15 +139,14 @@ void KeyInterner::Clear() {
 absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
                                          const IngestBatch& batch, int64_t submit_ns,
                                          int64_t now_ns) {
-  STORAGE_ASSIGN_OR_RETURN(const int32_t gateway, keys.Gateway(batch.gateway, now_ns));
-  STORAGE_ASSIGN_OR_RETURN(Statement * insert, db.Prepare(kInsertSampleSql));
-  STORAGE_ASSIGN_OR_RETURN(
-      Statement * same_seq,
-      db.Prepare("SELECT count(*) FROM samples WHERE gateway = ?1 AND seq = ?2"));
-  STORAGE_ASSIGN_OR_RETURN(
+  UWB_ASSIGN_OR_RETURN(const int32_t gateway, keys.Gateway(batch.gateway, now_ns));
+  UWB_ASSIGN_OR_RETURN(Statement * insert, db.Prepare(kInsertSampleSql));
+  UWB_ASSIGN_OR_RETURN(Statement * same_seq,
+                       db.Prepare("SELECT count(*) FROM samples WHERE gateway = ?1 AND seq = ?2"));
+  UWB_ASSIGN_OR_RETURN(
       Statement * stored_as,
       db.Prepare("SELECT 1 FROM samples WHERE gateway = ?1 AND seq = ?2 AND content_hash = ?3"));
-  STORAGE_ASSIGN_OR_RETURN(int64_t* const max_seq, keys.MaxSeq(gateway));
+  UWB_ASSIGN_OR_RETURN(int64_t* const max_seq, keys.MaxSeq(gateway));
   IngestResult result;
   // Consecutive samples usually repeat the pair: skip the hash lookups then.
   const std::string* last_initiator = nullptr;
@@ -156,11 +154,11 @@ absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
   int32_t initiator = 0, responder = 0;
   for (const RangingSample& s : batch.samples) {
     if (last_initiator == nullptr || *last_initiator != s.initiator) {
-      STORAGE_ASSIGN_OR_RETURN(initiator, keys.Device(s.initiator));
+      UWB_ASSIGN_OR_RETURN(initiator, keys.Device(s.initiator));
       last_initiator = &s.initiator;
     }
     if (last_responder == nullptr || *last_responder != s.responder) {
-      STORAGE_ASSIGN_OR_RETURN(responder, keys.Device(s.responder));
+      UWB_ASSIGN_OR_RETURN(responder, keys.Device(s.responder));
       last_responder = &s.responder;
     }
     const DsTwrTimestamps& t = s.timestamps;
@@ -174,7 +172,7 @@ absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
         stored_as->Bind(1, int64_t{gateway});
         stored_as->Bind(2, *previous);
         stored_as->Bind(3, content_hash);
-        STORAGE_ASSIGN_OR_RETURN(bool found, stored_as->Step("look for a resent exchange"));
+        UWB_ASSIGN_OR_RETURN(bool found, stored_as->Step("look for a resent exchange"));
         stored_as->Reset();
         if (found) {
           ++result.duplicates;
@@ -213,7 +211,7 @@ absl::StatusOr<IngestResult> InsertBatch(Connection& db, KeyInterner& keys,
     if (seq <= *max_seq) {
       same_seq->Bind(1, int64_t{gateway});
       same_seq->Bind(2, seq);
-      STORAGE_ASSIGN_OR_RETURN(bool found, same_seq->Step("count samples of a seq"));
+      UWB_ASSIGN_OR_RETURN(bool found, same_seq->Step("count samples of a seq"));
       if (found && same_seq->Int(0) > 1) ++result.reused_seq;
       same_seq->Reset();
     } else {

@@ -8,8 +8,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "server/core/ds_twr.h"
+#include "server/core/status_macros.h"
 #include "storage/internal/sample_key.h"
-#include "storage/internal/status_macros.h"
 
 namespace uwb::storage::internal {
 namespace {
@@ -355,8 +355,8 @@ absl::Status InspectExistingFile(const std::string& path) {
                      "or a path that does not exist yet."));
   }
 
-  STORAGE_ASSIGN_OR_RETURN(std::unique_ptr<Connection> db,
-                           Connection::Open(path, SQLITE_OPEN_READONLY, 2000));
+  UWB_ASSIGN_OR_RETURN(std::unique_ptr<Connection> db,
+                       Connection::Open(path, SQLITE_OPEN_READONLY, 2000));
   auto annotate = [&](const absl::Status& status) {
     return absl::Status(status.code(), absl::StrCat("database '", path, "' cannot be read (",
                                                     status.message(), "); it was not modified"));
@@ -384,10 +384,10 @@ absl::Status Migrate(Connection& db, int target_version) {
     return absl::InvalidArgumentError(absl::StrCat("target schema version ", target_version,
                                                    " is not in [1, ", kSchemaVersion, "]"));
   }
-  STORAGE_RETURN_IF_ERROR(RegisterFunctions(db));
+  UWB_RETURN_IF_ERROR(RegisterFunctions(db));
   for (;;) {
     // IMMEDIATE: two processes opening the same new file must not both create the schema.
-    STORAGE_RETURN_IF_ERROR(db.Exec("BEGIN IMMEDIATE"));
+    UWB_RETURN_IF_ERROR(db.Exec("BEGIN IMMEDIATE"));
     absl::StatusOr<int64_t> version = db.QueryInt("PRAGMA user_version");
     absl::Status status = version.status();
     if (status.ok() && *version > kSchemaVersion) status = NewerSchemaError(db.path(), *version);

@@ -9,8 +9,8 @@
 
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
+#include "server/core/status_macros.h"
 #include "storage/internal/retention.h"
-#include "storage/internal/status_macros.h"
 
 namespace uwb::storage::internal {
 namespace {
@@ -34,7 +34,7 @@ bool IsStorageFault(const absl::Status& status) {
 }
 
 absl::Status RunPrepared(Connection& db, const std::string& sql) {
-  STORAGE_ASSIGN_OR_RETURN(Statement * stmt, db.Prepare(sql));
+  UWB_ASSIGN_OR_RETURN(Statement * stmt, db.Prepare(sql));
   return stmt->Run(sql);
 }
 
@@ -55,7 +55,7 @@ Writer::Writer(std::unique_ptr<Connection> db, const StoreOptions& options,
 Writer::~Writer() { Close(); }
 
 absl::Status Writer::Submit(IngestBatch batch, IngestCallback done, bool block) {
-  STORAGE_RETURN_IF_ERROR(ValidateBatch(batch));
+  UWB_RETURN_IF_ERROR(ValidateBatch(batch));
   const int64_t n = static_cast<int64_t>(batch.samples.size());
   const int64_t submit_ns = now_ns_();
   std::unique_lock lock(mu_);
@@ -83,7 +83,7 @@ void Writer::Enqueue(Item item) {
 
 absl::Status Writer::SubmitWhenRoom(IngestBatch batch, IngestCallback done,
                                     std::function<void()> queued) {
-  STORAGE_RETURN_IF_ERROR(ValidateBatch(batch));
+  UWB_RETURN_IF_ERROR(ValidateBatch(batch));
   const int64_t n = static_cast<int64_t>(batch.samples.size());
   Item item{std::move(batch), now_ns_(), std::move(done), {}, {}, n, {}};
   {

@@ -11,6 +11,7 @@
 #include "server/core/csv.h"
 #include "server/core/printable.h"
 #include "server/core/sample_validation.h"
+#include "server/core/status_macros.h"
 
 namespace uwb::calibration {
 namespace {
@@ -138,13 +139,13 @@ absl::StatusOr<ReferenceSources> ParseReferenceSpec(const std::string& spec,
                        "' is not accepted; expected ", accepted, ", comma-separated"));
     }
   }
-  if (absl::Status s = ValidateReferenceSources(sources); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(ValidateReferenceSources(sources));
   return sources;
 }
 
 absl::StatusOr<Reference> Reference::From(const ReferenceSources& sources,
                                           const DevicePositions& positions) {
-  if (absl::Status s = ValidateReferenceSources(sources); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(ValidateReferenceSources(sources));
   Reference ref;
   if (sources.jig_distance_m) ref.SetJig(*sources.jig_distance_m);
   if (sources.surveyed) {

@@ -6,6 +6,7 @@
 #include "Eigen/Dense"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "server/core/status_macros.h"
 
 namespace uwb::positioning {
 namespace {
@@ -129,7 +130,7 @@ constexpr int kStackAnchors = 32;
 
 absl::StatusOr<Eigen::Vector3d> LinearFix(const std::vector<AnchorRange>& ranges,
                                           const FixOptions& o) {
-  if (absl::Status s = CheckInput(ranges, o); !s.ok()) return s;
+  UWB_RETURN_IF_ERROR(CheckInput(ranges, o));
   if (ranges.size() <= kStackAnchors + 1) {
     return SolveLinear<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kStackAnchors, 3>,
                        Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kStackAnchors, 1>>(ranges, o);

@@ -19,7 +19,7 @@ endfunction()
 
 uwb_test(core_tests
   SOURCES core/antenna_delay_test.cc core/ds_twr_test.cc core/dw1000_time_test.cc
-          core/printable_test.cc core/reference_vectors_test.cc
+          core/printable_test.cc core/reference_vectors_test.cc core/sample_validation_test.cc
   LIBS uwb_core)
 target_compile_definitions(core_tests PRIVATE
   UWB_VECTORS_CSV="${CMAKE_CURRENT_SOURCE_DIR}/data/ds_twr_exchanges.csv")
@@ -30,7 +30,9 @@ uwb_test(client_tests
           util/flags_test.cc util/log_test.cc util/rate_limiter_test.cc
   LIBS uwb_sim uwb_client uwb_grpc_client uwb_util)
 
-uwb_test(wire_tests SOURCES wire/calibration_convert_test.cc LIBS uwb_wire)
+uwb_test(wire_tests
+  SOURCES wire/calibration_convert_test.cc wire/fleet_sample_zone_convert_test.cc
+  LIBS uwb_wire)
 
 add_subdirectory(storage)
 add_subdirectory(ingest)

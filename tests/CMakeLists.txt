@@ -26,6 +26,7 @@ target_compile_definitions(core_tests PRIVATE
 
 uwb_test(client_tests
   SOURCES client/cli_json_test.cc client/cli_time_test.cc client/fleet_file_test.cc
+          client/gateway_stream_test.cc
           client/sample_log_test.cc client/simulator_test.cc client/token_file_test.cc
           util/flags_test.cc util/log_test.cc util/rate_limiter_test.cc
   LIBS uwb_sim uwb_client uwb_grpc_client uwb_util)

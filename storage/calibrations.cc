@@ -137,6 +137,7 @@ absl::StatusOr<calibration::CalibrationJob> CalibrationStore::CreateJob(
     UWB_ASSIGN_OR_RETURN(job, ReadJob(w.db, sqlite3_last_insert_rowid(w.db.get())));
     return absl::OkStatus();
   }));
+  JobChanged();
   return job;
 }
 
@@ -172,6 +173,7 @@ absl::StatusOr<calibration::CalibrationJob> CalibrationStore::SetStatus(
     UWB_ASSIGN_OR_RETURN(job, ReadJob(w.db, job_id));
     return absl::OkStatus();
   }));
+  JobChanged();
   return job;
 }
 
@@ -180,7 +182,7 @@ absl::Status CalibrationStore::SetProgress(int64_t job_id, double progress) {
     return absl::InvalidArgumentError(absl::StrCat("job ", job_id, ": progress = ", progress,
                                                    " is not accepted; expected [0, 1]"));
   }
-  return context_->writer->Run([&](WriteContext& w) -> absl::Status {
+  UWB_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
     UWB_ASSIGN_OR_RETURN(calibration::CalibrationJob current, ReadJob(w.db, job_id));
     if (current.status != calibration::JobStatus::kRunning) {
       return absl::FailedPreconditionError(absl::StrCat("calibration job ", job_id, " is ",
@@ -192,7 +194,9 @@ absl::Status CalibrationStore::SetProgress(int64_t job_id, double progress) {
     stmt->Bind(1, job_id);
     stmt->Bind(2, progress);
     return stmt->Run("update job progress");
-  });
+  }));
+  JobChanged();
+  return absl::OkStatus();
 }
 
 absl::StatusOr<calibration::CalibrationJob> CalibrationStore::Complete(
@@ -273,7 +277,28 @@ absl::StatusOr<calibration::CalibrationJob> CalibrationStore::Complete(
     UWB_ASSIGN_OR_RETURN(job, ReadJob(w.db, job_id));
     return absl::OkStatus();
   }));
+  JobChanged();
   return job;
+}
+
+uint64_t CalibrationStore::job_changes() const {
+  std::lock_guard lock(change_mu_);
+  return job_changes_;
+}
+
+uint64_t CalibrationStore::WaitForJobChange(uint64_t seen,
+                                            std::chrono::milliseconds timeout) const {
+  std::unique_lock lock(change_mu_);
+  change_cv_.wait_for(lock, timeout, [&] { return job_changes_ != seen; });
+  return job_changes_;
+}
+
+void CalibrationStore::JobChanged() {
+  {
+    std::lock_guard lock(change_mu_);
+    ++job_changes_;
+  }
+  change_cv_.notify_all();
 }
 
 absl::StatusOr<calibration::CalibrationJob> CalibrationStore::GetJob(int64_t job_id) {
@@ -377,7 +402,7 @@ absl::StatusOr<calibration::CalibrationResult> CalibrationStore::GetResult(int64
 }
 
 absl::Status CalibrationStore::SetActive(int64_t job_id) {
-  return context_->writer->Run([&](WriteContext& w) -> absl::Status {
+  UWB_RETURN_IF_ERROR(context_->writer->Run([&](WriteContext& w) -> absl::Status {
     UWB_ASSIGN_OR_RETURN(calibration::CalibrationJob job, ReadJob(w.db, job_id));
     if (job.status != calibration::JobStatus::kSucceeded) {
       return absl::FailedPreconditionError(absl::StrCat("calibration job ", job_id, " is ",
@@ -392,7 +417,9 @@ absl::Status CalibrationStore::SetActive(int64_t job_id) {
     stmt->Bind(1, job_id);
     stmt->Bind(2, w.now_ns);
     return stmt->Run("activate calibration");
-  });
+  }));
+  JobChanged();  // its `active` changed, and the one it replaced
+  return absl::OkStatus();
 }
 
 absl::StatusOr<std::optional<ActiveCalibration>> CalibrationStore::GetActive() {

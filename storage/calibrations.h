@@ -4,7 +4,10 @@
 // one transaction; reads use pooled reader connections. Thread-safe.
 #pragma once
 
+#include <chrono>
+#include <condition_variable>
 #include <cstdint>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -58,8 +61,20 @@ class CalibrationStore {
   absl::Status SetActive(int64_t job_id);
   absl::StatusOr<std::optional<ActiveCalibration>> GetActive();
 
+  // A count of job writes through this store (created, status, progress, result), and a wait on
+  // it: watchers of a job read it again when it changed, not on a timer. Returns the count once
+  // it differs from `seen`, or after `timeout` (writes by another process sharing the file are
+  // not counted: a watcher also reads at its timeout).
+  uint64_t job_changes() const;
+  uint64_t WaitForJobChange(uint64_t seen, std::chrono::milliseconds timeout) const;
+
  private:
+  void JobChanged();
+
   internal::StoreContext* context_;
+  mutable std::mutex change_mu_;
+  mutable std::condition_variable change_cv_;
+  uint64_t job_changes_ = 0;  // guarded by change_mu_
 };
 
 }  // namespace uwb::storage

@@ -124,20 +124,24 @@ absl::StatusOr<calibration::CalibrationJob> CalibrationJobs::Start(
 }
 
 absl::StatusOr<calibration::CalibrationJob> CalibrationJobs::Cancel(int64_t job_id) {
+  bool flagged = false;
   {
     std::lock_guard lock(mu_);
     auto it = cancel_flags_.find(job_id);
-    if (it != cancel_flags_.end()) it->second->store(true);
+    flagged = it != cancel_flags_.end();
+    if (flagged) it->second->store(true);
     for (auto p = queue_.begin(); p != queue_.end(); ++p) {
       if (p->job_id != job_id) continue;
       queue_.erase(p);
       cancel_flags_.erase(job_id);
       return store_.calibrations().SetStatus(job_id, calibration::JobStatus::kCancelled);
     }
-    if (it != cancel_flags_.end()) return store_.calibrations().GetJob(job_id);  // running
   }
+  // Running (its flag is set: it stops at its next check), or finished. A job whose worker has
+  // just stored its end still has a flag for a moment: what is stored decides.
   absl::StatusOr<calibration::CalibrationJob> job = store_.calibrations().GetJob(job_id);
   if (!job.ok()) return job.status();
+  if (flagged && !calibration::IsTerminal(job->status)) return job;
   return absl::FailedPreconditionError(absl::StrCat(
       "job ", job_id, " already ", calibration::JobStatusName(job->status), "; nothing to cancel"));
 }

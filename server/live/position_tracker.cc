@@ -203,7 +203,9 @@ void PositionTracker::Take(const RangingSample& s, std::chrono::steady_clock::ti
     ++local_.samples_late;
   }
   if (state.epochs.open() && state.epochs.open_id() != open_before) {
-    deadlines_.push_back({now + options_.epoch_deadline, now, tag, state.epochs.open_id()});
+    // The clock now, not the pass's `now`: a long pass must not shorten this epoch's wait.
+    const auto arrived = Now();
+    deadlines_.push_back({arrived + options_.epoch_deadline, arrived, tag, state.epochs.open_id()});
   }
   SolveClosed(tag, fixes);
   if (added && tags_.size() > options_.max_tags) Evict(/*over_cap=*/true, fixes);

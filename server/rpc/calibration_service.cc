@@ -91,8 +91,9 @@ grpc::Status CalibrationService::WatchJob(grpc::ServerContext* context,
   if (!slot.ok()) return wire::ToGrpcStatus(slot.status());
   v1::CalibrationJob last, now;
   bool first = true;
-  // Polls the store: jobs change a few times a second at most, and the store is the one truth
-  // (the job may even run in another process sharing the database).
+  uint64_t changes = store_.calibrations().job_changes();
+  // Reads the job again when the store says a job changed (or every 250 ms: a watcher that
+  // went away, a shutdown, or a job run by another process sharing the database).
   while (!context->IsCancelled()) {
     if (stopping_) {
       return grpc::Status(grpc::StatusCode::UNAVAILABLE,
@@ -109,7 +110,7 @@ grpc::Status CalibrationService::WatchJob(grpc::ServerContext* context,
         s == v1::JOB_STATUS_CANCELLED) {
       return grpc::Status::OK;
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    changes = store_.calibrations().WaitForJobChange(changes, std::chrono::milliseconds(250));
   }
   return grpc::Status(grpc::StatusCode::CANCELLED, "the watcher went away");
 }

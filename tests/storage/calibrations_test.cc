@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <limits>
+#include <thread>
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -159,6 +160,33 @@ TEST_F(StorageCalibrationsTest, ListJobsNewestFirst) {
   EXPECT_EQ((*jobs)[0].method, methods[methods.size() - 1]);
   EXPECT_EQ((*jobs)[2].method, methods[methods.size() - 3]);
   EXPECT_EQ(calibrations().ListJobs()->size(), methods.size());
+}
+
+// Watchers wait on the store's count of job writes instead of polling it: every write that a
+// watcher shows (created, status, progress, result, activation) counts, and a wait ends with it.
+TEST_F(StorageCalibrationsTest, EveryJobWriteWakesTheWatchers) {
+  uint64_t seen = calibrations().job_changes();
+  auto job = calibrations().CreateJob(Method::kPaper, "{}");
+  ASSERT_TRUE(job.ok());
+  EXPECT_EQ(calibrations().WaitForJobChange(seen, std::chrono::milliseconds(0)), seen + 1);
+  seen = calibrations().job_changes();
+  ASSERT_TRUE(calibrations().SetStatus(job->id, calibration::JobStatus::kRunning).ok());
+  EXPECT_EQ(calibrations().job_changes(), ++seen);
+  // A waiter on another thread is woken by the progress write (its timeout is far off).
+  std::atomic<uint64_t> woke{0};
+  std::thread waiter(
+      [&] { woke = calibrations().WaitForJobChange(seen, std::chrono::seconds(60)); });
+  ASSERT_TRUE(calibrations().SetProgress(job->id, 0.5).ok());
+  waiter.join();
+  EXPECT_EQ(woke, seen + 1);
+  seen = woke;
+  ASSERT_TRUE(calibrations().Complete(job->id, SampleResult(Method::kPaper)).ok());
+  EXPECT_EQ(calibrations().job_changes(), ++seen);
+  ASSERT_TRUE(calibrations().SetActive(job->id).ok());
+  EXPECT_EQ(calibrations().job_changes(), ++seen);
+  // A refused write changes nothing.
+  EXPECT_FALSE(calibrations().SetProgress(job->id, 0.7).ok());
+  EXPECT_EQ(calibrations().job_changes(), seen);
 }
 
 }  // namespace

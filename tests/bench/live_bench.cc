@@ -30,8 +30,8 @@ namespace uwb {
 namespace {
 
 using bench::Clock;
-using live::testing::Exchange;
-using live::testing::TagRadio;
+using live::test::Exchange;
+using live::test::TagRadio;
 
 constexpr int kAnchors = 8;
 constexpr double kRoundS = 0.1;

@@ -87,7 +87,7 @@ struct Receiver {
   }
 };
 
-ServerConfig Config(const testing::Broker* broker) {
+ServerConfig Config(const test::Broker* broker) {
   ServerConfig c;
   c.store.durability = storage::Durability::kNormal;
   if (broker != nullptr) {
@@ -100,7 +100,7 @@ ServerConfig Config(const testing::Broker* broker) {
 }
 
 void Register(UwbServer& server, const sim::Simulation& s) {
-  if (absl::Status st = testing::RegisterAnchors(server.store(), s); !st.ok()) {
+  if (absl::Status st = test::RegisterAnchors(server.store(), s); !st.ok()) {
     std::fprintf(stderr, "%s\n", std::string(st.message()).c_str());
     std::exit(1);
   }
@@ -132,16 +132,16 @@ struct Paced {
 };
 
 // The samples in real time, 10 ms chunks each sent and flushed (acknowledged).
-Paced RunPaced(const testing::Broker* broker, const sim::Simulation& sim,
+Paced RunPaced(const test::Broker* broker, const sim::Simulation& sim,
                const std::vector<size_t>& chunk_of) {
   const std::vector<RangingSample>& samples = sim.samples;
   Paced out;
-  testing::TempDir db(broker ? "mqtt_bench_paced_on" : "mqtt_bench_paced_off");
-  auto server = testing::StartServer(db, Config(broker));
+  test::TempDir db(broker ? "mqtt_bench_paced_on" : "mqtt_bench_paced_off");
+  auto server = test::StartServer(db, Config(broker));
   Register(*server, sim);
   client::GatewayOptions options;
   options.gateway_id = "gw";
-  client::GatewayStream stream(testing::ConnectionTo(*server, ""), options);
+  client::GatewayStream stream(test::ConnectionTo(*server, ""), options);
   const double cpu0 = CpuSeconds(getpid()), broker0 = broker ? CpuSeconds(broker->pid()) : 0;
   const auto start = Clock::now();
   size_t i = 0;
@@ -174,7 +174,7 @@ Paced RunPaced(const testing::Broker* broker, const sim::Simulation& sim,
 double IngestRate(UwbServer& server, const std::vector<RangingSample>& samples) {
   client::GatewayOptions options;
   options.gateway_id = "gw";
-  client::GatewayStream stream(testing::ConnectionTo(server, ""), options);
+  client::GatewayStream stream(test::ConnectionTo(server, ""), options);
   const auto start = Clock::now();
   for (const RangingSample& s : samples) (void)stream.Add(s);
   (void)stream.Close();
@@ -190,7 +190,7 @@ int Main(int argc, char** argv) {
     if (flag == "--anchors") p.anchors = std::atoi(argv[i + 1]);
     if (flag == "--qos") g_qos = p.qos = std::atoi(argv[i + 1]);
   }
-  if (testing::MosquittoBinary().empty()) {
+  if (test::MosquittoBinary().empty()) {
     std::fprintf(stderr, "mqtt_bench: mosquitto is not installed\n");
     return 1;
   }
@@ -229,8 +229,8 @@ int Main(int argc, char** argv) {
   }
   const bench::EpochSamples epochs(samples, kEpochNs);
 
-  testing::TempDir dir("mqtt_bench");
-  testing::Broker broker(dir.path(), "broker", "max_queued_messages 100000\n");
+  test::TempDir dir("mqtt_bench");
+  test::Broker broker(dir.path(), "broker", "max_queued_messages 100000\n");
   if (!broker.Start()) {
     std::fprintf(stderr, "broker did not start: %s\n", broker.Log().c_str());
     return 1;
@@ -297,14 +297,14 @@ int Main(int argc, char** argv) {
   double without = 0, with = 0;
   for (int rep = 0; rep < 2; ++rep) {
     {
-      testing::TempDir db("mqtt_bench_off");
-      auto server = testing::StartServer(db, Config(nullptr));
+      test::TempDir db("mqtt_bench_off");
+      auto server = test::StartServer(db, Config(nullptr));
       Register(*server, sim);
       without = std::max(without, IngestRate(*server, samples));
     }
     {
-      testing::TempDir db("mqtt_bench_on");
-      auto server = testing::StartServer(db, Config(&broker));
+      test::TempDir db("mqtt_bench_on");
+      auto server = test::StartServer(db, Config(&broker));
       Register(*server, sim);
       with = std::max(with, IngestRate(*server, samples));
     }

@@ -13,7 +13,7 @@
 #include <regex>
 #include <thread>
 
-namespace uwb::testing {
+namespace uwb::test {
 namespace {
 
 constexpr unsigned kChildLifetimeS = 300;  // no child outlives this, whatever happens
@@ -145,4 +145,4 @@ int ServerChild::Stop(int signal) {
   return ExitCode(status);
 }
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

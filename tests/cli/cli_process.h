@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-namespace uwb::testing {
+namespace uwb::test {
 
 // How long a CLI run may take before the test fails it.
 inline constexpr std::chrono::seconds kTimeout{60};
@@ -62,4 +62,4 @@ class ServerChild {
 
 std::string ReadFile(const std::string& path);
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

@@ -15,7 +15,7 @@
 #include "gtest/gtest.h"
 #include "tests/cli/cli_process.h"
 
-namespace uwb::testing {
+namespace uwb::test {
 namespace {
 
 using std::chrono::seconds;
@@ -248,4 +248,4 @@ TEST_F(IngestCliTest, FullDatabaseFailsWithRetriesInsteadOfHanging) {
 }
 
 }  // namespace
-}  // namespace uwb::testing
+}  // namespace uwb::test

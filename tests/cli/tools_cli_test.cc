@@ -14,7 +14,7 @@
 #include "gtest/gtest.h"
 #include "tests/cli/cli_process.h"
 
-namespace uwb::testing {
+namespace uwb::test {
 namespace {
 
 using std::chrono::seconds;
@@ -253,4 +253,4 @@ TEST(ToolsCliTest, ReadmeListsExactlyTheFlagsOfEveryHelp) {
 }
 
 }  // namespace
-}  // namespace uwb::testing
+}  // namespace uwb::test

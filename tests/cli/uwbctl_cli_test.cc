@@ -26,7 +26,7 @@
 #include "uwb/v1/fleet.pb.h"
 #include "uwb/v1/positioning.pb.h"
 
-namespace uwb::testing {
+namespace uwb::test {
 namespace {
 
 using std::chrono::seconds;
@@ -34,7 +34,7 @@ using ::testing::AllOf;
 using ::testing::HasSubstr;
 using ::testing::Not;
 
-using testing::kTimeout;
+using test::kTimeout;
 
 std::vector<std::string> Lines(const std::string& text) {
   return absl::StrSplit(text, '\n', absl::SkipEmpty());
@@ -543,4 +543,4 @@ TEST(UwbctlWatchTest, WatchExitsNonZeroWithAMessageWhenTheServerGoesAway) {
 }
 
 }  // namespace
-}  // namespace uwb::testing
+}  // namespace uwb::test

@@ -12,7 +12,7 @@
 #include "tests/cli/cli_process.h"
 #include "tests/zones/site_walk.h"
 
-namespace uwb::testing {
+namespace uwb::test {
 namespace {
 
 using std::chrono::seconds;
@@ -50,14 +50,14 @@ class ZonesCliTest : public ::testing::Test {
   void WriteFiles() {
     std::ofstream fleet(dir_.File("fleet.csv"));
     fleet << "id,role,x_m,y_m,z_m\n";
-    for (const zones::testing::SiteAnchor& a : zones::testing::RoomAnchors()) {
+    for (const zones::test::SiteAnchor& a : zones::test::RoomAnchors()) {
       fleet << a.id << ",anchor," << a.x_m << "," << a.y_m << ",0\n";
     }
     fleet << "T0,tag,,,\n";
     std::ofstream walk(dir_.File("walk.csv"));
     walk << "initiator,responder,poll_tx,poll_rx,resp_tx,resp_rx,final_tx,final_rx,time_ns\n";
     uint64_t n = 0;
-    for (const RangingSample& s : zones::testing::Walk("T0", 2, 18, 5, kStart, &n)) {
+    for (const RangingSample& s : zones::test::Walk("T0", 2, 18, 5, kStart, &n)) {
       const DsTwrTimestamps& t = s.timestamps;
       walk << s.initiator << "," << s.responder << "," << t.poll_tx << "," << t.poll_rx << ","
            << t.resp_tx << "," << t.resp_rx << "," << t.final_tx << "," << t.final_rx << ","
@@ -145,4 +145,4 @@ TEST_F(ZonesCliTest, AddRefuseWatchListAndRemove) {
 }
 
 }  // namespace
-}  // namespace uwb::testing
+}  // namespace uwb::test

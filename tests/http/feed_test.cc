@@ -23,14 +23,14 @@
 namespace uwb {
 namespace {
 
-using testing::FeedEvent;
-using testing::FeedReader;
-using testing::kOperatorToken;
-using testing::kViewerToken;
+using test::FeedEvent;
+using test::FeedReader;
+using test::kOperatorToken;
+using test::kViewerToken;
 
 // A position tracker on a store of its own, for a hub tested without a server.
 struct HubTracker {
-  storage::testing::TempDir dir;
+  storage::test::TempDir dir;
   absl::StatusOr<std::unique_ptr<storage::Store>> store;
   std::unique_ptr<live::PositionTracker> tracker;
   HubTracker() {
@@ -47,7 +47,7 @@ http::FeedItem Item(const std::string& tag, int k) { return {tag, {}, std::to_st
 int CountPositions(const std::vector<FeedEvent>& events) {
   int n = 0;
   for (const FeedEvent& e : events) {
-    if (e.name == "message") n += static_cast<int>(testing::PayloadPositions(e.data).size());
+    if (e.name == "message") n += static_cast<int>(test::PayloadPositions(e.data).size());
   }
   return n;
 }
@@ -58,18 +58,18 @@ bool Subscribed(const std::vector<FeedEvent>& events) {
 
 // The positions of `tag` stored by the server, by time.
 std::map<int64_t, v1::TagPosition> StoredTrack(const UwbServer& server, const std::string& tag) {
-  httplib::Result r = testing::HttpGet(server, "/api/v1/positions/" + tag + "/track", kViewerToken);
+  httplib::Result r = test::HttpGet(server, "/api/v1/positions/" + tag + "/track", kViewerToken);
   EXPECT_TRUE(r && r->status == 200);
   std::map<int64_t, v1::TagPosition> out;
   if (!r) return out;
   for (const v1::TagPosition& p :
-       testing::PayloadPositions(absl::StrCat("{\"payload\":", r->body.substr(r->body.find('[')))))
+       test::PayloadPositions(absl::StrCat("{\"payload\":", r->body.substr(r->body.find('[')))))
     out[p.time_ns()] = p;
   return out;
 }
 
 int64_t MetricValue(const UwbServer& server, const std::string& name) {
-  httplib::Result r = testing::HttpGet(server, "/metrics", kViewerToken);
+  httplib::Result r = test::HttpGet(server, "/metrics", kViewerToken);
   EXPECT_TRUE(r && r->status == 200);
   std::smatch m;
   const std::string body = r ? r->body : "";
@@ -78,18 +78,18 @@ int64_t MetricValue(const UwbServer& server, const std::string& name) {
 }
 
 TEST(FeedTest, DeliversEveryFixOfTheWalkFilteredByTag) {
-  testing::TempDir dir("http-feed");
-  auto server = testing::StartServer(dir, testing::WithHttp());
+  test::TempDir dir("http-feed");
+  auto server = test::StartServer(dir, test::WithHttp());
   ASSERT_NE(server, nullptr);
-  const sim::Simulation walk = testing::SimulatedWalk(2, 3, 7);
-  testing::RegisterDevices(*server, walk);
+  const sim::Simulation walk = test::SimulatedWalk(2, 3, 7);
+  test::RegisterDevices(*server, walk);
   FeedReader t1(*server, "/api/v1/feed?topic=location_updates&tag_id=T1", kViewerToken);
   FeedReader all(*server, "/api/v1/feed", kOperatorToken);
   ASSERT_TRUE(t1.WaitFor(Subscribed, std::chrono::seconds(5)));
   ASSERT_TRUE(all.WaitFor(Subscribed, std::chrono::seconds(5)));
   EXPECT_EQ(t1.status(), 200);
 
-  testing::IngestOverGrpc(*server, "gw-walk", walk.samples);
+  test::IngestOverGrpc(*server, "gw-walk", walk.samples);
   std::map<int64_t, v1::TagPosition> stored_t0, stored_t1;
   for (int k = 0; k < 100; ++k) {  // until the tracker has solved the last epochs
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
@@ -126,7 +126,7 @@ TEST(FeedTest, DeliversEveryFixOfTheWalkFilteredByTag) {
   for (size_t k = 1; k < events.size(); ++k) {
     ASSERT_EQ(events[k].name, "message");
     EXPECT_EQ(events[k].data.rfind(envelope, 0), 0u) << events[k].data;
-    for (const v1::TagPosition& p : testing::PayloadPositions(events[k].data)) {
+    for (const v1::TagPosition& p : test::PayloadPositions(events[k].data)) {
       EXPECT_EQ(p.tag_id(), "T1");
       ASSERT_TRUE(stored_t1.count(p.time_ns())) << p.time_ns();
       // The pushed fix is the stored one, field by field (one conversion serves both).
@@ -175,15 +175,15 @@ class StalledClient {
 };
 
 TEST(FeedTest, AStalledClientSkipsWhileIngestAndOtherClientsGoOn) {
-  testing::TempDir dir("http-feed-slow");
-  ServerConfig config = testing::WithHttp();
+  test::TempDir dir("http-feed-slow");
+  ServerConfig config = test::WithHttp();
   // Room for a fast reader descheduled for a second on a loaded machine, far less than the walk.
   config.http.feed.client_queue = 1024;
   config.http.socket_send_buffer_bytes = 4096;  // the kernel holds little for the stalled one
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
-  const sim::Simulation walk = testing::SimulatedWalk(50, 4, 9);
-  testing::RegisterDevices(*server, walk);
+  const sim::Simulation walk = test::SimulatedWalk(50, 4, 9);
+  test::RegisterDevices(*server, walk);
   StalledClient stalled(server->http_port(), "/api/v1/feed");
   FeedReader fast(*server, "/api/v1/feed", kViewerToken);
   ASSERT_TRUE(fast.WaitFor(Subscribed, std::chrono::seconds(5)));
@@ -201,9 +201,9 @@ TEST(FeedTest, AStalledClientSkipsWhileIngestAndOtherClientsGoOn) {
   for (size_t p = 0; p < parts; ++p) {
     const size_t begin = std::min(walk.samples.size(), p * per_part);
     const size_t end = std::min(walk.samples.size(), begin + per_part);
-    testing::IngestOverGrpc(*server, absl::StrCat("gw-walk-", p),
-                            {walk.samples.begin() + static_cast<std::ptrdiff_t>(begin),
-                             walk.samples.begin() + static_cast<std::ptrdiff_t>(end)});
+    test::IngestOverGrpc(*server, absl::StrCat("gw-walk-", p),
+                         {walk.samples.begin() + static_cast<std::ptrdiff_t>(begin),
+                          walk.samples.begin() + static_cast<std::ptrdiff_t>(end)});
     for (int k = 0; k < 200; ++k) {
       const int64_t solved = MetricValue(*server, "uwb_tracker_fixes_total");
       if (solved > 0 && CountPositions(fast.events()) >= solved) break;
@@ -327,22 +327,22 @@ TEST(FeedTest, SseMessagesHoldAtMostMaxBatchItems) {
 }
 
 TEST(FeedTest, ClientsBeyondTheLimitAreRefused) {
-  testing::TempDir dir("http-feed-limit");
-  ServerConfig config = testing::WithHttp();
+  test::TempDir dir("http-feed-limit");
+  ServerConfig config = test::WithHttp();
   config.http.feed.max_clients = 2;
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   auto first = std::make_unique<FeedReader>(*server, "/api/v1/feed", kViewerToken);
   FeedReader second(*server, "/api/v1/feed", kViewerToken);
   ASSERT_TRUE(first->WaitFor(Subscribed, std::chrono::seconds(5)));
   ASSERT_TRUE(second.WaitFor(Subscribed, std::chrono::seconds(5)));
-  httplib::Result third = testing::HttpGet(*server, "/api/v1/feed", kViewerToken);
+  httplib::Result third = test::HttpGet(*server, "/api/v1/feed", kViewerToken);
   ASSERT_TRUE(third);
   EXPECT_EQ(third->status, 429);
   EXPECT_NE(third->body.find("RESOURCE_EXHAUSTED"), std::string::npos);
   EXPECT_NE(third->body.find("--http-max-feed-clients"), std::string::npos) << third->body;
   // The API still answers while the feeds hold their workers.
-  httplib::Result api = testing::HttpGet(*server, "/api/v1/positions", kViewerToken);
+  httplib::Result api = test::HttpGet(*server, "/api/v1/positions", kViewerToken);
   ASSERT_TRUE(api);
   EXPECT_EQ(api->status, 200);
   first.reset();  // its slot is freed once the server notices (at the next heartbeat)
@@ -357,10 +357,10 @@ TEST(FeedTest, ClientsBeyondTheLimitAreRefused) {
 }
 
 TEST(FeedTest, ShutdownEndsOpenFeedsAtOnce) {
-  testing::TempDir dir("http-feed-stop");
-  ServerConfig config = testing::WithHttp();
+  test::TempDir dir("http-feed-stop");
+  ServerConfig config = test::WithHttp();
   config.http.feed.heartbeat = std::chrono::seconds(60);  // no heartbeat ends them by chance
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   FeedReader a(*server, "/api/v1/feed", kViewerToken);
   FeedReader b(*server, "/api/v1/feed?tag_id=T1", kViewerToken);

@@ -18,12 +18,12 @@
 namespace uwb {
 namespace {
 
-using testing::HttpGet;
-using testing::HttpSend;
-using testing::kGatewayToken;
-using testing::kOperatorToken;
-using testing::kViewerToken;
-using testing::Parse;
+using test::HttpGet;
+using test::HttpSend;
+using test::kGatewayToken;
+using test::kOperatorToken;
+using test::kViewerToken;
+using test::Parse;
 
 // The error body: exactly {"code", "message"}.
 struct Error {
@@ -39,15 +39,15 @@ Error ParseError(const std::string& json) {
 
 template <class Call>
 grpc::Status GrpcAs(const UwbServer& server, const std::string& token, Call call) {
-  const client::Connection c = testing::ConnectionTo(server, token);
+  const client::Connection c = test::ConnectionTo(server, token);
   grpc::ClientContext context;
   client::AttachToken(c, context);
   return call(*client::MakeChannel(c), context);
 }
 
 TEST(HttpApiTest, RolesAndErrorsAreTheGrpcOnes) {
-  testing::TempDir dir("http-roles");
-  auto server = testing::StartServer(dir, testing::WithHttp());
+  test::TempDir dir("http-roles");
+  auto server = test::StartServer(dir, test::WithHttp());
   ASSERT_NE(server, nullptr);
   ASSERT_GT(server->http_port(), 0);
   const std::string device = R"({"id":"A1","role":"DEVICE_ROLE_ANCHOR","position":{"x_m":1}})";
@@ -232,12 +232,12 @@ TEST(HttpApiTest, RolesAndErrorsAreTheGrpcOnes) {
 }
 
 TEST(HttpApiTest, PositionsAndTracksWithTimeFiltersMatchGrpc) {
-  testing::TempDir dir("http-positions");
-  auto server = testing::StartServer(dir, testing::WithHttp());
+  test::TempDir dir("http-positions");
+  auto server = test::StartServer(dir, test::WithHttp());
   ASSERT_NE(server, nullptr);
-  const sim::Simulation walk = testing::SimulatedWalk(2, 3, 5);
-  testing::RegisterDevices(*server, walk);
-  testing::IngestOverGrpc(*server, "gw-walk", walk.samples);
+  const sim::Simulation walk = test::SimulatedWalk(2, 3, 5);
+  test::RegisterDevices(*server, walk);
+  test::IngestOverGrpc(*server, "gw-walk", walk.samples);
   // The last epochs are solved once the tracker has been idle.
   v1::GetTrackResponse grpc_track;
   for (int k = 0; k < 100; ++k) {
@@ -323,7 +323,7 @@ TEST(HttpApiTest, PositionsAndTracksWithTimeFiltersMatchGrpc) {
 }
 
 TEST(HttpApiTest, StartRefusesBadListenersNamingTheFlag) {
-  testing::TempDir dir("http-start");
+  test::TempDir dir("http-start");
   struct Case {
     std::string listen;
     bool allow_insecure;
@@ -333,7 +333,7 @@ TEST(HttpApiTest, StartRefusesBadListenersNamingTheFlag) {
            {"127.0.0.1:99999", false, "--http-listen '127.0.0.1:99999' is not accepted"},
            {"0.0.0.0:0", false, "--http-listen '0.0.0.0:0' is not a loopback address"},
        }) {
-    ServerConfig config = testing::WithHttp();
+    ServerConfig config = test::WithHttp();
     config.listen = "127.0.0.1:0";
     config.store.path = (dir.path() / "uwb.db").string();
     config.http.listen = c.listen;
@@ -344,10 +344,10 @@ TEST(HttpApiTest, StartRefusesBadListenersNamingTheFlag) {
         << server.status().message();
   }
   // A port in use: the kernel's reason.
-  auto first = testing::StartServer(dir, testing::WithHttp());
+  auto first = test::StartServer(dir, test::WithHttp());
   ASSERT_NE(first, nullptr);
-  testing::TempDir other("http-start-2");
-  ServerConfig config = testing::WithHttp();
+  test::TempDir other("http-start-2");
+  ServerConfig config = test::WithHttp();
   config.http.listen = absl::StrCat("127.0.0.1:", first->http_port());
   config.listen = "127.0.0.1:0";
   config.store.path = (other.path() / "uwb.db").string();

@@ -5,7 +5,7 @@
 #include "google/protobuf/util/json_util.h"
 #include "gtest/gtest.h"
 
-namespace uwb::testing {
+namespace uwb::test {
 
 ServerConfig WithHttp() {
   ServerConfig config = WithTestTokens();
@@ -170,4 +170,4 @@ std::vector<v1::TagPosition> PayloadPositions(const std::string& data) {
   return out;
 }
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

@@ -20,7 +20,7 @@
 #include "tests/rpc/test_server.h"
 #include "uwb/v1/positioning.pb.h"
 
-namespace uwb::testing {
+namespace uwb::test {
 
 // WithTestTokens() with the HTTP listener on 127.0.0.1, a port of its choosing.
 ServerConfig WithHttp();
@@ -85,4 +85,4 @@ Message Parse(const std::string& json) {
   return m;
 }
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

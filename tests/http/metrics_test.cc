@@ -17,11 +17,11 @@
 namespace uwb {
 namespace {
 
-using testing::kOperatorToken;
-using testing::kViewerToken;
+using test::kOperatorToken;
+using test::kViewerToken;
 
 // The families of the exposition text as the Prometheus parser read them.
-google::protobuf::Struct ParseWithPrometheus(const testing::TempDir& dir, const std::string& text) {
+google::protobuf::Struct ParseWithPrometheus(const test::TempDir& dir, const std::string& text) {
   const std::string in = (dir.path() / "metrics.txt").string();
   const std::string out = (dir.path() / "metrics.json").string();
   std::ofstream(in) << text;
@@ -63,26 +63,26 @@ std::string TypeOf(const google::protobuf::Struct& families, const std::string& 
 }
 
 TEST(MetricsTest, TheExpositionParsesAndCountsWhatHappened) {
-  testing::TempDir dir("http-metrics");
-  auto server = testing::StartServer(dir, testing::WithHttp());
+  test::TempDir dir("http-metrics");
+  auto server = test::StartServer(dir, test::WithHttp());
   ASSERT_NE(server, nullptr);
-  const sim::Simulation walk = testing::SimulatedWalk(2, 2, 11);
-  testing::RegisterDevices(*server, walk);
-  testing::FeedReader feed(*server, "/api/v1/feed", kViewerToken);
-  testing::IngestOverGrpc(*server, "gw-walk", walk.samples);
-  testing::IngestOverGrpc(*server, "gw-walk", walk.samples);  // every sample a resend
+  const sim::Simulation walk = test::SimulatedWalk(2, 2, 11);
+  test::RegisterDevices(*server, walk);
+  test::FeedReader feed(*server, "/api/v1/feed", kViewerToken);
+  test::IngestOverGrpc(*server, "gw-walk", walk.samples);
+  test::IngestOverGrpc(*server, "gw-walk", walk.samples);  // every sample a resend
   std::vector<RangingSample> bad = {walk.samples[0]};
   bad[0].responder = bad[0].initiator;  // ranging with itself: refused by the ingest policy
-  testing::IngestOverGrpc(*server, "gw-odd", bad);
+  test::IngestOverGrpc(*server, "gw-odd", bad);
   // A calibration job that runs to its end (succeeded or failed, both have a duration).
   httplib::Result started =
-      testing::HttpSend(*server, "POST", "/api/v1/calibration/jobs", kOperatorToken,
-                        R"({"method":"CALIBRATION_METHOD_BEST","reference":{"surveyed":true}})");
+      test::HttpSend(*server, "POST", "/api/v1/calibration/jobs", kOperatorToken,
+                     R"({"method":"CALIBRATION_METHOD_BEST","reference":{"surveyed":true}})");
   ASSERT_TRUE(started);
   ASSERT_EQ(started->status, 201) << started->body;
   std::string job;
   for (int k = 0; k < 200; ++k) {
-    httplib::Result r = testing::HttpGet(*server, "/api/v1/calibration/jobs/1", kViewerToken);
+    httplib::Result r = test::HttpGet(*server, "/api/v1/calibration/jobs/1", kViewerToken);
     ASSERT_TRUE(r);
     job = r->body;
     if (job.find("SUCCEEDED") != std::string::npos || job.find("FAILED") != std::string::npos) {
@@ -93,12 +93,12 @@ TEST(MetricsTest, TheExpositionParsesAndCountsWhatHappened) {
   const bool succeeded = job.find("JOB_STATUS_SUCCEEDED") != std::string::npos;
   ASSERT_TRUE(succeeded || job.find("JOB_STATUS_FAILED") != std::string::npos) << job;
   httplib::Result report =
-      testing::HttpGet(*server, "/api/v1/calibration/jobs/1/report", kViewerToken);
+      test::HttpGet(*server, "/api/v1/calibration/jobs/1/report", kViewerToken);
   ASSERT_TRUE(report);
   EXPECT_EQ(report->status, succeeded ? 200 : 400) << report->body;
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // last epochs solved
 
-  httplib::Result r = testing::HttpGet(*server, "/metrics", kViewerToken);
+  httplib::Result r = test::HttpGet(*server, "/metrics", kViewerToken);
   ASSERT_TRUE(r);
   ASSERT_EQ(r->status, 200);
   EXPECT_EQ(r->get_header_value("Content-Type"), "text/plain; version=0.0.4; charset=utf-8");
@@ -152,13 +152,13 @@ TEST(MetricsTest, TheExpositionParsesAndCountsWhatHappened) {
 }
 
 TEST(MetricsTest, ReadinessFollowsTheDatabaseTakingWrites) {
-  testing::TempDir dir("http-ready");
-  ServerConfig config = testing::WithHttp();
+  test::TempDir dir("http-ready");
+  ServerConfig config = test::WithHttp();
   config.health_interval = std::chrono::milliseconds(50);
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   auto ready = [&] {
-    httplib::Result r = testing::HttpGet(*server, "/readyz", "");  // probes need no token
+    httplib::Result r = test::HttpGet(*server, "/readyz", "");  // probes need no token
     return r ? r->status : -1;
   };
   auto wait_for = [&](int status) {
@@ -174,20 +174,20 @@ TEST(MetricsTest, ReadinessFollowsTheDatabaseTakingWrites) {
     client::GatewayOptions options;
     options.gateway_id = "gw-full";
     options.max_reconnects = 0;
-    client::GatewayStream stream(testing::ConnectionTo(*server, testing::kGatewayToken), options);
-    for (const RangingSample& s : testing::SimulatedWalk(10, 5, 3).samples) {
+    client::GatewayStream stream(test::ConnectionTo(*server, test::kGatewayToken), options);
+    for (const RangingSample& s : test::SimulatedWalk(10, 5, 3).samples) {
       if (!stream.Add(s).ok()) break;
     }
     EXPECT_FALSE(stream.Close().ok());
   }
   EXPECT_EQ(wait_for(503), 503);
-  httplib::Result not_ready = testing::HttpGet(*server, "/readyz", "");
+  httplib::Result not_ready = test::HttpGet(*server, "/readyz", "");
   ASSERT_TRUE(not_ready);
   EXPECT_EQ(not_ready->body, R"({"status":"NOT_SERVING"})");
-  httplib::Result live = testing::HttpGet(*server, "/healthz", "");
+  httplib::Result live = test::HttpGet(*server, "/healthz", "");
   ASSERT_TRUE(live);
   EXPECT_EQ(live->status, 200);  // alive all the same: restarting would not help
-  httplib::Result metrics = testing::HttpGet(*server, "/metrics", kViewerToken);
+  httplib::Result metrics = test::HttpGet(*server, "/metrics", kViewerToken);
   ASSERT_TRUE(metrics);
   EXPECT_NE(metrics->body.find("\nuwb_ready 0\n"), std::string::npos);
   // Room again: ready again.

@@ -18,9 +18,9 @@
 namespace uwb {
 namespace {
 
-using testing::HttpGet;
-using testing::kGatewayToken;
-using testing::kViewerToken;
+using test::HttpGet;
+using test::kGatewayToken;
+using test::kViewerToken;
 
 std::string ReadFile(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
@@ -58,8 +58,8 @@ std::string JpegHeader(uint16_t width, uint16_t height) {
 }
 
 TEST(StaticRoutesTest, ServesTheEmbeddedPageWithTypesAndEtags) {
-  testing::TempDir dir("http-static");
-  auto server = testing::StartServer(dir, testing::WithHttp());
+  test::TempDir dir("http-static");
+  auto server = test::StartServer(dir, test::WithHttp());
   ASSERT_NE(server, nullptr);
   const struct {
     const char* path;
@@ -105,8 +105,8 @@ TEST(StaticRoutesTest, ServesTheEmbeddedPageWithTypesAndEtags) {
 }
 
 TEST(StaticRoutesTest, MatchingIfNoneMatchGets304) {
-  testing::TempDir dir("http-static-etag");
-  auto server = testing::StartServer(dir, testing::WithHttp());
+  test::TempDir dir("http-static-etag");
+  auto server = test::StartServer(dir, test::WithHttp());
   ASSERT_NE(server, nullptr);
   httplib::Client c("127.0.0.1", server->http_port());
   httplib::Result first = c.Get("/map/map.js");
@@ -128,8 +128,8 @@ TEST(StaticRoutesTest, MatchingIfNoneMatchGets304) {
 }
 
 TEST(StaticRoutesTest, UnknownFilesAreJson404AndTheRootRedirects) {
-  testing::TempDir dir("http-static-404");
-  auto server = testing::StartServer(dir, testing::WithHttp());
+  test::TempDir dir("http-static-404");
+  auto server = test::StartServer(dir, test::WithHttp());
   ASSERT_NE(server, nullptr);
   for (const char* path : {"/map/nope.js", "/map/static/map.js", "/map/..%2Fmain.cc"}) {
     SCOPED_TRACE(path);
@@ -157,8 +157,8 @@ TEST(StaticRoutesTest, UnknownFilesAreJson404AndTheRootRedirects) {
 }
 
 TEST(StaticRoutesTest, SiteWithoutAFloorPlan) {
-  testing::TempDir dir("http-site-none");
-  auto server = testing::StartServer(dir, testing::WithHttp());
+  test::TempDir dir("http-site-none");
+  auto server = test::StartServer(dir, test::WithHttp());
   ASSERT_NE(server, nullptr);
   httplib::Result site = HttpGet(*server, "/api/v1/site", kViewerToken);
   ASSERT_TRUE(site);
@@ -188,15 +188,15 @@ TEST(StaticRoutesTest, SiteWithoutAFloorPlan) {
 }
 
 TEST(StaticRoutesTest, SiteWithAFloorPlan) {
-  testing::TempDir dir("http-site-plan");
+  test::TempDir dir("http-site-plan");
   const std::string png = PngHeader(640, 480) + std::string(100, '\x7f');
   WriteFile(dir.path() / "plan.png", png);
   absl::StatusOr<http::FloorPlan> plan =
       http::LoadFloorPlan((dir.path() / "plan.png").string(), -2.5, 18, 0.025);
   ASSERT_TRUE(plan.ok()) << plan.status();
-  ServerConfig config = testing::WithHttp();
+  ServerConfig config = test::WithHttp();
   config.http.site.floor_plan = *plan;
-  auto server = testing::StartServer(dir, std::move(config));
+  auto server = test::StartServer(dir, std::move(config));
   ASSERT_NE(server, nullptr);
 
   httplib::Result site = HttpGet(*server, "/api/v1/site", kViewerToken);
@@ -283,7 +283,7 @@ TEST(FloorPlanTest, RefusalsNameTheFlag) {
     EXPECT_NE(s.message().find(b.why), std::string::npos) << s;
   }
 
-  testing::TempDir dir("floor-plan-files");
+  test::TempDir dir("floor-plan-files");
   const std::string missing = (dir.path() / "missing.png").string();
   absl::StatusOr<http::FloorPlan> p = http::LoadFloorPlan(missing, 0, 0, 0.01);
   ASSERT_FALSE(p.ok());
@@ -325,7 +325,7 @@ TEST(FloorPlanTest, RefusalsNameTheFlag) {
 
 // The binary refuses bad floor plan flags as usage errors (exit 2), naming the flag.
 TEST(FloorPlanTest, ServerFlagsAreChecked) {
-  testing::TempDir dir("floor-plan-flags");
+  test::TempDir dir("floor-plan-flags");
   WriteFile(dir.path() / "plan.png", PngHeader(100, 100));
   const std::string plan = (dir.path() / "plan.png").string();
   const std::string db = (dir.path() / "uwb.db").string();
@@ -353,12 +353,12 @@ TEST(FloorPlanTest, ServerFlagsAreChecked) {
     SCOPED_TRACE(c.error);
     std::vector<std::string> args = {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", db};
     args.insert(args.end(), c.flags.begin(), c.flags.end());
-    testing::ServerProcess server(args, dir.path() / absl::StrCat("server", k++, ".log"));
+    test::ServerProcess server(args, dir.path() / absl::StrCat("server", k++, ".log"));
     EXPECT_EQ(server.WaitExit(std::chrono::seconds(20)), 2);
     EXPECT_NE(server.Log().find(c.error), std::string::npos) << server.Log();
   }
   // A good plan starts (the server is stopped at once).
-  testing::ServerProcess good(
+  test::ServerProcess good(
       {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", db, "--http-listen", "127.0.0.1:0",
        "--http-floor-plan", plan, "--http-floor-plan-scale", "0.01"},
       dir.path() / "good.log");

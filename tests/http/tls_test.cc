@@ -11,7 +11,7 @@ namespace uwb {
 namespace {
 
 TEST(HttpTlsTest, TheGrpcCertificateServesHttps) {
-  testing::TempDir dir("http-tls");
+  test::TempDir dir("http-tls");
   const std::string cert = (dir.path() / "cert.pem").string();
   const std::string key = (dir.path() / "key.pem").string();
   const std::string command = absl::StrCat(
@@ -19,18 +19,18 @@ TEST(HttpTlsTest, TheGrpcCertificateServesHttps) {
       "subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout ",
       key, " -out ", cert, " 2>/dev/null");
   ASSERT_EQ(std::system(command.c_str()), 0) << command;
-  ServerConfig config = testing::WithHttp();
+  ServerConfig config = test::WithHttp();
   config.tls_cert_path = cert;
   config.tls_key_path = key;
   config.http.listen = "0.0.0.0:0";  // allowed without --allow-insecure-remote: TLS is on
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
 
   httplib::SSLClient https("127.0.0.1", server->http_port());
   https.set_ca_cert_path(cert.c_str());
   https.enable_server_certificate_verification(true);
-  httplib::Result r = https.Get(
-      "/api/v1/positions", {{"Authorization", absl::StrCat("Bearer ", testing::kViewerToken)}});
+  httplib::Result r = https.Get("/api/v1/positions",
+                                {{"Authorization", absl::StrCat("Bearer ", test::kViewerToken)}});
   ASSERT_TRUE(r) << httplib::to_string(r.error());
   EXPECT_EQ(r->status, 200);
   EXPECT_EQ(r->body.rfind(R"({"positions":[],"stats":{)", 0), 0u) << r->body;

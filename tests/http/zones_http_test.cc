@@ -17,13 +17,13 @@
 namespace uwb {
 namespace {
 
-using testing::FeedEvent;
-using testing::FeedReader;
-using testing::HttpGet;
-using testing::HttpSend;
-using testing::kOperatorToken;
-using testing::kViewerToken;
-using testing::Parse;
+using test::FeedEvent;
+using test::FeedReader;
+using test::HttpGet;
+using test::HttpSend;
+using test::kOperatorToken;
+using test::kViewerToken;
+using test::Parse;
 
 constexpr int64_t kStart = 1'700'000'000'000'000'000;
 constexpr char kDock[] = R"({"id":"dock","polygon":[{"x_m":8,"y_m":3},{"x_m":12,"y_m":3},)"
@@ -32,7 +32,7 @@ constexpr char kDock[] = R"({"id":"dock","polygon":[{"x_m":8,"y_m":3},{"x_m":12,
 // The room's anchors (surveyed, default delays: fixes are good without a calibration) and the
 // tag, registered by the operator over HTTP.
 void RegisterRoom(const UwbServer& server) {
-  for (const zones::testing::SiteAnchor& a : zones::testing::RoomAnchors()) {
+  for (const zones::test::SiteAnchor& a : zones::test::RoomAnchors()) {
     const std::string body = absl::StrCat(
         R"({"id":")", a.id, R"(","role":"DEVICE_ROLE_ANCHOR","position":{"x_m":)", a.x_m,
         R"(,"y_m":)", a.y_m, R"(},"delay_ticks":)", kDefaultTotalDelayTicks, "}");
@@ -69,11 +69,11 @@ std::string MetricLine(const UwbServer& server, const std::string& prefix) {
 }
 
 TEST(ZonesHttpTest, ATagWalkingThroughAZoneIsSeenOnTheFeedTheRoutesAndMetrics) {
-  testing::TempDir dir("http-zones");
-  ServerConfig config = testing::WithHttp();
+  test::TempDir dir("http-zones");
+  ServerConfig config = test::WithHttp();
   config.zones.hysteresis.margin_m = 0.3;
   config.zones.hysteresis.min_dwell_ns = 1'000'000'000;
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   RegisterRoom(*server);
 
@@ -96,7 +96,7 @@ TEST(ZonesHttpTest, ATagWalkingThroughAZoneIsSeenOnTheFeedTheRoutesAndMetrics) {
   }
 
   uint64_t n = 0;
-  testing::IngestOverGrpc(*server, "gw-1", zones::testing::Walk("T0", 2, 18, 5, kStart, &n));
+  test::IngestOverGrpc(*server, "gw-1", zones::test::Walk("T0", 2, 18, 5, kStart, &n));
   ASSERT_TRUE(fences.WaitFor([](const auto& e) { return FenceEvents(e).size() >= 2; },
                              std::chrono::seconds(10)));
   const std::vector<v1::ZoneEvent> seen = FenceEvents(fences.events());
@@ -116,7 +116,7 @@ TEST(ZonesHttpTest, ATagWalkingThroughAZoneIsSeenOnTheFeedTheRoutesAndMetrics) {
       [](const auto& events) {
         size_t fixes = 0;
         for (const FeedEvent& e : events) {
-          if (e.name == "message") fixes += testing::PayloadPositions(e.data).size();
+          if (e.name == "message") fixes += test::PayloadPositions(e.data).size();
         }
         return fixes == 161;  // 16 m at 1 m/s, 10 Hz, both ends
       },
@@ -125,7 +125,7 @@ TEST(ZonesHttpTest, ATagWalkingThroughAZoneIsSeenOnTheFeedTheRoutesAndMetrics) {
   std::vector<v1::TagPosition> inside;
   for (const FeedEvent& e : in_dock.events()) {
     if (e.name != "message") continue;
-    for (const v1::TagPosition& p : testing::PayloadPositions(e.data)) inside.push_back(p);
+    for (const v1::TagPosition& p : test::PayloadPositions(e.data)) inside.push_back(p);
   }
   EXPECT_GE(inside.size(), 25u);
   EXPECT_LE(inside.size(), 60u);
@@ -179,8 +179,8 @@ TEST(ZonesHttpTest, ATagWalkingThroughAZoneIsSeenOnTheFeedTheRoutesAndMetrics) {
 }
 
 TEST(ZonesHttpTest, RolesAndBadInputGetTheGrpcErrors) {
-  testing::TempDir dir("http-zones-bad");
-  auto server = testing::StartServer(dir, testing::WithHttp());
+  test::TempDir dir("http-zones-bad");
+  auto server = test::StartServer(dir, test::WithHttp());
   ASSERT_NE(server, nullptr);
   auto expect = [](const httplib::Result& r, int status, const std::string& code,
                    const std::string& part) {

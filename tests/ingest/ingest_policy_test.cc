@@ -17,8 +17,8 @@
 namespace uwb::ingest {
 namespace {
 
-using storage::testing::MakeSample;
-using storage::testing::TempDir;
+using storage::test::MakeSample;
+using storage::test::TempDir;
 using ::testing::HasSubstr;
 
 constexpr int64_t kNowNs = 1'717'200'000'000'000'000;  // 2024-06-01T00:00:00Z

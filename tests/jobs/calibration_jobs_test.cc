@@ -21,8 +21,8 @@ storage::IngestBatch BatchOf(const std::string& gateway, std::vector<RangingSamp
   return {gateway, std::move(samples)};
 }
 
-std::unique_ptr<storage::Store> OpenWithJig(const storage::testing::TempDir& dir,
-                                            sim::Simulation* jig, int samples_per_pair = 60) {
+std::unique_ptr<storage::Store> OpenWithJig(const storage::test::TempDir& dir, sim::Simulation* jig,
+                                            int samples_per_pair = 60) {
   storage::StoreOptions options;
   options.path = dir.File("uwb.db");
   auto store = storage::Store::Open(options);
@@ -57,7 +57,7 @@ calibration::CalibrationJob WaitFinal(storage::Store& store, int64_t id) {
 }
 
 TEST(CalibrationJobsTest, JobsStartedFromTwoThreadsWhileIngestGoesOnAllSucceed) {
-  storage::testing::TempDir dir;
+  storage::test::TempDir dir;
   sim::Simulation jig;
   auto store = OpenWithJig(dir, &jig);
   CalibrationJobs jobs(*store, JobsOptions{2, 1});
@@ -100,7 +100,7 @@ TEST(CalibrationJobsTest, JobsStartedFromTwoThreadsWhileIngestGoesOnAllSucceed) 
 
 // Enough samples that a paper-method job (a swarm search per pair) runs for a while.
 TEST(CalibrationJobsTest, CancelledQueuedAndRunningJobsEndCancelled) {
-  storage::testing::TempDir dir;
+  storage::test::TempDir dir;
   sim::Simulation jig;
   auto store = OpenWithJig(dir, &jig, 8000);  // one job: ~100 ms
   std::vector<int64_t> started;

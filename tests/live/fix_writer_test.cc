@@ -8,7 +8,7 @@
 namespace uwb::live {
 namespace {
 
-std::unique_ptr<storage::Store> Open(const storage::testing::TempDir& dir) {
+std::unique_ptr<storage::Store> Open(const storage::test::TempDir& dir) {
   storage::StoreOptions options;
   options.path = dir.File("uwb.db");
   auto store = storage::Store::Open(options);
@@ -27,7 +27,7 @@ std::vector<PositionFix> Fixes(const std::string& tag, int n) {
 }
 
 TEST(FixWriterTest, StoresEveryFixInBatches) {
-  storage::testing::TempDir dir;
+  storage::test::TempDir dir;
   auto store = Open(dir);
   FixWriter writer(*store, 100'000, 64);
   for (int k = 0; k < 10; ++k) writer.Write(Fixes("T0", 100));
@@ -40,7 +40,7 @@ TEST(FixWriterTest, StoresEveryFixInBatches) {
 }
 
 TEST(FixWriterTest, AFullQueueAndARefusedAppendAreCounted) {
-  storage::testing::TempDir dir;
+  storage::test::TempDir dir;
   auto store = Open(dir);
   {
     FixWriter writer(*store, 0, 64);  // no room at all

@@ -23,8 +23,8 @@ bool Eventually(const std::function<bool()>& done) {
 }
 
 TEST(GatewayLingerTest, APartialBatchIsSentAfterTheLingerWithoutFlush) {
-  testing::TempDir dir("linger");
-  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  test::TempDir dir("linger");
+  auto server = test::StartServer(dir, test::WithTestTokens());
   ASSERT_NE(server, nullptr);
   client::GatewayOptions options;
   options.gateway_id = "gw-slow";
@@ -35,15 +35,15 @@ TEST(GatewayLingerTest, APartialBatchIsSentAfterTheLingerWithoutFlush) {
     std::lock_guard lock(mu);
     acked.push_back(tags);
   };
-  client::GatewayStream stream(testing::ConnectionTo(*server, testing::kGatewayToken), options);
+  client::GatewayStream stream(test::ConnectionTo(*server, test::kGatewayToken), options);
   for (int k = 0; k < 3; ++k) {
-    ASSERT_TRUE(stream.Add(live::testing::Exchange("T0", "A0", 1.0 + k * 0.1, 3.0), 10 + k).ok());
+    ASSERT_TRUE(stream.Add(live::test::Exchange("T0", "A0", 1.0 + k * 0.1, 3.0), 10 + k).ok());
   }
   ASSERT_TRUE(Eventually([&] { return stream.totals().samples_acked == 3; }))
       << "acked " << stream.totals().samples_acked << " of 3 without Flush";
   EXPECT_EQ(stream.totals().batches_acked, 1);
   // Later samples go in a batch of their own, again without Flush.
-  ASSERT_TRUE(stream.Add(live::testing::Exchange("T0", "A0", 2.0, 3.0), 13).ok());
+  ASSERT_TRUE(stream.Add(live::test::Exchange("T0", "A0", 2.0, 3.0), 13).ok());
   ASSERT_TRUE(Eventually([&] { return stream.totals().samples_acked == 4; }));
   EXPECT_EQ(stream.totals().batches_acked, 2);
   EXPECT_TRUE(stream.Close().ok());
@@ -53,14 +53,14 @@ TEST(GatewayLingerTest, APartialBatchIsSentAfterTheLingerWithoutFlush) {
 }
 
 TEST(GatewayLingerTest, WithoutLingerAPartialBatchWaitsForFlush) {
-  testing::TempDir dir("no-linger");
-  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  test::TempDir dir("no-linger");
+  auto server = test::StartServer(dir, test::WithTestTokens());
   ASSERT_NE(server, nullptr);
   client::GatewayOptions options;
   options.gateway_id = "gw-slow";
   options.linger = std::chrono::milliseconds(0);
-  client::GatewayStream stream(testing::ConnectionTo(*server, testing::kGatewayToken), options);
-  ASSERT_TRUE(stream.Add(live::testing::Exchange("T0", "A0", 1.0, 3.0)).ok());
+  client::GatewayStream stream(test::ConnectionTo(*server, test::kGatewayToken), options);
+  ASSERT_TRUE(stream.Add(live::test::Exchange("T0", "A0", 1.0, 3.0)).ok());
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   EXPECT_EQ(stream.totals().samples_acked, 0);
   ASSERT_TRUE(stream.Flush().ok());

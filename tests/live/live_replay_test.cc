@@ -14,8 +14,8 @@ namespace uwb {
 namespace {
 
 TEST(LiveReplayTest, ALogWithoutTimesGivesOneFixPerRound) {
-  testing::TempDir dir("live-replay");
-  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  test::TempDir dir("live-replay");
+  auto server = test::StartServer(dir, test::WithTestTokens());
   ASSERT_NE(server, nullptr);
   sim::SiteParams site;
   site.anchors = 8;
@@ -38,7 +38,7 @@ TEST(LiveReplayTest, ALogWithoutTimesGivesOneFixPerRound) {
     client::GatewayOptions options;
     options.gateway_id = "gw-replay";
     options.max_reconnects = 2;
-    client::GatewayStream stream(testing::ConnectionTo(*server, testing::kGatewayToken), options);
+    client::GatewayStream stream(test::ConnectionTo(*server, test::kGatewayToken), options);
     for (RangingSample s : walk.samples) {
       s.time_ns.reset();
       s.seq.reset();
@@ -72,7 +72,7 @@ TEST(LiveReplayTest, ALogWithoutTimesGivesOneFixPerRound) {
     EXPECT_LT(errors[errors.size() / 2], 0.15) << "median error against the round's true place";
   }
   // The tracker's counters as a dashboard reads them.
-  const client::Connection viewer = testing::ConnectionTo(*server, testing::kViewerToken);
+  const client::Connection viewer = test::ConnectionTo(*server, test::kViewerToken);
   auto positioning = v1::Positioning::NewStub(*client::MakeChannel(viewer));
   grpc::ClientContext context;
   client::AttachToken(viewer, context);

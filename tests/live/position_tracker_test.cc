@@ -19,8 +19,8 @@ namespace uwb::live {
 namespace {
 
 // Four anchors on a 2 m circle at one height: a tag at the centre ranges 2 m to each, which is
-// what testing::Exchange measures at 2 m with default delays.
-std::unique_ptr<storage::Store> OpenSite(const storage::testing::TempDir& dir) {
+// what test::Exchange measures at 2 m with default delays.
+std::unique_ptr<storage::Store> OpenSite(const storage::test::TempDir& dir) {
   storage::StoreOptions options;
   options.path = dir.File("uwb.db");
   auto store = storage::Store::Open(options);
@@ -42,7 +42,7 @@ std::vector<RangingSample> Epoch(const std::string& tag, int64_t time_ns) {
   std::vector<RangingSample> samples;
   for (int k = 0; k < 4; ++k) {
     const double t_s = static_cast<double>(time_ns) * 1e-9 + k * 1e-3;
-    samples.push_back(testing::Exchange(tag, absl::StrCat("A", k), t_s, 2.0, {}, time_ns));
+    samples.push_back(test::Exchange(tag, absl::StrCat("A", k), t_s, 2.0, {}, time_ns));
   }
   return samples;
 }
@@ -58,7 +58,7 @@ bool WaitFor(const PositionTracker& tracker, const std::function<bool(const Trac
 }
 
 TEST(PositionTrackerTest, HoldsAtMostMaxTagsAndAnEvictedTagGetsFixesAgain) {
-  storage::testing::TempDir dir;
+  storage::test::TempDir dir;
   auto store = OpenSite(dir);
   TrackerOptions options;
   options.max_tags = 10;
@@ -92,7 +92,7 @@ TEST(PositionTrackerTest, HoldsAtMostMaxTagsAndAnEvictedTagGetsFixesAgain) {
 }
 
 TEST(PositionTrackerTest, ForgetsTagsIdleLongerThanTagIdle) {
-  storage::testing::TempDir dir;
+  storage::test::TempDir dir;
   auto store = OpenSite(dir);
   // A clock that runs (epoch deadlines need it) and jumps ahead when the test says.
   std::atomic<int64_t> elapsed_s{0};
@@ -118,23 +118,23 @@ TEST(PositionTrackerTest, ForgetsTagsIdleLongerThanTagIdle) {
 
 // `rounds` rounds of `tag` every 100 ms with the four anchors, every sample stamped with the
 // same wall time: a log replayed without time_ns.
-std::vector<RangingSample> Replay(const std::string& tag, int rounds,
-                                  const testing::TagRadio& radio, int64_t wall_ns) {
+std::vector<RangingSample> Replay(const std::string& tag, int rounds, const test::TagRadio& radio,
+                                  int64_t wall_ns) {
   std::vector<RangingSample> samples;
   for (int r = 0; r < rounds; ++r) {
     for (int k = 0; k < 4; ++k) {
-      samples.push_back(testing::Exchange(tag, absl::StrCat("A", k), 3.0 + r * 0.1 + k * 1e-3, 2.0,
-                                          radio, wall_ns));
+      samples.push_back(
+          test::Exchange(tag, absl::StrCat("A", k), 3.0 + r * 0.1 + k * 1e-3, 2.0, radio, wall_ns));
     }
   }
   return samples;
 }
 
 TEST(PositionTrackerTest, ALogReplayedWithoutTimesGivesOneFixPerRoundOnTheTagsClock) {
-  storage::testing::TempDir dir;
+  storage::test::TempDir dir;
   auto store = OpenSite(dir);
   PositionTracker tracker(*store);
-  testing::TagRadio initiator, responder, wrapping;
+  test::TagRadio initiator, responder, wrapping;
   responder.initiates = false;  // the anchors poll this tag
   responder.ppm = 15;
   wrapping.origin_ticks = kTimestampMask - static_cast<uint64_t>(SecondsToTicks(4.5));
@@ -182,7 +182,7 @@ TEST(PositionTrackerTest, ALogReplayedWithoutTimesGivesOneFixPerRoundOnTheTagsCl
 }
 
 TEST(PositionTrackerTest, ACompleteRoundIsSolvedAtOnceAnIncompleteOneByItsDeadline) {
-  storage::testing::TempDir dir;
+  storage::test::TempDir dir;
   auto store = OpenSite(dir);
   TrackerOptions options;
   options.epoch_deadline = std::chrono::hours(1);  // only completeness can solve the second
@@ -201,13 +201,13 @@ TEST(PositionTrackerTest, ACompleteRoundIsSolvedAtOnceAnIncompleteOneByItsDeadli
   ASSERT_TRUE(WaitFor(quick, [](const TrackerStats& s) { return s.fixes == 1; }));
   EXPECT_EQ(quick.stats().epochs_deadline, 1);
   // Its straggler, one anchor again 2 ms later on the tag's clock: its round is solved.
-  quick.Offer({testing::Exchange("T1", "A2", 3.0025, 2.0, {}, 5'000'000'000)});
+  quick.Offer({test::Exchange("T1", "A2", 3.0025, 2.0, {}, 5'000'000'000)});
   ASSERT_TRUE(WaitFor(quick, [](const TrackerStats& s) { return s.samples_late == 1; }));
   EXPECT_EQ(quick.stats().fixes, 1);
 }
 
 TEST(PositionTrackerTest, DroppedSamplesAreCountedAndLoggedAsAWarning) {
-  storage::testing::TempDir dir;
+  storage::test::TempDir dir;
   auto store = OpenSite(dir);
   TrackerOptions options;
   options.queue_capacity = 3;
@@ -217,7 +217,7 @@ TEST(PositionTrackerTest, DroppedSamplesAreCountedAndLoggedAsAWarning) {
     PositionTracker tracker(*store, options);
     tracker.Offer(Replay("T0", 1, {}, 5'000'000'000));  // 4 samples > 3: dropped whole
     EXPECT_EQ(tracker.stats().samples_dropped, 4);
-    tracker.Offer({testing::Exchange("T0", "A0", 3.0, 2.0, {}, 5'000'000'000)});
+    tracker.Offer({test::Exchange("T0", "A0", 3.0, 2.0, {}, 5'000'000'000)});
     ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.samples_offered == 5; }));
     std::this_thread::sleep_for(std::chrono::milliseconds(300));  // a log pass after it
   }
@@ -227,7 +227,7 @@ TEST(PositionTrackerTest, DroppedSamplesAreCountedAndLoggedAsAWarning) {
 }
 
 TEST(PositionTrackerTest, AWatcherFallingBehindTheHistoryIsToldWhatItMissed) {
-  storage::testing::TempDir dir;
+  storage::test::TempDir dir;
   auto store = OpenSite(dir);
   TrackerOptions options;
   options.published_history = 5;
@@ -247,7 +247,7 @@ TEST(PositionTrackerTest, AWatcherFallingBehindTheHistoryIsToldWhatItMissed) {
 }
 
 TEST(PositionTrackerTest, ARoundSplitAcrossAStalledGatewaysBatchesWaitsForItsRest) {
-  storage::testing::TempDir dir;
+  storage::test::TempDir dir;
   auto store = OpenSite(dir);
   TrackerOptions options;
   options.epoch_deadline = std::chrono::milliseconds(20);
@@ -272,9 +272,9 @@ TEST(PositionTrackerTest, ARoundSplitAcrossAStalledGatewaysBatchesWaitsForItsRes
   std::vector<RangingSample> other = Replay("T1", 1, {}, 5'000'000'000);
   for (RangingSample& s : other) s.gateway = "gw-1";
   tracker.Offer({other[0], other[1], other[2]});
-  tracker.Offer({testing::Exchange("T2", "A0", 3.0, 2.0, {}, 5'000'000'000)});  // gw "" != gw-1
+  tracker.Offer({test::Exchange("T2", "A0", 3.0, 2.0, {}, 5'000'000'000)});  // gw "" != gw-1
   std::this_thread::sleep_for(std::chrono::milliseconds(60));
-  RangingSample unrelated = testing::Exchange("T3", "A0", 3.0, 2.0, {}, 5'000'000'000);
+  RangingSample unrelated = test::Exchange("T3", "A0", 3.0, 2.0, {}, 5'000'000'000);
   unrelated.gateway = "gw-1";
   tracker.Offer({unrelated});
   // T1's round is solved (3 anchors: skipped) once gw-1 sent something newer; T2 and T3 wait

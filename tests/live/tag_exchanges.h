@@ -12,7 +12,7 @@
 #include "server/core/dw1000_time.h"
 #include "server/core/ranging_sample.h"
 
-namespace uwb::live::testing {
+namespace uwb::live::test {
 
 struct TagRadio {
   uint64_t origin_ticks = 0x0123456789ull;  // the tag's counter at t = 0
@@ -56,4 +56,4 @@ inline RangingSample Exchange(const std::string& tag, const std::string& anchor,
   return s;
 }
 
-}  // namespace uwb::live::testing
+}  // namespace uwb::live::test

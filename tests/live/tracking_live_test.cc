@@ -32,10 +32,10 @@ sim::Simulation Walk() {
 // stored track, read over gRPC after each fix was also seen by a watcher (`watched`).
 std::map<std::string, std::vector<v1::TagPosition>> StreamAndRead(
     const sim::Simulation& walk, bool tracking_filter, std::vector<v1::TagPosition>* watched) {
-  testing::TempDir dir(tracking_filter ? "tracking-on" : "tracking-off");
-  ServerConfig config = testing::WithTestTokens();
+  test::TempDir dir(tracking_filter ? "tracking-on" : "tracking-off");
+  ServerConfig config = test::WithTestTokens();
   config.positioning.tracking_filter = tracking_filter;
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   EXPECT_NE(server, nullptr);
   for (const sim::TruthDevice& d : walk.truth.devices) {
     Device device;
@@ -48,7 +48,7 @@ std::map<std::string, std::vector<v1::TagPosition>> StreamAndRead(
     EXPECT_TRUE(server->store().fleet().UpsertDevice(device).ok());
   }
   server->tracker().Invalidate();
-  const client::Connection viewer = testing::ConnectionTo(*server, testing::kViewerToken);
+  const client::Connection viewer = test::ConnectionTo(*server, test::kViewerToken);
   auto positioning = v1::Positioning::NewStub(*client::MakeChannel(viewer));
   grpc::ClientContext watch_context;
   client::AttachToken(viewer, watch_context);
@@ -58,7 +58,7 @@ std::map<std::string, std::vector<v1::TagPosition>> StreamAndRead(
   {
     client::GatewayOptions options;
     options.gateway_id = "gw-walk";
-    client::GatewayStream stream(testing::ConnectionTo(*server, testing::kGatewayToken), options);
+    client::GatewayStream stream(test::ConnectionTo(*server, test::kGatewayToken), options);
     for (const RangingSample& s : walk.samples) EXPECT_TRUE(stream.Add(s).ok());
     EXPECT_TRUE(stream.Close().ok());
   }

@@ -17,7 +17,7 @@
 
 #include "tests/rpc/test_server.h"
 
-namespace uwb::testing {
+namespace uwb::test {
 namespace {
 
 std::string Find(const std::string& name) {
@@ -158,4 +158,4 @@ std::vector<Message> Subscriber::Messages() const {
 
 void Subscriber::Sleep() { std::this_thread::sleep_for(std::chrono::milliseconds(20)); }
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

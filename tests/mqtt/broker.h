@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-namespace uwb::testing {
+namespace uwb::test {
 
 // The mosquitto binary (PATH, /usr/sbin), or "" when not installed; likewise mosquitto_sub.
 std::string MosquittoBinary();
@@ -84,4 +84,4 @@ class Subscriber {
 
 bool PortAccepts(int port);
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

@@ -29,11 +29,10 @@ namespace {
 using std::chrono::milliseconds;
 using std::chrono::seconds;
 
-#define SKIP_WITHOUT_MOSQUITTO()                                                        \
-  if (testing::MosquittoBinary().empty() ||                                             \
-      testing::MosquittoClientBinary("mosquitto_sub").empty()) {                        \
-    GTEST_SKIP() << "mosquitto / mosquitto_sub not installed (Debian: apt-get install " \
-                    "mosquitto mosquitto-clients); the MQTT broker tests need them";    \
+#define SKIP_WITHOUT_MOSQUITTO()                                                                 \
+  if (test::MosquittoBinary().empty() || test::MosquittoClientBinary("mosquitto_sub").empty()) { \
+    GTEST_SKIP() << "mosquitto / mosquitto_sub not installed (Debian: apt-get install "          \
+                    "mosquitto mosquitto-clients); the MQTT broker tests need them";             \
   }
 
 sim::SiteParams Walk(int tags, double duration_s) {
@@ -46,7 +45,7 @@ sim::SiteParams Walk(int tags, double duration_s) {
 }
 
 void RegisterAnchors(storage::Store& store, const sim::Simulation& sim) {
-  ASSERT_TRUE(testing::RegisterAnchors(store, sim).ok());
+  ASSERT_TRUE(test::RegisterAnchors(store, sim).ok());
 }
 
 void Ingest(const client::Connection& c, const std::string& gateway,
@@ -81,8 +80,8 @@ void IngestLive(const client::Connection& c, const std::string& gateway,
   ASSERT_TRUE(stream.Close().ok());
 }
 
-ServerConfig Publishing(const testing::Broker& broker, const std::string& site) {
-  ServerConfig config = testing::WithTestTokens();
+ServerConfig Publishing(const test::Broker& broker, const std::string& site) {
+  ServerConfig config = test::WithTestTokens();
   mqtt::MqttOptions& m = config.mqtt.emplace();
   m.broker = {"127.0.0.1", broker.port(), false};
   m.site = site;
@@ -111,9 +110,9 @@ std::map<std::string, std::vector<int64_t>> StoredFixTimes(storage::Store& store
 }
 
 std::map<std::string, std::vector<int64_t>> ReceivedFixTimes(
-    const std::vector<testing::Message>& messages) {
+    const std::vector<test::Message>& messages) {
   std::map<std::string, std::vector<int64_t>> out;
-  for (const testing::Message& m : messages) {
+  for (const test::Message& m : messages) {
     if (m.topic.find("/location") == std::string::npos) continue;
     const v1::MqttTagLocation l = ParseLocation(m.payload);
     EXPECT_EQ(m.topic, "uwb/hall/tags/" + l.tag_id() + "/location");
@@ -122,9 +121,9 @@ std::map<std::string, std::vector<int64_t>> ReceivedFixTimes(
   return out;
 }
 
-bool Has(const std::vector<testing::Message>& messages, const std::string& topic,
+bool Has(const std::vector<test::Message>& messages, const std::string& topic,
          const std::string& payload) {
-  return std::any_of(messages.begin(), messages.end(), [&](const testing::Message& m) {
+  return std::any_of(messages.begin(), messages.end(), [&](const test::Message& m) {
     return m.topic == topic && m.payload == payload;
   });
 }
@@ -144,11 +143,11 @@ std::map<std::string, std::vector<int64_t>> SettledFixes(storage::Store& store,
 
 TEST(MqttFeedTest, EveryFixOfAWalkArrivesInOrderPerTagAndAThirdPartyParsesIt) {
   SKIP_WITHOUT_MOSQUITTO();
-  testing::TempDir dir("mqtt_walk");
-  testing::Broker broker(dir.path(), "broker");
+  test::TempDir dir("mqtt_walk");
+  test::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  testing::Subscriber sub(dir.path(), "all", broker.port(), "uwb/hall/#");
-  auto server = testing::StartServer(dir, Publishing(broker, "hall"));
+  test::Subscriber sub(dir.path(), "all", broker.port(), "uwb/hall/#");
+  auto server = test::StartServer(dir, Publishing(broker, "hall"));
   ASSERT_NE(server, nullptr);
   ASSERT_TRUE(
       sub.WaitFor([](auto m) { return Has(m, "uwb/hall/server/status", "online"); }, seconds(5)));
@@ -157,7 +156,7 @@ TEST(MqttFeedTest, EveryFixOfAWalkArrivesInOrderPerTagAndAThirdPartyParsesIt) {
   std::this_thread::sleep_for(milliseconds(1200));  // the tracker re-reads the anchors
   // In real time, as a site sends them: each fix is published before the tag's next one. (A
   // log ingested at once gives a burst in which latest-wins keeps only each tag's newest.)
-  IngestLive(testing::ConnectionTo(*server, testing::kGatewayToken), "gw", walk.samples);
+  IngestLive(test::ConnectionTo(*server, test::kGatewayToken), "gw", walk.samples);
   const std::vector<std::string> tags = {"T0", "T1", "T2"};
   const auto stored = SettledFixes(server->store(), tags);
   ASSERT_EQ(stored.size(), 3u);
@@ -167,7 +166,7 @@ TEST(MqttFeedTest, EveryFixOfAWalkArrivesInOrderPerTagAndAThirdPartyParsesIt) {
     EXPECT_TRUE(std::is_sorted(times.begin(), times.end())) << tag;
   }
   bool printed = false;
-  for (const testing::Message& m : sub.Messages()) {
+  for (const test::Message& m : sub.Messages()) {
     if (m.topic == "uwb/hall/tags/T1/location" && !printed) {
       std::printf("as published: %s %s\n", m.topic.c_str(), m.payload.c_str());
       printed = true;
@@ -217,23 +216,23 @@ TEST(MqttFeedTest, EveryFixOfAWalkArrivesInOrderPerTagAndAThirdPartyParsesIt) {
 
 TEST(MqttFeedTest, LateSubscriberGetsEachTagsLatestRetainedLocation) {
   SKIP_WITHOUT_MOSQUITTO();
-  testing::TempDir dir("mqtt_retained");
-  testing::Broker broker(dir.path(), "broker");
+  test::TempDir dir("mqtt_retained");
+  test::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
   ServerConfig config = Publishing(broker, "hall");
   config.mqtt->location_qos = 1;  // the other way round from the defaults: each flag is its own
   config.mqtt->qos = 0;
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   const sim::Simulation walk = sim::SimulateSite(Walk(2, 2), {}, {}, 6);
   RegisterAnchors(server->store(), walk);
   std::this_thread::sleep_for(milliseconds(1200));
-  Ingest(testing::ConnectionTo(*server, testing::kGatewayToken), "gw", walk.samples);
+  Ingest(test::ConnectionTo(*server, test::kGatewayToken), "gw", walk.samples);
   const auto stored = SettledFixes(server->store(), {"T0", "T1"});
   ASSERT_EQ(stored.size(), 2u);
   std::this_thread::sleep_for(milliseconds(300));  // published
   // Subscribes only now: the broker hands over what it retained, one message per tag.
-  testing::Subscriber late(dir.path(), "late", broker.port(), "uwb/hall/tags/+/location");
+  test::Subscriber late(dir.path(), "late", broker.port(), "uwb/hall/tags/+/location");
   ASSERT_TRUE(late.WaitFor([](auto m) { return m.size() >= 2; }, seconds(5)));
   std::this_thread::sleep_for(milliseconds(200));
   const auto received = ReceivedFixTimes(late.Messages());
@@ -242,9 +241,9 @@ TEST(MqttFeedTest, LateSubscriberGetsEachTagsLatestRetainedLocation) {
     ASSERT_EQ(times.size(), 1u) << tag;
     EXPECT_EQ(times[0], stored.at(tag).back()) << tag << ": the latest fix is retained";
   }
-  for (const testing::Message& m : late.Messages()) EXPECT_EQ(m.qos, 1) << m.topic;
+  for (const test::Message& m : late.Messages()) EXPECT_EQ(m.qos, 1) << m.topic;
   // The retained presence and calibration too.
-  testing::Subscriber presence(dir.path(), "presence", broker.port(), "uwb/hall/+/+");
+  test::Subscriber presence(dir.path(), "presence", broker.port(), "uwb/hall/+/+");
   ASSERT_TRUE(presence.WaitFor(
       [](auto m) {
         return Has(m, "uwb/hall/server/status", "online") &&
@@ -252,7 +251,7 @@ TEST(MqttFeedTest, LateSubscriberGetsEachTagsLatestRetainedLocation) {
                            [](auto& x) { return x.topic == "uwb/hall/calibration/active"; });
       },
       seconds(5)));
-  for (const testing::Message& m : presence.Messages()) {
+  for (const test::Message& m : presence.Messages()) {
     EXPECT_EQ(m.qos, m.topic == "uwb/hall/server/status" ? 1 : 0) << m.topic;
   }
 }
@@ -260,24 +259,24 @@ TEST(MqttFeedTest, LateSubscriberGetsEachTagsLatestRetainedLocation) {
 // /metrics shows the publisher's counts next to everything else, for Prometheus.
 TEST(MqttFeedTest, MetricsShowThePublishersCounts) {
   SKIP_WITHOUT_MOSQUITTO();
-  testing::TempDir dir("mqtt_metrics");
-  testing::Broker broker(dir.path(), "broker");
+  test::TempDir dir("mqtt_metrics");
+  test::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
   ServerConfig config = Publishing(broker, "hall");
   config.http.listen = "127.0.0.1:0";
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   const sim::Simulation walk = sim::SimulateSite(Walk(2, 2), {}, {}, 6);
   RegisterAnchors(server->store(), walk);
   server->tracker().Invalidate();  // reads the anchors before the first sample
-  Ingest(testing::ConnectionTo(*server, testing::kGatewayToken), "gw", walk.samples);
+  Ingest(test::ConnectionTo(*server, test::kGatewayToken), "gw", walk.samples);
   const auto stored = SettledFixes(server->store(), {"T0", "T1"});
   int64_t fixes = 0;
   for (const auto& [tag, times] : stored) fixes += static_cast<int64_t>(times.size());
   ASSERT_GT(fixes, 20);
   auto metric = [&](const std::string& name) -> double {
     httplib::Client http("127.0.0.1", server->http_port());
-    http.set_bearer_token_auth(testing::kViewerToken);
+    http.set_bearer_token_auth(test::kViewerToken);
     httplib::Result r = http.Get("/metrics");
     if (!r || r->status != 200) return -1;
     std::smatch m;
@@ -304,11 +303,11 @@ TEST(MqttFeedTest, MetricsShowThePublishersCounts) {
 
 TEST(MqttFeedTest, CalibrationActivationIsPublishedRetained) {
   SKIP_WITHOUT_MOSQUITTO();
-  testing::TempDir dir("mqtt_calibration");
-  testing::Broker broker(dir.path(), "broker");
+  test::TempDir dir("mqtt_calibration");
+  test::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  testing::Subscriber sub(dir.path(), "cal", broker.port(), "uwb/hall/calibration/active");
-  auto server = testing::StartServer(dir, Publishing(broker, "hall"));
+  test::Subscriber sub(dir.path(), "cal", broker.port(), "uwb/hall/calibration/active");
+  auto server = test::StartServer(dir, Publishing(broker, "hall"));
   ASSERT_NE(server, nullptr);
   ASSERT_TRUE(sub.WaitFor([](auto m) { return !m.empty(); }, seconds(5)));
   EXPECT_NE(sub.Messages()[0].payload.find("\"job_id\":\"0\""), std::string::npos);
@@ -334,15 +333,15 @@ TEST(MqttFeedTest, CalibrationActivationIsPublishedRetained) {
 
 TEST(MqttFeedTest, ZoneEventsAreQueuedInOrderNeverCoalescedAndSurviveAnOutage) {
   SKIP_WITHOUT_MOSQUITTO();
-  testing::TempDir dir("mqtt_zones");
-  testing::Broker broker(dir.path(), "broker");
+  test::TempDir dir("mqtt_zones");
+  test::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
   ServerConfig config = Publishing(broker, "hall");
   // Zone events are not retained: only a subscriber connected when they are delivered sees
   // them, so after the outage the subscriber must be back before the publisher. A fixed 3 s
   // backoff gives it that long (with 500 ms a loaded CI machine started mosquitto_sub too late).
   config.mqtt->reconnect_min = config.mqtt->reconnect_max = milliseconds(3000);
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   mqtt::MqttPublisher* mqtt = server->mqtt();
   ASSERT_NE(mqtt, nullptr);
@@ -354,7 +353,7 @@ TEST(MqttFeedTest, ZoneEventsAreQueuedInOrderNeverCoalescedAndSurviveAnOutage) {
   };
   EXPECT_EQ(mqtt->PublishZoneEvent("dock/1", event("T0", "enter")).code(),
             absl::StatusCode::kInvalidArgument);
-  testing::Subscriber sub(dir.path(), "zones", broker.port(), "uwb/hall/zones/+/events");
+  test::Subscriber sub(dir.path(), "zones", broker.port(), "uwb/hall/zones/+/events");
   std::this_thread::sleep_for(milliseconds(300));
   ASSERT_TRUE(mqtt->PublishZoneEvent("dock", event("T0", "enter")).ok());
   ASSERT_TRUE(sub.WaitFor([](auto m) { return m.size() == 1; }, seconds(5)));
@@ -367,7 +366,7 @@ TEST(MqttFeedTest, ZoneEventsAreQueuedInOrderNeverCoalescedAndSurviveAnOutage) {
     ASSERT_TRUE(mqtt->PublishZoneEvent("dock", event("T0", kind)).ok());
   }
   ASSERT_TRUE(broker.Start());
-  testing::Subscriber after(dir.path(), "zones2", broker.port(), "uwb/hall/zones/+/events");
+  test::Subscriber after(dir.path(), "zones2", broker.port(), "uwb/hall/zones/+/events");
   // The publisher reconnects 3 s after it lost the broker, to this subscriber.
   ASSERT_TRUE(after.WaitFor([](auto m) { return m.size() == 3; }, seconds(10)))
       << after.Messages().size() << " events after the outage";
@@ -381,11 +380,11 @@ TEST(MqttFeedTest, ZoneEventsAreQueuedInOrderNeverCoalescedAndSurviveAnOutage) {
 
 TEST(MqttFeedTest, WillSaysOfflineWhenTheServerIsKilled) {
   SKIP_WITHOUT_MOSQUITTO();
-  testing::TempDir dir("mqtt_will");
-  testing::Broker broker(dir.path(), "broker");
+  test::TempDir dir("mqtt_will");
+  test::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  testing::Subscriber sub(dir.path(), "status", broker.port(), "uwb/+/server/status");
-  testing::ServerProcess server(
+  test::Subscriber sub(dir.path(), "status", broker.port(), "uwb/+/server/status");
+  test::ServerProcess server(
       {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", (dir.path() / "uwb.db").string(),
        "--mqtt-url", broker.url(), "--mqtt-site", "dock"},
       dir.path() / "server.log");
@@ -397,24 +396,24 @@ TEST(MqttFeedTest, WillSaysOfflineWhenTheServerIsKilled) {
       sub.WaitFor([](auto m) { return Has(m, "uwb/dock/server/status", "offline"); }, seconds(5)))
       << "no last will after SIGKILL";
   // Retained: a later subscriber learns it too.
-  testing::Subscriber late(dir.path(), "late", broker.port(), "uwb/dock/server/status");
+  test::Subscriber late(dir.path(), "late", broker.port(), "uwb/dock/server/status");
   ASSERT_TRUE(
       late.WaitFor([](auto m) { return Has(m, "uwb/dock/server/status", "offline"); }, seconds(5)));
 }
 
 TEST(MqttFeedTest, BrokerOutageNeverStallsIngestAndTheLatestPositionsArriveAfter) {
   SKIP_WITHOUT_MOSQUITTO();
-  testing::TempDir dir("mqtt_outage");
-  testing::Broker broker(dir.path(), "broker");
+  test::TempDir dir("mqtt_outage");
+  test::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
   ServerConfig config = Publishing(broker, "hall");
   config.mqtt->queue_capacity = 16;  // the outage fills it: latest-wins sheds the rest
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   const sim::Simulation walk = sim::SimulateSite(Walk(2, 4), {}, {}, 8);
   RegisterAnchors(server->store(), walk);
   std::this_thread::sleep_for(milliseconds(1200));
-  const auto gateway = testing::ConnectionTo(*server, testing::kGatewayToken);
+  const auto gateway = test::ConnectionTo(*server, test::kGatewayToken);
   const size_t half = walk.samples.size() / 2;
   Ingest(gateway, "gw", {walk.samples.begin(), walk.samples.begin() + half});
   SettledFixes(server->store(), {"T0", "T1"});
@@ -438,7 +437,7 @@ TEST(MqttFeedTest, BrokerOutageNeverStallsIngestAndTheLatestPositionsArriveAfter
   for (const auto& [tag, times] : stored) EXPECT_GT(times.size(), 30u) << tag;
 
   ASSERT_TRUE(broker.Start());
-  testing::Subscriber sub(dir.path(), "after", broker.port(), "uwb/hall/tags/+/location");
+  test::Subscriber sub(dir.path(), "after", broker.port(), "uwb/hall/tags/+/location");
   ASSERT_TRUE(sub.WaitFor(
       [&](auto m) {
         auto r = ReceivedFixTimes(m);
@@ -453,13 +452,12 @@ TEST(MqttFeedTest, BrokerOutageNeverStallsIngestAndTheLatestPositionsArriveAfter
 
 TEST(MqttFeedTest, RefusedCredentialsAreAClearLogLineAndTheServerKeepsServing) {
   SKIP_WITHOUT_MOSQUITTO();
-  const std::string passwd = testing::MosquittoClientBinary("mosquitto_passwd");
+  const std::string passwd = test::MosquittoClientBinary("mosquitto_passwd");
   if (passwd.empty()) GTEST_SKIP() << "mosquitto_passwd not installed";
-  testing::TempDir dir("mqtt_auth");
+  test::TempDir dir("mqtt_auth");
   const std::string users = (dir.path() / "users").string();
   ASSERT_EQ(std::system((passwd + " -b -c " + users + " site-a right-password").c_str()), 0);
-  testing::Broker broker(dir.path(), "broker",
-                         "allow_anonymous false\npassword_file " + users + "\n");
+  test::Broker broker(dir.path(), "broker", "allow_anonymous false\npassword_file " + users + "\n");
   ASSERT_TRUE(broker.Start()) << broker.Log();
   auto write = [&](const std::string& name, const std::string& text) {
     const std::string path = (dir.path() / name).string();
@@ -468,14 +466,14 @@ TEST(MqttFeedTest, RefusedCredentialsAreAClearLogLineAndTheServerKeepsServing) {
     std::fclose(f);
     return path;
   };
-  const int port = testing::FreeLoopbackPort();
-  testing::ServerProcess wrong(
+  const int port = test::FreeLoopbackPort();
+  test::ServerProcess wrong(
       {"--insecure-no-auth", "--listen", "127.0.0.1:" + std::to_string(port), "--db",
        (dir.path() / "a.db").string(), "--mqtt-url", broker.url(), "--mqtt-site", "a",
        "--mqtt-username", "site-a", "--mqtt-password-file", write("wrong", "wrong-password\n")},
       dir.path() / "wrong.log");
   ASSERT_TRUE(wrong.WaitForLog("event=mqtt.connect_refused", seconds(10))) << wrong.Log();
-  const auto lines = testing::LinesWith(wrong.Log(), {"mqtt.connect_refused", "level=error"});
+  const auto lines = test::LinesWith(wrong.Log(), {"mqtt.connect_refused", "level=error"});
   ASSERT_FALSE(lines.empty()) << wrong.Log();
   EXPECT_NE(lines[0].find("not authorised"), std::string::npos) << lines[0];
   EXPECT_NE(lines[0].find("--mqtt-password-file"), std::string::npos) << lines[0];
@@ -486,7 +484,7 @@ TEST(MqttFeedTest, RefusedCredentialsAreAClearLogLineAndTheServerKeepsServing) {
   Ingest(c, "gw", walk.samples);
   EXPECT_FALSE(wrong.WaitExit(milliseconds(500)).has_value()) << wrong.Log();
   // The same broker takes the right password: the refusal was about the credentials.
-  testing::ServerProcess right(
+  test::ServerProcess right(
       {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", (dir.path() / "b.db").string(),
        "--mqtt-url", broker.url(), "--mqtt-site", "b", "--mqtt-username", "site-a",
        "--mqtt-password-file", write("right", "right-password\n")},
@@ -496,8 +494,8 @@ TEST(MqttFeedTest, RefusedCredentialsAreAClearLogLineAndTheServerKeepsServing) {
 
 TEST(MqttFeedTest, TwoSitesBridgedToACentralBrokerShowUnderTheirSiteNames) {
   SKIP_WITHOUT_MOSQUITTO();
-  testing::TempDir dir("mqtt_bridge");
-  testing::Broker central(dir.path(), "central");
+  test::TempDir dir("mqtt_bridge");
+  test::Broker central(dir.path(), "central");
   ASSERT_TRUE(central.Start()) << central.Log();
   auto bridge = [&](const std::string& site) {
     // What deploy/mqtt/site-broker.conf holds: this site's tree goes out to the central broker.
@@ -506,25 +504,25 @@ TEST(MqttFeedTest, TwoSitesBridgedToACentralBrokerShowUnderTheirSiteNames) {
            "/# out 1\nremote_clientid bridge-" + site +
            "\ncleansession true\nrestart_timeout 1 5\nnotifications false\n";
   };
-  testing::Broker site_a(dir.path(), "site-a", bridge("a"));
-  testing::Broker site_b(dir.path(), "site-b", bridge("b"));
+  test::Broker site_a(dir.path(), "site-a", bridge("a"));
+  test::Broker site_b(dir.path(), "site-b", bridge("b"));
   ASSERT_TRUE(site_a.Start()) << site_a.Log();
   ASSERT_TRUE(site_b.Start()) << site_b.Log();
-  testing::Subscriber sub(dir.path(), "central", central.port(), "uwb/#");
+  test::Subscriber sub(dir.path(), "central", central.port(), "uwb/#");
   // The bridges connect within a moment; what a site publishes before is not forwarded, so a
   // probe goes through each until it arrives.
-  const std::string pub = testing::MosquittoClientBinary("mosquitto_pub");
-  for (const testing::Broker* site : {&site_a, &site_b}) {
+  const std::string pub = test::MosquittoClientBinary("mosquitto_pub");
+  for (const test::Broker* site : {&site_a, &site_b}) {
     const std::string topic = site == &site_a ? "uwb/a/probe" : "uwb/b/probe";
     ASSERT_TRUE(sub.WaitFor(
         [&](auto m) {
           if (std::any_of(m.begin(), m.end(), [&](auto& x) { return x.topic == topic; })) {
             return true;
           }
-          testing::Child probe(pub,
-                               {"-h", "127.0.0.1", "-p", std::to_string(site->port()), "-t", topic,
-                                "-m", "probe", "-q", "1"},
-                               dir.path() / "probe.log");
+          test::Child probe(pub,
+                            {"-h", "127.0.0.1", "-p", std::to_string(site->port()), "-t", topic,
+                             "-m", "probe", "-q", "1"},
+                            dir.path() / "probe.log");
           std::this_thread::sleep_for(milliseconds(100));
           return false;
         },
@@ -532,9 +530,9 @@ TEST(MqttFeedTest, TwoSitesBridgedToACentralBrokerShowUnderTheirSiteNames) {
         << "bridge of " << topic << " did not connect";
   }
 
-  testing::TempDir dir_a("mqtt_bridge_a"), dir_b("mqtt_bridge_b");
-  auto server_a = testing::StartServer(dir_a, Publishing(site_a, "a"));
-  auto server_b = testing::StartServer(dir_b, Publishing(site_b, "b"));
+  test::TempDir dir_a("mqtt_bridge_a"), dir_b("mqtt_bridge_b");
+  auto server_a = test::StartServer(dir_a, Publishing(site_a, "a"));
+  auto server_b = test::StartServer(dir_b, Publishing(site_b, "b"));
   ASSERT_NE(server_a, nullptr);
   ASSERT_NE(server_b, nullptr);
   const sim::Simulation walk_a = sim::SimulateSite(Walk(2, 2), {}, {}, 10);
@@ -542,18 +540,17 @@ TEST(MqttFeedTest, TwoSitesBridgedToACentralBrokerShowUnderTheirSiteNames) {
   RegisterAnchors(server_a->store(), walk_a);
   RegisterAnchors(server_b->store(), walk_b);
   std::this_thread::sleep_for(milliseconds(1200));
-  std::thread ingest_b([&] {
-    Ingest(testing::ConnectionTo(*server_b, testing::kGatewayToken), "gw-b", walk_b.samples);
-  });
-  Ingest(testing::ConnectionTo(*server_a, testing::kGatewayToken), "gw-a", walk_a.samples);
+  std::thread ingest_b(
+      [&] { Ingest(test::ConnectionTo(*server_b, test::kGatewayToken), "gw-b", walk_b.samples); });
+  Ingest(test::ConnectionTo(*server_a, test::kGatewayToken), "gw-a", walk_a.samples);
   ingest_b.join();
   const auto stored_a = SettledFixes(server_a->store(), {"T0", "T1"});
   const auto stored_b = SettledFixes(server_b->store(), {"T0", "T1"});
   ASSERT_EQ(stored_a.size(), 2u);
   ASSERT_EQ(stored_b.size(), 2u);
-  auto latest = [](const std::vector<testing::Message>& m, const std::string& topic) {
+  auto latest = [](const std::vector<test::Message>& m, const std::string& topic) {
     int64_t t = -1;
-    for (const testing::Message& x : m) {
+    for (const test::Message& x : m) {
       if (x.topic == topic) t = ParseLocation(x.payload).time_unix_ns();
     }
     return t;
@@ -572,7 +569,7 @@ TEST(MqttFeedTest, TwoSitesBridgedToACentralBrokerShowUnderTheirSiteNames) {
       },
       seconds(8)))
       << sub.Messages().size() << " messages on the central broker";
-  for (const testing::Message& m : sub.Messages()) {
+  for (const test::Message& m : sub.Messages()) {
     if (m.topic.find("/location") == std::string::npos) continue;
     const v1::MqttTagLocation l = ParseLocation(m.payload);
     EXPECT_EQ(m.topic, "uwb/" + l.site() + "/tags/" + l.tag_id() + "/location");
@@ -588,7 +585,7 @@ namespace {
 // No broker needed below: refusals at start and how the server stops.
 
 TEST(MqttStartTest, BadMqttFlagsAreUsageErrorsNamingFlagValueAndWhatIsAccepted) {
-  testing::TempDir dir("mqtt_flags");
+  test::TempDir dir("mqtt_flags");
   struct Case {
     std::vector<std::string> args;
     std::string expected;
@@ -611,13 +608,13 @@ TEST(MqttStartTest, BadMqttFlagsAreUsageErrorsNamingFlagValueAndWhatIsAccepted) 
     std::vector<std::string> args = {"--insecure-no-auth", "--db",
                                      (dir.path() / "uwb.db").string()};
     args.insert(args.end(), c.args.begin(), c.args.end());
-    testing::ServerProcess server(args, dir.path() / "server.log");
+    test::ServerProcess server(args, dir.path() / "server.log");
     EXPECT_EQ(server.WaitExit(seconds(10)), 2) << c.expected << "\n" << server.Log();
     EXPECT_NE(server.Log().find(c.expected), std::string::npos) << server.Log();
   }
   // Read from the environment, the variable is named.
   setenv("UWB_MQTT_QOS", "7", 1);
-  testing::ServerProcess server(
+  test::ServerProcess server(
       {"--insecure-no-auth", "--db", (dir.path() / "uwb.db").string(), "--mqtt-url", "mqtt://h"},
       dir.path() / "env.log");
   EXPECT_EQ(server.WaitExit(seconds(10)), 2);
@@ -626,8 +623,8 @@ TEST(MqttStartTest, BadMqttFlagsAreUsageErrorsNamingFlagValueAndWhatIsAccepted) 
 }
 
 TEST(MqttStartTest, InProcessStartRefusesOptionsTheChecksRefuse) {
-  testing::TempDir dir("mqtt_options_start");
-  ServerConfig config = testing::WithTestTokens();
+  test::TempDir dir("mqtt_options_start");
+  ServerConfig config = test::WithTestTokens();
   config.listen = "127.0.0.1:0";
   config.store.path = (dir.path() / "uwb.db").string();
   config.mqtt.emplace().qos = 5;
@@ -638,25 +635,25 @@ TEST(MqttStartTest, InProcessStartRefusesOptionsTheChecksRefuse) {
 }
 
 TEST(MqttStartTest, StopIsPromptWithTheBrokerUnreachableAndSaysOfflineWhenConnected) {
-  testing::TempDir dir("mqtt_stop");
+  test::TempDir dir("mqtt_stop");
   // Nothing listens on this port: the publisher retries with backoff meanwhile.
-  testing::ServerProcess lonely(
+  test::ServerProcess lonely(
       {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", (dir.path() / "a.db").string(),
-       "--mqtt-url", "mqtt://127.0.0.1:" + std::to_string(testing::FreeLoopbackPort())},
+       "--mqtt-url", "mqtt://127.0.0.1:" + std::to_string(test::FreeLoopbackPort())},
       dir.path() / "lonely.log");
   ASSERT_TRUE(lonely.WaitForLog("event=mqtt.connect_failed", seconds(10))) << lonely.Log();
   ASSERT_TRUE(lonely.WaitForLog("event=server.started", seconds(10))) << lonely.Log();
   EXPECT_EQ(lonely.Stop(SIGTERM), 0) << lonely.Log();
-  EXPECT_FALSE(testing::LinesWith(lonely.Log(), {"event=server.stopped"}).empty()) << lonely.Log();
-  if (testing::MosquittoBinary().empty()) {
+  EXPECT_FALSE(test::LinesWith(lonely.Log(), {"event=server.stopped"}).empty()) << lonely.Log();
+  if (test::MosquittoBinary().empty()) {
     GTEST_SKIP() << "mosquitto not installed: the connected half of this test needs it";
   }
-  testing::Broker broker(dir.path(), "broker");
+  test::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  testing::Subscriber sub(dir.path(), "status", broker.port(), "uwb/+/server/status");
-  testing::ServerProcess server({"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db",
-                                 (dir.path() / "b.db").string(), "--mqtt-url", broker.url()},
-                                dir.path() / "server.log");
+  test::Subscriber sub(dir.path(), "status", broker.port(), "uwb/+/server/status");
+  test::ServerProcess server({"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db",
+                              (dir.path() / "b.db").string(), "--mqtt-url", broker.url()},
+                             dir.path() / "server.log");
   ASSERT_TRUE(server.WaitForLog("event=mqtt.connected", seconds(10))) << server.Log();
   ASSERT_TRUE(
       sub.WaitFor([](auto m) { return Has(m, "uwb/site/server/status", "online"); }, seconds(5)));
@@ -664,7 +661,7 @@ TEST(MqttStartTest, StopIsPromptWithTheBrokerUnreachableAndSaysOfflineWhenConnec
   // A clean stop sends no will: the server says offline itself before disconnecting.
   EXPECT_TRUE(
       sub.WaitFor([](auto m) { return Has(m, "uwb/site/server/status", "offline"); }, seconds(5)));
-  EXPECT_FALSE(testing::LinesWith(server.Log(), {"event=mqtt.stopped"}).empty()) << server.Log();
+  EXPECT_FALSE(test::LinesWith(server.Log(), {"event=mqtt.stopped"}).empty()) << server.Log();
 }
 
 }  // namespace
@@ -675,7 +672,7 @@ namespace {
 
 TEST(MqttTlsTest, ClientCertificateIsPresentedAndWithoutItTheBrokerRefuses) {
   SKIP_WITHOUT_MOSQUITTO();
-  testing::TempDir dir("mqtt_tls");
+  test::TempDir dir("mqtt_tls");
   const std::string d = dir.path().string();
   // A CA, the broker's certificate for localhost and a client certificate, by the openssl CLI.
   const std::string make =
@@ -694,16 +691,16 @@ TEST(MqttTlsTest, ClientCertificateIsPresentedAndWithoutItTheBrokerRefuses) {
       // The broker may drop root to its own user: let it read its files.
       " && chmod 755 . && chmod 644 ca.crt server.crt server.key) >/dev/null 2>&1";
   ASSERT_EQ(std::system(("(" + make).c_str()), 0) << "openssl failed";
-  const int tls_port = testing::FreeLoopbackPort();
+  const int tls_port = test::FreeLoopbackPort();
   // Port one is plain for the test's subscriber; the TLS listener requires a client certificate.
-  testing::Broker broker(dir.path(), "broker",
-                         "listener " + std::to_string(tls_port) + " 127.0.0.1\ncafile " + d +
-                             "/ca.crt\ncertfile " + d + "/server.crt\nkeyfile " + d +
-                             "/server.key\nrequire_certificate true\n");
+  test::Broker broker(dir.path(), "broker",
+                      "listener " + std::to_string(tls_port) + " 127.0.0.1\ncafile " + d +
+                          "/ca.crt\ncertfile " + d + "/server.crt\nkeyfile " + d +
+                          "/server.key\nrequire_certificate true\n");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  testing::Subscriber sub(dir.path(), "status", broker.port(), "uwb/+/server/status");
+  test::Subscriber sub(dir.path(), "status", broker.port(), "uwb/+/server/status");
   const std::string url = "mqtts://localhost:" + std::to_string(tls_port);
-  testing::ServerProcess with_cert(
+  test::ServerProcess with_cert(
       {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", d + "/a.db", "--mqtt-url", url,
        "--mqtt-site", "tls", "--mqtt-tls-ca", d + "/ca.crt", "--mqtt-tls-cert", d + "/client.crt",
        "--mqtt-tls-key", d + "/client.key"},
@@ -712,15 +709,15 @@ TEST(MqttTlsTest, ClientCertificateIsPresentedAndWithoutItTheBrokerRefuses) {
       << with_cert.Log() << broker.Log();
   EXPECT_TRUE(
       sub.WaitFor([](auto m) { return Has(m, "uwb/tls/server/status", "online"); }, seconds(5)));
-  testing::ServerProcess without_cert(
+  test::ServerProcess without_cert(
       {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", d + "/b.db", "--mqtt-url", url,
        "--mqtt-site", "nocert", "--mqtt-tls-ca", d + "/ca.crt"},
       dir.path() / "without.log");
   ASSERT_TRUE(without_cert.WaitForLog("event=server.started", seconds(10)));
   std::this_thread::sleep_for(milliseconds(1500));
-  EXPECT_TRUE(testing::LinesWith(without_cert.Log(), {"event=mqtt.connected"}).empty())
+  EXPECT_TRUE(test::LinesWith(without_cert.Log(), {"event=mqtt.connected"}).empty())
       << without_cert.Log();
-  EXPECT_FALSE(testing::LinesWith(without_cert.Log(), {"event=mqtt.connect_failed"}).empty())
+  EXPECT_FALSE(test::LinesWith(without_cert.Log(), {"event=mqtt.connect_failed"}).empty())
       << without_cert.Log();
   EXPECT_FALSE(without_cert.WaitExit(milliseconds(0)).has_value()) << "it keeps serving";
 }

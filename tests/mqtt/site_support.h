@@ -6,7 +6,7 @@
 #include "client/sim/scenario.h"
 #include "storage/store.h"
 
-namespace uwb::testing {
+namespace uwb::test {
 
 inline absl::Status RegisterAnchors(storage::Store& store, const sim::Simulation& sim) {
   for (const sim::TruthDevice& d : sim.truth.devices) {
@@ -20,4 +20,4 @@ inline absl::Status RegisterAnchors(storage::Store& store, const sim::Simulation
   return absl::OkStatus();
 }
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

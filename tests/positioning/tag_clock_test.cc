@@ -9,8 +9,8 @@
 namespace uwb::positioning {
 namespace {
 
-using live::testing::Exchange;
-using live::testing::TagRadio;
+using live::test::Exchange;
+using live::test::TagRadio;
 
 constexpr int64_t kStartNs = 1'700'000'000'000'000'000;
 constexpr double kWrapS = static_cast<double>(kTimestampModulus) / kTicksPerSecond;  // 17.2 s
@@ -26,7 +26,7 @@ TEST(TagClockTest, TheTagsStampIsPollTxAsInitiatorAndPollRxAsResponder) {
   EXPECT_EQ(TagStampOf(responded, false).ticks, responded.timestamps.poll_rx);
   // The poll reached the tag one flight (and the delays) after it left the anchor.
   EXPECT_NEAR(static_cast<double>(TagStampOf(responded, false).ticks),
-              static_cast<double>(live::testing::Counter(radio.origin_ticks, 0, 1.0)), 1e5);
+              static_cast<double>(live::test::Counter(radio.origin_ticks, 0, 1.0)), 1e5);
 }
 
 TEST(TagClockTest, TheDriftIsTheTagsRateAgainstTheAnchorsWhicheverDeviceInitiates) {

@@ -10,11 +10,11 @@
 namespace uwb {
 namespace {
 
-using testing::ConnectionTo;
-using testing::JigSamples;
-using testing::SendAll;
-using testing::StartServer;
-using testing::TempDir;
+using test::ConnectionTo;
+using test::JigSamples;
+using test::SendAll;
+using test::StartServer;
+using test::TempDir;
 
 TEST(AckRegressionTest, TwoBatchesOfAGatewayWithALongIdAreAcked) {
   TempDir dir("bugs-long-id");

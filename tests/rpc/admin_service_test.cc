@@ -46,11 +46,11 @@ std::vector<std::string> FilesIn(const std::filesystem::path& dir) {
 }
 
 TEST(AdminServiceTest, BackupWhileIngestingIsACompleteValidStore) {
-  testing::TempDir dir("admin-backup");
+  test::TempDir dir("admin-backup");
   std::filesystem::create_directories(dir.path() / "server");
-  ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = test::WithTestTokens();
   config.store.path = (dir.path() / "server" / "uwb.db").string();
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   storage::Store& store = server->store();
   ASSERT_TRUE(store.calibrations().CreateJob(calibration::Method::kBest, "{}").ok());
@@ -74,8 +74,8 @@ TEST(AdminServiceTest, BackupWhileIngestingIsACompleteValidStore) {
   while (batches < 2) std::this_thread::yield();
   const int64_t committed_before = store.stats().samples_inserted;
   const std::string file = (dir.path() / "copy.db").string();
-  auto summary = client::DownloadBackup(testing::ConnectionTo(*server, testing::kOperatorToken),
-                                        file, /*overwrite=*/false);
+  auto summary = client::DownloadBackup(test::ConnectionTo(*server, test::kOperatorToken), file,
+                                        /*overwrite=*/false);
   stop = true;
   ingest.join();
   ASSERT_TRUE(summary.ok()) << summary.status();
@@ -94,12 +94,12 @@ TEST(AdminServiceTest, BackupWhileIngestingIsACompleteValidStore) {
 
   // An existing file is kept without overwrite, replaced with it.
   const std::string before = ReadAll(file);
-  auto again = client::DownloadBackup(testing::ConnectionTo(*server, testing::kOperatorToken), file,
+  auto again = client::DownloadBackup(test::ConnectionTo(*server, test::kOperatorToken), file,
                                       /*overwrite=*/false);
   EXPECT_EQ(again.status().code(), absl::StatusCode::kAlreadyExists) << again.status();
   EXPECT_THAT(again.status().message(), HasSubstr("--force"));
   EXPECT_EQ(ReadAll(file), before);
-  again = client::DownloadBackup(testing::ConnectionTo(*server, testing::kOperatorToken), file,
+  again = client::DownloadBackup(test::ConnectionTo(*server, test::kOperatorToken), file,
                                  /*overwrite=*/true);
   ASSERT_TRUE(again.ok()) << again.status();
   EXPECT_EQ(QueryText(file, "SELECT count(*) FROM samples"),
@@ -107,9 +107,9 @@ TEST(AdminServiceTest, BackupWhileIngestingIsACompleteValidStore) {
 
   // The copy is a store of its own: a server starts on it with everything in place.
   server.reset();
-  ServerConfig restored = testing::WithTestTokens();
+  ServerConfig restored = test::WithTestTokens();
   restored.store.path = file;
-  auto second = testing::StartServer(dir, restored);
+  auto second = test::StartServer(dir, restored);
   ASSERT_NE(second, nullptr);
   const int64_t n = static_cast<int64_t>(samples.size());
   EXPECT_EQ(*second->store().Write({"gw-a", samples}), (storage::IngestResult{0, n}))
@@ -117,11 +117,11 @@ TEST(AdminServiceTest, BackupWhileIngestingIsACompleteValidStore) {
 }
 
 TEST(AdminServiceTest, ViewerMayNotTakeABackupAndNothingIsWritten) {
-  testing::TempDir dir("admin-viewer");
-  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  test::TempDir dir("admin-viewer");
+  auto server = test::StartServer(dir, test::WithTestTokens());
   ASSERT_NE(server, nullptr);
   const std::string file = (dir.path() / "copy.db").string();
-  auto summary = client::DownloadBackup(testing::ConnectionTo(*server, testing::kViewerToken), file,
+  auto summary = client::DownloadBackup(test::ConnectionTo(*server, test::kViewerToken), file,
                                         /*overwrite=*/false);
   EXPECT_EQ(summary.status().code(), absl::StatusCode::kPermissionDenied) << summary.status();
   EXPECT_FALSE(std::filesystem::exists(file));
@@ -129,13 +129,13 @@ TEST(AdminServiceTest, ViewerMayNotTakeABackupAndNothingIsWritten) {
 }
 
 TEST(AdminServiceTest, SnapshotsLeftByAKilledServerAreRemovedAtStart) {
-  testing::TempDir dir("admin-stale");
+  test::TempDir dir("admin-stale");
   const std::filesystem::path db = dir.path() / "uwb.db";
   const std::string stale = db.string() + ".backup-4242-1.tmp";
   const std::string unrelated = db.string() + ".backup-notes.txt";
   std::ofstream(stale) << "half a snapshot";
   std::ofstream(unrelated) << "not ours";
-  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  auto server = test::StartServer(dir, test::WithTestTokens());
   ASSERT_NE(server, nullptr);
   EXPECT_FALSE(std::filesystem::exists(stale));
   EXPECT_TRUE(std::filesystem::exists(unrelated));

@@ -8,7 +8,7 @@
 namespace uwb {
 namespace {
 
-std::string Write(const testing::TempDir& dir, const std::string& text) {
+std::string Write(const test::TempDir& dir, const std::string& text) {
   const std::string path = (dir.path() / "tokens").string();
   std::ofstream(path) << text;
   return path;
@@ -22,7 +22,7 @@ absl::StatusOr<edge::Principal> Lookup(const edge::Authorizer& a, const std::str
 }
 
 TEST(AuthFileTest, ReadsRolesTokensAndComments) {
-  testing::TempDir dir("auth-file");
+  test::TempDir dir("auth-file");
   absl::StatusOr<edge::Authorizer> a = edge::Authorizer::FromFile(
       Write(dir,
             "# site tokens\ngateway 0123456789abcdef0 gw-hall\n\n  # ops team\noperator "
@@ -32,7 +32,7 @@ TEST(AuthFileTest, ReadsRolesTokensAndComments) {
 }
 
 TEST(AuthFileTest, HashInsideATokenIsPartOfIt) {
-  testing::TempDir dir("auth-hash");
+  test::TempDir dir("auth-hash");
   absl::StatusOr<edge::Authorizer> a =
       edge::Authorizer::FromFile(Write(dir, "operator abc#defghijklmnop0123 ops\n"));
   ASSERT_TRUE(a.ok()) << a.status();
@@ -44,7 +44,7 @@ TEST(AuthFileTest, HashInsideATokenIsPartOfIt) {
 }
 
 TEST(AuthFileTest, NamedTellsAGivenNameFromAMadeUpOne) {
-  testing::TempDir dir("auth-named");
+  test::TempDir dir("auth-named");
   absl::StatusOr<edge::Authorizer> a = edge::Authorizer::FromFile(
       Write(dir, "gateway gateway-token-0123456789 gw-hall\ngateway gateway-token-9876543210\n"));
   ASSERT_TRUE(a.ok()) << a.status();
@@ -60,7 +60,7 @@ TEST(AuthFileTest, NamedTellsAGivenNameFromAMadeUpOne) {
 // Fuzz finding (token_file_fuzz): an unknown role was quoted raw, so bytes that are not UTF-8
 // made an error a strict reader (a JSON log, a terminal) cannot take.
 TEST(AuthFileTest, AnUnknownRoleIsQuotedAsValidUtf8) {
-  testing::TempDir dir("auth-utf8");
+  test::TempDir dir("auth-utf8");
   const absl::StatusOr<edge::Authorizer> a =
       edge::Authorizer::FromFile(Write(dir, "  gat\xbe\xbe\x1b[2J gateway-token-0123456789\n"));
   ASSERT_FALSE(a.ok());
@@ -71,7 +71,7 @@ TEST(AuthFileTest, AnUnknownRoleIsQuotedAsValidUtf8) {
 }
 
 TEST(AuthFileTest, BadLinesNameTheLineAndTheRule) {
-  testing::TempDir dir("auth-bad");
+  test::TempDir dir("auth-bad");
   const struct {
     const char* text;
     const char* expected;

@@ -19,9 +19,9 @@ namespace {
 class CalibrationServiceTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    server_ = testing::StartServer(dir_, testing::WithTestTokens());
+    server_ = test::StartServer(dir_, test::WithTestTokens());
     ASSERT_NE(server_, nullptr);
-    op_ = testing::ConnectionTo(*server_, testing::kOperatorToken);
+    op_ = test::ConnectionTo(*server_, test::kOperatorToken);
     stub_ = v1::Calibration::NewStub(*client::MakeChannel(op_));
   }
 
@@ -29,7 +29,7 @@ class CalibrationServiceTest : public ::testing::Test {
     client::GatewayOptions options;
     options.gateway_id = "gw-cal";
     options.max_reconnects = 2;
-    client::GatewayStream stream(testing::ConnectionTo(*server_, testing::kGatewayToken), options);
+    client::GatewayStream stream(test::ConnectionTo(*server_, test::kGatewayToken), options);
     for (const RangingSample& s : samples) ASSERT_TRUE(stream.Add(s).ok());
     ASSERT_TRUE(stream.Close().ok());
     ASSERT_EQ(stream.totals().accepted + stream.totals().duplicates,
@@ -89,7 +89,7 @@ class CalibrationServiceTest : public ::testing::Test {
     return Watch(job.job_id());
   }
 
-  testing::TempDir dir_{"calibration-service"};
+  test::TempDir dir_{"calibration-service"};
   std::unique_ptr<UwbServer> server_;
   client::Connection op_;
   std::unique_ptr<v1::Calibration::Stub> stub_;
@@ -325,13 +325,13 @@ TEST_F(CalibrationServiceTest, ActivateAndDeviceConfig) {
   auto config = [&](const std::string& token, v1::GetDeviceConfigResponse* out,
                     std::vector<std::string> devices = {}) {
     grpc::ClientContext context;
-    client::AttachToken(testing::ConnectionTo(*server_, token), context);
+    client::AttachToken(test::ConnectionTo(*server_, token), context);
     v1::GetDeviceConfigRequest request;
     for (const std::string& d : devices) request.add_devices(d);
     return stub_->GetDeviceConfig(&context, request, out);
   };
   v1::GetDeviceConfigResponse response;
-  EXPECT_EQ(config(testing::kGatewayToken, &response).error_code(),
+  EXPECT_EQ(config(test::kGatewayToken, &response).error_code(),
             grpc::StatusCode::FAILED_PRECONDITION);  // nothing active yet
   {
     grpc::ClientContext context;
@@ -342,7 +342,7 @@ TEST_F(CalibrationServiceTest, ActivateAndDeviceConfig) {
     ASSERT_TRUE(stub_->ActivateCalibration(&context, r, &activated).ok());
     EXPECT_GT(activated.activated_ns(), 0);
   }
-  ASSERT_TRUE(config(testing::kGatewayToken, &response).ok());  // gateways program registers
+  ASSERT_TRUE(config(test::kGatewayToken, &response).ok());  // gateways program registers
   EXPECT_EQ(response.job_id(), job.job_id());
   ASSERT_EQ(response.devices_size(), 4);
   for (const v1::DeviceConfig& d : response.devices()) {
@@ -352,19 +352,19 @@ TEST_F(CalibrationServiceTest, ActivateAndDeviceConfig) {
   }
   // A gateway asks for its own devices only.
   v1::GetDeviceConfigResponse some;
-  ASSERT_TRUE(config(testing::kGatewayToken, &some, {"T0", "A1"}).ok());
+  ASSERT_TRUE(config(test::kGatewayToken, &some, {"T0", "A1"}).ok());
   ASSERT_EQ(some.devices_size(), 2);
   std::set<std::string> ids;
   for (const v1::DeviceConfig& d : some.devices()) ids.insert(d.id());
   EXPECT_EQ(ids, (std::set<std::string>{"A1", "T0"}));
-  const grpc::Status unknown = config(testing::kGatewayToken, &some, {"A1", "NOPE"});
+  const grpc::Status unknown = config(test::kGatewayToken, &some, {"A1", "NOPE"});
   EXPECT_EQ(unknown.error_code(), grpc::StatusCode::NOT_FOUND);
   EXPECT_NE(unknown.error_message().find("'NOPE'"), std::string::npos) << unknown.error_message();
   EXPECT_TRUE(Watch(job.job_id()).active());
 }
 
 TEST(CalibrationJobsTest, JobsLeftRunningByAStoppedServerAreMarkedFailed) {
-  testing::TempDir dir("calibration-restart");
+  test::TempDir dir("calibration-restart");
   {
     storage::StoreOptions options;
     options.path = (dir.path() / "uwb.db").string();
@@ -373,7 +373,7 @@ TEST(CalibrationJobsTest, JobsLeftRunningByAStoppedServerAreMarkedFailed) {
     auto job = (*store)->calibrations().CreateJob(calibration::Method::kBest, "{}");
     ASSERT_TRUE((*store)->calibrations().SetStatus(job->id, calibration::JobStatus::kRunning).ok());
   }
-  auto server = testing::StartServer(dir);
+  auto server = test::StartServer(dir);
   auto job = server->store().calibrations().GetJob(1);
   ASSERT_TRUE(job.ok());
   EXPECT_EQ(job->status, calibration::JobStatus::kFailed);

@@ -17,9 +17,9 @@ namespace {
 class FleetServiceTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    server_ = testing::StartServer(dir_, testing::WithTestTokens());
+    server_ = test::StartServer(dir_, test::WithTestTokens());
     ASSERT_NE(server_, nullptr);
-    op_ = testing::ConnectionTo(*server_, testing::kOperatorToken);
+    op_ = test::ConnectionTo(*server_, test::kOperatorToken);
     stub_ = v1::Fleet::NewStub(*client::MakeChannel(op_));
   }
 
@@ -32,7 +32,7 @@ class FleetServiceTest : public ::testing::Test {
     return stub_->CreateDevice(&context, request, out);
   }
 
-  testing::TempDir dir_{"fleet-service"};
+  test::TempDir dir_{"fleet-service"};
   std::unique_ptr<UwbServer> server_;
   client::Connection op_;
   std::unique_ptr<v1::Fleet::Stub> stub_;

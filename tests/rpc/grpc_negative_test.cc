@@ -32,21 +32,21 @@ namespace {
 using std::chrono::milliseconds;
 using std::chrono::seconds;
 using Clock = std::chrono::steady_clock;
-using testing::BatchOf;
-using testing::GrpcMessage;
-using testing::GrpcRequestHeaders;
-using testing::H2Call;
-using testing::H2Reply;
-using testing::Http2Frame;
-using testing::JigSamples;
-using testing::kGatewayToken;
-using testing::kOperatorToken;
-using testing::kViewerToken;
-using testing::RawExchange;
-using testing::RawIngest;
-using testing::RawReply;
-using testing::StartServer;
-using testing::TempDir;
+using test::BatchOf;
+using test::GrpcMessage;
+using test::GrpcRequestHeaders;
+using test::H2Call;
+using test::H2Reply;
+using test::Http2Frame;
+using test::JigSamples;
+using test::kGatewayToken;
+using test::kOperatorToken;
+using test::kViewerToken;
+using test::RawExchange;
+using test::RawIngest;
+using test::RawReply;
+using test::StartServer;
+using test::TempDir;
 
 constexpr char kListDevices[] = "/uwb.v1.Fleet/ListDevices";
 constexpr char kStreamSamples[] = "/uwb.v1.Ingest/StreamSamples";
@@ -60,13 +60,13 @@ int Threads() {
   return -1;
 }
 
-std::string Settings() { return Http2Frame(testing::kSettingsFrame, 0, 0, ""); }
+std::string Settings() { return Http2Frame(test::kSettingsFrame, 0, 0, ""); }
 
-std::string Preface() { return std::string(testing::kHttp2Preface) + Settings(); }
+std::string Preface() { return std::string(test::kHttp2Preface) + Settings(); }
 
 class GrpcNegativeTest : public ::testing::Test {
  protected:
-  void SetUp() override { Start(testing::WithTestTokens()); }
+  void SetUp() override { Start(test::WithTestTokens()); }
 
   void Start(ServerConfig config) {
     server_.reset();
@@ -76,7 +76,7 @@ class GrpcNegativeTest : public ::testing::Test {
 
   // The default test configuration with one gateway stream slot: a leak shows at once.
   static ServerConfig OneGatewayStream() {
-    ServerConfig config = testing::WithTestTokens();
+    ServerConfig config = test::WithTestTokens();
     config.stream_limits.max_gateway_streams = 1;
     return config;
   }
@@ -101,10 +101,10 @@ class GrpcNegativeTest : public ::testing::Test {
     const std::string gateway = absl::StrCat("healthy-", ++healthy_checks_);
     const int64_t before = *server_->store().samples().CountSamples();
     const client::IngestTotals totals =
-        testing::SendAll(address(), kGatewayToken, JigSamples(1, healthy_checks_), gateway);
+        test::SendAll(address(), kGatewayToken, JigSamples(1, healthy_checks_), gateway);
     EXPECT_EQ(totals.accepted, 6);
     EXPECT_EQ(*server_->store().samples().CountSamples(), before + 6);
-    auto fleet = v1::Fleet::NewStub(testing::PlainChannel(port()));
+    auto fleet = v1::Fleet::NewStub(test::PlainChannel(port()));
     grpc::ClientContext context;
     context.set_deadline(std::chrono::system_clock::now() + seconds(10));
     context.AddMetadata("authorization", absl::StrCat("Bearer ", kViewerToken));
@@ -126,7 +126,7 @@ class GrpcNegativeTest : public ::testing::Test {
 TEST_F(GrpcNegativeTest, TruncatedAndGarbledFramesCloseTheConnection) {
   Start(OneGatewayStream());
   const std::string headers =
-      testing::HpackBlock(GrpcRequestHeaders(port(), kStreamSamples, kGatewayToken));
+      test::HpackBlock(GrpcRequestHeaders(port(), kStreamSamples, kGatewayToken));
   // The client half-closes after its bytes (it has nothing more to send): the server must then
   // close too, and end the stream it had opened with RST_STREAM. gRPC 1.51 answers a header
   // block it cannot decode on the stream, not with the connection-wide GOAWAY of RFC 9113.
@@ -138,28 +138,26 @@ TEST_F(GrpcNegativeTest, TruncatedAndGarbledFramesCloseTheConnection) {
       {"garbage instead of the preface", "GET / HTTP/1.1\r\n\r\n\xff\xfe garbage", false},
       {"a HEADERS frame that announces 100 bytes and brings 10",
        Preface() +
-           Http2Frame(testing::kHeadersFrame, testing::kEndHeaders, 1, headers.substr(0, 10), 100),
+           Http2Frame(test::kHeadersFrame, test::kEndHeaders, 1, headers.substr(0, 10), 100),
        true},
       {"a HEADERS frame whose block is not HPACK",
-       Preface() +
-           Http2Frame(testing::kHeadersFrame, testing::kEndHeaders, 1, std::string(12, '\xff')),
+       Preface() + Http2Frame(test::kHeadersFrame, test::kEndHeaders, 1, std::string(12, '\xff')),
        true},
       {"a frame larger than SETTINGS_MAX_FRAME_SIZE",
-       Preface() + Http2Frame(testing::kHeadersFrame, testing::kEndHeaders, 1, headers, 1 << 20),
-       true},
+       Preface() + Http2Frame(test::kHeadersFrame, test::kEndHeaders, 1, headers, 1 << 20), true},
       {"DATA on a stream that was never opened",
-       Preface() + Http2Frame(testing::kDataFrame, 0, 3, GrpcMessage("x")), false},
+       Preface() + Http2Frame(test::kDataFrame, 0, 3, GrpcMessage("x")), false},
       {"an ingest stream whose DATA frame announces 50 bytes and brings 8",
-       Preface() + Http2Frame(testing::kHeadersFrame, testing::kEndHeaders, 1, headers) +
-           Http2Frame(testing::kDataFrame, 0, 1, GrpcMessage("abc"), 50),
+       Preface() + Http2Frame(test::kHeadersFrame, test::kEndHeaders, 1, headers) +
+           Http2Frame(test::kDataFrame, 0, 1, GrpcMessage("abc"), 50),
        true},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.what);
     const RawReply reply = RawExchange(port(), c.bytes, /*half_close=*/true, seconds(5));
     EXPECT_TRUE(reply.closed) << "the server kept a broken connection open for 5 s";
-    const bool reset = std::count(reply.frame_types.begin(), reply.frame_types.end(),
-                                  testing::kRstStreamFrame) > 0;
+    const bool reset =
+        std::count(reply.frame_types.begin(), reply.frame_types.end(), test::kRstStreamFrame) > 0;
     EXPECT_EQ(reset, c.stream_reset);
     std::printf("%s: closed %d, RST_STREAM %d, GOAWAY %s\n", c.what, reply.closed, reset,
                 reply.goaway_code ? absl::StrCat(*reply.goaway_code).c_str() : "none");
@@ -174,7 +172,7 @@ TEST_F(GrpcNegativeTest, TruncatedAndGarbledFramesCloseTheConnection) {
 class GrpcNegativeHttp2Test : public GrpcNegativeTest {
  protected:
   void SetUp() override {
-    if (!testing::HaveNghttp2()) {
+    if (!test::HaveNghttp2()) {
       GTEST_SKIP() << "built without libnghttp2 (Debian: libnghttp2-dev; deploy/install-deps.sh "
                       "installs it): the raw HTTP/2 request tests are skipped";
     }
@@ -245,8 +243,8 @@ TEST_F(GrpcNegativeHttp2Test, AMessageOverTheMaximumSizeIsResourceExhausted) {
   }
   // The same through a real client.
   std::string response;
-  const grpc::Status status = testing::GenericUnary(port(), kListDevices, kViewerToken,
-                                                    std::string(5 << 20, '\0'), &response);
+  const grpc::Status status =
+      test::GenericUnary(port(), kListDevices, kViewerToken, std::string(5 << 20, '\0'), &response);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << status.error_message();
   ExpectHealthy("a 5 MiB request");
 }
@@ -334,7 +332,7 @@ TEST_F(GrpcNegativeTest, GarbageForStreamingAndUnaryMethodsIsInvalidArgument) {
         std::pair{"/uwb.v1.Calibration/StartCalibration", kOperatorToken},
         std::pair{"/uwb.v1.Fleet/GetGateway", kViewerToken}}) {
     SCOPED_TRACE(method);
-    testing::GenericCall call(port(), method, token);
+    test::GenericCall call(port(), method, token);
     ASSERT_TRUE(call.Write(garbage));
     EXPECT_FALSE(call.Read().has_value());
     const grpc::Status status = call.Finish();
@@ -345,7 +343,7 @@ TEST_F(GrpcNegativeTest, GarbageForStreamingAndUnaryMethodsIsInvalidArgument) {
   }
   std::string response;
   const grpc::Status unknown =
-      testing::GenericUnary(port(), "/uwb.v1.Fleet/NoSuchMethod", kViewerToken, "", &response);
+      test::GenericUnary(port(), "/uwb.v1.Fleet/NoSuchMethod", kViewerToken, "", &response);
   EXPECT_EQ(unknown.error_code(), grpc::StatusCode::UNIMPLEMENTED) << unknown.error_message();
   ExpectHealthy("garbage requests");
 }
@@ -543,7 +541,7 @@ TEST_F(GrpcNegativeTest, AnIngestDeadlineMidStreamLosesNothingAckedAndStoresRese
     batches.push_back(BatchOf("gw-deadline", batches.size() + 1, part));
   }
 
-  auto stub = v1::Ingest::NewStub(testing::PlainChannel(port()));
+  auto stub = v1::Ingest::NewStub(test::PlainChannel(port()));
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() + milliseconds(300));
   context.AddMetadata("authorization", absl::StrCat("Bearer ", kGatewayToken));
@@ -592,7 +590,7 @@ TEST_F(GrpcNegativeTest, AnIngestDeadlineMidStreamLosesNothingAckedAndStoresRese
   // A gateway resends everything unacked (here: everything): what the deadline cut off is
   // stored now, what was committed anyway is a duplicate, nothing is stored twice.
   const client::IngestTotals resent =
-      testing::SendAll(address(), kGatewayToken, samples, "gw-deadline", kBatch);
+      test::SendAll(address(), kGatewayToken, samples, "gw-deadline", kBatch);
   EXPECT_EQ(resent.duplicates, stored);
   EXPECT_EQ(resent.accepted, static_cast<int64_t>(samples.size()) - stored);
   EXPECT_EQ(*server_->store().samples().CountSamples(), static_cast<int64_t>(samples.size()));
@@ -600,7 +598,7 @@ TEST_F(GrpcNegativeTest, AnIngestDeadlineMidStreamLosesNothingAckedAndStoresRese
 }
 
 TEST_F(GrpcNegativeTest, WatchesWithADeadlineEndWithDeadlineExceededAndFreeTheirSlot) {
-  ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = test::WithTestTokens();
   config.stream_limits.max_viewer_streams = 1;
   Start(config);
   // Polls until a watch gets the only viewer slot again; the time that took.
@@ -621,12 +619,11 @@ TEST_F(GrpcNegativeTest, WatchesWithADeadlineEndWithDeadlineExceededAndFreeTheir
   // A position watch holds the slot (a second one is refused) until its deadline. On a loaded
   // machine the second may reach the server first: then the two swap roles, and it is tried
   // again once the slot is free.
-  const auto probe = [&] { return testing::ProbeWatch(port(), kViewerToken, milliseconds(50)); };
+  const auto probe = [&] { return test::ProbeWatch(port(), kViewerToken, milliseconds(50)); };
   grpc::Status first, refused;
   milliseconds position_free{-1};
   for (int attempt = 0; attempt < 5; ++attempt) {
-    std::thread holder(
-        [&] { first = testing::ProbeWatch(port(), kViewerToken, milliseconds(800)); });
+    std::thread holder([&] { first = test::ProbeWatch(port(), kViewerToken, milliseconds(800)); });
     std::this_thread::sleep_for(milliseconds(300));
     refused = probe();
     holder.join();
@@ -655,7 +652,7 @@ TEST_F(GrpcNegativeTest, WatchesWithADeadlineEndWithDeadlineExceededAndFreeTheir
     }
     ASSERT_TRUE(stream.Close().ok());
   }
-  auto calibration = v1::Calibration::NewStub(testing::PlainChannel(port()));
+  auto calibration = v1::Calibration::NewStub(test::PlainChannel(port()));
   v1::StartCalibrationRequest start = *client::CalibrationRequestFromWords("paper", "jig:2");
   // Jobs are started until twenty of them wait in the queue (one runs in ~20 ms, and a loaded
   // machine starts them slower): the watched job, the last, waits behind those.

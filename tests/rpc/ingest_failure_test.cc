@@ -21,10 +21,10 @@
 namespace uwb {
 namespace {
 
-using testing::ConnectionTo;
-using testing::kGatewayToken;
-using testing::StartServer;
-using testing::TempDir;
+using test::ConnectionTo;
+using test::kGatewayToken;
+using test::StartServer;
+using test::TempDir;
 
 constexpr int64_t kSmallDb = 512 * 1024;  // room for the schema and a few thousand samples
 
@@ -173,7 +173,7 @@ TEST(IngestFailureTest, HealthIsNotServingWhileWritesFailAndRecoversByItself) {
 // backing off. Each retry must wait at least the backoff it announced, samples arriving or not.
 TEST(IngestFailureTest, TheClientWaitsItsWholeBackoffWhileSamplesKeepArriving) {
   client::Connection nobody;  // a free port where no server listens: every connection fails
-  nobody.server = absl::StrCat("127.0.0.1:", testing::FreeLoopbackPort());
+  nobody.server = absl::StrCat("127.0.0.1:", test::FreeLoopbackPort());
   std::mutex mu;
   std::vector<std::pair<std::chrono::steady_clock::time_point, client::RetryEvent>> retries;
   client::GatewayOptions options;

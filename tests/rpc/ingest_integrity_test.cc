@@ -19,13 +19,13 @@ namespace uwb {
 namespace {
 
 using std::chrono::seconds;
-using testing::BatchOf;
-using testing::ConnectionTo;
-using testing::JigSamples;
-using testing::RawIngest;
-using testing::SendAll;
-using testing::StartServer;
-using testing::TempDir;
+using test::BatchOf;
+using test::ConnectionTo;
+using test::JigSamples;
+using test::RawIngest;
+using test::SendAll;
+using test::StartServer;
+using test::TempDir;
 
 int64_t StoredCount(UwbServer& server) {
   absl::StatusOr<int64_t> count = server.store().samples().CountSamples();
@@ -100,24 +100,23 @@ TEST(IngestIntegrityTest, SeqlessLogsUnderOneGatewayAreAllStoredAndResendsAreDup
 // The warning only the binary's log shows: once per stream, at level warn, naming the gateway.
 TEST(IngestIntegrityTest, RestartedGatewayNumberingIsLoggedAsAWarning) {
   TempDir dir("integrity-reboot-log");
-  const std::string listen = absl::StrCat("127.0.0.1:", testing::FreeLoopbackPort());
-  testing::ServerProcess server(
+  const std::string listen = absl::StrCat("127.0.0.1:", test::FreeLoopbackPort());
+  test::ServerProcess server(
       {"--listen", listen, "--db", (dir.path() / "uwb.db").string(), "--insecure-no-auth"},
       dir.path() / "server.log");
   ASSERT_TRUE(server.WaitForLog("event=server.started", seconds(20))) << server.Log();
 
   EXPECT_EQ(SendAll(listen, "", JigSamples(50, 1)).reused_seq, 0);
-  EXPECT_TRUE(testing::LinesWith(server.Log(), {"event=ingest.seq_reused"}).empty())
-      << server.Log();
+  EXPECT_TRUE(test::LinesWith(server.Log(), {"event=ingest.seq_reused"}).empty()) << server.Log();
   const client::IngestTotals rebooted = SendAll(listen, "", JigSamples(20, 2), "gw-1", 50);
   EXPECT_EQ(rebooted.accepted, 120);
   EXPECT_EQ(rebooted.reused_seq, 120);
   ASSERT_TRUE(server.WaitForLog("reused_seq=120", seconds(20))) << server.Log();
   const std::string log = server.Log();
-  EXPECT_EQ(
-      testing::LinesWith(log, {"level=warn", "event=ingest.seq_reused", "gateway=gw-1"}).size(), 1u)
+  EXPECT_EQ(test::LinesWith(log, {"level=warn", "event=ingest.seq_reused", "gateway=gw-1"}).size(),
+            1u)
       << log;
-  EXPECT_EQ(testing::LinesWith(
+  EXPECT_EQ(test::LinesWith(
                 log, {"level=warn", "event=ingest.stream_end", "gateway=gw-1", "reused_seq=120"})
                 .size(),
             1u)
@@ -187,8 +186,8 @@ TEST(IngestIntegrityTest, ANamedGatewayTokenSendsOnlyAsItsOwnGateway) {
   TempDir dir("integrity-named");
   const std::filesystem::path tokens = dir.path() / "tokens.txt";
   std::ofstream(tokens) << "gateway " << kNamedGatewayToken << " gw-A\n"
-                        << "gateway " << testing::kGatewayToken << "\n"
-                        << "operator " << testing::kOperatorToken << " ops\n";
+                        << "gateway " << test::kGatewayToken << "\n"
+                        << "operator " << test::kOperatorToken << " ops\n";
   std::filesystem::permissions(
       tokens, std::filesystem::perms::owner_read | std::filesystem::perms::owner_write);
   absl::StatusOr<edge::Authorizer> auth = edge::Authorizer::FromFile(tokens.string());
@@ -217,11 +216,10 @@ TEST(IngestIntegrityTest, ANamedGatewayTokenSendsOnlyAsItsOwnGateway) {
 
   // Operators and unnamed gateway tokens may send as any gateway.
   EXPECT_EQ(
-      SendAll(ConnectionTo(*server, "").server, testing::kOperatorToken, samples, "gw-B").accepted,
+      SendAll(ConnectionTo(*server, "").server, test::kOperatorToken, samples, "gw-B").accepted,
       12);
   EXPECT_EQ(
-      SendAll(ConnectionTo(*server, "").server, testing::kGatewayToken, samples, "gw-C").accepted,
-      12);
+      SendAll(ConnectionTo(*server, "").server, test::kGatewayToken, samples, "gw-C").accepted, 12);
   EXPECT_EQ(StoredCount(*server), 36) << "nothing of gw-B's batch sent with gw-A's token";
 }
 

@@ -14,10 +14,10 @@
 namespace uwb {
 namespace {
 
-using testing::ConnectionTo;
-using testing::kGatewayToken;
-using testing::StartServer;
-using testing::TempDir;
+using test::ConnectionTo;
+using test::kGatewayToken;
+using test::StartServer;
+using test::TempDir;
 
 std::vector<RangingSample> SimulatedSamples(int samples_per_pair, uint64_t seed = 1) {
   sim::JigParams jig;
@@ -49,7 +49,7 @@ std::vector<RangingSample> Stored(UwbServer& server) {
 
 TEST(IngestServiceTest, WhatWasSentIsWhatIsStoredBitForBit) {
   TempDir dir("ingest-roundtrip");
-  auto server = StartServer(dir, testing::WithTestTokens());
+  auto server = StartServer(dir, test::WithTestTokens());
   const std::vector<RangingSample> sent = SimulatedSamples(300);
   const client::IngestTotals totals = Send(*server, sent, "gw-1", 250);
   EXPECT_EQ(totals.accepted, static_cast<int64_t>(sent.size()));

@@ -7,7 +7,7 @@
 #include "server/wire/sample_convert.h"
 #include "uwb/v1/positioning.grpc.pb.h"
 
-namespace uwb::testing {
+namespace uwb::test {
 namespace {
 
 std::chrono::system_clock::time_point Deadline() {
@@ -189,4 +189,4 @@ grpc::Status GenericUnary(int port, const std::string& method, const std::string
   return status;
 }
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

@@ -18,7 +18,7 @@
 #include "server/core/ranging_sample.h"
 #include "uwb/v1/ingest.grpc.pb.h"
 
-namespace uwb::testing {
+namespace uwb::test {
 
 inline constexpr std::chrono::seconds kCallDeadline{30};
 
@@ -93,4 +93,4 @@ class GenericCall {
 grpc::Status GenericUnary(int port, const std::string& method, const std::string& token,
                           const std::string& bytes, std::string* response);
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

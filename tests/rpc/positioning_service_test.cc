@@ -36,12 +36,12 @@ void Ingest(const client::Connection& c, const std::string& gateway,
 }
 
 TEST(PositioningServiceTest, CalibratedSiteGivesCentimetreFixesThroughEveryRead) {
-  testing::TempDir dir("positioning");
-  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  test::TempDir dir("positioning");
+  auto server = test::StartServer(dir, test::WithTestTokens());
   ASSERT_NE(server, nullptr);
-  const client::Connection op = testing::ConnectionTo(*server, testing::kOperatorToken);
-  const client::Connection gateway = testing::ConnectionTo(*server, testing::kGatewayToken);
-  const client::Connection viewer = testing::ConnectionTo(*server, testing::kViewerToken);
+  const client::Connection op = test::ConnectionTo(*server, test::kOperatorToken);
+  const client::Connection gateway = test::ConnectionTo(*server, test::kGatewayToken);
+  const client::Connection viewer = test::ConnectionTo(*server, test::kViewerToken);
 
   // The installation: anchors surveyed and calibrated in situ, then activated.
   const sim::Simulation survey = sim::SimulateSite(Site(100), {}, {}, 21);

@@ -14,7 +14,7 @@
 #include <nghttp2/nghttp2.h>
 #endif
 
-namespace uwb::testing {
+namespace uwb::test {
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -271,4 +271,4 @@ H2Reply H2Call(int port, const std::vector<std::pair<std::string, std::string>>&
 
 #endif
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

@@ -16,7 +16,7 @@
 #include <utility>
 #include <vector>
 
-namespace uwb::testing {
+namespace uwb::test {
 
 inline constexpr std::string_view kHttp2Preface = "PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n";
 
@@ -78,4 +78,4 @@ bool HaveNghttp2();
 H2Reply H2Call(int port, const std::vector<std::pair<std::string, std::string>>& headers,
                const std::string& body, bool end_stream, std::chrono::milliseconds timeout);
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

@@ -73,9 +73,9 @@ bool WaitServing(int port) {
 }
 
 TEST(RestartTest, KilledServerLosesNothingAndDuplicatesNothing) {
-  testing::TempDir dir("restart");
+  test::TempDir dir("restart");
   const std::string db = (dir.path() / "uwb.db").string();
-  const int port = testing::FreeLoopbackPort();
+  const int port = test::FreeLoopbackPort();
   ChildServer server(port, db);
   ASSERT_TRUE(WaitServing(port));
 
@@ -130,14 +130,14 @@ TEST(RestartTest, KilledServerLosesNothingAndDuplicatesNothing) {
 }
 
 TEST(RestartTest, SecondServerOnTheSameDatabaseExitsNamingTheFileAndTheOwner) {
-  testing::TempDir dir("second-server");
+  test::TempDir dir("second-server");
   const std::string db = (dir.path() / "uwb.db").string();
-  const int port = testing::FreeLoopbackPort();
+  const int port = test::FreeLoopbackPort();
   ChildServer first(port, db);
   ASSERT_TRUE(WaitServing(port));
 
   const std::string log = (dir.path() / "second.log").string();
-  const pid_t second = StartServerProcess(testing::FreeLoopbackPort(), db, log);
+  const pid_t second = StartServerProcess(test::FreeLoopbackPort(), db, log);
   // Hang guard only (a second server that starts would never exit): not a timing assertion.
   int status = 0;
   pid_t done = 0;

@@ -233,24 +233,24 @@ std::vector<Rpc> AllRpcs() {
 }
 
 TEST(RolesTest, EveryRpcAgainstEveryRole) {
-  testing::TempDir dir("roles");
-  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  test::TempDir dir("roles");
+  auto server = test::StartServer(dir, test::WithTestTokens());
   ASSERT_NE(server, nullptr);
   for (const Rpc& rpc : AllRpcs()) {
     SCOPED_TRACE(rpc.name);
-    const auto no_token = rpc.call(testing::ConnectionTo(*server, ""));
+    const auto no_token = rpc.call(test::ConnectionTo(*server, ""));
     EXPECT_EQ(no_token.error_code(), grpc::StatusCode::UNAUTHENTICATED) << no_token.error_message();
-    const auto wrong = rpc.call(testing::ConnectionTo(*server, "not-a-token-at-all-xxxx"));
+    const auto wrong = rpc.call(test::ConnectionTo(*server, "not-a-token-at-all-xxxx"));
     EXPECT_EQ(wrong.error_code(), grpc::StatusCode::UNAUTHENTICATED);
     const struct {
       const char* token;
       bool allowed;
-    } roles[] = {{testing::kGatewayToken, rpc.gateway},
-                 {testing::kOperatorToken, rpc.op},
-                 {testing::kViewerToken, rpc.viewer}};
+    } roles[] = {{test::kGatewayToken, rpc.gateway},
+                 {test::kOperatorToken, rpc.op},
+                 {test::kViewerToken, rpc.viewer}};
     for (const auto& role : roles) {
       SCOPED_TRACE(role.token);
-      const grpc::Status s = rpc.call(testing::ConnectionTo(*server, role.token));
+      const grpc::Status s = rpc.call(test::ConnectionTo(*server, role.token));
       if (role.allowed) {
         EXPECT_NE(s.error_code(), grpc::StatusCode::UNAUTHENTICATED) << s.error_message();
         EXPECT_NE(s.error_code(), grpc::StatusCode::PERMISSION_DENIED) << s.error_message();
@@ -318,9 +318,9 @@ TEST(RolesTest, TheRoleTableAndThisTestCoverEveryRpcOfTheApi) {
 }
 
 TEST(RolesTest, OperatorManagesDevicesEndToEnd) {
-  testing::TempDir dir("roles-fleet");
-  auto server = testing::StartServer(dir, testing::WithTestTokens());
-  const client::Connection op = testing::ConnectionTo(*server, testing::kOperatorToken);
+  test::TempDir dir("roles-fleet");
+  auto server = test::StartServer(dir, test::WithTestTokens());
+  const client::Connection op = test::ConnectionTo(*server, test::kOperatorToken);
   auto stub = v1::Fleet::NewStub(*client::MakeChannel(op));
   auto call = [&](auto method, const auto& request, auto* response) {
     grpc::ClientContext context;

@@ -9,7 +9,7 @@
 #include <sstream>
 #include <thread>
 
-namespace uwb::testing {
+namespace uwb::test {
 namespace {
 
 int ExitCode(int status) {
@@ -99,4 +99,4 @@ std::vector<std::string> LinesWith(const std::string& log, const std::vector<std
   return lines;
 }
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-namespace uwb::testing {
+namespace uwb::test {
 
 class ServerProcess {
  public:
@@ -41,4 +41,4 @@ class ServerProcess {
 // The lines of `log` that contain every one of `parts`.
 std::vector<std::string> LinesWith(const std::string& log, const std::vector<std::string>& parts);
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

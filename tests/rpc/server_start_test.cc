@@ -11,7 +11,7 @@ namespace uwb {
 namespace {
 
 // A self-signed certificate and its key, made by the openssl CLI.
-void MakePair(const testing::TempDir& dir, const std::string& name) {
+void MakePair(const test::TempDir& dir, const std::string& name) {
   const std::string command =
       absl::StrCat("openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost -keyout ",
                    (dir.path() / (name + ".key")).string(), " -out ",
@@ -19,7 +19,7 @@ void MakePair(const testing::TempDir& dir, const std::string& name) {
   ASSERT_EQ(std::system(command.c_str()), 0) << command;
 }
 
-ServerConfig Config(const testing::TempDir& dir) {
+ServerConfig Config(const test::TempDir& dir) {
   ServerConfig config;
   config.listen = "127.0.0.1:0";
   config.store.path = (dir.path() / "uwb.db").string();
@@ -32,7 +32,7 @@ std::string StartError(const ServerConfig& config) {
 }
 
 TEST(ServerStartTest, TlsKeyOfAnotherCertificateIsNamedNotReportedAsAddressInUse) {
-  testing::TempDir dir("start-tls");
+  test::TempDir dir("start-tls");
   MakePair(dir, "a");
   MakePair(dir, "b");
   ServerConfig config = Config(dir);
@@ -50,7 +50,7 @@ TEST(ServerStartTest, TlsKeyOfAnotherCertificateIsNamedNotReportedAsAddressInUse
 }
 
 TEST(ServerStartTest, UnreadableOrNonPemTlsFilesAreNamed) {
-  testing::TempDir dir("start-pem");
+  test::TempDir dir("start-pem");
   MakePair(dir, "a");
   const std::string cert = (dir.path() / "a.pem").string();
   const std::string key = (dir.path() / "a.key").string();
@@ -76,7 +76,7 @@ TEST(ServerStartTest, UnreadableOrNonPemTlsFilesAreNamed) {
 }
 
 TEST(ServerStartTest, ListenAddressIsCheckedBeforeTheStoreOpens) {
-  testing::TempDir dir("start-listen");
+  test::TempDir dir("start-listen");
   ServerConfig config = Config(dir);
   config.listen = "127.0.0.1:70000";
   const std::string error = StartError(config);
@@ -87,7 +87,7 @@ TEST(ServerStartTest, ListenAddressIsCheckedBeforeTheStoreOpens) {
 }
 
 TEST(ServerStartTest, NonLoopbackNeedsTlsOrAllowInsecureRemote) {
-  testing::TempDir dir("start-remote");
+  test::TempDir dir("start-remote");
   MakePair(dir, "a");
   ServerConfig config = Config(dir);
   config.listen = "0.0.0.0:0";
@@ -101,10 +101,10 @@ TEST(ServerStartTest, NonLoopbackNeedsTlsOrAllowInsecureRemote) {
 }
 
 TEST(ServerStartTest, PortInUseIsReportedAsSuch) {
-  testing::TempDir dir("start-inuse");
-  auto first = testing::StartServer(dir);
+  test::TempDir dir("start-inuse");
+  auto first = test::StartServer(dir);
   ASSERT_NE(first, nullptr);
-  testing::TempDir other("start-inuse-b");
+  test::TempDir other("start-inuse-b");
   ServerConfig config = Config(other);
   config.listen = absl::StrCat("127.0.0.1:", first->port());
   const std::string error = StartError(config);

@@ -42,7 +42,7 @@ std::shared_ptr<grpc::Channel> ConnectedChannel(int port) {
 }
 
 // SIGTERM and wait; the exit code and how long the process took to exit.
-std::pair<int, milliseconds> StopTimed(testing::ServerProcess& server) {
+std::pair<int, milliseconds> StopTimed(test::ServerProcess& server) {
   const auto start = std::chrono::steady_clock::now();
   const int code = server.Stop(SIGTERM);
   return {code, std::chrono::duration_cast<milliseconds>(std::chrono::steady_clock::now() - start)};
@@ -63,14 +63,14 @@ class ShutdownTest : public ::testing::Test {
   ShutdownTest()
       : dir_("shutdown"),
         db_((dir_.path() / "uwb.db").string()),
-        port_(testing::FreeLoopbackPort()),
+        port_(test::FreeLoopbackPort()),
         server_({"--listen", absl::StrCat("127.0.0.1:", port_), "--db", db_, "--insecure-no-auth"},
                 dir_.path() / "server.log") {}
 
-  testing::TempDir dir_;
+  test::TempDir dir_;
   std::string db_;
   int port_;
-  testing::ServerProcess server_;
+  test::ServerProcess server_;
 };
 
 TEST_F(ShutdownTest, IdleChannelDoesNotHoldTheServer) {

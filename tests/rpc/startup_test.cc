@@ -16,12 +16,12 @@ namespace uwb {
 namespace {
 
 using std::chrono::seconds;
-using testing::LinesWith;
-using testing::ServerProcess;
+using test::LinesWith;
+using test::ServerProcess;
 
 constexpr char kStarted[] = "event=server.started";
 
-std::vector<std::string> Args(const testing::TempDir& dir, const std::string& db,
+std::vector<std::string> Args(const test::TempDir& dir, const std::string& db,
                               const std::string& listen, std::vector<std::string> more = {}) {
   std::vector<std::string> args = {"--listen", listen, "--db", (dir.path() / db).string()};
   args.insert(args.end(), more.begin(), more.end());
@@ -29,8 +29,8 @@ std::vector<std::string> Args(const testing::TempDir& dir, const std::string& db
 }
 
 TEST(StartupTest, SecondServerOnTheSamePortIsRefused) {
-  testing::TempDir dir("startup-port");
-  const std::string listen = absl::StrCat("127.0.0.1:", testing::FreeLoopbackPort());
+  test::TempDir dir("startup-port");
+  const std::string listen = absl::StrCat("127.0.0.1:", test::FreeLoopbackPort());
   ServerProcess first(Args(dir, "a.db", listen, {"--insecure-no-auth"}), dir.path() / "a.log");
   ASSERT_TRUE(first.WaitForLog(kStarted, seconds(20))) << first.Log();
 
@@ -47,7 +47,7 @@ TEST(StartupTest, SecondServerOnTheSamePortIsRefused) {
 }
 
 TEST(StartupTest, MalformedListenAddressIsAUsageErrorNamingTheFlag) {
-  testing::TempDir dir("startup-listen");
+  test::TempDir dir("startup-listen");
   // 70000 would wrap to 4464; an empty port would bind 443; no host, no port, unbracketed IPv6.
   for (const std::string listen :
        {"127.0.0.1:70000", "0.0.0.0:", ":50051", "127.0.0.1", "::1:50051", "[::1:50051"}) {
@@ -65,7 +65,7 @@ TEST(StartupTest, MalformedListenAddressIsAUsageErrorNamingTheFlag) {
 }
 
 TEST(StartupTest, PlaintextOnANonLoopbackAddressNeedsAllowInsecureRemote) {
-  testing::TempDir dir("startup-remote");
+  test::TempDir dir("startup-remote");
   for (const std::string listen : {"0.0.0.0:0", "[::]:0"}) {
     ServerProcess refused(Args(dir, "uwb.db", listen, {"--insecure-no-auth"}),
                           dir.path() / "refused.log");
@@ -96,7 +96,7 @@ TEST(StartupTest, PlaintextOnANonLoopbackAddressNeedsAllowInsecureRemote) {
   }
 }
 
-std::string WriteTokens(const testing::TempDir& dir, mode_t mode) {
+std::string WriteTokens(const test::TempDir& dir, mode_t mode) {
   const std::string path = (dir.path() / "tokens").string();
   std::ofstream(path) << "operator operator-token-0123456789 ops\n";
   chmod(path.c_str(), mode);
@@ -104,7 +104,7 @@ std::string WriteTokens(const testing::TempDir& dir, mode_t mode) {
 }
 
 TEST(StartupTest, TokenFileReadableByOthersIsWarnedAbout) {
-  testing::TempDir dir("startup-tokens");
+  test::TempDir dir("startup-tokens");
   const std::string listen = "127.0.0.1:0";
   for (const mode_t mode : {0644, 0640, 0600}) {
     const std::string tokens = WriteTokens(dir, mode);
@@ -123,8 +123,8 @@ TEST(StartupTest, TokenFileReadableByOthersIsWarnedAbout) {
 }
 
 TEST(StartupTest, FailedAuthenticationsAreLoggedWithoutTheToken) {
-  testing::TempDir dir("startup-authlog");
-  const int port = testing::FreeLoopbackPort();
+  test::TempDir dir("startup-authlog");
+  const int port = test::FreeLoopbackPort();
   ServerProcess server(Args(dir, "uwb.db", absl::StrCat("127.0.0.1:", port),
                             {"--auth-tokens", WriteTokens(dir, 0600)}),
                        dir.path() / "auth.log");

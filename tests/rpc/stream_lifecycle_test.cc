@@ -27,15 +27,15 @@ namespace {
 using std::chrono::milliseconds;
 using std::chrono::seconds;
 using Clock = std::chrono::steady_clock;
-using testing::BatchOf;
-using testing::JigSamples;
-using testing::kGatewayToken;
-using testing::kOperatorToken;
-using testing::kViewerToken;
-using testing::ProbeWatch;
-using testing::RawIngest;
-using testing::StartServer;
-using testing::TempDir;
+using test::BatchOf;
+using test::JigSamples;
+using test::kGatewayToken;
+using test::kOperatorToken;
+using test::kViewerToken;
+using test::ProbeWatch;
+using test::RawIngest;
+using test::StartServer;
+using test::TempDir;
 
 // Sends one batch (6 samples of gateway "gw-raw") on a new ingest stream: the stream holds a
 // slot once that is acked.
@@ -58,7 +58,7 @@ bool WatchAcceptedWithin(int port, Clock::duration within, grpc::Status* last) {
 
 TEST(StreamLifecycleTest, GatewayStreamsBeyondTheLimitAreRefusedUntilOneCloses) {
   TempDir dir("lifecycle-gateway-limit");
-  ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = test::WithTestTokens();
   config.stream_limits.max_gateway_streams = 1;
   auto server = StartServer(dir, config);
 
@@ -90,20 +90,20 @@ TEST(StreamLifecycleTest, GatewayStreamsBeyondTheLimitAreRefusedUntilOneCloses) 
 
 TEST(StreamLifecycleTest, ViewerWatchesBeyondTheLimitAreRefusedUntilOneCloses) {
   TempDir dir("lifecycle-viewer-limit");
-  ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = test::WithTestTokens();
   config.stream_limits.max_viewer_streams = 1;
   auto server = StartServer(dir, config);
 
-  auto stub = v1::Positioning::NewStub(testing::PlainChannel(server->port()));
+  auto stub = v1::Positioning::NewStub(test::PlainChannel(server->port()));
   grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + testing::kCallDeadline);
+  context.set_deadline(std::chrono::system_clock::now() + test::kCallDeadline);
   context.AddMetadata("authorization", absl::StrCat("Bearer ", kViewerToken));
   auto first = stub->WatchPositions(&context, v1::WatchPositionsRequest());
   // Time for the server to take it: a probe before that would get the slot instead.
   std::this_thread::sleep_for(milliseconds(500));
 
   // The first watch sends nothing back; probes find out when it holds the slot.
-  const grpc::Status refused = testing::ProbeWatchUntil(
+  const grpc::Status refused = test::ProbeWatchUntil(
       server->port(), kViewerToken, grpc::StatusCode::RESOURCE_EXHAUSTED, 20, milliseconds(100));
   EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
   EXPECT_NE(refused.error_message().find("--max-streams-viewer"), std::string::npos)
@@ -199,10 +199,10 @@ TEST(StreamLifecycleTest, ABatchWrittenAsTheServerClosesIdleIsResentWithoutAFail
 // The binary, for its log: it shows that the stream really was closed between the bursts.
 TEST(StreamLifecycleTest, AGatewayStreamIdleBetweenBurstsDeliversBothWithoutAnError) {
   TempDir dir("lifecycle-idle-bursts");
-  const std::string listen = absl::StrCat("127.0.0.1:", testing::FreeLoopbackPort());
-  testing::ServerProcess server({"--listen", listen, "--db", (dir.path() / "uwb.db").string(),
-                                 "--insecure-no-auth", "--stream-idle-timeout-s", "1"},
-                                dir.path() / "server.log");
+  const std::string listen = absl::StrCat("127.0.0.1:", test::FreeLoopbackPort());
+  test::ServerProcess server({"--listen", listen, "--db", (dir.path() / "uwb.db").string(),
+                              "--insecure-no-auth", "--stream-idle-timeout-s", "1"},
+                             dir.path() / "server.log");
   ASSERT_TRUE(server.WaitForLog("event=server.started", seconds(20))) << server.Log();
   client::Connection connection;
   connection.server = listen;
@@ -257,7 +257,7 @@ class WatchProcess {
 
 TEST(StreamLifecycleTest, KeepaliveFreesTheSlotOfAPeerThatStoppedAnswering) {
   TempDir dir("lifecycle-keepalive");
-  ServerConfig config = testing::WithTestTokens();
+  ServerConfig config = test::WithTestTokens();
   config.stream_limits.max_viewer_streams = 1;
   config.keepalive_time = seconds(1);
   config.keepalive_timeout = seconds(1);
@@ -315,7 +315,7 @@ bool ShutdownReturnsByItsDeadline(UwbServer& server) {
 
 TEST(StreamLifecycleTest, ShutdownEndsIdleStreamsPromptlyAndLosesNothing) {
   TempDir dir("lifecycle-shutdown");
-  const int port = testing::FreeLoopbackPort();
+  const int port = test::FreeLoopbackPort();
   auto server = StartOn(dir, port);
   ASSERT_NE(server, nullptr);
   client::Connection connection;
@@ -351,7 +351,7 @@ TEST(StreamLifecycleTest, ShutdownEndsIdleStreamsPromptlyAndLosesNothing) {
 
 TEST(StreamLifecycleTest, BatchesInFlightAtShutdownAreAckedOrResentExactlyOnce) {
   TempDir dir("lifecycle-shutdown-busy");
-  const int port = testing::FreeLoopbackPort();
+  const int port = test::FreeLoopbackPort();
   auto server = StartOn(dir, port);
   ASSERT_NE(server, nullptr);
   client::Connection connection;

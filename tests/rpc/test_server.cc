@@ -9,7 +9,7 @@
 #include "absl/strings/str_cat.h"
 #include "gtest/gtest.h"
 
-namespace uwb::testing {
+namespace uwb::test {
 
 TempDir::TempDir(const std::string& name) {
   std::random_device random;
@@ -65,4 +65,4 @@ int FreeLoopbackPort() {
   return ntohs(address.sin_port);
 }
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

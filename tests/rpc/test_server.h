@@ -9,7 +9,7 @@
 #include "client/connection.h"
 #include "server/uwb_server.h"
 
-namespace uwb::testing {
+namespace uwb::test {
 
 inline constexpr char kGatewayToken[] = "gateway-token-0123456789";
 inline constexpr char kOperatorToken[] = "operator-token-0123456789";
@@ -38,4 +38,4 @@ client::Connection ConnectionTo(const UwbServer& server, const std::string& toke
 // A TCP port that was free a moment ago (for servers that must restart on the same address).
 int FreeLoopbackPort();
 
-}  // namespace uwb::testing
+}  // namespace uwb::test

@@ -22,7 +22,7 @@ grpc::Status Health(const client::Connection& c) {
 }
 
 TEST(TlsTest, SelfSignedCertificateServesHealthAndIngest) {
-  testing::TempDir dir("tls");
+  test::TempDir dir("tls");
   const std::string cert = (dir.path() / "cert.pem").string();
   const std::string key = (dir.path() / "key.pem").string();
   const std::string command = absl::StrCat(
@@ -34,11 +34,11 @@ TEST(TlsTest, SelfSignedCertificateServesHealthAndIngest) {
   ServerConfig config;
   config.tls_cert_path = cert;
   config.tls_key_path = key;
-  config.auth = testing::TestAuthorizer();
-  auto server = testing::StartServer(dir, config);
+  config.auth = test::TestAuthorizer();
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
 
-  client::Connection tls = testing::ConnectionTo(*server, testing::kGatewayToken);
+  client::Connection tls = test::ConnectionTo(*server, test::kGatewayToken);
   tls.tls_ca_path = cert;
   const grpc::Status health = Health(tls);
   EXPECT_TRUE(health.ok()) << health.error_message();
@@ -55,12 +55,12 @@ TEST(TlsTest, SelfSignedCertificateServesHealthAndIngest) {
   EXPECT_EQ(stream.totals().accepted, 300);
 
   // A plaintext client cannot talk to the TLS port.
-  const client::Connection plain = testing::ConnectionTo(*server, testing::kGatewayToken);
+  const client::Connection plain = test::ConnectionTo(*server, test::kGatewayToken);
   EXPECT_EQ(Health(plain).error_code(), grpc::StatusCode::UNAVAILABLE);
 }
 
 TEST(TlsTest, HalfAConfigurationIsRefused) {
-  testing::TempDir dir("tls-half");
+  test::TempDir dir("tls-half");
   ServerConfig config;
   config.listen = "127.0.0.1:0";
   config.store.path = (dir.path() / "uwb.db").string();

@@ -16,12 +16,12 @@ namespace uwb {
 namespace {
 
 using std::chrono::seconds;
-using testing::BatchOf;
-using testing::GenericCall;
-using testing::JigSamples;
-using testing::RawIngest;
-using testing::StartServer;
-using testing::TempDir;
+using test::BatchOf;
+using test::GenericCall;
+using test::JigSamples;
+using test::RawIngest;
+using test::StartServer;
+using test::TempDir;
 
 constexpr char kIngestMethod[] = "/uwb.v1.Ingest/StreamSamples";
 constexpr char kGarbage[] = "\xff\xff\xff\xff garbage";
@@ -66,7 +66,7 @@ TEST(UntrustedInputTest, NonAsciiAndControlCharactersInIdsAreRejectedWithUtf8Rea
 
   // The client library parses the same acks and keeps the reasons.
   const client::IngestTotals totals =
-      testing::SendAll(absl::StrCat("127.0.0.1:", server->port()), "", samples, "gw-2");
+      test::SendAll(absl::StrCat("127.0.0.1:", server->port()), "", samples, "gw-2");
   EXPECT_EQ(totals.accepted, 3);
   EXPECT_EQ(totals.reconnects, 0);
   ASSERT_EQ(totals.rejections.size(), 3u);
@@ -97,10 +97,10 @@ TEST(UntrustedInputTest, AGatewayIdWithAMultiByteCharacterEndsTheStreamWithAUtf8
 // Only the binary shows its log: a gateway id with '\r' and ESC is escaped in every line.
 TEST(UntrustedInputTest, ControlCharactersFromAGatewayNeverReachTheLogRaw) {
   TempDir dir("untrusted-log");
-  const int port = testing::FreeLoopbackPort();
-  testing::ServerProcess server({"--listen", absl::StrCat("127.0.0.1:", port), "--db",
-                                 (dir.path() / "uwb.db").string(), "--insecure-no-auth"},
-                                dir.path() / "server.log");
+  const int port = test::FreeLoopbackPort();
+  test::ServerProcess server({"--listen", absl::StrCat("127.0.0.1:", port), "--db",
+                              (dir.path() / "uwb.db").string(), "--insecure-no-auth"},
+                             dir.path() / "server.log");
   ASSERT_TRUE(server.WaitForLog("event=server.started", seconds(20))) << server.Log();
   {
     RawIngest stream(port, "");
@@ -118,13 +118,13 @@ TEST(UntrustedInputTest, ControlCharactersFromAGatewayNeverReachTheLogRaw) {
   ASSERT_TRUE(server.WaitForLog("event=ingest.stream_end gateway=gw-1", seconds(20)))
       << server.Log();
   const std::string log = server.Log();
-  const std::vector<std::string> ended = testing::LinesWith(log, {"event=ingest.stream_end"});
+  const std::vector<std::string> ended = test::LinesWith(log, {"event=ingest.stream_end"});
   ASSERT_EQ(ended.size(), 2u) << log;
   EXPECT_NE(ended[0].find("\\r"), std::string::npos) << "the id is shown, escaped: " << ended[0];
   EXPECT_FALSE(HasRawControl(log)) << log;
   EXPECT_TRUE(IsValidUtf8(log));
   // No line was forged: the id's text stays inside the server's own line.
-  const std::vector<std::string> forged = testing::LinesWith(log, {"event=forged"});
+  const std::vector<std::string> forged = test::LinesWith(log, {"event=forged"});
   EXPECT_EQ(forged.size(), 1u) << log;
   for (const std::string& line : forged) EXPECT_EQ(line.rfind("ts=", 0), 0u) << line;
 }
@@ -180,14 +180,14 @@ TEST(UntrustedInputTest, AValidBatchThenGarbageIsAckedThenInvalidArgument) {
 
 TEST(UntrustedInputTest, GarbageToAUnaryMethodIsInvalidArgumentWithAMessage) {
   TempDir dir("untrusted-unary");
-  auto with_tokens = StartServer(dir, testing::WithTestTokens());
+  auto with_tokens = StartServer(dir, test::WithTestTokens());
   TempDir open_dir("untrusted-unary-open");
   auto open = StartServer(open_dir);  // AllowAll
   for (const auto& [port, token] :
-       {std::pair{with_tokens->port(), testing::kOperatorToken}, std::pair{open->port(), ""}}) {
+       {std::pair{with_tokens->port(), test::kOperatorToken}, std::pair{open->port(), ""}}) {
     std::string response;
     const grpc::Status status =
-        testing::GenericUnary(port, "/uwb.v1.Fleet/ListDevices", token, kGarbage, &response);
+        test::GenericUnary(port, "/uwb.v1.Fleet/ListDevices", token, kGarbage, &response);
     EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT)
         << status.error_code() << " " << status.error_message();
     EXPECT_NE(status.error_message().find("/uwb.v1.Fleet/ListDevices"), std::string::npos)
@@ -197,8 +197,8 @@ TEST(UntrustedInputTest, GarbageToAUnaryMethodIsInvalidArgumentWithAMessage) {
   }
   // A well-formed request still works on the same server: the rewrite is for bad bytes only.
   std::string response;
-  const grpc::Status fine = testing::GenericUnary(open->port(), "/uwb.v1.Fleet/ListDevices", "",
-                                                  std::string(), &response);
+  const grpc::Status fine =
+      test::GenericUnary(open->port(), "/uwb.v1.Fleet/ListDevices", "", std::string(), &response);
   EXPECT_TRUE(fine.ok()) << fine.error_message();
 }
 

@@ -67,7 +67,7 @@ void RegisterRoom(const client::Connection& op) {
     const grpc::Status s = fleet->CreateDevice(&context, request, &created);
     EXPECT_TRUE(s.ok()) << s.error_message();
   };
-  for (const zones::testing::SiteAnchor& a : zones::testing::RoomAnchors()) {
+  for (const zones::test::SiteAnchor& a : zones::test::RoomAnchors()) {
     v1::Device d;
     d.set_id(a.id);
     d.set_role(v1::DEVICE_ROLE_ANCHOR);
@@ -91,16 +91,16 @@ void Ingest(const client::Connection& c, const std::vector<RangingSample>& sampl
 }
 
 TEST(ZoneServiceTest, TagWalkingInAndOutGivesEnterThenExitOnTheWatchAndInTheStore) {
-  testing::TempDir dir("zones");
-  ServerConfig config = testing::WithTestTokens();
+  test::TempDir dir("zones");
+  ServerConfig config = test::WithTestTokens();
   config.zones.hysteresis.margin_m = 0.3;
   config.zones.hysteresis.min_dwell_ns = 1'000'000'000;
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
-  const client::Connection op = testing::ConnectionTo(*server, testing::kOperatorToken);
+  const client::Connection op = test::ConnectionTo(*server, test::kOperatorToken);
   RegisterRoom(op);
-  const client::Connection gateway = testing::ConnectionTo(*server, testing::kGatewayToken);
-  const client::Connection viewer = testing::ConnectionTo(*server, testing::kViewerToken);
+  const client::Connection gateway = test::ConnectionTo(*server, test::kGatewayToken);
+  const client::Connection viewer = test::ConnectionTo(*server, test::kViewerToken);
 
   v1::Zone created;
   ASSERT_TRUE(Create(op, Square("dock", 8, 3, 4), &created).ok());  // x 8..12, y 3..7
@@ -118,7 +118,7 @@ TEST(ZoneServiceTest, TagWalkingInAndOutGivesEnterThenExitOnTheWatchAndInTheStor
   std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the watch is registered
 
   uint64_t n = 0;
-  Ingest(gateway, zones::testing::Walk("T0", 2, 18, 5, kStart, &n));  // 16 s of walking
+  Ingest(gateway, zones::test::Walk("T0", 2, 18, 5, kStart, &n));  // 16 s of walking
   std::vector<v1::ZoneEvent> watched(2);
   ASSERT_TRUE(watcher->Read(&watched[0]));
   ASSERT_TRUE(watcher->Read(&watched[1]));
@@ -192,13 +192,13 @@ TEST(ZoneServiceTest, TagWalkingInAndOutGivesEnterThenExitOnTheWatchAndInTheStor
 }
 
 TEST(ZoneServiceTest, ManagementNeedsAnOperatorAndReadsAViewer) {
-  testing::TempDir dir("zones-roles");
-  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  test::TempDir dir("zones-roles");
+  auto server = test::StartServer(dir, test::WithTestTokens());
   ASSERT_NE(server, nullptr);
-  const client::Connection op = testing::ConnectionTo(*server, testing::kOperatorToken);
-  const client::Connection viewer = testing::ConnectionTo(*server, testing::kViewerToken);
-  const client::Connection gateway = testing::ConnectionTo(*server, testing::kGatewayToken);
-  const client::Connection anonymous = testing::ConnectionTo(*server, "");
+  const client::Connection op = test::ConnectionTo(*server, test::kOperatorToken);
+  const client::Connection viewer = test::ConnectionTo(*server, test::kViewerToken);
+  const client::Connection gateway = test::ConnectionTo(*server, test::kGatewayToken);
+  const client::Connection anonymous = test::ConnectionTo(*server, "");
 
   EXPECT_EQ(Create(viewer, Square("z", 0, 0, 1)).error_code(), grpc::StatusCode::PERMISSION_DENIED);
   EXPECT_EQ(Create(gateway, Square("z", 0, 0, 1)).error_code(),
@@ -244,10 +244,10 @@ TEST(ZoneServiceTest, ManagementNeedsAnOperatorAndReadsAViewer) {
 }
 
 TEST(ZoneServiceTest, BadZonesAndQueriesAreRefusedNamingTheField) {
-  testing::TempDir dir("zones-bad");
-  auto server = testing::StartServer(dir, testing::WithTestTokens());
+  test::TempDir dir("zones-bad");
+  auto server = test::StartServer(dir, test::WithTestTokens());
   ASSERT_NE(server, nullptr);
-  const client::Connection op = testing::ConnectionTo(*server, testing::kOperatorToken);
+  const client::Connection op = test::ConnectionTo(*server, test::kOperatorToken);
 
   auto refused = [&](const v1::Zone& zone, const std::string& part) {
     const grpc::Status s = Create(op, zone);
@@ -301,12 +301,12 @@ TEST(ZoneServiceTest, BadZonesAndQueriesAreRefusedNamingTheField) {
 }
 
 TEST(ZoneServiceTest, ZoneWatchesCountAgainstTheRolesStreamLimit) {
-  testing::TempDir dir("zones-limit");
-  ServerConfig config = testing::WithTestTokens();
+  test::TempDir dir("zones-limit");
+  ServerConfig config = test::WithTestTokens();
   config.stream_limits.max_viewer_streams = 1;
-  auto server = testing::StartServer(dir, config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
-  const client::Connection viewer = testing::ConnectionTo(*server, testing::kViewerToken);
+  const client::Connection viewer = test::ConnectionTo(*server, test::kViewerToken);
   grpc::ClientContext first_context;
   client::AttachToken(viewer, first_context);
   auto stub = Fleet(viewer);

@@ -14,11 +14,11 @@
 namespace uwb::storage {
 namespace {
 
+using test::MakeSamples;
+using test::OpenAt;
+using test::RawDb;
+using test::TempDir;
 using ::testing::HasSubstr;
-using testing::MakeSamples;
-using testing::OpenAt;
-using testing::RawDb;
-using testing::TempDir;
 
 int64_t CountOf(const std::string& path, const std::string& table) {
   RawDb raw(path, SQLITE_OPEN_READONLY);
@@ -77,11 +77,11 @@ TEST(StorageBackupTest, NeverOverwritesAnExistingFile) {
   TempDir dir;
   auto store = OpenAt(dir.File("uwb.db"));
   ASSERT_TRUE(store.ok());
-  testing::WriteBytes(dir.File("taken.db"), "precious");
+  test::WriteBytes(dir.File("taken.db"), "precious");
   auto info = (*store)->Backup(dir.File("taken.db"));
   EXPECT_EQ(info.status().code(), absl::StatusCode::kAlreadyExists) << info.status();
   EXPECT_THAT(info.status().message(), HasSubstr(dir.File("taken.db")));
-  EXPECT_EQ(testing::ReadBytes(dir.File("taken.db")), "precious");
+  EXPECT_EQ(test::ReadBytes(dir.File("taken.db")), "precious");
   EXPECT_EQ((*store)->Backup(dir.File("uwb.db")).status().code(), absl::StatusCode::kAlreadyExists);
 }
 

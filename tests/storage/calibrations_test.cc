@@ -14,8 +14,8 @@
 namespace uwb::storage {
 namespace {
 
+using test::TempDir;
 using ::testing::HasSubstr;
-using testing::TempDir;
 
 class StorageCalibrationsTest : public ::testing::Test {
  protected:

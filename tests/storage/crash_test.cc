@@ -18,9 +18,9 @@
 namespace uwb::storage {
 namespace {
 
-using testing::MakeSamples;
-using testing::RawDb;
-using testing::TempDir;
+using test::MakeSamples;
+using test::RawDb;
+using test::TempDir;
 
 constexpr int kBatchSamples = 100;
 

@@ -14,10 +14,10 @@
 namespace uwb::storage {
 namespace {
 
+using test::MakeSamples;
+using test::OpenAt;
+using test::TempDir;
 using ::testing::HasSubstr;
-using testing::MakeSamples;
-using testing::OpenAt;
-using testing::TempDir;
 
 unsigned ModeOf(const std::string& path) {
   struct stat st;
@@ -109,14 +109,14 @@ TEST(StorageDbFileTest, ReadOnlyFileIsRefusedNamingThePathAndTheReason) {
     ASSERT_EQ(chown((path + ".lock").c_str(), 65534, 65534), 0);
   }
   ASSERT_EQ(chmod(path.c_str(), 0444), 0);
-  const std::string before = testing::ReadBytes(path);
+  const std::string before = test::ReadBytes(path);
   const absl::Status status = OpenUnprivileged(path);
   if (status.code() == absl::StatusCode::kUnimplemented) GTEST_SKIP() << status;
   EXPECT_EQ(status.code(), absl::StatusCode::kFailedPrecondition) << status;
   EXPECT_THAT(status.message(), HasSubstr(path));
   EXPECT_THAT(status.message(), HasSubstr("not writable"));
   EXPECT_THAT(status.message(), HasSubstr("Permission denied"));
-  EXPECT_EQ(testing::ReadBytes(path), before);
+  EXPECT_EQ(test::ReadBytes(path), before);
 }
 
 TEST(StorageDbFileTest, ReadOnlyFolderIsRefusedNamingTheFolder) {

@@ -14,9 +14,9 @@
 namespace uwb::storage {
 namespace {
 
+using test::MakeSamples;
+using test::TempDir;
 using ::testing::HasSubstr;
-using testing::MakeSamples;
-using testing::TempDir;
 
 class StorageFleetTest : public ::testing::Test {
  protected:

@@ -11,7 +11,7 @@
 namespace uwb::storage {
 namespace {
 
-using testing::TempDir;
+using test::TempDir;
 
 PositionFix Fix(const std::string& tag, int64_t t, double x) {
   return {

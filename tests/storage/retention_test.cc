@@ -12,8 +12,8 @@
 namespace uwb::storage {
 namespace {
 
-using testing::MakeSamples;
-using testing::TempDir;
+using test::MakeSamples;
+using test::TempDir;
 
 constexpr int64_t kSecond = 1'000'000'000;
 constexpr int64_t kStart = 1'000'000'000'000;  // MakeSamples' first time; 10 ms apart

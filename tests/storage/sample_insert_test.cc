@@ -26,7 +26,7 @@ std::unique_ptr<Connection> OpenMigrated(const std::string& path) {
 }
 
 TEST(KeyInternerTest, CachesAtMostItsCapacityAndEvictedIdsKeepTheirKeys) {
-  testing::TempDir dir;
+  test::TempDir dir;
   auto db = OpenMigrated(dir.File("keys.db"));
   KeyInterner keys(*db, /*capacity=*/8);
   std::map<std::string, int32_t> first;
@@ -57,7 +57,7 @@ TEST(KeyInternerTest, CachesAtMostItsCapacityAndEvictedIdsKeepTheirKeys) {
 // Which ids are still cached is observable by deleting their rows behind the cache's back: a
 // cached id returns its old key, a forgotten one is created again under a new key.
 TEST(KeyInternerTest, IdsInSteadyUseSurviveAFloodOfNewIds) {
-  testing::TempDir dir;
+  test::TempDir dir;
   auto db = OpenMigrated(dir.File("keys.db"));
   KeyInterner keys(*db, /*capacity=*/16);
   const int32_t hot = *keys.Device("A0");
@@ -71,7 +71,7 @@ TEST(KeyInternerTest, IdsInSteadyUseSurviveAFloodOfNewIds) {
 }
 
 TEST(KeyInternerTest, StoreWithATinyCacheStoresEverySampleUnderItsIds) {
-  testing::TempDir dir;
+  test::TempDir dir;
   StoreOptions options;
   options.path = dir.File("uwb.db");
   options.key_cache_ids = 4;
@@ -83,8 +83,8 @@ TEST(KeyInternerTest, StoreWithATinyCacheStoresEverySampleUnderItsIds) {
     batch.gateway = absl::StrCat("gw-", round);
     for (int k = 0; k < 50; ++k) {
       const uint64_t n = static_cast<uint64_t>(round * 50 + k);
-      batch.samples.push_back(testing::MakeSample(absl::StrCat("T", k), absl::StrCat("A", k % 3),
-                                                  1000 + static_cast<int64_t>(n), n, "", n));
+      batch.samples.push_back(test::MakeSample(absl::StrCat("T", k), absl::StrCat("A", k % 3),
+                                               1000 + static_cast<int64_t>(n), n, "", n));
     }
     sent.insert(sent.end(), batch.samples.begin(), batch.samples.end());
     absl::StatusOr<IngestResult> written = (*store)->Write(std::move(batch));

@@ -15,8 +15,8 @@
 namespace uwb::storage {
 namespace {
 
-using testing::MakeSamples;
-using testing::TempDir;
+using test::MakeSamples;
+using test::TempDir;
 
 class StorageSamplesTest : public ::testing::Test {
  protected:

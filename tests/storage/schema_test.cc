@@ -11,14 +11,14 @@
 namespace uwb::storage {
 namespace {
 
+using test::MakeSamples;
+using test::OpenAt;
+using test::RawDb;
+using test::ReadBytes;
+using test::TempDir;
+using test::WriteBytes;
 using ::testing::AnyOf;
 using ::testing::HasSubstr;
-using testing::MakeSamples;
-using testing::OpenAt;
-using testing::RawDb;
-using testing::ReadBytes;
-using testing::TempDir;
-using testing::WriteBytes;
 
 // Opens must fail with `code` and leave the file exactly as it was.
 void ExpectRefusedUnchanged(const std::string& path, absl::StatusCode code,
@@ -106,8 +106,8 @@ TEST(StorageSchemaTest, UpgradeToVersion4KeepsEveryOldRowDeduplicating) {
   BuildVersion1File(path, old);
   if (HasFatalFailure()) return;
   // Two seq-less exchanges as older servers stored them.
-  const RangingSample hashed = testing::MakeSample("A0", "T0", 5, std::nullopt, "gw-1", 501);
-  const RangingSample null_seq = testing::MakeSample("A1", "T0", 6, std::nullopt, "gw-1", 502);
+  const RangingSample hashed = test::MakeSample("A0", "T0", 5, std::nullopt, "gw-1", 501);
+  const RangingSample null_seq = test::MakeSample("A1", "T0", 6, std::nullopt, "gw-1", 502);
   {
     RawDb raw(path);
     for (const auto& [sample, seq] : {std::pair{&hashed, std::string("4611686018427400000")},
@@ -135,7 +135,7 @@ TEST(StorageSchemaTest, UpgradeToVersion4KeepsEveryOldRowDeduplicating) {
   again.push_back(hashed);
   again.push_back(null_seq);
   EXPECT_EQ(*(*store)->Write({"gw-1", again}), (IngestResult{0, 12, 0}));
-  EXPECT_EQ(*(*store)->Write({"gw-1", {testing::MakeSample("A0", "A1", 7, 3, "", 999)}}),
+  EXPECT_EQ(*(*store)->Write({"gw-1", {test::MakeSample("A0", "A1", 7, 3, "", 999)}}),
             (IngestResult{1, 0, 1}));
 }
 

@@ -15,11 +15,11 @@
 namespace uwb::storage {
 namespace {
 
+using test::MakeSample;
+using test::MakeSamples;
+using test::RawDb;
+using test::TempDir;
 using ::testing::HasSubstr;
-using testing::MakeSample;
-using testing::MakeSamples;
-using testing::RawDb;
-using testing::TempDir;
 
 StoreOptions Options(const TempDir& dir) {
   StoreOptions options;

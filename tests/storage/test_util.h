@@ -18,7 +18,7 @@
 #include "server/core/ranging_sample.h"
 #include "storage/store.h"
 
-namespace uwb::storage::testing {
+namespace uwb::storage::test {
 
 // A store on the file `path` with the default options.
 inline absl::StatusOr<std::unique_ptr<Store>> OpenAt(const std::string& path) {
@@ -134,4 +134,4 @@ class RawDb {
   sqlite3* db_ = nullptr;
 };
 
-}  // namespace uwb::storage::testing
+}  // namespace uwb::storage::test

@@ -11,8 +11,8 @@
 namespace uwb::storage {
 namespace {
 
+using test::TempDir;
 using ::testing::HasSubstr;
-using testing::TempDir;
 using zones::EventKind;
 using zones::Zone;
 using zones::ZoneEvent;

@@ -167,7 +167,7 @@ TEST_F(LogTest, QuotesWhatWouldBreakAField) {
     const std::string line = OneLine(CaptureStderr([&] {
       Log(LogLevel::kError, "test.value", {{"v", c.value}});
     }));
-    EXPECT_THAT(line, testing::EndsWith(" v=" + c.shown)) << line;
+    EXPECT_THAT(line, ::testing::EndsWith(" v=" + c.shown)) << line;
     auto fields = ParseLogfmt(line);
     ASSERT_TRUE(fields.has_value()) << line;
     EXPECT_EQ(fields->at("v"), Printable(c.value)) << line;

@@ -15,7 +15,7 @@
 #include "server/core/ranging_sample.h"
 #include "storage/store.h"
 
-namespace uwb::zones::testing {
+namespace uwb::zones::test {
 
 struct SiteAnchor {
   std::string id;
@@ -93,4 +93,4 @@ inline std::vector<RangingSample> Walk(const std::string& tag, double x0, double
   return samples;
 }
 
-}  // namespace uwb::zones::testing
+}  // namespace uwb::zones::test

@@ -21,7 +21,7 @@ Zone Square(const std::string& id, double x0, double y0, double size) {
 }
 
 struct Site {
-  storage::testing::TempDir dir;
+  storage::test::TempDir dir;
   std::unique_ptr<storage::Store> store;
   std::unique_ptr<live::PositionTracker> tracker;
   uint64_t n = 0;
@@ -34,7 +34,7 @@ struct Site {
     auto opened = storage::Store::Open(options);
     EXPECT_TRUE(opened.ok()) << opened.status();
     store = std::move(*opened);
-    EXPECT_TRUE(testing::RegisterRoom(*store, {"T0"}).ok());
+    EXPECT_TRUE(test::RegisterRoom(*store, {"T0"}).ok());
     tracker = std::make_unique<live::PositionTracker>(*store);
   }
   void Close() {
@@ -86,7 +86,7 @@ TEST(ZoneMonitorTest, WalkThroughGivesEnterThenExitToWatchersListenersAndTheStor
   uint64_t cursor = UINT64_MAX;
   (void)(*monitor)->WaitForEvents(&cursor, std::chrono::milliseconds(0));
 
-  site.tracker->Offer(testing::Walk("T0", 2, 18, 5, kStart, &site.n));  // 161 fixes
+  site.tracker->Offer(test::Walk("T0", 2, 18, 5, kStart, &site.n));  // 161 fixes
   const std::vector<ZoneEvent> events = Collect(**monitor, &cursor, 2);
   ASSERT_EQ(events.size(), 2u);
   // Enter: inside by 0.3 m from x = 8.3 (epoch 63), confirmed 1 s later; exit: outside by more
@@ -137,7 +137,7 @@ TEST(ZoneMonitorTest, FixListenersGetEveryFixWithTheZonesItsTagIsInsideAfterIt) 
   });
   uint64_t cursor = UINT64_MAX;
   (void)(*monitor)->WaitForEvents(&cursor, std::chrono::milliseconds(0));
-  site.tracker->Offer(testing::Walk("T0", 2, 18, 5, kStart, &site.n));  // 161 fixes
+  site.tracker->Offer(test::Walk("T0", 2, 18, 5, kStart, &site.n));  // 161 fixes
   const std::vector<ZoneEvent> events = Collect(**monitor, &cursor, 2);
   ASSERT_EQ(events.size(), 2u);
   Settle(site, **monitor, 161);
@@ -155,7 +155,7 @@ TEST(ZoneMonitorTest, FixListenersGetEveryFixWithTheZonesItsTagIsInsideAfterIt) 
   }
   // Removed, it is never called again.
   (*monitor)->RemoveFixListener(id);
-  site.tracker->Offer(testing::Walk("T0", 18, 2, 5, kStart + 20'000'000'000, &site.n));
+  site.tracker->Offer(test::Walk("T0", 18, 2, 5, kStart + 20'000'000'000, &site.n));
   Settle(site, **monitor, 322);
   std::lock_guard lock(mu);
   EXPECT_EQ(got.size(), 161u);
@@ -167,14 +167,14 @@ TEST(ZoneMonitorTest, ReloadPicksUpCreatedAndDeletedZones) {
   ASSERT_TRUE(monitor.ok()) << monitor.status();
   uint64_t cursor = UINT64_MAX;
   (void)(*monitor)->WaitForEvents(&cursor, std::chrono::milliseconds(0));
-  site.tracker->Offer(testing::Walk("T0", 2, 10, 5, kStart, &site.n));  // no zone yet
+  site.tracker->Offer(test::Walk("T0", 2, 10, 5, kStart, &site.n));  // no zone yet
   Settle(site, **monitor, 81);
   EXPECT_EQ((*monitor)->stats().events, 0);
 
   ASSERT_TRUE(site.store->zones().CreateZone(Square("dock", 8, 3, 4)).ok());
   ASSERT_TRUE((*monitor)->Reload().ok());
-  site.tracker->Offer(testing::Walk("T0", 10, 10, 5, kStart + 100 * kStep, &site.n));
-  site.tracker->Offer(testing::Walk("T0", 10, 11, 5, kStart + 101 * kStep, &site.n));
+  site.tracker->Offer(test::Walk("T0", 10, 10, 5, kStart + 100 * kStep, &site.n));
+  site.tracker->Offer(test::Walk("T0", 10, 11, 5, kStart + 101 * kStep, &site.n));
   const std::vector<ZoneEvent> entered = Collect(**monitor, &cursor, 1);
   ASSERT_EQ(entered.size(), 1u);
   EXPECT_EQ(entered[0].kind, EventKind::kEnter);
@@ -182,7 +182,7 @@ TEST(ZoneMonitorTest, ReloadPicksUpCreatedAndDeletedZones) {
 
   ASSERT_TRUE(site.store->zones().DeleteZone("dock").ok());
   ASSERT_TRUE((*monitor)->Reload().ok());
-  site.tracker->Offer(testing::Walk("T0", 11, 18, 5, kStart + 200 * kStep, &site.n));
+  site.tracker->Offer(test::Walk("T0", 11, 18, 5, kStart + 200 * kStep, &site.n));
   Settle(site, **monitor, 81 + 1 + 11 + 71);
   EXPECT_TRUE((*monitor)->WaitForEvents(&cursor, std::chrono::milliseconds(0)).empty())
       << "a deleted zone is left silently";
@@ -197,7 +197,7 @@ TEST(ZoneMonitorTest, ARestartResumesTheStoredOccupancy) {
     auto monitor = ZoneMonitor::Start(*site.store, *site.tracker, Options());
     ASSERT_TRUE(monitor.ok()) << monitor.status();
     uint64_t cursor = 0;
-    site.tracker->Offer(testing::Walk("T0", 2, 10, 5, kStart, &site.n));  // stops inside
+    site.tracker->Offer(test::Walk("T0", 2, 10, 5, kStart, &site.n));  // stops inside
     ASSERT_EQ(Collect(**monitor, &cursor, 1).size(), 1u);
     Settle(site, **monitor, 81);
   }
@@ -207,7 +207,7 @@ TEST(ZoneMonitorTest, ARestartResumesTheStoredOccupancy) {
   ASSERT_TRUE(monitor.ok()) << monitor.status();
   EXPECT_EQ((*monitor)->stats().states, 1) << "T0 is in the dock";
   uint64_t cursor = 0;
-  site.tracker->Offer(testing::Walk("T0", 10, 18, 5, kStart + 100 * kStep, &site.n));
+  site.tracker->Offer(test::Walk("T0", 10, 18, 5, kStart + 100 * kStep, &site.n));
   const std::vector<ZoneEvent> events = Collect(**monitor, &cursor, 1);
   ASSERT_EQ(events.size(), 1u);
   EXPECT_EQ(events[0].kind, EventKind::kExit) << "no second enter after the restart";
@@ -223,7 +223,7 @@ TEST(ZoneMonitorTest, AWatcherFallingBehindTheHistorySkipsAndIsTold) {
   options.published_history = 2;
   auto monitor = ZoneMonitor::Start(*site.store, *site.tracker, options);
   ASSERT_TRUE(monitor.ok()) << monitor.status();
-  site.tracker->Offer(testing::Walk("T0", 2, 18, 5, kStart, &site.n));
+  site.tracker->Offer(test::Walk("T0", 2, 18, 5, kStart, &site.n));
   Settle(site, **monitor, 161);
   ASSERT_EQ((*monitor)->stats().events, 4);
   uint64_t cursor = 0;
@@ -245,11 +245,11 @@ TEST(ZoneMonitorTest, EventsTheStoreRefusesArePublishedAndCounted) {
   ASSERT_TRUE(monitor.ok()) << monitor.status();
   {
     // Behind the store's back, so that every append of events fails.
-    storage::testing::RawDb raw(site.dir.File("uwb.db"));
+    storage::test::RawDb raw(site.dir.File("uwb.db"));
     raw.Exec("DROP TABLE zone_events");
   }
   uint64_t cursor = 0;
-  site.tracker->Offer(testing::Walk("T0", 2, 18, 5, kStart, &site.n));
+  site.tracker->Offer(test::Walk("T0", 2, 18, 5, kStart, &site.n));
   const std::vector<ZoneEvent> events = Collect(**monitor, &cursor, 2);
   ASSERT_EQ(events.size(), 2u);
   EXPECT_EQ(events[0].kind, EventKind::kEnter);

@@ -46,8 +46,10 @@ absl::StatusOr<calibration::CalibrationJob> ReadJob(Connection& db, int64_t job_
   job.created_ns = stmt->Int(6);
   job.started_ns = stmt->OptionalInt(7);
   job.finished_ns = stmt->OptionalInt(8);
-  job.verdict = stmt->Text(9);
-  job.verdict_reasons = SplitReasons(stmt->Text(10));
+  if (const std::string verdict = stmt->Text(9); !verdict.empty()) {
+    UWB_ASSIGN_OR_RETURN(job.verdict.level, calibration::ParseVerdictLevel(verdict));
+  }
+  job.verdict.reasons = SplitReasons(stmt->Text(10));
   stmt->Reset();
   return job;
 }
@@ -339,12 +341,7 @@ absl::StatusOr<calibration::CalibrationResult> CalibrationStore::GetResult(int64
         }
         calibration::CalibrationResult result;
         result.method = job.method;
-        if (job.verdict.empty()) {
-          result.verdict.level = calibration::VerdictLevel::kNotAssessed;
-        } else {
-          UWB_ASSIGN_OR_RETURN(result.verdict.level, calibration::ParseVerdictLevel(job.verdict));
-        }
-        result.verdict.reasons = job.verdict_reasons;
+        result.verdict = job.verdict;
         UWB_ASSIGN_OR_RETURN(
             Statement * counts,
             db.Prepare("SELECT samples_used, invalid_samples, unreferenced_samples, iterations, "

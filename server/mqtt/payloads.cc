@@ -76,7 +76,9 @@ v1::MqttActiveCalibration CalibrationMessage(
   m.set_activated_unix_ns(active->activated_ns);
   if (job != nullptr) {
     m.set_method(calibration::MethodName(job->method));
-    m.set_verdict(job->verdict);
+    if (job->verdict.level != calibration::VerdictLevel::kNotAssessed) {
+      m.set_verdict(calibration::VerdictName(job->verdict.level));
+    }
   }
   m.set_devices(devices);
   return m;

@@ -134,12 +134,12 @@ grpc::Status CalibrationService::ActivateCalibration(grpc::ServerContext* contex
   if (!who.ok()) return wire::ToGrpcStatus(who.status());
   absl::StatusOr<calibration::CalibrationJob> job = store_.calibrations().GetJob(request->job_id());
   if (!job.ok()) return wire::ToGrpcStatus(job.status());
-  if (job->verdict == "bad") {
+  if (job->verdict.level == calibration::VerdictLevel::kBad) {
     if (!request->force()) {
       return grpc::Status(
           grpc::StatusCode::FAILED_PRECONDITION,
           absl::StrCat("calibration job ", job->id,
-                       " has verdict bad: ", absl::StrJoin(job->verdict_reasons, "; "),
+                       " has verdict bad: ", absl::StrJoin(job->verdict.reasons, "; "),
                        ". Check the reference and the data, or activate anyway with force "
                        "(uwbctl calibration activate ",
                        job->id, " --force)"));
@@ -147,7 +147,7 @@ grpc::Status CalibrationService::ActivateCalibration(grpc::ServerContext* contex
     Log(LogLevel::kWarning, "calibration.activated_bad",
         {{"job", job->id},
          {"by", who->name},
-         {"reasons", absl::StrJoin(job->verdict_reasons, "; ")}});
+         {"reasons", absl::StrJoin(job->verdict.reasons, "; ")}});
   }
   if (auto s = store_.calibrations().SetActive(request->job_id()); !s.ok())
     return wire::ToGrpcStatus(s);

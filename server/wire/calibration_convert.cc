@@ -91,10 +91,20 @@ void JobToProto(const calibration::CalibrationJob& job, v1::CalibrationJob* out)
   out->set_created_ns(job.created_ns);
   out->set_started_ns(job.started_ns.value_or(0));
   out->set_finished_ns(job.finished_ns.value_or(0));
-  if (job.verdict == "good") out->set_verdict(v1::CALIBRATION_VERDICT_GOOD);
-  if (job.verdict == "suspect") out->set_verdict(v1::CALIBRATION_VERDICT_SUSPECT);
-  if (job.verdict == "bad") out->set_verdict(v1::CALIBRATION_VERDICT_BAD);
-  for (const std::string& r : job.verdict_reasons) out->add_verdict_reasons(r);
+  switch (job.verdict.level) {
+    case calibration::VerdictLevel::kGood:
+      out->set_verdict(v1::CALIBRATION_VERDICT_GOOD);
+      break;
+    case calibration::VerdictLevel::kSuspect:
+      out->set_verdict(v1::CALIBRATION_VERDICT_SUSPECT);
+      break;
+    case calibration::VerdictLevel::kBad:
+      out->set_verdict(v1::CALIBRATION_VERDICT_BAD);
+      break;
+    case calibration::VerdictLevel::kNotAssessed:
+      break;  // UNSPECIFIED
+  }
+  for (const std::string& r : job.verdict.reasons) out->add_verdict_reasons(r);
 }
 
 void ReportToProto(const calibration::CalibrationResult& result, v1::CalibrationReport* out) {

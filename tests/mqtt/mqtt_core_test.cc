@@ -197,7 +197,7 @@ TEST(PayloadTest, NoCalibrationIsJobZero) {
   EXPECT_NE(none->find("\"job_id\":\"0\""), std::string::npos) << *none;
   calibration::CalibrationJob job;
   job.method = calibration::Method::kBest;
-  job.verdict = "good";
+  job.verdict = {calibration::VerdictLevel::kGood, {}};
   const auto active = proto_json::Print(
       CalibrationMessage("s", storage::ActiveCalibration{7, 1767225600000000000}, &job, 20));
   ASSERT_TRUE(active.ok());

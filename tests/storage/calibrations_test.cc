@@ -78,7 +78,7 @@ TEST_F(StorageCalibrationsTest, JobLifecycleToActive) {
   auto result = calibrations().GetResult(job->id);
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(*result, SampleResult(Method::kPaper));
-  EXPECT_EQ(done->verdict, "suspect");
+  EXPECT_EQ(done->verdict, SampleResult(Method::kPaper).verdict);
 
   EXPECT_FALSE(calibrations().GetActive()->has_value());
   ASSERT_TRUE(calibrations().SetActive(job->id).ok());

@@ -11,6 +11,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "server/core/calibration/methods.h"
+#include "server/core/calibration/result.h"
 
 namespace uwb::calibration {
 
@@ -29,10 +30,9 @@ struct CalibrationJob {
   int64_t created_ns = 0;
   std::optional<int64_t> started_ns;   // when it became running
   std::optional<int64_t> finished_ns;  // when it reached a terminal status
-  // Quality verdict of a succeeded job: "good", "suspect", "bad"; "" when not assessed (jobs
-  // stored before schema version 5, or not succeeded). One reason per line.
-  std::string verdict;
-  std::vector<std::string> verdict_reasons;
+  // The quality verdict of a succeeded job's result (the result's own); kNotAssessed until it
+  // succeeds, and for jobs stored before schema version 5.
+  Verdict verdict{VerdictLevel::kNotAssessed, {}};
 };
 
 // "CODE: message" as stored in a failed job's error, and back.

@@ -274,6 +274,7 @@ void PositionTracker::Publish(std::vector<PositionFix> fixes) {
     t.fixes_flagged += d.fixes_flagged;
     t.anchors_excluded += d.anchors_excluded;
     t.tags_evicted += d.tags_evicted;
+    t.passes += d.passes;
     t.tags = static_cast<int64_t>(tags_.size());
     t.fixes += static_cast<int64_t>(fixes.size());
     for (const PositionFix& f : fixes) {
@@ -353,7 +354,8 @@ void PositionTracker::Run() {
         batches.pop_front();
       }
       ExpireDeadlines(Now(), fixes);
-      if (stopping && batches.empty()) {  // solve the epochs left open
+      if (batches.empty()) ++local_.passes;  // this pass is over once this Publish is
+      if (stopping && batches.empty()) {     // solve the epochs left open
         for (auto& [tag, state] : tags_) {
           state.epochs.Close(positioning::ClosedEpoch::Why::kFlush, closed_);
           SolveClosed(tag, fixes);

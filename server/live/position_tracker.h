@@ -91,6 +91,9 @@ struct TrackerStats {
   int64_t anchors_excluded = 0;       // ranges dropped from fixes as inconsistent (NLOS)
   int64_t tags = 0;                   // tags with state held now (at most max_tags)
   int64_t tags_evicted = 0;           // forgotten for max_tags or tag_idle
+  // The worker's passes over its queue and deadlines (at each batch, deadline or refresh): a
+  // test that moves the injected clock waits for the next pass instead of sleeping.
+  int64_t passes = 0;
 };
 
 class PositionTracker {

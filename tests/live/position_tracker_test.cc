@@ -48,6 +48,26 @@ std::vector<RangingSample> Epoch(const std::string& tag, int64_t time_ns) {
 }
 
 // Polls the worker's stats until `done` (no timing asserted: the deadline only ends a hang).
+// The tracker's clock for tests: real time plus what the test adds, so deadlines run on their
+// own and a test moves time by Advance instead of sleeping.
+struct TestClock {
+  std::atomic<int64_t> offset_ms{0};
+  std::function<std::chrono::steady_clock::time_point()> Now() {
+    return
+        [this] { return std::chrono::steady_clock::now() + std::chrono::milliseconds(offset_ms); };
+  }
+  void Advance(std::chrono::milliseconds by) { offset_ms += by.count(); }
+};
+
+bool WaitFor(const PositionTracker& tracker, const std::function<bool(const TrackerStats&)>& done);
+
+// Waits until the worker has finished two more passes: the first may have begun before the
+// clock moved, the second saw it.
+bool WaitForTwoPasses(const PositionTracker& tracker) {
+  const int64_t seen = tracker.stats().passes;
+  return WaitFor(tracker, [seen](const TrackerStats& s) { return s.passes >= seen + 2; });
+}
+
 bool WaitFor(const PositionTracker& tracker, const std::function<bool(const TrackerStats&)>& done) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
   while (std::chrono::steady_clock::now() < deadline) {
@@ -209,9 +229,11 @@ TEST(PositionTrackerTest, ACompleteRoundIsSolvedAtOnceAnIncompleteOneByItsDeadli
 TEST(PositionTrackerTest, DroppedSamplesAreCountedAndLoggedAsAWarning) {
   storage::test::TempDir dir;
   auto store = OpenSite(dir);
+  TestClock clock;
   TrackerOptions options;
   options.queue_capacity = 3;
-  options.stats_log_interval = std::chrono::milliseconds(1);
+  options.stats_log_interval = std::chrono::seconds(60);
+  options.now = clock.Now();
   ::testing::internal::CaptureStderr();
   {
     PositionTracker tracker(*store, options);
@@ -219,7 +241,9 @@ TEST(PositionTrackerTest, DroppedSamplesAreCountedAndLoggedAsAWarning) {
     EXPECT_EQ(tracker.stats().samples_dropped, 4);
     tracker.Offer({test::Exchange("T0", "A0", 3.0, 2.0, {}, 5'000'000'000)});
     ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.samples_offered == 5; }));
-    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // a log pass after it
+    ASSERT_TRUE(WaitForTwoPasses(tracker));   // the worker has started its log interval
+    clock.Advance(std::chrono::seconds(61));  // and it is over
+    ASSERT_TRUE(WaitForTwoPasses(tracker));   // and a pass has logged
   }
   const std::string log = ::testing::internal::GetCapturedStderr();
   EXPECT_NE(log.find("level=warn event=positions.stats"), std::string::npos) << log;
@@ -249,16 +273,21 @@ TEST(PositionTrackerTest, AWatcherFallingBehindTheHistoryIsToldWhatItMissed) {
 TEST(PositionTrackerTest, ARoundSplitAcrossAStalledGatewaysBatchesWaitsForItsRest) {
   storage::test::TempDir dir;
   auto store = OpenSite(dir);
+  TestClock clock;
   TrackerOptions options;
   options.epoch_deadline = std::chrono::milliseconds(20);
+  options.now = clock.Now();
   PositionTracker tracker(*store, options);
   std::vector<RangingSample> round = Replay("T0", 1, {}, 5'000'000'000);
   for (RangingSample& s : round) s.gateway = "gw-1";
   tracker.Offer({round[0], round[1]});
+  ASSERT_TRUE(WaitForTwoPasses(tracker));  // the round is open
   // The gateway's next commit comes 100 ms later (five deadlines): nothing newer came from it
   // meanwhile, so the round waits for its other half.
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  clock.Advance(std::chrono::milliseconds(100));
+  ASSERT_TRUE(WaitForTwoPasses(tracker));
   EXPECT_EQ(tracker.stats().fixes, 0);
+  EXPECT_EQ(tracker.stats().epochs_deadline, 0);
   tracker.Offer({round[2], round[3]});
   ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.fixes == 1; }));
   uint64_t cursor = 0;
@@ -273,7 +302,9 @@ TEST(PositionTrackerTest, ARoundSplitAcrossAStalledGatewaysBatchesWaitsForItsRes
   for (RangingSample& s : other) s.gateway = "gw-1";
   tracker.Offer({other[0], other[1], other[2]});
   tracker.Offer({test::Exchange("T2", "A0", 3.0, 2.0, {}, 5'000'000'000)});  // gw "" != gw-1
-  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  ASSERT_TRUE(WaitForTwoPasses(tracker));
+  clock.Advance(std::chrono::milliseconds(60));  // T1's deadline is past
+  ASSERT_TRUE(WaitForTwoPasses(tracker));
   RangingSample unrelated = test::Exchange("T3", "A0", 3.0, 2.0, {}, 5'000'000'000);
   unrelated.gateway = "gw-1";
   tracker.Offer({unrelated});

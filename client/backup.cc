@@ -81,9 +81,8 @@ absl::StatusOr<BackupSummary> DownloadBackup(const Connection& connection, const
     return absl::AlreadyExistsError(absl::StrCat(
         "'", path, "' already exists; choose a new file or pass --force to replace it"));
   }
-  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel = MakeChannel(connection);
-  if (!channel.ok()) return channel.status();
-  auto stub = v1::Admin::NewStub(*channel);
+  UWB_ASSIGN_OR_RETURN(std::shared_ptr<grpc::Channel> channel, MakeChannel(connection));
+  auto stub = v1::Admin::NewStub(channel);
   PartialFile partial(path + ".partial");
   UWB_RETURN_IF_ERROR(partial.Open());
 

@@ -1,5 +1,6 @@
 #include "client/calibration_request.h"
 
+#include "server/core/status_macros.h"
 #include "server/wire/calibration_convert.h"
 
 namespace uwb::client {
@@ -7,14 +8,12 @@ namespace uwb::client {
 absl::StatusOr<v1::StartCalibrationRequest> CalibrationRequestFromWords(
     const std::string& method, const std::string& reference,
     const calibration::ReadFileFn& read_file) {
-  absl::StatusOr<calibration::Method> parsed = calibration::ParseMethod(method);
-  if (!parsed.ok()) return parsed.status();
-  absl::StatusOr<calibration::ReferenceSources> sources =
-      calibration::ParseReferenceSpec(reference, read_file);
-  if (!sources.ok()) return sources.status();
+  UWB_ASSIGN_OR_RETURN(calibration::Method parsed, calibration::ParseMethod(method));
+  UWB_ASSIGN_OR_RETURN(calibration::ReferenceSources sources,
+                       calibration::ParseReferenceSpec(reference, read_file));
   v1::StartCalibrationRequest request;
-  request.set_method(wire::MethodToProto(*parsed));
-  wire::ReferenceToProto(*sources, request.mutable_reference());
+  request.set_method(wire::MethodToProto(parsed));
+  wire::ReferenceToProto(sources, request.mutable_reference());
   return request;
 }
 

@@ -113,9 +113,8 @@ absl::Status MqttFromFlags(const FlagSet& f, ServerConfig& c) {
   const std::string url = f.String("mqtt-url");
   if (url.empty()) return absl::OkStatus();
   mqtt::MqttOptions& m = c.mqtt.emplace();
-  absl::StatusOr<mqtt::BrokerAddress> broker = mqtt::ParseBrokerUrl(f.Origin("mqtt-url"), url);
-  if (!broker.ok()) return broker.status();
-  m.broker = *broker;
+  UWB_ASSIGN_OR_RETURN(mqtt::BrokerAddress broker, mqtt::ParseBrokerUrl(f.Origin("mqtt-url"), url));
+  m.broker = broker;
   m.prefix = f.String("mqtt-prefix");
   if (auto s = mqtt::ValidateTopicPrefix(f.Origin("mqtt-prefix"), m.prefix); !s.ok()) return s;
   m.site = f.String("mqtt-site");
@@ -174,15 +173,13 @@ absl::Status SiteFromFlags(const FlagSet& f, http::HttpOptions& h) {
     return absl::InvalidArgumentError(absl::StrCat(
         f.Origin("http-floor-plan"), " needs --http-floor-plan-scale: the metres per image pixel"));
   }
-  absl::StatusOr<double> scale = f.Double("http-floor-plan-scale", 1e-9, 1e6);
-  if (!scale.ok()) return scale.status();
+  UWB_ASSIGN_OR_RETURN(double scale, f.Double("http-floor-plan-scale", 1e-9, 1e6));
   absl::StatusOr<std::pair<double, double>> origin =
       http::ParseFloorPlanOrigin(f.String("http-floor-plan-origin"));
   if (!origin.ok()) return origin.status();
-  absl::StatusOr<http::FloorPlan> plan =
-      http::LoadFloorPlan(path, origin->first, origin->second, *scale);
-  if (!plan.ok()) return plan.status();
-  h.site.floor_plan = *std::move(plan);
+  UWB_ASSIGN_OR_RETURN(http::FloorPlan plan,
+                       http::LoadFloorPlan(path, origin->first, origin->second, scale));
+  h.site.floor_plan = std::move(plan);
   return absl::OkStatus();
 }
 
@@ -196,9 +193,8 @@ absl::StatusOr<ServerConfig> ConfigFromFlags(const FlagSet& f) {
   }
   c.allow_insecure_remote = f.Bool("allow-insecure-remote");
   c.http.listen = f.String("http-listen");
-  absl::StatusOr<int64_t> feed_clients = f.Int("http-max-feed-clients", 1, 10000);
-  if (!feed_clients.ok()) return feed_clients.status();
-  c.http.feed.max_clients = static_cast<int>(*feed_clients);
+  UWB_ASSIGN_OR_RETURN(int64_t feed_clients, f.Int("http-max-feed-clients", 1, 10000));
+  c.http.feed.max_clients = static_cast<int>(feed_clients);
   UWB_RETURN_IF_ERROR(SiteFromFlags(f, c.http));
   c.store.path = f.String("db");
   const std::string durability = f.String("durability");
@@ -216,9 +212,9 @@ absl::StatusOr<ServerConfig> ConfigFromFlags(const FlagSet& f) {
         "--insecure-no-auth (every call allowed; for demos on a trusted machine)");
   }
   if (!f.Bool("insecure-no-auth")) {
-    absl::StatusOr<edge::Authorizer> auth = edge::Authorizer::FromFile(f.String("auth-tokens"));
-    if (!auth.ok()) return auth.status();
-    c.auth = std::move(*auth);
+    UWB_ASSIGN_OR_RETURN(edge::Authorizer auth,
+                         edge::Authorizer::FromFile(f.String("auth-tokens")));
+    c.auth = std::move(auth);
   }
   const std::string unknown = f.String("unknown-devices");
   if (unknown != "accept" && unknown != "reject") {
@@ -255,12 +251,10 @@ absl::StatusOr<ServerConfig> ConfigFromFlags(const FlagSet& f) {
   }
   c.zones.hysteresis.margin_m = *zone_margin;
   c.zones.hysteresis.min_dwell_ns = *zone_dwell * 1'000'000;
-  absl::StatusOr<int64_t> epoch_deadline = f.Int("epoch-deadline-ms", 1, 60'000);
-  if (!epoch_deadline.ok()) return epoch_deadline.status();
-  c.positioning.epoch_deadline = std::chrono::milliseconds(*epoch_deadline);
-  absl::StatusOr<int64_t> stats_log = f.Int("positions-stats-log-s", 0, 86400);
-  if (!stats_log.ok()) return stats_log.status();
-  c.positioning.stats_log_interval = std::chrono::seconds(*stats_log);
+  UWB_ASSIGN_OR_RETURN(int64_t epoch_deadline, f.Int("epoch-deadline-ms", 1, 60'000));
+  c.positioning.epoch_deadline = std::chrono::milliseconds(epoch_deadline);
+  UWB_ASSIGN_OR_RETURN(int64_t stats_log, f.Int("positions-stats-log-s", 0, 86400));
+  c.positioning.stats_log_interval = std::chrono::seconds(stats_log);
   absl::StatusOr<int64_t> max_db_mb = f.Int("max-db-mb", 0, int64_t{1} << 30);
   if (!max_db_mb.ok()) return max_db_mb.status();
   c.store.max_size_bytes = *max_db_mb << 20;

@@ -32,10 +32,9 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> Credentials(const Serve
   if (c.tls_cert_path.empty() || c.tls_key_path.empty()) {
     return absl::InvalidArgumentError("TLS needs both --tls-cert and --tls-key");
   }
-  absl::StatusOr<edge::TlsPair> pair = edge::LoadTlsPair(c.tls_cert_path, c.tls_key_path);
-  if (!pair.ok()) return pair.status();
+  UWB_ASSIGN_OR_RETURN(edge::TlsPair pair, edge::LoadTlsPair(c.tls_cert_path, c.tls_key_path));
   grpc::SslServerCredentialsOptions options;
-  options.pem_key_cert_pairs.push_back({pair->key_pem, pair->cert_pem});
+  options.pem_key_cert_pairs.push_back({pair.key_pem, pair.cert_pem});
   return grpc::SslServerCredentials(options);
 }
 
@@ -72,8 +71,7 @@ class CallCounterFactory final : public grpc::experimental::ServerInterceptorFac
 absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config) {
   absl::StatusOr<edge::ListenAddress> address = edge::ParseListenAddress(config.listen);
   if (!address.ok()) return address.status();
-  absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials = Credentials(config);
-  if (!credentials.ok()) return credentials.status();
+  UWB_ASSIGN_OR_RETURN(std::shared_ptr<grpc::ServerCredentials> credentials, Credentials(config));
   const http::HttpSecurity http_security{config.tls_cert_path, config.tls_key_path,
                                          config.allow_insecure_remote};
   UWB_RETURN_IF_ERROR(http::CheckHttpOptions(config.http, http_security));
@@ -103,15 +101,13 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   }
   s->tracker_ = std::make_unique<live::PositionTracker>(*s->store_, s->config_.positioning);
   if (s->config_.mqtt) {
-    absl::StatusOr<std::unique_ptr<mqtt::MqttPublisher>> publisher =
-        mqtt::MqttPublisher::Start(*s->config_.mqtt, *s->tracker_, *s->store_);
-    if (!publisher.ok()) return publisher.status();
-    s->mqtt_ = std::move(*publisher);
+    UWB_ASSIGN_OR_RETURN(std::unique_ptr<mqtt::MqttPublisher> publisher,
+                         mqtt::MqttPublisher::Start(*s->config_.mqtt, *s->tracker_, *s->store_));
+    s->mqtt_ = std::move(publisher);
   }
-  absl::StatusOr<std::unique_ptr<zones::ZoneMonitor>> zone_monitor =
-      zones::ZoneMonitor::Start(*s->store_, *s->tracker_, s->config_.zones);
-  if (!zone_monitor.ok()) return zone_monitor.status();
-  s->zones_ = std::move(*zone_monitor);
+  UWB_ASSIGN_OR_RETURN(std::unique_ptr<zones::ZoneMonitor> zone_monitor,
+                       zones::ZoneMonitor::Start(*s->store_, *s->tracker_, s->config_.zones));
+  s->zones_ = std::move(zone_monitor);
   if (s->mqtt_) {
     // Zone events go out on <prefix>/<site>/zones/<zone>/events; zone ids are checked as topic
     // levels when zones are created, so a refusal here is a defect worth a log line.
@@ -143,7 +139,7 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   // gRPC's default SO_REUSEPORT lets a second server bind the same port and the kernel then
   // splits connections between the two at random; off, the second one fails to bind.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
-  builder.AddListeningPort(address->ToString(), *credentials, &s->port_);
+  builder.AddListeningPort(address->ToString(), credentials, &s->port_);
   std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> recorders;
   recorders.push_back(edge::MethodRecorder());
   recorders.push_back(rpc::MalformedRequestInterceptor());

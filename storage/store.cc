@@ -238,9 +238,8 @@ absl::StatusOr<BackupInfo> Store::Backup(const std::string& path) {
     return absl::InvalidArgumentError("backup path '' is not accepted; expected a file path");
   }
   // A reader's snapshot: the writer keeps committing while the copy is written.
-  absl::StatusOr<internal::ReaderPool::Lease> lease = context_->readers->Acquire();
-  if (!lease.ok()) return lease.status();
-  UWB_RETURN_IF_ERROR(internal::VacuumInto(**lease, path));
+  UWB_ASSIGN_OR_RETURN(internal::ReaderPool::Lease lease, context_->readers->Acquire());
+  UWB_RETURN_IF_ERROR(internal::VacuumInto(*lease, path));
   return internal::DescribeBackup(path);
 }
 

@@ -7,6 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "server/core/dw1000_time.h"
+#include "server/core/status_macros.h"
 
 namespace uwb::sim {
 namespace {
@@ -49,13 +50,12 @@ absl::StatusOr<std::vector<PairEvaluation>> EvaluateAgainstTruth(
       ++acc.rejected;
       continue;
     }
-    absl::StatusOr<double> distance =
-        truth.DistanceM(s.initiator, s.responder, s.time_ns.value_or(0));
-    if (!distance.ok()) return distance.status();
+    UWB_ASSIGN_OR_RETURN(double distance,
+                         truth.DistanceM(s.initiator, s.responder, s.time_ns.value_or(0)));
     const double pair_delay = a->delay_ticks + b->delay_ticks;
-    acc.uncalibrated.Add(TicksToMeters(AdsTofTicks(i), c) - *distance);
-    acc.ads.Add(TicksToMeters(DelayCorrectedAdsTofTicks(i, pair_delay), c) - *distance);
-    acc.sds.Add(TicksToMeters(SdsTofTicks(i) - pair_delay / 2, c) - *distance);
+    acc.uncalibrated.Add(TicksToMeters(AdsTofTicks(i), c) - distance);
+    acc.ads.Add(TicksToMeters(DelayCorrectedAdsTofTicks(i, pair_delay), c) - distance);
+    acc.sds.Add(TicksToMeters(SdsTofTicks(i) - pair_delay / 2, c) - distance);
   }
   std::vector<PairEvaluation> out;
   for (const auto& [pair, acc] : pairs) {

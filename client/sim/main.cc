@@ -89,9 +89,8 @@ absl::Status ParamsFromFlags(const FlagSet& f, FleetParams& fleet, RadioParams& 
       {"interval-ms", &radio.interval_ms, 0, 60000},
   };
   for (const DoubleFlag& d : doubles) {
-    absl::StatusOr<double> v = f.Double(d.name, d.min, d.max);
-    if (!v.ok()) return v.status();
-    *d.target = *v;
+    UWB_ASSIGN_OR_RETURN(double v, f.Double(d.name, d.min, d.max));
+    *d.target = v;
   }
   if (radio.nlos_max_m < radio.nlos_min_m) {
     return absl::InvalidArgumentError(absl::StrFormat("--nlos-max-m %g is below --nlos-min-m %g",
@@ -100,9 +99,8 @@ absl::Status ParamsFromFlags(const FlagSet& f, FleetParams& fleet, RadioParams& 
   for (auto [name, target] : {std::pair{"anchor-nlos-fraction", &radio.anchor_nlos_fraction},
                               std::pair{"tag-nlos-fraction", &radio.tag_nlos_fraction}}) {
     if (!f.Given(name)) continue;
-    absl::StatusOr<double> v = f.Double(name, 0, 1);
-    if (!v.ok()) return v.status();
-    *target = *v;
+    UWB_ASSIGN_OR_RETURN(double v, f.Double(name, 0, 1));
+    *target = v;
   }
   radio.gateway = f.String("gateway");
   return absl::OkStatus();
@@ -141,10 +139,10 @@ absl::Status StreamToServer(const FlagSet& f, const Simulation& sim) {
     if (f.Given("token"))
       return absl::InvalidArgumentError("give --token or --token-file, not both");
     std::string warning;
-    absl::StatusOr<std::string> token = client::ReadTokenFile(f.String("token-file"), &warning);
-    if (!token.ok()) return token.status();
+    UWB_ASSIGN_OR_RETURN(std::string token,
+                         client::ReadTokenFile(f.String("token-file"), &warning));
     if (!warning.empty()) std::cerr << "uwb-sim gateway: warning: " << warning << "\n";
-    connection.token = *token;
+    connection.token = token;
   }
   if (connection.token.empty() && std::getenv("UWB_TOKEN") != nullptr) {
     connection.token = std::getenv("UWB_TOKEN");
@@ -222,8 +220,7 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
   FleetParams fleet;
   RadioParams radio;
   UWB_RETURN_IF_ERROR(ParamsFromFlags(f, fleet, radio));
-  absl::StatusOr<int64_t> seed = f.Int("seed", 0, INT64_MAX);
-  if (!seed.ok()) return seed.status();
+  UWB_ASSIGN_OR_RETURN(int64_t seed, f.Int("seed", 0, INT64_MAX));
 
   if (command == "jig") {
     JigParams jig;
@@ -236,7 +233,7 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
     jig.devices = static_cast<int>(*devices);
     jig.distance_m = *distance;
     jig.samples_per_pair = static_cast<int>(*samples);
-    return WriteOutputs(f, SimulateJig(jig, fleet, radio, static_cast<uint64_t>(*seed)));
+    return WriteOutputs(f, SimulateJig(jig, fleet, radio, static_cast<uint64_t>(seed)));
   }
 
   SiteParams site;
@@ -253,9 +250,8 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
   }
   site.anchor_samples_min = site.anchor_samples_max = static_cast<int>(*per_pair);
   if (f.Given("anchor-samples-max")) {
-    absl::StatusOr<int64_t> max = f.Int("anchor-samples-max", *per_pair, 10000000);
-    if (!max.ok()) return max.status();
-    site.anchor_samples_max = static_cast<int>(*max);
+    UWB_ASSIGN_OR_RETURN(int64_t max, f.Int("anchor-samples-max", *per_pair, 10000000));
+    site.anchor_samples_max = static_cast<int>(max);
   }
   double x = 0, y = 0, z = 0;
   if (std::sscanf(f.String("room").c_str(), "%lfx%lfx%lf", &x, &y, &z) != 3 || x < 2 || y < 2 ||
@@ -275,15 +271,13 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
   site.tag_rate_hz = *rate;
   site.tag_speed_mps = *speed;
   site.max_range_m = *range;
-  absl::StatusOr<double> anchor_height = f.Double("anchor-height", -100, 100);
-  if (!anchor_height.ok()) return anchor_height.status();
-  site.anchor_height_m = *anchor_height;
+  UWB_ASSIGN_OR_RETURN(double anchor_height, f.Double("anchor-height", -100, 100));
+  site.anchor_height_m = anchor_height;
   if (f.Given("tag-height")) {
-    absl::StatusOr<double> tag_height = f.Double("tag-height", -100, 100);
-    if (!tag_height.ok()) return tag_height.status();
-    site.tag_height_m = *tag_height;
+    UWB_ASSIGN_OR_RETURN(double tag_height, f.Double("tag-height", -100, 100));
+    site.tag_height_m = tag_height;
   }
-  const Simulation sim = SimulateSite(site, fleet, radio, static_cast<uint64_t>(*seed));
+  const Simulation sim = SimulateSite(site, fleet, radio, static_cast<uint64_t>(seed));
   UWB_RETURN_IF_ERROR(WriteOutputs(f, sim));
   return command == "gateway" ? StreamToServer(f, sim) : absl::OkStatus();
 }
@@ -300,14 +294,11 @@ absl::Status RunEvaluate(const std::vector<std::string>& args) {
   if (f.String("log").empty() || f.String("truth").empty()) {
     return absl::InvalidArgumentError("--log and --truth are both required");
   }
-  absl::StatusOr<SampleLog> log = ReadSampleLogFile(f.String("log"));
-  if (!log.ok()) return log.status();
-  for (const absl::Status& e : log->line_errors) std::cerr << "skipped: " << e.message() << "\n";
-  absl::StatusOr<Truth> truth = ReadTruthJson(f.String("truth"));
-  if (!truth.ok()) return truth.status();
-  absl::StatusOr<std::vector<PairEvaluation>> pairs = EvaluateAgainstTruth(log->samples, *truth);
-  if (!pairs.ok()) return pairs.status();
-  std::cout << FormatEvaluation(*pairs);
+  UWB_ASSIGN_OR_RETURN(SampleLog log, ReadSampleLogFile(f.String("log")));
+  for (const absl::Status& e : log.line_errors) std::cerr << "skipped: " << e.message() << "\n";
+  UWB_ASSIGN_OR_RETURN(Truth truth, ReadTruthJson(f.String("truth")));
+  UWB_ASSIGN_OR_RETURN(std::vector<PairEvaluation> pairs, EvaluateAgainstTruth(log.samples, truth));
+  std::cout << FormatEvaluation(pairs);
   return absl::OkStatus();
 }
 
@@ -412,8 +403,7 @@ absl::Status RunCheckPositions(const std::vector<std::string>& args) {
                ? absl::OkStatus()
                : absl::InvalidArgumentError("--truth and at least one TRACK.json needed");
   }
-  absl::StatusOr<Truth> truth = ReadTruthJson(f.String("truth"));
-  if (!truth.ok()) return truth.status();
+  UWB_ASSIGN_OR_RETURN(Truth truth, ReadTruthJson(f.String("truth")));
   // Every file is read and checked before the table starts: a refusal prints no half table.
   std::vector<v1::GetTrackResponse> tracks;
   for (const std::string& path : f.positional()) {
@@ -423,17 +413,16 @@ absl::Status RunCheckPositions(const std::vector<std::string>& args) {
       return absl::InvalidArgumentError(
           absl::StrCat(path, ": not a track JSON (uwbctl positions track TAG --json)"));
     }
-    UWB_RETURN_IF_ERROR(CheckTimesOverlap(path, track, *truth));
+    UWB_RETURN_IF_ERROR(CheckTimesOverlap(path, track, truth));
   }
   std::cout << absl::StrFormat("%-8s %6s %12s %12s %12s\n", "tag", "fixes", "median (m)", "p95 (m)",
                                "max (m)");
   for (const v1::GetTrackResponse& track : tracks) {
     std::map<std::string, std::vector<double>> errors;
     for (const v1::TagPosition& p : track.positions()) {
-      absl::StatusOr<Eigen::Vector3d> at = truth->PositionAt(p.tag_id(), p.time_ns());
-      if (!at.ok()) return at.status();
+      UWB_ASSIGN_OR_RETURN(Eigen::Vector3d at, truth.PositionAt(p.tag_id(), p.time_ns()));
       const Eigen::Vector3d fix(p.position().x_m(), p.position().y_m(), p.position().z_m());
-      errors[p.tag_id()].push_back((fix - *at).norm());
+      errors[p.tag_id()].push_back((fix - at).norm());
     }
     for (auto& [tag, e] : errors) {
       std::sort(e.begin(), e.end());

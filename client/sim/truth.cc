@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "absl/strings/str_cat.h"
+#include "server/core/status_macros.h"
 
 namespace uwb::sim {
 
@@ -33,11 +34,9 @@ absl::StatusOr<Eigen::Vector3d> Truth::PositionAt(const std::string& id, int64_t
 absl::StatusOr<double> Truth::DistanceM(const std::string& a, const std::string& b,
                                         int64_t time_ns) const {
   if (scenario == "jig") return jig_distance_m;
-  absl::StatusOr<Eigen::Vector3d> pa = PositionAt(a, time_ns);
-  if (!pa.ok()) return pa.status();
-  absl::StatusOr<Eigen::Vector3d> pb = PositionAt(b, time_ns);
-  if (!pb.ok()) return pb.status();
-  return (*pa - *pb).norm();
+  UWB_ASSIGN_OR_RETURN(Eigen::Vector3d pa, PositionAt(a, time_ns));
+  UWB_ASSIGN_OR_RETURN(Eigen::Vector3d pb, PositionAt(b, time_ns));
+  return (pa - pb).norm();
 }
 
 }  // namespace uwb::sim

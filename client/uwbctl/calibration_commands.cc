@@ -17,6 +17,7 @@
 #include "client/uwbctl/command.h"
 #include "server/core/calibration/reference.h"
 #include "server/core/calibration/report.h"
+#include "server/core/status_macros.h"
 #include "server/wire/calibration_convert.h"
 #include "uwb/v1/calibration.grpc.pb.h"
 
@@ -220,9 +221,8 @@ absl::Status Calibrate(const Context& c) {
 
 absl::Status List(const Context& c) {
   v1::ListJobsRequest request;
-  absl::StatusOr<int64_t> limit = c.flags->Int("limit", 0, 100000);
-  if (!limit.ok()) return limit.status();
-  request.set_limit(static_cast<int32_t>(*limit));
+  UWB_ASSIGN_OR_RETURN(int64_t limit, c.flags->Int("limit", 0, 100000));
+  request.set_limit(static_cast<int32_t>(limit));
   v1::ListJobsResponse response;
   if (auto s = Call(c, &v1::Calibration::Stub::ListJobs, request, &response); !s.ok()) return s;
   if (c.json) {
@@ -245,21 +245,19 @@ absl::Status List(const Context& c) {
 }
 
 absl::Status Show(const Context& c) {
-  absl::StatusOr<std::vector<int64_t>> ids = JobIds(c, 1, 1);
-  if (!ids.ok()) return ids.status();
+  UWB_ASSIGN_OR_RETURN(std::vector<int64_t> ids, JobIds(c, 1, 1));
   v1::GetJobRequest request;
-  request.set_job_id((*ids)[0]);
+  request.set_job_id((ids)[0]);
   v1::CalibrationJob job;
   if (auto s = Call(c, &v1::Calibration::Stub::GetJob, request, &job); !s.ok()) return s;
   return PrintJob(c, job);
 }
 
 absl::Status Compare(const Context& c) {
-  absl::StatusOr<std::vector<int64_t>> ids = JobIds(c, 1, 100);
-  if (!ids.ok()) return ids.status();
+  UWB_ASSIGN_OR_RETURN(std::vector<int64_t> ids, JobIds(c, 1, 100));
   std::vector<calibration::CalibrationResult> results;
   v1::ListJobsResponse jobs;  // for --json: the jobs with their reports, in order
-  for (int64_t id : *ids) {
+  for (int64_t id : ids) {
     v1::GetJobRequest request;
     request.set_job_id(id);
     v1::CalibrationJob* job = jobs.add_jobs();
@@ -281,10 +279,9 @@ absl::Status Compare(const Context& c) {
 }
 
 absl::Status Activate(const Context& c) {
-  absl::StatusOr<std::vector<int64_t>> ids = JobIds(c, 1, 1);
-  if (!ids.ok()) return ids.status();
+  UWB_ASSIGN_OR_RETURN(std::vector<int64_t> ids, JobIds(c, 1, 1));
   v1::ActivateCalibrationRequest request;
-  request.set_job_id((*ids)[0]);
+  request.set_job_id((ids)[0]);
   request.set_force(c.flags->Bool("force"));
   v1::ActivateCalibrationResponse response;
   if (auto s = Call(c, &v1::Calibration::Stub::ActivateCalibration, request, &response); !s.ok()) {
@@ -299,10 +296,9 @@ absl::Status Activate(const Context& c) {
 }
 
 absl::Status Cancel(const Context& c) {
-  absl::StatusOr<std::vector<int64_t>> ids = JobIds(c, 1, 1);
-  if (!ids.ok()) return ids.status();
+  UWB_ASSIGN_OR_RETURN(std::vector<int64_t> ids, JobIds(c, 1, 1));
   v1::CancelJobRequest request;
-  request.set_job_id((*ids)[0]);
+  request.set_job_id((ids)[0]);
   v1::CalibrationJob job;
   if (auto s = Call(c, &v1::Calibration::Stub::CancelJob, request, &job); !s.ok()) return s;
   if (c.json) {
@@ -318,9 +314,8 @@ absl::Status Config(const Context& c) {
   for (const std::string& d : SplitList(c.flags->String("devices"))) {
     request.add_devices(d);
   }
-  absl::StatusOr<int64_t> job = c.flags->Int("job", 0, INT64_MAX);
-  if (!job.ok()) return job.status();
-  request.set_job_id(*job);
+  UWB_ASSIGN_OR_RETURN(int64_t job, c.flags->Int("job", 0, INT64_MAX));
+  request.set_job_id(job);
   v1::GetDeviceConfigResponse response;
   if (auto s = Call(c, &v1::Calibration::Stub::GetDeviceConfig, request, &response); !s.ok()) {
     return s;

@@ -12,6 +12,7 @@
 #include "client/fleet_file.h"
 #include "client/uwbctl/command.h"
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "server/core/status_macros.h"
 #include "uwb/v1/fleet.grpc.pb.h"
 
 namespace uwb::uwbctl {
@@ -86,11 +87,10 @@ absl::StatusOr<std::vector<v1::Device>> ListDevices(const Context& c, FleetStub&
 // device on the floor: refused, naming the anchors' heights.
 absl::Status CheckTwoComponentPosition(const Context& c, FleetStub& stub, const std::string& id,
                                        const std::string& text) {
-  absl::StatusOr<std::vector<v1::Device>> devices = ListDevices(c, stub);
-  if (!devices.ok()) return devices.status();
+  UWB_ASSIGN_OR_RETURN(std::vector<v1::Device> devices, ListDevices(c, stub));
   double lo = 0, hi = 0;
   bool any = false;
-  for (const v1::Device& d : *devices) {
+  for (const v1::Device& d : devices) {
     if (d.id() == id || d.role() != v1::DEVICE_ROLE_ANCHOR || !d.has_position()) continue;
     lo = any ? std::min(lo, d.position().z_m()) : d.position().z_m();
     hi = any ? std::max(hi, d.position().z_m()) : d.position().z_m();
@@ -132,9 +132,8 @@ void PrintDeviceHeader() {
 // The flags of devices add / update onto `d`; what is not given stays as it is.
 absl::Status ApplyDeviceFlags(const Context& c, FleetStub& stub, v1::Device* d) {
   if (c.flags->Given("role")) {
-    absl::StatusOr<v1::DeviceRole> role = ParseRole(c.flags->String("role"));
-    if (!role.ok()) return role.status();
-    d->set_role(*role);
+    UWB_ASSIGN_OR_RETURN(v1::DeviceRole role, ParseRole(c.flags->String("role")));
+    d->set_role(role);
   }
   if (c.flags->Given("position")) {
     int components = 0;
@@ -145,9 +144,8 @@ absl::Status ApplyDeviceFlags(const Context& c, FleetStub& stub, v1::Device* d) 
     }
   }
   if (c.flags->Given("delay-ticks")) {
-    absl::StatusOr<double> delay = c.flags->Double("delay-ticks", 0, 131070);
-    if (!delay.ok()) return delay.status();
-    d->set_delay_ticks(*delay);
+    UWB_ASSIGN_OR_RETURN(double delay, c.flags->Double("delay-ticks", 0, 131070));
+    d->set_delay_ticks(delay);
   }
   return absl::OkStatus();
 }
@@ -211,12 +209,11 @@ absl::Status DevicesImport(const Context& c) {
   if (auto s = NeedWords(c, 1, "one FLEET.csv (id,role,x_m,y_m,z_m[,delay_ticks])"); !s.ok()) {
     return s;
   }
-  absl::StatusOr<std::vector<FleetEntry>> entries = ReadFleetFile(c.words[0]);
-  if (!entries.ok()) return entries.status();
+  UWB_ASSIGN_OR_RETURN(std::vector<FleetEntry> entries, ReadFleetFile(c.words[0]));
   auto stub = MakeStub<v1::Fleet>(c);
   if (!stub.ok()) return stub.status();
   int created = 0, updated = 0;
-  for (const FleetEntry& e : *entries) {
+  for (const FleetEntry& e : entries) {
     v1::Device d;
     d.set_id(e.id);
     d.set_role(e.role == "anchor" ? v1::DEVICE_ROLE_ANCHOR : v1::DEVICE_ROLE_TAG);
@@ -264,16 +261,14 @@ absl::Status DevicesImport(const Context& c) {
 absl::Status DevicesList(const Context& c) {
   std::optional<v1::DeviceRole> role;
   if (c.flags->Given("role")) {
-    absl::StatusOr<v1::DeviceRole> r = ParseRole(c.flags->String("role"));
-    if (!r.ok()) return r.status();
-    role = *r;
+    UWB_ASSIGN_OR_RETURN(v1::DeviceRole r, ParseRole(c.flags->String("role")));
+    role = r;
   }
   auto stub = MakeStub<v1::Fleet>(c);
   if (!stub.ok()) return stub.status();
-  absl::StatusOr<std::vector<v1::Device>> devices = ListDevices(c, **stub);
-  if (!devices.ok()) return devices.status();
+  UWB_ASSIGN_OR_RETURN(std::vector<v1::Device> devices, ListDevices(c, **stub));
   v1::ListDevicesResponse response;
-  for (const v1::Device& d : *devices) {
+  for (const v1::Device& d : devices) {
     if (!role || d.role() == *role) *response.add_devices() = d;
   }
   if (c.json) {

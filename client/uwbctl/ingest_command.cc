@@ -10,6 +10,7 @@
 #include "client/gateway_stream.h"
 #include "client/sample_log.h"
 #include "client/uwbctl/command.h"
+#include "server/core/status_macros.h"
 
 namespace uwb::uwbctl {
 namespace {
@@ -21,8 +22,7 @@ absl::Status Ingest(const Context& c) {
     return absl::InvalidArgumentError("expected one FILE.csv (a sample log, see the README)");
   }
   const std::string& path = c.words[0];
-  absl::StatusOr<int64_t> batch_size = c.flags->Int("batch-size", 1, 10000);
-  if (!batch_size.ok()) return batch_size.status();
+  UWB_ASSIGN_OR_RETURN(int64_t batch_size, c.flags->Int("batch-size", 1, 10000));
   std::ifstream in(path);
   if (!in) return absl::NotFoundError(absl::StrCat("cannot open '", path, "'"));
   absl::StatusOr<SampleLogReader> reader = SampleLogReader::Create(in);
@@ -56,7 +56,7 @@ absl::Status Ingest(const Context& c) {
     if (!stream) {
       client::GatewayOptions options;
       options.gateway_id = gateway;
-      options.batch_size = static_cast<int>(*batch_size);
+      options.batch_size = static_cast<int>(batch_size);
       options.max_reconnects = 10;
       options.on_retry = [gateway](const client::RetryEvent& e) {
         std::cerr << "uwbctl ingest: " << client::DescribeRetry(gateway, e) << "\n";

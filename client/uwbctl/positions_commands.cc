@@ -7,6 +7,7 @@
 #include "absl/strings/str_split.h"
 #include "client/cli_time.h"
 #include "client/uwbctl/command.h"
+#include "server/core/status_macros.h"
 #include "uwb/v1/positioning.grpc.pb.h"
 
 namespace uwb::uwbctl {
@@ -69,8 +70,7 @@ absl::Status Latest(const Context& c) {
 }
 
 absl::Status Watch(const Context& c) {
-  absl::StatusOr<int64_t> count = c.flags->Int("count", 0, INT64_MAX);
-  if (!count.ok()) return count.status();
+  UWB_ASSIGN_OR_RETURN(int64_t count, c.flags->Int("count", 0, INT64_MAX));
   auto stub = MakeStub<v1::Positioning>(c);
   if (!stub.ok()) return stub.status();
   grpc::ClientContext context;
@@ -90,13 +90,13 @@ absl::Status Watch(const Context& c) {
       PrintRow(p);
     }
     std::cout.flush();
-    if (*count > 0 && ++seen >= *count) {
+    if (count > 0 && ++seen >= count) {
       context.TryCancel();
       break;
     }
   }
   const grpc::Status s = reader->Finish();
-  if (*count > 0 && seen >= *count) return absl::OkStatus();
+  if (count > 0 && seen >= count) return absl::OkStatus();
   if (!s.ok()) return ServerError(s);
   // The server ends watches only when it stops: a watcher must not mistake that for success.
   return ServerError(absl::UnavailableError(

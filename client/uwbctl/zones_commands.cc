@@ -9,6 +9,7 @@
 #include "absl/strings/str_split.h"
 #include "client/cli_time.h"
 #include "client/uwbctl/command.h"
+#include "server/core/status_macros.h"
 #include "server/wire/status.h"
 #include "uwb/v1/fleet.grpc.pb.h"
 
@@ -70,14 +71,12 @@ absl::Status ZonesAdd(const Context& c) {
   zone->set_id(c.words[0]);
   if (auto s = ParsePolygon(c.flags->String("polygon"), zone); !s.ok()) return s;
   if (c.flags->Given("z-min")) {
-    absl::StatusOr<double> z = c.flags->Double("z-min", -1e6, 1e6);
-    if (!z.ok()) return z.status();
-    zone->set_z_min_m(*z);
+    UWB_ASSIGN_OR_RETURN(double z, c.flags->Double("z-min", -1e6, 1e6));
+    zone->set_z_min_m(z);
   }
   if (c.flags->Given("z-max")) {
-    absl::StatusOr<double> z = c.flags->Double("z-max", -1e6, 1e6);
-    if (!z.ok()) return z.status();
-    zone->set_z_max_m(*z);
+    UWB_ASSIGN_OR_RETURN(double z, c.flags->Double("z-max", -1e6, 1e6));
+    zone->set_z_max_m(z);
   }
   auto stub = MakeStub<v1::Fleet>(c);
   if (!stub.ok()) return stub.status();

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "absl/strings/str_cat.h"
+#include "server/core/status_macros.h"
 
 namespace uwb::edge {
 namespace {
@@ -55,21 +56,19 @@ std::unique_ptr<BIO, BioFree> MemoryBio(const std::string& text) {
 
 absl::StatusOr<TlsPair> LoadTlsPair(const std::string& cert_path, const std::string& key_path) {
   TlsPair pair;
-  absl::StatusOr<std::string> cert_text = ReadFile("--tls-cert", cert_path);
-  if (!cert_text.ok()) return cert_text.status();
-  absl::StatusOr<std::string> key_text = ReadFile("--tls-key", key_path);
-  if (!key_text.ok()) return key_text.status();
+  UWB_ASSIGN_OR_RETURN(std::string cert_text, ReadFile("--tls-cert", cert_path));
+  UWB_ASSIGN_OR_RETURN(std::string key_text, ReadFile("--tls-key", key_path));
 
   ERR_clear_error();
   std::unique_ptr<X509, X509Free> cert(
-      PEM_read_bio_X509(MemoryBio(*cert_text).get(), nullptr, NoPassphrase, nullptr));
+      PEM_read_bio_X509(MemoryBio(cert_text).get(), nullptr, NoPassphrase, nullptr));
   if (cert == nullptr) {
     return absl::InvalidArgumentError(absl::StrCat(
         "--tls-cert '", cert_path, "' is not a PEM certificate (", OpenSslReason(),
         "); expected a file starting with -----BEGIN CERTIFICATE-----, the server's first"));
   }
   std::unique_ptr<EVP_PKEY, KeyFree> key(
-      PEM_read_bio_PrivateKey(MemoryBio(*key_text).get(), nullptr, NoPassphrase, nullptr));
+      PEM_read_bio_PrivateKey(MemoryBio(key_text).get(), nullptr, NoPassphrase, nullptr));
   if (key == nullptr) {
     return absl::InvalidArgumentError(absl::StrCat(
         "--tls-key '", key_path, "' is not an unencrypted PEM private key (", OpenSslReason(),
@@ -82,8 +81,8 @@ absl::StatusOr<TlsPair> LoadTlsPair(const std::string& cert_path, const std::str
         "'; give the key the certificate was issued for (compare `openssl x509 -noout -pubkey "
         "-in CERT` with `openssl pkey -pubout -in KEY`)"));
   }
-  pair.cert_pem = std::move(*cert_text);
-  pair.key_pem = std::move(*key_text);
+  pair.cert_pem = std::move(cert_text);
+  pair.key_pem = std::move(key_text);
   return pair;
 }
 

@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "grpcpp/client_context.h"
+#include "server/core/status_macros.h"
 #include "server/http/json.h"
 #include "server/http/query_params.h"
 #include "server/http/reply.h"
@@ -90,20 +91,17 @@ absl::Status TakePathId(const Req& req, std::string* body_id) {
 template <class Request>
 absl::Status TakeTimeWindow(const Req& req, Request* request) {
   if (req.has_param("from")) {
-    absl::StatusOr<int64_t> from = ParseTimeParam("from", req.get_param_value("from"));
-    if (!from.ok()) return from.status();
-    request->set_from_ns(*from);
+    UWB_ASSIGN_OR_RETURN(int64_t from, ParseTimeParam("from", req.get_param_value("from")));
+    request->set_from_ns(from);
   }
   if (req.has_param("to")) {
-    absl::StatusOr<int64_t> to = ParseTimeParam("to", req.get_param_value("to"));
-    if (!to.ok()) return to.status();
-    request->set_to_ns(*to);
+    UWB_ASSIGN_OR_RETURN(int64_t to, ParseTimeParam("to", req.get_param_value("to")));
+    request->set_to_ns(to);
   }
   if (req.has_param("limit")) {
-    absl::StatusOr<int64_t> limit =
-        ParseIntParam("limit", req.get_param_value("limit"), 0, INT64_MAX);
-    if (!limit.ok()) return limit.status();
-    request->set_limit(*limit);
+    UWB_ASSIGN_OR_RETURN(int64_t limit,
+                         ParseIntParam("limit", req.get_param_value("limit"), 0, INT64_MAX));
+    request->set_limit(limit);
   }
   return absl::OkStatus();
 }
@@ -290,21 +288,20 @@ void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> c
       }));
 
   // Calibration: reads viewer or operator (device-config also gateway), the rest operator.
-  server.Get(jobs, keep([stubs](const Req& req, Res& res) {
-               if (auto s = CheckParams(req, {"limit"}); !s.ok()) return s;
-               v1::ListJobsRequest request;
-               if (req.has_param("limit")) {
-                 absl::StatusOr<int64_t> limit =
-                     ParseIntParam("limit", req.get_param_value("limit"), 0, INT32_MAX);
-                 if (!limit.ok()) return limit.status();
-                 request.set_limit(static_cast<int32_t>(*limit));
-               }
-               Reply(res,
-                     Invoke<v1::ListJobsResponse>(req, request, [&](auto* c, auto& r, auto* p) {
-                       return stubs->calibration->ListJobs(c, r, p);
-                     }));
-               return absl::OkStatus();
-             }));
+  server.Get(
+      jobs, keep([stubs](const Req& req, Res& res) {
+        if (auto s = CheckParams(req, {"limit"}); !s.ok()) return s;
+        v1::ListJobsRequest request;
+        if (req.has_param("limit")) {
+          UWB_ASSIGN_OR_RETURN(int64_t limit,
+                               ParseIntParam("limit", req.get_param_value("limit"), 0, INT32_MAX));
+          request.set_limit(static_cast<int32_t>(limit));
+        }
+        Reply(res, Invoke<v1::ListJobsResponse>(req, request, [&](auto* c, auto& r, auto* p) {
+                return stubs->calibration->ListJobs(c, r, p);
+              }));
+        return absl::OkStatus();
+      }));
   server.Post(jobs, keep([stubs](const Req& req, Res& res) {
                 if (auto s = CheckParams(req, {}); !s.ok()) return s;
                 v1::StartCalibrationRequest request;
@@ -319,10 +316,9 @@ void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> c
                 return absl::OkStatus();
               }));
   auto get_job = [stubs](const Req& req) -> absl::StatusOr<v1::CalibrationJob> {
-    absl::StatusOr<int64_t> id = JobIdOf(req);
-    if (!id.ok()) return id.status();
+    UWB_ASSIGN_OR_RETURN(int64_t id, JobIdOf(req));
     v1::GetJobRequest request;
-    request.set_job_id(*id);
+    request.set_job_id(id);
     return Invoke<v1::CalibrationJob>(req, request, [&](auto* c, auto& r, auto* p) {
       return stubs->calibration->GetJob(c, r, p);
     });
@@ -348,10 +344,9 @@ void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> c
              }));
   server.Post(jobs + "/([0-9]+)/cancel", keep([stubs](const Req& req, Res& res) {
                 if (auto s = CheckParams(req, {}); !s.ok()) return s;
-                absl::StatusOr<int64_t> id = JobIdOf(req);
-                if (!id.ok()) return id.status();
+                UWB_ASSIGN_OR_RETURN(int64_t id, JobIdOf(req));
                 v1::CancelJobRequest request;
-                request.set_job_id(*id);
+                request.set_job_id(id);
                 Reply(res, Invoke<v1::CalibrationJob>(req, request, [&](auto* c, auto& r, auto* p) {
                         return stubs->calibration->CancelJob(c, r, p);
                       }));
@@ -359,10 +354,9 @@ void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> c
               }));
   server.Post(jobs + "/([0-9]+)/activate", keep([stubs](const Req& req, Res& res) {
                 if (auto s = CheckParams(req, {"force"}); !s.ok()) return s;
-                absl::StatusOr<int64_t> id = JobIdOf(req);
-                if (!id.ok()) return id.status();
+                UWB_ASSIGN_OR_RETURN(int64_t id, JobIdOf(req));
                 v1::ActivateCalibrationRequest request;
-                request.set_job_id(*id);
+                request.set_job_id(id);
                 if (req.has_param("force")) {
                   const std::string force = req.get_param_value("force");
                   if (force != "true" && force != "false") {
@@ -377,24 +371,24 @@ void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> c
                                }));
                 return absl::OkStatus();
               }));
-  server.Get("/api/v1/calibration/device-config", keep([stubs](const Req& req, Res& res) {
-               if (auto s = CheckParams(req, {"job_id", "device"}); !s.ok()) return s;
-               v1::GetDeviceConfigRequest request;
-               if (req.has_param("job_id")) {
-                 absl::StatusOr<int64_t> id =
-                     ParseIntParam("job_id", req.get_param_value("job_id"), 1, INT64_MAX);
-                 if (!id.ok()) return id.status();
-                 request.set_job_id(*id);
-               }
-               for (size_t k = 0; k < req.get_param_value_count("device"); ++k) {
-                 request.add_devices(req.get_param_value("device", k));
-               }
-               Reply(res, Invoke<v1::GetDeviceConfigResponse>(
-                              req, request, [&](auto* c, auto& r, auto* p) {
-                                return stubs->calibration->GetDeviceConfig(c, r, p);
-                              }));
-               return absl::OkStatus();
-             }));
+  server.Get(
+      "/api/v1/calibration/device-config", keep([stubs](const Req& req, Res& res) {
+        if (auto s = CheckParams(req, {"job_id", "device"}); !s.ok()) return s;
+        v1::GetDeviceConfigRequest request;
+        if (req.has_param("job_id")) {
+          UWB_ASSIGN_OR_RETURN(
+              int64_t id, ParseIntParam("job_id", req.get_param_value("job_id"), 1, INT64_MAX));
+          request.set_job_id(id);
+        }
+        for (size_t k = 0; k < req.get_param_value_count("device"); ++k) {
+          request.add_devices(req.get_param_value("device", k));
+        }
+        Reply(res,
+              Invoke<v1::GetDeviceConfigResponse>(req, request, [&](auto* c, auto& r, auto* p) {
+                return stubs->calibration->GetDeviceConfig(c, r, p);
+              }));
+        return absl::OkStatus();
+      }));
 }
 
 }  // namespace uwb::http

@@ -3,6 +3,8 @@
 #include <optional>
 #include <unordered_map>
 
+#include "server/core/status_macros.h"
+
 namespace uwb::jobs {
 
 absl::StatusOr<calibration::CalibrationDataset> LoadDataset(storage::Store& store,
@@ -49,17 +51,15 @@ absl::StatusOr<calibration::CalibrationDataset> LoadDataset(storage::Store& stor
     if (progress) progress(read);
     return absl::OkStatus();
   };
-  absl::StatusOr<int64_t> delivered = store.samples().ForEachSample(query, on_chunk);
-  if (!delivered.ok()) return delivered.status();
+  UWB_RETURN_IF_ERROR(store.samples().ForEachSample(query, on_chunk).status());
   dataset.Shrink();
   return dataset;
 }
 
 absl::StatusOr<calibration::DevicePositions> RegisteredPositions(storage::Store& store) {
-  absl::StatusOr<std::vector<Device>> devices = store.fleet().ListDevices();
-  if (!devices.ok()) return devices.status();
+  UWB_ASSIGN_OR_RETURN(std::vector<Device> devices, store.fleet().ListDevices());
   calibration::DevicePositions positions;
-  for (const Device& d : *devices) {
+  for (const Device& d : devices) {
     if (d.position) positions[d.id] = {d.position->x_m, d.position->y_m, d.position->z_m};
   }
   return positions;

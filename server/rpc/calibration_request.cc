@@ -8,9 +8,8 @@ namespace uwb::rpc {
 
 absl::StatusOr<jobs::CalibrationRequest> RequestFromProto(const v1::StartCalibrationRequest& p) {
   jobs::CalibrationRequest r;
-  absl::StatusOr<calibration::Method> method = wire::MethodFromProto(p.method());
-  if (!method.ok()) return method.status();
-  r.method = *method;
+  UWB_ASSIGN_OR_RETURN(calibration::Method method, wire::MethodFromProto(p.method()));
+  r.method = method;
   // Checked here, before a job exists: a bad distance or pair must not run as something else.
   r.reference = wire::ReferenceFromProto(p.reference());
   UWB_RETURN_IF_ERROR(calibration::ValidateReferenceSources(r.reference));

@@ -9,6 +9,7 @@
 #include "google/protobuf/util/json_util.h"
 #include "google/protobuf/util/message_differencer.h"
 #include "server/core/antenna_delay.h"
+#include "server/core/status_macros.h"
 #include "server/util/log.h"
 #include "server/wire/calibration_convert.h"
 #include "server/wire/status.h"
@@ -18,18 +19,16 @@ namespace {}  // namespace
 
 absl::Status CalibrationService::DescribeJob(int64_t job_id, bool with_report,
                                              v1::CalibrationJob* out) {
-  absl::StatusOr<calibration::CalibrationJob> job = store_.calibrations().GetJob(job_id);
-  if (!job.ok()) return job.status();
+  UWB_ASSIGN_OR_RETURN(calibration::CalibrationJob job, store_.calibrations().GetJob(job_id));
   out->Clear();
-  wire::JobToProto(*job, out);
-  absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
-      store_.calibrations().GetActive();
-  if (!active.ok()) return active.status();
-  out->set_active(active->has_value() && (*active)->job_id == job_id);
-  if (with_report && job->status == calibration::JobStatus::kSucceeded) {
-    absl::StatusOr<calibration::CalibrationResult> result = store_.calibrations().GetResult(job_id);
-    if (!result.ok()) return result.status();
-    wire::ReportToProto(*result, out->mutable_report());
+  wire::JobToProto(job, out);
+  UWB_ASSIGN_OR_RETURN(std::optional<storage::ActiveCalibration> active,
+                       store_.calibrations().GetActive());
+  out->set_active(active.has_value() && (active)->job_id == job_id);
+  if (with_report && job.status == calibration::JobStatus::kSucceeded) {
+    UWB_ASSIGN_OR_RETURN(calibration::CalibrationResult result,
+                         store_.calibrations().GetResult(job_id));
+    wire::ReportToProto(result, out->mutable_report());
   }
   return absl::OkStatus();
 }

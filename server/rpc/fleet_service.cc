@@ -2,6 +2,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "server/core/sample_validation.h"
+#include "server/core/status_macros.h"
 #include "server/util/log.h"
 #include "server/wire/fleet_convert.h"
 #include "server/wire/status.h"
@@ -20,17 +21,14 @@ absl::Status CheckId(const char* field, const std::string& id) {
 
 absl::Status FleetService::WriteDevice(const grpc::ServerContext& context, const v1::Device& device,
                                        bool must_exist, v1::Device* response) {
-  absl::StatusOr<edge::Principal> who = auth_.Authorize(context);
-  if (!who.ok()) return who.status();
-  absl::StatusOr<Device> d = wire::DeviceFromProto(device);
-  if (!d.ok()) return d.status();
-  absl::StatusOr<Device> stored =
-      must_exist ? store_.fleet().UpdateDevice(*d) : store_.fleet().CreateDevice(*d);
-  if (!stored.ok()) return stored.status();
+  UWB_ASSIGN_OR_RETURN(edge::Principal who, auth_.Authorize(context));
+  UWB_ASSIGN_OR_RETURN(Device d, wire::DeviceFromProto(device));
+  UWB_ASSIGN_OR_RETURN(
+      Device stored, must_exist ? store_.fleet().UpdateDevice(d) : store_.fleet().CreateDevice(d));
   FleetChanged();
   Log(LogLevel::kInfo, must_exist ? "fleet.device_updated" : "fleet.device_created",
-      {{"device", d->id}, {"role", DeviceRoleName(d->role)}, {"by", who->name}});
-  wire::DeviceToProto(*stored, response);
+      {{"device", d.id}, {"role", DeviceRoleName(d.role)}, {"by", who.name}});
+  wire::DeviceToProto(stored, response);
   return absl::OkStatus();
 }
 

@@ -12,10 +12,9 @@ namespace uwb::zones {
 namespace {
 
 absl::StatusOr<std::vector<Zone>> ReadZones(storage::Store& store) {
-  absl::StatusOr<std::vector<zones::ZoneRecord>> stored = store.zones().ListZones();
-  if (!stored.ok()) return stored.status();
+  UWB_ASSIGN_OR_RETURN(std::vector<zones::ZoneRecord> stored, store.zones().ListZones());
   std::vector<Zone> zones;
-  for (zones::ZoneRecord& z : *stored) zones.push_back(std::move(z.zone));
+  for (zones::ZoneRecord& z : stored) zones.push_back(std::move(z.zone));
   return zones;
 }
 
@@ -36,10 +35,9 @@ absl::StatusOr<std::unique_ptr<ZoneMonitor>> ZoneMonitor::Start(storage::Store& 
   std::unique_ptr<ZoneMonitor> m(new ZoneMonitor(store, tracker, options));
   absl::StatusOr<std::vector<Zone>> zones = ReadZones(store);
   if (!zones.ok()) return zones.status();
-  absl::StatusOr<std::vector<storage::ZoneOccupant>> occupants = store.zones().ListOccupancy();
-  if (!occupants.ok()) return occupants.status();
+  UWB_ASSIGN_OR_RETURN(std::vector<storage::ZoneOccupant> occupants, store.zones().ListOccupancy());
   m->occupancy_.SetZones(std::move(*zones));
-  for (const storage::ZoneOccupant& o : *occupants) m->occupancy_.RestoreInside(o.zone, o.tag);
+  for (const storage::ZoneOccupant& o : occupants) m->occupancy_.RestoreInside(o.zone, o.tag);
   m->stats_.zones = static_cast<int64_t>(m->occupancy_.zones());
   m->stats_.states = static_cast<int64_t>(m->occupancy_.states());
   // From the tracker's next fix on: the fixes it still holds were solved before this start.
@@ -47,7 +45,7 @@ absl::StatusOr<std::unique_ptr<ZoneMonitor>> ZoneMonitor::Start(storage::Store& 
   (void)tracker.WaitForFixes(&m->fix_cursor_, std::chrono::milliseconds(0));
   Log(LogLevel::kInfo, "zones.started",
       {{"zones", m->stats_.zones},
-       {"occupants_restored", occupants->size()},
+       {"occupants_restored", occupants.size()},
        {"margin_m", options.hysteresis.margin_m},
        {"min_dwell_ms", options.hysteresis.min_dwell_ns / 1'000'000}});
   m->thread_ = std::thread([raw = m.get()] {

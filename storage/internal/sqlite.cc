@@ -4,6 +4,7 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "server/core/status_macros.h"
 
 namespace uwb::storage::internal {
 
@@ -162,21 +163,18 @@ void Connection::ResetActiveStatements() {
 }
 
 absl::StatusOr<int64_t> Connection::QueryInt(const std::string& sql) {
-  absl::StatusOr<Statement*> stmt = Prepare(sql);
-  if (!stmt.ok()) return stmt.status();
-  absl::StatusOr<bool> row = (*stmt)->Step(sql);
-  if (!row.ok()) return row.status();
-  const int64_t value = *row ? (*stmt)->Int(0) : 0;
-  (*stmt)->Reset();
+  UWB_ASSIGN_OR_RETURN(Statement * stmt, Prepare(sql));
+  UWB_ASSIGN_OR_RETURN(bool row, (stmt)->Step(sql));
+  const int64_t value = row ? (stmt)->Int(0) : 0;
+  (stmt)->Reset();
   return value;
 }
 
 absl::Status SetMaxPageCount(Connection& db, int64_t max_size_bytes) {
   int64_t pages = 4294967294;  // SQLite's largest page count
   if (max_size_bytes > 0) {
-    absl::StatusOr<int64_t> page_size = db.QueryInt("PRAGMA page_size");
-    if (!page_size.ok()) return page_size.status();
-    pages = std::max<int64_t>(1, max_size_bytes / *page_size);
+    UWB_ASSIGN_OR_RETURN(int64_t page_size, db.QueryInt("PRAGMA page_size"));
+    pages = std::max<int64_t>(1, max_size_bytes / page_size);
   }
   return db.QueryInt(absl::StrCat("PRAGMA max_page_count = ", pages)).status();
 }

@@ -22,6 +22,7 @@
 #include "Eigen/Dense"
 #include "server/core/calibration/problem.h"
 #include "server/core/ds_twr.h"
+#include "server/core/status_macros.h"
 
 namespace uwb::calibration {
 namespace {
@@ -67,10 +68,9 @@ absl::StatusOr<MethodOutput> SolveBest(const CalibrationProblem& problem) {
   const int m = problem.device_count();
   const size_t pairs = problem.pairs.size();
 
-  absl::StatusOr<PairResiduals> residuals = ReferencedResiduals(problem);
-  if (!residuals.ok()) return residuals.status();
-  const std::vector<size_t>& offset = residuals->offset;
-  const std::vector<float>& y = residuals->y;
+  UWB_ASSIGN_OR_RETURN(PairResiduals residuals, ReferencedResiduals(problem));
+  const std::vector<size_t>& offset = residuals.offset;
+  const std::vector<float>& y = residuals.y;
   std::vector<float> scratch;
   std::vector<double> start_sum(pairs), pair_n(pairs), start_scale(pairs);
   for (size_t p = 0; p < pairs; ++p) {
@@ -82,9 +82,8 @@ absl::StatusOr<MethodOutput> SolveBest(const CalibrationProblem& problem) {
     start_scale[p] = std::max((q30 - q05) / 1.1214, 1e-3);
     pair_n[p] = static_cast<double>(offset[p + 1] - offset[p]);
   }
-  absl::StatusOr<MethodOutput> start = SolvePairSums(problem, start_sum, pair_n);
-  if (!start.ok()) return start.status();
-  Eigen::VectorXd delay = start->delay_ticks;
+  UWB_ASSIGN_OR_RETURN(MethodOutput start, SolvePairSums(problem, start_sum, pair_n));
+  Eigen::VectorXd delay = start.delay_ticks;
   auto model = [&](size_t p) {
     return 0.5 * (delay(problem.pairs[p].a) + delay(problem.pairs[p].b));
   };

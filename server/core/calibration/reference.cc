@@ -122,11 +122,9 @@ absl::StatusOr<ReferenceSources> ParseReferenceSpec(const std::string& spec,
       sources.surveyed = true;
     } else if (absl::StartsWith(part, "pairs:") && part.size() > 6 && read_file) {
       const std::string path = part.substr(6);
-      absl::StatusOr<std::string> text = read_file(path);
-      if (!text.ok()) return text.status();
-      absl::StatusOr<std::vector<PairDistance>> pairs = ParsePairsCsv(*text, path);
-      if (!pairs.ok()) return pairs.status();
-      sources.pairs.insert(sources.pairs.end(), pairs->begin(), pairs->end());
+      UWB_ASSIGN_OR_RETURN(std::string text, read_file(path));
+      UWB_ASSIGN_OR_RETURN(std::vector<PairDistance> pairs, ParsePairsCsv(text, path));
+      sources.pairs.insert(sources.pairs.end(), pairs.begin(), pairs.end());
     } else if (absl::StartsWith(part, "pairs:")) {
       // The engine reads no files: whoever has the file (uwbctl) reads it for the parser.
       return absl::InvalidArgumentError(
@@ -161,9 +159,8 @@ absl::StatusOr<Reference> Reference::From(const ReferenceSources& sources,
 
 absl::StatusOr<Reference> Reference::Parse(const std::string& spec,
                                            const DevicePositions& positions) {
-  absl::StatusOr<ReferenceSources> sources = ParseReferenceSpec(spec);
-  if (!sources.ok()) return sources.status();
-  return From(*sources, positions);
+  UWB_ASSIGN_OR_RETURN(ReferenceSources sources, ParseReferenceSpec(spec));
+  return From(sources, positions);
 }
 
 void Reference::SetPair(const std::string& a, const std::string& b, double distance_m) {
@@ -241,9 +238,8 @@ absl::StatusOr<std::vector<PairDistance>> ParsePairsCsv(const std::string& text,
 }
 
 absl::Status Reference::AddPairsCsv(const std::string& text, const std::string& source) {
-  absl::StatusOr<std::vector<PairDistance>> pairs = ParsePairsCsv(text, source);
-  if (!pairs.ok()) return pairs.status();
-  for (const PairDistance& p : *pairs) SetPair(p.a, p.b, p.distance_m);
+  UWB_ASSIGN_OR_RETURN(std::vector<PairDistance> pairs, ParsePairsCsv(text, source));
+  for (const PairDistance& p : pairs) SetPair(p.a, p.b, p.distance_m);
   return absl::OkStatus();
 }
 

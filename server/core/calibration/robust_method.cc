@@ -20,6 +20,7 @@
 #include "Eigen/Dense"
 #include "server/core/calibration/problem.h"
 #include "server/core/ds_twr.h"
+#include "server/core/status_macros.h"
 
 namespace uwb::calibration {
 namespace {
@@ -61,10 +62,9 @@ absl::StatusOr<MethodOutput> SolveMEstimator(const CalibrationProblem& problem) 
   const int m = problem.device_count();
   const size_t pairs = problem.pairs.size();
 
-  absl::StatusOr<PairResiduals> residuals = ReferencedResiduals(problem);
-  if (!residuals.ok()) return residuals.status();
-  const std::vector<size_t>& offset = residuals->offset;
-  const std::vector<float>& y = residuals->y;
+  UWB_ASSIGN_OR_RETURN(PairResiduals residuals, ReferencedResiduals(problem));
+  const std::vector<size_t>& offset = residuals.offset;
+  const std::vector<float>& y = residuals.y;
   std::vector<double> pair_sum(pairs), pair_n(pairs);
   std::vector<float> scratch;
   for (size_t p = 0; p < pairs; ++p) {
@@ -73,9 +73,8 @@ absl::StatusOr<MethodOutput> SolveMEstimator(const CalibrationProblem& problem) 
     pair_sum[p] = 2.0 * Median(scratch);
     pair_n[p] = static_cast<double>(offset[p + 1] - offset[p]);
   }
-  absl::StatusOr<MethodOutput> start = SolvePairSums(problem, pair_sum, pair_n);
-  if (!start.ok()) return start.status();
-  Eigen::VectorXd delay = start->delay_ticks;
+  UWB_ASSIGN_OR_RETURN(MethodOutput start, SolvePairSums(problem, pair_sum, pair_n));
+  Eigen::VectorXd delay = start.delay_ticks;
   auto model = [&](size_t p) {
     return 0.5 * (delay(problem.pairs[p].a) + delay(problem.pairs[p].b));
   };

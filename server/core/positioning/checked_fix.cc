@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "server/core/status_macros.h"
 
 namespace uwb::positioning {
 namespace {
@@ -182,10 +183,9 @@ FixOptions ModeFor(const Site& site, const TagHeight& height, const CheckOptions
 absl::StatusOr<CheckedFix> SolveCheckedFix(const std::vector<AnchorRange>& ranges, const Site& site,
                                            const FixOptions& options, const CheckOptions& check) {
   if (!check.enabled) {
-    absl::StatusOr<Fix> fix = SolveFix(ranges, options);
-    if (!fix.ok()) return fix.status();
+    UWB_ASSIGN_OR_RETURN(Fix fix, SolveFix(ranges, options));
     CheckedFix out;
-    out.fix = *std::move(fix);
+    out.fix = std::move(fix);
     return out;
   }
   FixOptions o = options;

@@ -262,6 +262,30 @@ void Writer::Commit(std::deque<Item>& items) {
   }
   if (rolled_back_any) keys_.Clear();  // keys created in a rolled-back scope no longer exist
 
+  // A transaction that died (SQLITE_FULL rolls it back whole) takes down the tasks grouped with
+  // the item that failed: each task that did not fail itself runs again, alone, so an operator's
+  // change (e.g. raising the size limit of a full database) does not fail for a gateway's batch
+  // that did not fit. Batches are not retried here: their gateways resend them.
+  std::vector<bool> ran_alone(items.size(), false);
+  if (!txn.ok()) {
+    for (size_t k = 0; k < items.size(); ++k) {
+      if (!items[k].task || !results[k].ok()) continue;
+      absl::Status alone = RunPrepared(*db_, "BEGIN IMMEDIATE");
+      if (alone.ok()) {
+        WriteContext context{*db_, keys_, now_ns};
+        alone = items[k].task(context);
+      }
+      db_->ResetActiveStatements();
+      if (alone.ok()) alone = RunPrepared(*db_, "COMMIT");
+      if (!alone.ok()) {
+        if (TransactionAlive(*db_)) RunPrepared(*db_, "ROLLBACK").IgnoreError();
+        keys_.Clear();
+        results[k] = alone;
+      }
+      ran_alone[k] = true;
+    }
+  }
+
   // Completion only now: every OK result below is durable at the configured level.
   int64_t samples = 0, batches = 0;
   absl::Status fault = IsStorageFault(txn) ? txn : absl::OkStatus();
@@ -269,7 +293,7 @@ void Writer::Commit(std::deque<Item>& items) {
   {
     std::lock_guard lock(mu_);
     for (size_t k = 0; k < items.size(); ++k) {
-      if (!txn.ok() && results[k].ok()) results[k] = txn;
+      if (!txn.ok() && results[k].ok() && !ran_alone[k]) results[k] = txn;
       if (fault.ok() && IsStorageFault(results[k].status())) fault = results[k].status();
       if (items[k].task) continue;
       samples += items[k].samples;

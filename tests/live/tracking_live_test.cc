@@ -35,6 +35,9 @@ std::map<std::string, std::vector<v1::TagPosition>> StreamAndRead(
   test::TempDir dir(tracking_filter ? "tracking-on" : "tracking-off");
   ServerConfig config = test::WithTestTokens();
   config.positioning.tracking_filter = tracking_filter;
+  // Rounds here close when complete; a long deadline keeps a slow run (ASan, a loaded machine)
+  // from closing one before its last range arrives, which this test is not about.
+  config.positioning.epoch_deadline = std::chrono::seconds(1);
   auto server = test::StartServer(dir, config);
   EXPECT_NE(server, nullptr);
   for (const sim::TruthDevice& d : walk.truth.devices) {

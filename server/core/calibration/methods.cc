@@ -6,15 +6,14 @@ namespace uwb::calibration {
 
 const std::vector<MethodInfo>& MethodTable() {
   static const std::vector<MethodInfo> table = {
-      {Method::kNone, "none", "no calibration: every delay 0 (the registers at 0)", false},
-      {Method::kRough, "rough", "DecaWave's default delay for every device (T_d = 2 x 16436)",
-       false},
+      {Method::kNone, "none", "no calibration: every delay 0 (the registers at 0)"},
+      {Method::kRough, "rough", "DecaWave's default delay for every device (T_d = 2 x 16436)"},
       {Method::kOfficial, "official",
-       "APS014 / Horvath et al.: SDS-TWR linear model, least squares over pair means", true},
+       "APS014 / Horvath et al.: SDS-TWR linear model, least squares over pair means"},
       {Method::kPaper, "paper",
-       "Gui et al.: per pair particle swarm on eq. (9)'s L1 error, then least squares", true},
+       "Gui et al.: per pair particle swarm on eq. (9)'s L1 error, then least squares"},
       {Method::kBest, "best",
-       "ours: joint robust least squares on every sample, LOS/NLOS mixture per pair", true},
+       "ours: joint robust least squares on every sample, LOS/NLOS mixture per pair"},
   };
   return table;
 }

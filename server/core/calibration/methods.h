@@ -1,6 +1,6 @@
 // The calibration methods, in one table: each method's name (the word of uwbctl --method, the
-// store, the logs and the proto enum CALIBRATION_METHOD_<NAME>), its one-line summary (help,
-// errors, docs) and what it needs. Parsing, listing and error messages all come from the table.
+// store, the logs and the proto enum CALIBRATION_METHOD_<NAME>) and its one-line summary (help,
+// errors, docs). Parsing, listing and error messages all come from the table.
 // Adding a method: its Method value and row here, its solver file and case in calibrate.cc, the
 // proto enum value (the wire maps by name; a test checks both lists agree), and its test.
 // Pure; thread-safe.
@@ -25,7 +25,6 @@ struct MethodInfo {
   Method method;
   const char* name;
   const char* summary;
-  bool has_std_error;  // whether its delays come with standard errors
 };
 
 // Every method, in the order they are listed (the paper's baselines first).

@@ -93,10 +93,10 @@ absl::Status WriteFleetFile(const std::string& path, const std::vector<FleetEntr
     out << QuoteCsvField(e.id) << ',' << e.role;
     for (int k = 0; k < 3; ++k) {
       out << ',';
-      if (e.position_m) out << absl::StrCat((*e.position_m)[k]);
+      if (e.position_m) out << DecimalField((*e.position_m)[k]);
     }
     out << ',';
-    if (e.delay_ticks) out << absl::StrCat(*e.delay_ticks);
+    if (e.delay_ticks) out << DecimalField(*e.delay_ticks);
     out << '\n';
   }
   out.close();

@@ -2,7 +2,6 @@
 
 #include <array>
 #include <cerrno>
-#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -217,12 +216,7 @@ void SampleLogWriter::Write(const RangingSample& s) {
   *out_ << ',' << QuoteCsvField(s.gateway) << ',';
   if (s.seq) *out_ << *s.seq;
   *out_ << ',';
-  if (s.rx_power_dbm) {
-    // Shortest text that reads back to the same double.
-    char buffer[32];
-    const auto end = std::to_chars(buffer, buffer + sizeof buffer, *s.rx_power_dbm).ptr;
-    out_->write(buffer, end - buffer);
-  }
+  if (s.rx_power_dbm) *out_ << DecimalField(*s.rx_power_dbm);
   *out_ << '\n';
 }
 

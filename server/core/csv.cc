@@ -1,5 +1,7 @@
 #include "server/core/csv.h"
 
+#include <charconv>
+
 namespace uwb {
 
 absl::StatusOr<std::vector<std::string>> SplitCsvLine(const std::string& line) {
@@ -36,6 +38,13 @@ std::string QuoteCsvField(const std::string& field) {
     out += c;
   }
   return out + "\"";
+}
+
+std::string DecimalField(double v) {
+  // A double's plain decimal form is at most ~330 characters (1e308, or 5e-324 with its zeros).
+  char buffer[400];
+  const auto end = std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::fixed).ptr;
+  return std::string(buffer, end);
 }
 
 }  // namespace uwb

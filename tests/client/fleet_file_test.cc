@@ -28,6 +28,20 @@ TEST(FleetFileTest, RoundTripWithAndWithoutPositions) {
   std::filesystem::remove(path);
 }
 
+// Six significant digits (the default of a stream or StrCat) would move a surveyed anchor by
+// 0.2 mm here and write a tiny delay as 1e-07, which the delay column refuses (found by fuzzing).
+TEST(FleetFileTest, RoundTripKeepsEveryDigit) {
+  const std::vector<FleetEntry> entries = {
+      {"A0", "anchor", std::array<double, 3>{12.3456789, -0.1, 1e-9}, 32880.123456},
+      {"A1", "anchor", std::array<double, 3>{123456.789, 0, 1e12}, 1e-7}};
+  const std::string path = ::testing::TempDir() + "/fleet_every_digit.csv";
+  ASSERT_TRUE(WriteFleetFile(path, entries).ok());
+  absl::StatusOr<std::vector<FleetEntry>> back = ReadFleetFile(path);
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(*back, entries);
+  std::filesystem::remove(path);
+}
+
 TEST(FleetFileTest, DelayColumnIsOptionalAndEmptyMeansNotStated) {
   absl::StatusOr<std::vector<FleetEntry>> got = ReadFleetFile(
       Temp("fleet_delay.csv",

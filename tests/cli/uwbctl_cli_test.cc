@@ -31,6 +31,7 @@ namespace {
 
 using std::chrono::seconds;
 using ::testing::AllOf;
+using ::testing::ContainsRegex;
 using ::testing::HasSubstr;
 using ::testing::Not;
 
@@ -345,8 +346,9 @@ TEST_F(UwbctlCliTest, CalibrateNamesTheUnknownDeviceAndTheThreshold) {
   r = Ctl(
       {"calibrate", "--method", "best", "--reference", "jig:2", "--min-samples", "5000", "--wait"});
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_THAT(r.err, AllOf(HasSubstr("min_samples_per_pair = 5000"), HasSubstr("the most is 100"),
-                           HasSubstr("--min-samples")));
+  // The jig gave each pair 100 exchanges; a test sharing this server may have added one more.
+  EXPECT_THAT(r.err, AllOf(HasSubstr("min_samples_per_pair = 5000"),
+                           ContainsRegex("the most is 10[01]"), HasSubstr("--min-samples")));
 }
 
 TEST_F(UwbctlCliTest, ReferenceTextIsCheckedByUwbctlAndTheClientLibrary) {

@@ -6,6 +6,8 @@
 // filter adds no waiting: its position for an epoch is ready when the epoch's raw fix is.
 // Usage: tracking_eval [--seeds N] [--seconds S] [--accel SIGMA_MPS2] [--gate SIGMAS]
 //   [--nlos FRACTION] [--manoeuvre-accel SIGMA_MPS2] [--steady-sojourn S] [--manoeuvre-sojourn S]
+//   [--site 2d|3d] [--speed MPS]   (one site or one speed only; EVAL_DEBUG=METRES prints the
+//   epochs whose filtered error exceeds it)
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -20,6 +22,8 @@ int Main(int argc, char** argv) {
   int seeds = 3;
   double seconds = 30;
   double nlos_fraction = 0.1;
+  std::string only_site;
+  double only_speed = 0;
   TrackingOptions tracking;
   tracking.range_sigma_m = kTrackingRangeSigmaM;
   for (int k = 1; k + 1 < argc; k += 2) {
@@ -32,6 +36,8 @@ int Main(int argc, char** argv) {
     if (flag == "--manoeuvre-accel") tracking.manoeuvre_accel_sigma_mps2 = std::atof(argv[k + 1]);
     if (flag == "--steady-sojourn") tracking.steady_sojourn_s = std::atof(argv[k + 1]);
     if (flag == "--manoeuvre-sojourn") tracking.manoeuvre_sojourn_s = std::atof(argv[k + 1]);
+    if (flag == "--site") only_site = argv[k + 1];
+    if (flag == "--speed") only_speed = std::atof(argv[k + 1]);
   }
   std::printf(
       "range sigma %.3f m; 3 tags x %.0f s at 10 Hz per run; RMSE of raw good fixes and of the "
@@ -40,7 +46,9 @@ int Main(int argc, char** argv) {
   std::printf("%-4s %5s %5s %4s | %9s %9s %6s | %6s %6s %6s | %8s\n", "site", "speed", "nlos",
               "seed", "raw RMSE", "filt RMSE", "ratio", "gated", "refus", "restrt", "upd us");
   for (bool three_d : {false, true}) {
+    if (!only_site.empty() && only_site != (three_d ? "3d" : "2d")) continue;
     for (double speed : {0.5, 1.0, 2.0, 5.0}) {
+      if (only_speed > 0 && speed != only_speed) continue;
       for (double nlos : {0.0, nlos_fraction}) {
         for (int seed = 1; seed <= seeds; ++seed) {
           const TrackingRun r = RunTracking(three_d, speed, nlos, seconds, seed, tracking);

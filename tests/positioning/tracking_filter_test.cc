@@ -213,6 +213,46 @@ TEST(TrackingFilterTest, TurnsAtRandomWaypointsAreFollowed) {
   EXPECT_LT(ratio_sum / 5, 1.1);
 }
 
+// A tag running at 5 m/s turns back while its epochs' fixes are not good (ambiguous, as fast
+// epochs often are): most ranges then refuse the prediction, and the not-good fix sizes the turn
+// that lets them place the tag. Before, each such epoch was refused and the prediction ran away
+// at twice the speed until a good fix came (here 0.5 m more per epoch).
+TEST(TrackingFilterTest, AReversalAtSpeedIsFollowedWhenTheFixesAreNotGood) {
+  TrackingOptions options;
+  options.range_sigma_m = kSigmaM;
+  TrackingFilter filter(options);
+  std::mt19937 rng(23);
+  Eigen::Vector3d at(3, 7, 0);
+  const Eigen::Vector3d v(5, 0, 0);
+  for (int k = 0; k < 40; ++k) {
+    at += (k < 28 ? v : -v) * 0.1;  // back the way it came after 2.8 s, 17 m along
+    const std::vector<AnchorRange> ranges = RangesAt(at, rng);
+    CheckedFix raw = RawFix(ranges);
+    if (k >= 28 && k < 34) raw.quality = FixQuality::kSuspect;
+    std::optional<TrackedFix> t = filter.Update(k * kEpochNs, ranges, Plane(), &raw);
+    ASSERT_TRUE(t);
+    if (k < 28) continue;
+    EXPECT_FALSE(t->restarted) << k << ": only a good fix restarts the track";
+    if (k >= 30) {
+      EXPECT_LT((t->position_m - at).head<2>().norm(), 0.1) << k;
+    }
+    if (k >= 31) {
+      EXPECT_LT((t->velocity_mps + v).head<2>().norm(), 1.0) << k;
+    }
+  }
+}
+
+// In 3D at running speed with 10 % NLOS the track is nearer the truth than the raw fixes (it was
+// 3.06 times farther on seed 1: a missed reversal, then only ambiguous fixes).
+TEST(TrackingFilterTest, ThreeDimensionalRunWithNlosBeatsTheRawFixes) {
+  TrackingOptions options;
+  options.range_sigma_m = kTrackingRangeSigmaM;
+  for (uint64_t seed = 1; seed <= 4; ++seed) {
+    const TrackingRun run = RunTracking(true, 5.0, 0.1, 30, seed, options);
+    EXPECT_LT(run.filtered.Rmse(), run.raw.Rmse()) << "seed " << seed;
+  }
+}
+
 // With several ranges blocked the checked fix can leave out a good range and keep a blocked
 // one. A track that knows the position better than one range does tells them apart: the
 // blocked range is refused, the good one used.

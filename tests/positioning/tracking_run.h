@@ -72,7 +72,7 @@ inline TrackingRun RunTracking(bool three_d, double speed, double nlos, double s
     TrackingFilter& filter = filters.try_emplace(tag, tracking).first->second;
     const auto begin = std::chrono::steady_clock::now();
     std::optional<TrackedFix> tracked =
-        filter.Update(mean_ns, ranges, mode, good ? &*fix : nullptr);
+        filter.Update(mean_ns, ranges, mode, fix.ok() ? &*fix : nullptr);
     out.update_ns +=
         std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - begin).count();
     ++out.updates;
@@ -85,6 +85,9 @@ inline TrackingRun RunTracking(bool three_d, double speed, double nlos, double s
             good ? "good" : "none", fix.ok() ? error(fix->fix.position_m) : -1.0,
             tracked->gated_anchors.size(), tracked->manoeuvre, tracked->refused,
             tracked->restarted);
+        if (fix.ok() && !good) {
+          for (const std::string& why : fix->reasons) std::printf("      %s\n", why.c_str());
+        }
       }
       out.filtered.Add(error(tracked->position_m));
       out.gated += static_cast<int>(tracked->gated_anchors.size());

@@ -19,7 +19,7 @@ std::optional<TrackedPosition> TrackedAt(TrackingFilter& filter, double& range_b
   const bool good = checked.quality == FixQuality::kGood;
   if (good) range_bias_m = mode.estimate_range_bias ? checked.fix.range_bias_m : 0;
   for (AnchorRange& r : ranges) r.range_m -= range_bias_m;
-  std::optional<TrackedFix> t = filter.Update(time_ns, ranges, mode, good ? &checked : nullptr);
+  std::optional<TrackedFix> t = filter.Update(time_ns, ranges, mode, &checked);
   if (!t) return std::nullopt;
   // Never expected; but the store refuses a batch holding a non-finite estimate, and the fix
   // must not be lost with it: such an estimate is left out.

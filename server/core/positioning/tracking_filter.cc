@@ -12,6 +12,24 @@ namespace {
 // z is not seen by a 2D site's ranges: hold it at the tag height this firmly.
 constexpr double kPlaneHeightSigmaM = 0.01;
 
+// A range's prediction from a state (x, y, z, vx, vy, vz) and its gradient.
+struct RangeModel {
+  double predicted_m = 0;
+  Eigen::Matrix<double, 1, 6> h = Eigen::Matrix<double, 1, 6>::Zero();
+  bool usable = false;  // not on top of the anchor
+};
+template <typename State>
+RangeModel ModelRange(const State& x, const AnchorRange& r) {
+  RangeModel m;
+  const Eigen::Vector3d d = x.template head<3>() - r.anchor_m;
+  m.predicted_m = d.norm();
+  if (m.predicted_m < 1e-6) return m;
+  const Eigen::Vector3d u = d / m.predicted_m;
+  m.h.head<3>() = u.transpose();
+  m.usable = true;
+  return m;
+}
+
 }  // namespace
 
 void TrackingFilter::Start(int64_t time_ns, const Fix& raw, const FixOptions& mode) {
@@ -97,12 +115,18 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
                                                  const std::vector<AnchorRange>& ranges,
                                                  const FixOptions& mode,
                                                  const CheckedFix* checked) {
-  const Fix* raw = checked != nullptr ? &checked->fix : nullptr;
+  // A good fix may start the track, restart it and say where a turn went; one that is not good
+  // (ambiguous, or failing its residual test) only hints how far off the prediction may be.
+  const bool good = checked != nullptr && checked->quality == FixQuality::kGood &&
+                    checked->fix.position_m.allFinite();
+  const Fix* raw = good ? &checked->fix : nullptr;
+  const Fix* hint =
+      !good && checked != nullptr && checked->fix.position_m.allFinite() ? &checked->fix : nullptr;
   const double dt_s = static_cast<double>(time_ns - time_ns_) * 1e-9;
   const bool restart = !started_ || dt_s > options_.restart_after_s ||
                        refused_in_a_row_ >= options_.restart_after_refused;
   if (restart) {
-    if (raw == nullptr || !raw->position_m.allFinite()) {
+    if (raw == nullptr) {
       if (!started_) return std::nullopt;
       // No fix to restart from: keep predicting, refused.
     } else {
@@ -127,8 +151,8 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
   std::vector<const AnchorRange*> candidates, excluded;
   for (const AnchorRange& r : ranges) {
     const bool out_of_fix =
-        checked != nullptr && std::binary_search(checked->excluded_anchors.begin(),
-                                                 checked->excluded_anchors.end(), r.anchor_id);
+        good && std::binary_search(checked->excluded_anchors.begin(),
+                                   checked->excluded_anchors.end(), r.anchor_id);
     (out_of_fix ? excluded : candidates).push_back(&r);
   }
   // Every range against the prediction first, so one NLOS range cannot drag the state before
@@ -142,11 +166,10 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
     left_out.clear();
     short_of_prediction = 0;
     auto judge = [&](const AnchorRange* r, bool out_of_fix) {
-      const Eigen::Vector3d d = x_.head<3>() - r->anchor_m;
-      const double predicted = d.norm();
-      if (predicted < 1e-6) return;
-      const Eigen::Vector3d u = d / predicted;
-      const double along = u.dot(p_.topLeftCorner<3, 3>() * u);
+      const RangeModel m = ModelRange(x_, *r);
+      if (!m.usable) return;
+      const double predicted = m.predicted_m;
+      const double along = m.h.dot(p_ * m.h.transpose());
       const bool inside =
           std::abs(r->range_m - predicted) <= options_.gate_sigma * std::sqrt(along + r2);
       if (!out_of_fix) {
@@ -167,28 +190,59 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
   // of them is blocked (a wide gate lets NLOS through).
   auto nis = [&](const std::vector<const AnchorRange*>& set) {
     const int n = static_cast<int>(set.size());
-    Eigen::MatrixXd h(n, 3);
+    Eigen::MatrixXd h(n, 6);
     Eigen::VectorXd innovation(n);
     for (int i = 0; i < n; ++i) {
-      const Eigen::Vector3d d = x_.head<3>() - set[i]->anchor_m;
-      h.row(i) = d.normalized().transpose();
-      innovation(i) = set[i]->range_m - d.norm();
+      const RangeModel m = ModelRange(x_, *set[i]);
+      h.row(i) = m.h;
+      innovation(i) = set[i]->range_m - m.predicted_m;
     }
-    const Eigen::MatrixXd s =
-        h * p_.topLeftCorner<3, 3>() * h.transpose() + Eigen::MatrixXd::Identity(n, n) * r2;
+    const Eigen::MatrixXd s = h * p_ * h.transpose() + Eigen::MatrixXd::Identity(n, n) * r2;
     return innovation.dot(s.ldlt().solve(innovation));
   };
   auto inconsistent = [&](const std::vector<const AnchorRange*>& set) {
     return !set.empty() && nis(set) > ChiSquareQuantile(static_cast<int>(set.size()),
                                                         options_.manoeuvre_confidence);
   };
-  // Ranges refused, or disagreeing together, beside a good checked fix (which left its NLOS
-  // anchors out) far from the prediction: the tag manoeuvred, and the ranges that still pass
-  // would drag the track along the old velocity. Add the turn to the prediction's covariance
-  // and judge the ranges again.
+  // Ranges refused, or disagreeing together: the tag may have manoeuvred, and the ranges that
+  // still pass would drag the track along the old velocity. Add the turn to the prediction's
+  // covariance and judge the ranges again.
   const bool passed_disagree = inconsistent(passed);
+  const double speed = x_.tail<3>().head(k).norm();
+  const double since_s = static_cast<double>(time_ns - updated_ns_) * 1e-9;  // refused ones too
+  const double speed_sigma = std::sqrt(p_.bottomRightCorner<3, 3>().topLeftCorner(k, k).trace());
+  const double kick_s = std::max(since_s, 1e-3);
+  // The largest change of velocity a turn makes: a reversal of the current speed (plus
+  // max_accel). A noisy fix is not a faster turn.
+  const double reversal = 2 * (speed + speed_sigma) + options_.max_accel_mps2 * kick_s;
+  // A turn is a change of velocity at some moment since the last epoch used. With the moment
+  // uniform over the interval the position moves by the change times since/2 on average
+  // (variance since^2/3, correlation sqrt(3)/2 with the change), so the update that brings the
+  // position to where the ranges say turns the velocity with it and leaves it uncertain by half
+  // the change, which the next epochs settle.
+  auto add_turn = [&](double position_var) {
+    const double velocity_var =
+        std::min(3 * position_var / (kick_s * kick_s), reversal * reversal / k);
+    const double covariance = std::sqrt(0.75 * position_var * velocity_var);
+    Matrix6 kick = Matrix6::Zero();
+    for (int c = 0; c < k; ++c) {
+      kick(c, c) = position_var;
+      kick(c, 3 + c) = kick(3 + c, c) = covariance;
+      kick(3 + c, 3 + c) = velocity_var;
+    }
+    p_ += kick;
+    for (Model& m : models_) m.p += kick;
+    out.manoeuvre = true;
+    gate();
+  };
+  // Most ranges refused is evidence of a turn; so is a range refused for being short: a blocked
+  // path only ever lengthens a range, so a short one says the prediction is off, not the range.
+  const bool most_refused = 2 * gated.size() > candidates.size();
   bool fix_far = false;  // the good checked fix is beyond the prediction's covariance
-  if ((!gated.empty() || passed_disagree) && raw != nullptr && raw->position_m.allFinite()) {
+  bool turned_on_hint = false;
+  if ((!gated.empty() || passed_disagree) && raw != nullptr) {
+    // A good checked fix (which left its NLOS anchors out) says where the tag went: the turn
+    // added is the one that explains the offset.
     Eigen::Matrix3d c = p_.topLeftCorner<3, 3>();
     if (raw->covariance_m2.allFinite()) {
       c += raw->covariance_m2;
@@ -197,46 +251,28 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
     }
     const Eigen::VectorXd d = (raw->position_m - x_.head<3>()).head(k);
     const double d2 = d.dot(c.topLeftCorner(k, k).ldlt().solve(d));
-    // A turn can at most reverse the velocity within the epoch (plus max_accel); a fix farther
-    // off than that is not a manoeuvre but a wrong fix (NLOS the checks missed) or a tag carried
-    // off: refused, and after restart_after_refused such epochs the track restarts.
-    const double speed = x_.tail<3>().head(k).norm();
-    const double since_s = static_cast<double>(time_ns - updated_ns_) * 1e-9;  // refused ones too
-    const double speed_sigma = std::sqrt(p_.bottomRightCorner<3, 3>().topLeftCorner(k, k).trace());
+    // A fix farther off than a reversal reaches is not a manoeuvre but a wrong fix (NLOS the
+    // checks missed) or a tag carried off: refused, and after restart_after_refused such
+    // epochs the track restarts.
     const double reachable_m =
         (2 * speed + 3 * speed_sigma + options_.max_accel_mps2 * since_s) * since_s +
         3 * std::sqrt(c.trace());
-    // Most ranges refused beside a good fix is the same evidence as a far fix; so is a range
-    // refused for being short: a blocked path only ever lengthens a range, so a short one says
-    // the prediction is off, not the range.
-    const bool ranges_say_moved =
-        2 * gated.size() > candidates.size() || short_of_prediction > 0 || passed_disagree;
     fix_far = std::isfinite(d2) && d2 > ChiSquareQuantile(k, options_.manoeuvre_confidence);
-    if (std::isfinite(d2) && (fix_far || ranges_say_moved) && d.norm() <= reachable_m) {
-      // A turn is a change of velocity at some moment since the last epoch used: add one that
-      // explains the offset. The position is widened to the offset; with the moment uniform
-      // over the interval the position moves by the change times since/2 on average (variance
-      // since^2/3, correlation sqrt(3)/2 with the change), so the update that brings the
-      // position to the fix turns the velocity with it and leaves it uncertain by half the
-      // change, which the next epochs settle. The change is held to what a reversal of the
-      // current speed allows: a noisy fix is not a fast turn.
-      const double kick_s = std::max(since_s, 1e-3);
-      const double position_var = d.squaredNorm() / k;
-      const double reversal = 2 * (speed + speed_sigma) + options_.max_accel_mps2 * kick_s;
-      const double velocity_var =
-          std::min(3 * position_var / (kick_s * kick_s), reversal * reversal / k);
-      const double covariance = std::sqrt(0.75 * position_var * velocity_var);
-      Matrix6 kick = Matrix6::Zero();
-      for (int c = 0; c < k; ++c) {
-        kick(c, c) = position_var;
-        kick(c, 3 + c) = kick(3 + c, c) = covariance;
-        kick(3 + c, 3 + c) = velocity_var;
-      }
-      p_ += kick;
-      for (Model& m : models_) m.p += kick;
-      out.manoeuvre = true;
-      gate();
+    if (std::isfinite(d2) &&
+        (fix_far || most_refused || short_of_prediction > 0 || passed_disagree) &&
+        d.norm() <= reachable_m) {
+      add_turn(d.squaredNorm() / k);
     }
+  } else if (most_refused && hint != nullptr) {
+    turned_on_hint = true;
+    // No good fix says where, but most ranges say the prediction is off, and the epoch's fix
+    // that did not pass its checks (ambiguous, or NLOS it could not single out) says roughly
+    // by how much. Widen the prediction by a turn of that size, at most the largest the speed
+    // allows: the ranges that then agree place the tag (the pruning below drops a blocked one).
+    // Without this a track that missed a reversal at speed would be refused epoch after epoch,
+    // its prediction running away at twice the speed until a good fix restarts it.
+    const double offset_m = (hint->position_m - x_.head<3>()).head(k).norm();
+    add_turn(std::min(offset_m * offset_m, reversal * reversal * kick_s * kick_s / 3) / k);
   }
   // Passed ranges that do not agree with each other and the prediction: leave out the one whose
   // removal agrees best, while the rest keep a spare range; if they still disagree the epoch is
@@ -260,7 +296,11 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
   }
   for (const AnchorRange* r : left_out) out.gated_anchors.push_back(r->anchor_id);
   for (const AnchorRange* r : gated) out.gated_anchors.push_back(r->anchor_id);
-  const bool enough = agree && passed.size() >= 2 && 2 * passed.size() >= candidates.size();
+  // A turn added on a hint alone lets the ranges place the tag nearly unaided; half of them
+  // blocked can then agree on a wrong place, so the ranges kept must check each other twice
+  // over (two beyond the coordinates), or the epoch is not used.
+  const bool enough = agree && passed.size() >= 2 && 2 * passed.size() >= candidates.size() &&
+                      (!turned_on_hint || static_cast<int>(passed.size()) >= k + 2);
   if (enough) {
     std::optional<HeightPrior> height = mode.height_prior;
     if (mode.dimensions == Dimensions::k2D) {
@@ -284,12 +324,8 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
         m.p = a * m.p * a.transpose() + gain * variance * gain.transpose();
       };
       for (const AnchorRange* r : passed) {
-        const Eigen::Vector3d d = m.x.head<3>() - r->anchor_m;
-        const double predicted_m = d.norm();
-        if (predicted_m < 1e-6) continue;
-        Eigen::Matrix<double, 1, 6> h = Eigen::Matrix<double, 1, 6>::Zero();
-        h.head<3>() = (d / predicted_m).transpose();
-        update(h, r->range_m - predicted_m, r2);
+        const RangeModel range = ModelRange(m.x, *r);
+        if (range.usable) update(range.h, r->range_m - range.predicted_m, r2);
       }
       if (height) {
         Eigen::Matrix<double, 1, 6> h = Eigen::Matrix<double, 1, 6>::Zero();

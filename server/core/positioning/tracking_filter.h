@@ -14,7 +14,9 @@
 //    refused, or a range refused for being short (a blocked path only lengthens a range): a
 //    change of velocity of the size that explains the fix is added to the prediction's
 //    covariance before the ranges are judged again, so the turn is followed within an epoch and
-//    the velocity turns with it.
+//    the velocity turns with it. When the epoch's fix is not good (ambiguous at speed, or NLOS
+//    it could not single out) and most ranges are refused, that fix's distance sizes the turn,
+//    and the ranges alone must then agree with a spare beyond the minimum.
 //  - An epoch that would move the tag faster than `max_speed_mps`, or whose ranges mostly fail,
 //    is not used (the prediction is served); after a gap, or several refused epochs, the track
 //    restarts from the epoch's own fix.
@@ -71,9 +73,10 @@ class TrackingFilter {
   explicit TrackingFilter(TrackingOptions options = {}) : options_(options) {}
 
   // One epoch at `time_ns`: its ranges, the mode its raw fix was solved in (2D: z held at the
-  // tag height; a height prior is used as a pseudo-measurement), and its checked fix when that
-  // was good (nullptr otherwise: the epoch's ranges are then judged by the gate alone, and it
-  // cannot start a track). Returns nothing before the track has started.
+  // tag height; a height prior is used as a pseudo-measurement), and its checked fix (nullptr
+  // when none could be solved). Only a good fix starts or restarts the track or excludes
+  // anchors; one that is not good only hints how far off a prediction most ranges refuse is.
+  // Returns nothing before the track has started.
   std::optional<TrackedFix> Update(int64_t time_ns, const std::vector<AnchorRange>& ranges,
                                    const FixOptions& mode, const CheckedFix* raw);
 

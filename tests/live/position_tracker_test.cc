@@ -153,7 +153,12 @@ std::vector<RangingSample> Replay(const std::string& tag, int rounds, const test
 TEST(PositionTrackerTest, ALogReplayedWithoutTimesGivesOneFixPerRoundOnTheTagsClock) {
   storage::test::TempDir dir;
   auto store = OpenSite(dir);
-  PositionTracker tracker(*store);
+  // Every round here closes by being complete or by the next round: the epoch deadline has no
+  // part in it. On the real clock a worker descheduled mid-round (a loaded machine) let the
+  // deadline close a round early, and the count was off once; this clock never moves.
+  TrackerOptions options;
+  options.now = [] { return std::chrono::steady_clock::time_point{}; };
+  PositionTracker tracker(*store, options);
   test::TagRadio initiator, responder, wrapping;
   responder.initiates = false;  // the anchors poll this tag
   responder.ppm = 15;

@@ -41,10 +41,12 @@ int Main(int argc, char** argv) {
   }
   std::printf(
       "range sigma %.3f m; 3 tags x %.0f s at 10 Hz per run; RMSE of raw good fixes and of the "
-      "filtered position (horizontal in 2d, 3D in 3d), m\n",
+      "filtered position (horizontal in 2d, 3D in 3d), m; @good: the filtered RMSE at the "
+      "epochs whose raw fix is good (raw leaves the others out)\n",
       kTrackingRangeSigmaM, seconds);
-  std::printf("%-4s %5s %5s %4s | %9s %9s %6s | %6s %6s %6s | %8s\n", "site", "speed", "nlos",
-              "seed", "raw RMSE", "filt RMSE", "ratio", "gated", "refus", "restrt", "upd us");
+  std::printf("%-4s %5s %5s %4s | %9s %9s %6s %9s | %6s %6s %6s | %8s\n", "site", "speed", "nlos",
+              "seed", "raw RMSE", "filt RMSE", "ratio", "filt@good", "gated", "refus", "restrt",
+              "upd us");
   for (bool three_d : {false, true}) {
     if (!only_site.empty() && only_site != (three_d ? "3d" : "2d")) continue;
     for (double speed : {0.5, 1.0, 2.0, 5.0}) {
@@ -52,10 +54,10 @@ int Main(int argc, char** argv) {
       for (double nlos : {0.0, nlos_fraction}) {
         for (int seed = 1; seed <= seeds; ++seed) {
           const TrackingRun r = RunTracking(three_d, speed, nlos, seconds, seed, tracking);
-          std::printf("%-4s %5.1f %5.2f %4d | %9.4f %9.4f %6.2f | %6d %6d %6d | %8.2f\n",
+          std::printf("%-4s %5.1f %5.2f %4d | %9.4f %9.4f %6.2f %9.4f | %6d %6d %6d | %8.2f\n",
                       three_d ? "3d" : "2d", speed, nlos, seed, r.raw.Rmse(), r.filtered.Rmse(),
-                      r.filtered.Rmse() / r.raw.Rmse(), r.gated, r.refused, r.restarts,
-                      r.update_ns / std::max(1, r.updates) * 1e-3);
+                      r.filtered.Rmse() / r.raw.Rmse(), r.filtered_at_good.Rmse(), r.gated,
+                      r.refused, r.restarts, r.update_ns / std::max(1, r.updates) * 1e-3);
         }
       }
     }

@@ -30,7 +30,10 @@ struct TrackingErrors {
 };
 
 struct TrackingRun {
-  TrackingErrors raw, filtered;
+  // raw: the good checked fixes; filtered: every epoch after the track started (also those
+  // whose fix was not good, which raw leaves out); filtered_at_good: the epochs raw counts, so
+  // the two compare like for like.
+  TrackingErrors raw, filtered, filtered_at_good;
   int gated = 0, refused = 0, restarts = 0;
   double update_ns = 0;
   int updates = 0;
@@ -90,6 +93,7 @@ inline TrackingRun RunTracking(bool three_d, double speed, double nlos, double s
         }
       }
       out.filtered.Add(error(tracked->position_m));
+      if (good) out.filtered_at_good.Add(error(tracked->position_m));
       out.gated += static_cast<int>(tracked->gated_anchors.size());
       out.refused += tracked->refused ? 1 : 0;
       out.restarts += tracked->restarted ? 1 : 0;

@@ -18,10 +18,9 @@ struct RangeModel {
   Eigen::Matrix<double, 1, 6> h = Eigen::Matrix<double, 1, 6>::Zero();
   bool usable = false;  // not on top of the anchor
 };
-template <typename State>
-RangeModel ModelRange(const State& x, const AnchorRange& r) {
+RangeModel ModelRange(const Eigen::Matrix<double, 6, 1>& x, const AnchorRange& r) {
   RangeModel m;
-  const Eigen::Vector3d d = x.template head<3>() - r.anchor_m;
+  const Eigen::Vector3d d = x.head<3>() - r.anchor_m;
   m.predicted_m = d.norm();
   if (m.predicted_m < 1e-6) return m;
   const Eigen::Vector3d u = d / m.predicted_m;
@@ -235,8 +234,9 @@ std::optional<TrackedFix> TrackingFilter::Update(int64_t time_ns,
     out.manoeuvre = true;
     gate();
   };
-  // Most ranges refused is evidence of a turn; so is a range refused for being short: a blocked
-  // path only ever lengthens a range, so a short one says the prediction is off, not the range.
+  // Most ranges refused is evidence of a turn. Beside a good fix, so is a range refused for
+  // being short (short_of_prediction): a blocked path only ever lengthens a range, so a short one
+  // says the prediction is off, not the range.
   const bool most_refused = 2 * gated.size() > candidates.size();
   bool fix_far = false;  // the good checked fix is beyond the prediction's covariance
   bool turned_on_hint = false;

@@ -73,6 +73,7 @@ class UwbServer {
   // The MQTT publisher, null when MQTT is off: zone events go through PublishZoneEvent.
   mqtt::MqttPublisher* mqtt() { return mqtt_.get(); }
   live::PositionTracker& tracker() { return *tracker_; }  // live positions (tests, benchmarks)
+  const edge::StreamLimits& stream_limits() const { return *limits_; }  // slots held now (tests)
 
   // Stops accepting calls, lets running calls finish until `deadline` (then cancels them),
   // cancels running calibrations, and commits every batch already handed to the store.

@@ -228,6 +228,7 @@ void CalibrationJobs::Run(Pending& job) {
     }
     return;
   }
+  if (options_.on_running) options_.on_running(job.job_id);
   auto finish = [&](const absl::Status& status) {
     const bool cancelled = status.code() == absl::StatusCode::kCancelled;
     LogIfNotStored(store_.calibrations().SetStatus(job.job_id,

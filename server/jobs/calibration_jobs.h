@@ -8,6 +8,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -35,6 +36,10 @@ struct CalibrationRequest {
 struct JobsOptions {
   int workers = 1;         // jobs running at once
   int engine_threads = 1;  // threads of the `paper` method's per-pair searches
+  // Called on the worker once a job is stored as running, before it reads its samples. A test
+  // holds the worker here, so that the job stays running and the jobs behind it queued for as
+  // long as the test needs, however fast the machine; the server leaves it empty.
+  std::function<void(int64_t job_id)> on_running;
 };
 
 class CalibrationJobs {

@@ -4,13 +4,16 @@
 // cancelled; destroying the runner with jobs queued and running cancels them and joins.
 #include "server/jobs/calibration_jobs.h"
 
+#include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <memory>
 #include <thread>
 
 #include "client/sim/scenario.h"
 #include "gtest/gtest.h"
 #include "tests/storage/test_util.h"
+#include "tests/util/gate.h"
 
 namespace uwb::jobs {
 namespace {
@@ -42,6 +45,12 @@ CalibrationRequest JigRequest(calibration::Method method, const sim::Simulation&
   return request;
 }
 
+JobsOptions Workers(int n) {
+  JobsOptions options;
+  options.workers = n;
+  return options;
+}
+
 // Polls the stored job until it is final (the deadline only ends a hang).
 calibration::CalibrationJob WaitFinal(storage::Store& store, int64_t id) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
@@ -60,7 +69,7 @@ TEST(CalibrationJobsTest, JobsStartedFromTwoThreadsWhileIngestGoesOnAllSucceed) 
   storage::test::TempDir dir;
   sim::Simulation jig;
   auto store = OpenWithJig(dir, &jig);
-  CalibrationJobs jobs(*store, JobsOptions{2, 1});
+  CalibrationJobs jobs(*store, Workers(2));
   std::vector<int64_t> ids[2];
   auto start = [&](int k) {
     for (calibration::Method method :
@@ -98,37 +107,51 @@ TEST(CalibrationJobsTest, JobsStartedFromTwoThreadsWhileIngestGoesOnAllSucceed) 
   }
 }
 
-// Enough samples that a paper-method job (a swarm search per pair) runs for a while.
+// The one worker is held at a gate once each of the first two jobs is running, so which job is
+// queued and which running is known at every step, however fast the machine runs them.
 TEST(CalibrationJobsTest, CancelledQueuedAndRunningJobsEndCancelled) {
   storage::test::TempDir dir;
   sim::Simulation jig;
-  auto store = OpenWithJig(dir, &jig, 8000);  // one job: ~100 ms
+  auto store = OpenWithJig(dir, &jig, 2000);
+  const auto first_gate = std::make_shared<test::Gate>();
+  const auto second_gate = std::make_shared<test::Gate>();
+  const auto taken = std::make_shared<std::atomic<int>>(0);
+  JobsOptions options = Workers(1);
+  options.on_running = [=](int64_t) {
+    const int k = ++*taken;
+    if (k == 1) first_gate->Pass();
+    if (k == 2) second_gate->Pass();
+  };
   std::vector<int64_t> started;
   {
-    CalibrationJobs jobs(*store, JobsOptions{1, 1});  // one worker: the later ones queue
+    test::OpenOnExit open_first(*first_gate), open_second(*second_gate);
+    CalibrationJobs jobs(*store, options);
     for (int k = 0; k < 4; ++k) {
       auto job = jobs.Start(JigRequest(calibration::Method::kPaper, jig), "{}");
       ASSERT_TRUE(job.ok()) << job.status();
       started.push_back(job->id);
     }
+    ASSERT_TRUE(first_gate->WaitArrived(1)) << "the worker never ran the first job";
     // The last waits behind three: cancelled before it ran.
     auto cancelled = jobs.Cancel(started.back());
     ASSERT_TRUE(cancelled.ok()) << cancelled.status();
     EXPECT_EQ(cancelled->status, calibration::JobStatus::kCancelled);
     EXPECT_EQ(jobs.Cancel(started.back()).status().code(), absl::StatusCode::kFailedPrecondition)
         << "a finished job cannot be cancelled again";
-    // The first, once running: its worker stops at the next pair and records it cancelled.
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-    while (store->calibrations().GetJob(started.front())->status ==
-               calibration::JobStatus::kQueued &&
-           std::chrono::steady_clock::now() < deadline) {
-      std::this_thread::sleep_for(std::chrono::microseconds(200));
-    }
-    ASSERT_EQ(store->calibrations().GetJob(started.front())->status,
-              calibration::JobStatus::kRunning);
-    ASSERT_TRUE(jobs.Cancel(started.front()).ok());
+    // The first, running: the cancel is accepted, and the worker stops at its next check and
+    // records it cancelled.
+    auto running = jobs.Cancel(started.front());
+    ASSERT_TRUE(running.ok()) << running.status();
+    EXPECT_EQ(running->status, calibration::JobStatus::kRunning)
+        << calibration::JobStatusName(running->status);
+    first_gate->Open();
     EXPECT_EQ(WaitFinal(*store, started.front()).status, calibration::JobStatus::kCancelled);
-  }  // the runner goes with job 2 running or queued and job 3 queued
+    // The runner goes with the second job running (let go as it goes: it ends cancelled or
+    // done) and the third queued.
+    ASSERT_TRUE(second_gate->WaitArrived(1)) << "the worker never ran the second job";
+    EXPECT_EQ(store->calibrations().GetJob(started[2])->status, calibration::JobStatus::kQueued);
+    second_gate->Open();
+  }
   for (int64_t id : started) {
     const calibration::CalibrationJob job = WaitFinal(*store, id);
     EXPECT_TRUE(calibration::IsTerminal(job.status))

@@ -7,6 +7,7 @@
 // lost, nothing resent is stored twice) and of watch streams (their slots are freed). After
 // every case the server must still ingest and answer reads.
 #include <algorithm>
+#include <atomic>
 #include <fstream>
 #include <functional>
 #include <memory>
@@ -22,6 +23,7 @@
 #include "tests/rpc/integrity_support.h"
 #include "tests/rpc/raw_http2.h"
 #include "tests/rpc/test_server.h"
+#include "tests/util/gate.h"
 #include "uwb/v1/calibration.grpc.pb.h"
 #include "uwb/v1/fleet.grpc.pb.h"
 #include "uwb/v1/positioning.grpc.pb.h"
@@ -91,7 +93,7 @@ class GrpcNegativeTest : public ::testing::Test {
     // The broken calls gave their stream slots back (with OneGatewayStream(), a slot kept by
     // a broken call refuses every gateway from here on).
     grpc::Status slot;
-    for (const auto end = Clock::now() + seconds(3); Clock::now() < end;) {
+    for (const auto end = Clock::now() + seconds(60); Clock::now() < end;) {
       RawIngest probe(port(), kGatewayToken);
       slot = probe.Finish();
       if (slot.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED) break;
@@ -438,10 +440,11 @@ class StreamFlood {
   std::vector<std::unique_ptr<Stream>> streams_;
 };
 
-// Polls until the thread count is back within `slack` of `baseline` (at most 5 s).
+// Polls until the thread count is back within `slack` of `baseline` (at most 60 s: a bound
+// against a hang, as thousands of threads end slowly under TSan on a loaded machine).
 int ThreadsBackTo(int baseline, int slack) {
   int now = Threads();
-  for (int k = 0; k < 50 && now > baseline + slack; ++k) {
+  for (int k = 0; k < 600 && now > baseline + slack; ++k) {
     std::this_thread::sleep_for(milliseconds(100));
     now = Threads();
   }
@@ -600,34 +603,43 @@ TEST_F(GrpcNegativeTest, AnIngestDeadlineMidStreamLosesNothingAckedAndStoresRese
 TEST_F(GrpcNegativeTest, WatchesWithADeadlineEndWithDeadlineExceededAndFreeTheirSlot) {
   ServerConfig config = test::WithTestTokens();
   config.stream_limits.max_viewer_streams = 1;
+  // The one calibration worker is held at this gate while it runs the first job, so the job
+  // watched below waits in the queue until the test opens it: it cannot end before the watch's
+  // deadline, however fast the machine.
+  const auto gate = std::make_shared<test::Gate>();
+  config.jobs.workers = 1;
+  config.jobs.on_running = [gate](int64_t) { gate->Pass(); };
+  test::OpenOnExit open_gate(*gate);
   Start(config);
-  // Polls until a watch gets the only viewer slot again; the time that took.
-  const auto slot_free_within = [&](const std::function<grpc::Status()>& probe) {
+  const auto viewer_streams = [&] { return server_->stream_limits().open(edge::Role::kViewer); };
+  // Waits until no viewer stream holds the slot; the time that took. The bound only stops a
+  // hang: a watch notices its deadline within the tracker's 200 ms wait.
+  const auto slot_free_within = [&]() {
     const auto start = Clock::now();
-    grpc::Status last;
-    do {
-      last = probe();
-      if (last.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED) {
-        return std::chrono::duration_cast<milliseconds>(Clock::now() - start);
-      }
-      std::this_thread::sleep_for(milliseconds(20));
-    } while (Clock::now() - start < seconds(3));
-    ADD_FAILURE() << "the slot was not freed within 3 s: " << last.error_message();
-    return milliseconds(-1);
+    while (viewer_streams() > 0 && Clock::now() - start < seconds(60)) {
+      std::this_thread::sleep_for(milliseconds(5));
+    }
+    EXPECT_EQ(viewer_streams(), 0) << "the slot was not freed within 60 s";
+    return std::chrono::duration_cast<milliseconds>(Clock::now() - start);
   };
 
-  // A position watch holds the slot (a second one is refused) until its deadline. On a loaded
-  // machine the second may reach the server first: then the two swap roles, and it is tried
-  // again once the slot is free.
-  const auto probe = [&] { return test::ProbeWatch(port(), kViewerToken, milliseconds(50)); };
+  // A position watch holds the slot (a second one is refused) until its deadline. The second is
+  // sent once the server counts the first's slot; should the first's 800 ms pass before the
+  // second arrives (a machine stalled that long), the pair is tried again.
+  // The refusal is at once; the long deadline only keeps a slow connect from passing for it.
+  const auto probe = [&] { return test::ProbeWatch(port(), kViewerToken, seconds(2)); };
   grpc::Status first, refused;
   milliseconds position_free{-1};
   for (int attempt = 0; attempt < 5; ++attempt) {
-    std::thread holder([&] { first = test::ProbeWatch(port(), kViewerToken, milliseconds(800)); });
-    std::this_thread::sleep_for(milliseconds(300));
+    std::atomic<bool> held_ended{false};
+    std::thread holder([&] {
+      first = test::ProbeWatch(port(), kViewerToken, milliseconds(800));
+      held_ended = true;
+    });
+    while (viewer_streams() == 0 && !held_ended) std::this_thread::sleep_for(milliseconds(1));
     refused = probe();
     holder.join();
-    position_free = slot_free_within(probe);
+    position_free = slot_free_within();
     if (first.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED &&
         refused.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED) {
       break;
@@ -637,68 +649,39 @@ TEST_F(GrpcNegativeTest, WatchesWithADeadlineEndWithDeadlineExceededAndFreeTheir
   EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
   EXPECT_NE(refused.error_message().find("--max-streams-viewer"), std::string::npos);
 
-  // A job watch on a job queued behind others (one worker).
-  {
-    client::Connection c;
-    c.server = address();
-    c.token = kGatewayToken;
-    client::GatewayOptions options;
-    options.gateway_id = "gw-jobs";
-    client::GatewayStream stream(c, options);
-    for (const RangingSample& s :
-         sim::SimulateJig({.devices = 8, .distance_m = 2, .samples_per_pair = 300}, {}, {}, 3)
-             .samples) {
-      ASSERT_TRUE(stream.Add(s).ok());
-    }
-    ASSERT_TRUE(stream.Close().ok());
-  }
+  // A job watch on a job queued behind the held one.
   auto calibration = v1::Calibration::NewStub(test::PlainChannel(port()));
-  v1::StartCalibrationRequest start = *client::CalibrationRequestFromWords("paper", "jig:2");
-  // Jobs are started until twenty of them wait in the queue (one runs in ~20 ms, and a loaded
-  // machine starts them slower): the watched job, the last, waits behind those.
-  v1::CalibrationJob job;
+  const v1::StartCalibrationRequest start = *client::CalibrationRequestFromWords("paper", "jig:2");
   std::vector<int64_t> started;
-  for (int k = 0; k < 200; ++k) {
+  for (int k = 0; k < 2; ++k) {
     grpc::ClientContext context;
     context.AddMetadata("authorization", absl::StrCat("Bearer ", kOperatorToken));
+    v1::CalibrationJob job;
     ASSERT_TRUE(calibration->StartCalibration(&context, start, &job).ok());
     started.push_back(job.job_id());
-    if (started.size() < 21) continue;
-    grpc::ClientContext get_context;
-    get_context.AddMetadata("authorization", absl::StrCat("Bearer ", kViewerToken));
-    v1::GetJobRequest get;
-    get.set_job_id(started[started.size() - 21]);
-    v1::CalibrationJob earlier;
-    ASSERT_TRUE(calibration->GetJob(&get_context, get, &earlier).ok());
-    if (earlier.status() == v1::JOB_STATUS_QUEUED) break;
   }
+  ASSERT_TRUE(gate->WaitArrived(1)) << "the worker never ran the first job";
   v1::CalibrationJob last_state;
   const auto watch_job = [&](milliseconds deadline, int* updates) {
     grpc::ClientContext context;
     context.set_deadline(std::chrono::system_clock::now() + deadline);
     context.AddMetadata("authorization", absl::StrCat("Bearer ", kViewerToken));
     v1::WatchJobRequest request;
-    request.set_job_id(job.job_id());
+    request.set_job_id(started.back());
     auto reader = calibration->WatchJob(&context, request);
     for (v1::CalibrationJob update; reader->Read(&update); ++*updates) last_state = update;
     return reader->Finish();
   };
-  // The last position probe may still hold the slot for a moment (a watch notices its end
-  // within the tracker's 200 ms wait), so the job watch waits for it like any client would.
   int updates = 0;
-  grpc::Status watched;
-  for (const auto end = Clock::now() + seconds(3); Clock::now() < end;) {
-    updates = 0;
-    watched = watch_job(milliseconds(150), &updates);
-    if (watched.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED) break;
-    std::this_thread::sleep_for(milliseconds(20));
-  }
+  const grpc::Status watched = watch_job(seconds(1), &updates);
   EXPECT_EQ(watched.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED)
       << watched.error_message() << "; the job: " << last_state.ShortDebugString();
   EXPECT_GE(updates, 1) << "the job's state comes first";
-  int ignored = 0;
-  const milliseconds job_free =
-      slot_free_within([&] { return watch_job(milliseconds(50), &ignored); });
+  EXPECT_EQ(last_state.status(), v1::JOB_STATUS_QUEUED) << last_state.ShortDebugString();
+  const milliseconds job_free = slot_free_within();
+  int again = 0;
+  EXPECT_EQ(watch_job(milliseconds(500), &again).error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
+  EXPECT_GE(again, 1) << "the freed slot takes a new watch";
   std::printf(
       "viewer slot free again %lld ms after a position watch's deadline, %lld ms after a "
       "job watch's\n",

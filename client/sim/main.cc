@@ -130,8 +130,10 @@ absl::Status WriteOutputs(const FlagSet& f, const Simulation& sim) {
 absl::Status StreamToServer(const FlagSet& f, const Simulation& sim) {
   absl::StatusOr<double> rate = f.Double("rate", 0, 1e7);
   absl::StatusOr<int64_t> batch = f.Int("batch-size", 1, 10000);
+  absl::StatusOr<int64_t> max_reconnects = f.Int("max-reconnects", -1, 1000000);
   if (!rate.ok()) return rate.status();
   if (!batch.ok()) return batch.status();
+  if (!max_reconnects.ok()) return max_reconnects.status();
   client::Connection connection;
   connection.server = f.String("server");
   connection.token = f.String("token");
@@ -152,6 +154,7 @@ absl::Status StreamToServer(const FlagSet& f, const Simulation& sim) {
   client::GatewayOptions options;
   options.gateway_id = f.String("gateway");
   options.batch_size = static_cast<int>(*batch);
+  options.max_reconnects = static_cast<int>(*max_reconnects);
   // One line per failed attempt (a server that is down, refusing the token, full), so a
   // gateway that cannot deliver is never silent.
   options.on_retry = [gateway = options.gateway_id](const client::RetryEvent& e) {
@@ -191,7 +194,9 @@ absl::Status RunScenario(const std::string& command, const std::vector<std::stri
                     {"tls-ca", "", "PEM CA bundle: connect with TLS"},
                     {"tls-server-name", "", "name expected in the server's certificate"},
                     {"rate", "1000", "samples per second to send (0: as fast as possible)"},
-                    {"batch-size", "500", "samples per batch"}});
+                    {"batch-size", "500", "samples per batch"},
+                    {"max-reconnects", "-1",
+                     "give up (exit 1) after this many failed attempts in a row; -1: never"}});
     }
     specs.insert(
         specs.end(),

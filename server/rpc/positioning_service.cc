@@ -3,6 +3,7 @@
 #include <limits>
 #include <set>
 
+#include "server/util/log.h"
 #include "server/wire/position_convert.h"
 #include "server/wire/status.h"
 
@@ -44,11 +45,14 @@ grpc::Status PositioningService::WatchPositions(grpc::ServerContext* context,
                                                 grpc::ServerWriter<v1::TagPosition>* writer) {
   absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return wire::ToGrpcStatus(who.status());
+  // The cursor is placed before the slot is taken, so a watch counted as open already sees
+  // every later fix (tests wait on the count).
+  uint64_t cursor = std::numeric_limits<uint64_t>::max();  // only fixes from now on
+  tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(0));
   absl::StatusOr<edge::StreamLimits::Slot> slot = limits_.Acquire(who->role, "this position watch");
   if (!slot.ok()) return wire::ToGrpcStatus(slot.status());
   const std::set<std::string> tags(request->tag_ids().begin(), request->tag_ids().end());
-  uint64_t cursor = std::numeric_limits<uint64_t>::max();  // only fixes from now on
-  tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(0));
+  Log(LogLevel::kDebug, "positions.watch_started", {{"by", who->name}});
   while (!context->IsCancelled()) {
     if (tracker_.stopped()) return grpc::Status::OK;  // server shutting down
     for (const PositionFix& f : tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(200))) {

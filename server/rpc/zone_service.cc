@@ -109,6 +109,10 @@ grpc::Status FleetService::WatchZoneEvents(grpc::ServerContext* context,
     return wire::ToGrpcStatus(
         absl::UnavailableError("zone events are not monitored on this server"));
   }
+  // The cursor is placed before the slot is taken, so a watch counted as open already sees
+  // every later event (tests wait on the count).
+  uint64_t cursor = std::numeric_limits<uint64_t>::max();  // only events from now on
+  zones_->WaitForEvents(&cursor, std::chrono::milliseconds(0));
   absl::StatusOr<edge::StreamLimits::Slot> slot;
   if (limits_ != nullptr) {
     slot = limits_->Acquire(who->role, "this zone event watch");
@@ -116,8 +120,6 @@ grpc::Status FleetService::WatchZoneEvents(grpc::ServerContext* context,
   }
   const std::set<std::string> zone_filter(request->zone_ids().begin(), request->zone_ids().end());
   const std::set<std::string> tag_filter(request->tag_ids().begin(), request->tag_ids().end());
-  uint64_t cursor = std::numeric_limits<uint64_t>::max();  // only events from now on
-  zones_->WaitForEvents(&cursor, std::chrono::milliseconds(0));
   Log(LogLevel::kDebug, "zones.watch_started", {{"by", who->name}});
   int64_t skipped_total = 0;
   while (!context->IsCancelled()) {

@@ -127,6 +127,15 @@ bool ServerChild::running() {
 
 std::string ServerChild::Log() const { return ReadFile(log_path_); }
 
+bool ServerChild::WaitForLog(const std::string& needle) const {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (Log().find(needle) == std::string::npos) {
+    if (std::chrono::steady_clock::now() >= deadline) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return true;
+}
+
 int ServerChild::Stop(int signal) {
   if (pid_ <= 0) return -1;
   kill(pid_, signal);

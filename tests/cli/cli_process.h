@@ -51,6 +51,9 @@ class ServerChild {
   std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
   bool running();
   std::string Log() const;
+  // Waits until the log holds `needle` (e.g. "event=positions.watch_started", logged at debug
+  // level); false after 60 s, a bound against a hang only.
+  bool WaitForLog(const std::string& needle) const;
   // Sends `signal` and waits (bounded) for the exit; the exit code, or -1 if it had to be killed.
   int Stop(int signal);
 

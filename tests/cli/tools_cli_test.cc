@@ -70,12 +70,15 @@ TEST(ToolsCliTest, UsageErrorsExitTwoOnEveryBinary) {
 
 TEST(ToolsCliTest, SimGatewayPrintsALinePerFailedAttemptAndTakesTlsServerName) {
   TempFolder dir;
-  // Nothing listens on port 1: within 3 s the gateway has said so several times.
-  RunResult r = RunBinary(UWB_SIM_BINARY,
-                          {"gateway", "--server", "127.0.0.1:1", "--anchors", "4", "--tags", "0",
-                           "--anchor-samples", "5", "--tls-server-name", "uwb.example"},
-                          seconds(3), dir);
-  EXPECT_TRUE(r.timed_out);
+  // Nothing listens on port 1: the gateway says so at every attempt, and gives up after the
+  // third reconnect.
+  RunResult r = RunBinary(
+      UWB_SIM_BINARY,
+      {"gateway", "--server", "127.0.0.1:1", "--anchors", "4", "--tags", "0", "--anchor-samples",
+       "5", "--tls-server-name", "uwb.example", "--max-reconnects", "3"},
+      kTimeout, dir);
+  EXPECT_FALSE(r.timed_out) << r.err;
+  EXPECT_EQ(r.exit_code, 1) << r.err;
   EXPECT_THAT(r.err, HasSubstr("streaming 30 samples to 127.0.0.1:1"));
   size_t retries = 0;
   for (const std::string& line : std::vector<std::string>(absl::StrSplit(r.err, '\n'))) {

@@ -494,7 +494,8 @@ TEST(UwbctlWatchTest, WatchWithJsonIsOneTagPositionPerLine) {
                  "0", "--out", dir.File("tags.csv"), "--fleet", dir.File("fleet.csv")},
                 kTimeout, dir);
   ASSERT_EQ(sim.exit_code, 0) << sim.err;
-  ServerChild server({"--insecure-no-auth", "--db", dir.File("db/uwb.db")}, dir, "server");
+  ServerChild server({"--insecure-no-auth", "--db", dir.File("db/uwb.db"), "--log-level", "debug"},
+                     dir, "server");
   ASSERT_GT(server.port(), 0) << server.Log();
   const auto ctl = [&](std::vector<std::string> args, seconds timeout) {
     args.insert(args.begin(), {"--server", server.address()});
@@ -505,7 +506,8 @@ TEST(UwbctlWatchTest, WatchWithJsonIsOneTagPositionPerLine) {
   std::thread watcher([&] {
     watch = ctl({"--json", "positions", "watch", "--count", "5"}, kTimeout);
   });
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the watch is open
+  // Fixes are sent to a watch from when it opens: the ingest waits for it.
+  EXPECT_TRUE(server.WaitForLog("event=positions.watch_started")) << server.Log();
   RunResult ingest = ctl({"ingest", dir.File("tags.csv")}, kTimeout);
   watcher.join();
   ASSERT_EQ(ingest.exit_code, 0) << ingest.err;
@@ -527,15 +529,16 @@ TEST(UwbctlWatchTest, WatchWithJsonIsOneTagPositionPerLine) {
 
 TEST(UwbctlWatchTest, WatchExitsNonZeroWithAMessageWhenTheServerGoesAway) {
   TempFolder dir;
-  ServerChild server({"--insecure-no-auth", "--db", dir.File("db/uwb.db")}, dir, "server");
+  ServerChild server({"--insecure-no-auth", "--db", dir.File("db/uwb.db"), "--log-level", "debug"},
+                     dir, "server");
   ASSERT_GT(server.port(), 0) << server.Log();
   RunResult watch;
   std::thread watcher([&] {
     watch = RunBinary(UWBCTL_BINARY, {"--server", server.address(), "positions", "watch"}, kTimeout,
                       dir);
   });
-  // Stop the server once the watch is open (its stream counts in the server's log at stop).
-  std::this_thread::sleep_for(std::chrono::milliseconds(700));
+  // Stop the server once the watch is open.
+  EXPECT_TRUE(server.WaitForLog("event=positions.watch_started")) << server.Log();
   EXPECT_EQ(server.Stop(SIGTERM), 0);
   watcher.join();
   EXPECT_FALSE(watch.timed_out);

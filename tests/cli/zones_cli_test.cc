@@ -101,11 +101,7 @@ TEST_F(ZonesCliTest, AddRefuseWatchListAndRemove) {
   std::thread watcher([&] {
     watched = Uwbctl(kViewer, {"zones", "events", "--watch", "--count", "2", "--json"});
   });
-  const auto deadline = std::chrono::steady_clock::now() + seconds(30);
-  while (server_->Log().find("event=zones.watch_started") == std::string::npos &&
-         std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
+  EXPECT_TRUE(server_->WaitForLog("event=zones.watch_started")) << server_->Log();
   r = Uwbctl(kOperator, {"ingest", dir_.File("walk.csv"), "--gateway", "gw-1"});
   EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
   watcher.join();

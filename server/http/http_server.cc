@@ -147,6 +147,7 @@ absl::StatusOr<std::unique_ptr<HttpServer>> HttpServer::Start(const HttpOptions&
   });
   h->server_->set_tcp_nodelay(true);  // feed events are small and must not wait for Nagle
   h->server_->set_keep_alive_timeout(options.keep_alive_s);
+  h->server_->set_write_timeout(options.write_timeout_s, 0);
   h->server_->set_payload_max_length(1 << 20);
   h->Routes();
   h->port_ = address.port == 0

@@ -33,6 +33,9 @@ struct HttpOptions {
   // Idle keep-alive connections are closed after this long; it also bounds how long Stop waits
   // for one.
   int keep_alive_s = 1;
+  // A client that takes no bytes of a reply for this long is dropped (a stuck feed reader
+  // frees its worker). Tests whose readers start late make it long.
+  int write_timeout_s = 5;
   // SO_SNDBUF of every connection, bytes; 0 leaves the kernel's autotuning, which lets one
   // stalled feed client pin megabytes before its queue starts skipping. Tests make it small.
   int socket_send_buffer_bytes = 0;

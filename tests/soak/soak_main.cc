@@ -581,12 +581,37 @@ int Run(const Options& o) {
   }
   sleep_until(o.seconds);
 
+  // The load goes on until every dashboard has been served by the last process (the watcher
+  // needs fixes, so samples must still flow): a chaos event that ended late, or a slow machine,
+  // leaves them less of the quiet stretch. One that is not served within 60 s is what the
+  // dashboards check reports.
+  if (server.pid() <= 0 && !server.Start(seconds(60))) fail("restart", "no server at the end");
+  const int final_incarnation = server.incarnation();
+  {
+    auto reached = [&] {
+      bool all = http_poller->counters().last_ok_incarnation == final_incarnation &&
+                 watcher->counters().last_ok_incarnation == final_incarnation;
+      for (auto& p : grpc_pollers)
+        all = all && p->counters().last_ok_incarnation == final_incarnation;
+      return all;
+    };
+    const auto deadline = Clock::now() + seconds(60);
+    while (!reached() && Clock::now() < deadline) {
+      server.Watch();
+      std::this_thread::sleep_for(milliseconds(100));
+    }
+    if (elapsed() > o.seconds + 1) {
+      std::cout << absl::StrFormat("soak: t=%.1f every dashboard served by the last process",
+                                   elapsed())
+                << std::endl;
+    }
+  }
+
   // Wind down: no new samples or jobs; every buffered sample acknowledged; jobs finished.
   std::cout << absl::StrFormat("soak: t=%.1f load stops; flushing the gateways", elapsed())
             << std::endl;
   calibration->Stop();
   for (auto& g : gateways) g->Stop();
-  if (server.pid() <= 0 && !server.Start(seconds(60))) fail("restart", "no server at the end");
   {
     std::atomic<int> closed{0};
     std::vector<std::string> close_errors(gateways.size());
@@ -616,19 +641,8 @@ int Run(const Options& o) {
   if (!WaitJobsFinal(connection("operator"), seconds(120))) {
     fail("jobs", "jobs still queued or running 120 s after the last one was started");
   }
-  const int final_incarnation = server.incarnation();
-  {
-    // A dashboard in its backoff after the last restart gets up to 15 s to reach the last
-    // process; one that never does is what the dashboards check reports.
-    auto reached = [&] {
-      bool all = http_poller->counters().last_ok_incarnation == final_incarnation &&
-                 watcher->counters().last_ok_incarnation == final_incarnation;
-      for (auto& p : grpc_pollers)
-        all = all && p->counters().last_ok_incarnation == final_incarnation;
-      return all;
-    };
-    const auto deadline = Clock::now() + seconds(15);
-    while (!reached() && Clock::now() < deadline) std::this_thread::sleep_for(milliseconds(100));
+  if (server.incarnation() != final_incarnation) {
+    fail("restart", "the server restarted while the load wound down");
   }
   for (auto& p : grpc_pollers) p->Stop();
   http_poller->Stop();

@@ -149,13 +149,25 @@ TEST_F(GatewayStreamTest, APartialBatchIsSentAfterTheLinger) {
   Start();
   GatewayOptions options = Options();
   options.batch_size = 100;
-  options.linger = milliseconds(20);
+  // Long enough that three Adds in a row always come within it (they take microseconds; the
+  // batching below is only asserted when they did), short enough to keep the test quick.
+  options.linger = milliseconds(1000);
   GatewayStream stream(connection_, options);
+  const auto first_add = std::chrono::steady_clock::now();
   for (int k = 0; k < 3; ++k) ASSERT_TRUE(stream.Add(Sample(k)).ok());
-  // No Flush: the linger timer sends it.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  // The batch's linger started inside the first Add, so it cannot have run out before this.
+  const bool adds_within_linger = std::chrono::steady_clock::now() - first_add < options.linger;
+  // No Flush: the linger timer sends it. (The 60 s only end a hang.)
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
   while (service_.seen().empty() && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::yield();
+    std::this_thread::sleep_for(milliseconds(1));
+  }
+  ASSERT_FALSE(service_.seen().empty()) << "not sent without Flush";
+  EXPECT_GE(std::chrono::steady_clock::now() - first_add, options.linger)
+      << "sent before its linger was over";
+  if (!adds_within_linger) {
+    GTEST_SKIP() << "the machine stalled for the whole linger between two Adds: the batch was "
+                    "rightly split, so the batching is not checked this run";
   }
   ASSERT_EQ(service_.seen().size(), 1u);
   EXPECT_EQ(service_.seen()[0].samples, 3);

@@ -47,18 +47,20 @@ std::vector<RangingSample> Epoch(const std::string& tag, int64_t time_ns) {
   return samples;
 }
 
-// Polls the worker's stats until `done` (no timing asserted: the deadline only ends a hang).
-// The tracker's clock for tests: real time plus what the test adds, so deadlines run on their
-// own and a test moves time by Advance instead of sleeping.
+// The tracker's clock for tests: it moves only when the test calls Advance, never on its own,
+// so what the worker decides at a deadline does not depend on how much real time the test (or
+// a loaded machine) took between two steps.
 struct TestClock {
   std::atomic<int64_t> offset_ms{0};
   std::function<std::chrono::steady_clock::time_point()> Now() {
-    return
-        [this] { return std::chrono::steady_clock::now() + std::chrono::milliseconds(offset_ms); };
+    return [this] {
+      return std::chrono::steady_clock::time_point{} + std::chrono::milliseconds(offset_ms);
+    };
   }
   void Advance(std::chrono::milliseconds by) { offset_ms += by.count(); }
 };
 
+// Polls the worker's stats until `done` (no timing asserted: the deadline only ends a hang).
 bool WaitFor(const PositionTracker& tracker, const std::function<bool(const TrackerStats&)>& done);
 
 // Waits until the worker has finished two more passes: the first may have begun before the
@@ -99,7 +101,7 @@ TEST(PositionTrackerTest, HoldsAtMostMaxTagsAndAnEvictedTagGetsFixesAgain) {
   (void)tracker.WaitForFixes(&cursor, std::chrono::milliseconds(0));
   tracker.Offer(Epoch("T0", 2'000'000'000));  // T0 was among the first forgotten
   std::vector<PositionFix> fixes;
-  for (int k = 0; k < 100 && fixes.empty(); ++k) {
+  for (int k = 0; k < 600 && fixes.empty(); ++k) {  // 60 s: only ends a hang
     fixes = tracker.WaitForFixes(&cursor, std::chrono::milliseconds(100));
   }
   ASSERT_EQ(fixes.size(), 1u);
@@ -199,7 +201,10 @@ TEST(PositionTrackerTest, ALogReplayedWithoutTimesGivesOneFixPerRoundOnTheTagsCl
   const TrackerStats stats = tracker.stats();
   EXPECT_EQ(stats.samples_late, 0);
   EXPECT_EQ(stats.epochs_complete, 3 * 29) << "every round after the first solved once complete";
-  tracker.FlushStore();
+  // Not FlushStore: a fix is counted in `fixes` just before it is queued for the history, so a
+  // flush right after the count could return without the last of them.
+  ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.fixes_stored >= 90; }))
+      << "stored " << tracker.stats().fixes_stored << " of 90";
   auto track = store->positions().Track("T2");
   ASSERT_TRUE(track.ok());
   EXPECT_EQ(track->size(), 30u);
@@ -278,7 +283,7 @@ TEST(PositionTrackerTest, AWatcherFallingBehindTheHistoryIsToldWhatItMissed) {
 TEST(PositionTrackerTest, ARoundSplitAcrossAStalledGatewaysBatchesWaitsForItsRest) {
   storage::test::TempDir dir;
   auto store = OpenSite(dir);
-  TestClock clock;
+  TestClock clock;  // only Advance moves it: every wait below is exactly as long as it says
   TrackerOptions options;
   options.epoch_deadline = std::chrono::milliseconds(20);
   options.now = clock.Now();
@@ -286,15 +291,20 @@ TEST(PositionTrackerTest, ARoundSplitAcrossAStalledGatewaysBatchesWaitsForItsRes
   std::vector<RangingSample> round = Replay("T0", 1, {}, 5'000'000'000);
   for (RangingSample& s : round) s.gateway = "gw-1";
   tracker.Offer({round[0], round[1]});
-  ASSERT_TRUE(WaitForTwoPasses(tracker));  // the round is open
+  ASSERT_TRUE(WaitForTwoPasses(tracker));  // the round is open (opened at clock 0)
   // The gateway's next commit comes 100 ms later (five deadlines): nothing newer came from it
   // meanwhile, so the round waits for its other half.
   clock.Advance(std::chrono::milliseconds(100));
-  ASSERT_TRUE(WaitForTwoPasses(tracker));
+  ASSERT_TRUE(WaitForTwoPasses(tracker));  // a pass at clock 100 has expired the deadline
   EXPECT_EQ(tracker.stats().fixes, 0);
   EXPECT_EQ(tracker.stats().epochs_deadline, 0);
   tracker.Offer({round[2], round[3]});
+  ASSERT_TRUE(WaitForTwoPasses(tracker));  // taken into the open round, still at clock 100
+  EXPECT_EQ(tracker.stats().fixes, 0) << "the tag's first round: nothing says it is complete";
+  // Past 10 deadlines (200 ms) after it opened the round waits no longer: solved, all four in it.
+  clock.Advance(std::chrono::milliseconds(150));
   ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.fixes == 1; }));
+  EXPECT_EQ(tracker.stats().epochs_deadline, 1);
   uint64_t cursor = 0;
   std::vector<PositionFix> fixes = tracker.WaitForFixes(&cursor, std::chrono::seconds(1));
   ASSERT_EQ(fixes.size(), 1u);
@@ -302,24 +312,36 @@ TEST(PositionTrackerTest, ARoundSplitAcrossAStalledGatewaysBatchesWaitsForItsRes
   EXPECT_EQ(tracker.stats().samples_late, 0);
 
   // The same gateway sends on without the rest of T1's round: solved by the deadline with what
-  // it has (three anchors: too few for a fix here, counted as skipped); the straggler is late.
+  // it has (three anchors) once gw-1 has sent something newer; the straggler is late.
   std::vector<RangingSample> other = Replay("T1", 1, {}, 5'000'000'000);
   for (RangingSample& s : other) s.gateway = "gw-1";
   tracker.Offer({other[0], other[1], other[2]});
   tracker.Offer({test::Exchange("T2", "A0", 3.0, 2.0, {}, 5'000'000'000)});  // gw "" != gw-1
-  ASSERT_TRUE(WaitForTwoPasses(tracker));
+  ASSERT_TRUE(WaitForTwoPasses(tracker));        // both taken: T1 and T2 open at clock 250
   clock.Advance(std::chrono::milliseconds(60));  // T1's deadline is past
   ASSERT_TRUE(WaitForTwoPasses(tracker));
+  EXPECT_EQ(tracker.stats().epochs_deadline, 1) << "nothing newer from gw-1 yet: T1 waits on";
   RangingSample unrelated = test::Exchange("T3", "A0", 3.0, 2.0, {}, 5'000'000'000);
   unrelated.gateway = "gw-1";
   tracker.Offer({unrelated});
-  // T1's round is solved (3 anchors: skipped) once gw-1 sent something newer; T2 and T3 wait
-  // for their gateways until 10 deadlines (200 ms).
-  ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.epochs_skipped >= 1; }));
+  ASSERT_TRUE(WaitForTwoPasses(tracker));  // taken: gw-1 has sent something newer
+  EXPECT_EQ(tracker.stats().epochs_deadline, 1) << "T1's next deadline (clock 330) is not due";
+  clock.Advance(std::chrono::milliseconds(30));  // and now it is
+  // T1's round is solved now that gw-1 sent something newer; T2 and T3 wait for their
+  // gateways until 10 deadlines (200 ms) after they opened, which this clock never reaches.
+  ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.epochs_deadline == 2; }))
+      << "deadline " << tracker.stats().epochs_deadline;
+  fixes = tracker.WaitForFixes(&cursor, std::chrono::seconds(1));
+  ASSERT_EQ(fixes.size(), 1u);
+  EXPECT_EQ(fixes[0].tag, "T1");
+  EXPECT_EQ(fixes[0].anchors_used, 3) << "solved with what it had";
   tracker.Offer({other[3]});
   ASSERT_TRUE(WaitFor(tracker, [](const TrackerStats& s) { return s.samples_late == 1; }))
       << "late " << tracker.stats().samples_late << ", deadline " << tracker.stats().epochs_deadline
       << ", skipped " << tracker.stats().epochs_skipped << ", fixes " << tracker.stats().fixes;
+  ASSERT_TRUE(WaitForTwoPasses(tracker));
+  EXPECT_EQ(tracker.stats().epochs_deadline, 2) << "T2 and T3 still wait for their gateways";
+  EXPECT_EQ(tracker.stats().fixes, 2);
 }
 
 }  // namespace

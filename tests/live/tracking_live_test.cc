@@ -58,6 +58,14 @@ std::map<std::string, std::vector<v1::TagPosition>> StreamAndRead(
   // Bounds the watch below if it saw fewer fixes than expected (the test then fails, not hangs).
   watch_context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
   auto watch = positioning->WatchPositions(&watch_context, {});
+  // The watch places its cursor before it takes its stream slot: once the slot is held it sees
+  // every later fix, so the walk is streamed only then (the 60 s only end a hang).
+  const auto started = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (server->stream_limits().open(edge::Role::kViewer) < 1 &&
+         std::chrono::steady_clock::now() < started) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  EXPECT_EQ(server->stream_limits().open(edge::Role::kViewer), 1) << "the watch never started";
   {
     client::GatewayOptions options;
     options.gateway_id = "gw-walk";
@@ -72,12 +80,19 @@ std::map<std::string, std::vector<v1::TagPosition>> StreamAndRead(
   }
   watch_context.TryCancel();
   // The stream is acknowledged before the tracker has solved every round: wait for all of them
-  // (the last by its deadline), then for their storage, before the track is read.
+  // (the last by its deadline) to be stored before the track is read. Storage is waited on
+  // itself: a fix is counted in `fixes` just before it is queued for the history, so FlushStore
+  // right after the count could return without the last of them. (60 s only end a hang.)
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-  while (server->tracker().stats().fixes < rounds && std::chrono::steady_clock::now() < deadline) {
+  const auto all_stored = [&] {
+    const live::TrackerStats s = server->tracker().stats();
+    return s.fixes >= rounds && s.fixes_stored + s.fixes_not_stored >= s.fixes;
+  };
+  while (!all_stored() && std::chrono::steady_clock::now() < deadline) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  server->tracker().FlushStore();
+  EXPECT_TRUE(all_stored()) << "fixes " << server->tracker().stats().fixes << " of " << rounds
+                            << ", stored " << server->tracker().stats().fixes_stored;
   std::map<std::string, std::vector<v1::TagPosition>> tracks;
   for (const auto& [tag, path] : walk.truth.trajectories) {
     grpc::ClientContext context;

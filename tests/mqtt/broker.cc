@@ -9,6 +9,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <fstream>
 #include <memory>
@@ -38,6 +39,10 @@ std::string ReadAll(const std::filesystem::path& path) {
   std::stringstream text;
   text << in.rdbuf();
   return text.str();
+}
+
+int ChildExitCode(int status) {
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
 }  // namespace
@@ -72,18 +77,31 @@ Child::~Child() {
 }
 
 int Child::Stop(int signal) {
-  if (reaped_ || pid_ <= 0) return -1;
+  if (pid_ <= 0) return -1;
+  if (reaped_) return ChildExitCode(status_);
   kill(pid_, signal);
-  int status = 0;
-  waitpid(pid_, &status, 0);
+  waitpid(pid_, &status_, 0);
   reaped_ = true;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  return ChildExitCode(status_);
+}
+
+std::optional<int> Child::Wait(std::chrono::milliseconds timeout) {
+  if (pid_ <= 0) return -1;
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (!reaped_) {
+    if (waitpid(pid_, &status_, WNOHANG) == pid_) {
+      reaped_ = true;
+      break;
+    }
+    if (std::chrono::steady_clock::now() > deadline) return std::nullopt;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return ChildExitCode(status_);
 }
 
 bool Child::running() {
   if (reaped_) return false;
-  int status = 0;
-  if (waitpid(pid_, &status, WNOHANG) == pid_) reaped_ = true;
+  if (waitpid(pid_, &status_, WNOHANG) == pid_) reaped_ = true;
   return !reaped_;
 }
 
@@ -115,7 +133,8 @@ bool Broker::Start() {
   }
   process_ = std::make_unique<Child>(MosquittoBinary(), std::vector<std::string>{"-c", config},
                                      dir_ / (name_ + ".log"));
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  // A bound against a hang only: a loaded machine may take its time to start the broker.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
   while (std::chrono::steady_clock::now() < deadline) {
     if (PortAccepts(port_)) return true;
     if (!process_->running()) return false;
@@ -132,17 +151,20 @@ void Broker::Stop() {
 std::string Broker::Log() const { return ReadAll(dir_ / (name_ + ".log")); }
 
 Subscriber::Subscriber(const std::filesystem::path& dir, const std::string& name, int port,
-                       const std::string& topic)
-    : file_(dir / (name + ".sub")) {
+                       const std::string& topic, bool persistent)
+    : name_(name),
+      port_(port),
+      probe_topic_("uwb-test/probe/" + name),
+      file_(dir / (name + ".sub")) {
   std::ofstream(file_, std::ios::trunc);
-  process_ = std::make_unique<Child>(
-      MosquittoClientBinary("mosquitto_sub"),
-      std::vector<std::string>{"-h", "127.0.0.1", "-p", std::to_string(port), "-q", "2", "-F",
-                               "%q %t %p", "-t", topic, "-i", name + "-sub"},
-      file_);
+  std::vector<std::string> args = {
+      "-h", "127.0.0.1", "-p", std::to_string(port), "-q", "2",          "-F", "%q %t %p",
+      "-t", topic,       "-t", probe_topic_,         "-i", name + "-sub"};
+  if (persistent) args.push_back("-c");
+  process_ = std::make_unique<Child>(MosquittoClientBinary("mosquitto_sub"), args, file_);
 }
 
-std::vector<Message> Subscriber::Messages() const {
+std::vector<Message> Subscriber::AllMessages() const {
   std::vector<Message> out;
   std::stringstream lines(ReadAll(file_));
   std::string line;
@@ -154,6 +176,46 @@ std::vector<Message> Subscriber::Messages() const {
     out.push_back({line.substr(2, space - 2), line.substr(space + 1), line[0] - '0'});
   }
   return out;
+}
+
+std::vector<Message> Subscriber::Messages() const {
+  std::vector<Message> out = AllMessages();
+  std::erase_if(out, [&](const Message& m) { return m.topic == probe_topic_; });
+  return out;
+}
+
+bool Subscriber::WaitSubscribed(std::chrono::milliseconds limit) const {
+  return WaitReaches(port_, probe_topic_, limit);
+}
+
+bool Subscriber::WaitReaches(int port, const std::string& topic,
+                             std::chrono::milliseconds limit) const {
+  const auto deadline = std::chrono::steady_clock::now() + limit;
+  auto arrived = [&] {
+    const std::vector<Message> all = AllMessages();
+    return std::any_of(all.begin(), all.end(), [&](const Message& m) { return m.topic == topic; });
+  };
+  const std::filesystem::path log = file_.parent_path() / (name_ + ".probe.log");
+  while (!arrived()) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now > deadline) return false;
+    // Once the broker has acknowledged a probe, it has routed it to every subscription live
+    // then; one that was not live yet needs the next probe.
+    Publish(port, topic, "probe", log,
+            std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now));
+    // Room for the delivery before probing again (a duplicate probe is harmless, so this only
+    // saves probes).
+    for (int k = 0; k < 10 && !arrived(); ++k) Sleep();
+  }
+  return true;
+}
+
+bool Publish(int port, const std::string& topic, const std::string& payload,
+             const std::filesystem::path& log, std::chrono::milliseconds limit) {
+  Child pub(MosquittoClientBinary("mosquitto_pub"),
+            {"-h", "127.0.0.1", "-p", std::to_string(port), "-t", topic, "-m", payload, "-q", "1"},
+            log);
+  return pub.Wait(limit) == 0;
 }
 
 void Subscriber::Sleep() { std::this_thread::sleep_for(std::chrono::milliseconds(20)); }

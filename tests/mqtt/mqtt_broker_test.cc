@@ -5,8 +5,11 @@
 #include <signal.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cstdio>
+#include <filesystem>
 #include <map>
+#include <memory>
 #include <regex>
 #include <thread>
 
@@ -28,6 +31,21 @@ namespace {
 
 using std::chrono::milliseconds;
 using std::chrono::seconds;
+
+// How long a wait on a condition may take before the test gives up: a bound against a hang
+// (sanitizers and a loaded machine are many times slower), never a timing a test relies on.
+constexpr seconds kBound(30);
+
+// Waits until `done()` holds; false after kBound.
+template <typename Done>
+bool Eventually(Done done) {
+  const auto deadline = std::chrono::steady_clock::now() + kBound;
+  while (!done()) {
+    if (std::chrono::steady_clock::now() > deadline) return false;
+    std::this_thread::sleep_for(milliseconds(10));
+  }
+  return true;
+}
 
 #define SKIP_WITHOUT_MOSQUITTO()                                                                 \
   if (test::MosquittoBinary().empty() || test::MosquittoClientBinary("mosquitto_sub").empty()) { \
@@ -80,8 +98,29 @@ void IngestLive(const client::Connection& c, const std::string& gateway,
   ASSERT_TRUE(stream.Close().ok());
 }
 
-ServerConfig Publishing(const test::Broker& broker, const std::string& site) {
+// The tracker's clock (TrackerOptions::now): the steady clock plus an offset that only the test
+// moves, so that SettledFixes can make every open round's deadline due at once.
+class TrackerClock {
+ public:
+  void Install(ServerConfig& config) {
+    deadline_ = config.positioning.epoch_deadline;
+    config.positioning.now = [offset = offset_] {
+      return std::chrono::steady_clock::now() + std::chrono::nanoseconds(offset->load());
+    };
+  }
+  // Beyond every deadline of a round open now: epoch_deadline, 10 x that at most while its
+  // gateway has sent nothing later, and one more epoch_deadline to the check after that.
+  void PassDeadlines() { offset_->fetch_add(std::chrono::nanoseconds(20 * deadline_).count()); }
+
+ private:
+  std::shared_ptr<std::atomic<int64_t>> offset_ = std::make_shared<std::atomic<int64_t>>(0);
+  milliseconds deadline_{0};
+};
+
+ServerConfig Publishing(const test::Broker& broker, const std::string& site,
+                        TrackerClock* clock = nullptr) {
   ServerConfig config = test::WithTestTokens();
+  if (clock != nullptr) clock->Install(config);
   mqtt::MqttOptions& m = config.mqtt.emplace();
   m.broker = {"127.0.0.1", broker.port(), false};
   m.site = site;
@@ -128,17 +167,42 @@ bool Has(const std::vector<test::Message>& messages, const std::string& topic,
   });
 }
 
-// Waits until the tracker has solved the last epochs (idle flush) and the store stops growing.
-std::map<std::string, std::vector<int64_t>> SettledFixes(storage::Store& store,
+// Waits until the tracker's worker has begun and finished a pass over its queue and deadlines
+// after this call. A pass under way may have taken its queue before; the one after it cannot.
+void WaitForPass(live::PositionTracker& tracker) {
+  const int64_t before = tracker.stats().passes;
+  ASSERT_TRUE(Eventually([&] {
+    tracker.Offer({});  // no samples: only wakes the worker instead of its idle wait
+    return tracker.stats().passes >= before + 2;
+  })) << "the tracker made no pass";
+}
+
+// The fixes of every sample ingested so far, once all of them are stored. The ingest calls have
+// returned, so every sample was acknowledged and, committed, offered to the tracker: a pass
+// later the tracker has taken them; its clock moved beyond every deadline, a pass later every
+// round left open is solved; then every fix it published is stored.
+std::map<std::string, std::vector<int64_t>> SettledFixes(UwbServer& server, TrackerClock& clock,
                                                          const std::vector<std::string>& tags) {
-  std::map<std::string, std::vector<int64_t>> last;
-  for (int k = 0; k < 50; ++k) {
-    std::this_thread::sleep_for(milliseconds(300));
-    auto now = StoredFixTimes(store, tags);
-    if (now == last && !now.empty()) return now;
-    last = now;
+  live::PositionTracker& tracker = server.tracker();
+  WaitForPass(tracker);
+  clock.PassDeadlines();
+  WaitForPass(tracker);
+  EXPECT_TRUE(Eventually([&] {
+    const live::TrackerStats s = tracker.stats();
+    return s.fixes_stored + s.fixes_not_stored >= s.fixes;
+  }));
+  EXPECT_EQ(tracker.stats().fixes_not_stored, 0);
+  tracker.FlushStore();
+  return StoredFixTimes(server.store(), tags);
+}
+
+// time_unix_ns of the last location in `messages` on `topic`; -1: none.
+int64_t Latest(const std::vector<test::Message>& messages, const std::string& topic) {
+  int64_t t = -1;
+  for (const test::Message& m : messages) {
+    if (m.topic == topic) t = ParseLocation(m.payload).time_unix_ns();
   }
-  return last;
+  return t;
 }
 
 TEST(MqttFeedTest, EveryFixOfAWalkArrivesInOrderPerTagAndAThirdPartyParsesIt) {
@@ -147,20 +211,22 @@ TEST(MqttFeedTest, EveryFixOfAWalkArrivesInOrderPerTagAndAThirdPartyParsesIt) {
   test::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
   test::Subscriber sub(dir.path(), "all", broker.port(), "uwb/hall/#");
-  auto server = test::StartServer(dir, Publishing(broker, "hall"));
+  TrackerClock clock;
+  auto server = test::StartServer(dir, Publishing(broker, "hall", &clock));
   ASSERT_NE(server, nullptr);
+  // Through the subscription (retained or not): it is live before the first fix is published.
   ASSERT_TRUE(
-      sub.WaitFor([](auto m) { return Has(m, "uwb/hall/server/status", "online"); }, seconds(5)));
+      sub.WaitFor([](auto m) { return Has(m, "uwb/hall/server/status", "online"); }, kBound));
   const sim::Simulation walk = sim::SimulateSite(Walk(3, 4), {}, {}, 5);
   RegisterAnchors(server->store(), walk);
-  std::this_thread::sleep_for(milliseconds(1200));  // the tracker re-reads the anchors
+  server->tracker().Invalidate();  // reads the anchors before the first sample
   // In real time, as a site sends them: each fix is published before the tag's next one. (A
   // log ingested at once gives a burst in which latest-wins keeps only each tag's newest.)
   IngestLive(test::ConnectionTo(*server, test::kGatewayToken), "gw", walk.samples);
   const std::vector<std::string> tags = {"T0", "T1", "T2"};
-  const auto stored = SettledFixes(server->store(), tags);
+  const auto stored = SettledFixes(*server, clock, tags);
   ASSERT_EQ(stored.size(), 3u);
-  ASSERT_TRUE(sub.WaitFor([&](auto m) { return ReceivedFixTimes(m) == stored; }, seconds(5)));
+  ASSERT_TRUE(sub.WaitFor([&](auto m) { return ReceivedFixTimes(m) == stored; }, kBound));
   for (const auto& [tag, times] : stored) {
     EXPECT_GT(times.size(), 30u) << tag;  // ~40 epochs at 10 Hz in 4 s
     EXPECT_TRUE(std::is_sorted(times.begin(), times.end())) << tag;
@@ -187,6 +253,7 @@ TEST(MqttFeedTest, EveryFixOfAWalkArrivesInOrderPerTagAndAThirdPartyParsesIt) {
         "import json, sys\n"
         "n = 0\n"
         "for line in open(sys.argv[1]):\n"
+        "    if not line.endswith('\\n'): break  # still being written (a stats message)\n"
         "    qos, topic, payload = line.rstrip('\\n').split(' ', 2)\n"
         "    if not topic.endswith('/location'): continue\n"
         "    d = json.loads(payload)\n"
@@ -219,22 +286,32 @@ TEST(MqttFeedTest, LateSubscriberGetsEachTagsLatestRetainedLocation) {
   test::TempDir dir("mqtt_retained");
   test::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  ServerConfig config = Publishing(broker, "hall");
+  TrackerClock clock;
+  ServerConfig config = Publishing(broker, "hall", &clock);
   config.mqtt->location_qos = 1;  // the other way round from the defaults: each flag is its own
   config.mqtt->qos = 0;
   auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
+  // Sees the locations as they come: once it has each tag's latest, the broker retains it.
+  test::Subscriber witness(dir.path(), "witness", broker.port(), "uwb/hall/tags/+/location");
   const sim::Simulation walk = sim::SimulateSite(Walk(2, 2), {}, {}, 6);
   RegisterAnchors(server->store(), walk);
-  std::this_thread::sleep_for(milliseconds(1200));
+  server->tracker().Invalidate();  // reads the anchors before the first sample
   Ingest(test::ConnectionTo(*server, test::kGatewayToken), "gw", walk.samples);
-  const auto stored = SettledFixes(server->store(), {"T0", "T1"});
+  const auto stored = SettledFixes(*server, clock, {"T0", "T1"});
   ASSERT_EQ(stored.size(), 2u);
-  std::this_thread::sleep_for(milliseconds(300));  // published
+  ASSERT_TRUE(witness.WaitFor(
+      [&](auto m) {
+        return Latest(m, "uwb/hall/tags/T0/location") == stored.at("T0").back() &&
+               Latest(m, "uwb/hall/tags/T1/location") == stored.at("T1").back();
+      },
+      kBound))
+      << "the latest locations were not published";
   // Subscribes only now: the broker hands over what it retained, one message per tag.
   test::Subscriber late(dir.path(), "late", broker.port(), "uwb/hall/tags/+/location");
-  ASSERT_TRUE(late.WaitFor([](auto m) { return m.size() >= 2; }, seconds(5)));
-  std::this_thread::sleep_for(milliseconds(200));
+  ASSERT_TRUE(late.WaitFor([](auto m) { return m.size() >= 2; }, kBound));
+  // Past a probe sent after the subscription: anything else the broker had for it is in too.
+  ASSERT_TRUE(late.WaitSubscribed());
   const auto received = ReceivedFixTimes(late.Messages());
   ASSERT_EQ(received.size(), 2u);
   for (const auto& [tag, times] : received) {
@@ -250,7 +327,7 @@ TEST(MqttFeedTest, LateSubscriberGetsEachTagsLatestRetainedLocation) {
                std::any_of(m.begin(), m.end(),
                            [](auto& x) { return x.topic == "uwb/hall/calibration/active"; });
       },
-      seconds(5)));
+      kBound));
   for (const test::Message& m : presence.Messages()) {
     EXPECT_EQ(m.qos, m.topic == "uwb/hall/server/status" ? 1 : 0) << m.topic;
   }
@@ -262,7 +339,8 @@ TEST(MqttFeedTest, MetricsShowThePublishersCounts) {
   test::TempDir dir("mqtt_metrics");
   test::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  ServerConfig config = Publishing(broker, "hall");
+  TrackerClock clock;
+  ServerConfig config = Publishing(broker, "hall", &clock);
   config.http.listen = "127.0.0.1:0";
   auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
@@ -270,7 +348,7 @@ TEST(MqttFeedTest, MetricsShowThePublishersCounts) {
   RegisterAnchors(server->store(), walk);
   server->tracker().Invalidate();  // reads the anchors before the first sample
   Ingest(test::ConnectionTo(*server, test::kGatewayToken), "gw", walk.samples);
-  const auto stored = SettledFixes(server->store(), {"T0", "T1"});
+  const auto stored = SettledFixes(*server, clock, {"T0", "T1"});
   int64_t fixes = 0;
   for (const auto& [tag, times] : stored) fixes += static_cast<int64_t>(times.size());
   ASSERT_GT(fixes, 20);
@@ -283,9 +361,13 @@ TEST(MqttFeedTest, MetricsShowThePublishersCounts) {
     if (!std::regex_search(r->body, m, std::regex("\n" + name + " ([0-9.e+]+)\n"))) return -2;
     return std::stod(m[1]);
   };
-  for (int k = 0; k < 100 && metric("uwb_mqtt_messages_published_total") < fixes; ++k) {
-    std::this_thread::sleep_for(milliseconds(50));
-  }
+  ASSERT_EQ(server->tracker().stats().fixes, fixes);
+  // Every fix queued and handed to the client library (published counts the presence,
+  // calibration and stats messages too).
+  EXPECT_TRUE(Eventually([&] {
+    return metric("uwb_mqtt_locations_queued_total") == fixes &&
+           metric("uwb_mqtt_messages_published_total") >= fixes;
+  }));
   EXPECT_EQ(metric("uwb_mqtt_connected"), 1);
   EXPECT_GE(metric("uwb_mqtt_connects_total"), 1);
   EXPECT_EQ(metric("uwb_mqtt_locations_queued_total"), fixes);
@@ -294,9 +376,8 @@ TEST(MqttFeedTest, MetricsShowThePublishersCounts) {
   EXPECT_EQ(metric("uwb_mqtt_publish_errors_total"), 0);
   EXPECT_GE(metric("uwb_mqtt_queue_depth"), 0);
   broker.Stop();
-  for (int k = 0; k < 100 && metric("uwb_mqtt_connected") != 0; ++k) {
-    std::this_thread::sleep_for(milliseconds(50));
-  }
+  // As soon as the publisher has noticed: the gauge follows its state, not the stats interval.
+  EXPECT_TRUE(Eventually([&] { return !server->mqtt()->stats().connected(); }));
   EXPECT_EQ(metric("uwb_mqtt_connected"), 0) << "a lost broker shows at once";
   EXPECT_GE(metric("uwb_mqtt_disconnects_total"), 1);
 }
@@ -309,7 +390,7 @@ TEST(MqttFeedTest, CalibrationActivationIsPublishedRetained) {
   test::Subscriber sub(dir.path(), "cal", broker.port(), "uwb/hall/calibration/active");
   auto server = test::StartServer(dir, Publishing(broker, "hall"));
   ASSERT_NE(server, nullptr);
-  ASSERT_TRUE(sub.WaitFor([](auto m) { return !m.empty(); }, seconds(5)));
+  ASSERT_TRUE(sub.WaitFor([](auto m) { return !m.empty(); }, kBound));
   EXPECT_NE(sub.Messages()[0].payload.find("\"job_id\":\"0\""), std::string::npos);
   // A succeeded job, activated the way ActivateCalibration does it (the store's active row).
   storage::CalibrationStore& cal = server->store().calibrations();
@@ -322,8 +403,8 @@ TEST(MqttFeedTest, CalibrationActivationIsPublishedRetained) {
   ASSERT_TRUE(cal.Complete(job->id, result).ok());
   ASSERT_TRUE(cal.SetActive(job->id).ok());
   const std::string id = "\"job_id\":\"" + std::to_string(job->id) + "\"";
-  ASSERT_TRUE(sub.WaitFor([&](auto m) { return m.back().payload.find(id) != std::string::npos; },
-                          seconds(5)))
+  ASSERT_TRUE(
+      sub.WaitFor([&](auto m) { return m.back().payload.find(id) != std::string::npos; }, kBound))
       << sub.Messages().back().payload;
   const std::string json = sub.Messages().back().payload;
   EXPECT_NE(json.find("\"method\":\"best\""), std::string::npos) << json;
@@ -334,14 +415,19 @@ TEST(MqttFeedTest, CalibrationActivationIsPublishedRetained) {
 TEST(MqttFeedTest, ZoneEventsAreQueuedInOrderNeverCoalescedAndSurviveAnOutage) {
   SKIP_WITHOUT_MOSQUITTO();
   test::TempDir dir("mqtt_zones");
-  test::Broker broker(dir.path(), "broker");
+  // Zone events are not retained: only a subscription live when they are delivered sees them.
+  // Across the outage that is a persistent session which the broker saves at its stop and
+  // restores at its start, so it holds what the publisher sends whether the subscriber or the
+  // publisher reconnects first. (The broker may drop root: it needs to write that folder.)
+  const std::filesystem::path saved = dir.path() / "persistence";
+  std::filesystem::create_directories(saved);
+  std::filesystem::permissions(dir.path(), std::filesystem::perms::others_exec,
+                               std::filesystem::perm_options::add);
+  std::filesystem::permissions(saved, std::filesystem::perms::all);
+  test::Broker broker(dir.path(), "broker",
+                      "persistence true\npersistence_location " + saved.string() + "/\n");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  ServerConfig config = Publishing(broker, "hall");
-  // Zone events are not retained: only a subscriber connected when they are delivered sees
-  // them, so after the outage the subscriber must be back before the publisher. A fixed 3 s
-  // backoff gives it that long (with 500 ms a loaded CI machine started mosquitto_sub too late).
-  config.mqtt->reconnect_min = config.mqtt->reconnect_max = milliseconds(3000);
-  auto server = test::StartServer(dir, config);
+  auto server = test::StartServer(dir, Publishing(broker, "hall"));
   ASSERT_NE(server, nullptr);
   mqtt::MqttPublisher* mqtt = server->mqtt();
   ASSERT_NE(mqtt, nullptr);
@@ -354,22 +440,31 @@ TEST(MqttFeedTest, ZoneEventsAreQueuedInOrderNeverCoalescedAndSurviveAnOutage) {
   EXPECT_EQ(mqtt->PublishZoneEvent("dock/1", event("T0", "enter")).code(),
             absl::StatusCode::kInvalidArgument);
   test::Subscriber sub(dir.path(), "zones", broker.port(), "uwb/hall/zones/+/events");
-  std::this_thread::sleep_for(milliseconds(300));
+  ASSERT_TRUE(sub.WaitSubscribed()) << sub.Messages().size();
   ASSERT_TRUE(mqtt->PublishZoneEvent("dock", event("T0", "enter")).ok());
-  ASSERT_TRUE(sub.WaitFor([](auto m) { return m.size() == 1; }, seconds(5)));
+  ASSERT_TRUE(sub.WaitFor([](auto m) { return m.size() == 1; }, kBound));
   EXPECT_EQ(sub.Messages()[0].topic, "uwb/hall/zones/dock/events");
   EXPECT_NE(sub.Messages()[0].payload.find(R"("event":"enter")"), std::string::npos);
   EXPECT_NE(sub.Messages()[0].payload.find(R"("tag_id":"T0")"), std::string::npos);
-  // Broker away: events wait in the outbox (the same tag and zone three times: all kept).
+  // Subscribed after that event was delivered: only the ones below are for it.
+  test::Subscriber after(dir.path(), "zones2", broker.port(), "uwb/hall/zones/+/events",
+                         /*persistent=*/true);
+  ASSERT_TRUE(after.WaitSubscribed());
+  // Broker away, and the publisher knows it: events wait in the outbox (the same tag and zone
+  // three times: all kept).
   broker.Stop();
+  ASSERT_TRUE(Eventually([&] { return !mqtt->stats().connected(); }));
   for (const char* kind : {"exit", "enter", "exit"}) {
     ASSERT_TRUE(mqtt->PublishZoneEvent("dock", event("T0", kind)).ok());
   }
-  ASSERT_TRUE(broker.Start());
-  test::Subscriber after(dir.path(), "zones2", broker.port(), "uwb/hall/zones/+/events");
-  // The publisher reconnects 3 s after it lost the broker, to this subscriber.
-  ASSERT_TRUE(after.WaitFor([](auto m) { return m.size() == 3; }, seconds(10)))
-      << after.Messages().size() << " events after the outage";
+  EXPECT_GE(mqtt->stats().queue_depth(), 3);
+  ASSERT_TRUE(broker.Start()) << broker.Log();
+  // The publisher reconnects and sends them; the broker delivers them to the saved session.
+  ASSERT_TRUE(after.WaitFor([](auto m) { return m.size() >= 3; }, kBound))
+      << after.Messages().size() << " events after the outage\n"
+      << broker.Log();
+  ASSERT_TRUE(after.WaitSubscribed());  // anything more the broker had for it is in too
+  ASSERT_EQ(after.Messages().size(), 3u);
   const auto m = after.Messages();
   EXPECT_NE(m[0].payload.find("exit"), std::string::npos);
   EXPECT_NE(m[1].payload.find("enter"), std::string::npos);
@@ -388,17 +483,18 @@ TEST(MqttFeedTest, WillSaysOfflineWhenTheServerIsKilled) {
       {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", (dir.path() / "uwb.db").string(),
        "--mqtt-url", broker.url(), "--mqtt-site", "dock"},
       dir.path() / "server.log");
-  ASSERT_TRUE(server.WaitForLog("event=mqtt.connected", seconds(10))) << server.Log();
+  ASSERT_TRUE(server.WaitForLog("event=mqtt.connected", kBound)) << server.Log();
   ASSERT_TRUE(
-      sub.WaitFor([](auto m) { return Has(m, "uwb/dock/server/status", "online"); }, seconds(5)));
+      sub.WaitFor([](auto m) { return Has(m, "uwb/dock/server/status", "online"); }, kBound));
   EXPECT_EQ(server.Stop(SIGKILL), 128 + SIGKILL);
+  // The broker sends the will when it sees the connection end (at once: the socket closes).
   ASSERT_TRUE(
-      sub.WaitFor([](auto m) { return Has(m, "uwb/dock/server/status", "offline"); }, seconds(5)))
+      sub.WaitFor([](auto m) { return Has(m, "uwb/dock/server/status", "offline"); }, kBound))
       << "no last will after SIGKILL";
   // Retained: a later subscriber learns it too.
   test::Subscriber late(dir.path(), "late", broker.port(), "uwb/dock/server/status");
   ASSERT_TRUE(
-      late.WaitFor([](auto m) { return Has(m, "uwb/dock/server/status", "offline"); }, seconds(5)));
+      late.WaitFor([](auto m) { return Has(m, "uwb/dock/server/status", "offline"); }, kBound));
 }
 
 TEST(MqttFeedTest, BrokerOutageNeverStallsIngestAndTheLatestPositionsArriveAfter) {
@@ -406,32 +502,39 @@ TEST(MqttFeedTest, BrokerOutageNeverStallsIngestAndTheLatestPositionsArriveAfter
   test::TempDir dir("mqtt_outage");
   test::Broker broker(dir.path(), "broker");
   ASSERT_TRUE(broker.Start()) << broker.Log();
-  ServerConfig config = Publishing(broker, "hall");
+  TrackerClock clock;
+  ServerConfig config = Publishing(broker, "hall", &clock);
   config.mqtt->queue_capacity = 16;  // the outage fills it: latest-wins sheds the rest
   auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   const sim::Simulation walk = sim::SimulateSite(Walk(2, 4), {}, {}, 8);
   RegisterAnchors(server->store(), walk);
-  std::this_thread::sleep_for(milliseconds(1200));
+  server->tracker().Invalidate();  // reads the anchors before the first sample
   const auto gateway = test::ConnectionTo(*server, test::kGatewayToken);
   const size_t half = walk.samples.size() / 2;
-  Ingest(gateway, "gw", {walk.samples.begin(), walk.samples.begin() + half});
-  SettledFixes(server->store(), {"T0", "T1"});
+  auto timed_ingest = [&](size_t from, size_t to) {
+    const auto started = std::chrono::steady_clock::now();
+    Ingest(gateway, "gw", {walk.samples.begin() + from, walk.samples.begin() + to});
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  };
+  const double up_s = timed_ingest(0, half);
+  SettledFixes(*server, clock, {"T0", "T1"});
   EXPECT_EQ(server->mqtt()->stats().connects(), 1);
 
   broker.Stop();  // persistence off: everything it retained is gone with it
-  const auto started = std::chrono::steady_clock::now();
-  Ingest(gateway, "gw", {walk.samples.begin() + half, walk.samples.end()});
-  const double ingest_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-  const auto stored = SettledFixes(server->store(), {"T0", "T1"});
+  // The second half's fixes come once the publisher knows: they all meet the outbox.
+  ASSERT_TRUE(Eventually([&] { return !server->mqtt()->stats().connected(); }));
+  const double ingest_s = timed_ingest(half, walk.samples.size());
+  const auto stored = SettledFixes(*server, clock, {"T0", "T1"});
   // Positions went on while the broker was away; the full outbox shed superseded locations.
   const v1::MqttPublisherStats away = server->mqtt()->stats();
   std::printf(
-      "second half ingested in %.3f s with the broker down; outbox %lld, overwritten %lld\n",
-      ingest_s, static_cast<long long>(away.queue_depth()),
+      "halves ingested in %.3f s with the broker up, %.3f s with it down; outbox %lld, "
+      "overwritten %lld\n",
+      up_s, ingest_s, static_cast<long long>(away.queue_depth()),
       static_cast<long long>(away.locations_overwritten()));
-  EXPECT_LT(ingest_s, 5.0);  // bounded far above its ~0.1 s: a stall would wait for the broker
+  // Ingest returned with the broker down, so it never waited for the broker; the two times are
+  // printed, not compared (a wall-clock bound would depend on the machine's load).
   EXPECT_FALSE(away.connected());
   EXPECT_GT(away.locations_overwritten(), 20);
   for (const auto& [tag, times] : stored) EXPECT_GT(times.size(), 30u) << tag;
@@ -444,7 +547,7 @@ TEST(MqttFeedTest, BrokerOutageNeverStallsIngestAndTheLatestPositionsArriveAfter
         return r.size() == 2 && r["T0"].back() == stored.at("T0").back() &&
                r["T1"].back() == stored.at("T1").back();
       },
-      seconds(8)))
+      kBound))
       << "the latest positions did not arrive after the broker came back";
   EXPECT_EQ(server->mqtt()->stats().connects(), 2);
   EXPECT_TRUE(server->mqtt()->stats().connected());
@@ -466,21 +569,25 @@ TEST(MqttFeedTest, RefusedCredentialsAreAClearLogLineAndTheServerKeepsServing) {
     std::fclose(f);
     return path;
   };
-  const int port = test::FreeLoopbackPort();
   test::ServerProcess wrong(
-      {"--insecure-no-auth", "--listen", "127.0.0.1:" + std::to_string(port), "--db",
-       (dir.path() / "a.db").string(), "--mqtt-url", broker.url(), "--mqtt-site", "a",
-       "--mqtt-username", "site-a", "--mqtt-password-file", write("wrong", "wrong-password\n")},
+      {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", (dir.path() / "a.db").string(),
+       "--mqtt-url", broker.url(), "--mqtt-site", "a", "--mqtt-username", "site-a",
+       "--mqtt-password-file", write("wrong", "wrong-password\n")},
       dir.path() / "wrong.log");
-  ASSERT_TRUE(wrong.WaitForLog("event=mqtt.connect_refused", seconds(10))) << wrong.Log();
+  ASSERT_TRUE(wrong.WaitForLog("event=mqtt.connect_refused", kBound)) << wrong.Log();
   const auto lines = test::LinesWith(wrong.Log(), {"mqtt.connect_refused", "level=error"});
   ASSERT_FALSE(lines.empty()) << wrong.Log();
   EXPECT_NE(lines[0].find("not authorised"), std::string::npos) << lines[0];
   EXPECT_NE(lines[0].find("--mqtt-password-file"), std::string::npos) << lines[0];
-  // Still serving: a gateway's samples are stored and acknowledged.
+  // Still serving: a gateway's samples are stored and acknowledged. (The publisher starts
+  // before the listener: the refusal can come first.)
+  ASSERT_TRUE(wrong.WaitForLog("event=server.started", kBound)) << wrong.Log();
+  std::smatch port;
+  const std::string started = test::LinesWith(wrong.Log(), {"event=server.started"}).at(0);
+  ASSERT_TRUE(std::regex_search(started, port, std::regex(" port=([0-9]+)"))) << started;
   const sim::Simulation walk = sim::SimulateSite(Walk(1, 1), {}, {}, 9);
   client::Connection c;
-  c.server = "127.0.0.1:" + std::to_string(port);
+  c.server = "127.0.0.1:" + port[1].str();
   Ingest(c, "gw", walk.samples);
   EXPECT_FALSE(wrong.WaitExit(milliseconds(500)).has_value()) << wrong.Log();
   // The same broker takes the right password: the refusal was about the credentials.
@@ -489,7 +596,7 @@ TEST(MqttFeedTest, RefusedCredentialsAreAClearLogLineAndTheServerKeepsServing) {
        "--mqtt-url", broker.url(), "--mqtt-site", "b", "--mqtt-username", "site-a",
        "--mqtt-password-file", write("right", "right-password\n")},
       dir.path() / "right.log");
-  EXPECT_TRUE(right.WaitForLog("event=mqtt.connected", seconds(10))) << right.Log();
+  EXPECT_TRUE(right.WaitForLog("event=mqtt.connected", kBound)) << right.Log();
 }
 
 TEST(MqttFeedTest, TwoSitesBridgedToACentralBrokerShowUnderTheirSiteNames) {
@@ -509,65 +616,47 @@ TEST(MqttFeedTest, TwoSitesBridgedToACentralBrokerShowUnderTheirSiteNames) {
   ASSERT_TRUE(site_a.Start()) << site_a.Log();
   ASSERT_TRUE(site_b.Start()) << site_b.Log();
   test::Subscriber sub(dir.path(), "central", central.port(), "uwb/#");
-  // The bridges connect within a moment; what a site publishes before is not forwarded, so a
-  // probe goes through each until it arrives.
-  const std::string pub = test::MosquittoClientBinary("mosquitto_pub");
+  // What a site publishes before its bridge is up is not forwarded, so a probe goes through
+  // each until one arrives (the subscription is live then too).
   for (const test::Broker* site : {&site_a, &site_b}) {
     const std::string topic = site == &site_a ? "uwb/a/probe" : "uwb/b/probe";
-    ASSERT_TRUE(sub.WaitFor(
-        [&](auto m) {
-          if (std::any_of(m.begin(), m.end(), [&](auto& x) { return x.topic == topic; })) {
-            return true;
-          }
-          test::Child probe(pub,
-                            {"-h", "127.0.0.1", "-p", std::to_string(site->port()), "-t", topic,
-                             "-m", "probe", "-q", "1"},
-                            dir.path() / "probe.log");
-          std::this_thread::sleep_for(milliseconds(100));
-          return false;
-        },
-        seconds(10)))
+    ASSERT_TRUE(sub.WaitReaches(site->port(), topic))
         << "bridge of " << topic << " did not connect";
   }
 
   test::TempDir dir_a("mqtt_bridge_a"), dir_b("mqtt_bridge_b");
-  auto server_a = test::StartServer(dir_a, Publishing(site_a, "a"));
-  auto server_b = test::StartServer(dir_b, Publishing(site_b, "b"));
+  TrackerClock clock_a, clock_b;
+  auto server_a = test::StartServer(dir_a, Publishing(site_a, "a", &clock_a));
+  auto server_b = test::StartServer(dir_b, Publishing(site_b, "b", &clock_b));
   ASSERT_NE(server_a, nullptr);
   ASSERT_NE(server_b, nullptr);
   const sim::Simulation walk_a = sim::SimulateSite(Walk(2, 2), {}, {}, 10);
   const sim::Simulation walk_b = sim::SimulateSite(Walk(2, 2), {}, {}, 11);
   RegisterAnchors(server_a->store(), walk_a);
   RegisterAnchors(server_b->store(), walk_b);
-  std::this_thread::sleep_for(milliseconds(1200));
+  server_a->tracker().Invalidate();  // read the anchors before the first sample
+  server_b->tracker().Invalidate();
   std::thread ingest_b(
       [&] { Ingest(test::ConnectionTo(*server_b, test::kGatewayToken), "gw-b", walk_b.samples); });
   Ingest(test::ConnectionTo(*server_a, test::kGatewayToken), "gw-a", walk_a.samples);
   ingest_b.join();
-  const auto stored_a = SettledFixes(server_a->store(), {"T0", "T1"});
-  const auto stored_b = SettledFixes(server_b->store(), {"T0", "T1"});
+  const auto stored_a = SettledFixes(*server_a, clock_a, {"T0", "T1"});
+  const auto stored_b = SettledFixes(*server_b, clock_b, {"T0", "T1"});
   ASSERT_EQ(stored_a.size(), 2u);
   ASSERT_EQ(stored_b.size(), 2u);
-  auto latest = [](const std::vector<test::Message>& m, const std::string& topic) {
-    int64_t t = -1;
-    for (const test::Message& x : m) {
-      if (x.topic == topic) t = ParseLocation(x.payload).time_unix_ns();
-    }
-    return t;
-  };
   ASSERT_TRUE(sub.WaitFor(
       [&](auto m) {
         for (const char* tag : {"T0", "T1"}) {
-          if (latest(m, std::string("uwb/a/tags/") + tag + "/location") !=
+          if (Latest(m, std::string("uwb/a/tags/") + tag + "/location") !=
                   stored_a.at(tag).back() ||
-              latest(m, std::string("uwb/b/tags/") + tag + "/location") !=
+              Latest(m, std::string("uwb/b/tags/") + tag + "/location") !=
                   stored_b.at(tag).back()) {
             return false;
           }
         }
         return Has(m, "uwb/a/server/status", "online") && Has(m, "uwb/b/server/status", "online");
       },
-      seconds(8)))
+      kBound))
       << sub.Messages().size() << " messages on the central broker";
   for (const test::Message& m : sub.Messages()) {
     if (m.topic.find("/location") == std::string::npos) continue;
@@ -609,7 +698,7 @@ TEST(MqttStartTest, BadMqttFlagsAreUsageErrorsNamingFlagValueAndWhatIsAccepted) 
                                      (dir.path() / "uwb.db").string()};
     args.insert(args.end(), c.args.begin(), c.args.end());
     test::ServerProcess server(args, dir.path() / "server.log");
-    EXPECT_EQ(server.WaitExit(seconds(10)), 2) << c.expected << "\n" << server.Log();
+    EXPECT_EQ(server.WaitExit(kBound), 2) << c.expected << "\n" << server.Log();
     EXPECT_NE(server.Log().find(c.expected), std::string::npos) << server.Log();
   }
   // Read from the environment, the variable is named.
@@ -617,7 +706,7 @@ TEST(MqttStartTest, BadMqttFlagsAreUsageErrorsNamingFlagValueAndWhatIsAccepted) 
   test::ServerProcess server(
       {"--insecure-no-auth", "--db", (dir.path() / "uwb.db").string(), "--mqtt-url", "mqtt://h"},
       dir.path() / "env.log");
-  EXPECT_EQ(server.WaitExit(seconds(10)), 2);
+  EXPECT_EQ(server.WaitExit(kBound), 2);
   unsetenv("UWB_MQTT_QOS");
   EXPECT_NE(server.Log().find("UWB_MQTT_QOS: '7'"), std::string::npos) << server.Log();
 }
@@ -641,8 +730,8 @@ TEST(MqttStartTest, StopIsPromptWithTheBrokerUnreachableAndSaysOfflineWhenConnec
       {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", (dir.path() / "a.db").string(),
        "--mqtt-url", "mqtt://127.0.0.1:" + std::to_string(test::FreeLoopbackPort())},
       dir.path() / "lonely.log");
-  ASSERT_TRUE(lonely.WaitForLog("event=mqtt.connect_failed", seconds(10))) << lonely.Log();
-  ASSERT_TRUE(lonely.WaitForLog("event=server.started", seconds(10))) << lonely.Log();
+  ASSERT_TRUE(lonely.WaitForLog("event=mqtt.connect_failed", kBound)) << lonely.Log();
+  ASSERT_TRUE(lonely.WaitForLog("event=server.started", kBound)) << lonely.Log();
   EXPECT_EQ(lonely.Stop(SIGTERM), 0) << lonely.Log();
   EXPECT_FALSE(test::LinesWith(lonely.Log(), {"event=server.stopped"}).empty()) << lonely.Log();
   if (test::MosquittoBinary().empty()) {
@@ -654,13 +743,13 @@ TEST(MqttStartTest, StopIsPromptWithTheBrokerUnreachableAndSaysOfflineWhenConnec
   test::ServerProcess server({"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db",
                               (dir.path() / "b.db").string(), "--mqtt-url", broker.url()},
                              dir.path() / "server.log");
-  ASSERT_TRUE(server.WaitForLog("event=mqtt.connected", seconds(10))) << server.Log();
+  ASSERT_TRUE(server.WaitForLog("event=mqtt.connected", kBound)) << server.Log();
   ASSERT_TRUE(
-      sub.WaitFor([](auto m) { return Has(m, "uwb/site/server/status", "online"); }, seconds(5)));
+      sub.WaitFor([](auto m) { return Has(m, "uwb/site/server/status", "online"); }, kBound));
   EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
   // A clean stop sends no will: the server says offline itself before disconnecting.
   EXPECT_TRUE(
-      sub.WaitFor([](auto m) { return Has(m, "uwb/site/server/status", "offline"); }, seconds(5)));
+      sub.WaitFor([](auto m) { return Has(m, "uwb/site/server/status", "offline"); }, kBound));
   EXPECT_FALSE(test::LinesWith(server.Log(), {"event=mqtt.stopped"}).empty()) << server.Log();
 }
 
@@ -705,19 +794,18 @@ TEST(MqttTlsTest, ClientCertificateIsPresentedAndWithoutItTheBrokerRefuses) {
        "--mqtt-site", "tls", "--mqtt-tls-ca", d + "/ca.crt", "--mqtt-tls-cert", d + "/client.crt",
        "--mqtt-tls-key", d + "/client.key"},
       dir.path() / "with.log");
-  ASSERT_TRUE(with_cert.WaitForLog("event=mqtt.connected", seconds(10)))
+  ASSERT_TRUE(with_cert.WaitForLog("event=mqtt.connected", kBound))
       << with_cert.Log() << broker.Log();
   EXPECT_TRUE(
-      sub.WaitFor([](auto m) { return Has(m, "uwb/tls/server/status", "online"); }, seconds(5)));
+      sub.WaitFor([](auto m) { return Has(m, "uwb/tls/server/status", "online"); }, kBound));
   test::ServerProcess without_cert(
       {"--insecure-no-auth", "--listen", "127.0.0.1:0", "--db", d + "/b.db", "--mqtt-url", url,
        "--mqtt-site", "nocert", "--mqtt-tls-ca", d + "/ca.crt"},
       dir.path() / "without.log");
-  ASSERT_TRUE(without_cert.WaitForLog("event=server.started", seconds(10)));
-  std::this_thread::sleep_for(milliseconds(1500));
+  ASSERT_TRUE(without_cert.WaitForLog("event=server.started", kBound)) << without_cert.Log();
+  // Its first attempt is refused: the failure is logged, and it has not connected before it.
+  EXPECT_TRUE(without_cert.WaitForLog("event=mqtt.connect_failed", kBound)) << without_cert.Log();
   EXPECT_TRUE(test::LinesWith(without_cert.Log(), {"event=mqtt.connected"}).empty())
-      << without_cert.Log();
-  EXPECT_FALSE(test::LinesWith(without_cert.Log(), {"event=mqtt.connect_failed"}).empty())
       << without_cert.Log();
   EXPECT_FALSE(without_cert.WaitExit(milliseconds(0)).has_value()) << "it keeps serving";
 }

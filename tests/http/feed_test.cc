@@ -11,7 +11,6 @@
 #include <map>
 #include <regex>
 #include <set>
-#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/util/message_differencer.h"
@@ -23,10 +22,14 @@
 namespace uwb {
 namespace {
 
+using test::CountPositions;
 using test::FeedEvent;
 using test::FeedReader;
 using test::kOperatorToken;
 using test::kViewerToken;
+using test::kWaitLimit;
+using test::MetricValue;
+using test::WaitUntil;
 
 // A position tracker on a store of its own, for a hub tested without a server.
 struct HubTracker {
@@ -44,14 +47,6 @@ struct HubTracker {
 // An item of tag `tag` whose JSON is the number k.
 http::FeedItem Item(const std::string& tag, int k) { return {tag, {}, std::to_string(k)}; }
 
-int CountPositions(const std::vector<FeedEvent>& events) {
-  int n = 0;
-  for (const FeedEvent& e : events) {
-    if (e.name == "message") n += static_cast<int>(test::PayloadPositions(e.data).size());
-  }
-  return n;
-}
-
 bool Subscribed(const std::vector<FeedEvent>& events) {
   return !events.empty() && events[0].name == "subscribed";
 }
@@ -68,50 +63,40 @@ std::map<int64_t, v1::TagPosition> StoredTrack(const UwbServer& server, const st
   return out;
 }
 
-int64_t MetricValue(const UwbServer& server, const std::string& name) {
-  httplib::Result r = test::HttpGet(server, "/metrics", kViewerToken);
-  EXPECT_TRUE(r && r->status == 200);
-  std::smatch m;
-  const std::string body = r ? r->body : "";
-  if (!std::regex_search(body, m, std::regex("\n" + name + " ([0-9]+)\n"))) return -1;
-  return std::stoll(m[1]);
-}
-
 TEST(FeedTest, DeliversEveryFixOfTheWalkFilteredByTag) {
   test::TempDir dir("http-feed");
-  auto server = test::StartServer(dir, test::WithHttp());
+  ServerConfig config = test::WithHttp();
+  test::TrackerClock clock;
+  clock.Install(config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   const sim::Simulation walk = test::SimulatedWalk(2, 3, 7);
   test::RegisterDevices(*server, walk);
   FeedReader t1(*server, "/api/v1/feed?topic=location_updates&tag_id=T1", kViewerToken);
   FeedReader all(*server, "/api/v1/feed", kOperatorToken);
-  ASSERT_TRUE(t1.WaitFor(Subscribed, std::chrono::seconds(5)));
-  ASSERT_TRUE(all.WaitFor(Subscribed, std::chrono::seconds(5)));
+  ASSERT_TRUE(t1.WaitFor(Subscribed, kWaitLimit));
+  ASSERT_TRUE(all.WaitFor(Subscribed, kWaitLimit));
   EXPECT_EQ(t1.status(), 200);
 
   test::IngestOverGrpc(*server, "gw-walk", walk.samples);
-  std::map<int64_t, v1::TagPosition> stored_t0, stored_t1;
-  for (int k = 0; k < 100; ++k) {  // until the tracker has solved the last epochs
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    stored_t0 = StoredTrack(*server, "T0");
-    stored_t1 = StoredTrack(*server, "T1");
-    if (stored_t0.size() + stored_t1.size() >= 50 &&
-        CountPositions(all.events()) == static_cast<int>(stored_t0.size() + stored_t1.size())) {
-      break;
-    }
-  }
+  ASSERT_TRUE(test::SettleTracker(*server, clock));  // every fix solved and stored
+  const std::map<int64_t, v1::TagPosition> stored_t0 = StoredTrack(*server, "T0");
+  const std::map<int64_t, v1::TagPosition> stored_t1 = StoredTrack(*server, "T1");
   ASSERT_GE(stored_t1.size(), 25u);
+  EXPECT_EQ(static_cast<int64_t>(stored_t0.size() + stored_t1.size()),
+            server->tracker().stats().fixes);
   // A fast client gets every fix, in the envelope documented in the README.
   ASSERT_TRUE(all.WaitFor(
       [&](const auto& events) {
         return CountPositions(events) == static_cast<int>(stored_t0.size() + stored_t1.size());
       },
-      std::chrono::seconds(5)));
+      kWaitLimit))
+      << CountPositions(all.events()) << " of " << stored_t0.size() + stored_t1.size();
   ASSERT_TRUE(t1.WaitFor(
       [&](const auto& events) {
         return CountPositions(events) == static_cast<int>(stored_t1.size());
       },
-      std::chrono::seconds(5)))
+      kWaitLimit))
       << CountPositions(t1.events()) << " of " << stored_t1.size();
 
   const std::vector<FeedEvent> events = t1.events();
@@ -180,17 +165,20 @@ TEST(FeedTest, AStalledClientSkipsWhileIngestAndOtherClientsGoOn) {
   // Room for a fast reader descheduled for a second on a loaded machine, far less than the walk.
   config.http.feed.client_queue = 1024;
   config.http.socket_send_buffer_bytes = 4096;  // the kernel holds little for the stalled one
+  // The stalled client is not dropped however long the ingest below takes: this test is about
+  // skipping, not about the write timeout.
+  config.http.write_timeout_s = 600;
+  test::TrackerClock clock;
+  clock.Install(config);
   auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   const sim::Simulation walk = test::SimulatedWalk(50, 4, 9);
   test::RegisterDevices(*server, walk);
   StalledClient stalled(server->http_port(), "/api/v1/feed");
   FeedReader fast(*server, "/api/v1/feed", kViewerToken);
-  ASSERT_TRUE(fast.WaitFor(Subscribed, std::chrono::seconds(5)));
-  for (int k = 0; k < 100 && MetricValue(*server, "uwb_http_feed_clients") < 2; ++k) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  ASSERT_EQ(MetricValue(*server, "uwb_http_feed_clients"), 2);
+  ASSERT_TRUE(fast.WaitFor(Subscribed, kWaitLimit));
+  ASSERT_TRUE(WaitUntil([&] { return MetricValue(*server, "uwb_http_feed_clients") == 2; }))
+      << "the stalled client never subscribed";
 
   // Every batch is acknowledged although one client reads nothing. The walk goes in ten parts,
   // each well under the fast client's queue, and the next part waits until the fast client has
@@ -204,35 +192,30 @@ TEST(FeedTest, AStalledClientSkipsWhileIngestAndOtherClientsGoOn) {
     test::IngestOverGrpc(*server, absl::StrCat("gw-walk-", p),
                          {walk.samples.begin() + static_cast<std::ptrdiff_t>(begin),
                           walk.samples.begin() + static_cast<std::ptrdiff_t>(end)});
-    for (int k = 0; k < 200; ++k) {
-      const int64_t solved = MetricValue(*server, "uwb_tracker_fixes_total");
-      if (solved > 0 && CountPositions(fast.events()) >= solved) break;
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
+    ASSERT_TRUE(WaitUntil([&] {
+      const int64_t solved = server->tracker().stats().fixes;
+      return solved > 0 && fast.positions() >= solved;
+    })) << "part "
+        << p << ": the fast client read " << fast.positions() << " of "
+        << server->tracker().stats().fixes;
   }
   int64_t skipped = 0;
-  for (int k = 0; k < 100 && skipped == 0; ++k) {
+  EXPECT_TRUE(WaitUntil([&] {
     skipped = MetricValue(*server, "uwb_http_feed_items_skipped_total");
-    if (skipped == 0) std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  EXPECT_GT(skipped, 0);
-  // Once it reads again it is told how many it missed (before the server's 5 s write timeout
-  // would drop it).
-  const std::string got = stalled.ReadUntil("event: skipped", std::chrono::seconds(3));
+    return skipped > 0;
+  }));
+  // Once it reads again it is told how many it missed.
+  const std::string got = stalled.ReadUntil("event: skipped", kWaitLimit);
   std::smatch m;
   ASSERT_TRUE(std::regex_search(got, m, std::regex(R"("skipped":([0-9]+)\})"))) << got.size();
   EXPECT_GT(std::stoll(m[1]), 0);
 
-  // The fast client lost nothing.
-  int64_t fixes = -1;
-  for (int k = 0; k < 100; ++k) {  // until the last epochs are solved and pushed
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    const int64_t now = MetricValue(*server, "uwb_tracker_fixes_total");
-    if (now == fixes && CountPositions(fast.events()) == fixes) break;
-    fixes = now;
-  }
+  // The fast client lost nothing: once the last epochs are solved, it gets every fix.
+  ASSERT_TRUE(test::SettleTracker(*server, clock));
+  const int64_t fixes = server->tracker().stats().fixes;
   ASSERT_GT(fixes, 50 * 30);  // ~41 epochs per tag in 4 s
-  EXPECT_EQ(CountPositions(fast.events()), fixes);
+  EXPECT_TRUE(WaitUntil([&] { return fast.positions() >= fixes; }));
+  EXPECT_EQ(fast.positions(), fixes);
   for (const FeedEvent& e : fast.events()) EXPECT_NE(e.name, "skipped") << e.data;
   std::printf("%lld fixes; the stalled client skipped %lld\n", static_cast<long long>(fixes),
               static_cast<long long>(MetricValue(*server, "uwb_http_feed_items_skipped_total")));
@@ -251,22 +234,21 @@ TEST(FeedTest, ItemsPublishedWithinMinIntervalAreOneBatch) {
   ASSERT_TRUE(sub.ok()) << sub.status();
   using Source = http::FeedHub::Subscription::Source;
   hub.Publish(Source::kTrackerFixes, {Item("T0", 0)});
-  EXPECT_EQ((*sub)->Wait(std::chrono::seconds(5)).items.size(), 1u) << "the first at once";
+  // The hub notes when it handed out the first batch, after this.
   const auto first = std::chrono::steady_clock::now();
-  std::thread publisher([&] {
-    for (int k = 1; k <= 3; ++k) {
-      hub.Publish(Source::kTrackerFixes, {Item("T0", k)});
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-  });
-  const http::FeedHub::Subscription::Batch gathered = (*sub)->Wait(std::chrono::seconds(5));
-  publisher.join();
-  EXPECT_GE(std::chrono::steady_clock::now() - first, std::chrono::milliseconds(250));
-  ASSERT_EQ(gathered.items.size(), 3u) << "published 20 ms apart, sent as one batch";
+  EXPECT_EQ((*sub)->Wait(kWaitLimit).items.size(), 1u) << "the first at once";
+  // Three more publishes, all before the client asks (so the outcome does not hang on when a
+  // thread is scheduled): although they are there at once, the client is not woken before
+  // min_interval has passed since the first batch, and then gets them as one.
+  for (int k = 1; k <= 3; ++k) hub.Publish(Source::kTrackerFixes, {Item("T0", k)});
+  const http::FeedHub::Subscription::Batch gathered = (*sub)->Wait(kWaitLimit);
+  EXPECT_GE(std::chrono::steady_clock::now() - first, options.min_interval);
+  ASSERT_EQ(gathered.items.size(), 3u) << "published separately, sent as one batch";
   EXPECT_EQ(*gathered.items[0], "1");
+  EXPECT_EQ(*gathered.items[1], "2");
   EXPECT_EQ(*gathered.items[2], "3");
   hub.Stop();
-  EXPECT_TRUE((*sub)->Wait(std::chrono::seconds(5)).stopped);
+  EXPECT_TRUE((*sub)->Wait(kWaitLimit).stopped);
 }
 
 // Every subscription reads the one shared history; one that falls more than client_queue
@@ -334,8 +316,8 @@ TEST(FeedTest, ClientsBeyondTheLimitAreRefused) {
   ASSERT_NE(server, nullptr);
   auto first = std::make_unique<FeedReader>(*server, "/api/v1/feed", kViewerToken);
   FeedReader second(*server, "/api/v1/feed", kViewerToken);
-  ASSERT_TRUE(first->WaitFor(Subscribed, std::chrono::seconds(5)));
-  ASSERT_TRUE(second.WaitFor(Subscribed, std::chrono::seconds(5)));
+  ASSERT_TRUE(first->WaitFor(Subscribed, kWaitLimit));
+  ASSERT_TRUE(second.WaitFor(Subscribed, kWaitLimit));
   httplib::Result third = test::HttpGet(*server, "/api/v1/feed", kViewerToken);
   ASSERT_TRUE(third);
   EXPECT_EQ(third->status, 429);
@@ -346,39 +328,37 @@ TEST(FeedTest, ClientsBeyondTheLimitAreRefused) {
   ASSERT_TRUE(api);
   EXPECT_EQ(api->status, 200);
   first.reset();  // its slot is freed once the server notices (at the next heartbeat)
-  bool admitted = false;
-  for (int k = 0; k < 50 && !admitted; ++k) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    admitted = MetricValue(*server, "uwb_http_feed_clients") < 2;
-  }
-  EXPECT_TRUE(admitted);
+  EXPECT_TRUE(WaitUntil([&] { return MetricValue(*server, "uwb_http_feed_clients") < 2; }));
   FeedReader fourth(*server, "/api/v1/feed", kViewerToken);
-  EXPECT_TRUE(fourth.WaitFor(Subscribed, std::chrono::seconds(5)));
+  EXPECT_TRUE(fourth.WaitFor(Subscribed, kWaitLimit));
 }
 
 TEST(FeedTest, ShutdownEndsOpenFeedsAtOnce) {
   test::TempDir dir("http-feed-stop");
   ServerConfig config = test::WithHttp();
-  config.http.feed.heartbeat = std::chrono::seconds(60);  // no heartbeat ends them by chance
+  // No heartbeat ends them by chance; a feed the shutdown did not end would hold it that long.
+  config.http.feed.heartbeat = std::chrono::minutes(10);
   auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   FeedReader a(*server, "/api/v1/feed", kViewerToken);
   FeedReader b(*server, "/api/v1/feed?tag_id=T1", kViewerToken);
-  ASSERT_TRUE(a.WaitFor(Subscribed, std::chrono::seconds(5)));
-  ASSERT_TRUE(b.WaitFor(Subscribed, std::chrono::seconds(5)));
+  ASSERT_TRUE(a.WaitFor(Subscribed, kWaitLimit));
+  ASSERT_TRUE(b.WaitFor(Subscribed, kWaitLimit));
   // And an idle keep-alive connection.
   httplib::Client idle("127.0.0.1", server->http_port());
   idle.set_keep_alive(true);
   ASSERT_TRUE(idle.Get("/healthz"));
   const auto start = std::chrono::steady_clock::now();
-  server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(30));
+  server->Shutdown(std::chrono::system_clock::now() + std::chrono::minutes(10));
   const auto took = std::chrono::steady_clock::now() - start;
-  EXPECT_LT(took, std::chrono::seconds(5));  // far below the 30 s grace
+  // Far below the 10 min of grace and of heartbeat that waiting for either would take, and
+  // far above what a shutdown takes on any machine.
+  EXPECT_LT(took, kWaitLimit);
   std::printf(
       "shutdown with two open feeds took %lld ms\n",
       static_cast<long long>(std::chrono::duration_cast<std::chrono::milliseconds>(took).count()));
-  EXPECT_TRUE(a.WaitFor([&](const auto&) { return a.ended(); }, std::chrono::seconds(5)));
-  EXPECT_TRUE(b.WaitFor([&](const auto&) { return b.ended(); }, std::chrono::seconds(5)));
+  EXPECT_TRUE(a.WaitFor([&](const auto&) { return a.ended(); }, kWaitLimit));
+  EXPECT_TRUE(b.WaitFor([&](const auto&) { return b.ended(); }, kWaitLimit));
 }
 
 }  // namespace

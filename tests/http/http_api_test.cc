@@ -1,8 +1,6 @@
 // The HTTP API against the real server: roles and errors exactly as gRPC gives them, JSON that
 // parses back into the gRPC messages, positions of a simulated walk (ingested over gRPC) read
 // with track time filters, and the listener's start-up checks.
-#include <thread>
-
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
 #include "client/connection.h"
@@ -233,23 +231,22 @@ TEST(HttpApiTest, RolesAndErrorsAreTheGrpcOnes) {
 
 TEST(HttpApiTest, PositionsAndTracksWithTimeFiltersMatchGrpc) {
   test::TempDir dir("http-positions");
-  auto server = test::StartServer(dir, test::WithHttp());
+  ServerConfig config = test::WithHttp();
+  test::TrackerClock clock;
+  clock.Install(config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   const sim::Simulation walk = test::SimulatedWalk(2, 3, 5);
   test::RegisterDevices(*server, walk);
   test::IngestOverGrpc(*server, "gw-walk", walk.samples);
-  // The last epochs are solved once the tracker has been idle.
+  // Every fix solved (the last epochs too) and stored: nothing changes under the reads below.
+  ASSERT_TRUE(test::SettleTracker(*server, clock));
   v1::GetTrackResponse grpc_track;
-  for (int k = 0; k < 100; ++k) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    grpc_track.Clear();
-    ASSERT_TRUE(GrpcAs(*server, kViewerToken, [&](auto ch, auto& ctx) {
-                  v1::GetTrackRequest request;
-                  request.set_tag_id("T1");
-                  return v1::Positioning::NewStub(ch)->GetTrack(&ctx, request, &grpc_track);
-                }).ok());
-    if (grpc_track.positions_size() >= 25) break;
-  }
+  ASSERT_TRUE(GrpcAs(*server, kViewerToken, [&](auto ch, auto& ctx) {
+                v1::GetTrackRequest request;
+                request.set_tag_id("T1");
+                return v1::Positioning::NewStub(ch)->GetTrack(&ctx, request, &grpc_track);
+              }).ok());
   ASSERT_GE(grpc_track.positions_size(), 25);  // ~31 epochs at 10 Hz in 3 s
   // JSON shows lengths to 0.1 mm (proto/json.h); every other field is gRPC's as it is.
   v1::GetTrackResponse shown = grpc_track;

@@ -1,5 +1,7 @@
 #include "tests/http/http_fixture.h"
 
+#include <regex>
+
 #include "absl/strings/str_cat.h"
 #include "client/gateway_stream.h"
 #include "google/protobuf/util/json_util.h"
@@ -12,6 +14,59 @@ ServerConfig WithHttp() {
   config.http.listen = "127.0.0.1:0";
   config.http.feed.heartbeat = std::chrono::milliseconds(200);
   return config;
+}
+
+bool WaitUntil(const std::function<bool()>& done, std::chrono::milliseconds limit) {
+  const auto deadline = std::chrono::steady_clock::now() + limit;
+  while (!done()) {
+    if (std::chrono::steady_clock::now() > deadline) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return true;
+}
+
+namespace {
+
+// Far past the longest wait of an open epoch (10 x epoch_deadline, 100 ms by default) and far
+// short of tag_idle (10 min by default), which would forget the tags.
+constexpr std::chrono::seconds kPastEveryDeadline{30};
+
+// Waits until the tracker's worker has finished two more passes: the first may have begun
+// before the caller's last change (samples offered, the clock moved), the second saw it.
+bool WaitForTwoPasses(const live::PositionTracker& tracker) {
+  const int64_t seen = tracker.stats().passes;
+  return WaitUntil([&] { return tracker.stats().passes >= seen + 2; });
+}
+
+}  // namespace
+
+void TrackerClock::Install(ServerConfig& config) const {
+  EXPECT_LT(10 * config.positioning.epoch_deadline, kPastEveryDeadline);
+  EXPECT_GT(config.positioning.tag_idle, 2 * kPastEveryDeadline);
+  config.positioning.now = [offset_ms = offset_ms_] {
+    return std::chrono::steady_clock::now() + std::chrono::milliseconds(offset_ms->load());
+  };
+}
+
+bool SettleTracker(UwbServer& server, TrackerClock& clock) {
+  live::PositionTracker& tracker = server.tracker();
+  if (!WaitForTwoPasses(tracker)) return false;  // every sample offered is taken
+  clock.Advance(kPastEveryDeadline);
+  if (!WaitForTwoPasses(tracker)) return false;  // every open epoch is solved
+  // And every fix published is in the position history (or counted as not stored).
+  return WaitUntil([&] {
+    const live::TrackerStats s = tracker.stats();
+    return s.fixes_stored + s.fixes_not_stored >= s.fixes;
+  });
+}
+
+int64_t MetricValue(const UwbServer& server, const std::string& name) {
+  httplib::Result r = HttpGet(server, "/metrics", kViewerToken);
+  EXPECT_TRUE(r && r->status == 200);
+  std::smatch m;
+  const std::string body = r ? r->body : "";
+  if (!std::regex_search(body, m, std::regex("\n" + name + " ([0-9]+)\n"))) return -1;
+  return std::stoll(m[1]);
 }
 
 namespace {
@@ -77,7 +132,8 @@ void IngestOverGrpc(const UwbServer& server, const std::string& gateway,
 
 FeedReader::FeedReader(const UwbServer& server, const std::string& path, const std::string& token)
     : client_("127.0.0.1", server.http_port()) {
-  client_.set_read_timeout(std::chrono::seconds(30));
+  // Longer than any heartbeat a test sets: a feed ends only when the server or the test ends it.
+  client_.set_read_timeout(std::chrono::minutes(15));
   thread_ = std::thread([this, path, headers = HeadersWith(token)] {
     httplib::Result r = client_.Get(
         path.c_str(), headers,
@@ -130,6 +186,18 @@ std::vector<FeedEvent> FeedReader::events() const {
   return events_;
 }
 
+int FeedReader::positions() const {
+  std::lock_guard count_lock(count_mu_);
+  std::vector<FeedEvent> fresh;
+  {
+    std::lock_guard lock(mu_);
+    fresh.assign(events_.begin() + static_cast<std::ptrdiff_t>(counted_events_), events_.end());
+  }
+  counted_events_ += fresh.size();
+  positions_ += CountPositions(fresh);
+  return positions_;
+}
+
 bool FeedReader::WaitFor(const std::function<bool(const std::vector<FeedEvent>&)>& predicate,
                          std::chrono::milliseconds timeout) const {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
@@ -138,6 +206,14 @@ bool FeedReader::WaitFor(const std::function<bool(const std::vector<FeedEvent>&)
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   return predicate(events());
+}
+
+int CountPositions(const std::vector<FeedEvent>& events) {
+  int n = 0;
+  for (const FeedEvent& e : events) {
+    if (e.name == "message") n += static_cast<int>(PayloadPositions(e.data).size());
+  }
+  return n;
 }
 
 std::vector<v1::TagPosition> PayloadPositions(const std::string& data) {

@@ -5,7 +5,6 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
-#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "client/gateway_stream.h"
@@ -64,11 +63,18 @@ std::string TypeOf(const google::protobuf::Struct& families, const std::string& 
 
 TEST(MetricsTest, TheExpositionParsesAndCountsWhatHappened) {
   test::TempDir dir("http-metrics");
-  auto server = test::StartServer(dir, test::WithHttp());
+  ServerConfig config = test::WithHttp();
+  test::TrackerClock clock;
+  clock.Install(config);
+  auto server = test::StartServer(dir, config);
   ASSERT_NE(server, nullptr);
   const sim::Simulation walk = test::SimulatedWalk(2, 2, 11);
   test::RegisterDevices(*server, walk);
+  // Subscribed before the first fix: a subscription starts at the end of the feed's history.
   test::FeedReader feed(*server, "/api/v1/feed", kViewerToken);
+  ASSERT_TRUE(feed.WaitFor(
+      [](const auto& events) { return !events.empty() && events[0].name == "subscribed"; },
+      test::kWaitLimit));
   test::IngestOverGrpc(*server, "gw-walk", walk.samples);
   test::IngestOverGrpc(*server, "gw-walk", walk.samples);  // every sample a resend
   std::vector<RangingSample> bad = {walk.samples[0]};
@@ -81,22 +87,23 @@ TEST(MetricsTest, TheExpositionParsesAndCountsWhatHappened) {
   ASSERT_TRUE(started);
   ASSERT_EQ(started->status, 201) << started->body;
   std::string job;
-  for (int k = 0; k < 200; ++k) {
+  test::WaitUntil([&] {
     httplib::Result r = test::HttpGet(*server, "/api/v1/calibration/jobs/1", kViewerToken);
-    ASSERT_TRUE(r);
-    job = r->body;
-    if (job.find("SUCCEEDED") != std::string::npos || job.find("FAILED") != std::string::npos) {
-      break;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
+    job = r ? r->body : "no reply";
+    return job.find("SUCCEEDED") != std::string::npos || job.find("FAILED") != std::string::npos;
+  });
   const bool succeeded = job.find("JOB_STATUS_SUCCEEDED") != std::string::npos;
   ASSERT_TRUE(succeeded || job.find("JOB_STATUS_FAILED") != std::string::npos) << job;
   httplib::Result report =
       test::HttpGet(*server, "/api/v1/calibration/jobs/1/report", kViewerToken);
   ASSERT_TRUE(report);
   EXPECT_EQ(report->status, succeeded ? 200 : 400) << report->body;
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // last epochs solved
+  // The last epochs solved and stored, and every fix handed to the feed's one client.
+  ASSERT_TRUE(test::SettleTracker(*server, clock));
+  const int64_t solved = server->tracker().stats().fixes;
+  ASSERT_TRUE(feed.WaitFor(
+      [&](const auto& events) { return test::CountPositions(events) >= solved; }, test::kWaitLimit))
+      << test::CountPositions(feed.events()) << " of " << solved;
 
   httplib::Result r = test::HttpGet(*server, "/metrics", kViewerToken);
   ASSERT_TRUE(r);
@@ -161,11 +168,10 @@ TEST(MetricsTest, ReadinessFollowsTheDatabaseTakingWrites) {
     httplib::Result r = test::HttpGet(*server, "/readyz", "");  // probes need no token
     return r ? r->status : -1;
   };
-  auto wait_for = [&](int status) {
-    for (int k = 0; k < 200 && ready() != status; ++k) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    return ready();
+  auto wait_for = [&](int status) {  // the status seen last
+    int seen = -1;
+    test::WaitUntil([&] { return (seen = ready()) == status; });
+    return seen;
   };
   EXPECT_EQ(wait_for(200), 200);
   // The file may not grow: the next batches fail to commit and readiness goes.

@@ -4,8 +4,6 @@
 // fence_events topic, the position updates of the tag while it is inside on a zone-filtered
 // location_updates feed, the events at GET /api/v1/zone-events with its filters, and the
 // occupancy in GET /api/v1/zones and /metrics. Roles and bad input get the gRPC errors.
-#include <thread>
-
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/struct.pb.h"
 #include "google/protobuf/util/json_util.h"
@@ -92,13 +90,13 @@ TEST(ZonesHttpTest, ATagWalkingThroughAZoneIsSeenOnTheFeedTheRoutesAndMetrics) {
   FeedReader everything(*server, "/api/v1/feed", kViewerToken);
   for (FeedReader* f : {&fences, &yard_fences, &in_dock, &everything}) {
     ASSERT_TRUE(f->WaitFor([](const auto& e) { return !e.empty() && e[0].name == "subscribed"; },
-                           std::chrono::seconds(5)));
+                           test::kWaitLimit));
   }
 
   uint64_t n = 0;
   test::IngestOverGrpc(*server, "gw-1", zones::test::Walk("T0", 2, 18, 5, kStart, &n));
-  ASSERT_TRUE(fences.WaitFor([](const auto& e) { return FenceEvents(e).size() >= 2; },
-                             std::chrono::seconds(10)));
+  ASSERT_TRUE(
+      fences.WaitFor([](const auto& e) { return FenceEvents(e).size() >= 2; }, test::kWaitLimit));
   const std::vector<v1::ZoneEvent> seen = FenceEvents(fences.events());
   ASSERT_EQ(seen.size(), 2u);
   EXPECT_EQ(seen[0].kind(), v1::ZONE_EVENT_KIND_ENTER);
@@ -114,14 +112,26 @@ TEST(ZonesHttpTest, ATagWalkingThroughAZoneIsSeenOnTheFeedTheRoutesAndMetrics) {
   // margin and the metre walked during each dwell).
   ASSERT_TRUE(everything.WaitFor(
       [](const auto& events) {
-        size_t fixes = 0;
-        for (const FeedEvent& e : events) {
-          if (e.name == "message") fixes += test::PayloadPositions(e.data).size();
-        }
-        return fixes == 161;  // 16 m at 1 m/s, 10 Hz, both ends
+        return test::CountPositions(events) == 161;  // 16 m at 1 m/s, 10 Hz, both ends
       },
-      std::chrono::seconds(10)));
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the last pushes arrive
+      test::kWaitLimit))
+      << test::CountPositions(everything.events());
+  // The last pushes arrive: the zone monitor has evaluated (and handed the zoned feed) every
+  // fix, every subscription has read all it was published, and the readers got all they were
+  // sent.
+  auto received = [&] {
+    const size_t events =
+        FenceEvents(fences.events()).size() + FenceEvents(yard_fences.events()).size();
+    return int64_t{test::CountPositions(everything.events())} +
+           test::CountPositions(in_dock.events()) + static_cast<int64_t>(events);
+  };
+  ASSERT_TRUE(test::WaitUntil([&] {
+    return test::MetricValue(*server, "uwb_zone_fixes_total") == 161 &&
+           test::MetricValue(*server, "uwb_http_feed_queued_items") == 0 &&
+           test::MetricValue(*server, "uwb_http_feed_items_sent_total") == received();
+  })) << "sent "
+      << test::MetricValue(*server, "uwb_http_feed_items_sent_total") << ", received "
+      << received();
   std::vector<v1::TagPosition> inside;
   for (const FeedEvent& e : in_dock.events()) {
     if (e.name != "message") continue;

@@ -1,7 +1,6 @@
 // Fleet calibration through the real server: samples ingested over gRPC into SQLite, jobs run
 // on the server's workers, results read back over gRPC and checked against the simulator.
 #include <cmath>
-#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "client/calibration_request.h"
@@ -10,6 +9,7 @@
 #include "gtest/gtest.h"
 #include "server/core/antenna_delay.h"
 #include "tests/rpc/test_server.h"
+#include "tests/util/gate.h"
 #include "uwb/v1/calibration.grpc.pb.h"
 #include "uwb/v1/fleet.grpc.pb.h"
 
@@ -18,8 +18,12 @@ namespace {
 
 class CalibrationServiceTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    server_ = test::StartServer(dir_, test::WithTestTokens());
+  void SetUp() override { StartWith(test::WithTestTokens()); }
+
+  // Starts the server (again, on the same database) with `config`: for a test that needs a hook.
+  void StartWith(ServerConfig config) {
+    server_.reset();
+    server_ = test::StartServer(dir_, std::move(config));
     ASSERT_NE(server_, nullptr);
     op_ = test::ConnectionTo(*server_, test::kOperatorToken);
     stub_ = v1::Calibration::NewStub(*client::MakeChannel(op_));
@@ -278,15 +282,19 @@ TEST_F(CalibrationServiceTest, BadRequestsAreRefusedAtOnce) {
 }
 
 TEST_F(CalibrationServiceTest, CancelQueuedAndRunningJobs) {
-  // A fleet large enough that `paper` runs for a while on the single worker.
-  sim::SiteParams site;
-  site.anchors = 30;
-  site.tags = 0;
-  site.anchor_samples_min = site.anchor_samples_max = 300;
-  const sim::Simulation sim = sim::SimulateSite(site, {}, {}, 6);
-  RegisterAnchors(sim.truth);
-  Ingest(sim.samples);
-  v1::StartCalibrationRequest request = *client::CalibrationRequestFromWords("paper", "surveyed");
+  // The single worker is held once the first job is stored as running, before it reads a
+  // sample: the first job stays running, and the second queued behind it, for as long as the
+  // test needs, however fast the machine. Opened when the test ends, however it ends, so the
+  // server's shutdown never waits for a held worker.
+  const auto gate = std::make_shared<test::Gate>();
+  ServerConfig config = test::WithTestTokens();
+  config.jobs.workers = 1;
+  config.jobs.on_running = [gate](int64_t) { gate->Pass(); };
+  test::OpenOnExit open_gate(*gate);
+  StartWith(config);
+  if (HasFatalFailure()) return;
+  Ingest(sim::SimulateJig({}, {}, {}, 6).samples);
+  v1::StartCalibrationRequest request = *client::CalibrationRequestFromWords("paper", "jig:2");
   v1::CalibrationJob running, queued;
   ASSERT_TRUE(Start(request, &running).ok());
   ASSERT_TRUE(Start(request, &queued).ok());
@@ -298,22 +306,28 @@ TEST_F(CalibrationServiceTest, CancelQueuedAndRunningJobs) {
     v1::CalibrationJob out;
     return std::make_pair(stub_->CancelJob(&context, r, &out), out);
   };
-  auto [queued_status, queued_job] = cancel(queued.job_id());
-  ASSERT_TRUE(queued_status.ok()) << queued_status.error_message();
-  EXPECT_EQ(queued_job.status(), v1::JOB_STATUS_CANCELLED);
-  // Wait until the first job runs, then cancel it.
-  for (int k = 0; k < 200; ++k) {
+  auto get = [&](int64_t id) {
     grpc::ClientContext context;
     client::AttachToken(op_, context);
     v1::GetJobRequest r;
-    r.set_job_id(running.job_id());
-    ASSERT_TRUE(stub_->GetJob(&context, r, &running).ok());
-    if (running.status() != v1::JOB_STATUS_QUEUED) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  ASSERT_EQ(running.status(), v1::JOB_STATUS_RUNNING);
-  ASSERT_TRUE(cancel(running.job_id()).first.ok());
+    r.set_job_id(id);
+    v1::CalibrationJob out;
+    EXPECT_TRUE(stub_->GetJob(&context, r, &out).ok());
+    return out;
+  };
+  ASSERT_TRUE(gate->WaitArrived(1)) << "the worker never ran the first job";
+  EXPECT_EQ(get(queued.job_id()).status(), v1::JOB_STATUS_QUEUED);
+  auto [queued_status, queued_job] = cancel(queued.job_id());
+  ASSERT_TRUE(queued_status.ok()) << queued_status.error_message();
+  EXPECT_EQ(queued_job.status(), v1::JOB_STATUS_CANCELLED);
+  // The first job runs (held before its first read); cancelled, it stops at its next check.
+  ASSERT_EQ(get(running.job_id()).status(), v1::JOB_STATUS_RUNNING);
+  const auto [running_status, running_job] = cancel(running.job_id());
+  ASSERT_TRUE(running_status.ok()) << running_status.error_message();
+  EXPECT_EQ(running_job.status(), v1::JOB_STATUS_RUNNING) << "the cancel is taken while it runs";
+  gate->Open();
   EXPECT_EQ(Watch(running.job_id()).status(), v1::JOB_STATUS_CANCELLED);
+  EXPECT_EQ(Watch(queued.job_id()).status(), v1::JOB_STATUS_CANCELLED) << "it never ran";
   // Finished jobs cannot be cancelled.
   EXPECT_EQ(cancel(running.job_id()).first.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
 }

@@ -2,6 +2,7 @@
 // store's size limit, which fails exactly as SQLite does on a full disk): the stream ends at
 // once with UNAVAILABLE and the reason, the client reports every retry, health says
 // NOT_SERVING, and everything recovers by itself once there is room again.
+#include <atomic>
 #include <chrono>
 #include <mutex>
 #include <thread>
@@ -47,6 +48,10 @@ std::string HealthOf(const UwbServer& server) {
                                      grpc::InsecureChannelCredentials());
   auto stub = grpc::health::v1::Health::NewStub(channel);
   grpc::ClientContext context;
+  // A fresh channel: on a loaded machine its first connection attempt may fail before the call
+  // is sent; wait for it (the deadline only ends a hang).
+  context.set_wait_for_ready(true);
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
   grpc::health::v1::HealthCheckRequest request;
   grpc::health::v1::HealthCheckResponse response;
   const grpc::Status status = stub->Check(&context, request, &response);
@@ -54,13 +59,15 @@ std::string HealthOf(const UwbServer& server) {
   return grpc::health::v1::HealthCheckResponse::ServingStatus_Name(response.status());
 }
 
-// Waits (at most `polls` x 50 ms) until the server's health is `want`; returns the last answer.
-std::string WaitForHealth(const UwbServer& server, const std::string& want, int polls = 200) {
-  std::string health;
-  for (int k = 0; k < polls; ++k) {
-    health = HealthOf(server);
-    if (health == want) break;
+// Polls (every 50 ms, for at most `within`) until the server's health is `want`; returns the
+// last answer. The default bound only ends a hang.
+std::string WaitForHealth(const UwbServer& server, const std::string& want,
+                          std::chrono::milliseconds within = std::chrono::seconds(60)) {
+  const auto until = std::chrono::steady_clock::now() + within;
+  std::string health = HealthOf(server);
+  while (health != want && std::chrono::steady_clock::now() < until) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    health = HealthOf(server);
   }
   return health;
 }
@@ -76,6 +83,9 @@ TEST(IngestFailureTest, AFailedCommitEndsTheStreamAtOnceWithTheDatabaseReason) {
   context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
   auto stream = stub->StreamSamples(&context);
   const std::vector<RangingSample> samples = ManySamples(2000, 1);  // far more than fits
+  // The rest is written once the first batch is acknowledged: otherwise the store may take the
+  // first batches into one group commit with the others, too large to fit, and nothing fits.
+  std::atomic<bool> first_acked{false}, ended{false};
   std::thread writer([&] {
     v1::SampleBatch batch;
     batch.set_gateway_id("gw-1");
@@ -85,13 +95,18 @@ TEST(IngestFailureTest, AFailedCommitEndsTheStreamAtOnceWithTheDatabaseReason) {
         batch.set_batch_seq(batch.batch_seq() + 1);
         if (!stream->Write(batch)) return;  // the server ended the stream
         batch.clear_samples();
+        while (!first_acked && !ended) std::this_thread::sleep_for(std::chrono::milliseconds(1));
       }
     }
     // Deliberately no WritesDone: a gateway with unacked batches keeps its stream open.
   });
   v1::BatchAck ack;
   int64_t acked = 0;
-  while (stream->Read(&ack)) acked += ack.accepted();
+  while (stream->Read(&ack)) {
+    acked += ack.accepted();
+    first_acked = true;
+  }
+  ended = true;
   const grpc::Status status = stream->Finish();
   writer.join();
   EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAVAILABLE) << status.error_message();
@@ -159,7 +174,10 @@ TEST(IngestFailureTest, HealthIsNotServingWhileWritesFailAndRecoversByItself) {
   EXPECT_FALSE(send(0).ok());
   EXPECT_EQ(WaitForHealth(*server, "NOT_SERVING"), "NOT_SERVING");
   EXPECT_GT(server->store().stats().failing_writes, 0);
-  EXPECT_EQ(WaitForHealth(*server, "SERVING", 20), "NOT_SERVING") << "the probe must fail too";
+  // For a while (any length: nothing is expected to change) the health check's own probe
+  // write fails too.
+  EXPECT_EQ(WaitForHealth(*server, "SERVING", std::chrono::seconds(1)), "NOT_SERVING")
+      << "the probe must fail too";
 
   // The operator frees space; nobody writes, yet the server notices and serves again.
   ASSERT_TRUE(server->store().SetMaxSizeBytes(0).ok());

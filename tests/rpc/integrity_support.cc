@@ -69,6 +69,7 @@ std::shared_ptr<grpc::Channel> PlainChannel(int port) {
 RawIngest::RawIngest(int port, const std::string& token)
     : channel_(PlainChannel(port)), stub_(v1::Ingest::NewStub(channel_)) {
   context_.set_deadline(Deadline());
+  context_.set_wait_for_ready(true);
   AttachBearer(token, context_);
   stream_ = stub_->StreamSamples(&context_);
 }
@@ -114,6 +115,16 @@ grpc::Status ProbeWatchUntil(int port, const std::string& token, grpc::StatusCod
     if (last.error_code() == want) break;
   }
   return last;
+}
+
+grpc::Status WatchUntilHeld(int port, const std::string& token, const std::function<bool()>& held) {
+  auto stub = v1::Positioning::NewStub(PlainChannel(port));
+  grpc::ClientContext context;
+  context.set_deadline(Deadline());
+  context.set_wait_for_ready(true);
+  AttachBearer(token, context);
+  auto reader = stub->WatchPositions(&context, v1::WatchPositionsRequest());
+  return ReadUntilHeld(context, *reader, held);
 }
 
 GenericCall::GenericCall(int port, const std::string& method, const std::string& token)

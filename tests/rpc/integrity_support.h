@@ -6,12 +6,17 @@
 #pragma once
 
 #include <chrono>
+#include <condition_variable>
+#include <functional>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
+#include "client/connection.h"
 #include "client/gateway_stream.h"
 #include "grpcpp/generic/generic_stub.h"
 #include "grpcpp/grpcpp.h"
@@ -33,7 +38,8 @@ client::IngestTotals SendAll(const std::string& server, const std::string& token
 
 std::shared_ptr<grpc::Channel> PlainChannel(int port);
 
-// One Ingest.StreamSamples call with the generated stub.
+// One Ingest.StreamSamples call with the generated stub. It waits for the connection (a slow
+// first connect is not a failure of the call) up to the call's deadline.
 class RawIngest {
  public:
   RawIngest(int port, const std::string& token);
@@ -67,6 +73,65 @@ grpc::Status ProbeWatch(int port, const std::string& token, std::chrono::millise
 // Probes until the answer's code is `want`, at most `attempts` times; returns the last answer.
 grpc::Status ProbeWatchUntil(int port, const std::string& token, grpc::StatusCode want,
                              int attempts, std::chrono::milliseconds hold);
+
+// Sets up a call on `connection`: it waits for its channel's connection (a fresh channel's first
+// attempt may fail on a loaded machine before the call is even sent), its deadline only ends a
+// hang (60 s), and it carries the connection's token.
+inline void ReadyCall(const client::Connection& connection, grpc::ClientContext& context) {
+  context.set_wait_for_ready(true);
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  client::AttachToken(connection, context);
+}
+
+// Polls `done` every few milliseconds until it holds; false if that takes `limit` (a bound
+// against a hang, not a timing the caller relies on).
+template <typename Done>
+bool PollUntil(Done done, std::chrono::seconds limit = std::chrono::seconds(60)) {
+  const auto until = std::chrono::steady_clock::now() + limit;
+  while (!done()) {
+    if (std::chrono::steady_clock::now() >= until) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return true;
+}
+
+// Reads a server-streaming call that sends nothing while the server holds it (a watch with
+// nothing to report) until it ends, and cancels it as soon as `held()` is true, i.e. once the
+// server holds it (UwbServer::stream_limits() counts it). Returns how the server refused the
+// call, or CANCELLED: the server took it. No timing is involved: give `context` wait_for_ready
+// (so a slow connect is no refusal) and a deadline (only against a hang) before the call starts,
+// and make sure `held()` is false until this call is held (no other stream counted).
+template <typename Message>
+grpc::Status ReadUntilHeld(grpc::ClientContext& context,
+                           grpc::ClientReaderInterface<Message>& reader,
+                           const std::function<bool()>& held) {
+  std::mutex mu;
+  std::condition_variable cv;
+  bool ended = false;
+  std::thread canceller([&] {
+    std::unique_lock lock(mu);
+    while (!ended) {
+      if (held()) {
+        context.TryCancel();
+        return;
+      }
+      cv.wait_for(lock, std::chrono::milliseconds(2));  // polls `held`; `ended` wakes it
+    }
+  });
+  for (Message m; reader.Read(&m);) {
+  }
+  {
+    std::lock_guard lock(mu);
+    ended = true;
+  }
+  cv.notify_all();
+  canceller.join();
+  return reader.Finish();
+}
+
+// Positioning.WatchPositions (wait_for_ready, kCallDeadline) read with ReadUntilHeld: CANCELLED
+// when the server took the watch, else its refusal.
+grpc::Status WatchUntilHeld(int port, const std::string& token, const std::function<bool()>& held);
 
 // A byte-level streaming call (grpc::GenericStub on a completion queue), one operation at a
 // time, each bounded by the call's deadline.

@@ -8,6 +8,7 @@
 #include "client/gateway_stream.h"
 #include "client/sim/scenario.h"
 #include "gtest/gtest.h"
+#include "tests/rpc/integrity_support.h"
 #include "tests/rpc/test_server.h"
 #include "uwb/v1/calibration.grpc.pb.h"
 #include "uwb/v1/positioning.grpc.pb.h"
@@ -63,21 +64,24 @@ TEST(PositioningServiceTest, CalibratedSiteGivesCentimetreFixesThroughEveryRead)
   v1::CalibrationJob job;
   {
     grpc::ClientContext context;
-    client::AttachToken(op, context);
+    test::ReadyCall(op, context);
     ASSERT_TRUE(calibration->StartCalibration(&context, start, &job).ok());
   }
-  for (int k = 0; k < 200 && job.status() != v1::JOB_STATUS_SUCCEEDED; ++k) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  // Until the job has ended (the bound only ends a hang).
+  const auto job_ended = [&] {
     grpc::ClientContext context;
-    client::AttachToken(op, context);
+    test::ReadyCall(op, context);
     v1::GetJobRequest get;
     get.set_job_id(job.job_id());
-    ASSERT_TRUE(calibration->GetJob(&context, get, &job).ok());
-  }
+    EXPECT_TRUE(calibration->GetJob(&context, get, &job).ok());
+    return job.status() == v1::JOB_STATUS_SUCCEEDED || job.status() == v1::JOB_STATUS_FAILED ||
+           job.status() == v1::JOB_STATUS_CANCELLED;
+  };
+  ASSERT_TRUE(test::PollUntil(job_ended)) << "the job did not end: " << job.ShortDebugString();
   ASSERT_EQ(job.status(), v1::JOB_STATUS_SUCCEEDED) << job.error();
   {
     grpc::ClientContext context;
-    client::AttachToken(op, context);
+    test::ReadyCall(op, context);
     v1::ActivateCalibrationRequest activate;
     activate.set_job_id(job.job_id());
     v1::ActivateCalibrationResponse activated;
@@ -87,11 +91,15 @@ TEST(PositioningServiceTest, CalibratedSiteGivesCentimetreFixesThroughEveryRead)
   // A viewer watches while the tags' exchanges arrive.
   auto positioning = v1::Positioning::NewStub(*client::MakeChannel(viewer));
   grpc::ClientContext watch_context;
-  client::AttachToken(viewer, watch_context);
+  test::ReadyCall(viewer, watch_context);  // the deadline ends a hang (too few fixes), no timing
   v1::WatchPositionsRequest watch;
   watch.add_tag_ids("T1");
   auto watcher = positioning->WatchPositions(&watch_context, watch);
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the watch is registered
+  // A watch sees the fixes after it started: once the server counts its stream slot, its cursor
+  // is placed, so every fix of the walk below reaches it.
+  ASSERT_TRUE(test::PollUntil([&] {
+    return server->stream_limits().open(edge::Role::kViewer) == 1;
+  })) << "the watch was never taken";
   const sim::Simulation walk = sim::SimulateSite(Site(0), {}, {}, 21);
   Ingest(gateway, "gw-tags", walk.samples);
   v1::TagPosition watched;
@@ -103,11 +111,23 @@ TEST(PositioningServiceTest, CalibratedSiteGivesCentimetreFixesThroughEveryRead)
   watch_context.TryCancel();
   EXPECT_EQ(watched_count, 20);
 
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // last epochs solved when idle
+  // The stream is acknowledged before the tracker has solved every round: wait for all of them
+  // (the last by their epoch deadline), then for their storage, before the tracks are read.
+  int64_t rounds = 0;  // one a tag every 100 ms of the walk
+  for (const auto& [tag, path] : walk.truth.trajectories) {
+    rounds += static_cast<int64_t>(path.size()) - 1;
+  }
+  const auto solved = [&] {
+    const live::TrackerStats stats = server->tracker().stats();
+    return stats.fixes + stats.epochs_skipped;  // each round ends as a fix or skipped
+  };
+  EXPECT_TRUE(test::PollUntil([&] { return solved() >= rounds; }))
+      << solved() << " of " << rounds << " rounds solved";
+  server->tracker().FlushStore();
   for (const char* tag : {"T0", "T1"}) {
     SCOPED_TRACE(tag);
     grpc::ClientContext context;
-    client::AttachToken(viewer, context);
+    test::ReadyCall(viewer, context);
     v1::GetTrackRequest request;
     request.set_tag_id(tag);
     v1::GetTrackResponse track;
@@ -137,13 +157,13 @@ TEST(PositioningServiceTest, CalibratedSiteGivesCentimetreFixesThroughEveryRead)
     EXPECT_LT(median, 0.10);
   }
   grpc::ClientContext context;
-  client::AttachToken(viewer, context);
+  test::ReadyCall(viewer, context);
   v1::ListLatestResponse latest;
   ASSERT_TRUE(positioning->ListLatest(&context, {}, &latest).ok());
   ASSERT_EQ(latest.positions_size(), 2);
   EXPECT_EQ(latest.positions(0).tag_id(), "T0");
   grpc::ClientContext missing_context;
-  client::AttachToken(viewer, missing_context);
+  test::ReadyCall(viewer, missing_context);
   v1::GetLatestRequest missing;
   missing.set_tag_id("T9");
   v1::TagPosition none;

@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <fstream>
 #include <set>
 #include <thread>
@@ -61,15 +62,28 @@ class ChildServer {
   pid_t pid_ = -1;
 };
 
+// Whether a server answers a health check on `port` within 60 s (a bound against a hang only: a
+// start under a sanitizer on a loaded machine can take a while). Each check waits for the
+// listener instead of failing fast; one that fails anyway is tried again on a new channel (on a
+// loaded machine, a connection made while the restarted process is still starting was seen to
+// break: "Broken pipe", "Connection reset by peer", the process fine and serving just after).
 bool WaitServing(int port) {
-  client::Connection c;
-  c.server = absl::StrCat("127.0.0.1:", port);
-  auto stub = grpc::health::v1::Health::NewStub(*client::MakeChannel(c));
-  grpc::ClientContext context;
-  context.set_wait_for_ready(true);  // wait for the listener instead of failing fast
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(20));
-  grpc::health::v1::HealthCheckResponse response;
-  return stub->Check(&context, {}, &response).ok();
+  const auto until = std::chrono::system_clock::now() + std::chrono::seconds(60);
+  grpc::Status status;
+  do {
+    client::Connection c;
+    c.server = absl::StrCat("127.0.0.1:", port);
+    auto stub = grpc::health::v1::Health::NewStub(*client::MakeChannel(c));
+    grpc::ClientContext context;
+    context.set_wait_for_ready(true);
+    context.set_deadline(until);
+    grpc::health::v1::HealthCheckResponse response;
+    status = stub->Check(&context, {}, &response);
+    if (status.ok()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  } while (std::chrono::system_clock::now() < until);
+  ADD_FAILURE() << "no health answer on port " << port << ": " << status.error_message();
+  return false;
 }
 
 TEST(RestartTest, KilledServerLosesNothingAndDuplicatesNothing) {
@@ -90,19 +104,42 @@ TEST(RestartTest, KilledServerLosesNothingAndDuplicatesNothing) {
   options.max_reconnects = 100;
   client::GatewayStream stream(connection, options);
 
+  // The second half of the samples is added only once the server is killed, so the kill always
+  // comes in the middle of the stream, however fast the first half goes through: the gateway
+  // has to reconnect and resend to a new process. (The first half is paced, so batches are
+  // usually in flight at the kill too; nothing below depends on it.)
+  const size_t half = samples.size() / 2;
+  std::atomic<bool> killed{false};
   std::thread sender([&] {
     for (size_t k = 0; k < samples.size(); ++k) {
+      if (k == half) {
+        for (int w = 0; w < 12000 && !killed; ++w) {  // 60 s against a hang
+          std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        }
+      }
       const absl::Status added = stream.Add(samples[k]);
       EXPECT_TRUE(added.ok()) << added;
       if (!added.ok()) return;
-      if (k % 200 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(3));
+      if (k < half && k % 200 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(3));
     }
   });
-  while (stream.totals().batches_acked < 20)
+  struct JoinOnExit {
+    std::thread& thread;
+    std::atomic<bool>& killed;
+    ~JoinOnExit() {
+      killed = true;
+      if (thread.joinable()) thread.join();
+    }
+  } join_sender{sender, killed};
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (stream.totals().batches_acked < 20 && std::chrono::steady_clock::now() < until) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_GE(stream.totals().batches_acked, 20) << "the server never acknowledged 20 batches";
   server.Kill(SIGKILL);
+  killed = true;
   const int64_t acked_at_kill = stream.totals().samples_acked;
-  EXPECT_LT(acked_at_kill, static_cast<int64_t>(samples.size())) << "killed too late to matter";
+  EXPECT_LE(acked_at_kill, static_cast<int64_t>(half)) << "the second half came before the kill";
   server.Start();
   ASSERT_TRUE(WaitServing(port));
   sender.join();
@@ -141,7 +178,7 @@ TEST(RestartTest, SecondServerOnTheSameDatabaseExitsNamingTheFileAndTheOwner) {
   // Hang guard only (a second server that starts would never exit): not a timing assertion.
   int status = 0;
   pid_t done = 0;
-  for (int k = 0; k < 600 && done == 0; ++k) {
+  for (int k = 0; k < 1200 && done == 0; ++k) {  // 60 s
     done = waitpid(second, &status, WNOHANG);
     if (done == 0) std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }

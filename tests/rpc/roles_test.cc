@@ -18,6 +18,7 @@
 #include "client/connection.h"
 #include "google/protobuf/descriptor.h"
 #include "gtest/gtest.h"
+#include "tests/rpc/integrity_support.h"
 #include "tests/rpc/test_server.h"
 #include "uwb/v1/admin.grpc.pb.h"
 #include "uwb/v1/calibration.grpc.pb.h"
@@ -28,18 +29,15 @@
 namespace uwb {
 namespace {
 
-using Call = std::function<grpc::Status(const client::Connection&)>;
+// A call as one role makes it; `server` is the server it goes to (its stream counts).
+using Call = std::function<grpc::Status(const client::Connection&, const UwbServer& server)>;
 
 template <typename Service, typename Request, typename Response, typename Method>
 Call UnaryOf(Method method, Request request = {}) {
-  return [method, request](const client::Connection& c) {
+  return [method, request](const client::Connection& c, const UwbServer&) {
     auto stub = Service::NewStub(*client::MakeChannel(c));
     grpc::ClientContext context;
-    // A fresh channel per call: on a loaded machine its first connection attempt may fail
-    // (UNAVAILABLE) before the call is even sent; wait for it, bounded, rather than flake.
-    context.set_wait_for_ready(true);
-    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
-    client::AttachToken(c, context);
+    test::ReadyCall(c, context);
     Response response;
     return ((*stub).*method)(&context, request, &response);
   };
@@ -60,37 +58,46 @@ Call Positioning(Method method, Request request = {}) {
   return UnaryOf<v1::Positioning, Request, Response>(method, request);
 }
 
-grpc::Status WatchPositionsBriefly(const client::Connection& c) {
+int OpenStreams(const UwbServer& server) {
+  int open = 0;
+  for (edge::Role role : {edge::Role::kGateway, edge::Role::kOperator, edge::Role::kViewer}) {
+    open += server.stream_limits().open(role);
+  }
+  return open;
+}
+
+// A watch (which sends nothing here: no fixes, no events) is allowed when the server holds
+// it: then it is cancelled, and reads as OK; a refusal is returned as it came, however long it
+// took. The watch before it may still hold its slot for a moment after its cancel (the server
+// notices within its poll): it is waited for first, so only this watch can be counted.
+template <typename Message, typename Open>
+grpc::Status AllowedIfHeld(const client::Connection& c, const UwbServer& server, Open open) {
+  EXPECT_TRUE(test::PollUntil([&] { return OpenStreams(server) == 0; }))
+      << "an earlier stream still holds its slot";
+  grpc::ClientContext context;
+  test::ReadyCall(c, context);
+  auto reader = open(context);
+  const grpc::Status s =
+      test::ReadUntilHeld<Message>(context, *reader, [&server] { return OpenStreams(server) > 0; });
+  return s.error_code() == grpc::StatusCode::CANCELLED ? grpc::Status::OK : s;
+}
+
+grpc::Status WatchPositionsUntilHeld(const client::Connection& c, const UwbServer& server) {
   auto stub = v1::Positioning::NewStub(*client::MakeChannel(c));
-  grpc::ClientContext context;
-  client::AttachToken(c, context);
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(300));
-  auto reader = stub->WatchPositions(&context, {});
-  v1::TagPosition p;
-  while (reader->Read(&p)) {
-  }
-  const grpc::Status s = reader->Finish();
-  // An authorized watch simply runs until the deadline.
-  return s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED ? grpc::Status::OK : s;
+  return AllowedIfHeld<v1::TagPosition>(
+      c, server, [&](grpc::ClientContext& context) { return stub->WatchPositions(&context, {}); });
 }
 
-grpc::Status WatchZoneEventsBriefly(const client::Connection& c) {
+grpc::Status WatchZoneEventsUntilHeld(const client::Connection& c, const UwbServer& server) {
   auto stub = v1::Fleet::NewStub(*client::MakeChannel(c));
-  grpc::ClientContext context;
-  client::AttachToken(c, context);
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(300));
-  auto reader = stub->WatchZoneEvents(&context, {});
-  v1::ZoneEvent e;
-  while (reader->Read(&e)) {
-  }
-  const grpc::Status s = reader->Finish();
-  return s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED ? grpc::Status::OK : s;
+  return AllowedIfHeld<v1::ZoneEvent>(
+      c, server, [&](grpc::ClientContext& context) { return stub->WatchZoneEvents(&context, {}); });
 }
 
-grpc::Status WatchMissingJob(const client::Connection& c) {
+grpc::Status WatchMissingJob(const client::Connection& c, const UwbServer&) {
   auto stub = v1::Calibration::NewStub(*client::MakeChannel(c));
   grpc::ClientContext context;
-  client::AttachToken(c, context);
+  test::ReadyCall(c, context);
   v1::WatchJobRequest request;
   request.set_job_id(12345);
   auto reader = stub->WatchJob(&context, request);
@@ -100,10 +107,10 @@ grpc::Status WatchMissingJob(const client::Connection& c) {
   return reader->Finish();
 }
 
-grpc::Status StreamOneBatch(const client::Connection& c) {
+grpc::Status StreamOneBatch(const client::Connection& c, const UwbServer&) {
   auto stub = v1::Ingest::NewStub(*client::MakeChannel(c));
   grpc::ClientContext context;
-  client::AttachToken(c, context);
+  test::ReadyCall(c, context);
   auto stream = stub->StreamSamples(&context);
   v1::SampleBatch batch;
   batch.set_gateway_id("gw-roles");
@@ -115,10 +122,10 @@ grpc::Status StreamOneBatch(const client::Connection& c) {
   return stream->Finish();
 }
 
-grpc::Status BackupToNowhere(const client::Connection& c) {
+grpc::Status BackupToNowhere(const client::Connection& c, const UwbServer&) {
   auto stub = v1::Admin::NewStub(*client::MakeChannel(c));
   grpc::ClientContext context;
-  client::AttachToken(c, context);
+  test::ReadyCall(c, context);
   auto reader = stub->Backup(&context, {});
   v1::BackupChunk chunk;
   while (reader->Read(&chunk)) {
@@ -179,7 +186,7 @@ std::vector<Rpc> AllRpcs() {
       {"Positioning.GetTrack",
        Positioning<v1::GetTrackRequest, v1::GetTrackResponse>(&P::GetTrack, track), false, true,
        true},
-      {"Positioning.WatchPositions", WatchPositionsBriefly, false, true, true},
+      {"Positioning.WatchPositions", WatchPositionsUntilHeld, false, true, true},
       {"Calibration.StartCalibration",
        Calibration<v1::StartCalibrationRequest, v1::CalibrationJob>(&C::StartCalibration, start),
        false, true, false},
@@ -228,7 +235,7 @@ std::vector<Rpc> AllRpcs() {
       {"Fleet.ListZoneEvents",
        Unary<v1::ListZoneEventsRequest, v1::ListZoneEventsResponse>(&S::ListZoneEvents), false,
        true, true},
-      {"Fleet.WatchZoneEvents", WatchZoneEventsBriefly, false, true, true},
+      {"Fleet.WatchZoneEvents", WatchZoneEventsUntilHeld, false, true, true},
   };
 }
 
@@ -238,9 +245,9 @@ TEST(RolesTest, EveryRpcAgainstEveryRole) {
   ASSERT_NE(server, nullptr);
   for (const Rpc& rpc : AllRpcs()) {
     SCOPED_TRACE(rpc.name);
-    const auto no_token = rpc.call(test::ConnectionTo(*server, ""));
+    const auto no_token = rpc.call(test::ConnectionTo(*server, ""), *server);
     EXPECT_EQ(no_token.error_code(), grpc::StatusCode::UNAUTHENTICATED) << no_token.error_message();
-    const auto wrong = rpc.call(test::ConnectionTo(*server, "not-a-token-at-all-xxxx"));
+    const auto wrong = rpc.call(test::ConnectionTo(*server, "not-a-token-at-all-xxxx"), *server);
     EXPECT_EQ(wrong.error_code(), grpc::StatusCode::UNAUTHENTICATED);
     const struct {
       const char* token;
@@ -250,7 +257,7 @@ TEST(RolesTest, EveryRpcAgainstEveryRole) {
                  {test::kViewerToken, rpc.viewer}};
     for (const auto& role : roles) {
       SCOPED_TRACE(role.token);
-      const grpc::Status s = rpc.call(test::ConnectionTo(*server, role.token));
+      const grpc::Status s = rpc.call(test::ConnectionTo(*server, role.token), *server);
       if (role.allowed) {
         EXPECT_NE(s.error_code(), grpc::StatusCode::UNAUTHENTICATED) << s.error_message();
         EXPECT_NE(s.error_code(), grpc::StatusCode::PERMISSION_DENIED) << s.error_message();
@@ -324,7 +331,7 @@ TEST(RolesTest, OperatorManagesDevicesEndToEnd) {
   auto stub = v1::Fleet::NewStub(*client::MakeChannel(op));
   auto call = [&](auto method, const auto& request, auto* response) {
     grpc::ClientContext context;
-    client::AttachToken(op, context);
+    test::ReadyCall(op, context);
     return ((*stub).*method)(&context, request, response);
   };
   v1::CreateDeviceRequest create;

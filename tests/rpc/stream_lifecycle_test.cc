@@ -14,11 +14,13 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "gtest/gtest.h"
 #include "server/wire/status.h"
 #include "tests/rpc/integrity_support.h"
 #include "tests/rpc/server_process.h"
 #include "tests/rpc/test_server.h"
+#include "tests/util/gate.h"
 #include "uwb/v1/positioning.grpc.pb.h"
 
 namespace uwb {
@@ -32,7 +34,6 @@ using test::JigSamples;
 using test::kGatewayToken;
 using test::kOperatorToken;
 using test::kViewerToken;
-using test::ProbeWatch;
 using test::RawIngest;
 using test::StartServer;
 using test::TempDir;
@@ -43,15 +44,21 @@ bool OpenedAndAcked(RawIngest& stream) {
   return stream.Write(BatchOf("gw-raw", 1, JigSamples(1, 1))) && stream.Read().has_value();
 }
 
-// Polls (until `within` has passed) for a watch the server accepts and holds for `hold`.
-bool WatchAcceptedWithin(int port, Clock::duration within, grpc::Status* last) {
-  const auto end = Clock::now() + within;
-  do {
-    *last = ProbeWatch(port, kViewerToken, milliseconds(1000));
-    if (last->error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) return true;
-    std::this_thread::sleep_for(milliseconds(200));
-  } while (Clock::now() < end);
-  return false;
+int ViewerStreams(const UwbServer& server) {
+  return server.stream_limits().open(edge::Role::kViewer);
+}
+
+// Once no viewer stream holds a slot (the server frees one when it is done with the call, a
+// moment after the client is), a new viewer watch is taken: the server counts it. `last` is how
+// that watch ended (CANCELLED: it was taken, then cancelled). The bound only ends a hang.
+bool WatchAccepted(const UwbServer& server, grpc::Status* last) {
+  if (!test::PollUntil([&] { return ViewerStreams(server) == 0; })) {
+    *last = grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED, "a viewer slot stayed held 60 s");
+    return false;
+  }
+  *last =
+      test::WatchUntilHeld(server.port(), kViewerToken, [&] { return ViewerStreams(server) == 1; });
+  return last->error_code() == grpc::StatusCode::CANCELLED;
 }
 
 // --- 5. Stream limits ------------------------------------------------------------------------
@@ -76,16 +83,15 @@ TEST(StreamLifecycleTest, GatewayStreamsBeyondTheLimitAreRefusedUntilOneCloses) 
   EXPECT_TRUE(by_operator.Finish().ok());
 
   EXPECT_TRUE(first.Finish().ok());
-  // The slot is released when the server is done with the call, just after the client is.
-  bool accepted = false;
-  grpc::Status last;
-  for (int k = 0; k < 200 && !accepted; ++k) {
-    RawIngest next(server->port(), kGatewayToken);
-    accepted = OpenedAndAcked(next);
-    last = next.Finish();
-    if (!accepted) std::this_thread::sleep_for(milliseconds(50));
-  }
-  EXPECT_TRUE(accepted) << last.error_message();
+  // The slot is released when the server is done with the call, just after the client is; then
+  // the next gateway stream is taken.
+  EXPECT_TRUE(test::PollUntil([&] {
+    return server->stream_limits().open(edge::Role::kGateway) == 0;
+  })) << "the closed stream's slot was never released";
+  RawIngest next(server->port(), kGatewayToken);
+  EXPECT_TRUE(OpenedAndAcked(next));
+  const grpc::Status last = next.Finish();
+  EXPECT_TRUE(last.ok()) << last.error_message();
 }
 
 TEST(StreamLifecycleTest, ViewerWatchesBeyondTheLimitAreRefusedUntilOneCloses) {
@@ -98,13 +104,15 @@ TEST(StreamLifecycleTest, ViewerWatchesBeyondTheLimitAreRefusedUntilOneCloses) {
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() + test::kCallDeadline);
   context.AddMetadata("authorization", absl::StrCat("Bearer ", kViewerToken));
+  context.set_wait_for_ready(true);
   auto first = stub->WatchPositions(&context, v1::WatchPositionsRequest());
-  // Time for the server to take it: a probe before that would get the slot instead.
-  std::this_thread::sleep_for(milliseconds(500));
+  // The probe goes once the server holds the first: before that it would get the slot instead.
+  ASSERT_TRUE(test::PollUntil([&] { return ViewerStreams(*server) == 1; }))
+      << "the first watch was never taken";
 
-  // The first watch sends nothing back; probes find out when it holds the slot.
-  const grpc::Status refused = test::ProbeWatchUntil(
-      server->port(), kViewerToken, grpc::StatusCode::RESOURCE_EXHAUSTED, 20, milliseconds(100));
+  // Refused at once; should it be taken instead (the limit broken), it is cancelled.
+  const grpc::Status refused = test::WatchUntilHeld(server->port(), kViewerToken,
+                                                    [&] { return ViewerStreams(*server) == 2; });
   EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
   EXPECT_NE(refused.error_message().find("--max-streams-viewer"), std::string::npos)
       << refused.error_message();
@@ -112,7 +120,7 @@ TEST(StreamLifecycleTest, ViewerWatchesBeyondTheLimitAreRefusedUntilOneCloses) {
   context.TryCancel();
   EXPECT_EQ(first->Finish().error_code(), grpc::StatusCode::CANCELLED);
   grpc::Status last;
-  EXPECT_TRUE(WatchAcceptedWithin(server->port(), seconds(20), &last)) << last.error_message();
+  EXPECT_TRUE(WatchAccepted(*server, &last)) << last.error_message();
 }
 
 // --- 6. Idle streams -------------------------------------------------------------------------
@@ -120,7 +128,9 @@ TEST(StreamLifecycleTest, ViewerWatchesBeyondTheLimitAreRefusedUntilOneCloses) {
 TEST(StreamLifecycleTest, AnIdleIngestStreamEndsWithUnavailable) {
   TempDir dir("lifecycle-idle");
   ServerConfig config;
-  config.ingest.idle_timeout = milliseconds(300);
+  // Long enough that the server has surely read the first batch before the stream counts as idle
+  // (its clock starts with the stream), however loaded the machine.
+  config.ingest.idle_timeout = seconds(2);
   auto server = StartServer(dir, config);
   for (const bool sends_a_batch : {false, true}) {
     RawIngest stream(server->port(), "");
@@ -203,7 +213,7 @@ TEST(StreamLifecycleTest, AGatewayStreamIdleBetweenBurstsDeliversBothWithoutAnEr
   test::ServerProcess server({"--listen", listen, "--db", (dir.path() / "uwb.db").string(),
                               "--insecure-no-auth", "--stream-idle-timeout-s", "1"},
                              dir.path() / "server.log");
-  ASSERT_TRUE(server.WaitForLog("event=server.started", seconds(20))) << server.Log();
+  ASSERT_TRUE(server.WaitForLog("event=server.started", seconds(60))) << server.Log();
   client::Connection connection;
   connection.server = listen;
   client::GatewayOptions options;
@@ -216,7 +226,7 @@ TEST(StreamLifecycleTest, AGatewayStreamIdleBetweenBurstsDeliversBothWithoutAnEr
 
   for (const RangingSample& s : JigSamples(20, 1)) ASSERT_TRUE(stream.Add(s).ok());
   ASSERT_TRUE(stream.Flush().ok());
-  ASSERT_TRUE(server.WaitForLog("--stream-idle-timeout-s", seconds(20))) << server.Log();
+  ASSERT_TRUE(server.WaitForLog("--stream-idle-timeout-s", seconds(60))) << server.Log();
   for (const RangingSample& s : JigSamples(20, 2)) ASSERT_TRUE(stream.Add(s).ok());
   const absl::Status closed = stream.Close();
   EXPECT_TRUE(closed.ok()) << closed;
@@ -259,8 +269,10 @@ TEST(StreamLifecycleTest, KeepaliveFreesTheSlotOfAPeerThatStoppedAnswering) {
   TempDir dir("lifecycle-keepalive");
   ServerConfig config = test::WithTestTokens();
   config.stream_limits.max_viewer_streams = 1;
+  // A peer answers a ping within a few milliseconds; the timeout leaves a loaded machine's
+  // scheduler plenty of room, so only a peer that stopped answering is dropped.
   config.keepalive_time = seconds(1);
-  config.keepalive_timeout = seconds(1);
+  config.keepalive_timeout = seconds(3);
   auto server = StartServer(dir, config);
 
   const std::string child_log = (dir.path() / "watch.log").string();
@@ -269,37 +281,32 @@ TEST(StreamLifecycleTest, KeepaliveFreesTheSlotOfAPeerThatStoppedAnswering) {
     text << std::ifstream(child_log).rdbuf();
     return text.str();
   };
-  // Wait until the child's watch holds the only slot. A probe sent before the child connected
-  // would take the slot (and hold it a little after its own deadline), making the child exit
-  // refused: so probe only after giving the child time, and start it again if it was refused.
+  // The child's watch is the only viewer stream: the server counts it once it holds the slot.
+  // (Should the child exit instead, e.g. its first connection failed, it is started again.)
   std::unique_ptr<WatchProcess> child;
-  bool held = false;
-  for (int k = 1; k <= 10 && !held; ++k) {
-    if (child == nullptr || !child->Running()) {
-      child = std::make_unique<WatchProcess>(server->port(), child_log);
-    }
-    std::this_thread::sleep_for(milliseconds(500) * k);
-    held = child->Running() &&
-           ProbeWatch(server->port(), kViewerToken, milliseconds(100)).error_code() ==
-               grpc::StatusCode::RESOURCE_EXHAUSTED;
+  for (int k = 0; k < 5 && ViewerStreams(*server) == 0; ++k) {
+    child = std::make_unique<WatchProcess>(server->port(), child_log);
+    test::PollUntil([&] { return ViewerStreams(*server) == 1 || !child->Running(); });
   }
-  ASSERT_TRUE(held) << "the child's watch never held the slot";
-  // A peer that answered pings for a while, then vanished without closing its connection.
-  std::this_thread::sleep_for(seconds(3));
-  ASSERT_EQ(ProbeWatch(server->port(), kViewerToken, milliseconds(100)).error_code(),
-            grpc::StatusCode::RESOURCE_EXHAUSTED)
-      << "running: " << child->Running() << "\n"
-      << child_output();
+  ASSERT_EQ(ViewerStreams(*server), 1) << "the child's watch never held the slot\n"
+                                       << child_output();
+  // A peer that answers pings keeps its slot through several rounds of them (this wait only
+  // lets pings happen; nothing here depends on how long they take)...
+  std::this_thread::sleep_for(config.keepalive_time * 2 + config.keepalive_timeout);
+  ASSERT_TRUE(child->Running()) << child_output();
+  ASSERT_EQ(ViewerStreams(*server), 1) << "a peer that answers pings was dropped\n"
+                                       << child_output();
+  // ...and one that vanished without closing its connection loses it.
   child->Signal(SIGSTOP);
+  EXPECT_TRUE(test::PollUntil([&] { return ViewerStreams(*server) == 0; }))
+      << "the stopped peer still holds its slot";
   grpc::Status last;
-  EXPECT_TRUE(WatchAcceptedWithin(server->port(), seconds(30), &last))
-      << "the stopped peer still holds its slot: " << last.error_message();
+  EXPECT_TRUE(WatchAccepted(*server, &last)) << last.error_message();
 }
 
 // --- 9. Shutdown -----------------------------------------------------------------------------
 
-std::unique_ptr<UwbServer> StartOn(const TempDir& dir, int port) {
-  ServerConfig config;
+std::unique_ptr<UwbServer> StartOn(const TempDir& dir, int port, ServerConfig config = {}) {
   config.listen = absl::StrCat("127.0.0.1:", port);
   return StartServer(dir, config);
 }
@@ -323,7 +330,7 @@ TEST(StreamLifecycleTest, ShutdownEndsIdleStreamsPromptlyAndLosesNothing) {
   client::GatewayOptions options;
   options.gateway_id = "gw-1";
   options.batch_size = 60;
-  options.max_reconnects = 100;
+  options.max_reconnects = 600;  // 2 min of retries: the restart below may be slow (TSan)
   options.initial_backoff = milliseconds(20);
   options.max_backoff = milliseconds(200);
   client::GatewayStream gateway(connection, options);
@@ -349,34 +356,92 @@ TEST(StreamLifecycleTest, ShutdownEndsIdleStreamsPromptlyAndLosesNothing) {
   EXPECT_EQ(*server->store().samples().CountSamples(), 360 + 6);  // + the raw stream's batch
 }
 
+// Whether the server has stopped taking calls (a health check on a channel connected before
+// fails): a shutting-down UwbServer stops only after every ingest stream was told to end.
+bool StoppedTakingCalls(const std::shared_ptr<grpc::Channel>& connected) {
+  auto stub = grpc::health::v1::Health::NewStub(connected);
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + test::kCallDeadline);
+  grpc::health::v1::HealthCheckResponse response;
+  const grpc::Status s = stub->Check(&context, {}, &response);
+  return !s.ok() || response.status() != grpc::health::v1::HealthCheckResponse::SERVING;
+}
+
 TEST(StreamLifecycleTest, BatchesInFlightAtShutdownAreAckedOrResentExactlyOnce) {
   TempDir dir("lifecycle-shutdown-busy");
   const int port = test::FreeLoopbackPort();
-  auto server = StartOn(dir, port);
+  // A small window: while the store's writer is held below, the server reads a few batches of
+  // the stream and leaves the rest with the gateway.
+  ServerConfig config;
+  config.ingest.max_in_flight_samples = 1000;
+  auto server = StartOn(dir, port, config);
   ASSERT_NE(server, nullptr);
   client::Connection connection;
   connection.server = absl::StrCat("127.0.0.1:", port);
   client::GatewayOptions options;
   options.gateway_id = "gw-1";
   options.batch_size = 100;
-  options.max_reconnects = 100;
+  options.max_reconnects = 600;  // 2 min of retries: the restart below may be slow (TSan)
   options.initial_backoff = milliseconds(20);
   options.max_backoff = milliseconds(200);
   client::GatewayStream gateway(connection, options);
   const std::vector<RangingSample> samples = JigSamples(5000, 3);  // 30000 = 300 batches
+  constexpr size_t kBeforeHold = 2000;                             // 20 batches
+  std::atomic<bool> go_on{false};
   std::thread writer([&] {
-    for (const RangingSample& s : samples) {
-      if (!gateway.Add(s).ok()) return;
+    for (size_t k = 0; k < samples.size(); ++k) {
+      if (k == kBeforeHold) test::PollUntil([&] { return go_on.load(); });
+      if (!gateway.Add(samples[k]).ok()) return;
     }
   });
-  const auto until = Clock::now() + seconds(30);
-  while (gateway.totals().batches_acked == 0 && Clock::now() < until) {
-    std::this_thread::sleep_for(milliseconds(5));
-  }
-  EXPECT_GT(gateway.totals().batches_acked, 0);
-  EXPECT_TRUE(ShutdownReturnsByItsDeadline(*server));
+  struct JoinOnExit {
+    std::thread& thread;
+    std::atomic<bool>& go_on;
+    ~JoinOnExit() {
+      go_on = true;
+      if (thread.joinable()) thread.join();
+    }
+  } join_writer{writer, go_on};
+  // Connected first (waiting for it), so that a failed check below can only mean the shutdown.
+  const std::shared_ptr<grpc::Channel> health = test::PlainChannel(port);
+  ASSERT_TRUE(health->WaitForConnected(std::chrono::system_clock::now() + test::kCallDeadline));
+  ASSERT_FALSE(StoppedTakingCalls(health));
+  EXPECT_TRUE(test::PollUntil([&] { return gateway.totals().batches_acked > 0; }));
+
+  // The store's writer is held inside a batch's completion (after its commit): nothing more is
+  // committed, so nothing more is acknowledged, until the shutdown has told the stream to end.
+  // Opened when the test ends, however it ends, so the store never closes under a held writer.
+  const auto held = std::make_shared<test::Gate>();
+  test::OpenOnExit release_writer(*held);
+  std::atomic<int64_t> held_batch_inserted{-1};
+  std::vector<RangingSample> hold = JigSamples(1, 99);  // 6 samples of another gateway
+  for (RangingSample& sample : hold) sample.gateway.clear();
+  const absl::Status submitted =
+      server->store().Submit({"gw-hold", std::move(hold)},
+                             [held, &held_batch_inserted](absl::StatusOr<storage::IngestResult> r) {
+                               held_batch_inserted = r.ok() ? r->inserted : -1;
+                               held->Pass();
+                             });
+  ASSERT_TRUE(submitted.ok()) << submitted;
+  ASSERT_TRUE(held->WaitArrived(1)) << "the store's writer never came to the held batch";
+  go_on = true;
+  // Batches the server has read and handed to the store, waiting for their commit: in flight.
+  EXPECT_TRUE(test::PollUntil([&] { return server->store().stats().queue_batches > 0; }));
+  EXPECT_LT(gateway.totals().samples_acked, static_cast<int64_t>(samples.size()));
+
+  const auto deadline = std::chrono::system_clock::now() + seconds(10);
+  std::future<void> shut_down = std::async(std::launch::async, [&] { server->Shutdown(deadline); });
+  // Once the stream was told to end it reads no more: then the writer may go on, the batches
+  // in flight are committed and acknowledged, and the rest stays with the gateway.
+  EXPECT_TRUE(test::PollUntil([&] { return StoppedTakingCalls(health); }));
+  held->Open();
+  EXPECT_EQ(shut_down.wait_until(deadline), std::future_status::ready)
+      << "the shutdown did not return by its deadline";
+  shut_down.wait();  // the server must not be destroyed under it
+  const client::IngestTotals at_shutdown = gateway.totals();
+  EXPECT_LT(at_shutdown.samples_acked, static_cast<int64_t>(samples.size()));
   server.reset();
-  server = StartOn(dir, port);
+  server = StartOn(dir, port, config);
   ASSERT_NE(server, nullptr);
   writer.join();
   const absl::Status flushed = gateway.Flush();
@@ -386,7 +451,8 @@ TEST(StreamLifecycleTest, BatchesInFlightAtShutdownAreAckedOrResentExactlyOnce) 
   EXPECT_EQ(totals.samples_acked, 30000);
   EXPECT_EQ(totals.accepted + totals.duplicates, 30000);
   EXPECT_EQ(totals.rejected, 0);
-  EXPECT_EQ(*server->store().samples().CountSamples(), 30000) << "each sample stored once";
+  EXPECT_EQ(held_batch_inserted.load(), 6);
+  EXPECT_EQ(*server->store().samples().CountSamples(), 30000 + 6) << "each sample stored once";
 }
 
 }  // namespace

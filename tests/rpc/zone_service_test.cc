@@ -8,6 +8,7 @@
 #include "client/gateway_stream.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "tests/rpc/integrity_support.h"
 #include "tests/rpc/test_server.h"
 #include "tests/zones/site_walk.h"
 #include "uwb/v1/fleet.grpc.pb.h"
@@ -37,7 +38,7 @@ std::unique_ptr<v1::Fleet::Stub> Fleet(const client::Connection& c) {
 
 grpc::Status Create(const client::Connection& c, const v1::Zone& zone, v1::Zone* out = nullptr) {
   grpc::ClientContext context;
-  client::AttachToken(c, context);
+  test::ReadyCall(c, context);
   v1::CreateZoneRequest request;
   *request.mutable_zone() = zone;
   v1::Zone created;
@@ -50,7 +51,7 @@ grpc::Status ListEvents(const client::Connection& c, const v1::ListZoneEventsReq
                         v1::ListZoneEventsResponse* response) {
   response->Clear();
   grpc::ClientContext context;
-  client::AttachToken(c, context);
+  test::ReadyCall(c, context);
   return Fleet(c)->ListZoneEvents(&context, request, response);
 }
 
@@ -60,7 +61,7 @@ void RegisterRoom(const client::Connection& op) {
   auto add = [&](v1::Device d) {
     d.set_delay_ticks(kDefaultTotalDelayTicks);
     grpc::ClientContext context;
-    client::AttachToken(op, context);
+    test::ReadyCall(op, context);
     v1::CreateDeviceRequest request;
     *request.mutable_device() = d;
     v1::Device created;
@@ -109,13 +110,15 @@ TEST(ZoneServiceTest, TagWalkingInAndOutGivesEnterThenExitOnTheWatchAndInTheStor
 
   auto stub = Fleet(viewer);
   grpc::ClientContext watch_context;
-  client::AttachToken(viewer, watch_context);
-  // Ends a hang, not a timing assert: the walk is evaluated in well under a second.
-  watch_context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+  test::ReadyCall(viewer, watch_context);  // the deadline ends a hang, it is no timing assert
   v1::WatchZoneEventsRequest watch;
   watch.add_tag_ids("T0");
   auto watcher = stub->WatchZoneEvents(&watch_context, watch);
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the watch is registered
+  // A watch sees the events after it started: once the server counts its stream slot, its
+  // cursor is placed, so every event of the walk below reaches it.
+  ASSERT_TRUE(test::PollUntil([&] {
+    return server->stream_limits().open(edge::Role::kViewer) == 1;
+  })) << "the watch was never taken";
 
   uint64_t n = 0;
   Ingest(gateway, zones::test::Walk("T0", 2, 18, 5, kStart, &n));  // 16 s of walking
@@ -137,8 +140,14 @@ TEST(ZoneServiceTest, TagWalkingInAndOutGivesEnterThenExitOnTheWatchAndInTheStor
   EXPECT_NEAR((watched[0].time_ns() - kStart) / 1e9, 6.3, 0.11);
   EXPECT_NEAR(watched[1].position().x_m(), 12.35, 0.11);
 
-  // Nothing else: the whole walk is evaluated, then the stream is quiet.
-  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  // Nothing else: the whole walk is evaluated (the monitor has every fix the tracker made of
+  // it, the last solved by its epoch deadline), then the stream is quiet.
+  EXPECT_TRUE(test::PollUntil([&] {
+    const int64_t made = server->tracker().stats().fixes;
+    return made >= 161 && server->zone_monitor().stats().fixes == made;
+  })) << "tracker fixes "
+      << server->tracker().stats().fixes << ", evaluated " << server->zone_monitor().stats().fixes;
+  EXPECT_EQ(server->tracker().stats().fixes, 161);
   EXPECT_EQ(server->zone_monitor().stats().fixes, 161);
   EXPECT_EQ(server->zone_monitor().stats().events, 2);
   watch_context.TryCancel();
@@ -170,20 +179,20 @@ TEST(ZoneServiceTest, TagWalkingInAndOutGivesEnterThenExitOnTheWatchAndInTheStor
 
   // The zone is listed, empty again; deleted, it is gone and its events stay.
   grpc::ClientContext list_context;
-  client::AttachToken(viewer, list_context);
+  test::ReadyCall(viewer, list_context);
   v1::ListZonesResponse zones;
   ASSERT_TRUE(stub->ListZones(&list_context, {}, &zones).ok());
   ASSERT_EQ(zones.zones_size(), 1);
   EXPECT_EQ(zones.zones(0).id(), "dock");
   EXPECT_EQ(zones.zones(0).occupant_tag_ids_size(), 0);
   grpc::ClientContext delete_context;
-  client::AttachToken(op, delete_context);
+  test::ReadyCall(op, delete_context);
   v1::DeleteZoneRequest del;
   del.set_id("dock");
   v1::DeleteZoneResponse deleted;
   ASSERT_TRUE(Fleet(op)->DeleteZone(&delete_context, del, &deleted).ok());
   grpc::ClientContext again_context;
-  client::AttachToken(op, again_context);
+  test::ReadyCall(op, again_context);
   const grpc::Status missing = Fleet(op)->DeleteZone(&again_context, del, &deleted);
   EXPECT_EQ(missing.error_code(), grpc::StatusCode::NOT_FOUND);
   EXPECT_EQ(missing.error_message(), "zone 'dock' does not exist");
@@ -208,7 +217,7 @@ TEST(ZoneServiceTest, ManagementNeedsAnOperatorAndReadsAViewer) {
   ASSERT_TRUE(Create(op, Square("z", 0, 0, 1)).ok());
   {
     grpc::ClientContext context;
-    client::AttachToken(viewer, context);
+    test::ReadyCall(viewer, context);
     v1::DeleteZoneRequest del;
     del.set_id("z");
     v1::DeleteZoneResponse response;
@@ -219,7 +228,7 @@ TEST(ZoneServiceTest, ManagementNeedsAnOperatorAndReadsAViewer) {
        {std::pair{viewer, grpc::StatusCode::OK}, std::pair{op, grpc::StatusCode::OK},
         std::pair{gateway, grpc::StatusCode::PERMISSION_DENIED}}) {
     grpc::ClientContext context;
-    client::AttachToken(who, context);
+    test::ReadyCall(who, context);
     v1::ListZonesResponse zones;
     EXPECT_EQ(Fleet(who)->ListZones(&context, {}, &zones).error_code(), code);
     v1::ListZoneEventsResponse events;
@@ -227,20 +236,21 @@ TEST(ZoneServiceTest, ManagementNeedsAnOperatorAndReadsAViewer) {
   }
   {
     grpc::ClientContext context;
-    client::AttachToken(gateway, context);
+    test::ReadyCall(gateway, context);
     auto reader = Fleet(gateway)->WatchZoneEvents(&context, {});
     v1::ZoneEvent e;
     EXPECT_FALSE(reader->Read(&e));
     EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::PERMISSION_DENIED);
   }
-  // An authorized watch runs until its deadline.
+  // An authorized watch is taken: the server holds its stream (then it is cancelled).
+  ASSERT_EQ(server->stream_limits().open(edge::Role::kViewer), 0);
+  auto stub = Fleet(viewer);
   grpc::ClientContext context;
-  client::AttachToken(viewer, context);
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(300));
-  auto reader = Fleet(viewer)->WatchZoneEvents(&context, {});
-  v1::ZoneEvent e;
-  EXPECT_FALSE(reader->Read(&e));
-  EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
+  test::ReadyCall(viewer, context);
+  auto reader = stub->WatchZoneEvents(&context, {});
+  const grpc::Status held = test::ReadUntilHeld<v1::ZoneEvent>(
+      context, *reader, [&] { return server->stream_limits().open(edge::Role::kViewer) == 1; });
+  EXPECT_EQ(held.error_code(), grpc::StatusCode::CANCELLED) << held.error_message();
 }
 
 TEST(ZoneServiceTest, BadZonesAndQueriesAreRefusedNamingTheField) {
@@ -308,19 +318,24 @@ TEST(ZoneServiceTest, ZoneWatchesCountAgainstTheRolesStreamLimit) {
   ASSERT_NE(server, nullptr);
   const client::Connection viewer = test::ConnectionTo(*server, test::kViewerToken);
   grpc::ClientContext first_context;
-  client::AttachToken(viewer, first_context);
+  test::ReadyCall(viewer, first_context);
   auto stub = Fleet(viewer);
   auto first = stub->WatchZoneEvents(&first_context, {});
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  // The second is sent once the first holds the only slot.
+  ASSERT_TRUE(test::PollUntil([&] {
+    return server->stream_limits().open(edge::Role::kViewer) == 1;
+  })) << "the first watch was never taken";
   grpc::ClientContext second_context;
-  client::AttachToken(viewer, second_context);
+  test::ReadyCall(viewer, second_context);
   auto second = stub->WatchZoneEvents(&second_context, {});
   v1::ZoneEvent e;
   EXPECT_FALSE(second->Read(&e));
   const grpc::Status s = second->Finish();
-  EXPECT_EQ(s.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << s.error_message();
   EXPECT_THAT(s.error_message(), HasSubstr("this zone event watch"));
   first_context.TryCancel();
+  EXPECT_FALSE(first->Read(&e));
+  EXPECT_EQ(first->Finish().error_code(), grpc::StatusCode::CANCELLED);
 }
 
 }  // namespace

@@ -261,6 +261,9 @@ void PositionTracker::Evict(bool over_cap, std::vector<PositionFix>& fixes) {
 }
 
 void PositionTracker::Publish(std::vector<PositionFix> fixes) {
+  // The history's writer takes the fixes before they are counted, so that FlushStore after any
+  // count stats() shows (fixes, passes) stores them all.
+  writer_.Write(fixes);
   {
     std::lock_guard lock(mu_);
     // Counters of this pass; `tags`, `fixes_stored` and `fixes_not_stored` are not summed.
@@ -285,8 +288,6 @@ void PositionTracker::Publish(std::vector<PositionFix> fixes) {
     if (!fixes.empty()) output_cv_.notify_all();
   }
   local_ = TrackerStats();
-  // Watchers first; the history after, batched on the writer's thread.
-  writer_.Write(std::move(fixes));
 }
 
 void PositionTracker::MaybeLogStats(std::chrono::steady_clock::time_point now) {

@@ -121,10 +121,28 @@ absl::StatusOr<Principal> Authorizer::Authorize(const grpc::ServerContextBase& c
   return AuthorizeHeader(value ? &*value : nullptr, context.peer(), method, *allowed);
 }
 
+absl::Status CheckAuthorizationBytes(std::string_view value) {
+  for (size_t k = 0; k < value.size(); ++k) {
+    const auto byte = static_cast<unsigned char>(value[k]);
+    if (byte >= 0x20 && byte <= 0x7e) continue;
+    char hex[8];
+    std::snprintf(hex, sizeof hex, "0x%02X", byte);
+    return absl::UnauthenticatedError(
+        absl::StrCat("the Authorization header holds the byte ", hex, " at position ", k,
+                     "; it must be 'Bearer <token>' in printable ASCII (0x20-0x7E)"));
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<Principal> Authorizer::AuthorizeHeader(const std::string* authorization,
                                                       const std::string& peer,
                                                       const std::string& method,
                                                       absl::Span<const Role> allowed) const {
+  if (authorization != nullptr) {
+    if (absl::Status bytes = CheckAuthorizationBytes(*authorization); !bytes.ok()) {
+      return Fail(peer, method, "bad_bytes", bytes);
+    }
+  }
   if (!enabled_) return Principal{Role::kOperator, "anonymous"};
   constexpr std::string_view kBearer = "Bearer ";
   if (authorization == nullptr) {

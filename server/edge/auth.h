@@ -9,6 +9,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <string_view>
 
 #include "absl/status/statusor.h"
 #include "absl/types/span.h"
@@ -24,6 +25,17 @@ const char* RoleName(Role role);
 // Who may read, on the HTTP edge's own routes (metrics, the push feed, the map's files); the
 // RPCs' roles are in the role table.
 inline constexpr std::initializer_list<Role> kReaders = {Role::kOperator, Role::kViewer};
+
+// Every role: the HTTP edge authenticates a request with any valid token before it reads the
+// body or calls a service, which then checks the route's own roles.
+inline constexpr std::initializer_list<Role> kAnyRole = {Role::kGateway, Role::kOperator,
+                                                         Role::kViewer};
+
+// OK if `value` (an Authorization header or metadata) holds only bytes a token can have and a
+// call can carry: printable ASCII and the space (0x20-0x7E). Otherwise UNAUTHENTICATED naming
+// the first other byte in hex and its position, never echoing it. gRPC aborts the process on
+// metadata outside that range, so the HTTP edge checks before passing a header on.
+absl::Status CheckAuthorizationBytes(std::string_view value);
 
 struct Principal {
   Role role = Role::kViewer;
@@ -52,7 +64,9 @@ class Authorizer {
   // per second, each with the number left out before it.
   absl::StatusOr<Principal> Authorize(const grpc::ServerContextBase& context) const;
   // The same check for a call from another edge (the HTTP API): `authorization` is the value of
-  // its Authorization header (null when absent); `peer` and `method` name the call in logs.
+  // its Authorization header (null when absent); `peer` and `method` name the call in logs. A
+  // value CheckAuthorizationBytes refuses is refused even by an AllowAll authorizer: no token
+  // has such bytes, and the request could not be passed on.
   absl::StatusOr<Principal> AuthorizeHeader(const std::string* authorization,
                                             const std::string& peer, const std::string& method,
                                             absl::Span<const Role> allowed) const;

@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "grpcpp/client_context.h"
 #include "server/core/status_macros.h"
+#include "server/edge/auth.h"
 #include "server/http/json.h"
 #include "server/http/query_params.h"
 #include "server/http/reply.h"
@@ -40,7 +41,10 @@ template <class Response, class Request, class Call>
 absl::StatusOr<Response> Invoke(const Req& http, const Request& request, Call call) {
   grpc::ClientContext context;
   if (http.has_header("Authorization")) {
-    context.AddMetadata("authorization", http.get_header_value("Authorization"));
+    // The pre-routing check refused such a header already; gRPC would abort on it.
+    const std::string authorization = http.get_header_value("Authorization");
+    UWB_RETURN_IF_ERROR(edge::CheckAuthorizationBytes(authorization));
+    context.AddMetadata("authorization", authorization);
   }
   context.set_deadline(std::chrono::system_clock::now() + kCallDeadline);
   Response response;

@@ -182,6 +182,20 @@ bool HttpServer::Ready() {
 
 void HttpServer::Routes() {
   httplib::Server& s = *server_;
+  // Authentication before any work: an API request without a valid token (or with a header no
+  // token has) is refused here, before its body is read or a service is called; the route's
+  // service then checks the roles of its method.
+  s.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+    if (req.path.rfind("/api/v1/", 0) != 0) return httplib::Server::HandlerResponse::Unhandled;
+    std::string header;
+    absl::StatusOr<edge::Principal> who =
+        sources_.auth->AuthorizeHeader(AuthorizationOf(req, header), PeerOf(req),
+                                       absl::StrCat(req.method, " ", req.path), edge::kAnyRole);
+    if (who.ok()) return httplib::Server::HandlerResponse::Unhandled;
+    res.set_header("Connection", "close");  // a body that may follow is not read
+    ReplyError(res, who.status());
+    return httplib::Server::HandlerResponse::Handled;
+  });
   RegisterApiRoutes(s, sources_.channel);
   RegisterStaticRoutes(s, options_.site, *sources_.auth);  // the live map page
 

@@ -85,7 +85,8 @@ grpc::Status CalibrationService::WatchJob(grpc::ServerContext* context,
                                           grpc::ServerWriter<v1::CalibrationJob>* writer) {
   absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return wire::ToGrpcStatus(who.status());
-  absl::StatusOr<edge::StreamLimits::Slot> slot = limits_.Acquire(who->role, "this job watch");
+  absl::StatusOr<edge::StreamLimits::Slot> slot = limits_.Acquire(
+      who->role, edge::StreamClient(*who, auth_.enabled(), context->peer()), "this job watch");
   if (!slot.ok()) return wire::ToGrpcStatus(slot.status());
   v1::CalibrationJob last, now;
   bool first = true;

@@ -414,7 +414,8 @@ grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* IngestService::Stre
   };
   absl::StatusOr<edge::Principal> who = auth_.Authorize(*context);
   if (!who.ok()) return new Refusal(who.status());
-  absl::StatusOr<edge::StreamLimits::Slot> slot = limits_.Acquire(who->role, "this ingest stream");
+  absl::StatusOr<edge::StreamLimits::Slot> slot = limits_.Acquire(
+      who->role, edge::StreamClient(*who, auth_.enabled(), context->peer()), "this ingest stream");
   if (!slot.ok()) return new Refusal(slot.status());
   {
     std::lock_guard lock(mu_);

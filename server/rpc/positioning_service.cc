@@ -49,7 +49,8 @@ grpc::Status PositioningService::WatchPositions(grpc::ServerContext* context,
   // every later fix (tests wait on the count).
   uint64_t cursor = std::numeric_limits<uint64_t>::max();  // only fixes from now on
   tracker_.WaitForFixes(&cursor, std::chrono::milliseconds(0));
-  absl::StatusOr<edge::StreamLimits::Slot> slot = limits_.Acquire(who->role, "this position watch");
+  absl::StatusOr<edge::StreamLimits::Slot> slot = limits_.Acquire(
+      who->role, edge::StreamClient(*who, auth_.enabled(), context->peer()), "this position watch");
   if (!slot.ok()) return wire::ToGrpcStatus(slot.status());
   const std::set<std::string> tags(request->tag_ids().begin(), request->tag_ids().end());
   Log(LogLevel::kDebug, "positions.watch_started", {{"by", who->name}});

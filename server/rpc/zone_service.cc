@@ -115,7 +115,8 @@ grpc::Status FleetService::WatchZoneEvents(grpc::ServerContext* context,
   zones_->WaitForEvents(&cursor, std::chrono::milliseconds(0));
   absl::StatusOr<edge::StreamLimits::Slot> slot;
   if (limits_ != nullptr) {
-    slot = limits_->Acquire(who->role, "this zone event watch");
+    slot = limits_->Acquire(who->role, edge::StreamClient(*who, auth_.enabled(), context->peer()),
+                            "this zone event watch");
     if (!slot.ok()) return wire::ToGrpcStatus(slot.status());
   }
   const std::set<std::string> zone_filter(request->zone_ids().begin(), request->zone_ids().end());

@@ -76,6 +76,14 @@ class GrpcNegativeTest : public ::testing::Test {
     ASSERT_NE(server_, nullptr);
   }
 
+  // The default test configuration where one token may take every slot of its role: the role's
+  // limit is what the flood tests hit (one token floods).
+  static ServerConfig OneClientMayTakeTheRole() {
+    ServerConfig config = test::WithTestTokens();
+    config.stream_limits.max_streams_per_client = 1 << 20;
+    return config;
+  }
+
   // The default test configuration with one gateway stream slot: a leak shows at once.
   static ServerConfig OneGatewayStream() {
     ServerConfig config = test::WithTestTokens();
@@ -454,6 +462,7 @@ int ThreadsBackTo(int baseline, int slack) {
 TEST_F(GrpcNegativeTest, FiveThousandIngestStreamsAreRefusedBeyondTheLimitAndAllEnd) {
   constexpr int kStreams = 5000;
   const int limit = edge::StreamLimitOptions().max_gateway_streams;  // the default, 256
+  Start(OneClientMayTakeTheRole());
   ExpectHealthy("start");  // gRPC's own threads exist before the baseline is taken
   const int baseline = Threads();
   {
@@ -499,6 +508,7 @@ TEST_F(GrpcNegativeTest, FiveThousandIngestStreamsAreRefusedBeyondTheLimitAndAll
 TEST_F(GrpcNegativeTest, TwoThousandPositionWatchesAreRefusedBeyondTheLimitAndTheirThreadsEnd) {
   constexpr int kWatches = 2000;
   const int limit = edge::StreamLimitOptions().max_viewer_streams;  // the default, 256
+  Start(OneClientMayTakeTheRole());
   ExpectHealthy("start");
   const int baseline = Threads();
   {
@@ -529,6 +539,81 @@ TEST_F(GrpcNegativeTest, TwoThousandPositionWatchesAreRefusedBeyondTheLimitAndTh
   const int after = ThreadsBackTo(baseline, 8);
   std::printf("threads after they closed: %d\n", after);
   EXPECT_LE(after, baseline + 8);
+}
+
+// Issue 25, item 5: one gateway token held all 256 gateway slots with idle streams, and every
+// other gateway was refused until the idle timeout. A client now holds at most its share; the
+// role's other slots stay for the others, and a freed slot is the hoarder's again.
+TEST_F(GrpcNegativeTest, OneGatewayTokenHoldsAtMostItsShareAndTheOthersStillIngest) {
+  constexpr char kHoarder[] = "hoarder-token-0123456789";
+  constexpr char kHonest[] = "honest-token-0123456789";
+  ServerConfig config;
+  config.auth = edge::Authorizer::FromTokens({{kHoarder, {edge::Role::kGateway, "gw-hoarder"}},
+                                              {kHonest, {edge::Role::kGateway, "gw-honest"}},
+                                              {kGatewayToken, {edge::Role::kGateway, "gw"}}});
+  config.stream_limits.max_gateway_streams = 8;
+  config.stream_limits.max_streams_per_client = 3;
+  Start(config);
+  const auto held_by = [&](const std::string& client) {
+    return server_->stream_limits().open_by(client);
+  };
+  std::vector<std::unique_ptr<RawIngest>> hoard;
+  for (int k = 0; k < 3; ++k) hoard.push_back(std::make_unique<RawIngest>(port(), kHoarder));
+  for (const auto end = Clock::now() + seconds(60);
+       held_by("gw-hoarder") < 3 && Clock::now() < end;) {
+    std::this_thread::sleep_for(milliseconds(5));
+  }
+  ASSERT_EQ(held_by("gw-hoarder"), 3);
+  // A fourth is refused at once, naming the flag; the role still has five free slots.
+  RawIngest fourth(port(), kHoarder);
+  const grpc::Status refused = fourth.Finish();
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
+  EXPECT_NE(refused.error_message().find("--max-streams-per-client"), std::string::npos)
+      << refused.error_message();
+  EXPECT_NE(refused.error_message().find("gw-hoarder"), std::string::npos);
+  EXPECT_EQ(server_->stream_limits().open(edge::Role::kGateway), 3);
+  // Another gateway ingests meanwhile, acknowledged and stored.
+  RawIngest honest(port(), kHonest);
+  ASSERT_TRUE(honest.Write(BatchOf("gw-honest", 1, JigSamples(1, 5))));
+  const std::optional<v1::BatchAck> ack = honest.Read();
+  ASSERT_TRUE(ack.has_value());
+  EXPECT_EQ(ack->accepted(), 6u);
+  EXPECT_TRUE(honest.Finish().ok());
+  // One of the hoarder's streams ends: its slot is the hoarder's again.
+  hoard.back()->Cancel();
+  EXPECT_FALSE(hoard.back()->Finish().ok());
+  hoard.pop_back();
+  for (const auto end = Clock::now() + seconds(60);
+       held_by("gw-hoarder") > 2 && Clock::now() < end;) {
+    std::this_thread::sleep_for(milliseconds(5));
+  }
+  RawIngest again(port(), kHoarder);
+  ASSERT_TRUE(again.Write(BatchOf("gw-hoarder", 1, JigSamples(1, 6))));
+  EXPECT_TRUE(again.Read().has_value());
+  EXPECT_TRUE(again.Finish().ok());
+  for (auto& stream : hoard) stream->Cancel();
+}
+
+// Without tokens (--insecure-no-auth) a client is a peer address: every stream from loopback
+// is one client's.
+TEST_F(GrpcNegativeTest, WithoutTokensTheShareIsPerPeerAddress) {
+  ServerConfig config;
+  config.auth = edge::Authorizer::AllowAll();
+  config.stream_limits.max_streams_per_client = 2;
+  Start(config);
+  std::vector<std::unique_ptr<RawIngest>> held;
+  for (int k = 0; k < 2; ++k) held.push_back(std::make_unique<RawIngest>(port(), ""));
+  for (const auto end = Clock::now() + seconds(60);
+       server_->stream_limits().open_by("ipv4:127.0.0.1") < 2 && Clock::now() < end;) {
+    std::this_thread::sleep_for(milliseconds(5));
+  }
+  ASSERT_EQ(server_->stream_limits().open_by("ipv4:127.0.0.1"), 2);
+  RawIngest third(port(), "");
+  const grpc::Status refused = third.Finish();
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
+  EXPECT_NE(refused.error_message().find("'ipv4:127.0.0.1'"), std::string::npos)
+      << refused.error_message();
+  for (auto& stream : held) stream->Cancel();
 }
 
 // --- Deadlines that expire mid-stream ---------------------------------------------------------

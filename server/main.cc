@@ -9,6 +9,7 @@
 #include "absl/strings/str_cat.h"
 #include "grpc/support/log.h"
 #include "server/core/status_macros.h"
+#include "server/edge/accept_guard.h"
 #include "server/edge/listen_address.h"
 #include "server/http/http_server.h"
 #include "server/mqtt/options.h"
@@ -57,6 +58,8 @@ std::vector<FlagSpec> Specs() {
       {"max-streams-gateway", "256", "concurrent streams (ingest, watch) of gateway tokens"},
       {"max-streams-operator", "64", "concurrent streams of operator tokens"},
       {"max-streams-viewer", "256", "concurrent streams (watchers) of viewer tokens"},
+      {"max-streams-per-client", "64",
+       "concurrent streams of one token (without tokens: of one peer address)"},
       {"keepalive-s", "30",
        "ping idle connections this often; a peer silent 10 s more is dropped (0: off)"},
       {"calibration-workers", "1", "calibration jobs running at once"},
@@ -229,6 +232,7 @@ absl::StatusOr<ServerConfig> ConfigFromFlags(const FlagSet& f) {
   absl::StatusOr<int64_t> max_gateway = f.Int("max-streams-gateway", 1, 100000);
   absl::StatusOr<int64_t> max_operator = f.Int("max-streams-operator", 1, 100000);
   absl::StatusOr<int64_t> max_viewer = f.Int("max-streams-viewer", 1, 100000);
+  absl::StatusOr<int64_t> max_per_client = f.Int("max-streams-per-client", 1, 100000);
   absl::StatusOr<int64_t> keepalive = f.Int("keepalive-s", 0, 86400);
   absl::StatusOr<double> tag_height = f.Double("tag-height-m", -100, 1000);
   absl::StatusOr<double> tag_height_sigma = f.Double("tag-height-sigma-m", 0, 100);
@@ -259,13 +263,14 @@ absl::StatusOr<ServerConfig> ConfigFromFlags(const FlagSet& f) {
   if (!max_db_mb.ok()) return max_db_mb.status();
   c.store.max_size_bytes = *max_db_mb << 20;
   for (const absl::Status& s : {idle.status(), max_gateway.status(), max_operator.status(),
-                                max_viewer.status(), keepalive.status()}) {
+                                max_viewer.status(), max_per_client.status(), keepalive.status()}) {
     if (!s.ok()) return s;
   }
   c.ingest.idle_timeout = std::chrono::seconds(*idle);
   c.stream_limits.max_gateway_streams = static_cast<int>(*max_gateway);
   c.stream_limits.max_operator_streams = static_cast<int>(*max_operator);
   c.stream_limits.max_viewer_streams = static_cast<int>(*max_viewer);
+  c.stream_limits.max_streams_per_client = static_cast<int>(*max_per_client);
   c.keepalive_time = std::chrono::seconds(*keepalive);
   absl::StatusOr<double> retention = f.Double("retention-days", 0, 36500);
   absl::StatusOr<int64_t> workers = f.Int("calibration-workers", 1, 64);
@@ -352,6 +357,8 @@ int Main(int argc, char** argv) {
   sigaddset(&stop_signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
+  // Every connection is a descriptor: take what the system allows (server.started logs it).
+  edge::RaiseOpenFilesLimit();
   absl::StatusOr<std::unique_ptr<UwbServer>> server = UwbServer::Start(*config);
   if (!server.ok()) {
     Log(LogLevel::kError, "server.start_failed",

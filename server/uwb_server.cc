@@ -9,6 +9,7 @@
 #include "grpcpp/security/server_credentials.h"
 #include "grpcpp/server_builder.h"
 #include "server/core/status_macros.h"
+#include "server/edge/accept_guard.h"
 #include "server/edge/call_method.h"
 #include "server/edge/listen_address.h"
 #include "server/edge/tls_files.h"
@@ -69,6 +70,7 @@ class CallCounterFactory final : public grpc::experimental::ServerInterceptorFac
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config) {
+  edge::AcceptGuard::Install();
   absl::StatusOr<edge::ListenAddress> address = edge::ParseListenAddress(config.listen);
   if (!address.ok()) return address.status();
   UWB_ASSIGN_OR_RETURN(std::shared_ptr<grpc::ServerCredentials> credentials, Credentials(config));
@@ -186,7 +188,9 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
        {"port", s->port_},
        {"db", s->config_.store.path},
        {"tls", s->config_.tls_cert_path.empty() ? "off" : "on"},
-       {"auth", s->config_.auth.enabled() ? "tokens" : "OFF (--insecure-no-auth)"}});
+       {"auth", s->config_.auth.enabled() ? "tokens" : "OFF (--insecure-no-auth)"},
+       {"open_files_limit", edge::OpenFilesLimit()},
+       {"accept_guard", edge::AcceptGuard::active() ? "on" : "off"}});
   return s;
 }
 
@@ -200,17 +204,30 @@ void UwbServer::WatchHealth() {
     // After a failure nothing else may write for a while (gateways back off): find out
     // whether the database takes writes again rather than waiting for them.
     if (stats.failing_writes > 0 && store_->ProbeWrite().ok()) stats = store_->stats();
-    const bool ok = stats.failing_writes == 0;
+    const bool writes = stats.failing_writes == 0;
+    // Out of descriptors, new connections are shed (edge/accept_guard.h): not ready, until a
+    // few seconds pass without one shed and a descriptor is free.
+    const bool descriptors = !edge::AcceptGuard::Exhausted(std::chrono::seconds(3));
+    const bool ok = writes && descriptors;
     if (ok != serving) {
       serving = ok;
       if (health != nullptr) health->SetServingStatus(ok);
+      const edge::AcceptGuardStats shed = edge::AcceptGuard::stats();
       if (ok) {
-        Log(LogLevel::kInfo, "server.healthy", {{"reason", "the database takes writes again"}});
-      } else {
+        Log(LogLevel::kInfo, "server.healthy",
+            {{"reason", "the database takes writes and descriptors are free"}});
+      } else if (!writes) {
         Log(LogLevel::kError, "server.unhealthy",
             {{"reason", "the database refuses writes"},
              {"failing_writes", stats.failing_writes},
              {"error", stats.last_write_error}});
+      } else {
+        Log(LogLevel::kError, "server.unhealthy",
+            {{"reason",
+              "out of file descriptors: new connections are closed at once (raise ulimit -n, "
+              "or find who holds connections)"},
+             {"connections_shed", shed.shed_total},
+             {"open_files_limit", edge::OpenFilesLimit()}});
       }
     }
     lock.lock();

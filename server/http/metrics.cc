@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <map>
 
+#include "server/edge/accept_guard.h"
 #include "server/http/metrics_text.h"
 #include "server/util/log.h"
 
@@ -100,6 +101,17 @@ void TrackerMetrics(MetricsText& m, const live::PositionTracker& tracker) {
          static_cast<double>(t.tags));
   Single(m, "uwb_tracker_tags_evicted_total", "counter", "Tags forgotten (idle or over the cap)",
          static_cast<double>(t.tags_evicted));
+}
+
+void DescriptorMetrics(MetricsText& m) {
+  const edge::AcceptGuardStats g = edge::AcceptGuard::stats();
+  Single(m, "uwb_open_files_limit", "gauge", "The process's limit of open file descriptors",
+         static_cast<double>(edge::OpenFilesLimit()));
+  Single(m, "uwb_accept_exhausted_total", "counter",
+         "gRPC accepts that found no file descriptor left", static_cast<double>(g.exhausted_total));
+  Single(m, "uwb_connections_shed_total", "counter",
+         "Connections closed at once for want of a file descriptor",
+         static_cast<double>(g.shed_total));
 }
 
 void FeedMetrics(MetricsText& m, const FeedHub& feed) {
@@ -229,6 +241,7 @@ std::string RenderMetrics(const MetricsSources& sources, bool ready) {
   for (const edge::Role role : {edge::Role::kGateway, edge::Role::kOperator, edge::Role::kViewer}) {
     m.Sample({{"role", edge::RoleName(role)}}, sources.limits->open(role));
   }
+  DescriptorMetrics(m);
   FeedMetrics(m, *sources.feed);
   if (sources.zones != nullptr) ZoneMetrics(m, *sources.zones, *sources.store);
   if (sources.mqtt_stats) MqttMetrics(m, sources.mqtt_stats());

@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -18,7 +19,8 @@ int ExitCode(int status) {
 
 }  // namespace
 
-ServerProcess::ServerProcess(const std::vector<std::string>& args, std::filesystem::path log)
+ServerProcess::ServerProcess(const std::vector<std::string>& args, std::filesystem::path log,
+                             int open_files_limit)
     : log_(std::move(log)) {
   std::vector<std::string> argv_storage = {"uwb-server"};
   argv_storage.insert(argv_storage.end(), args.begin(), args.end());
@@ -35,6 +37,11 @@ ServerProcess::ServerProcess(const std::vector<std::string>& args, std::filesyst
     if (fd >= 0) {
       dup2(fd, STDOUT_FILENO);
       dup2(fd, STDERR_FILENO);
+    }
+    if (open_files_limit > 0) {
+      const rlimit limit{static_cast<rlim_t>(open_files_limit),
+                         static_cast<rlim_t>(open_files_limit)};
+      setrlimit(RLIMIT_NOFILE, &limit);
     }
     execv(UWB_SERVER_BINARY, argv.data());
     _exit(127);

@@ -16,8 +16,10 @@ namespace uwb::test {
 
 class ServerProcess {
  public:
-  // `args` without the program name; stderr (and stdout) go to `log`.
-  ServerProcess(const std::vector<std::string>& args, std::filesystem::path log);
+  // `args` without the program name; stderr (and stdout) go to `log`. `open_files_limit` > 0
+  // sets the child's RLIMIT_NOFILE (soft and hard) before it starts.
+  ServerProcess(const std::vector<std::string>& args, std::filesystem::path log,
+                int open_files_limit = 0);
   ~ServerProcess();
   ServerProcess(const ServerProcess&) = delete;
   ServerProcess& operator=(const ServerProcess&) = delete;

@@ -1,0 +1,134 @@
+#include "server/edge/accept_guard.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <sys/resource.h>
+#include <sys/socket.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <mutex>
+
+#if defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define UWB_ACCEPT_GUARD_OFF 1
+#endif
+#endif
+#if defined(__SANITIZE_THREAD__)
+#define UWB_ACCEPT_GUARD_OFF 1
+#endif
+
+namespace uwb::edge {
+namespace {
+
+std::atomic<int> reserve_fd{-1};
+std::atomic<bool> installed{false};
+std::atomic<int64_t> exhausted_total{0};
+std::atomic<int64_t> shed_total{0};
+std::atomic<int64_t> last_exhausted_ns{0};
+std::mutex reserve_mu;  // one thread at a time frees and takes back the reserve
+
+int64_t SteadyNowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+// The system call itself: libc's accept4 is the one this file replaces.
+int RawAccept4(int fd, sockaddr* addr, socklen_t* len, int flags) {
+  return static_cast<int>(syscall(SYS_accept4, fd, addr, len, flags));
+}
+
+int OpenReserve() { return open("/dev/null", O_RDONLY | O_CLOEXEC); }
+
+// `listener` has connections waiting and no descriptor is left for them: sheds them all with
+// the reserve's descriptor, then takes the reserve back.
+void ShedWaiting(int listener) {
+  std::lock_guard lock(reserve_mu);
+  int reserve = reserve_fd.exchange(-1);
+  if (reserve >= 0) close(reserve);
+  for (int n = 0; n < 4096; ++n) {  // a bound: the backlog, not a busy loop
+    const int conn = RawAccept4(listener, nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK);
+    if (conn < 0) break;
+    close(conn);
+    shed_total.fetch_add(1, std::memory_order_relaxed);
+  }
+  // Another thread may have taken the freed descriptor; then the reserve is opened again at the
+  // next exhausted accept.
+  reserve_fd = OpenReserve();
+}
+
+}  // namespace
+
+bool AcceptGuard::Install() {
+#ifdef UWB_ACCEPT_GUARD_OFF
+  return false;
+#else
+  std::lock_guard lock(reserve_mu);
+  if (reserve_fd.load() < 0) reserve_fd = OpenReserve();
+  installed = reserve_fd.load() >= 0;
+  return installed;
+#endif
+}
+
+bool AcceptGuard::active() { return installed.load(); }
+
+int64_t OpenFilesLimit() {
+  rlimit limit{};
+  if (getrlimit(RLIMIT_NOFILE, &limit) != 0) return -1;
+  return static_cast<int64_t>(limit.rlim_cur);
+}
+
+int64_t RaiseOpenFilesLimit() {
+  rlimit limit{};
+  if (getrlimit(RLIMIT_NOFILE, &limit) == 0 && limit.rlim_cur < limit.rlim_max) {
+    limit.rlim_cur = limit.rlim_max;
+    setrlimit(RLIMIT_NOFILE, &limit);
+  }
+  return OpenFilesLimit();
+}
+
+AcceptGuardStats AcceptGuard::stats() {
+  return {exhausted_total.load(std::memory_order_relaxed),
+          shed_total.load(std::memory_order_relaxed)};
+}
+
+bool AcceptGuard::Exhausted(std::chrono::steady_clock::duration window) {
+  const int64_t last = last_exhausted_ns.load(std::memory_order_relaxed);
+  if (last != 0 &&
+      SteadyNowNs() - last < std::chrono::duration_cast<std::chrono::nanoseconds>(window).count()) {
+    return true;
+  }
+  // Nobody may have tried to connect lately: whether a descriptor is free now.
+  const int probe = OpenReserve();
+  if (probe < 0) return errno == EMFILE || errno == ENFILE;
+  close(probe);
+  return false;
+}
+
+}  // namespace uwb::edge
+
+#ifndef UWB_ACCEPT_GUARD_OFF
+// The process's accept4 (see accept_guard.h). Exported from the executable by the link option
+// in server/edge/CMakeLists.txt, so gRPC's calls come here.
+extern "C" int accept4(int fd, sockaddr* addr, socklen_t* len, int flags) {
+  const int conn = uwb::edge::RawAccept4(fd, addr, len, flags);
+  if (conn >= 0 || (errno != EMFILE && errno != ENFILE) || !uwb::edge::installed.load()) {
+    return conn;
+  }
+  const int error = errno;
+  // A blocking socket's caller waits in accept: shedding its backlog could block it. Only
+  // non-blocking listeners (gRPC's) are guarded.
+  const int fl = fcntl(fd, F_GETFL);
+  if (fl < 0 || (fl & O_NONBLOCK) == 0) {
+    errno = error;
+    return -1;
+  }
+  uwb::edge::exhausted_total.fetch_add(1, std::memory_order_relaxed);
+  uwb::edge::last_exhausted_ns.store(uwb::edge::SteadyNowNs(), std::memory_order_relaxed);
+  uwb::edge::ShedWaiting(fd);
+  errno = EAGAIN;
+  return -1;
+}
+#endif

@@ -1,0 +1,45 @@
+// Keeps the gRPC listener alive when the process runs out of file descriptors.
+//
+// gRPC 1.51 (Debian 12's) treats an accept4() that fails with EMFILE or ENFILE as fatal to the
+// listener: it logs "Failed accept4: Too many open files" and stops listening on the port for
+// good, while the process goes on answering health checks (grpc/grpc#20418). A flood of
+// connections could so take the server off the network until a restart.
+//
+// accept_guard.cc therefore defines accept4() for the whole process, ahead of libc's (the
+// executable's definition wins over the shared library's for gRPC's calls). It passes every
+// call through, except one that fails for want of descriptors on a non-blocking listening
+// socket: then it frees a reserve descriptor kept for this, accepts every connection waiting and
+// closes each at once (its client sees the connection end instead of hanging in the backlog),
+// takes the reserve back and answers EAGAIN, which gRPC's listener takes as "nothing to accept
+// now" and keeps listening. The server reports NOT_SERVING while this happens (Exhausted) and
+// counts what it shed. Not built under ThreadSanitizer, whose own accept4 it would bypass.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+
+namespace uwb::edge {
+
+struct AcceptGuardStats {
+  int64_t exhausted_total = 0;  // accept4 calls that found no descriptor left
+  int64_t shed_total = 0;       // connections accepted and closed at once for want of one
+};
+
+class AcceptGuard {
+ public:
+  // Opens the reserve descriptor (once per process; later calls do nothing). False if the
+  // guard is not built into this binary (sanitizer builds) or the reserve cannot be opened.
+  static bool Install();
+  static bool active();
+  static AcceptGuardStats stats();
+  // Whether an accept found no descriptor within the last `window`.
+  static bool Exhausted(std::chrono::steady_clock::duration window);
+};
+
+// The process's limit of open descriptors (RLIMIT_NOFILE, soft), and raising it to the hard
+// limit (many systems start services at 1024, a few hundred gateways and dashboards); the
+// limit after.
+int64_t OpenFilesLimit();
+int64_t RaiseOpenFilesLimit();
+
+}  // namespace uwb::edge

@@ -22,8 +22,9 @@ constexpr char kColumns[] =
     "excluded_anchors, quality_reasons, horizontal_sigma_m, vertical_sigma_m, tracked_state, "
     "tracked_x_m, tracked_y_m, tracked_z_m, tracked_vx_mps, tracked_vy_mps, tracked_vz_mps, "
     "tracked_horizontal_sigma_m, tracked_vertical_sigma_m, tracked_ranges_used, "
-    "tracked_gated_anchors "
+    "tracked_gated_anchors, id "
     "FROM positions ";
+constexpr int kIdColumn = 24;
 
 // The schema's names of TrackedPosition::State (tracked_state's CHECK).
 const char* StateName(TrackedPosition::State state) {
@@ -234,6 +235,47 @@ absl::StatusOr<std::vector<PositionFix>> PositionStore::Track(const std::string&
           track.push_back(ReadFix(*stmt, tag));
         }
         return track;
+      });
+}
+
+absl::StatusOr<TrackPage> PositionStore::ReadTrackPage(const std::string& tag, int64_t from_ns,
+                                                       int64_t to_ns, int64_t limit,
+                                                       std::optional<TrackCursor> after) {
+  if (limit < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("a track page's limit = ", limit, " is not accepted; expected at least 1"));
+  }
+  return internal::WithReadSnapshot(
+      *context_->readers, [&](Connection& db) -> absl::StatusOr<TrackPage> {
+        TrackPage page;
+        UWB_ASSIGN_OR_RETURN(std::optional<int64_t> key, TagKey(db, tag));
+        if (!key || from_ns >= to_ns) return page;
+        // Before the first page the cursor is just before the range.
+        const TrackCursor start = after.value_or(TrackCursor{from_ns, -1});
+        UWB_ASSIGN_OR_RETURN(
+            Statement * stmt,
+            db.Prepare(absl::StrCat(kColumns,
+                                    "WHERE tag = ?1 AND time_ns >= ?2 AND time_ns < ?3 "
+                                    "AND (time_ns > ?5 OR (time_ns = ?5 AND id > ?6)) "
+                                    "ORDER BY time_ns, id LIMIT ?4")));
+        stmt->Bind(1, *key);
+        stmt->Bind(2, from_ns);
+        stmt->Bind(3, to_ns);
+        stmt->Bind(4, limit + 1);  // one more than the page: whether another follows
+        stmt->Bind(5, start.time_ns);
+        stmt->Bind(6, start.row);
+        TrackCursor last;
+        for (;;) {
+          UWB_ASSIGN_OR_RETURN(bool row, stmt->Step("read track page"));
+          if (!row) break;
+          if (static_cast<int64_t>(page.fixes.size()) == limit) {
+            page.next = last;
+            break;
+          }
+          page.fixes.push_back(ReadFix(*stmt, tag));
+          last = {page.fixes.back().time_ns, stmt->Int(kIdColumn)};
+        }
+        return page;
       });
 }
 

@@ -19,6 +19,18 @@ namespace internal {
 struct StoreContext;
 }
 
+// Where a page of a track ended: its last fix's time and row (fixes of one time keep their row
+// order, so no page boundary splits or repeats them).
+struct TrackCursor {
+  int64_t time_ns = 0;
+  int64_t row = 0;
+};
+
+struct TrackPage {
+  std::vector<PositionFix> fixes;
+  std::optional<TrackCursor> next;  // set when more fixes follow in the range
+};
+
 class PositionStore {
  public:
   explicit PositionStore(internal::StoreContext* context) : context_(context) {}
@@ -31,6 +43,10 @@ class PositionStore {
   absl::StatusOr<std::vector<PositionFix>> Track(
       const std::string& tag, int64_t from_ns = std::numeric_limits<int64_t>::min(),
       int64_t to_ns = std::numeric_limits<int64_t>::max(), int64_t limit = 0);
+  // One page of the same: at most `limit` (>= 1) fixes after `after` (none: from the start).
+  // What requests from outside read, so that no answer grows with the history.
+  absl::StatusOr<TrackPage> ReadTrackPage(const std::string& tag, int64_t from_ns, int64_t to_ns,
+                                          int64_t limit, std::optional<TrackCursor> after);
   // NOT_FOUND when the tag has no fix.
   absl::StatusOr<PositionFix> Latest(const std::string& tag);
   // The newest fix of every tag, by tag id.

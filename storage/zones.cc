@@ -32,10 +32,20 @@ absl::Status ValidateEvent(size_t index, const zones::ZoneEvent& e) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<std::vector<zones::ZoneRecord>> ReadZones(Connection& db) {
-  UWB_ASSIGN_OR_RETURN(
-      Statement * zones,
-      db.Prepare("SELECT key, id, z_min_m, z_max_m, created_ns FROM zones ORDER BY id"));
+// The zones after `after` by id (empty: from the first), at most `limit` (<= 0: all), each
+// with its vertices and occupants.
+absl::StatusOr<std::vector<zones::ZoneRecord>> ReadZones(Connection& db, const std::string& after,
+                                                         int64_t limit) {
+  // The page's zones, by key; the vertices and occupants are read for those only.
+  constexpr char kPage[] = "SELECT key FROM zones WHERE id > ?1 ORDER BY id LIMIT ?2";
+  const auto bind_page = [&](Statement* stmt) {
+    stmt->Bind(1, after);
+    stmt->Bind(2, limit > 0 ? limit : int64_t{-1});
+  };
+  UWB_ASSIGN_OR_RETURN(Statement * zones,
+                       db.Prepare("SELECT key, id, z_min_m, z_max_m, created_ns FROM zones "
+                                  "WHERE id > ?1 ORDER BY id LIMIT ?2"));
+  bind_page(zones);
   std::vector<zones::ZoneRecord> out;
   std::map<int64_t, size_t> by_key;
   for (;;) {
@@ -49,9 +59,11 @@ absl::StatusOr<std::vector<zones::ZoneRecord>> ReadZones(Connection& db) {
     by_key[zones->Int(0)] = out.size();
     out.push_back(std::move(z));
   }
-  UWB_ASSIGN_OR_RETURN(
-      Statement * vertices,
-      db.Prepare("SELECT zone_key, x_m, y_m FROM zone_vertices ORDER BY zone_key, idx"));
+  UWB_ASSIGN_OR_RETURN(Statement * vertices,
+                       db.Prepare(absl::StrCat("SELECT zone_key, x_m, y_m FROM zone_vertices "
+                                               "WHERE zone_key IN (",
+                                               kPage, ") ORDER BY zone_key, idx")));
+  bind_page(vertices);
   for (;;) {
     UWB_ASSIGN_OR_RETURN(bool row, vertices->Step("read zone vertices"));
     if (!row) break;
@@ -59,9 +71,11 @@ absl::StatusOr<std::vector<zones::ZoneRecord>> ReadZones(Connection& db) {
       out[it->second].zone.polygon.push_back({vertices->Double(1), vertices->Double(2)});
     }
   }
-  UWB_ASSIGN_OR_RETURN(
-      Statement * occupants,
-      db.Prepare("SELECT zone_key, tag FROM zone_occupancy ORDER BY zone_key, tag"));
+  UWB_ASSIGN_OR_RETURN(Statement * occupants,
+                       db.Prepare(absl::StrCat("SELECT zone_key, tag FROM zone_occupancy "
+                                               "WHERE zone_key IN (",
+                                               kPage, ") ORDER BY zone_key, tag")));
+  bind_page(occupants);
   for (;;) {
     UWB_ASSIGN_OR_RETURN(bool row, occupants->Step("read zone occupancy"));
     if (!row) break;
@@ -122,7 +136,27 @@ absl::StatusOr<zones::ZoneRecord> ZoneStore::CreateZone(const zones::Zone& zone)
 }
 
 absl::StatusOr<std::vector<zones::ZoneRecord>> ZoneStore::ListZones() {
-  return internal::WithReadSnapshot(*context_->readers, ReadZones);
+  return internal::WithReadSnapshot(*context_->readers,
+                                    [](Connection& db) { return ReadZones(db, "", 0); });
+}
+
+absl::StatusOr<ZonePage> ZoneStore::ReadZonePage(const std::string& after, int64_t limit) {
+  if (limit < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("a zone page's limit = ", limit, " is not accepted; expected at least 1"));
+  }
+  return internal::WithReadSnapshot(
+      *context_->readers, [&](Connection& db) -> absl::StatusOr<ZonePage> {
+        // One more than the page: whether another follows.
+        UWB_ASSIGN_OR_RETURN(std::vector<zones::ZoneRecord> zones, ReadZones(db, after, limit + 1));
+        ZonePage page;
+        if (static_cast<int64_t>(zones.size()) > limit) {
+          zones.pop_back();
+          page.next_after = zones.back().zone.id;
+        }
+        page.zones = std::move(zones);
+        return page;
+      });
 }
 
 absl::Status ZoneStore::DeleteZone(const std::string& id) {

@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -35,6 +36,11 @@ struct ZoneEventQuery {
   int64_t limit = 0;  // at most this many, oldest first; <= 0: all
 };
 
+struct ZonePage {
+  std::vector<zones::ZoneRecord> zones;
+  std::optional<std::string> next_after;  // set when more zones follow: the last id of this page
+};
+
 class ZoneStore {
  public:
   explicit ZoneStore(internal::StoreContext* context) : context_(context) {}
@@ -44,6 +50,9 @@ class ZoneStore {
   absl::StatusOr<zones::ZoneRecord> CreateZone(const zones::Zone& zone);
   // Every zone by id, with its occupants.
   absl::StatusOr<std::vector<zones::ZoneRecord>> ListZones();
+  // One page of the same: at most `limit` (>= 1) zones with ids after `after` (empty: from the
+  // first). What requests from outside read, so that no answer holds every vertex of the site.
+  absl::StatusOr<ZonePage> ReadZonePage(const std::string& after, int64_t limit);
   // NOT_FOUND when absent. Its occupancy goes with it; its events stay (history).
   absl::Status DeleteZone(const std::string& id);
 

@@ -114,17 +114,25 @@ absl::Status Track(const Context& c) {
   }
   auto stub = MakeStub<v1::Positioning>(c);
   if (!stub.ok()) return stub.status();
-  grpc::ClientContext context;
-  client::AttachToken(c.connection, context);
   v1::GetTrackRequest request;
   request.set_tag_id(c.words[0]);
   request.set_from_ns(*from);
   request.set_to_ns(*to);
-  request.set_limit(*limit);
+  // Page after page (the server answers at most one page a call) until the window or --limit
+  // is exhausted; JSON is one response holding them all, as before paging.
   v1::GetTrackResponse response;
-  if (auto s = (*stub)->GetTrack(&context, request, &response); !s.ok()) {
-    return ServerError(s);
-  }
+  do {
+    const int64_t want = *limit > 0 ? *limit - response.positions_size() : 0;
+    request.set_limit(want);
+    grpc::ClientContext context;
+    client::AttachToken(c.connection, context);
+    v1::GetTrackResponse page;
+    if (auto s = (*stub)->GetTrack(&context, request, &page); !s.ok()) return ServerError(s);
+    for (v1::TagPosition& p : *page.mutable_positions()) {
+      *response.add_positions() = std::move(p);
+    }
+    request.set_page_token(page.next_page_token());
+  } while (!request.page_token().empty() && (*limit == 0 || response.positions_size() < *limit));
   if (response.positions().empty()) {
     // An empty window of a known tag is an answer; a tag never positioned is a typo to report,
     // as `positions --tag` does.

@@ -97,12 +97,19 @@ absl::Status ZonesAdd(const Context& c) {
 absl::Status ZonesList(const Context& c) {
   auto stub = MakeStub<v1::Fleet>(c);
   if (!stub.ok()) return stub.status();
-  grpc::ClientContext context;
-  client::AttachToken(c.connection, context);
+  // Page after page: the server answers at most one page a call.
   v1::ListZonesResponse response;
-  if (auto s = (*stub)->ListZones(&context, {}, &response); !s.ok()) {
-    return wire::FromGrpcStatus(s);
-  }
+  v1::ListZonesRequest request;
+  do {
+    grpc::ClientContext context;
+    client::AttachToken(c.connection, context);
+    v1::ListZonesResponse page;
+    if (auto s = (*stub)->ListZones(&context, request, &page); !s.ok()) {
+      return wire::FromGrpcStatus(s);
+    }
+    for (v1::Zone& z : *page.mutable_zones()) *response.add_zones() = std::move(z);
+    request.set_page_token(page.next_page_token());
+  } while (!request.page_token().empty());
   if (c.json) {
     PrintJson(response);
     return absl::OkStatus();

@@ -7,6 +7,7 @@ add_library(uwb_rpc
   fleet_service.cc
   ingest_service.cc
   malformed_request.cc
+  paging.cc
   positioning_service.cc
   zone_service.cc
 )

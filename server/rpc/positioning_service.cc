@@ -3,6 +3,7 @@
 #include <limits>
 #include <set>
 
+#include "server/rpc/paging.h"
 #include "server/util/log.h"
 #include "server/wire/position_convert.h"
 #include "server/wire/status.h"
@@ -73,10 +74,16 @@ grpc::Status PositioningService::GetTrack(grpc::ServerContext* context,
   const int64_t from =
       request->from_ns() != 0 ? request->from_ns() : std::numeric_limits<int64_t>::min();
   const int64_t to = request->to_ns() != 0 ? request->to_ns() : std::numeric_limits<int64_t>::max();
-  absl::StatusOr<std::vector<PositionFix>> fixes =
-      store_.positions().Track(request->tag_id(), from, to, request->limit());
-  if (!fixes.ok()) return wire::ToGrpcStatus(fixes.status());
-  for (const PositionFix& f : *fixes) wire::PositionToProto(f, response->add_positions());
+  absl::StatusOr<int64_t> limit = PageLimit(request->limit(), kMaxTrackPage);
+  if (!limit.ok()) return wire::ToGrpcStatus(limit.status());
+  absl::StatusOr<std::optional<storage::TrackCursor>> after =
+      ParseTrackPageToken(request->page_token());
+  if (!after.ok()) return wire::ToGrpcStatus(after.status());
+  absl::StatusOr<storage::TrackPage> page =
+      store_.positions().ReadTrackPage(request->tag_id(), from, to, *limit, *after);
+  if (!page.ok()) return wire::ToGrpcStatus(page.status());
+  for (const PositionFix& f : page->fixes) wire::PositionToProto(f, response->add_positions());
+  if (page->next) response->set_next_page_token(TrackPageToken(*page->next));
   return grpc::Status::OK;
 }
 

@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "server/core/sample_validation.h"
 #include "server/rpc/fleet_service.h"
+#include "server/rpc/paging.h"
 #include "server/util/log.h"
 #include "server/wire/status.h"
 #include "server/wire/zone_convert.h"
@@ -42,12 +43,18 @@ grpc::Status FleetService::CreateZone(grpc::ServerContext* context,
   return grpc::Status::OK;
 }
 
-grpc::Status FleetService::ListZones(grpc::ServerContext* context, const v1::ListZonesRequest*,
+grpc::Status FleetService::ListZones(grpc::ServerContext* context,
+                                     const v1::ListZonesRequest* request,
                                      v1::ListZonesResponse* response) {
   if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
-  absl::StatusOr<std::vector<zones::ZoneRecord>> zones = store_.zones().ListZones();
-  if (!zones.ok()) return wire::ToGrpcStatus(zones.status());
-  for (const zones::ZoneRecord& z : *zones) wire::ZoneToProto(z, response->add_zones());
+  absl::StatusOr<int64_t> limit = PageLimit(request->limit(), kMaxZonePage);
+  if (!limit.ok()) return wire::ToGrpcStatus(limit.status());
+  absl::StatusOr<std::string> after = ParseZonePageToken(request->page_token());
+  if (!after.ok()) return wire::ToGrpcStatus(after.status());
+  absl::StatusOr<storage::ZonePage> page = store_.zones().ReadZonePage(*after, *limit);
+  if (!page.ok()) return wire::ToGrpcStatus(page.status());
+  for (const zones::ZoneRecord& z : page->zones) wire::ZoneToProto(z, response->add_zones());
+  if (page->next_after) response->set_next_page_token(ZonePageToken(*page->next_after));
   return grpc::Status::OK;
 }
 

@@ -2,6 +2,8 @@
 #include "storage/positions.h"
 
 #include <cmath>
+#include <cstdint>
+#include <optional>
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -53,6 +55,52 @@ TEST(StoragePositionsTest, TrackLatestAndLatestAll) {
   ASSERT_EQ(all->size(), 2u);
   EXPECT_EQ((*all)[0], fixes[18]);
   EXPECT_EQ((*all)[1], fixes[19]);
+}
+
+// Pages of a track: every fix once, in order, however the pages fall; fixes sharing a time are
+// not split or repeated at a page's edge; the window still holds.
+TEST(StoragePositionsTest, TrackPagesCoverTheWindowOnceEvenAcrossFixesOfOneTime) {
+  TempDir dir;
+  StoreOptions options;
+  options.path = dir.File("uwb.db");
+  auto store = Store::Open(options);
+  ASSERT_TRUE(store.ok()) << store.status();
+  PositionStore& positions = (*store)->positions();
+  std::vector<PositionFix> fixes;
+  for (int k = 0; k < 23; ++k) fixes.push_back(Fix("T0", 1000 + (k / 3) * 100, k));  // 3 a time
+  fixes.push_back(Fix("T1", 1000, 99));
+  ASSERT_TRUE(positions.Append(fixes).ok());
+  for (const int64_t limit : {1, 2, 3, 4, 7, 23, 50}) {
+    SCOPED_TRACE(limit);
+    std::vector<PositionFix> read;
+    std::optional<TrackCursor> after;
+    int pages = 0;
+    do {
+      auto page = positions.ReadTrackPage("T0", INT64_MIN, INT64_MAX, limit, after);
+      ASSERT_TRUE(page.ok()) << page.status();
+      ASSERT_LE(static_cast<int64_t>(page->fixes.size()), limit);
+      read.insert(read.end(), page->fixes.begin(), page->fixes.end());
+      after = page->next;
+      ASSERT_LT(++pages, 100);
+    } while (after);
+    EXPECT_EQ(pages, (23 + limit - 1) / limit) << "no empty page at the end";
+    ASSERT_EQ(read.size(), 23u);
+    for (size_t k = 0; k < read.size(); ++k) EXPECT_EQ(read[k], fixes[k]) << k;
+  }
+  // The window: times 1100..1299 hold fixes 3..8.
+  auto first = positions.ReadTrackPage("T0", 1100, 1300, 4, std::nullopt);
+  ASSERT_TRUE(first.ok());
+  ASSERT_EQ(first->fixes.size(), 4u);
+  EXPECT_EQ(first->fixes[0], fixes[3]);
+  ASSERT_TRUE(first->next.has_value());
+  auto second = positions.ReadTrackPage("T0", 1100, 1300, 4, first->next);
+  ASSERT_TRUE(second.ok());
+  ASSERT_EQ(second->fixes.size(), 2u);
+  EXPECT_EQ(second->fixes[1], fixes[8]);
+  EXPECT_FALSE(second->next.has_value());
+  EXPECT_EQ(positions.ReadTrackPage("T0", 0, 10, 0, std::nullopt).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_TRUE(positions.ReadTrackPage("nobody", 0, 10, 5, std::nullopt)->fixes.empty());
 }
 
 TEST(StoragePositionsTest, UnknownQualityRoundTripsAsNanAndBadFixesAreRefused) {

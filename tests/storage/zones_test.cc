@@ -3,6 +3,7 @@
 // events (and goes with a deleted zone, whose events stay). Real SQLite files.
 #include "storage/zones.h"
 
+#include "absl/strings/str_cat.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "storage/store.h"
@@ -62,6 +63,40 @@ TEST(StorageZonesTest, ZonesRoundTripExactlyAndSurviveReopening) {
   EXPECT_EQ((*zones)[0].zone, Square("dock", 20, 5)) << "by id";
   EXPECT_EQ((*zones)[1].zone, band);
   EXPECT_TRUE((*zones)[1].occupants.empty());
+}
+
+// Pages of the zones: by id, each once, with their vertices and occupants.
+TEST(StorageZonesTest, ZonePagesListEveryZoneOnceById) {
+  TempDir dir;
+  auto store = Open(dir);
+  std::vector<std::string> ids;
+  for (int k = 0; k < 7; ++k) {
+    ids.push_back(absl::StrCat("z", k));
+    ASSERT_TRUE(store->zones().CreateZone(Square(ids.back(), k * 10, 5)).ok());
+  }
+  std::vector<ZoneEvent> events = {Event("z4", "T1", EventKind::kEnter, 5000)};
+  ASSERT_TRUE(store->zones().AppendEvents(events).ok());
+  for (const int64_t limit : {1, 3, 7, 10}) {
+    SCOPED_TRACE(limit);
+    std::vector<zones::ZoneRecord> read;
+    std::string after;
+    for (int pages = 0;; ++pages) {
+      ASSERT_LT(pages, 20);
+      auto page = store->zones().ReadZonePage(after, limit);
+      ASSERT_TRUE(page.ok()) << page.status();
+      ASSERT_LE(static_cast<int64_t>(page->zones.size()), limit);
+      read.insert(read.end(), page->zones.begin(), page->zones.end());
+      if (!page->next_after) break;
+      after = *page->next_after;
+    }
+    ASSERT_EQ(read.size(), 7u);
+    for (size_t k = 0; k < read.size(); ++k) {
+      EXPECT_EQ(read[k].zone, Square(ids[k], static_cast<double>(k) * 10, 5));
+      EXPECT_EQ(read[k].occupants,
+                k == 4 ? std::vector<std::string>{"T1"} : std::vector<std::string>{});
+    }
+  }
+  EXPECT_EQ(store->zones().ReadZonePage("", 0).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
 TEST(StorageZonesTest, BadPolygonsAndTakenIdsAreRefusedWithNothingStored) {

@@ -320,7 +320,14 @@
   }
 
   async function loadZones() {
-    const { zones = [] } = await apiJson('/api/v1/zones');
+    // The server answers a page of zones at a time; follow next_page_token to the last.
+    const zones = [];
+    let token = '';
+    do {
+      const page = await apiJson('/api/v1/zones' + (token ? '?page_token=' + encodeURIComponent(token) : ''));
+      zones.push(...(page.zones || []));
+      token = page.next_page_token || '';
+    } while (token);
     state.zones = new Map(zones.map((z) => [z.id, { zone: z, occupants: new Set(z.occupant_tag_ids || []) }]));
     includeInView(zones.flatMap((z) => (z.polygon || []).map((v) => ({ x: v.x_m || 0, y: v.y_m || 0 }))));
     state.staticDirty = true;

@@ -91,6 +91,17 @@ absl::Status TakePathId(const Req& req, std::string* body_id) {
   return absl::OkStatus();
 }
 
+// `limit` of a list: at most this many in the answer (the service coerces it to its maximum).
+template <class Request>
+absl::Status TakeLimit(const Req& req, Request* request) {
+  if (req.has_param("limit")) {
+    UWB_ASSIGN_OR_RETURN(int64_t limit,
+                         ParseIntParam("limit", req.get_param_value("limit"), 0, INT64_MAX));
+    request->set_limit(limit);
+  }
+  return absl::OkStatus();
+}
+
 // `from` and `to` (RFC 3339 or Unix ns) and `limit` of a history query (a track, zone events).
 template <class Request>
 absl::Status TakeTimeWindow(const Req& req, Request* request) {
@@ -102,12 +113,13 @@ absl::Status TakeTimeWindow(const Req& req, Request* request) {
     UWB_ASSIGN_OR_RETURN(int64_t to, ParseTimeParam("to", req.get_param_value("to")));
     request->set_to_ns(to);
   }
-  if (req.has_param("limit")) {
-    UWB_ASSIGN_OR_RETURN(int64_t limit,
-                         ParseIntParam("limit", req.get_param_value("limit"), 0, INT64_MAX));
-    request->set_limit(limit);
-  }
-  return absl::OkStatus();
+  return TakeLimit(req, request);
+}
+
+// `page_token`: the previous answer's next_page_token (the service checks it).
+template <class Request>
+void TakePageToken(const Req& req, Request* request) {
+  if (req.has_param("page_token")) request->set_page_token(req.get_param_value("page_token"));
 }
 
 }  // namespace
@@ -140,10 +152,13 @@ void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> c
                return absl::OkStatus();
              }));
   server.Get(positions + "/" + kId + "/track", keep([stubs](const Req& req, Res& res) {
-               if (auto s = CheckParams(req, {"from", "to", "limit"}); !s.ok()) return s;
+               if (auto s = CheckParams(req, {"from", "to", "limit", "page_token"}); !s.ok()) {
+                 return s;
+               }
                v1::GetTrackRequest request;
                request.set_tag_id(req.matches[1]);
                if (auto s = TakeTimeWindow(req, &request); !s.ok()) return s;
+               TakePageToken(req, &request);
                Reply(res,
                      Invoke<v1::GetTrackResponse>(req, request, [&](auto* c, auto& r, auto* p) {
                        return stubs->positioning->GetTrack(c, r, p);
@@ -247,11 +262,14 @@ void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> c
 
   // Zones: reads viewer or operator, writes operator (the Fleet service's zone methods).
   server.Get(zones, keep([stubs](const Req& req, Res& res) {
-               if (auto s = CheckParams(req, {}); !s.ok()) return s;
-               Reply(res, Invoke<v1::ListZonesResponse>(req, v1::ListZonesRequest(),
-                                                        [&](auto* c, auto& r, auto* p) {
-                                                          return stubs->fleet->ListZones(c, r, p);
-                                                        }));
+               if (auto s = CheckParams(req, {"limit", "page_token"}); !s.ok()) return s;
+               v1::ListZonesRequest request;
+               UWB_RETURN_IF_ERROR(TakeLimit(req, &request));
+               TakePageToken(req, &request);
+               Reply(res,
+                     Invoke<v1::ListZonesResponse>(req, request, [&](auto* c, auto& r, auto* p) {
+                       return stubs->fleet->ListZones(c, r, p);
+                     }));
                return absl::OkStatus();
              }));
   server.Post(zones, keep([stubs](const Req& req, Res& res) {

@@ -229,7 +229,8 @@ void HttpServer::Routes() {
         !who.ok()) {
       return ReplyError(res, who.status());
     }
-    if (absl::Status s = CheckParams(req, {"topic", "tag_id", "zone_id"}); !s.ok()) {
+    if (absl::Status s = CheckParams(req, {"topic", "tag_id", "zone_id"}, {"tag_id", "zone_id"});
+        !s.ok()) {
       return ReplyError(res, s);
     }
     const std::string topic =

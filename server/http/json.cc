@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/util/json_util.h"
 #include "proto/json.h"
+#include "server/core/printable.h"
 
 namespace uwb::http {
 
@@ -89,7 +90,7 @@ std::string JsonString(const std::string& text) {
 
 std::string ErrorJson(const absl::Status& status) {
   return absl::StrCat("{\"code\":", JsonString(absl::StatusCodeToString(status.code())),
-                      ",\"message\":", JsonString(std::string(status.message())), "}");
+                      ",\"message\":", JsonString(Printable(std::string(status.message()))), "}");
 }
 
 }  // namespace uwb::http

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cstring>
+#include <set>
+#include <string>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -28,21 +30,29 @@ const std::string* AuthorizationOf(const httplib::Request& req, std::string& sto
   return &storage;
 }
 
-absl::Status CheckParams(const httplib::Request& req, std::initializer_list<const char*> accepted) {
+absl::Status CheckParams(const httplib::Request& req, std::initializer_list<const char*> accepted,
+                         std::initializer_list<const char*> repeatable) {
   // From the target's query only: httplib also files the fields of a form-encoded body under
   // params (curl -d sends that content type with a JSON body).
   const size_t question = req.target.find('?');
   if (question == std::string::npos) return absl::OkStatus();
+  const auto in = [](std::initializer_list<const char*> names, const std::string& name) {
+    return std::any_of(names.begin(), names.end(), [&](const char* n) { return name == n; });
+  };
+  std::set<std::string> seen;
   for (absl::string_view field :
        absl::StrSplit(absl::string_view(req.target).substr(question + 1), '&', absl::SkipEmpty())) {
     const std::string name(field.substr(0, field.find('=')));
-    const bool known =
-        std::any_of(accepted.begin(), accepted.end(), [&](const char* a) { return name == a; });
-    if (!known) {
+    if (!in(accepted, name)) {
       return absl::InvalidArgumentError(absl::StrCat(
           "query parameter '", name, "' is not accepted by ", req.method, " ", req.path,
           accepted.size() == 0 ? "; it takes none"
                                : absl::StrCat("; accepted: ", absl::StrJoin(accepted, ", "))));
+    }
+    // A second value would otherwise be dropped without a word (the first one wins).
+    if (!seen.insert(name).second && !in(repeatable, name)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("query parameter '", name, "' is given more than once; give it once"));
     }
   }
   return absl::OkStatus();

@@ -18,8 +18,9 @@ void ReplyError(httplib::Response& res, const absl::Status& status);
 const std::string* AuthorizationOf(const httplib::Request& req, std::string& storage);
 
 // INVALID_ARGUMENT naming the first query parameter not in `accepted` (a typo such as `form=`
-// must not silently mean "no filter").
-absl::Status CheckParams(const httplib::Request& req, std::initializer_list<const char*> accepted);
+// must not silently mean "no filter"), or given twice unless it is `repeatable` (a list).
+absl::Status CheckParams(const httplib::Request& req, std::initializer_list<const char*> accepted,
+                         std::initializer_list<const char*> repeatable = {});
 
 // The peer as "ip:port", for logs.
 std::string PeerOf(const httplib::Request& req);

@@ -36,6 +36,10 @@ std::optional<std::string> DeviceIdProblem(const std::string& id) {
                           "'; accepted are letters, digits and _ . : -");
     }
   }
+  // A path segment of its own in every URL (/api/v1/devices/..): no HTTP client could reach it.
+  if (id == "." || id == "..") {
+    return absl::StrCat("'", id, "' is not accepted: URLs cannot name it; use a letter or digit");
+  }
   return std::nullopt;
 }
 

@@ -18,7 +18,8 @@ struct SampleProblem {
   std::string reason;  // what is wrong and what is accepted
 };
 
-// nullopt if `id` is 1-64 characters of [A-Za-z0-9_.:-]; otherwise why not.
+// nullopt if `id` is 1-64 characters of [A-Za-z0-9_.:-] other than "." and ".."; otherwise why
+// not.
 std::optional<std::string> DeviceIdProblem(const std::string& id);
 
 // nullopt if the sample may be stored.

@@ -2,6 +2,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "server/core/printable.h"
 
 namespace uwb::mqtt {
 namespace {
@@ -13,15 +14,19 @@ constexpr size_t kMaxLevel = 128;
 absl::Status ValidateTopicLevel(const std::string& field, const std::string& value) {
   auto refuse = [&](const std::string& why) {
     return absl::InvalidArgumentError(
-        absl::StrCat(field, ": '", value, "' is not accepted (", why,
-                     "); use 1-128 characters without '/', '+', '#' or NUL, e.g. site-a"));
+        absl::StrCat(field, ": '", Printable(value), "' is not accepted (", why,
+                     "); use 1-128 characters without '/', '+', '#' or control characters, "
+                     "e.g. site-a"));
   };
   if (value.empty()) return refuse("empty");
   if (value.size() > kMaxLevel) return refuse(absl::StrCat(value.size(), " characters"));
-  for (char c : value) {
+  // MQTT topics are UTF-8 without control characters (the broker library refuses the others).
+  if (!IsValidUtf8(value)) return refuse("not UTF-8");
+  for (size_t k = 0; k < value.size(); ++k) {
+    const auto c = static_cast<unsigned char>(value[k]);
     if (c == '/') return refuse("'/' would add a topic level");
     if (c == '+' || c == '#') return refuse("'+' and '#' are MQTT wildcards");
-    if (c == '\0') return refuse("NUL character");
+    if (c < 0x20 || c == 0x7f) return refuse(absl::StrCat("a control character at byte ", k));
   }
   return absl::OkStatus();
 }

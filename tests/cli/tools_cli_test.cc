@@ -47,6 +47,10 @@ TEST(ToolsCliTest, UsageErrorsExitTwoOnEveryBinary) {
   } cases[] = {
       {UWB_SERVER_BINARY, {"--bogus"}, "unknown flag --bogus"},
       {UWB_SERVER_BINARY, {"--insecure-no-auth", "--log-level", "chatty"}, "--log-level: 'chatty'"},
+      // Issue 25: a control character reached the MQTT library, which refused it (exit 1).
+      {UWB_SERVER_BINARY,
+       {"--insecure-no-auth", "--mqtt-url", "mqtt://127.0.0.1:1", "--mqtt-site", "t\x01"},
+       "--mqtt-site: 't\\u{1}' is not accepted (a control character at byte 1)"},
       {UWBCTL_BINARY, {"health", "--bogus"}, "unknown flag --bogus"},
       {UWBCTL_BINARY, {"devices", "add", "X", "--role", "beacon"}, "'beacon' is not accepted"},
       {UWB_SIM_BINARY, {"jig", "--bogus"}, "unknown flag --bogus"},

@@ -44,6 +44,14 @@ TEST(SampleValidationTest, DeviceIdsAreOneTo64CharactersOfTheAcceptedSet) {
   const std::optional<std::string> utf8 = DeviceIdProblem("A\xc3\xa9");  // é: one character
   ASSERT_TRUE(utf8.has_value());
   EXPECT_NE(utf8->find("contains '\xc3\xa9'"), std::string::npos) << *utf8;
+  // Issue 25: "." and ".." were accepted, and no URL can name them.
+  for (const char* dots : {".", ".."}) {
+    const std::optional<std::string> problem = DeviceIdProblem(dots);
+    ASSERT_TRUE(problem.has_value()) << dots;
+    EXPECT_NE(problem->find("URLs cannot name it"), std::string::npos) << *problem;
+  }
+  EXPECT_FALSE(DeviceIdProblem("...").has_value());
+  EXPECT_FALSE(DeviceIdProblem(".A").has_value());
 }
 
 TEST(SampleValidationTest, EachProblemNamesItsField) {

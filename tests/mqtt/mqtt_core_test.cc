@@ -28,8 +28,9 @@ TEST(TopicsTest, NamesEveryTopicUnderPrefixAndSite) {
 
 TEST(TopicsTest, RefusesLevelsThatWouldPublishElsewhere) {
   EXPECT_TRUE(ValidateTopicLevel("--mqtt-site", "hall-a").ok());
-  for (const std::string& bad : std::vector<std::string>{
-           "", "a/b", "a+", "#", std::string("a\0b", 3), std::string(129, 'x')}) {
+  for (const std::string& bad :
+       std::vector<std::string>{"", "a/b", "a+", "#", std::string("a\0b", 3), std::string(129, 'x'),
+                                "t\x01", "a\x7f", "\xff\xfe", "a\tb"}) {
     const absl::Status s = ValidateTopicLevel("--mqtt-site", bad);
     EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << bad;
     EXPECT_NE(s.message().find("--mqtt-site"), absl::string_view::npos) << s.message();

@@ -45,6 +45,17 @@ void Append(UwbServer& server, const std::string& tag, int n) {
   ASSERT_TRUE(server.store().positions().Append(fixes).ok());
 }
 
+// What `command` (a shell line) writes to stdout, once it has exited.
+std::string Output(const std::string& command) {
+  std::string out;
+  if (FILE* pipe = popen(command.c_str(), "r")) {
+    char buffer[65536];
+    for (size_t n; (n = fread(buffer, 1, sizeof buffer, pipe)) > 0;) out.append(buffer, n);
+    pclose(pipe);
+  }
+  return out;
+}
+
 grpc::Status GetTrack(UwbServer& server, const v1::GetTrackRequest& request,
                       v1::GetTrackResponse* response) {
   auto stub = v1::Positioning::NewStub(test::PlainChannel(server.port()));
@@ -111,12 +122,7 @@ TEST(PagingTest, NoTrackAnswerExceedsItsMaximumAndUwbctlReadsEveryPage) {
     const std::string command =
         absl::StrCat(UWBCTL_BINARY, " --server 127.0.0.1:", server->port(), " --token ",
                      kViewerToken, " --json positions track T0 ", args, " 2>&1");
-    std::string out;
-    if (FILE* pipe = popen(command.c_str(), "r")) {
-      char buffer[65536];
-      for (size_t n; (n = fread(buffer, 1, sizeof buffer, pipe)) > 0;) out.append(buffer, n);
-      pclose(pipe);
-    }
+    const std::string out = Output(command);
     v1::GetTrackResponse all;
     const absl::Status parsed = client::FromCliJson(out, &all);
     EXPECT_TRUE(parsed.ok()) << parsed << ": " << out.substr(0, 500);
@@ -169,12 +175,7 @@ TEST(PagingTest, ZonesComeAHundredAtATimeAndUwbctlListsThemAll) {
 
   const std::string command = absl::StrCat(UWBCTL_BINARY, " --server 127.0.0.1:", server->port(),
                                            " --token ", kViewerToken, " --json zones list 2>&1");
-  std::string out;
-  if (FILE* pipe = popen(command.c_str(), "r")) {
-    char buffer[65536];
-    for (size_t n; (n = fread(buffer, 1, sizeof buffer, pipe)) > 0;) out.append(buffer, n);
-    pclose(pipe);
-  }
+  const std::string out = Output(command);
   v1::ListZonesResponse listed;
   ASSERT_TRUE(client::FromCliJson(out, &listed).ok()) << out.substr(0, 500);
   EXPECT_EQ(listed.zones_size(), total);

@@ -52,7 +52,19 @@ int PortOf(const std::string& log) {
   return std::stoi(m[1]);
 }
 
+// A sanitizer's runtime needs descriptors of its own (UBSan's type checks, the symbolizer): out
+// of them, it reports errors that are not the program's. The guard itself runs in those builds
+// (every accept of the other tests passes through it); this test runs in the others.
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define UWB_SANITIZED_BUILD 1
+#endif
+#endif
+
 TEST(DescriptorExhaustionTest, AConnectionFloodIsShedAndTheListenerServesAfterIt) {
+#ifdef UWB_SANITIZED_BUILD
+  GTEST_SKIP() << "a sanitizer build: its runtime fails without descriptors";
+#endif
   test::TempDir dir("descriptors");
   test::ServerProcess server(
       {"--listen", "127.0.0.1:0", "--db", (dir.path() / "uwb.db").string(), "--insecure-no-auth"},

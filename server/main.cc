@@ -9,7 +9,6 @@
 #include "absl/strings/str_cat.h"
 #include "grpc/support/log.h"
 #include "server/core/status_macros.h"
-#include "server/edge/accept_guard.h"
 #include "server/edge/listen_address.h"
 #include "server/http/http_server.h"
 #include "server/mqtt/options.h"
@@ -357,8 +356,6 @@ int Main(int argc, char** argv) {
   sigaddset(&stop_signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
-  // Every connection is a descriptor: take what the system allows (server.started logs it).
-  edge::RaiseOpenFilesLimit();
   absl::StatusOr<std::unique_ptr<UwbServer>> server = UwbServer::Start(*config);
   if (!server.ok()) {
     Log(LogLevel::kError, "server.start_failed",

@@ -1,5 +1,6 @@
 #include "storage/positions.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <utility>
@@ -259,7 +260,9 @@ absl::StatusOr<TrackPage> PositionStore::ReadTrackPage(const std::string& tag, i
                                     "AND (time_ns > ?5 OR (time_ns = ?5 AND id > ?6)) "
                                     "ORDER BY time_ns, id LIMIT ?4")));
         stmt->Bind(1, *key);
-        stmt->Bind(2, from_ns);
+        // The cursor's time as the lower bound too, so the index range starts at the page, not
+        // at the window's start (each page would re-scan every earlier one).
+        stmt->Bind(2, std::max(from_ns, start.time_ns));
         stmt->Bind(3, to_ns);
         stmt->Bind(4, limit + 1);  // one more than the page: whether another follows
         stmt->Bind(5, start.time_ns);

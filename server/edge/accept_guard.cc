@@ -80,15 +80,6 @@ int64_t OpenFilesLimit() {
   return static_cast<int64_t>(limit.rlim_cur);
 }
 
-int64_t RaiseOpenFilesLimit() {
-  rlimit limit{};
-  if (getrlimit(RLIMIT_NOFILE, &limit) == 0 && limit.rlim_cur < limit.rlim_max) {
-    limit.rlim_cur = limit.rlim_max;
-    setrlimit(RLIMIT_NOFILE, &limit);
-  }
-  return OpenFilesLimit();
-}
-
 AcceptGuardStats AcceptGuard::stats() {
   return {exhausted_total.load(std::memory_order_relaxed),
           shed_total.load(std::memory_order_relaxed)};
@@ -100,9 +91,15 @@ bool AcceptGuard::Exhausted(std::chrono::steady_clock::duration window) {
       SteadyNowNs() - last < std::chrono::duration_cast<std::chrono::nanoseconds>(window).count()) {
     return true;
   }
-  // Nobody may have tried to connect lately: whether a descriptor is free now.
+  // Nobody may have tried to connect lately: whether a descriptor is free now. A reserve lost to
+  // another thread while shedding is taken back here, once one is.
   const int probe = OpenReserve();
   if (probe < 0) return errno == EMFILE || errno == ENFILE;
+  if (installed.load()) {
+    std::lock_guard lock(reserve_mu);
+    int expected = -1;
+    if (reserve_fd.compare_exchange_strong(expected, probe)) return false;
+  }
   close(probe);
   return false;
 }

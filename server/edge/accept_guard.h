@@ -36,10 +36,8 @@ class AcceptGuard {
   static bool Exhausted(std::chrono::steady_clock::duration window);
 };
 
-// The process's limit of open descriptors (RLIMIT_NOFILE, soft), and raising it to the hard
-// limit (many systems start services at 1024, a few hundred gateways and dashboards); the
-// limit after.
+// The process's limit of open descriptors (RLIMIT_NOFILE, soft). Not raised by the server:
+// libmosquitto waits with select(), which fails on a descriptor numbered 1024 or more.
 int64_t OpenFilesLimit();
-int64_t RaiseOpenFilesLimit();
 
 }  // namespace uwb::edge

@@ -22,7 +22,8 @@ StreamLimits::Slot::~Slot() {
 }
 
 std::string StreamClient(const Principal& who, bool tokens_checked, const std::string& peer) {
-  if (tokens_checked) return who.name;
+  // Names need not be unique across roles in the token file: the role keeps them apart.
+  if (tokens_checked) return absl::StrCat(RoleName(who.role), ":", who.name);
   const size_t colon = peer.rfind(':');
   // "ipv4:HOST:PORT" and "ipv6:[HOST]:PORT" have a port after the last colon; anything else
   // (an in-process channel) is one client as it is.

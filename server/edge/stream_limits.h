@@ -26,8 +26,9 @@ struct StreamLimitOptions {
   int max_streams_per_client = 64;
 };
 
-// Who a stream belongs to for the per-client cap: the principal's name when tokens are checked,
-// else the peer's address without its port (gRPC's "ipv4:10.0.0.7:51234" -> "ipv4:10.0.0.7").
+// Who a stream belongs to for the per-client cap: the principal's role and name when tokens are
+// checked ("gateway:gw-7"; a token without a name is its own, "gateway@line3"), else the peer's
+// address without its port (gRPC's "ipv4:10.0.0.7:51234" -> "ipv4:10.0.0.7").
 std::string StreamClient(const Principal& who, bool tokens_checked, const std::string& peer);
 
 class StreamLimits {

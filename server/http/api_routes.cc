@@ -395,7 +395,7 @@ void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> c
               }));
   server.Get(
       "/api/v1/calibration/device-config", keep([stubs](const Req& req, Res& res) {
-        if (auto s = CheckParams(req, {"job_id", "device"}); !s.ok()) return s;
+        if (auto s = CheckParams(req, {"job_id", "device"}, {"device"}); !s.ok()) return s;
         v1::GetDeviceConfigRequest request;
         if (req.has_param("job_id")) {
           UWB_ASSIGN_OR_RETURN(

@@ -175,7 +175,12 @@ TEST(HostileHttpQueryTest, RepeatedParametersAreRefusedAndErrorsEchoNoRawBytes) 
   const RawHttpReply zones =
       RawHttp(server->http_port(), Get("/api/v1/zones?limit=1&limit=2", bearer));
   EXPECT_EQ(zones.status, 400) << zones.text;
-  // A list parameter may repeat: the feed's tag_id.
+  // A list parameter may repeat: device-config's device (no job is active: a 400 that is not
+  // about the repetition) and the feed's tag_id.
+  const RawHttpReply devices = RawHttp(
+      server->http_port(), Get("/api/v1/calibration/device-config?device=A1&device=A2", bearer));
+  EXPECT_TRUE(devices.answered) << devices.text;
+  EXPECT_THAT(devices.text, Not(HasSubstr("more than once")));
   test::FeedReader feed(*server, "/api/v1/feed?tag_id=T0&tag_id=T1", test::kViewerToken);
   EXPECT_TRUE(feed.WaitFor(
       [](const std::vector<test::FeedEvent>& events) {

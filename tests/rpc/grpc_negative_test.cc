@@ -555,7 +555,7 @@ TEST_F(GrpcNegativeTest, OneGatewayTokenHoldsAtMostItsShareAndTheOthersStillInge
   config.stream_limits.max_streams_per_client = 3;
   Start(config);
   const auto held_by = [&](const std::string& client) {
-    return server_->stream_limits().open_by(client);
+    return server_->stream_limits().open_by("gateway:" + client);
   };
   std::vector<std::unique_ptr<RawIngest>> hoard;
   for (int k = 0; k < 3; ++k) hoard.push_back(std::make_unique<RawIngest>(port(), kHoarder));

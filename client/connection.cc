@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 
@@ -54,12 +55,29 @@ absl::StatusOr<std::string> ReadTokenFile(const std::string& path, std::string* 
     return absl::InvalidArgumentError(absl::StrCat(
         "--token-file: '", path, "' must hold one token (blanks around it are ignored)"));
   }
+  if (absl::Status bytes = CheckTokenBytes(token, absl::StrCat("--token-file '", path, "'"));
+      !bytes.ok()) {
+    return bytes;
+  }
   struct stat st {};
   if (warning != nullptr && stat(path.c_str(), &st) == 0 && (st.st_mode & 077) != 0) {
     *warning =
         absl::StrCat("the token file '", path, "' is readable by group or others (chmod 600 it)");
   }
   return token;
+}
+
+absl::Status CheckTokenBytes(const std::string& token, const std::string& source) {
+  for (size_t k = 0; k < token.size(); ++k) {
+    const auto byte = static_cast<unsigned char>(token[k]);
+    if (byte >= 0x21 && byte <= 0x7e) continue;
+    char hex[8];
+    std::snprintf(hex, sizeof hex, "0x%02X", byte);
+    return absl::InvalidArgumentError(
+        absl::StrCat(source, ": the token holds the byte ", hex, " at position ", k,
+                     "; tokens are printable ASCII without blanks (0x21-0x7E)"));
+  }
+  return absl::OkStatus();
 }
 
 void AttachToken(const Connection& c, grpc::ClientContext& context) {

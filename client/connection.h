@@ -25,6 +25,11 @@ absl::StatusOr<std::shared_ptr<grpc::Channel>> MakeChannel(const Connection& con
 // does not hold exactly one word; `warning` says when group or others may read it.
 absl::StatusOr<std::string> ReadTokenFile(const std::string& path, std::string* warning);
 
+// OK if `token` holds only printable ASCII without blanks (0x21-0x7E), the bytes a call's
+// metadata can carry (gRPC aborts the process on others); otherwise INVALID_ARGUMENT naming
+// `source` (the flag) and the first other byte in hex, never the token.
+absl::Status CheckTokenBytes(const std::string& token, const std::string& source);
+
 // Adds "authorization: Bearer <token>" to a call (nothing for an empty token).
 void AttachToken(const Connection& connection, grpc::ClientContext& context);
 

@@ -149,6 +149,7 @@ absl::Status StreamToServer(const FlagSet& f, const Simulation& sim) {
   if (connection.token.empty() && std::getenv("UWB_TOKEN") != nullptr) {
     connection.token = std::getenv("UWB_TOKEN");
   }
+  UWB_RETURN_IF_ERROR(client::CheckTokenBytes(connection.token, "--token"));
   connection.tls_ca_path = f.String("tls-ca");
   connection.tls_server_name = f.String("tls-server-name");
   client::GatewayOptions options;

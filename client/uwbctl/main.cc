@@ -261,6 +261,10 @@ int Main(int argc, char** argv) {
   if (context.connection.token.empty() && std::getenv("UWB_TOKEN") != nullptr) {
     context.connection.token = std::getenv("UWB_TOKEN");
   }
+  if (absl::Status bytes = client::CheckTokenBytes(context.connection.token, "--token");
+      !bytes.ok()) {
+    return Fail(where, bytes, json, nullptr);
+  }
   context.connection.tls_ca_path = flags.String("tls-ca");
   context.connection.tls_server_name = flags.String("tls-server-name");
   context.json = flags.Bool("json");

@@ -83,6 +83,11 @@ absl::StatusOr<Authorizer> Authorizer::FromFile(const std::string& path) {
       return error(absl::StrCat("role '", Printable(role_text), "' is unknown"));
     }
     if (token.size() < 16) return error("the token is missing or shorter than 16 characters");
+    // A byte no call can carry (gRPC metadata is printable ASCII): no client could ever send the
+    // token (fuzz finding). The byte is not shown: it is part of a secret.
+    if (!CheckAuthorizationBytes(token).ok()) {
+      return error("the token holds a byte that is not printable ASCII (0x21-0x7E)");
+    }
     p.named = fields.size() == 3;
     p.name = p.named ? fields[2] : absl::StrCat(role_text, "@line", number);
     if (!tokens.emplace(token, p).second) return error("the token is listed twice");

@@ -40,6 +40,24 @@ TEST(TokenFileTest, EveryKindOfBlankInsideIsRefused) {
   }
 }
 
+// A token no call can carry (gRPC aborts the client on such metadata) is refused by name of the
+// file and byte, never shown.
+TEST(TokenFileTest, BytesOutsidePrintableAsciiAreRefused) {
+  for (const std::string& text :
+       {std::string("token-\xc3\xa9-0123456789"), std::string("a\x7f"), std::string("tok\x01en")}) {
+    const absl::StatusOr<std::string> token =
+        client::ReadTokenFile(Write("token-bytes", text), nullptr);
+    ASSERT_FALSE(token.ok()) << *token;
+    EXPECT_EQ(token.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_NE(token.status().message().find("printable ASCII"), std::string::npos)
+        << token.status();
+    EXPECT_NE(token.status().message().find("--token-file"), std::string::npos);
+  }
+  EXPECT_TRUE(client::CheckTokenBytes("viewer-token-0123456789", "--token").ok());
+  EXPECT_NE(client::CheckTokenBytes("t\xff", "--token").message().find("0xFF at position 1"),
+            absl::string_view::npos);
+}
+
 TEST(TokenFileTest, AMissingFileIsNamed) {
   const absl::StatusOr<std::string> token = client::ReadTokenFile("/nonexistent/token", nullptr);
   EXPECT_EQ(token.status().code(), absl::StatusCode::kInvalidArgument);

@@ -31,6 +31,24 @@ TEST(AuthFileTest, ReadsRolesTokensAndComments) {
   EXPECT_TRUE(a->enabled());
 }
 
+// Fuzz finding (token_file_fuzz, this stop): a token with bytes outside printable ASCII was
+// listed, but no call can carry it (the HTTP edge refuses such a header, gRPC aborts on it).
+TEST(AuthFileTest, ATokenWithBytesNoCallCanCarryIsRefusedWithoutShowingIt) {
+  test::TempDir dir("auth-file-bytes");
+  for (const std::string& token :
+       {std::string("abc#defghi\xfa\xfa\xfajklmnop4113"), std::string("token-0123456789\x7f"),
+        std::string("token-\x01-0123456789")}) {
+    absl::StatusOr<edge::Authorizer> a =
+        edge::Authorizer::FromFile(Write(dir, "operator " + token));
+    ASSERT_FALSE(a.ok());
+    EXPECT_EQ(a.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_NE(a.status().message().find(":1: the token holds a byte that is not printable ASCII"),
+              std::string::npos)
+        << a.status();
+    EXPECT_EQ(a.status().message().find("jklmnop"), std::string::npos) << "the token is shown";
+  }
+}
+
 TEST(AuthFileTest, HashInsideATokenIsPartOfIt) {
   test::TempDir dir("auth-hash");
   absl::StatusOr<edge::Authorizer> a =

@@ -35,12 +35,13 @@ int64_t SteadyNowNs() {
       .count();
 }
 
+int OpenReserve() { return open("/dev/null", O_RDONLY | O_CLOEXEC); }
+
+#ifndef UWB_ACCEPT_GUARD_OFF
 // The system call itself: libc's accept4 is the one this file replaces.
 int RawAccept4(int fd, sockaddr* addr, socklen_t* len, int flags) {
   return static_cast<int>(syscall(SYS_accept4, fd, addr, len, flags));
 }
-
-int OpenReserve() { return open("/dev/null", O_RDONLY | O_CLOEXEC); }
 
 // `listener` has connections waiting and no descriptor is left for them: sheds them all with
 // the reserve's descriptor, then takes the reserve back.
@@ -54,10 +55,11 @@ void ShedWaiting(int listener) {
     close(conn);
     shed_total.fetch_add(1, std::memory_order_relaxed);
   }
-  // Another thread may have taken the freed descriptor; then the reserve is opened again at the
-  // next exhausted accept.
+  // Another thread may have taken the freed descriptor; then the reserve is taken back at the
+  // next health tick (Exhausted) that finds one free.
   reserve_fd = OpenReserve();
 }
+#endif
 
 }  // namespace
 

@@ -8,7 +8,7 @@ RUN apt-get update -qq \
       cmake g++ make pkg-config libeigen3-dev \
       libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler \
       libsqlite3-dev libssl-dev libgtest-dev libgmock-dev libbenchmark-dev libmosquitto-dev \
-      libcpp-httplib-dev \
+      libcpp-httplib-dev libboost1.81-dev \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY . .
@@ -22,7 +22,7 @@ FROM debian:bookworm-slim
 RUN apt-get update -qq \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
       libgrpc++1.51 libgrpc29 libprotobuf32 libabsl20220623 libre2-9 libc-ares2 \
-      libsqlite3-0 libssl3 libmosquitto1 libcpp-httplib0.11 \
+      libsqlite3-0 libssl3 libmosquitto1 \
  && rm -rf /var/lib/apt/lists/* /var/cache/apt/* /var/log/apt /var/log/dpkg.log
 # A fixed uid, so a host file (the token file, TLS key) can be given to it: chown 10001.
 RUN groupadd --system --gid 10001 uwb \

@@ -11,7 +11,9 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libssl-dev openssl
   libmosquitto-dev mosquitto mosquitto-clients python3
-  libcpp-httplib-dev python3-prometheus-client
+  libboost1.81-dev                  # the HTTP listener: Boost.Beast on Asio (header-only)
+  libcpp-httplib-dev                # the tests' HTTP client
+  python3-prometheus-client
   libnghttp2-dev
   clang libclang-rt-14-dev
   dpkg-dev

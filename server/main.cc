@@ -33,7 +33,16 @@ std::vector<FlagSpec> Specs() {
        "HTTP/JSON API, push feed and /metrics on host:port (off when empty); loopback unless "
        "TLS (--tls-cert/--tls-key, shared with gRPC) or --allow-insecure-remote"},
       {"http-max-feed-clients", "100",
-       "push feed (SSE) clients at once; each holds one HTTP worker thread"},
+       "push feed (SSE) clients at once; each holds one thread of its own"},
+      {"http-max-connections", "512",
+       "HTTP connections open at once; one more is refused (503) and counted"},
+      {"http-max-connections-per-client", "128",
+       "HTTP connections open at once from one client address (one client cannot take them "
+       "all)"},
+      {"http-header-timeout-s", "10",
+       "seconds a connection may take from its first byte to the end of a request head (slow "
+       "clients are dropped)"},
+      {"http-body-timeout-s", "30", "seconds a request body may take to arrive"},
       {"http-floor-plan", "",
        "PNG, JPEG or SVG image the live map draws under the site (read at start, <= 16 MiB)"},
       {"http-floor-plan-origin", "0,0",
@@ -197,6 +206,14 @@ absl::StatusOr<ServerConfig> ConfigFromFlags(const FlagSet& f) {
   c.http.listen = f.String("http-listen");
   UWB_ASSIGN_OR_RETURN(int64_t feed_clients, f.Int("http-max-feed-clients", 1, 10000));
   c.http.feed.max_clients = static_cast<int>(feed_clients);
+  UWB_ASSIGN_OR_RETURN(int64_t connections, f.Int("http-max-connections", 1, 100000));
+  c.http.limits.max_connections = static_cast<int>(connections);
+  UWB_ASSIGN_OR_RETURN(int64_t per_client, f.Int("http-max-connections-per-client", 1, 100000));
+  c.http.limits.max_connections_per_client = static_cast<int>(per_client);
+  UWB_ASSIGN_OR_RETURN(int64_t header_s, f.Int("http-header-timeout-s", 1, 3600));
+  c.http.limits.header_timeout = std::chrono::seconds(header_s);
+  UWB_ASSIGN_OR_RETURN(int64_t body_s, f.Int("http-body-timeout-s", 1, 3600));
+  c.http.limits.body_timeout = std::chrono::seconds(body_s);
   UWB_RETURN_IF_ERROR(SiteFromFlags(f, c.http));
   c.store.path = f.String("db");
   const std::string durability = f.String("durability");

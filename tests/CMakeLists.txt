@@ -1,5 +1,10 @@
 include(GoogleTest)
 
+# The tests' HTTP client: an independent library (Debian's cpp-httplib), not the server's own
+# Boost.Beast listener, talks to the server.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TEST_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+
 # tests/data/ds_twr_exchanges.csv is a copy of ../shared/vectors/ (reference exchanges from an
 # independent simulator), kept here so that a clone tests on its own.
 

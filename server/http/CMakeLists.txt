@@ -1,7 +1,8 @@
-# The HTTP/JSON edge of the server (cpp-httplib, Debian's libcpp-httplib-dev): REST resources over
-# the gRPC services, the SSE push feed, /metrics and the health probes.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+# The HTTP/JSON edge of the server (Boost.Beast on Asio, Debian's libboost1.81-dev, header-only):
+# REST resources over the gRPC services, the SSE push feed, /metrics and the health probes.
+find_package(Boost 1.81 REQUIRED CONFIG COMPONENTS headers)
+find_package(OpenSSL REQUIRED)
+find_package(Threads REQUIRED)
 
 add_library(uwb_http_text json.cc metrics_text.cc query_params.cc)
 target_include_directories(uwb_http_text PUBLIC ${PROJECT_SOURCE_DIR})
@@ -23,8 +24,9 @@ add_custom_command(
   COMMENT "Embedding the map page (server/http/static/)"
   VERBATIM)
 
-add_library(uwb_http api_routes.cc feed.cc http_server.cc metrics.cc reply.cc site.cc
-  static_routes.cc "${CMAKE_CURRENT_BINARY_DIR}/static_files.cc")
+add_library(uwb_http api_routes.cc feed.cc http_server.cc listener.cc message.cc metrics.cc
+  reply.cc router.cc site.cc static_routes.cc worker_pool.cc
+  "${CMAKE_CURRENT_BINARY_DIR}/static_files.cc")
 target_link_libraries(uwb_http PUBLIC uwb_http_text uwb_edge uwb_wire uwb_live uwb_zones uwb_storage uwb_util
-  PkgConfig::CPPHTTPLIB)
+  Boost::headers OpenSSL::SSL Threads::Threads)
 uwb_strict(uwb_http)

@@ -19,8 +19,8 @@
 namespace uwb::http {
 namespace {
 
-using Req = httplib::Request;
-using Res = httplib::Response;
+using Req = Request;
+using Res = Response;
 
 // Long enough for any read of the store; a stuck call must not hold a worker forever.
 constexpr std::chrono::seconds kCallDeadline{30};
@@ -60,8 +60,8 @@ void Reply(Res& res, const absl::StatusOr<Response>& response, int ok_status = 2
 }
 
 // A handler that may fail before any call: bad parameters or body become the error reply.
-using Handler = std::function<absl::Status(const Req&, Res&)>;
-httplib::Server::Handler Guard(Handler handler) {
+using FallibleHandler = std::function<absl::Status(const Req&, Res&)>;
+Handler Guard(FallibleHandler handler) {
   return [handler = std::move(handler)](const Req& req, Res& res) {
     if (absl::Status s = handler(req, res); !s.ok()) ReplyError(res, s);
   };
@@ -124,7 +124,7 @@ void TakePageToken(const Req& req, Request* request) {
 
 }  // namespace
 
-void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> channel) {
+void RegisterApiRoutes(Router& server, std::shared_ptr<grpc::Channel> channel) {
   auto stubs = std::make_shared<Stubs>(channel);
   // Every handler holds `stubs`, so they live as long as the server's handlers.
   const auto keep = Guard;

@@ -9,11 +9,11 @@
 #include <memory>
 
 #include "grpcpp/channel.h"
-#include "httplib.h"
+#include "server/http/router.h"
 
 namespace uwb::http {
 
 // Registers every /api/v1 resource route on `server`; `channel` must outlive it.
-void RegisterApiRoutes(httplib::Server& server, std::shared_ptr<grpc::Channel> channel);
+void RegisterApiRoutes(Router& server, std::shared_ptr<grpc::Channel> channel);
 
 }  // namespace uwb::http

@@ -1,14 +1,13 @@
 // The HTTP listener of uwb-server (--http-listen): the REST resources (api_routes.h), the live
 // push feed as Server-Sent Events (feed.h), /metrics, and the /healthz and /readyz probes, on
-// cpp-httplib with TLS from the same files as gRPC. Off unless an address is given; loopback
-// unless TLS or allow_insecure_remote, like --listen. Start and Stop from one thread; requests
-// run on the listener's worker pool (one worker per open feed, plus api_threads).
+// an event-driven listener (listener.h: bounded connections, time and bytes) with TLS from the
+// same files as gRPC. Off unless an address is given; loopback unless TLS or
+// allow_insecure_remote, like --listen. Start and Stop from one thread.
 #pragma once
 
 #include <functional>
 #include <memory>
 #include <string>
-#include <thread>
 
 #include "absl/status/statusor.h"
 #include "grpcpp/channel.h"
@@ -16,29 +15,21 @@
 #include "server/edge/ingest_counters.h"
 #include "server/edge/stream_limits.h"
 #include "server/http/feed.h"
+#include "server/http/listener.h"
+#include "server/http/router.h"
 #include "server/http/site.h"
 #include "storage/store.h"
 #include "uwb/v1/mqtt.pb.h"
-
-namespace httplib {
-class Server;
-}
 
 namespace uwb::http {
 
 struct HttpOptions {
   std::string listen;  // host:port or [ipv6]:port; empty: no HTTP listener
   FeedOptions feed;
-  int api_threads = 8;  // workers for everything but open feeds
-  // Idle keep-alive connections are closed after this long; it also bounds how long Stop waits
-  // for one.
-  int keep_alive_s = 1;
-  // A client that takes no bytes of a reply for this long is dropped (a stuck feed reader
-  // frees its worker). Tests whose readers start late make it long.
-  int write_timeout_s = 5;
-  // SO_SNDBUF of every connection, bytes; 0 leaves the kernel's autotuning, which lets one
-  // stalled feed client pin megabytes before its queue starts skipping. Tests make it small.
-  int socket_send_buffer_bytes = 0;
+  // Connections, deadlines, sizes and workers. Tests whose feed readers start late make
+  // write_timeout long; a small socket_send_buffer_bytes keeps a stalled feed client from
+  // pinning megabytes in the kernel before its queue starts skipping.
+  ListenerOptions limits;
   SiteOptions site;  // the live map's floor plan (--http-floor-plan*)
 };
 
@@ -82,8 +73,8 @@ class HttpServer {
   HttpOptions options_;
   HttpSources sources_;
   std::unique_ptr<FeedHub> feed_;
-  std::unique_ptr<httplib::Server> server_;
-  std::thread listener_;
+  Router router_;
+  std::unique_ptr<Listener> listener_;
   int port_ = 0;
   bool stopped_ = false;
 };

@@ -135,6 +135,28 @@ void FeedMetrics(MetricsText& m, const FeedHub& feed) {
          static_cast<double>(f.queued_items));
 }
 
+void ListenerMetrics(MetricsText& m, const ListenerStats& l) {
+  Single(m, "uwb_http_connections_open", "gauge", "HTTP connections open",
+         static_cast<double>(l.connections_open));
+  Single(m, "uwb_http_connections_total", "counter", "HTTP connections accepted and served",
+         static_cast<double>(l.connections_total));
+  m.Family("uwb_http_connections_refused_total", "counter",
+           "HTTP connections refused at once, by the limit they were over");
+  m.Sample({{"reason", "connection_limit"}}, static_cast<double>(l.refused_connection_limit));
+  m.Sample({{"reason", "client_limit"}}, static_cast<double>(l.refused_client_limit));
+  m.Family("uwb_http_connections_dropped_total", "counter",
+           "HTTP connections dropped for a deadline their client missed");
+  m.Sample({{"reason", "header_timeout"}}, static_cast<double>(l.dropped_header_timeout));
+  m.Sample({{"reason", "body_timeout"}}, static_cast<double>(l.dropped_body_timeout));
+  m.Sample({{"reason", "write_timeout"}}, static_cast<double>(l.dropped_write_timeout));
+  m.Family("uwb_http_requests_rejected_total", "counter",
+           "HTTP requests answered with an error before any route ran, by reason");
+  m.Sample({{"reason", "header_too_large"}}, static_cast<double>(l.rejected_header_too_large));
+  m.Sample({{"reason", "body_too_large"}}, static_cast<double>(l.rejected_body_too_large));
+  m.Sample({{"reason", "malformed"}}, static_cast<double>(l.rejected_malformed));
+  m.Sample({{"reason", "busy"}}, static_cast<double>(l.rejected_busy));
+}
+
 void MqttMetrics(MetricsText& m, const v1::MqttPublisherStats& s) {
   Single(m, "uwb_mqtt_connected", "gauge", "1 while connected to the MQTT broker, else 0",
          s.connected() ? 1 : 0);
@@ -243,6 +265,7 @@ std::string RenderMetrics(const MetricsSources& sources, bool ready) {
   }
   DescriptorMetrics(m);
   FeedMetrics(m, *sources.feed);
+  if (sources.listener != nullptr) ListenerMetrics(m, *sources.listener);
   if (sources.zones != nullptr) ZoneMetrics(m, *sources.zones, *sources.store);
   if (sources.mqtt_stats) MqttMetrics(m, sources.mqtt_stats());
   JobMetrics(m, *sources.store);

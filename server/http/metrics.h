@@ -9,6 +9,7 @@
 #include "server/edge/ingest_counters.h"
 #include "server/edge/stream_limits.h"
 #include "server/http/feed.h"
+#include "server/http/listener.h"
 #include "server/live/position_tracker.h"
 #include "storage/store.h"
 #include "uwb/v1/mqtt.pb.h"
@@ -24,6 +25,7 @@ struct MetricsSources {
   const zones::ZoneMonitor* zones = nullptr;  // optional
   // The MQTT publisher's counts; empty when MQTT is off.
   std::function<v1::MqttPublisherStats()> mqtt_stats;
+  const ListenerStats* listener = nullptr;  // the HTTP listener's refusals; optional
 };
 
 // Upper bounds, seconds, of the calibration job duration histogram.

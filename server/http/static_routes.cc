@@ -16,8 +16,8 @@
 namespace uwb::http {
 namespace {
 
-using Req = httplib::Request;
-using Res = httplib::Response;
+using Req = Request;
+using Res = Response;
 
 using edge::kReaders;
 
@@ -87,8 +87,7 @@ const char* StaticContentType(const std::string& path) {
   return "application/octet-stream";
 }
 
-void RegisterStaticRoutes(httplib::Server& server, const SiteOptions& site,
-                          const edge::Authorizer& auth) {
+void RegisterStaticRoutes(Router& server, const SiteOptions& site, const edge::Authorizer& auth) {
   auto files = std::make_shared<std::map<std::string, const StaticFile*>>();
   for (const StaticFile& f : EmbeddedStaticFiles()) (*files)[std::string(f.path)] = &f;
 
@@ -106,14 +105,14 @@ void RegisterStaticRoutes(httplib::Server& server, const SiteOptions& site,
       res.set_header("Referrer-Policy", "no-referrer");
     }
     ServeBytes(req, res, file.etag, [&file, type](Res& r) {
-      r.set_content(file.bytes.data(), file.bytes.size(), type);
+      r.set_content(std::string(file.bytes.data(), file.bytes.size()), type);
     });
   };
   server.Get("/", [](const Req&, Res& res) { res.set_redirect("/map/", 302); });
   server.Get("/map", [](const Req&, Res& res) { res.set_redirect("/map/", 302); });
   server.Get("/map/", [serve](const Req& req, Res& res) { serve("index.html", req, res); });
   server.Get(R"(/map/(.+))",
-             [serve](const Req& req, Res& res) { serve(req.matches[1].str(), req, res); });
+             [serve](const Req& req, Res& res) { serve(req.matches[1], req, res); });
 
   server.Get("/api/v1/site", [&auth, site](const Req& req, Res& res) {
     if (!Authorized(auth, req, res)) return;
@@ -139,11 +138,8 @@ void RegisterStaticRoutes(httplib::Server& server, const SiteOptions& site,
     res.set_header("Content-Security-Policy", kPlanPolicy);
     ServeBytes(req, res, plan_etag, [&plan](Res& r) {
       // Streamed from the one copy in memory, never copied per request.
-      r.set_content_provider(
-          plan.bytes->size(), plan.content_type,
-          [bytes = plan.bytes](size_t offset, size_t length, httplib::DataSink& sink) {
-            return sink.write(bytes->data() + offset, length);
-          });
+      r.shared_body = plan.bytes;
+      r.content_type = plan.content_type;
     });
   });
 }

@@ -6,15 +6,14 @@
 // need a reader's token like the other GET routes. Thread-safe.
 #pragma once
 
-#include "httplib.h"
 #include "server/edge/auth.h"
+#include "server/http/router.h"
 #include "server/http/site.h"
 
 namespace uwb::http {
 
 // Registers the routes above; `auth` must outlive `server`'s handlers.
-void RegisterStaticRoutes(httplib::Server& server, const SiteOptions& site,
-                          const edge::Authorizer& auth);
+void RegisterStaticRoutes(Router& server, const SiteOptions& site, const edge::Authorizer& auth);
 
 // The Content-Type the page's file `path` is served with (by its extension).
 const char* StaticContentType(const std::string& path);

@@ -32,5 +32,5 @@ target_link_libraries(live_bench PRIVATE uwb_server uwb_grpc_client)
 uwb_strict(live_bench)
 
 add_executable(feed_bench feed_bench.cc)
-target_link_libraries(feed_bench PRIVATE uwb_server uwb_grpc_client uwb_sim)
+target_link_libraries(feed_bench PRIVATE uwb_server uwb_grpc_client uwb_sim PkgConfig::TEST_HTTPLIB)
 uwb_strict(feed_bench)

@@ -9,13 +9,13 @@ if(NOT UWB_TEST_PYTHON)
 endif()
 
 add_library(uwb_http_fixture http_fixture.cc)
-target_link_libraries(uwb_http_fixture PUBLIC uwb_test_server uwb_sim uwb_http)
+target_link_libraries(uwb_http_fixture PUBLIC uwb_test_server uwb_sim uwb_http PkgConfig::TEST_HTTPLIB)
 uwb_strict(uwb_http_fixture)
 
 uwb_test(http_tests
   SOURCES http_api_test.cc feed_test.cc metrics_test.cc metrics_text_test.cc proto_json_test.cc
           query_params_test.cc tls_test.cc
-          zones_http_test.cc static_routes_test.cc hostile_http_test.cc
+          zones_http_test.cc static_routes_test.cc hostile_http_test.cc listener_test.cc
           ${PROJECT_SOURCE_DIR}/tests/rpc/server_process.cc
   LIBS uwb_http_fixture)
 target_compile_definitions(http_tests PRIVATE

@@ -164,10 +164,11 @@ TEST(FeedTest, AStalledClientSkipsWhileIngestAndOtherClientsGoOn) {
   ServerConfig config = test::WithHttp();
   // Room for a fast reader descheduled for a second on a loaded machine, far less than the walk.
   config.http.feed.client_queue = 1024;
-  config.http.socket_send_buffer_bytes = 4096;  // the kernel holds little for the stalled one
+  config.http.limits.socket_send_buffer_bytes =
+      4096;  // the kernel holds little for the stalled one
   // The stalled client is not dropped however long the ingest below takes: this test is about
   // skipping, not about the write timeout.
-  config.http.write_timeout_s = 600;
+  config.http.limits.write_timeout = std::chrono::seconds(600);
   test::TrackerClock clock;
   clock.Install(config);
   auto server = test::StartServer(dir, config);

@@ -95,9 +95,15 @@ TEST_P(HostileHttpTest, AnAuthorizationHeaderWithBytesNoTokenHasIsRefusedAndTheS
       SCOPED_TRACE(absl::StrCat(route, " with a bad byte, auth ", GetParam() ? "on" : "off"));
       const RawHttpReply reply = RawHttp(server->http_port(), Get(route, value));
       ASSERT_TRUE(reply.answered) << "no answer: the server may have died";
-      EXPECT_EQ(reply.status, 401) << reply.text;
-      EXPECT_THAT(reply.text, HasSubstr("Authorization header"));
-      EXPECT_THAT(reply.text, HasSubstr("printable ASCII"));
+      if (value.find_first_of("\x01\x7f") != std::string::npos) {
+        // A control byte other than TAB is not HTTP at all: the parser refuses the request.
+        EXPECT_EQ(reply.status, 400) << reply.text;
+        EXPECT_THAT(reply.text, HasSubstr("a header value holds a byte HTTP does not allow"));
+      } else {
+        EXPECT_EQ(reply.status, 401) << reply.text;
+        EXPECT_THAT(reply.text, HasSubstr("Authorization header"));
+        EXPECT_THAT(reply.text, HasSubstr("printable ASCII"));
+      }
       for (const char byte : {'\x01', '\x7f', '\xff', '\xc3'}) {
         EXPECT_THAT(reply.text, Not(HasSubstr(std::string(1, byte)))) << "raw bytes echoed";
       }

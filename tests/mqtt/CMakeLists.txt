@@ -4,6 +4,6 @@ uwb_test(mqtt_core_tests SOURCES mqtt_core_test.cc LIBS uwb_mqtt_core)
 
 uwb_test(mqtt_broker_tests
   SOURCES mqtt_broker_test.cc broker.cc ../rpc/server_process.cc
-  LIBS uwb_test_server uwb_sim)
+  LIBS uwb_test_server uwb_sim PkgConfig::TEST_HTTPLIB)
 target_compile_definitions(mqtt_broker_tests PRIVATE UWB_SERVER_BINARY="$<TARGET_FILE:uwb-server>")
 add_dependencies(mqtt_broker_tests uwb-server)

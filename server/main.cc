@@ -1,10 +1,14 @@
 // uwb-server: the positioning server. Listens for gateways (Ingest), operators (Fleet) and
 // viewers; stores everything in one SQLite file. SIGTERM/SIGINT drain in-flight batches. Every
 // flag can also be given as a UWB_* environment variable (containers); flags win.
+#include <malloc.h>
 #include <signal.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <iostream>
+#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "grpc/support/log.h"
@@ -391,4 +395,13 @@ int Main(int argc, char** argv) {
 }  // namespace
 }  // namespace uwb
 
-int main(int argc, char** argv) { return uwb::Main(argc, argv); }
+int main(int argc, char** argv) {
+  // glibc gives threads heaps of their own (up to 8 per core) and keeps in each what its threads
+  // freed: a few large replies on gRPC's and the HTTP edge's many threads left 100 MB resident
+  // that one heap per core would have reused (37 MB). Before any thread starts; a
+  // MALLOC_ARENA_MAX in the environment wins.
+  if (std::getenv("MALLOC_ARENA_MAX") == nullptr) {
+    mallopt(M_ARENA_MAX, static_cast<int>(std::max(2u, std::thread::hardware_concurrency())));
+  }
+  return uwb::Main(argc, argv);
+}

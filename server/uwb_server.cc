@@ -141,6 +141,10 @@ absl::StatusOr<std::unique_ptr<UwbServer>> UwbServer::Start(ServerConfig config)
   // gRPC's default SO_REUSEPORT lets a second server bind the same port and the kernel then
   // splits connections between the two at random; off, the second one fails to bind.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  // A connection that has not finished its TLS and HTTP/2 handshake in 10 s is closed (gRPC's
+  // default is 120 s): a slow or silent client holds a descriptor and buffers no longer.
+  builder.AddChannelArgument(GRPC_ARG_SERVER_HANDSHAKE_TIMEOUT_MS, 10000);
+
   builder.AddListeningPort(address->ToString(), credentials, &s->port_);
   std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> recorders;
   recorders.push_back(edge::MethodRecorder());

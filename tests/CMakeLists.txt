@@ -53,6 +53,7 @@ add_subdirectory(calibration)
 add_subdirectory(positioning)
 add_subdirectory(bench)
 add_subdirectory(soak)
+add_subdirectory(hostile)
 
 # The tests the TSan build runs (deploy/sanitize.sh says why these): every one whose threads
 # meet — the store's writer and reader pool, the tracker and its watchers, the zone monitor,

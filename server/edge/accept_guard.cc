@@ -7,7 +7,9 @@
 #include <sys/syscall.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
+#include <climits>
 #include <mutex>
 
 #if defined(__has_feature)
@@ -26,6 +28,8 @@ std::atomic<int> reserve_fd{-1};
 std::atomic<bool> installed{false};
 std::atomic<int64_t> exhausted_total{0};
 std::atomic<int64_t> shed_total{0};
+std::atomic<int64_t> headroom_shed_total{0};
+std::atomic<int> first_kept_fd{-1};  // gRPC's connections stay below it; -1: no share kept
 std::atomic<int64_t> last_exhausted_ns{0};
 std::mutex reserve_mu;  // one thread at a time frees and takes back the reserve
 
@@ -45,16 +49,23 @@ int RawAccept4(int fd, sockaddr* addr, socklen_t* len, int flags) {
 
 // `listener` has connections waiting and no descriptor is left for them: sheds them all with
 // the reserve's descriptor, then takes the reserve back.
-void ShedWaiting(int listener) {
-  std::lock_guard lock(reserve_mu);
-  int reserve = reserve_fd.exchange(-1);
-  if (reserve >= 0) close(reserve);
+// Accepts and closes every connection waiting on `listener`. gRPC waits for the listener's
+// next edge once accept4 says EAGAIN: connections left in the backlog would wait there, each
+// new arrival shedding only the oldest.
+void DrainBacklog(int listener) {
   for (int n = 0; n < 4096; ++n) {  // a bound: the backlog, not a busy loop
     const int conn = RawAccept4(listener, nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK);
     if (conn < 0) break;
     close(conn);
     shed_total.fetch_add(1, std::memory_order_relaxed);
   }
+}
+
+void ShedWaiting(int listener) {
+  std::lock_guard lock(reserve_mu);
+  int reserve = reserve_fd.exchange(-1);
+  if (reserve >= 0) close(reserve);
+  DrainBacklog(listener);
   // Another thread may have taken the freed descriptor; then the reserve is taken back at the
   // next health tick (Exhausted) that finds one free.
   reserve_fd = OpenReserve();
@@ -70,6 +81,10 @@ bool AcceptGuard::Install() {
   std::lock_guard lock(reserve_mu);
   if (reserve_fd.load() < 0) reserve_fd = OpenReserve();
   installed = reserve_fd.load() >= 0;
+  if (const int64_t limit = OpenFilesLimit(); limit > 64) {
+    const int64_t kept = std::max<int64_t>(32, limit * 3 / 8);
+    first_kept_fd = static_cast<int>(std::min<int64_t>(limit - kept, INT32_MAX));
+  }
   return installed;
 #endif
 }
@@ -84,7 +99,8 @@ int64_t OpenFilesLimit() {
 
 AcceptGuardStats AcceptGuard::stats() {
   return {exhausted_total.load(std::memory_order_relaxed),
-          shed_total.load(std::memory_order_relaxed)};
+          shed_total.load(std::memory_order_relaxed),
+          headroom_shed_total.load(std::memory_order_relaxed)};
 }
 
 bool AcceptGuard::Exhausted(std::chrono::steady_clock::duration window) {
@@ -113,9 +129,21 @@ bool AcceptGuard::Exhausted(std::chrono::steady_clock::duration window) {
 // in server/edge/CMakeLists.txt, so gRPC's calls come here.
 extern "C" int accept4(int fd, sockaddr* addr, socklen_t* len, int flags) {
   const int conn = uwb::edge::RawAccept4(fd, addr, len, flags);
-  if (conn >= 0 || (errno != EMFILE && errno != ENFILE) || !uwb::edge::installed.load()) {
-    return conn;
+  if (conn >= 0) {
+    const int first_kept = uwb::edge::first_kept_fd.load(std::memory_order_relaxed);
+    if (first_kept < 0 || conn < first_kept || !uwb::edge::installed.load()) return conn;
+    const int fl = fcntl(fd, F_GETFL);
+    if (fl < 0 || (fl & O_NONBLOCK) == 0) return conn;  // a blocking caller is not gRPC's
+    close(conn);  // past gRPC's share: the rest of the server keeps its descriptors
+    uwb::edge::shed_total.fetch_add(1, std::memory_order_relaxed);
+    uwb::edge::headroom_shed_total.fetch_add(1, std::memory_order_relaxed);
+    uwb::edge::DrainBacklog(fd);
+    uwb::edge::exhausted_total.fetch_add(1, std::memory_order_relaxed);
+    uwb::edge::last_exhausted_ns.store(uwb::edge::SteadyNowNs(), std::memory_order_relaxed);
+    errno = EAGAIN;
+    return -1;
   }
+  if ((errno != EMFILE && errno != ENFILE) || !uwb::edge::installed.load()) return conn;
   const int error = errno;
   // A blocking socket's caller waits in accept: shedding its backlog could block it. Only
   // non-blocking listeners (gRPC's) are guarded.

@@ -13,6 +13,16 @@
 // takes the reserve back and answers EAGAIN, which gRPC's listener takes as "nothing to accept
 // now" and keeps listening. The server reports NOT_SERVING while this happens (Exhausted) and
 // counts what it shed. Not built under ThreadSanitizer, whose own accept4 it would bypass.
+//
+// gRPC's connections also leave a share of the descriptors to the rest of the server (the HTTP
+// listener, the database, MQTT): a gRPC connection whose descriptor is numbered at or above the
+// limit less that share (three eighths, at least 32: a quarter for the HTTP listener, whose
+// connections the HTTP edge bounds to it, and an eighth for the rest) is closed at once the
+// same way. Descriptors are
+// handed out lowest first, so such a number means every one below it is taken. Otherwise a
+// flood of gRPC connections would leave no descriptor for /healthz, a dashboard or a database
+// file (the HTTP listener accepts with accept(), not accept4(), and is bounded by its own
+// connection limits).
 #pragma once
 
 #include <chrono>
@@ -23,6 +33,7 @@ namespace uwb::edge {
 struct AcceptGuardStats {
   int64_t exhausted_total = 0;  // accept4 calls that found no descriptor left
   int64_t shed_total = 0;       // connections accepted and closed at once for want of one
+  int64_t headroom_shed_total = 0;  // of them: gRPC connections past gRPC's share (5/8)
 };
 
 class AcceptGuard {

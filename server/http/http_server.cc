@@ -9,6 +9,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/client_context.h"
 #include "server/core/status_macros.h"
+#include "server/edge/accept_guard.h"
 #include "server/edge/listen_address.h"
 #include "server/edge/tls_files.h"
 #include "server/http/api_routes.h"
@@ -118,9 +119,16 @@ absl::StatusOr<std::unique_ptr<HttpServer>> HttpServer::Start(const HttpOptions&
   }
   h->feed_ = std::make_unique<FeedHub>(*h->sources_.tracker, h->sources_.zones, options.feed);
   h->Routes();
+  // A quarter of the process's descriptors at most: the rest are gRPC's share and the
+  // database's (accept_guard.h), so that no flood of either kind takes the other's.
+  ListenerOptions limits = options.limits;
+  if (const int64_t files = edge::OpenFilesLimit(); files > 0) {
+    limits.max_connections = static_cast<int>(
+        std::min<int64_t>(limits.max_connections, std::max<int64_t>(16, files / 4)));
+  }
   absl::StatusOr<std::unique_ptr<Listener>> listener =
       Listener::Start(address.host, address.port, {security.tls_cert_path, security.tls_key_path},
-                      h->router_, options.limits);
+                      h->router_, limits);
   if (!listener.ok()) {
     h->feed_->Stop();
     if (listener.status().code() != absl::StatusCode::kUnavailable) return listener.status();
@@ -136,8 +144,8 @@ absl::StatusOr<std::unique_ptr<HttpServer>> HttpServer::Start(const HttpOptions&
        {"port", h->port_},
        {"tls", tls ? "on" : "off"},
        {"max_feed_clients", options.feed.max_clients},
-       {"max_connections", options.limits.max_connections},
-       {"max_connections_per_client", options.limits.max_connections_per_client}});
+       {"max_connections", limits.max_connections},
+       {"max_connections_per_client", limits.max_connections_per_client}});
   return h;
 }
 

@@ -1,5 +1,7 @@
 #include "server/http/listener.h"
 
+#include <malloc.h>
+
 #include <atomic>
 #include <condition_variable>
 #include <future>
@@ -35,17 +37,21 @@ namespace {
 // before the client read it (a refused body, a 401 before the body).
 constexpr size_t kLingerBytes = 1 << 20;
 constexpr std::chrono::seconds kLingerTime{2};
+constexpr size_t kTrimAfterBytes = 1 << 20;
 
 struct Counters {
   std::atomic<int64_t> open{0}, total{0}, refused_connection_limit{0}, refused_client_limit{0},
-      header_timeout{0}, body_timeout{0}, write_timeout{0}, header_too_large{0}, body_too_large{0},
-      malformed{0}, busy{0};
+      header_timeout{0}, body_timeout{0}, write_timeout{0}, overload{0}, header_too_large{0},
+      body_too_large{0}, malformed{0}, busy{0};
 };
 
 class SessionBase {
  public:
   virtual ~SessionBase() = default;
   virtual void Close() = 0;  // network thread
+  // Since when the connection waits for a request (a new one, an idle keep-alive, a head still
+  // arriving); nullopt while a request is read, handled or answered. Network thread.
+  virtual std::optional<std::chrono::steady_clock::time_point> waiting_since() const = 0;
 };
 
 }  // namespace
@@ -61,6 +67,9 @@ struct Listener::State {
   void Accept();
   void OnAccepted(tcp::socket socket);
   void Forget(uint64_t id, const std::string& address);
+  // At the connection limit: closes the connection that has waited longest for a request (a
+  // slow or idle one), so that a new one is served; false when every connection is busy.
+  bool EvictLongestWaiting();
   void LogDrop(const char* reason, const std::string& peer);
   void FeedStarted();
   void FeedEnded();
@@ -143,7 +152,12 @@ class Session : public SessionBase, public std::enable_shared_from_this<Session<
         port_(port),
         id_(id) {}
 
+  std::optional<std::chrono::steady_clock::time_point> waiting_since() const override {
+    return waiting_since_;
+  }
+
   void Start() {
+    waiting_since_ = std::chrono::steady_clock::now();
     if constexpr (kTls) {
       Tcp().expires_after(state_.options.header_timeout);
       stream_.async_handshake(net::ssl::stream_base::server,
@@ -172,6 +186,7 @@ class Session : public SessionBase, public std::enable_shared_from_this<Session<
   // alive one for keep_alive (then it is closed, as idle).
   void WaitForRequest() {
     if (closed_) return;
+    waiting_since_ = std::chrono::steady_clock::now();
     if (buffer_.size() > 0) return ReadHead();  // pipelined: the next request is here
     Tcp().expires_after(requests_ == 0 ? state_.options.header_timeout : state_.options.keep_alive);
     stream_.async_read_some(buffer_.prepare(4096),
@@ -200,6 +215,7 @@ class Session : public SessionBase, public std::enable_shared_from_this<Session<
   }
 
   void OnHead() {
+    waiting_since_.reset();
     ++requests_;
     const auto& head = parser_->get();
     request_ = std::make_shared<Request>();
@@ -279,6 +295,10 @@ class Session : public SessionBase, public std::enable_shared_from_this<Session<
     if (state_.router.IsInline(*request_)) return Reply(state_.router.Handle(*request_), false);
     const bool queued = state_.pool.TrySubmit([self = this->shared_from_this()] {
       auto res = std::make_shared<Response>(self->state_.router.Handle(*self->request_));
+      // A large reply (a page of zones, a track) took tens of MB on the way (the service's
+      // message, gRPC's copies, the JSON); glibc keeps what a thread freed in that thread's heap,
+      // so eight workers would each hold their largest reply's worth: give it back now.
+      if (res->body.size() >= kTrimAfterBytes) malloc_trim(0);
       net::post(self->state_.io, [self, res] { self->Reply(std::move(*res), false); });
     });
     if (!queued) {
@@ -465,6 +485,7 @@ class Session : public SessionBase, public std::enable_shared_from_this<Session<
   beast::flat_buffer buffer_, discard_;
   std::optional<bhttp::request_parser<bhttp::string_body>> parser_;
   std::shared_ptr<Request> request_;
+  std::optional<std::chrono::steady_clock::time_point> waiting_since_;
   unsigned version_ = 11;
   bool keep_alive_ = false, chunked_ = true, closed_ = false;
   int64_t requests_ = 0;
@@ -519,16 +540,16 @@ void State::OnAccepted(tcp::socket socket) {
     address = net::ip::make_address_v4(net::ip::v4_mapped, peer.address().to_v6()).to_string();
   }
   const bool tls_on = tls.has_value();
-  if (counters.open.load() >= options.max_connections) {
-    counters.refused_connection_limit++;
-    LogDrop("connection_limit", address);
-    return RefuseConnection(socket, tls_on, "the HTTP listener has its most connections open");
-  }
   int& mine = per_client[address];
   if (mine >= options.max_connections_per_client) {
     counters.refused_client_limit++;
     LogDrop("client_limit", address);
     return RefuseConnection(socket, tls_on, "this client address has its most connections open");
+  }
+  if (counters.open.load() >= options.max_connections && !EvictLongestWaiting()) {
+    counters.refused_connection_limit++;
+    LogDrop("connection_limit", address);
+    return RefuseConnection(socket, tls_on, "the HTTP listener has its most connections open");
   }
   ++mine;
   counters.open++;
@@ -551,6 +572,24 @@ void State::OnAccepted(tcp::socket socket) {
     sessions[id] = session;
     s->Start();
   }
+}
+
+bool State::EvictLongestWaiting() {
+  std::shared_ptr<SessionBase> longest;
+  std::chrono::steady_clock::time_point since = std::chrono::steady_clock::time_point::max();
+  for (const auto& [id, weak] : sessions) {
+    std::shared_ptr<SessionBase> session = weak.lock();
+    if (!session) continue;
+    if (const auto waiting = session->waiting_since(); waiting && *waiting < since) {
+      since = *waiting;
+      longest = std::move(session);
+    }
+  }
+  if (!longest) return false;
+  counters.overload++;
+  LogDrop("overload", "(the longest waiting connection)");
+  longest->Close();
+  return true;
 }
 
 void State::Forget(uint64_t id, const std::string& address) {
@@ -643,6 +682,7 @@ ListenerStats Listener::stats() const {
   s.dropped_header_timeout = c.header_timeout.load();
   s.dropped_body_timeout = c.body_timeout.load();
   s.dropped_write_timeout = c.write_timeout.load();
+  s.dropped_overload = c.overload.load();
   s.rejected_header_too_large = c.header_too_large.load();
   s.rejected_body_too_large = c.body_too_large.load();
   s.rejected_malformed = c.malformed.load();

@@ -1,7 +1,9 @@
 // The HTTP/1.1 transport of the HTTP edge, event-driven on Boost.Beast: one network thread owns
 // every connection and reads, parses and writes without blocking, so a connection costs a
 // socket and a buffer, never a thread. What a hostile client can make it hold is bounded:
-//   - connections: in all, and per client address (a client over its share is refused, 503);
+//   - connections: in all, and per client address (a client over its share is refused, 503); at
+//     the limit in all, the connection that has waited longest for a request is closed for the
+//     new one, so that slow and idle connections cannot keep a prompt client out;
 //   - time: the request head (slowloris), the body (slow body), a write a reader does not take
 //     (a stuck feed reader) and an idle keep-alive each have a deadline; past it the
 //     connection is dropped;
@@ -51,6 +53,7 @@ struct ListenerStats {
   int64_t dropped_header_timeout = 0;
   int64_t dropped_body_timeout = 0;
   int64_t dropped_write_timeout = 0;
+  int64_t dropped_overload = 0;  // the longest waiting, closed for a new connection at the limit
   int64_t rejected_header_too_large = 0;
   int64_t rejected_body_too_large = 0;
   int64_t rejected_malformed = 0;

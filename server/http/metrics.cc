@@ -112,6 +112,10 @@ void DescriptorMetrics(MetricsText& m) {
   Single(m, "uwb_connections_shed_total", "counter",
          "Connections closed at once for want of a file descriptor",
          static_cast<double>(g.shed_total));
+  Single(m, "uwb_grpc_connections_over_share_total", "counter",
+         "Of them: gRPC connections past gRPC's share of the descriptors (three eighths are kept "
+         "for the HTTP listener and the rest of the server)",
+         static_cast<double>(g.headroom_shed_total));
 }
 
 void FeedMetrics(MetricsText& m, const FeedHub& feed) {
@@ -145,10 +149,12 @@ void ListenerMetrics(MetricsText& m, const ListenerStats& l) {
   m.Sample({{"reason", "connection_limit"}}, static_cast<double>(l.refused_connection_limit));
   m.Sample({{"reason", "client_limit"}}, static_cast<double>(l.refused_client_limit));
   m.Family("uwb_http_connections_dropped_total", "counter",
-           "HTTP connections dropped for a deadline their client missed");
+           "HTTP connections dropped for a deadline their client missed, or as the longest "
+           "waiting at the connection limit (overload)");
   m.Sample({{"reason", "header_timeout"}}, static_cast<double>(l.dropped_header_timeout));
   m.Sample({{"reason", "body_timeout"}}, static_cast<double>(l.dropped_body_timeout));
   m.Sample({{"reason", "write_timeout"}}, static_cast<double>(l.dropped_write_timeout));
+  m.Sample({{"reason", "overload"}}, static_cast<double>(l.dropped_overload));
   m.Family("uwb_http_requests_rejected_total", "counter",
            "HTTP requests answered with an error before any route ran, by reason");
   m.Sample({{"reason", "header_too_large"}}, static_cast<double>(l.rejected_header_too_large));

@@ -199,9 +199,8 @@ TEST_F(ListenerTest, AHeadOverItsLimitIs431) {
   EXPECT_EQ(stats().rejected_header_too_large, 1);
 }
 
-TEST_F(ListenerTest, ConnectionsAreBoundedInAllAndPerClient) {
+TEST_F(ListenerTest, OneClientAddressGetsItsShareAndNoMore) {
   ListenerOptions options;
-  options.max_connections = 5;
   options.max_connections_per_client = 3;
   options.header_timeout = 600s;
   Start(options);
@@ -216,18 +215,54 @@ TEST_F(ListenerTest, ConnectionsAreBoundedInAllAndPerClient) {
   }
   EXPECT_EQ(stats().refused_client_limit, 1);
   // Another client is served while the first holds its share.
-  for (int k = 0; k < 2; ++k) held.push_back(std::make_unique<RawSocket>(port(), "127.0.0.2"));
-  ASSERT_TRUE(WaitFor([&] { return stats().connections_open == 5; }));
   {
-    RawSocket over(port(), "127.0.0.3");
-    ASSERT_TRUE(over.ReadUntilClosed(kLimit));
-    EXPECT_EQ(over.status(), 503);
+    RawSocket other(port(), "127.0.0.2");
+    ASSERT_TRUE(other.Send(Get("/work", "Connection: close\r\n")));
+    ASSERT_TRUE(other.ReadUntilClosed(kLimit));
+    EXPECT_EQ(other.status(), 200);
   }
-  EXPECT_EQ(stats().refused_connection_limit, 1);
   // A slot freed is a slot taken again.
   held.erase(held.begin());
-  ASSERT_TRUE(WaitFor([&] { return stats().connections_open == 4; }));
+  ASSERT_TRUE(WaitFor([&] { return stats().connections_open == 2; }));
   EXPECT_EQ(StatusOf(Get("/work", "Connection: close\r\n")), 200);
+}
+
+TEST_F(ListenerTest, AtTheLimitTheLongestWaitingConnectionMakesRoomForANewOne) {
+  ListenerOptions options;
+  options.max_connections = 3;
+  options.header_timeout = 600s;
+  Start(options);
+  // Three slow clients, each from an address of its own, fill the listener; the first came first.
+  RawSocket first(port(), "127.0.0.2");
+  ASSERT_TRUE(WaitFor([&] { return stats().connections_open == 1; }));
+  RawSocket second(port(), "127.0.0.3"), third(port(), "127.0.0.4");
+  ASSERT_TRUE(WaitFor([&] { return stats().connections_open == 3; }));
+  // A prompt client is served, and the connection that waited longest was closed for it.
+  EXPECT_EQ(StatusOf(Get("/work", "Connection: close\r\n")), 200);
+  EXPECT_EQ(stats().dropped_overload, 1);
+  EXPECT_TRUE(first.ReadUntilClosed(kLimit));
+  EXPECT_EQ(stats().refused_connection_limit, 0);
+}
+
+TEST_F(ListenerTest, AtTheLimitWithEveryConnectionBusyANewOneIsRefused) {
+  ListenerOptions options;
+  options.max_connections = 2;
+  options.workers = 2;
+  Start(options);
+  test::OpenOnExit open(*gate_);
+  RawSocket a(port()), b(port());
+  ASSERT_TRUE(a.Send(Get("/hold", "Connection: close\r\n")));
+  ASSERT_TRUE(b.Send(Get("/hold", "Connection: close\r\n")));
+  ASSERT_TRUE(gate_->WaitArrived(2));  // both connections are in a request: none waits
+  RawSocket over(port(), "127.0.0.2");
+  ASSERT_TRUE(over.ReadUntilClosed(kLimit));
+  EXPECT_EQ(over.status(), 503);
+  EXPECT_THAT(over.received(), HasSubstr("the HTTP listener has its most connections open"));
+  EXPECT_EQ(stats().refused_connection_limit, 1);
+  EXPECT_EQ(stats().dropped_overload, 0);
+  gate_->Open();
+  ASSERT_TRUE(a.ReadUntilClosed(kLimit));
+  EXPECT_EQ(a.status(), 200);
 }
 
 TEST_F(ListenerTest, AFullWorkerQueueIsRefusedAtOnceWithRetryAfter) {

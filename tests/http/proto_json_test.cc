@@ -2,6 +2,8 @@
 // printed in their few digits, everything else as protobuf's mapping prints it.
 #include <gtest/gtest.h>
 
+#include "absl/strings/str_cat.h"
+#include "google/protobuf/util/json_util.h"
 #include "proto/json.h"
 #include "uwb/v1/calibration.pb.h"
 #include "uwb/v1/mqtt.pb.h"
@@ -56,6 +58,41 @@ TEST(ProtoJsonTest, FieldsWithoutALengthUnitKeepEveryDigit) {
   m.set_accuracy_radius_m(0.123456);
   proto_json::RoundForDisplay(m);
   EXPECT_EQ(m.accuracy_radius_m(), 0.1235);
+}
+
+// Long lists at the top are printed element by element (protobuf's printer held a page of
+// zones as a 115 MB tree): the text must be exactly what printing the whole message gives.
+TEST(ProtoJsonTest, AListPrintedElementByElementIsTheWholeMessagesText) {
+  v1::ListLatestResponse list;
+  for (int k = 0; k < 4; ++k) {
+    v1::TagPosition& p = *list.add_positions();
+    p.set_tag_id(absl::StrCat("T", k));
+    p.mutable_position()->set_x_m(1.0 / 3 + k);
+    p.add_excluded_anchor_ids("A\"zones\":[]");  // a key-like string inside a value
+  }
+  list.mutable_stats()->set_fixes(7);
+  v1::ListLatestResponse rounded = list;
+  proto_json::RoundForDisplay(rounded);
+  google::protobuf::util::JsonPrintOptions options;
+  options.preserve_proto_field_names = true;
+  options.always_print_primitive_fields = true;
+  std::string whole;
+  ASSERT_TRUE(google::protobuf::util::MessageToJsonString(rounded, &whole, options).ok());
+  const absl::StatusOr<std::string> json = proto_json::Print(list);
+  ASSERT_TRUE(json.ok()) << json.status();
+  EXPECT_EQ(*json, whole);
+  // Without the other field set, it stays out as it would (no empty message appears).
+  list.clear_stats();
+  rounded.clear_stats();
+  whole.clear();
+  ASSERT_TRUE(google::protobuf::util::MessageToJsonString(rounded, &whole, options).ok());
+  EXPECT_EQ(*proto_json::Print(list), whole);
+  // An empty list and a list of one are printed whole.
+  v1::ListLatestResponse one;
+  *one.add_positions() = list.positions(0);
+  ASSERT_TRUE(proto_json::Print(one).ok());
+  EXPECT_NE(proto_json::Print(v1::ListLatestResponse())->find("\"positions\":[]"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -2,7 +2,8 @@
 // gRPC 1.51 alone, one accept4 failing with EMFILE took the listener down for good (the port
 // never accepted again, while health still said SERVING). The real binary runs here with a low
 // descriptor limit: the flood is shed, health says NOT_SERVING while it lasts, and once the flood
-// ends a gateway connects and its samples are stored.
+// ends a gateway connects and its samples are stored. gRPC's connections also leave the HTTP
+// listener its share of the descriptors: /healthz answers during the flood.
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -44,12 +45,29 @@ int ConnectTo(int port) {
   return fd;
 }
 
-int PortOf(const std::string& log) {
+int PortOf(const std::string& log, const char* event = "server") {
   std::smatch m;
-  if (!std::regex_search(log, m, std::regex(R"(event=server\.started listen=\S+ port=([0-9]+))"))) {
+  if (!std::regex_search(
+          log, m,
+          std::regex(absl::StrCat("event=", event, R"(\.started listen=\S+ port=([0-9]+))")))) {
     return 0;
   }
   return std::stoi(m[1]);
+}
+
+// GET /healthz on a connection of its own: the status line, or "" when none came in 10 s.
+std::string HealthStatusLine(int port) {
+  const int fd = ConnectTo(port);
+  if (fd < 0) return "";
+  timeval t{10, 0};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &t, sizeof t);
+  const std::string request = "GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n";
+  send(fd, request.data(), request.size(), MSG_NOSIGNAL);
+  std::string reply;
+  char buffer[512];
+  for (ssize_t n; (n = recv(fd, buffer, sizeof buffer, 0)) > 0;) reply.append(buffer, n);
+  close(fd);
+  return reply.substr(0, reply.find('\r'));
 }
 
 // A sanitizer's runtime needs descriptors of its own (UBSan's type checks, the symbolizer): out
@@ -66,15 +84,17 @@ TEST(DescriptorExhaustionTest, AConnectionFloodIsShedAndTheListenerServesAfterIt
   GTEST_SKIP() << "a sanitizer build: its runtime fails without descriptors";
 #endif
   test::TempDir dir("descriptors");
-  test::ServerProcess server(
-      {"--listen", "127.0.0.1:0", "--db", (dir.path() / "uwb.db").string(), "--insecure-no-auth"},
-      dir.path() / "server.log", kOpenFilesLimit);
+  test::ServerProcess server({"--listen", "127.0.0.1:0", "--http-listen", "127.0.0.1:0", "--db",
+                              (dir.path() / "uwb.db").string(), "--insecure-no-auth"},
+                             dir.path() / "server.log", kOpenFilesLimit);
   ASSERT_TRUE(server.WaitForLog("event=server.started", seconds(60))) << server.Log();
   if (server.Log().find("accept_guard=on") == std::string::npos) {
     GTEST_SKIP() << "the accept guard is not built into this binary (a sanitizer build)";
   }
   const int port = PortOf(server.Log());
   ASSERT_GT(port, 0) << server.Log();
+  const int http_port = PortOf(server.Log(), "http");
+  ASSERT_GT(http_port, 0) << server.Log();
   const std::string address = absl::StrCat("127.0.0.1:", port);
   ASSERT_EQ(test::SendAll(address, "", test::JigSamples(2, 1), "gw-before").accepted, 12);
 
@@ -86,6 +106,7 @@ TEST(DescriptorExhaustionTest, AConnectionFloodIsShedAndTheListenerServesAfterIt
   }
   EXPECT_TRUE(server.WaitForLog("out of file descriptors", seconds(60))) << server.Log();
   EXPECT_TRUE(server.WaitForLog("event=server.unhealthy", seconds(60))) << server.Log();
+  EXPECT_EQ(HealthStatusLine(http_port), "HTTP/1.1 200 OK") << server.Log();
   for (const int fd : flood) close(fd);
 
   // Ready again once the server has closed the flood's connections and shed nothing for a

@@ -31,6 +31,8 @@ class ServerSupervisor {
   // `args` without the program name.
   ServerSupervisor(std::string binary, std::vector<std::string> args,
                    std::filesystem::path log_dir);
+  // RLIMIT_NOFILE (soft) of every later start; 0 (the default) leaves the soak's own.
+  void set_open_files_limit(int limit) { open_files_limit_ = limit; }
   ~ServerSupervisor();  // SIGKILLs a running child
 
   // Starts a new incarnation and waits (bounded) for its "server.started" line, retrying every
@@ -65,6 +67,7 @@ class ServerSupervisor {
   int unexpected_exits_ = 0;
   int failed_starts_ = 0;
   int started_ = 0;  // incarnations that logged server.started
+  int open_files_limit_ = 0;
   std::vector<std::filesystem::path> logs_;
 };
 

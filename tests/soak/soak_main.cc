@@ -41,6 +41,7 @@
 #include "grpcpp/grpcpp.h"
 #include "tests/soak/disk_chaos.h"
 #include "tests/soak/server_supervisor.h"
+#include "tests/soak/stored_counts.h"
 #include "tests/soak/workload.h"
 #include "uwb/v1/calibration.grpc.pb.h"
 #include "uwb/v1/fleet.grpc.pb.h"
@@ -214,102 +215,6 @@ struct DiskEpisode {
   std::optional<double> recovered_after_s = std::nullopt;
   std::string killed = "";  // when killed while full: whether it started again on the full disk
 };
-
-struct StoredCounts {
-  int64_t rows = 0, duplicates = 0, not_acked = 0, acked_missing = 0, foreign = 0;
-  std::map<std::string, int64_t> jobs_by_status;
-  std::vector<int64_t> jobs_not_final;
-  int64_t jobs_missing = 0;  // acknowledged by StartCalibration, absent from the database
-  std::string error;
-};
-
-// Reads the database file directly (SQLite's C API, not our store) after the server stopped.
-StoredCounts ReadDatabase(const std::string& path, const std::vector<std::unique_ptr<Gateway>>& gws,
-                          const std::vector<int64_t>& job_ids) {
-  StoredCounts c;
-  sqlite3* db = nullptr;
-  if (sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READWRITE, nullptr) != SQLITE_OK) {
-    c.error = absl::StrCat("cannot open ", path, ": ", sqlite3_errmsg(db));
-    sqlite3_close(db);
-    return c;
-  }
-  std::map<std::string, std::vector<bool>> acked;
-  std::map<std::string, std::vector<int>> seen;
-  for (const auto& g : gws) {
-    acked[g->id()] = g->acked_seqs();
-    seen[g->id()].assign(acked[g->id()].size(), 0);
-  }
-  sqlite3_stmt* stmt = nullptr;
-  const char* samples_sql =
-      "SELECT g.id, s.seq FROM samples s LEFT JOIN gateways g ON g.key = s.gateway";
-  if (sqlite3_prepare_v2(db, samples_sql, -1, &stmt, nullptr) != SQLITE_OK) {
-    c.error = absl::StrCat("reading samples: ", sqlite3_errmsg(db));
-  }
-  while (stmt != nullptr && sqlite3_step(stmt) == SQLITE_ROW) {
-    ++c.rows;
-    const unsigned char* gateway = sqlite3_column_text(stmt, 0);
-    const int64_t seq = sqlite3_column_int64(stmt, 1);
-    auto it = gateway == nullptr ? seen.end() : seen.find(reinterpret_cast<const char*>(gateway));
-    if (it == seen.end() || sqlite3_column_type(stmt, 1) == SQLITE_NULL || seq <= 0 ||
-        static_cast<size_t>(seq) >= it->second.size()) {
-      ++c.foreign;  // a sample no gateway of this run sent
-      continue;
-    }
-    if (++it->second[seq] > 1) ++c.duplicates;
-  }
-  sqlite3_finalize(stmt);
-  for (const auto& [gateway, counts] : seen) {
-    const std::vector<bool>& a = acked[gateway];
-    for (size_t seq = 1; seq < counts.size(); ++seq) {
-      if (a[seq] && counts[seq] == 0) ++c.acked_missing;
-      if (!a[seq] && counts[seq] > 0) ++c.not_acked;
-    }
-  }
-  std::map<int64_t, std::string> jobs;
-  if (sqlite3_prepare_v2(db, "SELECT id, status FROM calibration_jobs", -1, &stmt, nullptr) !=
-      SQLITE_OK) {
-    c.error = absl::StrCat("reading jobs: ", sqlite3_errmsg(db));
-    stmt = nullptr;
-  }
-  while (stmt != nullptr && sqlite3_step(stmt) == SQLITE_ROW) {
-    const std::string status = reinterpret_cast<const char*>(sqlite3_column_text(stmt, 1));
-    jobs[sqlite3_column_int64(stmt, 0)] = status;
-    ++c.jobs_by_status[status];
-    if (status == "queued" || status == "running")
-      c.jobs_not_final.push_back(sqlite3_column_int64(stmt, 0));
-  }
-  sqlite3_finalize(stmt);
-  for (int64_t id : job_ids) c.jobs_missing += jobs.count(id) == 0;
-  sqlite3_close(db);
-  return c;
-}
-
-bool RegisterDevices(const client::Connection& operator_connection, const sim::Simulation& site,
-                     std::string* error) {
-  auto fleet = v1::Fleet::NewStub(*client::MakeChannel(operator_connection));
-  for (const sim::TruthDevice& d : site.truth.devices) {
-    v1::CreateDeviceRequest request;
-    v1::Device& device = *request.mutable_device();
-    device.set_id(d.id);
-    device.set_role(d.is_anchor ? v1::DEVICE_ROLE_ANCHOR : v1::DEVICE_ROLE_TAG);
-    device.set_delay_ticks(d.delay_ticks);
-    if (d.position_m) {
-      device.mutable_position()->set_x_m(d.position_m->x());
-      device.mutable_position()->set_y_m(d.position_m->y());
-      device.mutable_position()->set_z_m(d.position_m->z());
-    }
-    grpc::ClientContext context;
-    client::AttachToken(operator_connection, context);
-    context.set_deadline(std::chrono::system_clock::now() + seconds(5));
-    v1::Device created;
-    const grpc::Status status = fleet->CreateDevice(&context, request, &created);
-    if (!status.ok()) {
-      *error = absl::StrCat("CreateDevice ", d.id, ": ", status.error_message());
-      return false;
-    }
-  }
-  return true;
-}
 
 // Waits (bounded) until no job is queued or running; false if some still are.
 bool WaitJobsFinal(const client::Connection& connection, seconds timeout) {

@@ -7,6 +7,7 @@
 #include "grpcpp/grpcpp.h"
 #include "httplib.h"
 #include "uwb/v1/calibration.grpc.pb.h"
+#include "uwb/v1/fleet.grpc.pb.h"
 #include "uwb/v1/positioning.grpc.pb.h"
 
 namespace uwb::soak {
@@ -81,6 +82,10 @@ Gateway::Gateway(client::Connection connection, std::string id, std::vector<Rang
       } else {
         acked_[seq] = true;
         ++acked_count_;
+        if (ack_latency_) {
+          ack_latency_(
+              std::chrono::duration<double, std::milli>(Clock::now() - added_at_[seq]).count());
+        }
       }
     }
   };
@@ -119,11 +124,13 @@ void Gateway::Run() {
     {
       std::lock_guard lock(mu_);
       acked_.push_back(false);  // before Add: the ack may come before Add returns
+      added_at_.push_back(Clock::now());
     }
     const absl::Status added = stream_->Add(sample, n + 1);
     if (!added.ok()) {
       std::lock_guard lock(mu_);
       acked_.pop_back();
+      added_at_.pop_back();
       last_error_ = absl::StrCat("Add failed for good: ", added.ToString());
       return;
     }
@@ -315,6 +322,33 @@ void CalibrationDriver::Run(client::Connection connection, uint64_t seed) {
       ++counters_.cancel_failed;
     }
   }
+}
+
+bool RegisterDevices(const client::Connection& operator_connection, const sim::Simulation& site,
+                     std::string* error) {
+  auto fleet = v1::Fleet::NewStub(*client::MakeChannel(operator_connection));
+  for (const sim::TruthDevice& d : site.truth.devices) {
+    v1::CreateDeviceRequest request;
+    v1::Device& device = *request.mutable_device();
+    device.set_id(d.id);
+    device.set_role(d.is_anchor ? v1::DEVICE_ROLE_ANCHOR : v1::DEVICE_ROLE_TAG);
+    device.set_delay_ticks(d.delay_ticks);
+    if (d.position_m) {
+      device.mutable_position()->set_x_m(d.position_m->x());
+      device.mutable_position()->set_y_m(d.position_m->y());
+      device.mutable_position()->set_z_m(d.position_m->z());
+    }
+    grpc::ClientContext context;
+    client::AttachToken(operator_connection, context);
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+    v1::Device created;
+    const grpc::Status status = fleet->CreateDevice(&context, request, &created);
+    if (!status.ok()) {
+      *error = absl::StrCat("CreateDevice ", d.id, ": ", status.error_message());
+      return false;
+    }
+  }
+  return true;
 }
 
 }  // namespace uwb::soak

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -19,6 +20,7 @@
 #include "absl/status/status.h"
 #include "client/connection.h"
 #include "client/gateway_stream.h"
+#include "client/sim/scenario.h"
 #include "server/core/ranging_sample.h"
 
 namespace uwb::soak {
@@ -33,6 +35,9 @@ class Gateway {
   Gateway(client::Connection connection, std::string id, std::vector<RangingSample> samples,
           int64_t cycle_span_ns, double rate);
   ~Gateway();
+  // Called (on the stream's thread) with each sample's time from Add to its acknowledgement,
+  // milliseconds. Set before Start.
+  void OnAckLatency(std::function<void(double ms)> sink) { ack_latency_ = std::move(sink); }
   void Start();
   // Stops adding; Close flushes what is buffered (waits for every ack).
   void Stop();
@@ -61,7 +66,9 @@ class Gateway {
   std::atomic<bool> stop_{false};
   std::atomic<int64_t> sent_{0}, retries_{0}, disk_full_errors_{0};
   mutable std::mutex mu_;
-  std::vector<bool> acked_{false};  // index 0 unused
+  std::vector<bool> acked_{false};                                   // index 0 unused
+  std::vector<std::chrono::steady_clock::time_point> added_at_{{}};  // index = seq
+  std::function<void(double ms)> ack_latency_;
   int64_t acked_count_ = 0, repeated_acks_ = 0;
   std::string last_error_;
   std::map<std::string, int64_t> retry_reasons_;
@@ -157,5 +164,10 @@ class CalibrationDriver {
   std::map<std::string, int64_t> start_failures_;
   std::thread thread_;
 };
+
+// Registers every device of `site` (anchors with their surveyed positions) over gRPC as the
+// operator; false with `error` set at the first refusal.
+bool RegisterDevices(const client::Connection& operator_connection, const sim::Simulation& site,
+                     std::string* error);
 
 }  // namespace uwb::soak

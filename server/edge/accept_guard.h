@@ -31,8 +31,8 @@
 namespace uwb::edge {
 
 struct AcceptGuardStats {
-  int64_t exhausted_total = 0;  // accept4 calls that found no descriptor left
-  int64_t shed_total = 0;       // connections accepted and closed at once for want of one
+  int64_t exhausted_total = 0;      // accept4 calls that found no descriptor left
+  int64_t shed_total = 0;           // connections accepted and closed at once for want of one
   int64_t headroom_shed_total = 0;  // of them: gRPC connections past gRPC's share (5/8)
 };
 

@@ -1,5 +1,7 @@
 #include "server/uwb_server.h"
 
+#include <malloc.h>
+
 #include <algorithm>
 
 #include "absl/strings/str_cat.h"
@@ -204,6 +206,10 @@ void UwbServer::WatchHealth() {
   std::unique_lock lock(health_mu_);
   while (!health_cv_.wait_for(lock, config_.health_interval, [this] { return health_stop_; })) {
     lock.unlock();
+    // What bursts freed (a connection storm's transports, a large reply) goes back to the
+    // system: glibc keeps freed memory in its heaps until asked, and a server that was attacked
+    // once would otherwise stay at its peak.
+    malloc_trim(0);
     storage::StoreStats stats = store_->stats();
     // After a failure nothing else may write for a while (gateways back off): find out
     // whether the database takes writes again rather than waiting for them.

@@ -308,14 +308,16 @@ absl::StatusOr<calibration::CalibrationJob> CalibrationStore::GetJob(int64_t job
                                     [&](Connection& db) { return ReadJob(db, job_id); });
 }
 
-absl::StatusOr<std::vector<calibration::CalibrationJob>> CalibrationStore::ListJobs(int limit) {
+absl::StatusOr<std::vector<calibration::CalibrationJob>> CalibrationStore::ListJobs(
+    int limit, int64_t before_id) {
   return internal::WithReadSnapshot(
       *context_->readers,
       [&](Connection& db) -> absl::StatusOr<std::vector<calibration::CalibrationJob>> {
         UWB_ASSIGN_OR_RETURN(
             Statement * ids,
-            db.Prepare("SELECT id FROM calibration_jobs ORDER BY id DESC LIMIT ?1"));
+            db.Prepare("SELECT id FROM calibration_jobs WHERE id < ?2 ORDER BY id DESC LIMIT ?1"));
         ids->Bind(1, int64_t{limit > 0 ? limit : -1});
+        ids->Bind(2, before_id);
         std::vector<int64_t> job_ids;
         for (;;) {
           UWB_ASSIGN_OR_RETURN(bool row, ids->Step("list calibration jobs"));

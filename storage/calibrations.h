@@ -7,6 +7,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <limits>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -52,7 +53,9 @@ class CalibrationStore {
 
   absl::StatusOr<calibration::CalibrationJob> GetJob(int64_t job_id);  // NOT_FOUND
   // Newest first; `limit` <= 0 means all.
-  absl::StatusOr<std::vector<calibration::CalibrationJob>> ListJobs(int limit = 0);
+  // Only jobs with an id below `before_id` (where the previous page ended), newest first.
+  absl::StatusOr<std::vector<calibration::CalibrationJob>> ListJobs(
+      int limit = 0, int64_t before_id = std::numeric_limits<int64_t>::max());
   // NOT_FOUND without a result. Jobs stored before schema 9 have no excluded pairs, counts or
   // robust pair statistics (0 and NaN), and a verdict kNotAssessed before schema 5.
   absl::StatusOr<calibration::CalibrationResult> GetResult(int64_t job_id);

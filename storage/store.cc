@@ -1,5 +1,7 @@
 #include "storage/store.h"
 
+#include <sqlite3.h>
+
 #include <filesystem>
 #include <utility>
 
@@ -245,7 +247,11 @@ absl::StatusOr<BackupInfo> Store::Backup(const std::string& path) {
 
 const std::string& Store::migration_backup_path() const { return context_->migration_backup_path; }
 
-StoreStats Store::stats() const { return context_->writer->stats(); }
+StoreStats Store::stats() const {
+  StoreStats s = context_->writer->stats();
+  s.sqlite_memory_bytes = sqlite3_memory_used();
+  return s;
+}
 const StoreOptions& Store::options() const { return context_->options; }
 
 }  // namespace uwb::storage

@@ -224,6 +224,7 @@ absl::StatusOr<std::vector<zones::ZoneEvent>> ZoneStore::ListEvents(const ZoneEv
             "WHERE time_ns >= ?1 AND time_ns < ?2";
         if (!query.zone.empty()) sql += " AND zone = ?3";
         if (!query.tag.empty()) sql += " AND tag = ?4";
+        if (query.after) sql += " AND (time_ns, id) > (?6, ?7)";
         sql += " ORDER BY time_ns, id LIMIT ?5";
         UWB_ASSIGN_OR_RETURN(Statement * stmt, db.Prepare(sql));
         stmt->Bind(1, query.from_ns);
@@ -231,6 +232,10 @@ absl::StatusOr<std::vector<zones::ZoneEvent>> ZoneStore::ListEvents(const ZoneEv
         if (!query.zone.empty()) stmt->Bind(3, query.zone);
         if (!query.tag.empty()) stmt->Bind(4, query.tag);
         stmt->Bind(5, query.limit > 0 ? query.limit : int64_t{-1});
+        if (query.after) {
+          stmt->Bind(6, query.after->first);
+          stmt->Bind(7, query.after->second);
+        }
         for (;;) {
           UWB_ASSIGN_OR_RETURN(bool row, stmt->Step("read zone events"));
           if (!row) break;

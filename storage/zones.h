@@ -8,6 +8,7 @@
 #include <limits>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -34,6 +35,8 @@ struct ZoneEventQuery {
   int64_t from_ns = std::numeric_limits<int64_t>::min();  // from_ns <= time_ns < to_ns
   int64_t to_ns = std::numeric_limits<int64_t>::max();
   int64_t limit = 0;  // at most this many, oldest first; <= 0: all
+  // Only events after this one in (time_ns, id) order: where the previous page ended.
+  std::optional<std::pair<int64_t, int64_t>> after;
 };
 
 struct ZonePage {

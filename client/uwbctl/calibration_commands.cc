@@ -15,6 +15,7 @@
 #include "client/calibration_request.h"
 #include "client/cli_time.h"
 #include "client/uwbctl/command.h"
+#include "client/uwbctl/pages.h"
 #include "server/core/calibration/reference.h"
 #include "server/core/calibration/report.h"
 #include "server/core/status_macros.h"
@@ -224,7 +225,15 @@ absl::Status List(const Context& c) {
   UWB_ASSIGN_OR_RETURN(int64_t limit, c.flags->Int("limit", 0, 100000));
   request.set_limit(static_cast<int32_t>(limit));
   v1::ListJobsResponse response;
-  if (auto s = Call(c, &v1::Calibration::Stub::ListJobs, request, &response); !s.ok()) return s;
+  if (auto s = ReadPages(
+          request,
+          [&](const v1::ListJobsRequest& r, v1::ListJobsResponse* page) {
+            return Call(c, &v1::Calibration::Stub::ListJobs, r, page);
+          },
+          [](v1::ListJobsResponse& r) { return r.mutable_jobs(); }, &response, limit);
+      !s.ok()) {
+    return s;
+  }
   if (c.json) {
     PrintJson(response);
     return absl::OkStatus();

@@ -11,6 +11,7 @@
 #include "client/cli_time.h"
 #include "client/fleet_file.h"
 #include "client/uwbctl/command.h"
+#include "client/uwbctl/pages.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/core/status_macros.h"
 #include "uwb/v1/fleet.grpc.pb.h"
@@ -73,7 +74,12 @@ absl::Status Call(const Context& c, FleetStub& stub,
 
 absl::StatusOr<std::vector<v1::Device>> ListDevices(const Context& c, FleetStub& stub) {
   v1::ListDevicesResponse response;
-  if (auto s = Call(c, stub, &FleetStub::ListDevices, v1::ListDevicesRequest(), &response);
+  if (auto s = ReadPages(
+          v1::ListDevicesRequest(),
+          [&](const v1::ListDevicesRequest& r, v1::ListDevicesResponse* page) {
+            return Call(c, stub, &FleetStub::ListDevices, r, page);
+          },
+          [](v1::ListDevicesResponse& r) { return r.mutable_devices(); }, &response);
       !s.ok()) {
     return s;
   }
@@ -300,7 +306,12 @@ absl::Status GatewaysList(const Context& c) {
   auto stub = MakeStub<v1::Fleet>(c);
   if (!stub.ok()) return stub.status();
   v1::ListGatewaysResponse response;
-  if (auto s = Call(c, **stub, &FleetStub::ListGateways, v1::ListGatewaysRequest(), &response);
+  if (auto s = ReadPages(
+          v1::ListGatewaysRequest(),
+          [&](const v1::ListGatewaysRequest& r, v1::ListGatewaysResponse* page) {
+            return Call(c, **stub, &FleetStub::ListGateways, r, page);
+          },
+          [](v1::ListGatewaysResponse& r) { return r.mutable_gateways(); }, &response);
       !s.ok()) {
     return s;
   }

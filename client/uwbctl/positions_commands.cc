@@ -7,6 +7,7 @@
 #include "absl/strings/str_split.h"
 #include "client/cli_time.h"
 #include "client/uwbctl/command.h"
+#include "client/uwbctl/pages.h"
 #include "server/core/status_macros.h"
 #include "uwb/v1/positioning.grpc.pb.h"
 
@@ -53,16 +54,24 @@ absl::Status PrintPositions(const Context& c, const Response& response) {
 absl::Status Latest(const Context& c) {
   auto stub = MakeStub<v1::Positioning>(c);
   if (!stub.ok()) return stub.status();
-  grpc::ClientContext context;
-  client::AttachToken(c.connection, context);
   v1::ListLatestResponse response;
   if (!c.flags->String("tag").empty()) {
+    grpc::ClientContext context;
+    client::AttachToken(c.connection, context);
     v1::GetLatestRequest request;
     request.set_tag_id(c.flags->String("tag"));
     auto s = (*stub)->GetLatest(&context, request, response.add_positions());
     if (!s.ok()) return ServerError(s);
-  } else if (auto s = (*stub)->ListLatest(&context, {}, &response); !s.ok()) {
-    return ServerError(s);
+  } else if (auto s = ReadPages(
+                 v1::ListLatestRequest(),
+                 [&](const v1::ListLatestRequest& r, v1::ListLatestResponse* page) {
+                   grpc::ClientContext context;
+                   client::AttachToken(c.connection, context);
+                   return ServerError((*stub)->ListLatest(&context, r, page));
+                 },
+                 [](v1::ListLatestResponse& r) { return r.mutable_positions(); }, &response);
+             !s.ok()) {
+    return s;
   }
   std::sort(response.mutable_positions()->begin(), response.mutable_positions()->end(),
             [](const auto& a, const auto& b) { return NaturalLess(a.tag_id(), b.tag_id()); });

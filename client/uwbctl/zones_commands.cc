@@ -9,6 +9,7 @@
 #include "absl/strings/str_split.h"
 #include "client/cli_time.h"
 #include "client/uwbctl/command.h"
+#include "client/uwbctl/pages.h"
 #include "server/core/status_macros.h"
 #include "server/wire/status.h"
 #include "uwb/v1/fleet.grpc.pb.h"
@@ -190,8 +191,6 @@ absl::Status ZonesEvents(const Context& c) {
   auto stub = MakeStub<v1::Fleet>(c);
   if (!stub.ok()) return stub.status();
   if (c.flags->Bool("watch")) return WatchEvents(c, **stub, *count);
-  grpc::ClientContext context;
-  client::AttachToken(c.connection, context);
   v1::ListZoneEventsRequest request;
   request.set_zone_id(c.flags->String("zone"));
   request.set_tag_id(c.flags->String("tag"));
@@ -199,8 +198,16 @@ absl::Status ZonesEvents(const Context& c) {
   request.set_to_ns(*to);
   request.set_limit(*limit);
   v1::ListZoneEventsResponse response;
-  if (auto s = (*stub)->ListZoneEvents(&context, request, &response); !s.ok()) {
-    return wire::FromGrpcStatus(s);
+  if (auto s = ReadPages(
+          request,
+          [&](const v1::ListZoneEventsRequest& r, v1::ListZoneEventsResponse* page) {
+            grpc::ClientContext context;
+            client::AttachToken(c.connection, context);
+            return wire::FromGrpcStatus((*stub)->ListZoneEvents(&context, r, page));
+          },
+          [](v1::ListZoneEventsResponse& r) { return r.mutable_events(); }, &response, *limit);
+      !s.ok()) {
+    return s;
   }
   if (c.json) {
     PrintJson(response);

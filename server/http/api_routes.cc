@@ -135,11 +135,14 @@ void RegisterApiRoutes(Router& server, std::shared_ptr<grpc::Channel> channel) {
 
   // Positioning (viewer, operator).
   server.Get(positions, keep([stubs](const Req& req, Res& res) {
-               if (auto s = CheckParams(req, {}); !s.ok()) return s;
-               Reply(res, Invoke<v1::ListLatestResponse>(
-                              req, v1::ListLatestRequest(), [&](auto* c, auto& r, auto* p) {
-                                return stubs->positioning->ListLatest(c, r, p);
-                              }));
+               if (auto s = CheckParams(req, {"limit", "page_token"}); !s.ok()) return s;
+               v1::ListLatestRequest request;
+               UWB_RETURN_IF_ERROR(TakeLimit(req, &request));
+               TakePageToken(req, &request);
+               Reply(res,
+                     Invoke<v1::ListLatestResponse>(req, request, [&](auto* c, auto& r, auto* p) {
+                       return stubs->positioning->ListLatest(c, r, p);
+                     }));
                return absl::OkStatus();
              }));
   server.Get(positions + "/" + kId, keep([stubs](const Req& req, Res& res) {
@@ -168,8 +171,10 @@ void RegisterApiRoutes(Router& server, std::shared_ptr<grpc::Channel> channel) {
 
   // Fleet: reads viewer or operator, writes operator.
   server.Get(devices, keep([stubs](const Req& req, Res& res) {
-               if (auto s = CheckParams(req, {"role"}); !s.ok()) return s;
+               if (auto s = CheckParams(req, {"role", "limit", "page_token"}); !s.ok()) return s;
                v1::ListDevicesRequest request;
+               UWB_RETURN_IF_ERROR(TakeLimit(req, &request));
+               TakePageToken(req, &request);
                if (req.has_param("role")) {
                  const std::string role = req.get_param_value("role");
                  if (role == "anchor") {
@@ -231,11 +236,14 @@ void RegisterApiRoutes(Router& server, std::shared_ptr<grpc::Channel> channel) {
         return absl::OkStatus();
       }));
   server.Get(gateways, keep([stubs](const Req& req, Res& res) {
-               if (auto s = CheckParams(req, {}); !s.ok()) return s;
-               Reply(res, Invoke<v1::ListGatewaysResponse>(
-                              req, v1::ListGatewaysRequest(), [&](auto* c, auto& r, auto* p) {
-                                return stubs->fleet->ListGateways(c, r, p);
-                              }));
+               if (auto s = CheckParams(req, {"limit", "page_token"}); !s.ok()) return s;
+               v1::ListGatewaysRequest request;
+               UWB_RETURN_IF_ERROR(TakeLimit(req, &request));
+               TakePageToken(req, &request);
+               Reply(res,
+                     Invoke<v1::ListGatewaysResponse>(req, request, [&](auto* c, auto& r, auto* p) {
+                       return stubs->fleet->ListGateways(c, r, p);
+                     }));
                return absl::OkStatus();
              }));
   server.Get(gateways + "/" + kId, keep([stubs](const Req& req, Res& res) {
@@ -296,13 +304,15 @@ void RegisterApiRoutes(Router& server, std::shared_ptr<grpc::Channel> channel) {
       }));
   server.Get(
       "/api/v1/zone-events", keep([stubs](const Req& req, Res& res) {
-        if (auto s = CheckParams(req, {"zone_id", "tag_id", "from", "to", "limit"}); !s.ok()) {
+        if (auto s = CheckParams(req, {"zone_id", "tag_id", "from", "to", "limit", "page_token"});
+            !s.ok()) {
           return s;
         }
         v1::ListZoneEventsRequest request;
         if (req.has_param("zone_id")) request.set_zone_id(req.get_param_value("zone_id"));
         if (req.has_param("tag_id")) request.set_tag_id(req.get_param_value("tag_id"));
         if (auto s = TakeTimeWindow(req, &request); !s.ok()) return s;
+        TakePageToken(req, &request);
         Reply(res, Invoke<v1::ListZoneEventsResponse>(req, request, [&](auto* c, auto& r, auto* p) {
                 return stubs->fleet->ListZoneEvents(c, r, p);
               }));
@@ -312,13 +322,14 @@ void RegisterApiRoutes(Router& server, std::shared_ptr<grpc::Channel> channel) {
   // Calibration: reads viewer or operator (device-config also gateway), the rest operator.
   server.Get(
       jobs, keep([stubs](const Req& req, Res& res) {
-        if (auto s = CheckParams(req, {"limit"}); !s.ok()) return s;
+        if (auto s = CheckParams(req, {"limit", "page_token"}); !s.ok()) return s;
         v1::ListJobsRequest request;
         if (req.has_param("limit")) {
           UWB_ASSIGN_OR_RETURN(int64_t limit,
                                ParseIntParam("limit", req.get_param_value("limit"), 0, INT32_MAX));
           request.set_limit(static_cast<int32_t>(limit));
         }
+        TakePageToken(req, &request);
         Reply(res, Invoke<v1::ListJobsResponse>(req, request, [&](auto* c, auto& r, auto* p) {
                 return stubs->calibration->ListJobs(c, r, p);
               }));

@@ -78,6 +78,9 @@ void StoreMetrics(MetricsText& m, const storage::Store& store) {
   m.Family("uwb_database_bytes", "gauge", "Size of the SQLite database files");
   m.Sample({{"file", "db"}}, FileBytes(path));
   m.Sample({{"file", "wal"}}, FileBytes(path + "-wal"));
+  Single(m, "uwb_sqlite_memory_bytes", "gauge",
+         "Heap memory SQLite holds (page caches: the writer's grows to 64 MiB with the database)",
+         static_cast<double>(s.sqlite_memory_bytes));
 }
 
 void TrackerMetrics(MetricsText& m, const live::PositionTracker& tracker) {

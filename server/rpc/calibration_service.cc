@@ -1,6 +1,7 @@
 #include "server/rpc/calibration_service.h"
 
 #include <chrono>
+#include <limits>
 #include <set>
 
 #include "absl/strings/str_cat.h"
@@ -9,6 +10,7 @@
 #include "google/protobuf/util/message_differencer.h"
 #include "server/core/antenna_delay.h"
 #include "server/core/status_macros.h"
+#include "server/rpc/paging.h"
 #include "server/util/log.h"
 #include "server/wire/calibration_convert.h"
 #include "server/wire/status.h"
@@ -66,9 +68,19 @@ grpc::Status CalibrationService::ListJobs(grpc::ServerContext* context,
                                           const v1::ListJobsRequest* request,
                                           v1::ListJobsResponse* response) {
   if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
-  absl::StatusOr<std::vector<calibration::CalibrationJob>> jobs =
-      store_.calibrations().ListJobs(request->limit());
+  absl::StatusOr<int64_t> limit = PageLimit(request->limit(), kMaxJobPage);
+  if (!limit.ok()) return wire::ToGrpcStatus(limit.status());
+  absl::StatusOr<std::optional<std::pair<int64_t, int64_t>>> after =
+      ParsePairPageToken(PageKind::kJobs, request->page_token());
+  if (!after.ok()) return wire::ToGrpcStatus(after.status());
+  // One more than the page: whether older jobs follow.
+  absl::StatusOr<std::vector<calibration::CalibrationJob>> jobs = store_.calibrations().ListJobs(
+      static_cast<int>(*limit + 1), *after ? (*after)->first : std::numeric_limits<int64_t>::max());
   if (!jobs.ok()) return wire::ToGrpcStatus(jobs.status());
+  if (static_cast<int64_t>(jobs->size()) > *limit) {
+    jobs->resize(static_cast<size_t>(*limit));
+    response->set_next_page_token(PairPageToken(PageKind::kJobs, jobs->back().id, 0));
+  }
   absl::StatusOr<std::optional<storage::ActiveCalibration>> active =
       store_.calibrations().GetActive();
   if (!active.ok()) return wire::ToGrpcStatus(active.status());

@@ -3,6 +3,7 @@
 #include "absl/strings/str_cat.h"
 #include "server/core/sample_validation.h"
 #include "server/core/status_macros.h"
+#include "server/rpc/paging.h"
 #include "server/util/log.h"
 #include "server/wire/fleet_convert.h"
 #include "server/wire/status.h"
@@ -63,7 +64,12 @@ grpc::Status FleetService::ListDevices(grpc::ServerContext* context,
   if (request->role() == v1::DEVICE_ROLE_TAG) role = DeviceRole::kTag;
   absl::StatusOr<std::vector<Device>> devices = store_.fleet().ListDevices(role);
   if (!devices.ok()) return wire::ToGrpcStatus(devices.status());
-  for (const Device& d : *devices) wire::DeviceToProto(d, response->add_devices());
+  absl::StatusOr<std::vector<Device>> page = PageById(
+      *std::move(devices), [](const Device& d) -> const std::string& { return d.id; },
+      PageKind::kDevices, request->page_token(), request->limit(), kMaxDevicePage,
+      response->mutable_next_page_token());
+  if (!page.ok()) return wire::ToGrpcStatus(page.status());
+  for (const Device& d : *page) wire::DeviceToProto(d, response->add_devices());
   return grpc::Status::OK;
 }
 
@@ -102,12 +108,17 @@ grpc::Status FleetService::GetGateway(grpc::ServerContext* context,
 }
 
 grpc::Status FleetService::ListGateways(grpc::ServerContext* context,
-                                        const v1::ListGatewaysRequest*,
+                                        const v1::ListGatewaysRequest* request,
                                         v1::ListGatewaysResponse* response) {
   if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
   absl::StatusOr<std::vector<Gateway>> gateways = store_.fleet().ListGateways();
   if (!gateways.ok()) return wire::ToGrpcStatus(gateways.status());
-  for (const Gateway& g : *gateways) wire::GatewayToProto(g, response->add_gateways());
+  absl::StatusOr<std::vector<Gateway>> page = PageById(
+      *std::move(gateways), [](const Gateway& g) -> const std::string& { return g.id; },
+      PageKind::kGateways, request->page_token(), request->limit(), kMaxDevicePage,
+      response->mutable_next_page_token());
+  if (!page.ok()) return wire::ToGrpcStatus(page.status());
+  for (const Gateway& g : *page) wire::GatewayToProto(g, response->add_gateways());
   return grpc::Status::OK;
 }
 

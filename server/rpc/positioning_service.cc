@@ -20,12 +20,17 @@ grpc::Status PositioningService::GetLatest(grpc::ServerContext* context,
 }
 
 grpc::Status PositioningService::ListLatest(grpc::ServerContext* context,
-                                            const v1::ListLatestRequest*,
+                                            const v1::ListLatestRequest* request,
                                             v1::ListLatestResponse* response) {
   if (auto who = auth_.Authorize(*context); !who.ok()) return wire::ToGrpcStatus(who.status());
   absl::StatusOr<std::vector<PositionFix>> fixes = store_.positions().LatestAll();
   if (!fixes.ok()) return wire::ToGrpcStatus(fixes.status());
-  for (const PositionFix& f : *fixes) wire::PositionToProto(f, response->add_positions());
+  absl::StatusOr<std::vector<PositionFix>> page = PageById(
+      *std::move(fixes), [](const PositionFix& f) -> const std::string& { return f.tag; },
+      PageKind::kLatest, request->page_token(), request->limit(), kMaxLatestPage,
+      response->mutable_next_page_token());
+  if (!page.ok()) return wire::ToGrpcStatus(page.status());
+  for (const PositionFix& f : *page) wire::PositionToProto(f, response->add_positions());
   const live::TrackerStats s = tracker_.stats();
   v1::PositioningStats* out = response->mutable_stats();
   out->set_samples_offered(s.samples_offered);

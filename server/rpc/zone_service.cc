@@ -53,7 +53,16 @@ grpc::Status FleetService::ListZones(grpc::ServerContext* context,
   if (!after.ok()) return wire::ToGrpcStatus(after.status());
   absl::StatusOr<storage::ZonePage> page = store_.zones().ReadZonePage(*after, *limit);
   if (!page.ok()) return wire::ToGrpcStatus(page.status());
-  for (const zones::ZoneRecord& z : page->zones) wire::ZoneToProto(z, response->add_zones());
+  int64_t vertices = 0;
+  for (const zones::ZoneRecord& z : page->zones) {
+    vertices += static_cast<int64_t>(z.zone.polygon.size());
+    if (response->zones_size() > 0 && vertices > kMaxZonePageVertices) {
+      // The page ends before this zone; the next one starts with it.
+      response->set_next_page_token(ZonePageToken(response->zones().rbegin()->id()));
+      return grpc::Status::OK;
+    }
+    wire::ZoneToProto(z, response->add_zones());
+  }
   if (page->next_after) response->set_next_page_token(ZonePageToken(*page->next_after));
   return grpc::Status::OK;
 }
@@ -85,18 +94,25 @@ grpc::Status FleetService::ListZoneEvents(grpc::ServerContext* context,
         absl::StrCat("from_ns = ", request->from_ns(), ", to_ns = ", request->to_ns(),
                      " is not accepted; expected from_ns < to_ns (0 = unbounded)")));
   }
-  if (request->limit() < 0) {
-    return wire::ToGrpcStatus(absl::InvalidArgumentError(
-        absl::StrCat("limit = ", request->limit(), " is not accepted; expected >= 0 (0 = all)")));
-  }
+  absl::StatusOr<int64_t> limit = PageLimit(request->limit(), kMaxZoneEventPage);
+  if (!limit.ok()) return wire::ToGrpcStatus(limit.status());
+  absl::StatusOr<std::optional<std::pair<int64_t, int64_t>>> after =
+      ParsePairPageToken(PageKind::kZoneEvents, request->page_token());
+  if (!after.ok()) return wire::ToGrpcStatus(after.status());
   storage::ZoneEventQuery query;
   query.zone = request->zone_id();
   query.tag = request->tag_id();
   if (request->from_ns() != 0) query.from_ns = request->from_ns();
   if (request->to_ns() != 0) query.to_ns = request->to_ns();
-  query.limit = request->limit();
+  query.limit = *limit + 1;  // one more: whether more events follow
+  query.after = *after;
   absl::StatusOr<std::vector<zones::ZoneEvent>> events = store_.zones().ListEvents(query);
   if (!events.ok()) return wire::ToGrpcStatus(events.status());
+  if (static_cast<int64_t>(events->size()) > *limit) {
+    events->resize(static_cast<size_t>(*limit));
+    response->set_next_page_token(
+        PairPageToken(PageKind::kZoneEvents, events->back().time_ns, events->back().id));
+  }
   for (const zones::ZoneEvent& e : *events) wire::ZoneEventToProto(e, response->add_events());
   return grpc::Status::OK;
 }

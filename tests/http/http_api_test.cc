@@ -213,7 +213,7 @@ TEST(HttpApiTest, RolesAndErrorsAreTheGrpcOnes) {
   httplib::Result jobs = HttpGet(*server, "/api/v1/calibration/jobs", kViewerToken);
   ASSERT_TRUE(jobs);
   EXPECT_EQ(jobs->status, 200);
-  EXPECT_EQ(jobs->body, R"({"jobs":[]})");
+  EXPECT_EQ(jobs->body, R"({"jobs":[],"next_page_token":""})");
   httplib::Result job = HttpGet(*server, "/api/v1/calibration/jobs/7", kViewerToken);
   ASSERT_TRUE(job);
   EXPECT_EQ(job->status, 404);

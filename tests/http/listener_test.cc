@@ -127,7 +127,7 @@ TEST_F(ListenerTest, AConnectionThatSaysNothingIsDroppedAtTheHeadDeadline) {
   Start(options);
   RawSocket silent(port());
   EXPECT_TRUE(silent.ReadUntilClosed(kLimit));
-  EXPECT_EQ(stats().dropped_header_timeout, 1);
+  EXPECT_TRUE(WaitFor([&] { return stats().dropped_header_timeout == 1; }));
 }
 
 TEST_F(ListenerTest, ManySlowClientsDoNotKeepOthersWaiting) {
@@ -187,7 +187,8 @@ TEST_F(ListenerTest, ABodyThatStopsComingIsDroppedAtItsDeadline) {
   RawSocket s(port());
   ASSERT_TRUE(s.Send("POST /echo HTTP/1.1\r\nHost: t\r\nContent-Length: 1000\r\n\r\n0123456789"));
   EXPECT_TRUE(s.ReadUntilClosed(kLimit));
-  EXPECT_EQ(stats().dropped_body_timeout, 1);
+  // Beast closes the socket when the deadline passes and reports it after: wait for the count.
+  EXPECT_TRUE(WaitFor([&] { return stats().dropped_body_timeout == 1; }));
   EXPECT_EQ(handled_, 0);
 }
 

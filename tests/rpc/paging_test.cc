@@ -6,6 +6,7 @@
 #include "server/rpc/paging.h"
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <string>
 #include <utility>
@@ -18,6 +19,7 @@
 #include "gtest/gtest.h"
 #include "tests/rpc/integrity_support.h"
 #include "tests/rpc/test_server.h"
+#include "uwb/v1/calibration.grpc.pb.h"
 #include "uwb/v1/fleet.grpc.pb.h"
 #include "uwb/v1/positioning.grpc.pb.h"
 
@@ -179,6 +181,208 @@ TEST(PagingTest, ZonesComeAHundredAtATimeAndUwbctlListsThemAll) {
   v1::ListZonesResponse listed;
   ASSERT_TRUE(client::FromCliJson(out, &listed).ok()) << out.substr(0, 500);
   EXPECT_EQ(listed.zones_size(), total);
+}
+
+// Issue 25: a hundred zones of the maximum 1000 vertices were a 3.3 MB reply that took 24 MB of
+// the server's memory to build (the hostile program found it): a page also ends at a vertex
+// budget, and every zone still comes once.
+TEST(PagingTest, APageOfZonesEndsAtItsVertexBudget) {
+  test::TempDir dir("paging-zone-vertices");
+  auto server = test::StartServer(dir, test::WithTestTokens());
+  ASSERT_NE(server, nullptr);
+  const int per_zone = 1000, total = 45;
+  for (int k = 0; k < total; ++k) {
+    zones::Zone zone{absl::StrFormat("big-%02d", k), {}, {}, {}};
+    for (int v = 0; v < per_zone; ++v) {
+      const double angle = 2 * M_PI * v / per_zone;
+      zone.polygon.push_back({10.0 * k + std::cos(angle), std::sin(angle)});
+    }
+    ASSERT_TRUE(server->store().zones().CreateZone(zone).ok());
+  }
+  auto fleet = v1::Fleet::NewStub(test::PlainChannel(server->port()));
+  v1::ListZonesRequest request;
+  std::vector<std::string> ids;
+  int pages = 0;
+  do {
+    grpc::ClientContext context;
+    context.AddMetadata("authorization", absl::StrCat("Bearer ", kViewerToken));
+    v1::ListZonesResponse page;
+    ASSERT_TRUE(fleet->ListZones(&context, request, &page).ok());
+    int64_t vertices = 0;
+    for (const v1::Zone& z : page.zones()) {
+      ids.push_back(z.id());
+      vertices += z.polygon_size();
+    }
+    EXPECT_LE(vertices, rpc::kMaxZonePageVertices);
+    EXPECT_GE(page.zones_size(), 1);
+    request.set_page_token(page.next_page_token());
+    ASSERT_LT(++pages, 10);
+  } while (!request.page_token().empty());
+  EXPECT_EQ(pages, 3);  // 20, 20 and 5 zones
+  ASSERT_EQ(static_cast<int>(ids.size()), total);
+  for (int k = 0; k < total; ++k) EXPECT_EQ(ids[k], absl::StrFormat("big-%02d", k));
+}
+
+// Pages of a list through `call(request, &page)` until the last: every item's key in order, and
+// each page checked against `max`.
+template <class Request, class Response, class Call, class Keys>
+std::vector<std::string> ReadAll(Request request, Call call, Keys keys_of, int64_t max,
+                                 int* pages) {
+  std::vector<std::string> keys;
+  *pages = 0;
+  do {
+    Response page;
+    const grpc::Status status = call(request, &page);
+    EXPECT_TRUE(status.ok()) << status.error_message();
+    if (!status.ok()) break;
+    const std::vector<std::string> these = keys_of(page);
+    EXPECT_LE(static_cast<int64_t>(these.size()), max);
+    keys.insert(keys.end(), these.begin(), these.end());
+    request.set_page_token(page.next_page_token());
+  } while (!request.page_token().empty() && ++*pages < 1000);
+  ++*pages;
+  return keys;
+}
+
+// Issue 25: every other list a client can ask for answers one page at most too. Each is filled
+// past its maximum, asked for far more than it, read page by page, and listed whole by uwbctl.
+TEST(PagingTest, EveryListAnswersAtMostItsMaximumAndPagesThroughTheRest) {
+  test::TempDir dir("paging-lists");
+  auto server = test::StartServer(dir, test::WithTestTokens());
+  ASSERT_NE(server, nullptr);
+  const int devices = static_cast<int>(rpc::kMaxDevicePage) + 7;
+  for (int k = 0; k < devices; ++k) {
+    Device d;
+    d.id = absl::StrFormat("D%04d", k);
+    d.role = k % 2 == 0 ? DeviceRole::kAnchor : DeviceRole::kTag;
+    if (d.role == DeviceRole::kAnchor) d.position = Position3{1.0 * k, 0, 2};
+    ASSERT_TRUE(server->store().fleet().CreateDevice(d).ok());
+  }
+  const int jobs = static_cast<int>(rpc::kMaxJobPage) + 3;
+  for (int k = 0; k < jobs; ++k) {
+    ASSERT_TRUE(server->store().calibrations().CreateJob(calibration::Method::kPaper, "{}").ok());
+  }
+  const int events = static_cast<int>(rpc::kMaxZoneEventPage) + 11;
+  ASSERT_TRUE(server->store().zones().CreateZone({"z", {{0, 0}, {1, 0}, {1, 1}}, {}, {}}).ok());
+  std::vector<zones::ZoneEvent> stored;
+  for (int k = 0; k < events; ++k) {
+    // Pairs of events at one time: the cursor must tell them apart by id.
+    zones::ZoneEvent e;
+    e.zone = "z";
+    e.tag = "T1";
+    e.kind = k % 2 ? zones::EventKind::kExit : zones::EventKind::kEnter;
+    e.time_ns = e.confirmed_ns = 1'000'000 + k / 2;
+    stored.push_back(e);
+  }
+  ASSERT_TRUE(server->store().zones().AppendEvents(stored).ok());
+  auto fleet = v1::Fleet::NewStub(test::PlainChannel(server->port()));
+  auto calibration = v1::Calibration::NewStub(test::PlainChannel(server->port()));
+  const auto viewer = [](grpc::ClientContext& context) {
+    context.AddMetadata("authorization", absl::StrCat("Bearer ", kViewerToken));
+  };
+  int pages = 0;
+
+  v1::ListDevicesRequest all_devices;
+  all_devices.set_limit(1'000'000);  // coerced to the maximum
+  const std::vector<std::string> device_ids =
+      ReadAll<v1::ListDevicesRequest, v1::ListDevicesResponse>(
+          all_devices,
+          [&](const auto& r, auto* page) {
+            grpc::ClientContext context;
+            viewer(context);
+            return fleet->ListDevices(&context, r, page);
+          },
+          [](const v1::ListDevicesResponse& page) {
+            std::vector<std::string> ids;
+            for (const v1::Device& d : page.devices()) ids.push_back(d.id());
+            return ids;
+          },
+          rpc::kMaxDevicePage, &pages);
+  EXPECT_EQ(pages, 2);
+  ASSERT_EQ(static_cast<int>(device_ids.size()), devices);
+  for (int k = 0; k < devices; ++k) EXPECT_EQ(device_ids[k], absl::StrFormat("D%04d", k));
+  v1::ListDevicesRequest anchors_by_three;  // a filter and a small page together
+  anchors_by_three.set_role(v1::DEVICE_ROLE_ANCHOR);
+  anchors_by_three.set_limit(3);
+  const std::vector<std::string> anchor_ids =
+      ReadAll<v1::ListDevicesRequest, v1::ListDevicesResponse>(
+          anchors_by_three,
+          [&](const auto& r, auto* page) {
+            grpc::ClientContext context;
+            viewer(context);
+            return fleet->ListDevices(&context, r, page);
+          },
+          [](const v1::ListDevicesResponse& page) {
+            std::vector<std::string> ids;
+            for (const v1::Device& d : page.devices()) ids.push_back(d.id());
+            return ids;
+          },
+          3, &pages);
+  EXPECT_EQ(static_cast<int>(anchor_ids.size()), (devices + 1) / 2);
+
+  v1::ListJobsRequest all_jobs;
+  all_jobs.set_limit(INT32_MAX);
+  const std::vector<std::string> job_ids = ReadAll<v1::ListJobsRequest, v1::ListJobsResponse>(
+      all_jobs,
+      [&](const auto& r, auto* page) {
+        grpc::ClientContext context;
+        viewer(context);
+        return calibration->ListJobs(&context, r, page);
+      },
+      [](const v1::ListJobsResponse& page) {
+        std::vector<std::string> ids;
+        for (const v1::CalibrationJob& j : page.jobs()) ids.push_back(absl::StrCat(j.job_id()));
+        return ids;
+      },
+      rpc::kMaxJobPage, &pages);
+  EXPECT_EQ(pages, 2);
+  ASSERT_EQ(static_cast<int>(job_ids.size()), jobs);
+  for (int k = 0; k < jobs; ++k) EXPECT_EQ(job_ids[k], absl::StrCat(jobs - k));  // newest first
+
+  const std::vector<std::string> event_ids =
+      ReadAll<v1::ListZoneEventsRequest, v1::ListZoneEventsResponse>(
+          v1::ListZoneEventsRequest(),
+          [&](const auto& r, auto* page) {
+            grpc::ClientContext context;
+            viewer(context);
+            return fleet->ListZoneEvents(&context, r, page);
+          },
+          [](const v1::ListZoneEventsResponse& page) {
+            std::vector<std::string> ids;
+            for (const v1::ZoneEvent& e : page.events()) ids.push_back(absl::StrCat(e.id()));
+            return ids;
+          },
+          rpc::kMaxZoneEventPage, &pages);
+  EXPECT_EQ(pages, 2);
+  ASSERT_EQ(static_cast<int>(event_ids.size()), events);
+  for (int k = 0; k < events; ++k) EXPECT_EQ(event_ids[k], absl::StrCat(k + 1));
+
+  // A token of one list is no token of another.
+  {
+    v1::ListDevicesRequest wrong;
+    wrong.set_page_token(rpc::PairPageToken(rpc::PageKind::kJobs, 5, 0));
+    grpc::ClientContext context;
+    viewer(context);
+    v1::ListDevicesResponse page;
+    EXPECT_EQ(fleet->ListDevices(&context, wrong, &page).error_code(),
+              grpc::StatusCode::INVALID_ARGUMENT);
+  }
+
+  // uwbctl reads every page.
+  const std::string prefix = absl::StrCat(UWBCTL_BINARY, " --server 127.0.0.1:", server->port(),
+                                          " --token ", kViewerToken, " --json ");
+  v1::ListDevicesResponse listed;
+  const std::string out = Output(prefix + "devices list 2>&1");
+  ASSERT_TRUE(client::FromCliJson(out, &listed).ok()) << out.substr(0, 300);
+  EXPECT_EQ(listed.devices_size(), devices);
+  v1::ListJobsResponse listed_jobs;
+  const std::string jobs_out = Output(prefix + "calibration list 2>&1");
+  ASSERT_TRUE(client::FromCliJson(jobs_out, &listed_jobs).ok()) << jobs_out.substr(0, 300);
+  EXPECT_EQ(listed_jobs.jobs_size(), jobs);
+  v1::ListZoneEventsResponse listed_events;
+  const std::string events_out = Output(prefix + "zones events --from 0 2>&1");
+  ASSERT_TRUE(client::FromCliJson(events_out, &listed_events).ok()) << events_out.substr(0, 300);
+  EXPECT_EQ(listed_events.events_size(), events);
 }
 
 }  // namespace

@@ -303,7 +303,7 @@ TEST(ZoneServiceTest, BadZonesAndQueriesAreRefusedNamingTheField) {
   query = {};
   query.set_limit(-1);
   EXPECT_EQ(ListEvents(op, query, &events).error_message(),
-            "limit = -1 is not accepted; expected >= 0 (0 = all)");
+            "limit = -1 is not accepted; expected 0 (a full page of 10000) or more");
   query = {};
   query.set_tag_id("bad tag");
   EXPECT_THAT(ListEvents(op, query, &events).error_message(),

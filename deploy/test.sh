@@ -5,7 +5,9 @@
 # (build-fuzz, which also holds the fuzz targets), the fuzz targets for a bounded time
 # (UWB_FUZZ_SECONDS each, default 20; see tests/fuzz/), the concurrency tests under TSan
 # (build-tsan; deploy/sanitize.sh), the soak and chaos program (UWB_SOAK_SECONDS, default 180:
-# kills, restarts and a full disk under load; see tests/soak/), the live map in headless
+# kills, restarts and a full disk under load; see tests/soak/), the hostile-traffic program
+# (UWB_HOSTILE_SECONDS, default 120: every attack at once against honest load; see
+# tests/hostile/), the live map in headless
 # Chromium (tests/browser/), then the container smoke test (podman: image, compose stack,
 # restart on the volume; see README "Docker"). Each stage prints when it starts, how long it
 # took and its budget; a stage over its budget says so (the whole run must stay well inside
@@ -64,6 +66,10 @@ end
 
 begin "soak and chaos" 300
 bash tests/soak/run.sh build "${UWB_SOAK_SECONDS:-180}"
+end
+
+begin "hostile traffic" 240
+"build/tests/hostile/hostile" --seconds "${UWB_HOSTILE_SECONDS:-120}"
 end
 
 begin "live map in headless Chromium" 180

@@ -6,7 +6,7 @@ find_package(Threads REQUIRED)
 
 add_library(uwb_http_text json.cc metrics_text.cc query_params.cc)
 target_include_directories(uwb_http_text PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(uwb_http_text PUBLIC uwb_proto uwb_proto_json absl::time absl::strings)
+target_link_libraries(uwb_http_text PUBLIC uwb_core uwb_proto uwb_proto_json absl::time absl::strings)
 uwb_strict(uwb_http_text)
 
 # The live map page (static/) built into the binary: embed_static.cmake turns the files into a

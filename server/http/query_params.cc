@@ -3,6 +3,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/time.h"
+#include "server/core/printable.h"
 
 namespace uwb::http {
 
@@ -21,7 +22,7 @@ absl::StatusOr<int64_t> ParseTimeParam(const std::string& name, const std::strin
     }
   }
   return absl::InvalidArgumentError(
-      absl::StrCat("query parameter ", name, "='", text,
+      absl::StrCat("query parameter ", Printable(name), "='", Printable(text),
                    "' is not a time; use RFC 3339 (2026-12-14T01:30:00Z, "
                    "2026-12-14T02:30:00.5+01:00) or Unix nanoseconds (1765675800000000000), "
                    "within years 1678..2262"));
@@ -31,9 +32,9 @@ absl::StatusOr<int64_t> ParseIntParam(const std::string& name, const std::string
                                       int64_t max) {
   int64_t value = 0;
   if (!absl::SimpleAtoi(text, &value) || value < min || value > max) {
-    return absl::InvalidArgumentError(absl::StrCat("query parameter ", name, "='", text,
-                                                   "' is not accepted; use an integer in ", min,
-                                                   "..", max));
+    return absl::InvalidArgumentError(
+        absl::StrCat("query parameter ", Printable(name), "='", Printable(text),
+                     "' is not accepted; use an integer in ", min, "..", max));
   }
   return value;
 }

@@ -46,8 +46,8 @@ absl::Status CheckParams(const Request& req, std::initializer_list<const char*> 
     }
     // A second value would otherwise be dropped without a word (the first one wins).
     if (!seen.insert(name).second && !in(repeatable, name)) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("query parameter '", name, "' is given more than once; give it once"));
+      return absl::InvalidArgumentError(absl::StrCat("query parameter '", Printable(name),
+                                                     "' is given more than once; give it once"));
     }
   }
   return absl::OkStatus();

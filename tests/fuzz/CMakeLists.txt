@@ -24,4 +24,11 @@ uwb_fuzz(token_file_fuzz
   SOURCES token_file_fuzz.cc ${PROJECT_SOURCE_DIR}/client/connection.cc
   LIBS uwb_edge uwb_util gRPC::grpc++)
 
+# The HTTP edge below its transport (target, query, headers, JSON bodies) and the MQTT payloads.
+uwb_fuzz(http_request_fuzz
+  SOURCES http_request_fuzz.cc ${PROJECT_SOURCE_DIR}/server/http/message.cc
+          ${PROJECT_SOURCE_DIR}/server/http/reply.cc
+  LIBS uwb_http_text uwb_edge)
+uwb_fuzz(mqtt_payload_fuzz SOURCES mqtt_payload_fuzz.cc LIBS uwb_mqtt_core)
+
 add_custom_target(fuzz_all DEPENDS ${UWB_FUZZ_TARGETS})

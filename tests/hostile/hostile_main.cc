@@ -573,9 +573,14 @@ int Run(const Options& o) {
                                   total, " probes under attack unanswered in 2 s"));
     }
   }
-  // The resident set less SQLite's caches (the bound of the issue), with the whole resident set
-  // and its anonymous part (heap and stacks) reported beside it.
+  // The resident set less SQLite's caches, against twice its warm value plus what the
+  // connections the server's limits let an attacker hold may cost (about 40 KiB each: gRPC's
+  // share of 1024 descriptors and the HTTP listener's quarter): bounded by configuration, not by
+  // how long or how hard the attack goes on. And flat: the last third of the attack may not
+  // hold more than its first third (a leak grows with time).
+  constexpr double kConnectionKib = 40, kConnectionsAllowed = 640 + 256;
   const double warm = Percentile(own_kib.Of(kBaseline), 0.5);
+  const double bound = 2 * warm + kConnectionKib * kConnectionsAllowed;
   const double warm_rss = Percentile(rss_kib.Of(kBaseline), 0.5);
   double worst = 0, worst_rss = 0, worst_anon = 0;
   for (Phase phase : {kAttack, kRecovery}) {
@@ -583,10 +588,21 @@ int Run(const Options& o) {
     for (double v : rss_kib.Of(phase)) worst_rss = std::max(worst_rss, v);
     for (double v : anon_kib.Of(phase)) worst_anon = std::max(worst_anon, v);
   }
-  if (warm <= 0 || worst > 2 * warm) {
-    fail("memory", absl::StrFormat("RSS less SQLite's caches peaked at %.0f KiB, warm %.0f KiB "
-                                   "(bound 2x)",
-                                   worst, warm));
+  if (warm <= 0 || worst > bound) {
+    fail("memory", absl::StrFormat("RSS less SQLite's caches peaked at %.0f KiB: over %.0f KiB "
+                                   "(twice its warm %.0f KiB, plus %.0f connections' worth)",
+                                   worst, bound, warm, kConnectionsAllowed));
+  }
+  const std::vector<double> attack_own = own_kib.Of(kAttack);
+  const size_t third = attack_own.size() / 3;
+  const double first_third =
+      third ? *std::max_element(attack_own.begin(), attack_own.begin() + third) : 0;
+  const double last_third =
+      third ? *std::max_element(attack_own.end() - third, attack_own.end()) : 0;
+  if (third >= 10 && last_third > 1.25 * first_third) {
+    fail("memory-growth", absl::StrFormat("the attack's last third peaked at %.0f KiB, its first "
+                                          "at %.0f KiB",
+                                          last_third, first_third));
   }
   std::map<std::string, int64_t> largest;
   for (auto& a : attackers) {
@@ -613,8 +629,12 @@ int Run(const Options& o) {
           0) {
     fail("attack-real", "no slow head was dropped");
   }
-  for (const char* name : {"uwb_http_connections_dropped_total{reason=\"body_timeout\"}",
-                           "uwb_http_connections_refused_total{reason=\"client_limit\"}",
+  // A slow body is dropped 30 s after its head (--http-body-timeout-s): in an attack that long.
+  if (kills.empty() && o.only.empty() && attack_end - attack_start > 32 &&
+      metric("uwb_http_connections_dropped_total{reason=\"body_timeout\"}") <= 0) {
+    fail("attack-real", "no slow body was dropped");
+  }
+  for (const char* name : {"uwb_http_connections_refused_total{reason=\"client_limit\"}",
                            "uwb_http_requests_rejected_total{reason=\"body_too_large\"}",
                            "uwb_http_requests_rejected_total{reason=\"malformed\"}"}) {
     if (kills.empty() && o.only.empty() && metric(name) <= 0) {
@@ -645,23 +665,24 @@ int Run(const Options& o) {
   std::cout << "hostile: largest list replies: " << absl::StrJoin(sizes, " ") << "\n";
   std::cout << "hostile: rss/anon/sqlite KiB and threads every 10 s: "
             << absl::StrJoin(rss_series, " ") << "\n";
-  std::cout << absl::StrFormat(
-                   "hostile: summary seconds=%d seed=%d kills=%d unexpected_exits=%d sent=%d "
-                   "acked=%d stored=%d ack_ms_p50/p99 baseline=%.1f/%.1f attack=%.1f/%.1f "
-                   "recovery=%.1f/%.1f healthz_ms_p99 baseline=%.1f attack=%.1f "
-                   "grpc_health_ms_p99 baseline=%.1f attack=%.1f probes_unanswered_attack=%d/%d "
-                   "of %d rss_less_sqlite_kib warm=%.0f peak=%.0f rss_kib warm=%.0f peak=%.0f "
-                   "anon_kib_peak=%.0f result=%s",
-                   o.seconds, o.seed, server.kills(), server.unexpected_exits(), sent, acked,
-                   stored.rows, p(ack_ms, kBaseline, 0.5), ack_p99_base, p(ack_ms, kAttack, 0.5),
-                   ack_p99_attack, p(ack_ms, kRecovery, 0.5), p(ack_ms, kRecovery, 0.99),
-                   p(http_health_ms, kBaseline, 0.99), p(http_health_ms, kAttack, 0.99),
-                   p(grpc_health_ms, kBaseline, 0.99), p(grpc_health_ms, kAttack, 0.99),
-                   probes[kAttack][0].load(), probes[kAttack][1].load(),
-                   probes_total[kAttack].load(), warm, worst, warm_rss, worst_rss, worst_anon,
-                   failures.empty() ? "PASS"
-                                    : absl::StrCat("FAIL(", absl::StrJoin(failures, ","), ")"))
-            << std::endl;
+  std::cout
+      << absl::StrFormat(
+             "hostile: summary seconds=%d seed=%d kills=%d unexpected_exits=%d sent=%d "
+             "acked=%d stored=%d ack_ms_p50/p99 baseline=%.1f/%.1f attack=%.1f/%.1f "
+             "recovery=%.1f/%.1f healthz_ms_p99 baseline=%.1f attack=%.1f "
+             "grpc_health_ms_p99 baseline=%.1f attack=%.1f probes_unanswered_attack=%d/%d "
+             "of %d rss_less_sqlite_kib warm=%.0f peak=%.0f (%.2fx, bound %.0f) attack_thirds_peak "
+             "first=%.0f last=%.0f rss_kib warm=%.0f peak=%.0f anon_kib_peak=%.0f result=%s",
+             o.seconds, o.seed, server.kills(), server.unexpected_exits(), sent, acked, stored.rows,
+             p(ack_ms, kBaseline, 0.5), ack_p99_base, p(ack_ms, kAttack, 0.5), ack_p99_attack,
+             p(ack_ms, kRecovery, 0.5), p(ack_ms, kRecovery, 0.99),
+             p(http_health_ms, kBaseline, 0.99), p(http_health_ms, kAttack, 0.99),
+             p(grpc_health_ms, kBaseline, 0.99), p(grpc_health_ms, kAttack, 0.99),
+             probes[kAttack][0].load(), probes[kAttack][1].load(), probes_total[kAttack].load(),
+             warm, worst, warm > 0 ? worst / warm : 0, bound, first_third, last_third, warm_rss,
+             worst_rss, worst_anon,
+             failures.empty() ? "PASS" : absl::StrCat("FAIL(", absl::StrJoin(failures, ","), ")"))
+      << std::endl;
   if (!failures.empty()) return keep_and_exit(1);
   std::error_code ignored;
   std::filesystem::remove_all(work, ignored);

@@ -8,9 +8,11 @@
 #include <chrono>
 #include <cstdlib>
 #include <iostream>
+#include <optional>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "google/protobuf/stubs/logging.h"
 #include "grpc/support/log.h"
 #include "server/core/status_macros.h"
 #include "server/edge/listen_address.h"
@@ -19,6 +21,7 @@
 #include "server/mqtt/topics.h"
 #include "server/util/flags.h"
 #include "server/util/log.h"
+#include "server/util/rate_limiter.h"
 #include "server/uwb_server.h"
 
 namespace uwb {
@@ -323,6 +326,21 @@ void LogFromGrpc(gpr_log_func_args* args) {
       {{"message", args->message}, {"file", absl::StrCat(args->file, ":", args->line)}});
 }
 
+// protobuf's own lines (a string field with invalid UTF-8 in a call's message, one per bad
+// request a client can send as fast as it likes) in the same stream, at most one a minute with
+// the count of those left out.
+void LogFromProtobuf(google::protobuf::LogLevel level, const char* file, int line,
+                     const std::string& message) {
+  static LogRateLimiter limiter(std::chrono::minutes(1));
+  const std::optional<int64_t> left_out = limiter.Admit("protobuf");
+  if (!left_out && level < google::protobuf::LOGLEVEL_FATAL) return;
+  Log(level >= google::protobuf::LOGLEVEL_ERROR ? LogLevel::kError : LogLevel::kWarning,
+      "protobuf.log",
+      {{"message", message},
+       {"file", absl::StrCat(file, ":", line)},
+       {"lines_left_out", left_out.value_or(0)}});
+}
+
 int Main(int argc, char** argv) {
   FlagSet f(Specs());
   std::vector<std::string> unknown_env;
@@ -355,6 +373,7 @@ int Main(int argc, char** argv) {
   }
   SetMinLogLevel(*level);
   gpr_set_log_function(LogFromGrpc);
+  google::protobuf::SetLogHandler(LogFromProtobuf);
   gpr_set_log_verbosity(*level == LogLevel::kDebug ? GPR_LOG_SEVERITY_INFO
                                                    : GPR_LOG_SEVERITY_ERROR);
   for (const std::string& variable : unknown_env) {

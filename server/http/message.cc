@@ -105,6 +105,12 @@ absl::StatusOr<Target> ParseTarget(std::string_view target) {
   absl::StatusOr<std::string> path = Decode(target.substr(0, question), false, "path");
   if (!path.ok()) return path.status();
   out.path = *std::move(path);
+  // Ids and values become protobuf strings, which must be UTF-8 (protobuf would log an error
+  // per request and the call would fail as INTERNAL): refused here, naming the part.
+  if (!IsValidUtf8(out.path)) {
+    return absl::InvalidArgumentError(absl::StrCat("the request's path '", Printable(out.path),
+                                                   "' is not UTF-8 once its escapes are decoded"));
+  }
   if (question == std::string_view::npos) return out;
   for (absl::string_view field :
        absl::StrSplit(absl::string_view(target.data(), target.size()).substr(question + 1), '&',
@@ -119,6 +125,11 @@ absl::StatusOr<Target> ParseTarget(std::string_view target) {
           std::string_view(field.data() + equals + 1, field.size() - equals - 1), true, "query");
       if (!v.ok()) return v.status();
       value = *std::move(v);
+    }
+    if (!IsValidUtf8(*name) || !IsValidUtf8(value)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("query parameter '", Printable(*name), "=", Printable(value),
+                       "' is not UTF-8 once its escapes are decoded"));
     }
     out.params.emplace_back(*std::move(name), std::move(value));
   }

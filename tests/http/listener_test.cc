@@ -391,8 +391,14 @@ TEST_F(ListenerTest, MalformedRequestsGet400NamingWhatIsWrong) {
   EXPECT_EQ(StatusOf(Get("/work%00"), &text), 400);
   EXPECT_EQ(StatusOf(Get("http://t/work"), &text), 400);
   EXPECT_THAT(text, HasSubstr("is not a path"));
-  EXPECT_EQ(stats().rejected_malformed, 4);
-  EXPECT_EQ(handled_, 0);
+  // Ids and values become protobuf strings, which must be UTF-8.
+  EXPECT_EQ(StatusOf(Get("/work%ff%fe"), &text), 400);
+  EXPECT_THAT(text, HasSubstr("is not UTF-8 once its escapes are decoded"));
+  EXPECT_EQ(StatusOf(Get("/work?tag_id=%c3"), &text), 400);
+  EXPECT_THAT(text, HasSubstr("query parameter 'tag_id="));
+  EXPECT_EQ(StatusOf(Get("/work?tag_id=%c3%a9"), &text), 200);  // é is UTF-8
+  EXPECT_EQ(stats().rejected_malformed, 6);
+  EXPECT_EQ(handled_, 1);
 }
 
 TEST_F(ListenerTest, UnknownRoutesAre404AndOtherMethods405) {

@@ -11,7 +11,6 @@
 
 #include <chrono>
 #include <cstdio>
-#include <regex>
 #include <string>
 #include <vector>
 
@@ -43,16 +42,6 @@ int ConnectTo(int port) {
     return -1;
   }
   return fd;
-}
-
-int PortOf(const std::string& log, const char* event = "server") {
-  std::smatch m;
-  if (!std::regex_search(
-          log, m,
-          std::regex(absl::StrCat("event=", event, R"(\.started listen=\S+ port=([0-9]+))")))) {
-    return 0;
-  }
-  return std::stoi(m[1]);
 }
 
 // GET /healthz on a connection of its own: the status line, or "" when none came in 10 s.
@@ -91,9 +80,9 @@ TEST(DescriptorExhaustionTest, AConnectionFloodIsShedAndTheListenerServesAfterIt
   if (server.Log().find("accept_guard=on") == std::string::npos) {
     GTEST_SKIP() << "the accept guard is not built into this binary (a sanitizer build)";
   }
-  const int port = PortOf(server.Log());
+  const int port = test::ListeningPort(server.Log());
   ASSERT_GT(port, 0) << server.Log();
-  const int http_port = PortOf(server.Log(), "http");
+  const int http_port = test::ListeningPort(server.Log(), "http");
   ASSERT_GT(http_port, 0) << server.Log();
   const std::string address = absl::StrCat("127.0.0.1:", port);
   ASSERT_EQ(test::SendAll(address, "", test::JigSamples(2, 1), "gw-before").accepted, 12);

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <fstream>
+#include <regex>
 #include <sstream>
 #include <thread>
 
@@ -104,6 +105,12 @@ std::vector<std::string> LinesWith(const std::string& log, const std::vector<std
     if (all) lines.push_back(line);
   }
   return lines;
+}
+
+int ListeningPort(const std::string& log, const char* event) {
+  std::smatch m;
+  const std::regex started(std::string("event=") + event + R"(\.started listen=\S+ port=([0-9]+))");
+  return std::regex_search(log, m, started) ? std::stoi(m[1]) : 0;
 }
 
 }  // namespace uwb::test

@@ -43,4 +43,8 @@ class ServerProcess {
 // The lines of `log` that contain every one of `parts`.
 std::vector<std::string> LinesWith(const std::string& log, const std::vector<std::string>& parts);
 
+// The port a listener logged it took ("event=<event>.started ... port=N": server for gRPC,
+// http for HTTP), or 0 when the log has no such line yet.
+int ListeningPort(const std::string& log, const char* event = "server");
+
 }  // namespace uwb::test

@@ -3,6 +3,7 @@
 // flag can also be given as a UWB_* environment variable (containers); flags win.
 #include <malloc.h>
 #include <signal.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -394,7 +395,10 @@ int Main(int argc, char** argv) {
   sigemptyset(&stop_signals);
   sigaddset(&stop_signals, SIGINT);
   sigaddset(&stop_signals, SIGTERM);
+  // Raised by the server itself when its database file was removed or replaced under it.
+  sigaddset(&stop_signals, SIGUSR1);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  config->on_database_lost = [](const absl::Status&) { kill(getpid(), SIGUSR1); };
 
   absl::StatusOr<std::unique_ptr<UwbServer>> server = UwbServer::Start(*config);
   if (!server.ok()) {
@@ -404,11 +408,18 @@ int Main(int argc, char** argv) {
   }
   int signal_number = 0;
   sigwait(&stop_signals, &signal_number);
-  Log(LogLevel::kInfo, "server.signal",
-      {{"signal", signal_number == SIGTERM ? "SIGTERM" : "SIGINT"}});
+  if (signal_number == SIGUSR1) {
+    Log(LogLevel::kError, "server.stopping",
+        {{"why",
+          "the database file was removed or replaced (server.database_lost): a restart "
+          "opens what the path names now"}});
+  } else {
+    Log(LogLevel::kInfo, "server.signal",
+        {{"signal", signal_number == SIGTERM ? "SIGTERM" : "SIGINT"}});
+  }
   (*server)->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(*grace));
   server->reset();
-  return 0;
+  return signal_number == SIGUSR1 ? 1 : 0;
 }
 
 }  // namespace

@@ -214,7 +214,15 @@ void UwbServer::WatchHealth() {
     // After a failure nothing else may write for a while (gateways back off): find out
     // whether the database takes writes again rather than waiting for them.
     if (stats.failing_writes > 0 && store_->ProbeWrite().ok()) stats = store_->stats();
-    const bool writes = stats.failing_writes == 0;
+    bool writes = stats.failing_writes == 0;
+    if (absl::Status file = store_->CheckFileIdentity(); !file.ok()) {
+      writes = false;
+      if (!database_lost_) {
+        database_lost_ = true;
+        Log(LogLevel::kError, "server.database_lost", {{"error", std::string(file.message())}});
+        if (config_.on_database_lost) config_.on_database_lost(file);
+      }
+    }
     // Out of descriptors, new connections are shed (edge/accept_guard.h): not ready, until a
     // few seconds pass without one shed and a descriptor is free.
     const bool descriptors = !edge::AcceptGuard::Exhausted(std::chrono::seconds(3));

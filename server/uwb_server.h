@@ -8,6 +8,7 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -49,6 +50,9 @@ struct ServerConfig {
   std::chrono::milliseconds keepalive_timeout{std::chrono::seconds(10)};
   // How often the store is checked for failing writes (health NOT_SERVING until they succeed).
   std::chrono::milliseconds health_interval{std::chrono::seconds(1)};
+  // Called once, on the health thread, when the database file was removed or replaced under
+  // the server (it is NOT_SERVING from then on): uwb-server stops, exit 1. Empty: only that.
+  std::function<void(const absl::Status& why)> on_database_lost;
   jobs::JobsOptions jobs;
   live::TrackerOptions positioning;
   zones::ZoneMonitorOptions zones;  // hysteresis and dwell of zone events
@@ -111,7 +115,8 @@ class UwbServer {
   std::mutex health_mu_;
   std::condition_variable health_cv_;
   bool health_stop_ = false;
-  std::thread health_thread_;  // NOT_SERVING while the database refuses writes
+  std::thread health_thread_;   // NOT_SERVING while the database refuses writes
+  bool database_lost_ = false;  // the health thread's own
 };
 
 }  // namespace uwb

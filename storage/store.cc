@@ -1,6 +1,7 @@
 #include "storage/store.h"
 
 #include <sqlite3.h>
+#include <sys/stat.h>
 
 #include <filesystem>
 #include <utility>
@@ -133,6 +134,11 @@ absl::StatusOr<std::unique_ptr<Store>> Store::Open(const StoreOptions& options) 
                        OpenWriterConnection(options, &context->migration_backup_path));
 
   context->options = options;
+  struct stat opened {};
+  if (stat(options.path.c_str(), &opened) == 0) {
+    context->file_device = static_cast<uint64_t>(opened.st_dev);
+    context->file_inode = static_cast<uint64_t>(opened.st_ino);
+  }
   context->now_ns = options.now_ns ? options.now_ns : [] { return absl::GetCurrentTimeNanos(); };
   context->readers = std::make_unique<internal::ReaderPool>(options.path, options.busy_timeout_ms,
                                                             options.max_idle_readers);
@@ -191,6 +197,24 @@ absl::Status Store::SetMaxSizeBytes(int64_t bytes) {
   if (bytes < 0) return BadOption("max_size_bytes", absl::StrCat(bytes), ">= 0 (0: no limit)");
   return context_->writer->Run(
       [bytes](internal::WriteContext& w) { return internal::SetMaxPageCount(w.db, bytes); });
+}
+
+absl::Status Store::CheckFileIdentity() const {
+  const std::string& path = context_->options.path;
+  struct stat now {};
+  if (stat(path.c_str(), &now) != 0) {
+    return absl::DataLossError(
+        absl::StrCat("the database file '", path, "' was removed while the server had it open"));
+  }
+  if (static_cast<uint64_t>(now.st_ino) != context_->file_inode ||
+      static_cast<uint64_t>(now.st_dev) != context_->file_device) {
+    return absl::DataLossError(absl::StrCat(
+        "the database file '", path, "' was replaced by another file (inode ", now.st_ino,
+        ", opened as ", context_->file_inode,
+        ") while the server had it open: what it writes goes to the old file; stop it before "
+        "restoring or moving a database (README: backups)"));
+  }
+  return absl::OkStatus();
 }
 
 absl::Status Store::ProbeWrite() {

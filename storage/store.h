@@ -140,6 +140,10 @@ class Store {
   // Commits a one-row write through the writer: tells whether the database takes writes now
   // (after failures, nothing else may be writing to find out). Updates stats().failing_writes.
   absl::Status ProbeWrite();
+  // Whether the database path still names the file this store opened: DATA_LOSS when it was
+  // removed, or replaced by another file (a `mv` or a restore over a running server), whose
+  // content the store's open connections would never see while it overwrote the old one.
+  absl::Status CheckFileIdentity() const;
 
   FleetRegistry& fleet();
   SampleReader& samples();

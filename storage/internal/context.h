@@ -25,6 +25,7 @@ struct StoreContext {
   std::optional<DbFileLock> lock;
   std::string migration_backup_path;
   StoreOptions options;
+  uint64_t file_device = 0, file_inode = 0;  // of the database file when opened
   std::function<int64_t()> now_ns;
   std::unique_ptr<ReaderPool> readers;
   std::unique_ptr<Writer> writer;

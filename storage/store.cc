@@ -3,6 +3,7 @@
 #include <sqlite3.h>
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <utility>
 
@@ -218,16 +219,22 @@ absl::Status Store::CheckFileIdentity() const {
 }
 
 absl::Status Store::ProbeWrite() {
-  UWB_RETURN_IF_ERROR(context_->writer->Run([](internal::WriteContext& w) {
-    // 1 MiB written then cleared, about the largest batch: the probe needs fresh pages (or WAL
-    // room) as a batch would, so it fails while the database is full and succeeds once a batch
-    // fits again. It runs only while writes fail, once per health check.
+  // As many bytes as the refused transaction's samples take (about 256 each stored with their
+  // indexes), at least 1 MiB and at most 64 MiB, written then cleared: the probe needs fresh
+  // pages (or WAL room) as that write did, so it fails while the database is full for it and
+  // succeeds once it fits again. Sized to 1 MiB, it found room a transaction of many batches did
+  // not, and health went SERVING between failing batches (--max-db-mb). It runs only while
+  // writes fail, once per health check.
+  const int64_t pad = std::clamp<int64_t>(context_->writer->stats().last_failed_samples * 256,
+                                          1 << 20, int64_t{64} << 20);
+  UWB_RETURN_IF_ERROR(context_->writer->Run([pad](internal::WriteContext& w) {
     UWB_ASSIGN_OR_RETURN(
         internal::Statement * upsert,
         w.db.Prepare("INSERT INTO store_probe (singleton, written_ns, pad) "
-                     "VALUES (1, ?1, zeroblob(1048576)) ON CONFLICT (singleton) DO UPDATE "
+                     "VALUES (1, ?1, zeroblob(?2)) ON CONFLICT (singleton) DO UPDATE "
                      "SET written_ns = excluded.written_ns, pad = excluded.pad"));
     upsert->Bind(1, w.now_ns);
+    upsert->Bind(2, pad);
     UWB_RETURN_IF_ERROR(upsert->Run("write the store probe"));
     UWB_ASSIGN_OR_RETURN(internal::Statement * clear,
                          w.db.Prepare("UPDATE store_probe SET pad = NULL"));

@@ -83,6 +83,9 @@ struct StoreStats {
   // file, I/O error), and the last such error; 0 and "" once a write succeeds again.
   int64_t failing_writes = 0;
   std::string last_write_error;
+  // The samples of the last write transaction the database refused: ProbeWrite asks for room
+  // for as many, so that it does not find a database full for them taking writes again.
+  int64_t last_failed_samples = 0;
   // Heap memory SQLite holds in this process now (page caches, statements), bytes: the writer's
   // cache alone may grow to 64 MiB as the database does; it is configured, not leaked.
   int64_t sqlite_memory_bytes = 0;

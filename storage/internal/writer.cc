@@ -319,6 +319,7 @@ void Writer::Commit(std::deque<Item>& items) {
     if (!fault.ok()) {
       ++stats_.failing_writes;
       stats_.last_write_error = std::string(fault.message());
+      stats_.last_failed_samples = samples;
     } else if (txn.ok() && batches > 0) {
       stats_.failing_writes = 0;
       stats_.last_write_error.clear();

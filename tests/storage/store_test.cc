@@ -3,9 +3,11 @@
 #include "storage/store.h"
 
 #include <atomic>
+#include <filesystem>
 #include <future>
 #include <thread>
 
+#include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -368,6 +370,36 @@ TEST(StorageStoreTest, ManyConcurrentGatewaysNeverLoseOrDuplicate) {
   EXPECT_EQ(inserted.load(), kGateways * kBatches * kPerBatch);
   EXPECT_EQ(*(*store)->samples().CountSamples(), kGateways * kBatches * kPerBatch);
   EXPECT_GT((*store)->stats().transactions, 0);
+}
+
+// Issue 25, item 6: under --max-db-mb health went SERVING between failing batches. The probe
+// wrote 1 MiB, which fitted where a transaction of many batches did not, and cleared the
+// failure. It now asks for as much room as the refused transaction's samples take.
+TEST(StorageStoreTest, TheProbeAsksForTheRoomTheRefusedWriteNeeded) {
+  test::TempDir dir;
+  StoreOptions options;
+  options.path = dir.File("uwb.db");
+  auto store = Store::Open(options);
+  ASSERT_TRUE(store.ok()) << store.status();
+  // Room for a probe of 1 MiB, not for the batch below (30 000 samples, about 5 MB).
+  const int64_t size = static_cast<int64_t>(std::filesystem::file_size(options.path));
+  ASSERT_TRUE((*store)->SetMaxSizeBytes(size + (3 << 20)).ok());
+  IngestBatch batch;
+  batch.gateway = "gw-big";
+  for (int k = 0; k < 30000; ++k) {
+    const uint64_t n = static_cast<uint64_t>(k + 1);
+    batch.samples.push_back(
+        test::MakeSample(absl::StrCat("T", k % 50), absl::StrCat("A", k % 7), 1000 + k, n, "", n));
+  }
+  EXPECT_FALSE((*store)->Write(std::move(batch)).ok());
+  EXPECT_GT((*store)->stats().failing_writes, 0);
+  EXPECT_EQ((*store)->stats().last_failed_samples, 30000);
+  EXPECT_FALSE((*store)->ProbeWrite().ok()) << "a 1 MiB probe fitted where the batch did not";
+  EXPECT_GT((*store)->stats().failing_writes, 0) << "health would say SERVING";
+  // Room again: the probe says so, and the failure is cleared.
+  ASSERT_TRUE((*store)->SetMaxSizeBytes(0).ok());
+  EXPECT_TRUE((*store)->ProbeWrite().ok());
+  EXPECT_EQ((*store)->stats().failing_writes, 0);
 }
 
 }  // namespace

@@ -110,12 +110,26 @@ Authorizer Authorizer::AllowAll() {
   return a;
 }
 
+std::string PeerOf(const grpc::ServerContextBase& context) {
+  std::string peer = context.peer();
+  // The HTTP edge's calls come over the in-process channel, whose peer gRPC names "unknown";
+  // they carry the HTTP client's address. Only there: a remote caller cannot set it.
+  if (peer == "unknown") {
+    const auto& metadata = context.client_metadata();
+    if (auto it = metadata.find(std::string(kHttpPeerMetadata)); it != metadata.end()) {
+      peer =
+          absl::StrCat("http:", Printable(std::string_view(it->second.data(), it->second.size())));
+    }
+  }
+  return peer;
+}
+
 absl::StatusOr<Principal> Authorizer::Authorize(const grpc::ServerContextBase& context) const {
   if (!enabled_) return Principal{Role::kOperator, "anonymous"};
   const std::string method = MethodOf(context);
   const std::vector<Role>* allowed = RolesFor(method);
   if (allowed == nullptr) {
-    return Fail(context.peer(), method, "no_role_row",
+    return Fail(PeerOf(context), method, "no_role_row",
                 absl::PermissionDeniedError(absl::StrCat("no role may call ", method,
                                                          ": it has no row in the role table")));
   }
@@ -123,7 +137,7 @@ absl::StatusOr<Principal> Authorizer::Authorize(const grpc::ServerContextBase& c
   auto it = metadata.find("authorization");
   std::optional<std::string> value;
   if (it != metadata.end()) value.emplace(it->second.data(), it->second.size());
-  return AuthorizeHeader(value ? &*value : nullptr, context.peer(), method, *allowed);
+  return AuthorizeHeader(value ? &*value : nullptr, PeerOf(context), method, *allowed);
 }
 
 absl::Status CheckAuthorizationBytes(std::string_view value) {

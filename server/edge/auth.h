@@ -18,6 +18,12 @@
 
 namespace uwb::edge {
 
+// Metadata the HTTP edge adds to its in-process calls: the HTTP client's "ip:port", so that a
+// refusal in a service is logged with the client's address (honoured only on that channel).
+inline constexpr std::string_view kHttpPeerMetadata = "uwb-http-peer";
+// The caller's address as logs name it: gRPC's peer, or the HTTP client's for the HTTP edge.
+std::string PeerOf(const grpc::ServerContextBase& context);
+
 enum class Role { kGateway, kOperator, kViewer };
 
 const char* RoleName(Role role);

@@ -40,6 +40,7 @@ struct Stubs {
 template <class Response, class Request, class Call>
 absl::StatusOr<Response> Invoke(const Req& http, const Request& request, Call call) {
   grpc::ClientContext context;
+  context.AddMetadata(std::string(edge::kHttpPeerMetadata), PeerOf(http));
   if (http.has_header("Authorization")) {
     // The pre-routing check refused such a header already; gRPC would abort on it.
     const std::string authorization = http.get_header_value("Authorization");

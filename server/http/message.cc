@@ -100,6 +100,15 @@ absl::StatusOr<Target> ParseTarget(std::string_view target) {
         absl::StrCat("the request target '", Printable(target.substr(0, 64)),
                      "' is not a path; this server takes origin-form targets such as /api/v1/..."));
   }
+  // Spaces and control bytes end a request line; a parser that let one through must not pass it
+  // on either (it would reach ids and logs).
+  for (const char c : target) {
+    if (static_cast<unsigned char>(c) <= 0x20 || c == 0x7f) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("the request target '", Printable(target.substr(0, 64)),
+                       "' holds a space or control byte; escape it (%XX)"));
+    }
+  }
   const size_t question = target.find('?');
   Target out;
   absl::StatusOr<std::string> path = Decode(target.substr(0, question), false, "path");

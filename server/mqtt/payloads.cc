@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_split.h"
 #include "google/protobuf/util/time_util.h"
+#include "server/core/printable.h"
 #include "server/wire/position_convert.h"
 
 namespace uwb::mqtt {
@@ -38,8 +39,9 @@ int QualityPercent(v1::FixQuality quality, double accuracy_radius_m) {
 
 v1::MqttTagLocation LocationMessage(const std::string& site, const PositionFix& fix) {
   v1::MqttTagLocation m;
-  m.set_site(site);
-  m.set_tag_id(fix.tag);
+  // Ids are checked where they enter; printed as text they must be UTF-8 whatever got through.
+  m.set_site(Printable(site));
+  m.set_tag_id(Printable(fix.tag));
   *m.mutable_time() = TimeUtil::NanosecondsToTimestamp(fix.time_ns);
   m.set_time_unix_ns(fix.time_ns);
   m.mutable_position()->set_x_m(fix.x_m);
@@ -53,9 +55,9 @@ v1::MqttTagLocation LocationMessage(const std::string& site, const PositionFix& 
   m.set_horizontal_sigma_m(horizontal);
   m.set_vertical_sigma_m(KnownOrZero(fix.vertical_sigma_m));
   m.set_anchors_used(fix.anchors_used);
-  for (const std::string& a : fix.excluded_anchors) m.add_excluded_anchor_ids(a);
+  for (const std::string& a : fix.excluded_anchors) m.add_excluded_anchor_ids(Printable(a));
   for (absl::string_view r : absl::StrSplit(fix.quality_reasons, "; ", absl::SkipEmpty())) {
-    m.add_quality_reasons(std::string(r));
+    m.add_quality_reasons(Printable(std::string(r)));
   }
   m.set_residual_rms_m(KnownOrZero(fix.residual_rms_m));
   m.set_dop(KnownOrZero(fix.dop));
@@ -69,7 +71,7 @@ v1::MqttActiveCalibration CalibrationMessage(
     const std::string& site, const std::optional<storage::ActiveCalibration>& active,
     const calibration::CalibrationJob* job, int devices) {
   v1::MqttActiveCalibration m;
-  m.set_site(site);
+  m.set_site(Printable(site));
   if (!active.has_value()) return m;
   m.set_job_id(active->job_id);
   *m.mutable_activated_time() = TimeUtil::NanosecondsToTimestamp(active->activated_ns);

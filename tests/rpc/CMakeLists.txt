@@ -9,7 +9,7 @@ uwb_test(rpc_tests
           integrity_support.cc ingest_integrity_test.cc untrusted_input_test.cc stream_lifecycle_test.cc
           ack_regression_test.cc shutdown_test.cc fleet_service_test.cc
           descriptor_exhaustion_test.cc paging_test.cc protobuf_log_test.cc database_swap_test.cc
-  LIBS uwb_test_server uwb_sim)
+  LIBS uwb_test_server uwb_sim PkgConfig::TEST_HTTPLIB)
 target_compile_definitions(rpc_tests PRIVATE UWB_SERVER_BINARY="$<TARGET_FILE:uwb-server>"
                                             UWBCTL_BINARY="$<TARGET_FILE:uwbctl>"
                                             UWB_PROTO_V1_DIR="${PROJECT_SOURCE_DIR}/proto/uwb/v1")

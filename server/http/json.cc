@@ -21,7 +21,7 @@ absl::Status ParseMessageJson(const std::string& body, google::protobuf::Message
   if (status.ok()) return absl::OkStatus();
   return absl::InvalidArgumentError(absl::StrCat("the request body is not a JSON ",
                                                  message->GetDescriptor()->full_name(), ": ",
-                                                 std::string(status.message())));
+                                                 Printable(std::string(status.message()))));
 }
 
 int HttpStatusOf(absl::StatusCode code) {

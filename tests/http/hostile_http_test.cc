@@ -2,11 +2,6 @@
 // sockets so that nothing in between cleans it up: header bytes no token has, on every kind of
 // route, with and without authentication. After each the process must still answer, and the
 // answer must say what was wrong without echoing the raw bytes back.
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <poll.h>
-#include <sys/socket.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <string>
@@ -16,6 +11,7 @@
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/http/http_fixture.h"
+#include "tests/util/raw_socket.h"
 #include "uwb/v1/positioning.pb.h"
 #include "uwb/v1/zones.pb.h"
 
@@ -34,37 +30,14 @@ struct RawHttpReply {
 // Writes `request` to 127.0.0.1:`port` as it is and reads until the server closes the connection
 // (every request here says Connection: close) or 30 s pass (a bound against a hang only).
 RawHttpReply RawHttp(int port, const std::string& request) {
+  test::RawSocket socket(port);
   RawHttpReply reply;
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return reply;
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(port));
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
-    close(fd);
-    return reply;
-  }
-  size_t sent = 0;
-  while (sent < request.size()) {
-    const ssize_t n = send(fd, request.data() + sent, request.size() - sent, MSG_NOSIGNAL);
-    if (n <= 0) break;
-    sent += static_cast<size_t>(n);
-  }
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
-  char buffer[4096];
-  while (std::chrono::steady_clock::now() < deadline) {
-    pollfd p{fd, POLLIN, 0};
-    if (poll(&p, 1, 100) <= 0) continue;
-    const ssize_t n = recv(fd, buffer, sizeof buffer, 0);
-    if (n <= 0) break;
-    reply.text.append(buffer, static_cast<size_t>(n));
-  }
-  close(fd);
-  if (reply.text.rfind("HTTP/1.1 ", 0) == 0 && reply.text.size() >= 12) {
-    reply.answered = true;
-    reply.status = std::stoi(reply.text.substr(9, 3));
-  }
+  if (!socket.connected()) return reply;
+  socket.Send(request);  // a server that answers before reading it all may stop reading
+  socket.ReadUntilClosed(std::chrono::seconds(30));
+  reply.text = socket.received();
+  reply.status = socket.status();
+  reply.answered = reply.status != 0;
   return reply;
 }
 

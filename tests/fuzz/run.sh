@@ -24,7 +24,8 @@ for target in "$build"/tests/fuzz/*_fuzz; do
       "$cov" "$(ls "$out/$name/corpus" | wc -l)"
   else
     echo "    $name: FAILED (input and log in $out/$name)"
-    grep -E "invariant broken|ERROR|SUMMARY|runtime error" "$log" | head -5 | sed 's/^/      /'
+    # head closing the pipe early is no failure of its own (with pipefail it ended the loop, 141)
+    { grep -E "invariant broken|ERROR|SUMMARY|runtime error" "$log" | head -5 | sed 's/^/      /'; } || true
     status=1
   fi
 done

@@ -576,8 +576,7 @@ int Run(const Options& o) {
   // The resident set less SQLite's caches, against twice its warm value plus what the
   // connections the server's limits let an attacker hold may cost (about 40 KiB each: gRPC's
   // share of 1024 descriptors and the HTTP listener's quarter): bounded by configuration, not by
-  // how long or how hard the attack goes on. And flat: the last third of the attack may not
-  // hold more than its first third (a leak grows with time).
+  // how long or how hard the attack goes on.
   constexpr double kConnectionKib = 40, kConnectionsAllowed = 640 + 256;
   const double warm = Percentile(own_kib.Of(kBaseline), 0.5);
   const double bound = 2 * warm + kConnectionKib * kConnectionsAllowed;
@@ -593,15 +592,18 @@ int Run(const Options& o) {
                                    "(twice its warm %.0f KiB, plus %.0f connections' worth)",
                                    worst, bound, warm, kConnectionsAllowed));
   }
+  // Growth: over a long attack (10 minutes or more; a short one is mostly the server warming
+  // up: its heaps and SQLite's caches fill for minutes under honest load alone) the median of
+  // the attack's last third may not exceed its first third's by more than a quarter.
   const std::vector<double> attack_own = own_kib.Of(kAttack);
   const size_t third = attack_own.size() / 3;
   const double first_third =
-      third ? *std::max_element(attack_own.begin(), attack_own.begin() + third) : 0;
+      third ? Percentile({attack_own.begin(), attack_own.begin() + third}, 0.5) : 0;
   const double last_third =
-      third ? *std::max_element(attack_own.end() - third, attack_own.end()) : 0;
-  if (third >= 10 && last_third > 1.25 * first_third) {
-    fail("memory-growth", absl::StrFormat("the attack's last third peaked at %.0f KiB, its first "
-                                          "at %.0f KiB",
+      third ? Percentile({attack_own.end() - third, attack_own.end()}, 0.5) : 0;
+  if (attack_end - attack_start >= 600 && last_third > 1.25 * first_third) {
+    fail("memory-growth", absl::StrFormat("the attack's last third held %.0f KiB (median), its "
+                                          "first %.0f KiB",
                                           last_third, first_third));
   }
   std::map<std::string, int64_t> largest;
@@ -665,24 +667,25 @@ int Run(const Options& o) {
   std::cout << "hostile: largest list replies: " << absl::StrJoin(sizes, " ") << "\n";
   std::cout << "hostile: rss/anon/sqlite KiB and threads every 10 s: "
             << absl::StrJoin(rss_series, " ") << "\n";
-  std::cout
-      << absl::StrFormat(
-             "hostile: summary seconds=%d seed=%d kills=%d unexpected_exits=%d sent=%d "
-             "acked=%d stored=%d ack_ms_p50/p99 baseline=%.1f/%.1f attack=%.1f/%.1f "
-             "recovery=%.1f/%.1f healthz_ms_p99 baseline=%.1f attack=%.1f "
-             "grpc_health_ms_p99 baseline=%.1f attack=%.1f probes_unanswered_attack=%d/%d "
-             "of %d rss_less_sqlite_kib warm=%.0f peak=%.0f (%.2fx, bound %.0f) attack_thirds_peak "
-             "first=%.0f last=%.0f rss_kib warm=%.0f peak=%.0f anon_kib_peak=%.0f result=%s",
-             o.seconds, o.seed, server.kills(), server.unexpected_exits(), sent, acked, stored.rows,
-             p(ack_ms, kBaseline, 0.5), ack_p99_base, p(ack_ms, kAttack, 0.5), ack_p99_attack,
-             p(ack_ms, kRecovery, 0.5), p(ack_ms, kRecovery, 0.99),
-             p(http_health_ms, kBaseline, 0.99), p(http_health_ms, kAttack, 0.99),
-             p(grpc_health_ms, kBaseline, 0.99), p(grpc_health_ms, kAttack, 0.99),
-             probes[kAttack][0].load(), probes[kAttack][1].load(), probes_total[kAttack].load(),
-             warm, worst, warm > 0 ? worst / warm : 0, bound, first_third, last_third, warm_rss,
-             worst_rss, worst_anon,
-             failures.empty() ? "PASS" : absl::StrCat("FAIL(", absl::StrJoin(failures, ","), ")"))
-      << std::endl;
+  std::cout << absl::StrFormat(
+                   "hostile: summary seconds=%d seed=%d kills=%d unexpected_exits=%d sent=%d "
+                   "acked=%d stored=%d ack_ms_p50/p99 baseline=%.1f/%.1f attack=%.1f/%.1f "
+                   "recovery=%.1f/%.1f healthz_ms_p99 baseline=%.1f attack=%.1f "
+                   "grpc_health_ms_p99 baseline=%.1f attack=%.1f probes_unanswered_attack=%d/%d "
+                   "of %d rss_less_sqlite_kib warm=%.0f peak=%.0f (%.2fx, bound %.0f) "
+                   "attack_thirds_median "
+                   "first=%.0f last=%.0f rss_kib warm=%.0f peak=%.0f anon_kib_peak=%.0f result=%s",
+                   o.seconds, o.seed, server.kills(), server.unexpected_exits(), sent, acked,
+                   stored.rows, p(ack_ms, kBaseline, 0.5), ack_p99_base, p(ack_ms, kAttack, 0.5),
+                   ack_p99_attack, p(ack_ms, kRecovery, 0.5), p(ack_ms, kRecovery, 0.99),
+                   p(http_health_ms, kBaseline, 0.99), p(http_health_ms, kAttack, 0.99),
+                   p(grpc_health_ms, kBaseline, 0.99), p(grpc_health_ms, kAttack, 0.99),
+                   probes[kAttack][0].load(), probes[kAttack][1].load(),
+                   probes_total[kAttack].load(), warm, worst, warm > 0 ? worst / warm : 0, bound,
+                   first_third, last_third, warm_rss, worst_rss, worst_anon,
+                   failures.empty() ? "PASS"
+                                    : absl::StrCat("FAIL(", absl::StrJoin(failures, ","), ")"))
+            << std::endl;
   if (!failures.empty()) return keep_and_exit(1);
   std::error_code ignored;
   std::filesystem::remove_all(work, ignored);
